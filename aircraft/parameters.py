@@ -1,0 +1,190 @@
+"""Numbers of the derived four-elevator A320 and of its actuators, each with its source.
+
+Surfaces (paper, Section 2.1): left inner ``li``, right inner ``ri``, left outer ``lo``,
+right outer ``ro``, always in this order in every vector of the package.
+
+Sign convention (JSBSim's): a positive deflection is trailing edge down, which pitches the
+nose down (the stock ``CmDe`` is negative). Deflections are in degrees everywhere in the
+public API; the aerodynamics in the XML use radians.
+
+Third-order actuator (paper, Section 2.1, eq. (2): "position, velocity, acceleration"):
+
+    delta'''  = k wn^2 (u - delta) - (wn^2 + 2 zeta wn k) delta' - (2 zeta wn + k) delta''
+
+i.e. ``delta/u = k wn^2 / ((s + k)(s^2 + 2 zeta wn s + wn^2))``: a position loop of
+bandwidth ``k`` [1/s] in series with a second-order servo valve (``wn`` [rad/s], ``zeta``).
+Unit DC gain. The RECONFIGURE benchmark's numbers are not public; ours are engineering
+choices for an airliner's electro-hydraulic elevator servo, with the inner servos faster
+and the outer slower as the paper states they differ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+SURFACES: Final[tuple[str, str, str, str]] = ("li", "ri", "lo", "ro")
+"""Elevator surfaces, in vector order: left inner, right inner, left outer, right outer."""
+
+INNER: Final[tuple[str, str]] = ("li", "ri")
+OUTER: Final[tuple[str, str]] = ("lo", "ro")
+
+FRAME_DT_S: Final[float] = 0.01
+"""JSBSim integration step [s] (SPEC Section 2: Ts = 0.04 s is exactly 4 frames)."""
+
+CONTROL_PERIOD_S: Final[float] = 0.04
+"""Controller sampling time Ts [s] (paper, Section 5)."""
+
+FRAMES_PER_STEP: Final[int] = 4
+
+
+def surface_index(surface: str) -> int:
+    """Index of ``surface`` in :data:`SURFACES`; raises ``ValueError`` naming it if unknown."""
+    try:
+        return SURFACES.index(surface)
+    except ValueError:
+        raise ValueError(
+            f"unknown elevator surface {surface!r}; expected one of {', '.join(SURFACES)}"
+        ) from None
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """One elevator actuator: third-order dynamics, rate limit and travel.
+
+    Attributes:
+        wn: servo-valve natural frequency [rad/s].
+        zeta: servo-valve damping ratio [-].
+        k: position-loop bandwidth [1/s].
+        rate_limit_dps: rate limit on the surface position [deg/s].
+        min_deg: travel limit, trailing edge up (nose up) [deg].
+        max_deg: travel limit, trailing edge down (nose down) [deg].
+    """
+
+    wn: float
+    zeta: float
+    k: float
+    rate_limit_dps: float
+    min_deg: float
+    max_deg: float
+
+    def __post_init__(self) -> None:
+        for name in ("wn", "zeta", "k", "rate_limit_dps"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"ActuatorParams.{name} must be finite and > 0, got {value!r}")
+        if not self.min_deg < 0 < self.max_deg:
+            raise ValueError(
+                f"ActuatorParams travel must satisfy min_deg < 0 < max_deg, "
+                f"got [{self.min_deg}, {self.max_deg}]"
+            )
+
+    @property
+    def coefficients(self) -> tuple[float, float, float]:
+        """Characteristic polynomial ``s^3 + a2 s^2 + a1 s + a0`` as ``(a0, a1, a2)``."""
+        wn, z, k = self.wn, self.zeta, self.k
+        return (k * wn**2, wn**2 + 2 * z * wn * k, 2 * z * wn + k)
+
+    def continuous(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Continuous ``(A, B)`` in the state ``[delta, delta', delta'']`` (deg, deg/s, deg/s^2)."""
+        a0, a1, a2 = self.coefficients
+        A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-a0, -a1, -a2]])
+        B = np.array([[0.0], [0.0], [a0]])
+        return A, B
+
+    def discrete(self, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Exact zero-order-hold ``(Phi, Gamma)`` of :meth:`continuous` at step ``dt`` [s]."""
+        from scipy.linalg import expm
+
+        A, B = self.continuous()
+        M = np.zeros((4, 4))
+        M[:3, :3] = A * dt
+        M[:3, 3:] = B * dt
+        E = expm(M)
+        return E[:3, :3], E[:3, 3:]
+
+
+# Travel: A320 elevator, 30 deg trailing edge up / 17 deg trailing edge down (public A320
+# flight-control descriptions). The stock JSBSim A320 uses -25/+35 deg; we take the
+# aircraft's real figures since the limits are what the paper's reconfiguration is about.
+# Rate: 40 deg/s inner, 35 deg/s outer (engineering choice; large-transport elevator
+# servos run 30-60 deg/s unloaded).
+# Dynamics: inner wn 40 rad/s, zeta 0.7, k 25 1/s (the prototype of NOTES-diagnosis.md);
+# outer slower, wn 30 rad/s, zeta 0.75, k 18 1/s (engineering choice: the paper only says
+# inner and outer differ).
+PLANT_ACTUATORS: Final[dict[str, ActuatorParams]] = {
+    "li": ActuatorParams(wn=40.0, zeta=0.70, k=25.0, rate_limit_dps=40.0, min_deg=-30.0, max_deg=17.0),
+    "ri": ActuatorParams(wn=40.0, zeta=0.70, k=25.0, rate_limit_dps=40.0, min_deg=-30.0, max_deg=17.0),
+    "lo": ActuatorParams(wn=30.0, zeta=0.75, k=18.0, rate_limit_dps=35.0, min_deg=-30.0, max_deg=17.0),
+    "ro": ActuatorParams(wn=30.0, zeta=0.75, k=18.0, rate_limit_dps=35.0, min_deg=-30.0, max_deg=17.0),
+}
+"""The actuators as built into the JSBSim model (the "hardware")."""
+
+# The controller's nominal actuator model differs from the hardware by 10 % in wn and k,
+# as a real identified model would (NOTES-diagnosis.md: with identical models the
+# fault-free residual is exactly zero and the "peak fault-free J" threshold is zero).
+MODEL_ACTUATORS: Final[dict[str, ActuatorParams]] = {
+    s: ActuatorParams(
+        wn=0.9 * p.wn, zeta=p.zeta, k=0.9 * p.k, rate_limit_dps=p.rate_limit_dps,
+        min_deg=p.min_deg, max_deg=p.max_deg,
+    )
+    for s, p in PLANT_ACTUATORS.items()
+}
+"""The actuators as the controller models them (eq. (2)): 10 % slower than the hardware."""
+
+
+@dataclass(frozen=True)
+class SurfaceGeometry:
+    """Share of the stock elevator effectiveness and spanwise station of one surface.
+
+    Attributes:
+        share: fraction of the stock ``CLDe``, ``CmDe`` and ``CDde`` carried by this surface.
+        y_ft: spanwise station of the surface's centre of pressure, positive right [ft].
+    """
+
+    share: float
+    y_ft: float
+
+
+# Shares: inner 0.28, outer 0.22 per side (sum 1, so four equal deflections give the stock
+# totals). The inner surfaces have the larger chord; engineering choice.
+# Stations: A320 horizontal tail span 12.45 m (40.8 ft); inner centroid at ~20 % and outer
+# at ~60 % of the 20.4-ft semi-span, i.e. 4.5 ft and 12.5 ft. Source: geometry choice.
+GEOMETRY: Final[dict[str, SurfaceGeometry]] = {
+    "li": SurfaceGeometry(share=0.28, y_ft=-4.5),
+    "ri": SurfaceGeometry(share=0.28, y_ft=4.5),
+    "lo": SurfaceGeometry(share=0.22, y_ft=-12.5),
+    "ro": SurfaceGeometry(share=0.22, y_ft=12.5),
+}
+
+STOCK_CL_DE: Final[float] = 0.1930
+"""Stock A320 lift due to elevator [1/rad] on wing area (A320.xml, ``CLDe``)."""
+STOCK_CM_DE: Final[float] = -1.5000
+"""Stock A320 pitching moment due to elevator [1/rad] (A320.xml, ``CmDe``)."""
+STOCK_CD_DE: Final[float] = 0.0500
+"""Stock A320 drag due to |elevator| [1/rad] (A320.xml, ``CDde``)."""
+WINGSPAN_FT: Final[float] = 111.3
+"""Stock A320 wingspan [ft] (A320.xml ``metrics/bw-ft``), the rolling-moment reference."""
+
+
+@dataclass(frozen=True)
+class AircraftSpec:
+    """The derived aircraft: actuators and geometry per surface (defaults as documented)."""
+
+    actuators: dict[str, ActuatorParams] = field(default_factory=lambda: dict(PLANT_ACTUATORS))
+    geometry: dict[str, SurfaceGeometry] = field(default_factory=lambda: dict(GEOMETRY))
+
+    def __post_init__(self) -> None:
+        for name, table in (("actuators", self.actuators), ("geometry", self.geometry)):
+            if set(table) != set(SURFACES):
+                raise ValueError(
+                    f"AircraftSpec.{name} must have exactly the surfaces {SURFACES}, "
+                    f"got {tuple(table)}"
+                )
+        total = sum(g.share for g in self.geometry.values())
+        if abs(total - 1.0) > 1e-12:
+            raise ValueError(f"AircraftSpec.geometry shares must sum to 1, got {total}")

@@ -1,0 +1,173 @@
+"""What every plant does the same way: the frame loop, faults, sensors, the interface.
+
+A plant advances one controller period (Ts = 0.04 s = 4 frames of 0.01 s) per
+:meth:`Plant.step` with the four surface commands held constant, applies the fault
+schedule at the exact frame, and returns delayed measurements plus the true state.
+:class:`aircraft.jsbsim_plant.JSBSimPlant` (nonlinear) and
+:class:`aircraft.linear_plant.LinearPlant` differ only in how one frame is computed.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aircraft.errors import PlantError
+from aircraft.faults import FaultEvent, FaultInjector, FaultSchedule
+from aircraft.flight_point import FlightPoint, OperatingPoint
+from aircraft.parameters import (
+    FRAME_DT_S,
+    FRAMES_PER_STEP,
+    PLANT_ACTUATORS,
+    SURFACES,
+)
+from aircraft.sensors import SensorBank, SensorConfig
+from aircraft.signals import PlantOutput, TrueState
+
+TURBULENCE_LEVELS: dict[str, tuple[float, int]] = {
+    "none": (0.0, 0),
+    "light": (25.0, 3),
+    "moderate": (50.0, 4),
+    "severe": (75.0, 6),
+}
+"""Level -> (wind speed at 20 ft AGL [ft/s], MIL-F-8785C severity index) of JSBSim's
+Milspec Dryden model (``atmosphere/turb-type`` 3), as in NOTES-jsbsim.md. The linear plant
+has no turbulence model and rejects a level other than ``none``."""
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything a plant needs for one run.
+
+    Attributes:
+        flight_point: where to trim.
+        duration_s: run length [s]; fault times must lie inside it.
+        faults: the fault schedule.
+        sensors: sensor delays and noise.
+        turbulence: ``none``, ``light``, ``moderate`` or ``severe``.
+        turbulence_seed: seed of JSBSim's random generator.
+    """
+
+    flight_point: FlightPoint = field(default_factory=FlightPoint)
+    duration_s: float = 60.0
+    faults: FaultSchedule = field(default_factory=FaultSchedule)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    turbulence: str = "none"
+    turbulence_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise PlantError(f"PlantConfig.duration_s must be > 0, got {self.duration_s!r}")
+        if self.turbulence not in TURBULENCE_LEVELS:
+            raise PlantError(
+                f"PlantConfig.turbulence: unknown level {self.turbulence!r}; expected one of "
+                f"{', '.join(TURBULENCE_LEVELS)}"
+            )
+        self.faults.validate_for(self.duration_s)
+
+
+def nominal_travel() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Full travel ``(lower, upper)`` [deg] of each surface, in SURFACES order."""
+    lo = np.array([PLANT_ACTUATORS[s].min_deg for s in SURFACES])
+    hi = np.array([PLANT_ACTUATORS[s].max_deg for s in SURFACES])
+    return lo, hi
+
+
+class Plant(ABC):
+    """One run of a plant. Build a fresh one per run.
+
+    Inspectable state: :attr:`frame` (frames run), :attr:`command_deg` (held command),
+    :attr:`injector` (travel now, fault events), :attr:`sensors` (delay lines).
+    """
+
+    kind: str = ""
+
+    def __init__(self, config: PlantConfig, operating_point: OperatingPoint) -> None:
+        self.config = config
+        self.operating_point = operating_point
+        self.frame = 0
+        self.command_deg = np.array([operating_point.elevator_deg[s] for s in SURFACES])
+        lo, hi = nominal_travel()
+        self.injector = FaultInjector(config.faults, lo, hi)
+        self._n_frames = round(config.duration_s / FRAME_DT_S)
+        self.sensors = SensorBank(config.sensors, self._reading())
+
+    # --- what a concrete plant provides -------------------------------------------------
+    @abstractmethod
+    def _reading(self) -> NDArray[np.float64]:
+        """True sensor values now: q, V, alpha, theta, h, nz, delta x 4."""
+
+    @abstractmethod
+    def _surface_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """True surface positions [deg] and rates [deg/s]."""
+
+    @abstractmethod
+    def _set_command(self, command_deg: NDArray[np.float64]) -> None:
+        """Hold ``command_deg`` from now on."""
+
+    @abstractmethod
+    def _set_travel(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
+        """Limit the surfaces' position states to ``[lower, upper]`` from the next frame."""
+
+    @abstractmethod
+    def _run_frame(self) -> None:
+        """Advance one 0.01-s frame."""
+
+    @abstractmethod
+    def _extra_truth(self) -> tuple[float, float]:
+        """Calibrated airspeed [kt] and bank angle [rad] now."""
+
+    # --- the shared loop -----------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Simulation time [s]."""
+        return self.frame * FRAME_DT_S
+
+    @property
+    def fault_events(self) -> list[FaultEvent]:
+        """Faults that physically started or ended so far (ground truth)."""
+        return list(self.injector.events)
+
+    def output(self) -> PlantOutput:
+        """Measurement and true state now."""
+        return PlantOutput(self.sensors.measure(self.t), self.truth())
+
+    def truth(self) -> TrueState:
+        """The true state now."""
+        r = self._reading()
+        pos, rate = self._surface_state()
+        cas, phi = self._extra_truth()
+        return TrueState(
+            t=self.t, q=r[0], V=r[1], alpha=r[2], theta=r[3], h=r[4], nz=r[5],
+            delta=pos, delta_rate=rate, command=self.command_deg.copy(), cas_kt=cas, phi=phi,
+            lower_deg=self.injector.lower.copy(), upper_deg=self.injector.upper.copy(),
+        )
+
+    def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
+        """Hold ``command_deg`` (4,) [deg, absolute] for one controller period (4 frames)."""
+        command = np.asarray(command_deg, dtype=float)
+        if command.shape != (len(SURFACES),) or not np.all(np.isfinite(command)):
+            raise PlantError(
+                f"command must be 4 finite deflections [deg] in order {SURFACES}, got {command!r}"
+            )
+        if self.frame + FRAMES_PER_STEP > self._n_frames:
+            raise PlantError(
+                f"step past the end of the run ({self.config.duration_s} s) at t={self.t:.2f} s"
+            )
+        self.command_deg = command.copy()
+        self._set_command(command)
+        for _ in range(FRAMES_PER_STEP):
+            if self.injector.due(self.frame):
+                pos, rate = self._surface_state()
+                self.injector.update(self.frame, pos, rate, self.command_deg)
+                self._set_travel(self.injector.lower, self.injector.upper)
+            self._run_frame()
+            self.frame += 1
+            self.sensors.record(self.frame, self._reading())
+            if not np.all(np.isfinite(self.sensors.last)):
+                raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
+        return self.output()

@@ -1,0 +1,104 @@
+"""Sensors: per-channel delays in whole 0.01-s frames and optional Gaussian noise.
+
+Delays are applied here, in Python, for both plants, rather than by JSBSim's
+``<sensor><delay>``: that delay is fixed when the model loads and was measured one frame
+shorter than configured (NOTES-jsbsim.md), while ours is a per-scenario setting and is
+exact: the measurement of channel ``c`` available at frame ``k`` is the sensor reading of
+frame ``k - delay[c]`` (the reading at frame 0 before the run starts). Noise is added to
+each frame's reading before the delay, from a seeded generator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aircraft.errors import PlantError
+from aircraft.signals import SENSOR_CHANNELS, Measurement
+
+# Column layout of a sensor reading: q, V, alpha, theta, h, nz, delta x 4.
+_COLUMNS = ("q", "V", "alpha", "theta", "h", "nz", "delta", "delta", "delta", "delta")
+
+DEFAULT_DELAYS_FRAMES: dict[str, int] = {c: 4 for c in SENSOR_CHANNELS}
+"""Default delay of every channel: 4 frames = 0.04 s = one controller period (our choice;
+the paper states the measurements are delayed but not by how much)."""
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor delays and noise of a scenario.
+
+    Attributes:
+        delays_frames: channel -> delay in 0.01-s frames (>= 0). Missing channels take
+            :data:`DEFAULT_DELAYS_FRAMES`.
+        noise_std: channel -> standard deviation of white noise, in the channel's units
+            (rad/s, ft/s, rad, rad, ft, g, deg). Missing channels are noiseless.
+        seed: seed of the noise generator.
+    """
+
+    delays_frames: Mapping[str, int] = field(default_factory=dict)
+    noise_std: Mapping[str, float] = field(default_factory=dict)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, table in (("delays_frames", self.delays_frames), ("noise_std", self.noise_std)):
+            unknown = sorted(set(table) - set(SENSOR_CHANNELS))
+            if unknown:
+                raise PlantError(
+                    f"SensorConfig.{name}: unknown channel(s) {unknown}; "
+                    f"expected among {SENSOR_CHANNELS}"
+                )
+        for c, d in self.delays_frames.items():
+            if isinstance(d, bool) or not isinstance(d, int | np.integer) or d < 0:
+                raise PlantError(
+                    f"SensorConfig.delays_frames[{c!r}] must be an integer >= 0 frames, got {d!r}"
+                )
+        for c, s in self.noise_std.items():
+            if not (math.isfinite(s) and s >= 0):
+                raise PlantError(f"SensorConfig.noise_std[{c!r}] must be >= 0, got {s!r}")
+        merged = {**DEFAULT_DELAYS_FRAMES, **{c: int(d) for c, d in self.delays_frames.items()}}
+        object.__setattr__(self, "delays_frames", merged)
+        object.__setattr__(self, "noise_std", {c: float(s) for c, s in self.noise_std.items()})
+
+
+class SensorBank:
+    """Delay line and noise for every sensor channel (explicit, inspectable state)."""
+
+    def __init__(self, config: SensorConfig, initial_reading: NDArray[np.float64]) -> None:
+        self.config = config
+        self._delay = np.array([config.delays_frames[c] for c in _COLUMNS])
+        self._std = np.array([config.noise_std.get(c, 0.0) for c in _COLUMNS])
+        self._rng = np.random.default_rng(config.seed)
+        depth = int(self._delay.max()) + 1
+        self._buffer = np.empty((depth, len(_COLUMNS)))
+        self._frame = -1
+        self._depth = depth
+        self._initial = self._noisy(np.asarray(initial_reading, dtype=float))
+        self._buffer[:] = self._initial
+        self.last = self._initial
+        self._frame = 0
+
+    def _noisy(self, reading: NDArray[np.float64]) -> NDArray[np.float64]:
+        if not self._std.any():
+            return reading.copy()
+        return reading + self._std * self._rng.standard_normal(len(_COLUMNS))
+
+    def record(self, frame: int, reading: NDArray[np.float64]) -> None:
+        """Store the true reading of ``frame`` (frames are recorded in order, from 1)."""
+        if frame != self._frame + 1:
+            raise PlantError(f"SensorBank: frame {frame} recorded after frame {self._frame}")
+        self.last = self._noisy(np.asarray(reading, dtype=float))
+        self._buffer[frame % self._depth] = self.last
+        self._frame = frame
+
+    def measure(self, t: float) -> Measurement:
+        """The measurement available at the latest recorded frame, at time ``t`` [s]."""
+        src = np.maximum(self._frame - self._delay, 0) % self._depth
+        v = self._buffer[src, np.arange(len(_COLUMNS))]
+        return Measurement(
+            t=t, q=v[0], V=v[1], alpha=v[2], theta=v[3], h=v[4], nz=v[5], delta=v[6:10].copy()
+        )

@@ -1,0 +1,84 @@
+"""Signals that cross the plant/controller boundary: measurements and true state.
+
+Units (used everywhere in the package): q [rad/s], V true airspeed [ft/s], alpha [rad],
+theta [rad], h altitude [ft], nz [g] (specific force at the CG along body -z over g0,
+positive up, ~1 in level flight: JSBSim ``accelerations/Nz``), delta surface positions
+[deg] in the order of :data:`aircraft.parameters.SURFACES`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+LONGITUDINAL_STATES: Final[tuple[str, ...]] = ("q", "V", "alpha", "theta", "h")
+"""Longitudinal rigid-body states, in vector order (units in the module docstring)."""
+
+SENSOR_CHANNELS: Final[tuple[str, ...]] = ("q", "V", "alpha", "theta", "h", "nz", "delta")
+"""Sensor channels; ``delta`` is the four surface-position sensors (one delay for all)."""
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the sensors deliver at time ``t`` (each channel delayed by its own delay).
+
+    Attributes:
+        t: time at which the measurement is available [s].
+        q, V, alpha, theta, h, nz: see the module docstring for units.
+        delta: measured surface positions [deg], shape (4,).
+    """
+
+    t: float
+    q: float
+    V: float
+    alpha: float
+    theta: float
+    h: float
+    nz: float
+    delta: NDArray[np.float64]
+
+    def longitudinal(self) -> NDArray[np.float64]:
+        """``[q, V, alpha, theta, h]`` as an array."""
+        return np.array([self.q, self.V, self.alpha, self.theta, self.h])
+
+
+@dataclass(frozen=True)
+class TrueState:
+    """The plant's true (undelayed, noiseless) state at time ``t``.
+
+    Attributes:
+        t: simulation time [s].
+        q, V, alpha, theta, h, nz: as in :class:`Measurement`.
+        delta: true surface positions [deg], shape (4,).
+        delta_rate: true surface rates [deg/s], shape (4,).
+        command: surface commands in force [deg], shape (4,).
+        cas_kt: calibrated airspeed [kt].
+        phi: bank angle [rad] (left/right asymmetry rolls the aircraft).
+        lower_deg, upper_deg: the travel each surface has now (faults shrink it) [deg].
+    """
+
+    t: float
+    q: float
+    V: float
+    alpha: float
+    theta: float
+    h: float
+    nz: float
+    delta: NDArray[np.float64]
+    delta_rate: NDArray[np.float64]
+    command: NDArray[np.float64]
+    cas_kt: float
+    phi: float
+    lower_deg: NDArray[np.float64]
+    upper_deg: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PlantOutput:
+    """Result of one controller period of the plant."""
+
+    measurement: Measurement
+    truth: TrueState
