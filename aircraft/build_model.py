@@ -34,7 +34,6 @@ import math
 import sys
 import xml.etree.ElementTree as ET
 
-
 from aircraft.parameters import (
     FRAME_DT_S,
     STOCK_CD_DE,
@@ -211,8 +210,8 @@ def _qs(*extra: str) -> list[ET.Element]:
     return [_prop("aero/qbar-psf"), _prop("metrics/Sw-sqft"), *(_prop(e) for e in extra)]
 
 
-def build(spec: AircraftSpec | None = None) -> ET.ElementTree:
-    """The derived aircraft as an XML tree (pure function of ``spec`` and the stock file)."""
+def build(spec: AircraftSpec | None = None) -> ET.Element:
+    """The derived aircraft's XML root (pure function of ``spec`` and the stock file)."""
     spec = spec or AircraftSpec()
     tree = ET.parse(stock_a320_xml())
     root = tree.getroot()
@@ -291,13 +290,13 @@ def build(spec: AircraftSpec | None = None) -> ET.ElementTree:
             _aero_function(f"aero/coefficient/Clde-{s}", f"Rolling moment due to elevator {s}",
                            [*_qs(rad), _val(-STOCK_CL_DE * g.share * g.y_ft)]))
     ET.indent(tree, space="  ")
-    return tree
+    return root
 
 
 def render(spec: AircraftSpec | None = None) -> str:
     """The derived aircraft XML as text."""
-    tree = build(spec)
-    return '<?xml version="1.0"?>\n' + ET.tostring(tree.getroot(), encoding="unicode") + "\n"
+    root = build(spec)
+    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:

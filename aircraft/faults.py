@@ -22,10 +22,11 @@ All times are in seconds and act at the first 0.01-s frame at or after them.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,7 +35,7 @@ from aircraft.errors import PlantError
 from aircraft.parameters import FRAME_DT_S, SURFACES, surface_index
 
 
-class FaultKind(str, Enum):
+class FaultKind(StrEnum):
     """Root cause of a jam (paper, Section 2.2)."""
 
     STUCK = "stuck"
@@ -104,7 +105,7 @@ class FaultSchedule:
             by_surface.setdefault(f.surface, []).append(f)
         for s, fs in by_surface.items():
             fs.sort(key=lambda f: f.t_start_s)
-            for a, b in zip(fs, fs[1:], strict=False):
+            for a, b in itertools.pairwise(fs):
                 if a.t_end_s is None or a.t_end_s > b.t_start_s:
                     raise PlantError(
                         f"FaultSchedule: faults on surface {s!r} overlap "

@@ -27,9 +27,9 @@ from aircraft.paths import AIRCRAFT_DIR, MODEL_NAME, jsbsim_root
 from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")
-import jsbsim  # noqa: E402  (JSBSIM_DEBUG must be set before the import to silence it)
+import jsbsim
 
-from aircraft.build_model import TRIM_SCALE_DEG  # noqa: E402
+from aircraft.build_model import TRIM_SCALE_DEG
 
 _TRIM_RESIDUAL_LIMITS = {"udot": 1e-2, "wdot": 1e-2, "qdot": 1e-3}
 """Largest residual accelerations [ft/s^2, ft/s^2, rad/s^2] accepted from a trim."""
@@ -48,11 +48,10 @@ _WRITTEN = (
     "ic/q-rad_sec", "ic/p-rad_sec", "ic/r-rad_sec", "atmosphere/turb-type",
     "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps",
     "atmosphere/turbulence/milspec/severity", "simulation/randomseed",
-    "simulation/do_simple_trim",
 )
 
 
-class _Silent(jsbsim.FGLogger):  # type: ignore[misc]
+class _Silent(jsbsim.FGLogger):
     """Keeps JSBSim's banner and trim chatter off stdout (messages are dropped)."""
 
     def set_level(self, level: object) -> None:
@@ -106,12 +105,12 @@ class JSBSimAircraft:
         missing = [p for p in (*_WRITTEN, *_READ) if not self._pm.hasNode(p)]
         if missing:
             raise PlantError(f"properties missing from the JSBSim model: {missing}")
-        self._nodes = {p: self._pm.get_node(p) for p in (*_WRITTEN, *_READ)}
+        self._nodes = {p: self._node(p) for p in (*_WRITTEN, *_READ)}
         self._read_nodes = [self._nodes[p] for p in _READ]
         self._cmd_nodes = [self._nodes[f"fcs/elevator-{s}/cmd-deg"] for s in SURFACES]
         self._lo_nodes = [self._nodes[f"fcs/elevator-{s}/lower-deg"] for s in SURFACES]
         self._hi_nodes = [self._nodes[f"fcs/elevator-{s}/upper-deg"] for s in SURFACES]
-        self._rate_nodes = [self._pm.get_node(f"fcs/elevator-{s}/rate-dps") for s in SURFACES]
+        self._rate_nodes = [self._node(f"fcs/elevator-{s}/rate-dps") for s in SURFACES]
         level = TURBULENCE_LEVELS.get(turbulence)
         if level is None:
             raise PlantError(f"unknown turbulence level {turbulence!r}")
@@ -123,6 +122,12 @@ class JSBSimAircraft:
         self.operating_point: OperatingPoint | None = None
 
     # --- properties ----------------------------------------------------------------------
+    def _node(self, name: str) -> jsbsim.FGPropertyNode:
+        node = self._pm.get_node(name)
+        if node is None:
+            raise PlantError(f"no JSBSim property named {name!r}")
+        return node
+
     def set(self, name: str, value: float) -> None:
         """Write a property we declared (others raise: JSBSim would silently create them)."""
         node = self._nodes.get(name)
@@ -135,9 +140,7 @@ class JSBSimAircraft:
 
     def get(self, name: str) -> float:
         """Read any property; an unknown name raises :class:`PlantError` naming it."""
-        node = self._nodes.get(name) or self._pm.get_node(name)
-        if node is None:
-            raise PlantError(f"no JSBSim property named {name!r}")
+        node = self._nodes.get(name) or self._node(name)
         return float(node.get_double_value())
 
     # --- trim ----------------------------------------------------------------------------
@@ -162,7 +165,9 @@ class JSBSimAircraft:
             self.set(f"fcs/throttle-cmd-norm[{i}]", 0.9)
         self.fdm.run_ic()
         try:
-            self.set("simulation/do_simple_trim", 1.0)
+            # Through FGFDMExec.__setitem__, which turns JSBSim's C++ TrimFailureException
+            # into jsbsim.TrimFailureError (a raw property-node write would abort the process).
+            self.fdm["simulation/do_simple_trim"] = 1
         except jsbsim.TrimFailureError as exc:
             raise TrimError(f"trim failed at {point}: {exc}") from None
         residuals = {
@@ -257,12 +262,12 @@ class JSBSimPlant(Plant):
 
     kind = "jsbsim"
 
-    def __init__(self, config: PlantConfig) -> None:
+    def __init__(self, config: PlantConfig, *, log_frames: bool = False) -> None:
         self.aircraft = JSBSimAircraft(turbulence=config.turbulence, seed=config.turbulence_seed)
         op = self.aircraft.trim(config.flight_point)
-        self._cas = self.aircraft._pm.get_node("velocities/vc-kts")
-        self._phi = self.aircraft._pm.get_node("attitude/phi-rad")
-        super().__init__(config, op)
+        self._cas = self.aircraft._node("velocities/vc-kts")
+        self._phi = self.aircraft._node("attitude/phi-rad")
+        super().__init__(config, op, log_frames=log_frames)
 
     def _reading(self) -> NDArray[np.float64]:
         return np.array([n.get_double_value() for n in self.aircraft._read_nodes])

@@ -38,7 +38,12 @@ class LinearPlant(Plant):
     kind = "linear"
 
     def __init__(
-        self, config: PlantConfig, aircraft: control.StateSpace, operating_point: OperatingPoint
+        self,
+        config: PlantConfig,
+        aircraft: control.StateSpace,
+        operating_point: OperatingPoint,
+        *,
+        log_frames: bool = False,
     ) -> None:
         if config.turbulence != "none":
             raise PlantError(
@@ -70,7 +75,7 @@ class LinearPlant(Plant):
         self.actuators.reset(self._delta_trim)
         self._lower, self._upper = None, None
         self._command = self._delta_trim.copy()
-        super().__init__(config, operating_point)
+        super().__init__(config, operating_point, log_frames=log_frames)
         self._lower, self._upper = self.injector.lower.copy(), self.injector.upper.copy()
 
     def _reading(self) -> NDArray[np.float64]:

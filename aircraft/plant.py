@@ -86,8 +86,12 @@ class Plant(ABC):
 
     kind: str = ""
 
-    def __init__(self, config: PlantConfig, operating_point: OperatingPoint) -> None:
+    def __init__(
+        self, config: PlantConfig, operating_point: OperatingPoint, *, log_frames: bool = False
+    ) -> None:
         self.config = config
+        self.frame_log: list[NDArray[np.float64]] | None = [] if log_frames else None
+        """With ``log_frames``: the true sensor reading of every frame (index = frame)."""
         self.operating_point = operating_point
         self.frame = 0
         self.command_deg = np.array([operating_point.elevator_deg[s] for s in SURFACES])
@@ -95,6 +99,8 @@ class Plant(ABC):
         self.injector = FaultInjector(config.faults, lo, hi)
         self._n_frames = round(config.duration_s / FRAME_DT_S)
         self.sensors = SensorBank(config.sensors, self._reading())
+        if self.frame_log is not None:
+            self.frame_log.append(self._reading())
 
     # --- what a concrete plant provides -------------------------------------------------
     @abstractmethod
@@ -167,7 +173,10 @@ class Plant(ABC):
                 self._set_travel(self.injector.lower, self.injector.upper)
             self._run_frame()
             self.frame += 1
-            self.sensors.record(self.frame, self._reading())
+            reading = self._reading()
+            self.sensors.record(self.frame, reading)
+            if self.frame_log is not None:
+                self.frame_log.append(reading)
             if not np.all(np.isfinite(self.sensors.last)):
                 raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
         return self.output()

@@ -1,0 +1,65 @@
+"""Sensor delays shift each channel by exactly its frames; noise is seeded; bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aircraft.errors import PlantError
+from aircraft.plant import PlantConfig
+from aircraft.sensors import SensorConfig
+from aircraft.signals import SENSOR_CHANNELS
+from tests.plants import PLANT_KINDS, make
+
+DELAYS = {"q": 0, "V": 1, "alpha": 3, "theta": 4, "h": 5, "nz": 7, "delta": 9}
+
+
+def _measurement_row(m) -> np.ndarray:  # type: ignore[no-untyped-def]
+    return np.array([m.q, m.V, m.alpha, m.theta, m.h, m.nz, *m.delta])
+
+
+@pytest.mark.parametrize("kind", PLANT_KINDS)
+def test_each_channel_is_delayed_by_exactly_its_frames(kind, linear_model) -> None:  # type: ignore[no-untyped-def]
+    cfg = PlantConfig(duration_s=3.0, sensors=SensorConfig(delays_frames=DELAYS))
+    plant = make(kind, cfg, linear_model, log_frames=True)
+    trim = plant.command_deg
+    rows = []
+    for k in range(60):
+        c = trim + (3.0 if 5 <= k < 25 else 0.0) * np.array([1, 1, -1, -1])
+        rows.append((plant.frame, _measurement_row(plant.step(c).measurement)))
+    log = np.array(plant.frame_log)
+    cols = [DELAYS[c] for c in ("q", "V", "alpha", "theta", "h", "nz")] + [DELAYS["delta"]] * 4
+    for frame, row in rows:
+        now = frame + 4
+        expected = [log[max(now - d, 0), j] for j, d in enumerate(cols)]
+        np.testing.assert_array_equal(row, expected)
+    # and the delay is real: with a delay, the measurement differs from the true value now
+    assert not np.allclose(rows[10][1][6:], log[rows[10][0] + 4, 6:10])
+
+
+def test_noise_is_seeded_and_has_the_requested_size(linear_model) -> None:  # type: ignore[no-untyped-def]
+    def run(seed: int) -> np.ndarray:
+        cfg = PlantConfig(duration_s=8.0,
+                          sensors=SensorConfig(noise_std={"nz": 0.01, "delta": 0.05}, seed=seed))
+        plant = make("linear", cfg, linear_model)
+        clean = make("linear", PlantConfig(duration_s=8.0), linear_model)
+        return np.array([_measurement_row(plant.step(plant.command_deg).measurement)
+                         - _measurement_row(clean.step(clean.command_deg).measurement)
+                         for _ in range(200)])
+
+    a, b, c = run(1), run(1), run(2)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert np.std(a[:, 5]) == pytest.approx(0.01, rel=0.2)
+    assert np.std(a[:, 6:]) == pytest.approx(0.05, rel=0.2)
+    assert np.all(a[:, :5] == 0)
+
+
+def test_bad_sensor_settings_raise_naming_them() -> None:
+    with pytest.raises(PlantError, match=r"delays_frames\['nz'\]"):
+        SensorConfig(delays_frames={"nz": -1})
+    with pytest.raises(PlantError, match="'pitch'"):
+        SensorConfig(delays_frames={"pitch": 2})
+    with pytest.raises(PlantError, match="frames"):
+        SensorConfig(delays_frames={"q": 1.5})  # type: ignore[dict-item]
+    assert set(SensorConfig().delays_frames) == set(SENSOR_CHANNELS)
