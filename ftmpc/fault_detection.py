@@ -1,0 +1,457 @@
+"""Fault detection (FD) of elevator jamming: residual evaluation and decision logic.
+
+Paper, Section 3.3. The residual ``e_δi = δ_i^m - δ_i^p`` [deg] of each surface (measured
+position minus the nominal elevator model's one-step prediction, computed by the
+estimator, *not* here) is evaluated by its sliding-window RMS
+
+    J_i(t) = sqrt( (1/N_eval) * sum_{k=t-N_eval+1}^{t} e_δi(k)^2 )          (4)
+
+and compared with a per-surface threshold (5): ``J_i > J_i^th`` flags a jam on ``i``. The
+redundancy check of Section 3.3 (numbers in Section 5: ``J_i >= 4 J_j``) also flags ``i``
+when its residual stands out against the healthy surfaces of the *other* symmetric pair.
+
+This module is a controller component: pure numpy, no plant, no solver. The detector's
+state (the window of the last ``N_eval`` residuals) is an explicit, inspectable
+:class:`FDState`.
+
+Order of use in one controller step of ``Ts = 0.04 s`` (the closed loop wires it)::
+
+    fd_out = detector.update(residual_deg, supervised=previous_decision.under_supervision)
+    decision = supervisor.step(t, fd_out, measured_delta_deg)
+    for i in np.flatnonzero(decision.clear_fd_window):
+        detector.clear(i)
+
+The ``supervised`` mask therefore lags the supervisor by one step; that is deliberate
+(the supervisor needs this step's FD output to decide this step's mode).
+
+Units: residuals, ``J`` and thresholds in degrees (of surface deflection; ``J`` is an RMS
+in deg); time in samples of ``Ts`` unless stated.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aircraft.parameters import CONTROL_PERIOD_S, INNER, OUTER, SURFACES, surface_index
+from ftmpc.errors import ConfigError, FtmpcError
+
+N_SURFACES: Final[int] = len(SURFACES)
+
+# The pair each surface belongs to, as indices into SURFACES: the redundancy check compares
+# a surface with the healthy surfaces of the *other* pair only (see FaultDetectionConfig).
+_INNER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in INNER)
+_OUTER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in OUTER)
+OTHER_PAIR: Final[tuple[tuple[int, ...], ...]] = tuple(
+    _OUTER_IDX if i in _INNER_IDX else _INNER_IDX for i in range(N_SURFACES)
+)
+"""``OTHER_PAIR[i]``: indices of the redundancy comparators of surface ``i`` (other pair)."""
+
+DEFAULT_N_EVAL: Final[int] = 10
+"""Default RMS window N_eval [samples] = 0.4 s at Ts = 0.04 s (see FaultDetectionConfig)."""
+
+PLACEHOLDER_THRESHOLDS_DEG: Final[tuple[float, float, float, float]] = (0.05, 0.05, 0.05, 0.05)
+"""Placeholder thresholds [deg RMS], li, ri, lo, ro. NOT calibrated: to be replaced by
+:func:`calibrate_thresholds` on fault-free JSBSim runs. 0.05 deg is the order of magnitude
+of the prototype of NOTES-diagnosis.md. (The paper's 0.40 / 0.65 are in RECONFIGURE units.)"""
+
+MIN_THRESHOLD_DEG: Final[float] = 0.02
+"""Default floor of :func:`calibrate_thresholds` [deg RMS] (see there)."""
+
+
+class FDInputError(FtmpcError, ValueError):
+    """A residual or mask passed to the detector has the wrong shape or is not finite."""
+
+
+class FlagReason(StrEnum):
+    """Why a surface is flagged this step (paper, Section 3.3)."""
+
+    THRESHOLD = "threshold"
+    """Test (5): ``J_i > J_i^th``."""
+    REDUNDANCY = "redundancy"
+    """Redundancy check: ``J_i >= ratio * J_j`` for every healthy ``j`` of the other pair."""
+
+
+def _positive_int(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _finite_float(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"{name} must be a number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ConfigError(f"{name} must be finite, got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class FaultDetectionConfig:
+    """Settings of the FD module (paper, Section 3.3, eqs. (4)-(5)), validated on construction.
+
+    Attributes:
+        n_eval: length N_eval of the RMS window (4) [samples of Ts = 0.04 s]. The paper
+            picks it "according to the slowest mode of the actuators": the slowest mode of
+            our nominal actuator model is the outer position loop, k = 0.9 * 18 = 16.2 1/s
+            (``aircraft.parameters.MODEL_ACTUATORS``), time constant ~1/16 s = 0.06 s; the
+            servo valves (zeta*wn >= 20 1/s) are faster. A jam needs a few of these time
+            constants to show in the residual, so the default window is 10 samples = 0.4 s
+            (~6 time constants). It must be clearly shorter than the probe time
+            tau = 20 samples of the supervisor (NOTES-diagnosis.md: with tau <= N_eval the
+            window still holds the pre-probe residual at the diagnosis instant; the
+            supervisor also has the window cleared when the probe starts);
+            :func:`ftmpc.supervisor.check_timing` enforces ``n_eval <= n_probe_steps``.
+        thresholds_deg: ``J_i^th`` per surface, li, ri, lo, ro [deg RMS]. Defaults are
+            placeholders (:data:`PLACEHOLDER_THRESHOLDS_DEG`) until calibrated with
+            :func:`calibrate_thresholds`.
+        redundancy_check: apply the redundancy check of Section 3.3 besides test (5).
+        redundancy_ratio: the ratio of the check (paper, Section 5: 4) [-]; must be > 1.
+        redundancy_floor_deg: the check also needs ``J_i >= floor`` [deg RMS], so that
+            residuals at noise level (or exactly zero comparators in noise-free runs)
+            cannot trigger it. Default 0.025 deg (half the placeholder threshold); must be
+            > 0 and should be re-chosen together with the thresholds.
+        sign_from_window_mean: if False (paper, Section 4.2), :attr:`FDOutput.residual_sign`
+            is the sign of ``e_δi`` at this step; if True, the sign of the window's mean
+            residual (a noise-robust alternative). A sample of exactly 0 falls back to the
+            newest nonzero sample in the window.
+
+    Note on the redundancy comparators: the paper (Section 5) writes ``J_i >= 4 J_j`` for all
+    ``j != i``. Its faults are symmetric (Remark 9: both inner surfaces jam together), and a
+    symmetric pair would mask itself in that test, so a surface is compared only with the
+    healthy surfaces of the *other* pair (inner vs outer). "Healthy" = not under
+    supervision (mask from the supervisor). With no healthy comparator the check is off.
+    """
+
+    n_eval: int = DEFAULT_N_EVAL
+    thresholds_deg: tuple[float, float, float, float] = PLACEHOLDER_THRESHOLDS_DEG
+    redundancy_check: bool = True
+    redundancy_ratio: float = 4.0
+    redundancy_floor_deg: float = 0.025
+    sign_from_window_mean: bool = False
+
+    def __post_init__(self) -> None:
+        n_eval = _positive_int("FaultDetectionConfig.n_eval", self.n_eval)
+        object.__setattr__(self, "n_eval", n_eval)
+        th = self.thresholds_deg
+        if isinstance(th, (str, bytes)) or not isinstance(th, Sequence) or len(th) != N_SURFACES:
+            raise ConfigError(
+                f"FaultDetectionConfig.thresholds_deg must be {N_SURFACES} numbers "
+                f"({', '.join(SURFACES)}), got {th!r}"
+            )
+        values = tuple(
+            _finite_float(f"FaultDetectionConfig.thresholds_deg[{s}]", v)
+            for s, v in zip(SURFACES, th, strict=True)
+        )
+        for s, v in zip(SURFACES, values, strict=True):
+            if v <= 0.0:
+                raise ConfigError(f"FaultDetectionConfig.thresholds_deg[{s}] must be > 0, got {v}")
+        object.__setattr__(self, "thresholds_deg", values)
+        for name in ("redundancy_check", "sign_from_window_mean"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(
+                    f"FaultDetectionConfig.{name} must be a bool, got {getattr(self, name)!r}"
+                )
+        ratio = _finite_float("FaultDetectionConfig.redundancy_ratio", self.redundancy_ratio)
+        if ratio <= 1.0:
+            raise ConfigError(
+                f"FaultDetectionConfig.redundancy_ratio must be > 1 (with <= 1 the largest "
+                f"residual always passes), got {ratio}"
+            )
+        object.__setattr__(self, "redundancy_ratio", ratio)
+        floor = _finite_float(
+            "FaultDetectionConfig.redundancy_floor_deg", self.redundancy_floor_deg
+        )
+        if floor <= 0.0:
+            raise ConfigError(f"FaultDetectionConfig.redundancy_floor_deg must be > 0, got {floor}")
+        object.__setattr__(self, "redundancy_floor_deg", floor)
+
+    @property
+    def window_s(self) -> float:
+        """Length of the RMS window [s]."""
+        return self.n_eval * CONTROL_PERIOD_S
+
+    @property
+    def thresholds(self) -> NDArray[np.float64]:
+        """``thresholds_deg`` as an array of shape (4,) [deg RMS]."""
+        return np.array(self.thresholds_deg, dtype=float)
+
+
+@dataclass(frozen=True, eq=False)
+class FDOutput:
+    """What the FD module reports for one step (paper, Section 3.3 and 4.1).
+
+    Attributes:
+        residual_rms: J_i of eq. (4), shape (4,) [deg RMS].
+        thresholds_deg: J_i^th used, shape (4,) [deg RMS] (the supervisor's diagnosis of
+            Section 4.3 compares ``residual_rms`` with these, so both use one source).
+        flagged: jam flagged on surface i this step, shape (4,) bool.
+        reasons: per surface the :class:`FlagReason` of the flag, or None if not flagged
+            (``THRESHOLD`` wins when both tests fire).
+        residual_sign: sign of ``e_δi`` (-1, 0, +1), shape (4,) int: the sign the supervisor
+            reads at the detection instant (Section 4.2); see
+            :attr:`FaultDetectionConfig.sign_from_window_mean`.
+        residual_deg: the residual ``e_δi`` fed in this step, shape (4,) [deg].
+    """
+
+    residual_rms: NDArray[np.float64]
+    thresholds_deg: NDArray[np.float64]
+    flagged: NDArray[np.bool_]
+    reasons: tuple[FlagReason | None, FlagReason | None, FlagReason | None, FlagReason | None]
+    residual_sign: NDArray[np.int_]
+    residual_deg: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        for name in ("residual_rms", "thresholds_deg", "flagged", "residual_sign", "residual_deg"):
+            arr: NDArray[np.generic] = np.array(getattr(self, name))
+            if arr.shape != (N_SURFACES,):
+                raise FDInputError(f"FDOutput.{name} must have shape (4,), got {arr.shape}")
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if len(self.reasons) != N_SURFACES:
+            raise FDInputError(f"FDOutput.reasons must have 4 entries, got {len(self.reasons)}")
+
+
+@dataclass
+class FDState:
+    """The detector's state: the last ``n_eval`` residuals of each surface.
+
+    Attributes:
+        window: ring buffer of residuals, shape (n_eval, 4) [deg]; a cleared or not yet
+            filled slot holds 0 (eq. (4) divides by N_eval, so a fresh window grows J
+            gradually instead of overreacting to a single sample).
+        next_row: the row the next residual is written to.
+        n_updates: residuals received since construction.
+    """
+
+    window: NDArray[np.float64]
+    next_row: int = 0
+    n_updates: int = 0
+
+    def copy(self) -> FDState:
+        """An independent copy."""
+        return FDState(self.window.copy(), self.next_row, self.n_updates)
+
+
+def _check_shape(name: str, arr: NDArray[np.generic]) -> None:
+    if arr.shape != (N_SURFACES,):
+        raise FDInputError(f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}")
+
+
+@dataclass
+class FaultDetector:
+    """FD module of Section 3.3 over an explicit :class:`FDState`.
+
+    Args:
+        config: the settings.
+
+    Attributes:
+        state: the window (starts all zero); inspect it, or ``state.copy()`` to snapshot.
+    """
+
+    config: FaultDetectionConfig = field(default_factory=FaultDetectionConfig)
+    state: FDState = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.state = FDState(window=np.zeros((self.config.n_eval, N_SURFACES)))
+
+    def reset(self) -> None:
+        """Empty the window of every surface."""
+        self.state = FDState(window=np.zeros((self.config.n_eval, N_SURFACES)))
+
+    def clear(self, surface: int | str) -> None:
+        """Empty the window of one surface (index or name), e.g. at probe start or after a
+        declared stall-load end (NOTES-diagnosis.md: an old residual left in the window
+        caused a spurious re-probe)."""
+        i = surface_index(surface) if isinstance(surface, str) else int(surface)
+        if not 0 <= i < N_SURFACES:
+            raise FDInputError(f"surface index must be in 0..3, got {surface!r}")
+        self.state.window[:, i] = 0.0
+
+    def residual_rms(self) -> NDArray[np.float64]:
+        """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
+        no flagging."""
+        return rms_of_window(self.state.window)
+
+    def update(self, residual_deg: ArrayLike, supervised: ArrayLike | None = None) -> FDOutput:
+        """Push this step's residuals and evaluate (4)-(5) and the redundancy check.
+
+        Args:
+            residual_deg: ``e_δi = δ_i^m - δ_i^p`` per surface, shape (4,) [deg].
+            supervised: surfaces currently under supervision (not in monitoring mode),
+                shape (4,) bool; they are not used as redundancy comparators. Default:
+                none.
+
+        Returns:
+            the :class:`FDOutput` of this step.
+
+        Raises:
+            FDInputError: wrong shape, or a residual that is not finite.
+        """
+        e = np.array(residual_deg, dtype=float)
+        _check_shape("residual_deg", e)
+        if not np.all(np.isfinite(e)):
+            raise FDInputError(f"residual_deg must be finite, got {e}")
+        if supervised is None:
+            mask = np.zeros(N_SURFACES, dtype=bool)
+        else:
+            raw = np.asarray(supervised)
+            _check_shape("supervised", raw)
+            if raw.dtype != np.bool_:
+                raise FDInputError(f"supervised must be a bool mask, got dtype {raw.dtype}")
+            mask = raw.astype(bool)
+        st = self.state
+        st.window[st.next_row, :] = e
+        st.next_row = (st.next_row + 1) % self.config.n_eval
+        st.n_updates += 1
+        J = rms_of_window(st.window)
+        return evaluate(self.config, J, e, mask, self._signs(e))
+
+    def _signs(self, e: NDArray[np.float64]) -> NDArray[np.int_]:
+        """Sign per surface (see FaultDetectionConfig.sign_from_window_mean)."""
+        st = self.state
+        n = self.config.n_eval
+        newest_first = [(st.next_row - 1 - k) % n for k in range(n)]
+        base = st.window.mean(axis=0) if self.config.sign_from_window_mean else e
+        signs = np.sign(base).astype(int)
+        for i in np.flatnonzero(signs == 0):
+            for row in newest_first:
+                v = st.window[row, i]
+                if v != 0.0:
+                    signs[i] = 1 if v > 0 else -1
+                    break
+        return signs
+
+
+def rms_of_window(window: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Eq. (4) on a window of shape (N_eval, 4): ``sqrt(mean(e^2))`` per column [deg RMS]."""
+    return np.sqrt(np.mean(np.square(window), axis=0))
+
+
+def evaluate(
+    config: FaultDetectionConfig,
+    residual_rms: NDArray[np.float64],
+    residual_deg: NDArray[np.float64],
+    supervised: NDArray[np.bool_],
+    residual_sign: NDArray[np.int_],
+) -> FDOutput:
+    """Decision logic of Section 3.3 on given J values (pure).
+
+    Test (5): ``J_i > J_i^th``. Redundancy check: ``J_i >= floor`` and
+    ``J_i >= ratio * J_j`` for every healthy ``j`` of the other pair, with at least one such
+    ``j``.
+
+    Args:
+        config: the settings.
+        residual_rms: J per surface, shape (4,) [deg RMS].
+        residual_deg: this step's residual, shape (4,) [deg] (reported only).
+        supervised: surfaces excluded as redundancy comparators, shape (4,) bool.
+        residual_sign: sign to report, shape (4,).
+    """
+    J = np.asarray(residual_rms, dtype=float)
+    th = config.thresholds
+    over = np.greater(J, th)
+    redundant = np.zeros(N_SURFACES, dtype=bool)
+    if config.redundancy_check:
+        for i in range(N_SURFACES):
+            comparators = [j for j in OTHER_PAIR[i] if not supervised[j]]
+            redundant[i] = (
+                bool(comparators)
+                and J[i] >= config.redundancy_floor_deg
+                and all(J[i] >= config.redundancy_ratio * J[j] for j in comparators)
+            )
+    reasons = tuple(
+        FlagReason.THRESHOLD if over[i] else FlagReason.REDUNDANCY if redundant[i] else None
+        for i in range(N_SURFACES)
+    )
+    return FDOutput(
+        residual_rms=J,
+        thresholds_deg=th,
+        flagged=over | redundant,
+        reasons=(reasons[0], reasons[1], reasons[2], reasons[3]),
+        residual_sign=np.asarray(residual_sign, dtype=int),
+        residual_deg=np.asarray(residual_deg, dtype=float),
+    )
+
+
+def sliding_rms(residuals_deg: ArrayLike, n_eval: int) -> NDArray[np.float64]:
+    """J(t) of eq. (4) for a whole residual trace, as :class:`FaultDetector` computes it.
+
+    Args:
+        residuals_deg: residual trace, shape (T, 4) [deg].
+        n_eval: window length [samples].
+
+    Returns:
+        J, shape (T, 4) [deg RMS]; the first ``n_eval - 1`` rows use a zero-filled window,
+        exactly like a fresh detector.
+    """
+    n = _positive_int("n_eval", n_eval)
+    e = np.asarray(residuals_deg, dtype=float)
+    if e.ndim != 2 or e.shape[1] != N_SURFACES:
+        raise FDInputError(f"residuals_deg must have shape (T, 4), got {e.shape}")
+    sq = np.vstack([np.zeros((n, N_SURFACES)), np.square(e)])
+    csum = np.cumsum(sq, axis=0)
+    # Sum over rows k-n+1..k of the padded array, for k = n..n+T-1.
+    window_sum = csum[n:] - csum[:-n]
+    return np.sqrt(np.maximum(window_sum, 0.0) / n)
+
+
+def calibrate_thresholds(
+    J_traces: Sequence[ArrayLike],
+    margin: float,
+    *,
+    min_threshold_deg: float = MIN_THRESHOLD_DEG,
+    pool_pairs: bool = False,
+) -> tuple[float, float, float, float]:
+    """Thresholds J_i^th as the peak of J over fault-free runs times a margin (Section 3.3).
+
+    ``J_i^th = max(margin * max_{runs, t} J_i(t), min_threshold_deg)``.
+
+    The floor exists because the fault-free J can be (near) zero where the plant actuator
+    matches the nominal model, which would make any noise a detection (NOTES-diagnosis.md);
+    the default 0.02 deg RMS is below the placeholder thresholds and above float noise.
+
+    Args:
+        J_traces: J traces of fault-free runs, each of shape (T, 4) [deg RMS]
+            (e.g. from :func:`sliding_rms`), computed with the same residual definition and
+            N_eval as the detector that will use the thresholds.
+        margin: multiplier on the peak, >= 1 [-] (the paper takes the peak itself, i.e. 1;
+            NOTES-diagnosis.md found 3 removed false alarms on the healthy outer surfaces).
+        min_threshold_deg: floor on every threshold, > 0 [deg RMS].
+        pool_pairs: if True, one threshold per symmetric pair (the max of the pair), as
+            the paper's one inner / one outer value.
+
+    Returns:
+        thresholds li, ri, lo, ro [deg RMS], usable as ``FaultDetectionConfig.thresholds_deg``.
+
+    Raises:
+        ConfigError: bad margin or floor, no traces, wrong shape, non-finite or negative J.
+    """
+    m = _finite_float("margin", margin)
+    if m < 1.0:
+        raise ConfigError(f"margin must be >= 1 (below the fault-free peak), got {m}")
+    floor = _finite_float("min_threshold_deg", min_threshold_deg)
+    if floor <= 0.0:
+        raise ConfigError(f"min_threshold_deg must be > 0, got {floor}")
+    if len(J_traces) == 0:
+        raise ConfigError("J_traces: at least one fault-free trace is needed")
+    peak = np.zeros(N_SURFACES)
+    for k, trace in enumerate(J_traces):
+        J = np.asarray(trace, dtype=float)
+        if J.ndim != 2 or J.shape[1] != N_SURFACES or J.shape[0] == 0:
+            raise ConfigError(f"J_traces[{k}] must have shape (T>0, 4), got {J.shape}")
+        if not np.all(np.isfinite(J)) or np.any(J < 0):
+            raise ConfigError(f"J_traces[{k}] must be finite and >= 0")
+        peak = np.maximum(peak, J.max(axis=0))
+    if pool_pairs:
+        for pair in (_INNER_IDX, _OUTER_IDX):
+            peak[list(pair)] = peak[list(pair)].max()
+    th = np.maximum(m * peak, floor)
+    return (float(th[0]), float(th[1]), float(th[2]), float(th[3]))

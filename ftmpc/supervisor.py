@@ -1,0 +1,678 @@
+"""FD-MPC supervisor: detection, active diagnosis and reconfiguration (paper, Section 4, Fig. 3).
+
+One explicit state machine per elevator surface (li, ri, lo, ro), driven by the FD output
+(:class:`ftmpc.fault_detection.FDOutput`) and the measured surface positions. Its only
+lever on the MPC is ``g_θ``, the bounds of the *artificial* reference of each surface,
+returned as :attr:`SupervisorDecision.reference_bounds` (absolute, deg). It never touches
+the constraints on predicted states and actuators (Remark 10): those stay ``g``.
+
+Modes and transitions of surface i (Ts = 0.04 s; ``t`` passed in, in s)::
+
+    MONITORING --flag at t_f--> DIAGNOSIS       event detected
+        δf = measured δ_i(t_f) (clipped to the travel), s = sign e_δi(t_f);
+        jammed-side bound := δf ± γ (below), FD window of i cleared (probe start)
+    DIAGNOSIS --after n_probe_steps (τ = N·Ts)-->
+        J_i >= J_i^th : STUCK                    event diagnosed_stuck
+                        both bounds := δf, for good (Section 4.4)
+        J_i <  J_i^th : STALL_LOAD               event diagnosed_stall_load
+                        jammed-side bound := δf ∓ α (Section 4.5)
+    STALL_LOAD --|δ_i^m - δf| > α--> MONITORING  events stall_load_ended, bounds_restored
+        bounds := original (g_θ = g, Section 4.7), FD window of i cleared, detection
+        re-armed (after an optional hold-off)
+    STUCK: terminal.
+
+The sign rule (Section 4.2, Fig. 1, 2.2), derived
+--------------------------------------------------
+``e_δi = δ^m - δ^p``. ``e > 0`` means the surface stays *above* where the nominal model
+puts it: it was commanded lower and did not get there. The jam is on the **lower** side:
+a stall load then leaves it the reduced range ``[δf, upper]`` (Section 2.2), a stuck
+surface ``{δf}``. ``e < 0`` is the mirror case: the upper side is jammed.
+
+*Reconfiguration for diagnosis* must make the two root causes look different in the
+residual (Section 4.3: stall if J falls below the threshold, "because the controller
+showed that the jammed elevator can still move within its reduced bounds"; stuck if J stays
+above it, "because the faulty elevator was unable to reach the tightened bound"). The probe
+must therefore ask for motion *into the side that is still free*: for ``e > 0`` the lower
+bound of the artificial reference becomes ``δf + γ`` (tightened: γ inside the reduced
+range). A stall-loaded surface follows (residual decays, J < J^th); a stuck one cannot, its
+residual stays ~γ for τ (that is why "γ must be large enough to let the residual exceed the
+threshold for a stuck elevator"; NOTES-diagnosis.md: "the stuck residual during the probe
+scales with gamma"). ``δf - γ`` would instead ask for motion into the jammed side, which
+neither a stuck nor a stall-loaded surface can give: no discrimination. For ``e < 0`` the
+upper bound becomes ``δf - γ``.
+
+*Reconfiguration for stall-load start* sets the same bound to ``δf - α`` (``e > 0``;
+``δf + α`` for ``e < 0``): "a α larger feasible region ... but not yet the original bound"
+(Section 4.5). The artificial reference may now go α beyond the jam into the jammed side,
+so a surface released from the stall load can move there and the end test
+``|δ^m - δf| > α`` of Section 4.6 can fire (Remark 8: with α = 0 it never could).
+NOTES-diagnosis.md: that test is marginal by construction (a released surface settles *on*
+the α bound); :attr:`SupervisorConfig.stall_end_threshold_deg` and
+:attr:`SupervisorConfig.stall_end_two_sided` are the knobs, with the paper's values as
+defaults.
+
+A sign of exactly 0 at detection cannot come from :class:`~ftmpc.fault_detection.FaultDetector`
+(a flag needs a nonzero window, and its sign falls back to the newest nonzero sample); if
+it is passed anyway it is treated as +1 (lower side jammed), an arbitrary documented choice.
+
+Several surfaces are handled independently (Remark 9). This module is pure (no plant, no
+solver): :func:`supervise` maps ``(config, state, inputs)`` to ``(next state, decision)``;
+:class:`Supervisor` holds the state for the closed loop. Order of use in one step: see
+:mod:`ftmpc.fault_detection`. Note: γ, α, τ are the paper's symbols; this α is a deflection
+margin [deg], not the angle of attack.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import Enum, StrEnum
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aircraft.parameters import CONTROL_PERIOD_S, SURFACES
+from ftmpc.errors import ConfigError, FtmpcError
+from ftmpc.fault_detection import FaultDetectionConfig, FDOutput
+
+N_SURFACES: Final[int] = len(SURFACES)
+
+DEFAULT_TRAVEL_DEG: Final[tuple[tuple[float, float], ...]] = ((-30.0, 17.0),) * N_SURFACES
+"""Original bounds (lower, upper) per surface [deg] = the A320 travel of
+``aircraft.parameters.PLANT_ACTUATORS`` (30 deg trailing edge up, 17 deg down)."""
+
+PAPER_GAMMA_DEG: Final[float] = 0.01 * (17.0 - (-30.0))
+"""γ of the paper (Section 5: 1 % of the command range) for the default travel: 0.47 deg."""
+
+ROBUST_GAMMA_DEG: Final[float] = 0.6
+"""γ that NOTES-diagnosis.md found robust to 0.05 deg measurement noise (the alternative)."""
+
+PAPER_N_PROBE_STEPS: Final[int] = 20
+"""τ = N·Ts with N = 20 (Section 5): 0.8 s."""
+
+
+class SupervisorInputError(FtmpcError, ValueError):
+    """Bad input to :func:`supervise`: shape, non-finite value, or time not increasing."""
+
+
+class SupervisionMode(StrEnum):
+    """Scheme run by the supervisor (SPEC Section 5 baselines)."""
+
+    ACTIVE = "active"
+    """The paper's scheme: detection, reconfiguration for diagnosis, stuck / stall load."""
+    NO_RECONFIGURATION = "no-reconfiguration"
+    """Baseline: FD computed, detections recorded as events, bounds never changed."""
+    PASSIVE = "passive"
+    """Baseline: detection without active diagnosis. It cannot tell stuck from stall load,
+    so it assumes the conservative case, a stuck surface: both bounds := δf at detection,
+    for good (events ``detected`` then ``diagnosed_stuck`` in the same step). Conservative
+    because it never asks a jammed surface for travel it may not have; the price is the
+    permanent loss of a surface whose stall load would have ended."""
+
+
+class Mode(Enum):
+    """Mode of one surface (Fig. 3)."""
+
+    MONITORING = "monitoring"
+    """Detection armed (Section 4.1); bounds are the original ones."""
+    DIAGNOSIS = "diagnosis"
+    """Reconfiguration for diagnosis (Section 4.2): jammed-side bound at δf ± γ for τ."""
+    STUCK = "stuck"
+    """Reconfiguration for stuck fault (Section 4.4): both bounds at δf; terminal."""
+    STALL_LOAD = "stall_load"
+    """Stall load active (Sections 4.5-4.6): jammed-side bound at δf ∓ α."""
+
+
+class EventKind(StrEnum):
+    """Kinds of :class:`SupervisorEvent`; the values are the exact strings."""
+
+    DETECTED = "detected"
+    DIAGNOSED_STUCK = "diagnosed_stuck"
+    DIAGNOSED_STALL_LOAD = "diagnosed_stall_load"
+    STALL_LOAD_ENDED = "stall_load_ended"
+    BOUNDS_RESTORED = "bounds_restored"
+
+
+@dataclass(frozen=True)
+class SupervisorEvent:
+    """Something the supervisor decided: at time ``t`` [s], on ``surface`` (li/ri/lo/ro)."""
+
+    t: float
+    surface: str
+    kind: EventKind
+
+
+def _number(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"{name} must be a number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ConfigError(f"{name} must be finite, got {value!r}")
+    return out
+
+
+def _integer(name: str, value: object, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """Settings of the supervisor (paper, Section 4 and 5), validated on construction.
+
+    Attributes:
+        mode: :class:`SupervisionMode` or its string ("active", "no-reconfiguration",
+            "passive").
+        travel_deg: original bounds ``g`` of the artificial reference per surface,
+            ``(lower, upper)`` [deg], li, ri, lo, ro; lower < upper.
+        gamma_deg: γ, probe margin of the reconfiguration for diagnosis (Section 4.2) [deg].
+            Default: the paper's 1 % of the command range, 0.01 * (17 + 30) = 0.47 deg
+            (:data:`PAPER_GAMMA_DEG`). NOTES-diagnosis.md measured 0.6 deg
+            (:data:`ROBUST_GAMMA_DEG`) to be robust to 0.05 deg sensor noise where ~0.3 deg
+            was not; tune it with the thresholds. Must be > 0 and smaller than every range.
+        alpha_deg: α, margin of the stall-load bound (Section 4.5) [deg] — not the angle of
+            attack. None (default) means 3γ (Section 5). Must be > γ: right after the probe
+            a stall-loaded surface sits at least γ off δf, and α <= γ would end the stall
+            load at once (the paper picks α "large enough to avoid false alarms in the
+            detection of the stall-load end right after the diagnosis phase").
+        n_probe_steps: τ in samples of Ts [-]; default 20 (τ = N·Ts = 0.8 s, Section 5).
+        stall_end_threshold_deg: the stall load ends when ``|δ^m - δf|`` exceeds this [deg].
+            None (default) means α (Section 4.6). A released surface settles on the α bound
+            (NOTES-diagnosis.md), so a value a little below α makes the end test less
+            marginal. Must be in (γ, α].
+        stall_end_two_sided: True (paper): end on ``|δ^m - δf| > threshold`` on either side.
+            False: only a move past the jam into the jammed side counts (NOTES-diagnosis.md:
+            the two-sided test declared ends while the stall was still active when the
+            manoeuvre moved the surface off the jam on the free side).
+        rearm_holdoff_steps: after a stall-load end, FD flags of the surface are ignored for
+            this many steps before detection re-arms [-]; the surface counts as under
+            supervision meanwhile. Default 0 (the paper re-arms at once; the FD window is
+            cleared at the end anyway, which removed the spurious re-probes of
+            NOTES-diagnosis.md).
+    """
+
+    mode: SupervisionMode = SupervisionMode.ACTIVE
+    travel_deg: tuple[tuple[float, float], ...] = DEFAULT_TRAVEL_DEG
+    gamma_deg: float = PAPER_GAMMA_DEG
+    alpha_deg: float | None = None
+    n_probe_steps: int = PAPER_N_PROBE_STEPS
+    stall_end_threshold_deg: float | None = None
+    stall_end_two_sided: bool = True
+    rearm_holdoff_steps: int = 0
+
+    def __post_init__(self) -> None:
+        try:
+            object.__setattr__(self, "mode", SupervisionMode(self.mode))
+        except ValueError:
+            raise ConfigError(
+                f"SupervisorConfig.mode must be one of "
+                f"{', '.join(repr(m.value) for m in SupervisionMode)}, got {self.mode!r}"
+            ) from None
+        self._validate_travel()
+        gamma = _number("SupervisorConfig.gamma_deg", self.gamma_deg)
+        min_range = min(hi - lo for lo, hi in self.travel_deg)
+        if not 0.0 < gamma < min_range:
+            raise ConfigError(
+                f"SupervisorConfig.gamma_deg must be in (0, {min_range}) (the smallest "
+                f"travel range), got {gamma}"
+            )
+        object.__setattr__(self, "gamma_deg", gamma)
+        if self.alpha_deg is not None:
+            alpha = _number("SupervisorConfig.alpha_deg", self.alpha_deg)
+            if alpha <= gamma:
+                raise ConfigError(
+                    f"SupervisorConfig.alpha_deg must be > gamma_deg = {gamma} (else the "
+                    f"stall load ends right after diagnosis), got {alpha}"
+                )
+            object.__setattr__(self, "alpha_deg", alpha)
+        object.__setattr__(
+            self, "n_probe_steps", _integer("SupervisorConfig.n_probe_steps", self.n_probe_steps, 1)
+        )
+        if self.stall_end_threshold_deg is not None:
+            thr = _number("SupervisorConfig.stall_end_threshold_deg", self.stall_end_threshold_deg)
+            if not gamma < thr <= self.alpha:
+                raise ConfigError(
+                    f"SupervisorConfig.stall_end_threshold_deg must be in (gamma_deg, alpha] = "
+                    f"({gamma}, {self.alpha}], got {thr}"
+                )
+            object.__setattr__(self, "stall_end_threshold_deg", thr)
+        if not isinstance(self.stall_end_two_sided, bool):
+            raise ConfigError(
+                f"SupervisorConfig.stall_end_two_sided must be a bool, "
+                f"got {self.stall_end_two_sided!r}"
+            )
+        object.__setattr__(
+            self,
+            "rearm_holdoff_steps",
+            _integer("SupervisorConfig.rearm_holdoff_steps", self.rearm_holdoff_steps, 0),
+        )
+
+    def _validate_travel(self) -> None:
+        travel = self.travel_deg
+        if (
+            isinstance(travel, (str, bytes))
+            or not isinstance(travel, Sequence)
+            or len(travel) != N_SURFACES
+        ):
+            raise ConfigError(
+                f"SupervisorConfig.travel_deg must be {N_SURFACES} (lower, upper) pairs "
+                f"({', '.join(SURFACES)}), got {travel!r}"
+            )
+        pairs = []
+        for s, pair in zip(SURFACES, travel, strict=True):
+            if isinstance(pair, (str, bytes)) or not isinstance(pair, Sequence) or len(pair) != 2:
+                raise ConfigError(
+                    f"SupervisorConfig.travel_deg[{s}] must be a (lower, upper) pair, got {pair!r}"
+                )
+            lo = _number(f"SupervisorConfig.travel_deg[{s}] lower", pair[0])
+            hi = _number(f"SupervisorConfig.travel_deg[{s}] upper", pair[1])
+            if not lo < hi:
+                raise ConfigError(
+                    f"SupervisorConfig.travel_deg[{s}] must have lower < upper, got ({lo}, {hi})"
+                )
+            pairs.append((lo, hi))
+        object.__setattr__(self, "travel_deg", tuple(pairs))
+
+    @property
+    def alpha(self) -> float:
+        """α in force [deg]: ``alpha_deg``, or 3γ when it is None."""
+        return 3.0 * self.gamma_deg if self.alpha_deg is None else float(self.alpha_deg)
+
+    @property
+    def stall_end_threshold(self) -> float:
+        """Threshold of the stall-load end test in force [deg] (α unless set)."""
+        if self.stall_end_threshold_deg is None:
+            return self.alpha
+        return float(self.stall_end_threshold_deg)
+
+    @property
+    def tau_s(self) -> float:
+        """τ [s] = n_probe_steps · Ts."""
+        return self.n_probe_steps * CONTROL_PERIOD_S
+
+    @property
+    def original_bounds(self) -> NDArray[np.float64]:
+        """``g``: the original bounds, shape (4, 2) [deg], columns (lower, upper)."""
+        return np.array(self.travel_deg, dtype=float)
+
+
+def check_timing(fd_config: FaultDetectionConfig, config: SupervisorConfig) -> None:
+    """Check that the FD window fits inside the probe: ``n_eval <= n_probe_steps``.
+
+    The window is cleared at probe start, so at the diagnosis instant ``t_f + τ`` it holds
+    only probe residuals iff N_eval <= τ/Ts; otherwise J is diluted by the cleared (zero)
+    slots and a stuck surface drifts toward a stall diagnosis (NOTES-diagnosis.md). The
+    recommendation is N_eval <= τ/(2 Ts) (defaults 10 <= 20/2), so the window skips the
+    probe's transient; that is not enforced.
+
+    Raises:
+        ConfigError: naming both fields.
+    """
+    if fd_config.n_eval > config.n_probe_steps:
+        raise ConfigError(
+            f"FaultDetectionConfig.n_eval ({fd_config.n_eval}) must be <= "
+            f"SupervisorConfig.n_probe_steps ({config.n_probe_steps})"
+        )
+
+
+@dataclass(frozen=True)
+class SurfaceSupervision:
+    """State of one surface's state machine.
+
+    Attributes:
+        mode: current :class:`Mode`.
+        lower_deg, upper_deg: its artificial-reference bounds in force [deg].
+        delta_f_deg: δf, measured position at detection (clipped to the travel) [deg], or
+            None if never detected.
+        jam_sign: s = sign e_δ at detection: +1 the lower side is jammed, -1 the upper
+            side; 0 if never detected.
+        t_detected: t_f [s] of the last detection, or None.
+        steps_in_mode: steps completed in the current mode [-].
+        holdoff_steps: remaining re-arm hold-off steps after a stall-load end [-].
+        flag_latched: the FD flag of the previous step (no-reconfiguration baseline:
+            detections are recorded on the flag's rising edge).
+    """
+
+    mode: Mode
+    lower_deg: float
+    upper_deg: float
+    delta_f_deg: float | None = None
+    jam_sign: int = 0
+    t_detected: float | None = None
+    steps_in_mode: int = 0
+    holdoff_steps: int = 0
+    flag_latched: bool = False
+
+
+@dataclass(frozen=True)
+class SupervisorState:
+    """State of the supervisor: one :class:`SurfaceSupervision` per surface, and the time of
+    the last step (None before the first)."""
+
+    surfaces: tuple[SurfaceSupervision, ...]
+    t_last: float | None = None
+
+
+def initial_state(config: SupervisorConfig) -> SupervisorState:
+    """Every surface monitoring, with its original bounds."""
+    return SupervisorState(
+        surfaces=tuple(
+            SurfaceSupervision(mode=Mode.MONITORING, lower_deg=lo, upper_deg=hi)
+            for lo, hi in config.travel_deg
+        )
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class SupervisorDecision:
+    """What the supervisor decided at time ``t``: for the MPC, the FD and the estimator.
+
+    Attributes:
+        t: time of the step [s].
+        reference_bounds: ``g_θ`` per surface, shape (4, 2), columns (lower, upper),
+            absolute [deg]; lower <= upper, inside the original travel.
+        modes: :class:`Mode` per surface.
+        events: events of this step, in order.
+        under_supervision: surfaces that will not be armed, healthy monitors at the next
+            step: mode other than MONITORING, or a re-arm hold-off still running. Shape (4,)
+            bool. Pass it to the next ``FaultDetector.update(..., supervised=...)`` (they
+            are not healthy comparators). An estimator may also freeze the elevator
+            disturbance of these surfaces.
+        clear_fd_window: surfaces whose FD window the caller must clear now (probe start at
+            detection; stall-load end), shape (4,) bool.
+        reset_disturbance: surfaces whose elevator disturbance estimate the caller should
+            reset now (every transition of that surface: detection, diagnosis, stall-load
+            end), shape (4,) bool; NOTES-diagnosis.md: a disturbance winding up against a
+            pinned bound made the QP infeasible.
+    """
+
+    t: float
+    reference_bounds: NDArray[np.float64]
+    modes: tuple[Mode, ...]
+    events: tuple[SupervisorEvent, ...]
+    under_supervision: NDArray[np.bool_]
+    clear_fd_window: NDArray[np.bool_]
+    reset_disturbance: NDArray[np.bool_]
+
+    def __post_init__(self) -> None:
+        arrays = ("reference_bounds", "under_supervision", "clear_fd_window", "reset_disturbance")
+        for name in arrays:
+            arr: NDArray[np.generic] = np.array(getattr(self, name))
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def lower_deg(self) -> NDArray[np.float64]:
+        """Lower bounds of ``g_θ``, shape (4,) [deg]."""
+        return self.reference_bounds[:, 0]
+
+    @property
+    def upper_deg(self) -> NDArray[np.float64]:
+        """Upper bounds of ``g_θ``, shape (4,) [deg]."""
+        return self.reference_bounds[:, 1]
+
+
+def _vector(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (N_SURFACES,):
+        raise SupervisorInputError(
+            f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise SupervisorInputError(f"{name} must be finite, got {arr}")
+    return arr
+
+
+@dataclass
+class _Step:
+    """Outputs being accumulated for one surface during one step."""
+
+    events: list[EventKind] = field(default_factory=list)
+    clear_window: bool = False
+    reset_disturbance: bool = False
+
+
+def _probe_bounds(
+    config: SupervisorConfig, i: int, delta_f: float, sign: int
+) -> tuple[float, float]:
+    """Reconfiguration for diagnosis (Section 4.2): the jammed-side bound moves γ into the
+    free side of δf (see the module docstring for the sign rule)."""
+    lo0, hi0 = config.travel_deg[i]
+    if sign > 0:  # failed to go lower: lower side jammed -> ask for δ >= δf + γ
+        return min(delta_f + config.gamma_deg, hi0), hi0
+    return lo0, max(delta_f - config.gamma_deg, lo0)  # upper side jammed -> δ <= δf - γ
+
+
+def _stall_bounds(
+    config: SupervisorConfig, i: int, delta_f: float, sign: int
+) -> tuple[float, float]:
+    """Reconfiguration for stall-load start (Section 4.5): the jammed-side bound moves α
+    beyond δf into the jammed side; the other bound stays original."""
+    lo0, hi0 = config.travel_deg[i]
+    if sign > 0:
+        return max(delta_f - config.alpha, lo0), hi0
+    return lo0, min(delta_f + config.alpha, hi0)
+
+
+def _stall_ended(config: SupervisorConfig, s: SurfaceSupervision, measured: float) -> bool:
+    """Detection of the end of stall load (Section 4.6): ``|δ^m - δf| > threshold``."""
+    assert s.delta_f_deg is not None  # invariant: STALL_LOAD is entered with δf set
+    dev = measured - s.delta_f_deg
+    thr = config.stall_end_threshold
+    if config.stall_end_two_sided:
+        return abs(dev) > thr
+    return dev < -thr if s.jam_sign > 0 else dev > thr
+
+
+def _advance_surface(
+    config: SupervisorConfig,
+    i: int,
+    s: SurfaceSupervision,
+    t: float,
+    fd: FDOutput,
+    measured: float,
+    out: _Step,
+) -> SurfaceSupervision:
+    """One step of surface ``i``'s state machine (Fig. 3). Pure apart from filling ``out``."""
+    flagged = bool(fd.flagged[i])
+    replace = dataclasses.replace
+
+    if config.mode is SupervisionMode.NO_RECONFIGURATION:
+        # Baseline: record detections on the flag's rising edge; never reconfigure.
+        if flagged and not s.flag_latched:
+            out.events.append(EventKind.DETECTED)
+            lo0, hi0 = config.travel_deg[i]
+            return replace(
+                s,
+                flag_latched=True,
+                t_detected=t,
+                delta_f_deg=min(max(measured, lo0), hi0),
+                jam_sign=int(fd.residual_sign[i]) or 1,
+            )
+        return replace(s, flag_latched=flagged)
+
+    if s.mode is Mode.MONITORING:
+        if s.holdoff_steps > 0:
+            return replace(s, holdoff_steps=s.holdoff_steps - 1, flag_latched=flagged)
+        if not flagged:
+            return replace(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False)
+        lo0, hi0 = config.travel_deg[i]
+        delta_f = min(max(measured, lo0), hi0)
+        sign = int(fd.residual_sign[i]) or 1  # 0 cannot come from FaultDetector; see module doc
+        out.events.append(EventKind.DETECTED)
+        out.clear_window = True
+        out.reset_disturbance = True
+        common = {
+            "delta_f_deg": delta_f,
+            "jam_sign": sign,
+            "t_detected": t,
+            "steps_in_mode": 0,
+            "flag_latched": True,
+        }
+        if config.mode is SupervisionMode.PASSIVE:
+            # Cannot tell stuck from stall: assume the conservative case, stuck.
+            out.events.append(EventKind.DIAGNOSED_STUCK)
+            return replace(s, mode=Mode.STUCK, lower_deg=delta_f, upper_deg=delta_f, **common)
+        lo, hi = _probe_bounds(config, i, delta_f, sign)
+        return replace(s, mode=Mode.DIAGNOSIS, lower_deg=lo, upper_deg=hi, **common)
+
+    if s.mode is Mode.DIAGNOSIS:
+        steps = s.steps_in_mode + 1
+        if steps < config.n_probe_steps:
+            return replace(s, steps_in_mode=steps, flag_latched=flagged)
+        # Diagnosis of the root cause at t_f + τ (Section 4.3).
+        assert s.delta_f_deg is not None  # invariant: DIAGNOSIS is entered with δf set
+        out.reset_disturbance = True
+        if fd.residual_rms[i] >= fd.thresholds_deg[i]:
+            out.events.append(EventKind.DIAGNOSED_STUCK)
+            return replace(
+                s,
+                mode=Mode.STUCK,
+                lower_deg=s.delta_f_deg,
+                upper_deg=s.delta_f_deg,
+                steps_in_mode=0,
+                flag_latched=flagged,
+            )
+        out.events.append(EventKind.DIAGNOSED_STALL_LOAD)
+        lo, hi = _stall_bounds(config, i, s.delta_f_deg, s.jam_sign)
+        return replace(
+            s,
+            mode=Mode.STALL_LOAD,
+            lower_deg=lo,
+            upper_deg=hi,
+            steps_in_mode=0,
+            flag_latched=flagged,
+        )
+
+    if s.mode is Mode.STALL_LOAD:
+        if not _stall_ended(config, s, measured):
+            return replace(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=flagged)
+        out.events.extend((EventKind.STALL_LOAD_ENDED, EventKind.BOUNDS_RESTORED))
+        out.clear_window = True
+        out.reset_disturbance = True
+        lo0, hi0 = config.travel_deg[i]
+        return replace(
+            s,
+            mode=Mode.MONITORING,
+            lower_deg=lo0,
+            upper_deg=hi0,
+            steps_in_mode=0,
+            holdoff_steps=config.rearm_holdoff_steps,
+            flag_latched=False,
+        )
+
+    # STUCK: terminal (Section 4.4: "the last reconfiguration for the stuck elevator").
+    return replace(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=flagged)
+
+
+def supervise(
+    config: SupervisorConfig,
+    state: SupervisorState,
+    t: float,
+    fd_output: FDOutput,
+    measured_delta_deg: ArrayLike,
+) -> tuple[SupervisorState, SupervisorDecision]:
+    """One supervisor step (Section 4, Fig. 3), pure: returns the next state and the decision.
+
+    Args:
+        config: the settings.
+        state: the state before this step (:func:`initial_state` at the start).
+        t: time of this step [s]; strictly increasing from step to step.
+        fd_output: this step's FD output.
+        measured_delta_deg: measured surface positions δ^m, shape (4,) [deg] (as the
+            controller sees them, i.e. after its delay compensation, if any).
+
+    Raises:
+        SupervisorInputError: bad shape, non-finite value, or ``t`` not increasing.
+    """
+    if not isinstance(fd_output, FDOutput):
+        raise SupervisorInputError(f"fd_output must be an FDOutput, got {type(fd_output).__name__}")
+    t = float(t)
+    if not math.isfinite(t):
+        raise SupervisorInputError(f"t must be finite, got {t}")
+    if state.t_last is not None and not t > state.t_last:
+        raise SupervisorInputError(f"t must increase: got {t} after {state.t_last}")
+    measured = _vector("measured_delta_deg", measured_delta_deg)
+    if len(state.surfaces) != N_SURFACES:
+        raise SupervisorInputError(f"state must have 4 surfaces, got {len(state.surfaces)}")
+
+    surfaces: list[SurfaceSupervision] = []
+    events: list[SupervisorEvent] = []
+    clear = np.zeros(N_SURFACES, dtype=bool)
+    reset = np.zeros(N_SURFACES, dtype=bool)
+    for i, s in enumerate(state.surfaces):
+        out = _Step()
+        new = _advance_surface(config, i, s, t, fd_output, float(measured[i]), out)
+        # Invariant (every mode): travel_lo <= lower <= upper <= travel_hi.
+        lo0, hi0 = config.travel_deg[i]
+        assert lo0 <= new.lower_deg <= new.upper_deg <= hi0, (i, new)
+        surfaces.append(new)
+        events.extend(SupervisorEvent(t=t, surface=SURFACES[i], kind=k) for k in out.events)
+        clear[i] = out.clear_window
+        reset[i] = out.reset_disturbance
+
+    next_state = SupervisorState(surfaces=tuple(surfaces), t_last=t)
+    decision = SupervisorDecision(
+        t=t,
+        reference_bounds=np.array([[s.lower_deg, s.upper_deg] for s in surfaces]),
+        modes=tuple(s.mode for s in surfaces),
+        events=tuple(events),
+        under_supervision=np.array(
+            [s.mode is not Mode.MONITORING or s.holdoff_steps > 0 for s in surfaces]
+        ),
+        clear_fd_window=clear,
+        reset_disturbance=reset,
+    )
+    return next_state, decision
+
+
+class Supervisor:
+    """Holds a :class:`SupervisorState` for the closed loop; :func:`supervise` does the work.
+
+    Args:
+        config: the settings.
+        fd_config: if given, checked against ``config`` with :func:`check_timing`.
+    """
+
+    def __init__(
+        self,
+        config: SupervisorConfig | None = None,
+        *,
+        fd_config: FaultDetectionConfig | None = None,
+    ) -> None:
+        self.config = SupervisorConfig() if config is None else config
+        if fd_config is not None:
+            check_timing(fd_config, self.config)
+        self._state = initial_state(self.config)
+
+    @property
+    def state(self) -> SupervisorState:
+        """The current state (immutable; safe to keep as a snapshot)."""
+        return self._state
+
+    @property
+    def reference_bounds(self) -> NDArray[np.float64]:
+        """``g_θ`` in force, shape (4, 2) [deg] (the original bounds before the first step)."""
+        return np.array([[s.lower_deg, s.upper_deg] for s in self._state.surfaces])
+
+    @property
+    def modes(self) -> tuple[Mode, ...]:
+        """Mode per surface."""
+        return tuple(s.mode for s in self._state.surfaces)
+
+    def reset(self) -> None:
+        """Back to :func:`initial_state`."""
+        self._state = initial_state(self.config)
+
+    def step(
+        self, t: float, fd_output: FDOutput, measured_delta_deg: ArrayLike
+    ) -> SupervisorDecision:
+        """Advance one step; see :func:`supervise`."""
+        self._state, decision = supervise(
+            self.config, self._state, t, fd_output, measured_delta_deg
+        )
+        return decision

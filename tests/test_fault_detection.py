@@ -1,0 +1,309 @@
+"""Fault detection (paper, Section 3.3, eqs. (4)-(5)): RMS window, flags, calibration."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ftmpc.config import from_mapping, to_mapping
+from ftmpc.errors import ConfigError
+from ftmpc.fault_detection import (
+    OTHER_PAIR,
+    PLACEHOLDER_THRESHOLDS_DEG,
+    FaultDetectionConfig,
+    FaultDetector,
+    FDInputError,
+    FlagReason,
+    calibrate_thresholds,
+    sliding_rms,
+)
+
+LI, RI, LO, RO = range(4)
+
+
+def numpy_rms(trace: np.ndarray, k: int, n: int) -> np.ndarray:
+    """Eq. (4) at sample k, zero-padding before the first sample."""
+    padded = np.vstack([np.zeros((n, trace.shape[1])), trace])
+    return np.sqrt(np.sum(padded[k + 1 : k + n + 1] ** 2, axis=0) / n)
+
+
+def detector(**kwargs: object) -> FaultDetector:
+    return FaultDetector(FaultDetectionConfig(**kwargs))  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------- RMS window, eq. (4)
+
+
+@pytest.mark.parametrize("n_eval", [1, 3, 10, 17])
+def test_rms_window_matches_numpy_on_random_data(n_eval: int) -> None:
+    rng = np.random.default_rng(1234 + n_eval)
+    trace = rng.normal(scale=rng.uniform(0.01, 2.0, size=4), size=(120, 4))
+    fd = detector(n_eval=n_eval)
+    for k in range(trace.shape[0]):
+        out = fd.update(trace[k])
+        np.testing.assert_allclose(out.residual_rms, numpy_rms(trace, k, n_eval), rtol=1e-12)
+        np.testing.assert_allclose(fd.residual_rms(), out.residual_rms, rtol=0, atol=0)
+    np.testing.assert_allclose(
+        sliding_rms(trace, n_eval),
+        np.array([numpy_rms(trace, k, n_eval) for k in range(trace.shape[0])]),
+        rtol=1e-10,
+        atol=1e-14,
+    )
+
+
+def test_residual_rms_has_no_side_effect() -> None:
+    fd = detector(n_eval=4)
+    fd.update([1.0, -2.0, 0.5, 0.0])
+    before = fd.state.copy()
+    for _ in range(3):
+        fd.residual_rms()
+    np.testing.assert_array_equal(fd.state.window, before.window)
+    assert fd.state.next_row == before.next_row and fd.state.n_updates == before.n_updates
+
+
+def test_full_window_of_constant_residual_gives_its_magnitude() -> None:
+    fd = detector(n_eval=5)
+    for _ in range(5):
+        out = fd.update([0.3, -0.3, 0.0, 1.0])
+    np.testing.assert_allclose(out.residual_rms, [0.3, 0.3, 0.0, 1.0], rtol=1e-12)
+
+
+def test_sliding_rms_rejects_bad_shape() -> None:
+    with pytest.raises(FDInputError):
+        sliding_rms(np.zeros((10, 3)), 5)
+    with pytest.raises(ConfigError):
+        sliding_rms(np.zeros((10, 4)), 0)
+
+
+# ---------------------------------------------------------------- threshold test (5)
+
+
+def test_threshold_flag_is_strict() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(0.4, 0.4, 0.65, 0.65), redundancy_check=False)
+    out = fd.update([0.4, 0.41, 0.65, 0.66])  # n_eval 1: J = |e|
+    assert out.flagged.tolist() == [False, True, False, True]
+    assert out.reasons == (None, FlagReason.THRESHOLD, None, FlagReason.THRESHOLD)
+    np.testing.assert_array_equal(out.thresholds_deg, [0.4, 0.4, 0.65, 0.65])
+
+
+def test_threshold_wins_when_both_tests_fire() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(0.1,) * 4)
+    out = fd.update([1.0, 0.0, 0.01, 0.01])
+    assert out.reasons[LI] == FlagReason.THRESHOLD == "threshold"
+
+
+# ---------------------------------------------------------------- redundancy check
+
+
+def test_other_pair_table() -> None:
+    assert OTHER_PAIR == ((LO, RO), (LO, RO), (LI, RI), (LI, RI))
+
+
+def test_redundancy_flags_an_inner_surface_against_healthy_outer() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05)
+    out = fd.update([0.4, 0.05, 0.1, 0.09])  # 0.4 >= 4 * 0.1; below threshold 1.0
+    assert out.flagged.tolist() == [True, False, False, False]
+    assert out.reasons == (FlagReason.REDUNDANCY, None, None, None)
+
+
+def test_redundancy_ratio_boundary_is_inclusive() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05)
+    assert fd.update([0.4, 0.0, 0.1, 0.1]).flagged[LI]  # exactly 4x
+    assert not fd.update([0.399, 0.0, 0.1, 0.1]).flagged[LI]
+    # Must hold against *every* healthy comparator of the other pair.
+    assert not fd.update([0.4, 0.0, 0.05, 0.11]).flagged[LI]
+
+
+def test_symmetric_pair_does_not_mask_itself() -> None:
+    """Both inner surfaces jammed together (Remark 9) are both flagged: the partner is no
+    comparator."""
+    fd = detector(n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05)
+    out = fd.update([0.5, 0.5, 0.1, 0.1])
+    assert out.flagged.tolist() == [True, True, False, False]
+
+
+def test_outer_surface_compared_with_inner() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05)
+    out = fd.update([0.02, 0.01, 0.02, 0.5])
+    assert out.flagged.tolist() == [False, False, False, True]
+    assert out.reasons[RO] == FlagReason.REDUNDANCY
+
+
+def test_supervised_surfaces_are_not_comparators() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05)
+    e = [0.4, 0.0, 0.5, 0.01]  # lo is large: li not redundant-flagged ...
+    assert not fd.update(e).flagged[LI]
+    # ... unless lo is under supervision (then only ro compares).
+    out = fd.update(e, supervised=np.array([False, False, True, False]))
+    assert out.flagged[LI]
+
+
+def test_no_healthy_comparator_disables_redundancy() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05)
+    out = fd.update([0.5, 0.0, 0.0, 0.0], supervised=np.array([False, False, True, True]))
+    assert not out.flagged[LI]
+
+
+def test_floor_prevents_tiny_residual_triggers() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05)
+    out = fd.update([1e-3, 0.0, 0.0, 0.0])  # infinitely larger than the outer's 0, but tiny
+    assert not out.flagged.any()
+    out = fd.update([0.05, 0.0, 0.0, 0.0])  # at the floor
+    assert out.flagged[LI] and out.reasons[LI] == FlagReason.REDUNDANCY
+
+
+def test_redundancy_can_be_switched_off() -> None:
+    fd = detector(n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_check=False)
+    assert not fd.update([0.9, 0.0, 0.0, 0.0]).flagged.any()
+
+
+# ---------------------------------------------------------------- sign, clearing, inputs
+
+
+def test_sign_of_this_step_with_zero_fallback() -> None:
+    fd = detector(n_eval=3)
+    fd.update([0.2, -0.2, 0.0, 0.0])
+    out = fd.update([-0.1, 0.0, 0.0, 0.3])
+    assert out.residual_sign.tolist() == [-1, -1, 0, 1]  # ri: falls back to newest nonzero
+    np.testing.assert_array_equal(out.residual_deg, [-0.1, 0.0, 0.0, 0.3])
+
+
+def test_sign_from_window_mean_option() -> None:
+    fd = detector(n_eval=3, sign_from_window_mean=True)
+    fd.update([0.5, -0.5, 0.0, 0.0])
+    out = fd.update([-0.1, 0.1, 0.0, 0.0])
+    assert out.residual_sign.tolist()[:2] == [1, -1]
+
+
+def test_clear_one_surface_window() -> None:
+    fd = detector(n_eval=4)
+    for _ in range(4):
+        fd.update([1.0, 2.0, 3.0, 4.0])
+    fd.clear("ri")
+    fd.clear(LO)
+    np.testing.assert_allclose(fd.residual_rms(), [1.0, 0.0, 0.0, 4.0])
+    out = fd.update([1.0, 2.0, 3.0, 4.0])  # one sample of four in the cleared windows
+    np.testing.assert_allclose(out.residual_rms, [1.0, 1.0, 1.5, 4.0])
+    fd.reset()
+    np.testing.assert_array_equal(fd.residual_rms(), np.zeros(4))
+    with pytest.raises(ValueError):
+        fd.clear("xx")
+    with pytest.raises(FDInputError):
+        fd.clear(4)
+
+
+def test_update_rejects_bad_inputs() -> None:
+    fd = detector()
+    with pytest.raises(FDInputError):
+        fd.update([0.0, 0.0, 0.0])
+    with pytest.raises(FDInputError):
+        fd.update([0.0, np.nan, 0.0, 0.0])
+    with pytest.raises(FDInputError):
+        fd.update([0.0] * 4, supervised=[1.0, 0.0, 0.0, 0.0])
+    assert fd.state.n_updates == 0  # a rejected input leaves the state untouched
+
+
+def test_output_arrays_are_read_only() -> None:
+    out = detector().update([0.1, 0.0, 0.0, 0.0])
+    with pytest.raises(ValueError):
+        out.residual_rms[0] = 1.0
+
+
+# ---------------------------------------------------------------- calibration
+
+
+def test_calibrate_thresholds_peak_times_margin() -> None:
+    rng = np.random.default_rng(7)
+    traces = [np.abs(rng.normal(size=(50, 4))) * [0.1, 0.12, 0.2, 0.18] for _ in range(3)]
+    peak = np.max([t.max(axis=0) for t in traces], axis=0)
+    th = calibrate_thresholds(traces, 3.0, min_threshold_deg=1e-6)
+    assert isinstance(th, tuple) and len(th) == 4
+    np.testing.assert_allclose(th, 3.0 * peak)
+    pooled = calibrate_thresholds(traces, 3.0, min_threshold_deg=1e-6, pool_pairs=True)
+    np.testing.assert_allclose(pooled[:2], 3.0 * max(peak[0], peak[1]))
+    np.testing.assert_allclose(pooled[2:], 3.0 * max(peak[2], peak[3]))
+    # The result is a valid config value.
+    assert FaultDetectionConfig(thresholds_deg=th).thresholds_deg == th
+
+
+def test_calibrate_thresholds_floor() -> None:
+    th = calibrate_thresholds([np.zeros((10, 4))], 1.0)  # identical models: J == 0
+    assert th == (0.02, 0.02, 0.02, 0.02)
+    th = calibrate_thresholds([np.full((10, 4), 0.5)], 1.0, min_threshold_deg=0.6)
+    assert th == (0.6,) * 4
+
+
+@pytest.mark.parametrize(
+    ("traces", "margin", "floor"),
+    [
+        ([], 2.0, 0.02),
+        ([np.zeros((10, 3))], 2.0, 0.02),
+        ([np.zeros((0, 4))], 2.0, 0.02),
+        ([np.full((3, 4), np.nan)], 2.0, 0.02),
+        ([-np.ones((3, 4))], 2.0, 0.02),
+        ([np.zeros((3, 4))], 0.5, 0.02),
+        ([np.zeros((3, 4))], float("inf"), 0.02),
+        ([np.zeros((3, 4))], 2.0, 0.0),
+    ],
+)
+def test_calibrate_thresholds_rejects_bad_input(
+    traces: list[np.ndarray], margin: float, floor: float
+) -> None:
+    with pytest.raises(ConfigError):
+        calibrate_thresholds(traces, margin, min_threshold_deg=floor)
+
+
+# ---------------------------------------------------------------- configuration
+
+
+def test_defaults() -> None:
+    cfg = FaultDetectionConfig()
+    assert cfg.n_eval == 10 and cfg.window_s == pytest.approx(0.4)
+    assert cfg.thresholds_deg == PLACEHOLDER_THRESHOLDS_DEG
+    assert cfg.redundancy_ratio == 4.0
+
+
+def test_from_mapping_round_trip_and_lists() -> None:
+    cfg = from_mapping(
+        FaultDetectionConfig, {"n_eval": 8, "thresholds_deg": [0.4, 0.4, 0.65, 0.65]}
+    )
+    assert cfg.thresholds_deg == (0.4, 0.4, 0.65, 0.65)
+    assert from_mapping(FaultDetectionConfig, to_mapping(cfg)) == cfg
+    hash(cfg)  # frozen and hashable after list -> tuple normalisation
+
+
+def test_from_mapping_rejects_unknown_key() -> None:
+    with pytest.raises(ConfigError, match="n_evel"):
+        from_mapping(FaultDetectionConfig, {"n_evel": 10})
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("n_eval", 0),
+        ("n_eval", 2.5),
+        ("n_eval", True),
+        ("thresholds_deg", (0.1, 0.1, 0.1)),
+        ("thresholds_deg", (0.1, 0.1, 0.1, 0.0)),
+        ("thresholds_deg", (0.1, 0.1, 0.1, float("nan"))),
+        ("thresholds_deg", "0.1"),
+        ("redundancy_ratio", 1.0),
+        ("redundancy_ratio", float("inf")),
+        ("redundancy_floor_deg", 0.0),
+        ("redundancy_floor_deg", -1.0),
+        ("redundancy_check", 1),
+        ("sign_from_window_mean", "yes"),
+    ],
+)
+def test_bad_values_name_the_field(field: str, value: object) -> None:
+    with pytest.raises(ConfigError, match=field):
+        FaultDetectionConfig(**{field: value})  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=field):
+        from_mapping(FaultDetectionConfig, {field: value})
+
+
+def test_config_is_frozen() -> None:
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        FaultDetectionConfig().n_eval = 3  # type: ignore[misc]
