@@ -81,7 +81,148 @@ def _add_trim(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_trim)
 
 
-_REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [_add_trim]
+# --- run ---------------------------------------------------------------------------------
+DEFAULT_SCENARIO = "stall-load"
+"""The README's main job: the paper's stall-load scenario on the JSBSim plant."""
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run one scenario; write series, events and figures; print the outcome."""
+    from pathlib import Path
+
+    from ftmpc.closed_loop import run_scenario
+    from ftmpc.metrics import summary
+    from ftmpc.plots import save_figures
+    from ftmpc.scenarios import get_scenario
+
+    scenario = get_scenario(args.scenario)
+    model = _linear_model(scenario)
+    result = run_scenario(scenario, plant=args.plant, baseline=args.baseline, model=model)
+    fault_free = None
+    if scenario.faults.faults and args.out and not args.no_reference_run:
+        fault_free = run_scenario(get_scenario("fault-free"), plant=args.plant, model=model)
+    out = summary(result)
+    if args.out:
+        d = Path(args.out)
+        result.save(d)
+        if fault_free is not None:
+            fault_free.save(d / "fault-free")
+        figures = save_figures(result, d, fault_free)
+        (d / "summary.json").write_text(json.dumps(out, indent=1, default=_json_default) + "\n")
+        out["files"] = [str(p) for p in (d / "series.parquet", d / "events.json", *figures)]
+    if args.json:
+        _emit(out)
+        return 0
+    _print_summary(out)
+    return 0
+
+
+def _linear_model(scenario: Any) -> Any:
+    from trim import linearize
+
+    return linearize(scenario.flight_point)
+
+
+def _print_summary(out: dict[str, Any]) -> None:
+    print(f"scenario {out['scenario']} on the {out['plant']} plant, baseline {out['baseline']}")
+    lo, hi = out["nz_limits_g"]
+    print(f"  nz limits [{lo:.3f}, {hi:.3f}] g: largest violation {out['nz_violation_max_g']:.4f} g, "
+          f"{out['nz_time_outside_s']:.2f} s beyond +/-0.01 g")
+    print(f"  tracking RMSE (vs limit-clipped reference) {out['tracking_rmse_g']:.4f} g")
+    print(f"  eps_nl max {out['eps_nl_max']:.3f}, mean {out['eps_nl_mean']:.3f}")
+    print(f"  CAS {out['cas_kt_range'][0]:.1f}-{out['cas_kt_range'][1]:.1f} kt, altitude "
+          f"{out['altitude_ft_range'][0]:.0f}-{out['altitude_ft_range'][1]:.0f} ft, "
+          f"theta max {out['theta_deg_max']:.1f} deg")
+    sol = out["solver"]
+    print(f"  MPC step p50 {sol['p50_ms']:.2f} ms, p99 {sol['p99_ms']:.2f} ms, "
+          f"OSQP iterations p50 {sol['iterations_p50']:.0f}, fallbacks {sol['fallbacks']}; "
+          f"real-time factor {out['real_time_factor']:.0f}")
+    print("  events:")
+    for e in out["events"]:
+        print(f"    {e['t']:7.2f} s  {e['surface'] or '-':3s} {e['kind']} {e['detail']}")
+    for f in out.get("files", []):
+        print(f"  wrote {f}")
+
+
+def _add_run(sub: argparse._SubParsersAction) -> None:
+    from ftmpc.controller import BASELINES
+    from ftmpc.scenarios import SCENARIOS
+
+    p = sub.add_parser("run", help="run one closed-loop scenario", allow_abbrev=False)
+    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, choices=list(SCENARIOS),
+                   help=f"default {DEFAULT_SCENARIO} (the paper's scenario)")
+    p.add_argument("--plant", choices=["jsbsim", "linear"], default="jsbsim")
+    p.add_argument("--baseline", choices=list(BASELINES), default="none",
+                   help="none = the active FD-MPC scheme")
+    p.add_argument("--out", metavar="DIR", help="write series, events and figures here")
+    p.add_argument("--no-reference-run", action="store_true",
+                   help="skip the fault-free run drawn for comparison in the figures")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.set_defaults(func=cmd_run)
+
+
+# --- calibrate --------------------------------------------------------------------------
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Set FD thresholds from fault-free dynamic manoeuvres (Section 3.3)."""
+    from ftmpc.calibration import calibrate, calibration_manoeuvres, shipped_calibration_path
+
+    cal = calibrate(calibration_manoeuvres(args.turbulence), margin=args.margin, plant=args.plant)
+    path = shipped_calibration_path() if args.install else args.out
+    if path:
+        cal.save(path)
+    if args.json:
+        _emit({**cal.as_dict(), "written": str(path) if path else None})
+        return 0
+    print(f"thresholds [deg RMS] (peak fault-free J x {cal.margin:g}, {cal.plant} plant):")
+    from aircraft.parameters import SURFACES
+
+    print("  " + "  ".join(f"{s} {v:.4f}" for s, v in zip(SURFACES, cal.thresholds_deg, strict=True)))
+    for name, peaks in cal.peaks_deg.items():
+        print(f"  peak J in {name:22s}: " + " ".join(f"{v:.4f}" for v in peaks))
+    if path:
+        print(f"wrote {path}")
+    return 0
+
+
+def _add_calibrate(sub: argparse._SubParsersAction) -> None:
+    from ftmpc.calibration import DEFAULT_MARGIN
+
+    p = sub.add_parser("calibrate", help="calibrate FD thresholds on fault-free manoeuvres",
+                       allow_abbrev=False)
+    p.add_argument("--margin", type=float, default=DEFAULT_MARGIN)
+    p.add_argument("--plant", choices=["jsbsim", "linear"], default="jsbsim")
+    p.add_argument("--turbulence", choices=["none", "light", "moderate", "severe"], default="none")
+    p.add_argument("--out", metavar="FILE", help="write the calibration (JSON) here")
+    p.add_argument("--install", action="store_true",
+                   help="overwrite the shipped defaults (ftmpc/data/thresholds.json)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_calibrate)
+
+
+# --- bench ------------------------------------------------------------------------------
+def cmd_bench(args: argparse.Namespace) -> int:
+    """MPC and closed-loop speed, with the exact-solver and cvxpy cross-checks."""
+    from ftmpc.bench import format_report, run_benchmark
+
+    b = run_benchmark(exact=not args.no_exact, cvxpy=not args.no_cvxpy)
+    if args.json:
+        _emit(b)
+    else:
+        print(format_report(b))
+    return 0
+
+
+def _add_bench(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmark the MPC step and the closed loop", allow_abbrev=False)
+    p.add_argument("--no-exact", action="store_true", help="skip the Clarabel re-solve")
+    p.add_argument("--no-cvxpy", action="store_true", help="skip the cvxpy comparison")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench)
+
+
+_REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
+    _add_trim, _add_run, _add_calibrate, _add_bench,
+]
 
 
 def build_parser() -> argparse.ArgumentParser:

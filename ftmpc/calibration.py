@@ -1,0 +1,116 @@
+"""FD threshold calibration (paper, Section 3.3): peak fault-free J times a margin.
+
+"Each threshold J_i^th can be selected as the peak value of J_i(t) in a large set of
+fault-free scenarios ... we determine the thresholds by using dynamic fault-free
+manoeuvres". :func:`calibrate` runs a set of fault-free manoeuvres closed loop (the FD
+running, the supervisor in ``no-reconfiguration`` mode so that no detection changes the
+flight), takes the peak of each surface's J, and multiplies by ``margin``.
+:func:`ftmpc.fault_detection.calibrate_thresholds` does the arithmetic (one residual
+definition throughout: :mod:`ftmpc.estimation`).
+
+The shipped defaults live in ``ftmpc/data/thresholds.json`` (written by
+``ftmpc calibrate``); :func:`shipped_thresholds` reads them.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from aircraft.parameters import SURFACES
+from ftmpc.errors import ConfigError
+from ftmpc.fault_detection import calibrate_thresholds
+from ftmpc.scenarios import Doublet, Reference, Scenario
+
+DEFAULT_MARGIN = 2.0
+"""Margin on the peak fault-free J (our choice; NOTES-diagnosis found 1.5-2x too tight
+when the manoeuvres were milder than the faulted runs; the redundancy check carries the
+detection of isolated faults)."""
+
+
+def calibration_manoeuvres(turbulence: str = "none", seed: int = 0) -> list[Scenario]:
+    """Fault-free dynamic manoeuvres: the paper's doublets and faster, larger ones.
+
+    Doublets of 0.1-0.4 g with half periods of 2-10 s, all up first (down-first doublets
+    overspeed the aircraft with fixed thrust, NOTES-jsbsim.md), 30 s each except the
+    paper's 60-s run.
+    """
+    out = [Scenario("calib-paper", turbulence=turbulence, seed=seed)]
+    for amp, half in ((0.15, 2.0), (0.3, 2.0), (0.3, 5.0), (0.4, 5.0), (0.2, 1.0)):
+        ref = Reference((Doublet(0.04, half, amp), Doublet(0.04 + 2 * half + 5.0, half, amp / 2)))
+        out.append(Scenario(f"calib-{amp:g}g-{half:g}s", duration_s=30.0, reference=ref,
+                            turbulence=turbulence, seed=seed))
+    return out
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Result of a calibration: thresholds and the peaks they came from."""
+
+    thresholds_deg: tuple[float, float, float, float]
+    margin: float
+    peaks_deg: dict[str, list[float]]
+    """Scenario name -> peak J per surface [deg RMS]."""
+    plant: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"thresholds_deg": list(self.thresholds_deg), "margin": self.margin,
+                "peaks_deg": self.peaks_deg, "plant": self.plant, "surfaces": list(SURFACES)}
+
+    def save(self, path: str | Path) -> Path:
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(self.as_dict(), indent=1) + "\n")
+        return p
+
+
+def calibrate(
+    scenarios: Sequence[Scenario] | None = None,
+    *,
+    margin: float = DEFAULT_MARGIN,
+    plant: str = "jsbsim",
+) -> Calibration:
+    """Run fault-free ``scenarios`` and set thresholds from their peak J (see module doc)."""
+    from ftmpc.closed_loop import run_scenario
+
+    scenarios = list(scenarios) if scenarios is not None else calibration_manoeuvres()
+    for s in scenarios:
+        if s.faults.faults:
+            raise ConfigError(f"calibration scenario {s.name!r} has faults; use fault-free runs")
+    traces, peaks = [], {}
+    for s in scenarios:
+        r = run_scenario(s, plant=plant, baseline="no-reconfiguration")
+        J = r.series[[f"J_{x}" for x in SURFACES]].to_numpy()
+        traces.append(J)
+        peaks[s.name] = [float(v) for v in J.max(axis=0)]
+    th = calibrate_thresholds(traces, margin)
+    return Calibration(tuple(float(v) for v in th), margin, peaks, plant)  # type: ignore[arg-type]
+
+
+_DATA = "data/thresholds.json"
+
+
+def shipped_thresholds() -> tuple[float, float, float, float]:
+    """The calibrated default thresholds shipped with the package [deg RMS]."""
+    text = resources.files("ftmpc").joinpath(_DATA).read_text()
+    values = json.loads(text)["thresholds_deg"]
+    if len(values) != len(SURFACES):
+        raise ConfigError(f"ftmpc/{_DATA}: expected {len(SURFACES)} thresholds, got {values}")
+    return tuple(float(v) for v in values)  # type: ignore[return-value]
+
+
+def shipped_calibration_path() -> Path:
+    """Where ``ftmpc calibrate --install`` writes (inside the source tree)."""
+    return Path(__file__).resolve().parent / _DATA
+
+
+def with_thresholds(fd_config: Any, thresholds: Sequence[float]) -> Any:
+    """``fd_config`` with ``thresholds_deg`` replaced."""
+    return replace(fd_config, thresholds_deg=tuple(float(v) for v in thresholds))
+
+
+__all__ = ["Calibration", "calibrate", "calibration_manoeuvres", "shipped_thresholds"]

@@ -1,0 +1,175 @@
+"""The closed loop: the one place where a plant and the controller meet (Fig. 2).
+
+Per controller period ``k`` (Ts = 0.04 s): the controller receives the (delayed)
+measurement available at ``t_k`` and the pilot reference ν(t_k), returns the four surface
+commands, which the plant holds for the next four 0.01-s frames. Logging is the loop's
+job: every step's true state, measurement, command and controller telemetry go into the
+result's time series; plant faults, supervisor transitions and solver fallbacks go into
+its events.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+import pandas as pd
+
+from aircraft.jsbsim_plant import JSBSimPlant
+from aircraft.linear_plant import LinearPlant
+from aircraft.parameters import CONTROL_PERIOD_S, FRAMES_PER_STEP, SURFACES
+from aircraft.plant import Plant
+from aircraft.signals import Measurement
+from ftmpc.controller import ControllerConfig, FaultTolerantController
+from ftmpc.errors import ConfigError
+from ftmpc.results import Event, RunResult
+from ftmpc.scenarios import Scenario, get_scenario
+from trim import LinearModel, linearize
+
+PLANTS = ("jsbsim", "linear")
+
+
+class ControllerStep(Protocol):
+    """What a controller returns each period."""
+
+    command_deg: np.ndarray
+    telemetry: dict[str, Any]
+    events: list[Event]
+
+
+class Controller(Protocol):
+    """A controller: measurement and reference in, commands and telemetry out."""
+
+    def step(self, measurement: Measurement, nu_g: float) -> ControllerStep: ...
+
+
+def make_plant(kind: str, scenario: Scenario, model: LinearModel | None = None) -> Plant:
+    """A fresh plant of ``kind`` for ``scenario`` (the linear one needs ``model``)."""
+    config = scenario.plant_config()
+    if kind == "jsbsim":
+        return JSBSimPlant(config)
+    if kind == "linear":
+        model = model or linearize(scenario.flight_point)
+        return LinearPlant(config, model.continuous, model.operating_point)
+    raise ConfigError(f"unknown plant {kind!r}; expected one of {', '.join(PLANTS)}")
+
+
+def simulate(
+    *,
+    scenario: Scenario,
+    plant: Plant,
+    controller: Controller,
+    meta: dict[str, Any] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> RunResult:
+    """Run ``controller`` on ``plant`` for the scenario's duration and record everything."""
+    n_steps = round(scenario.duration_s / CONTROL_PERIOD_S)
+    nz_trim = plant.operating_point.nz_g
+    rows: list[dict[str, Any]] = []
+    events: list[Event] = []
+    out = plant.output()
+    wall0 = time.perf_counter()
+    for k in range(n_steps):
+        t = out.truth.t
+        nu = scenario.reference.nz(t, nz_trim)
+        tic = time.perf_counter()
+        step = controller.step(out.measurement, nu)
+        step_ms = 1e3 * (time.perf_counter() - tic)
+        events.extend(step.events)
+        row = _row(t, nu, out, step.command_deg, step_ms)
+        row.update(step.telemetry)
+        rows.append(row)
+        if k == n_steps - 1:
+            break
+        out = plant.step(step.command_deg)
+        if progress is not None:
+            progress(k + 1, n_steps)
+    wall = time.perf_counter() - wall0
+    for fe in plant.fault_events:
+        events.append(Event(fe.t, fe.surface, f"fault_{fe.kind}",
+                            f"delta_f_deg={fe.delta_f_deg:.4f}" + (f" side={fe.side}" if fe.side else "")))
+    events.sort(key=lambda e: (e.t, e.surface, e.kind))
+    series = pd.DataFrame(rows).set_index("t")
+    info = {
+        "scenario": scenario.name, "plant": plant.kind, "ts": CONTROL_PERIOD_S,
+        "frames_per_step": FRAMES_PER_STEP, "duration_s": scenario.duration_s,
+        "nz_limits_g": list(scenario.nz_limits_g), "nz_trim_g": nz_trim,
+        "operating_point": plant.operating_point.as_dict(), "turbulence": scenario.turbulence,
+        "seed": scenario.seed, "wall_time_s": wall,
+        "real_time_factor": scenario.duration_s / wall if wall > 0 else math.inf,
+        "faults": [
+            {"surface": f.surface, "kind": f.kind.value, "t_start_s": f.t_start_s,
+             "t_end_s": f.t_end_s, "side": f.side}
+            for f in scenario.faults.faults
+        ],
+        "sensor_delays_frames": dict(scenario.sensors.delays_frames),
+        **(meta or {}),
+    }
+    return RunResult(series, events, info)
+
+
+def _row(t: float, nu: float, out: Any, command: np.ndarray, step_ms: float) -> dict[str, Any]:
+    tr, m = out.truth, out.measurement
+    row: dict[str, Any] = {
+        "t": round(t, 6), "nz_ref": nu, "nz_true": tr.nz, "nz_meas": m.nz,
+        "cas_kt": tr.cas_kt, "h_ft": tr.h, "alpha_deg": math.degrees(tr.alpha),
+        "theta_deg": math.degrees(tr.theta), "q_dps": math.degrees(tr.q),
+        "phi_deg": math.degrees(tr.phi), "vt_fps": tr.V, "step_ms": step_ms,
+    }
+    for i, s in enumerate(SURFACES):
+        row[f"cmd_{s}"] = float(command[i])
+        row[f"pos_{s}"] = float(tr.delta[i])
+        row[f"pos_meas_{s}"] = float(m.delta[i])
+        row[f"travel_lower_{s}"] = float(tr.lower_deg[i])
+        row[f"travel_upper_{s}"] = float(tr.upper_deg[i])
+    return row
+
+
+def controller_config_for(scenario: Scenario, config: ControllerConfig | None = None,
+                          baseline: str | None = None) -> ControllerConfig:
+    """``config`` with the scenario's nz limits and (known) sensor delays filled in."""
+    cfg = config or ControllerConfig()
+    lo, hi = scenario.nz_limits_g
+    return dataclasses.replace(
+        cfg,
+        mpc=dataclasses.replace(cfg.mpc, nz_min_g=lo, nz_max_g=hi),
+        estimator=dataclasses.replace(cfg.estimator,
+                                      delays_frames=dict(scenario.sensors.delays_frames)),
+        baseline=cfg.baseline if baseline is None else baseline,
+    )
+
+
+def run_scenario(
+    scenario: Scenario | str,
+    *,
+    plant: str = "jsbsim",
+    config: ControllerConfig | None = None,
+    baseline: str | None = None,
+    model: LinearModel | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> RunResult:
+    """Run one scenario closed loop on the JSBSim or the linear plant.
+
+    The controller's prediction model is the linearization at the scenario's flight point
+    (``model``, computed if not given), on either plant.
+    """
+    if isinstance(scenario, str):
+        scenario = get_scenario(scenario)
+    if plant not in PLANTS:
+        raise ConfigError(f"unknown plant {plant!r}; expected one of {', '.join(PLANTS)}")
+    model = model or linearize(scenario.flight_point)
+    cfg = controller_config_for(scenario, config, baseline)
+    the_plant = make_plant(plant, scenario, model)
+    controller = FaultTolerantController(model, cfg)
+    meta = {
+        "baseline": cfg.baseline,
+        "thresholds_deg": list(cfg.fault_detection.thresholds_deg),
+        "gamma_deg": cfg.supervisor.gamma_deg,
+        "tightening": cfg.mpc.tightening,
+    }
+    return simulate(scenario=scenario, plant=the_plant, controller=controller, meta=meta,
+                    progress=progress)

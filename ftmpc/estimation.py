@@ -1,0 +1,654 @@
+"""State estimation for the MPC: elevator observers, disturbance observer, eps_nl, delays.
+
+Paper Sections 3.1, 3.2, eq. (3), and the sensor-delay compensation of Section 2.1. Every
+object here is a controller component: it never touches the plant, it maps
+(state, measurement, last command) to (next state, output), and its state is an explicit,
+inspectable frozen dataclass (:class:`EstimatorState`). :class:`StateEstimator` holds the
+state for the closed loop (:meth:`StateEstimator.update`); :meth:`StateEstimator.step` is
+the same map without side effects.
+
+Everything works in **deviations from trim** (:class:`ftmpc.prediction.TrimValues`):
+aircraft states (rad/s, ft/s, rad, rad, ft), surface positions and commands [deg],
+``nz`` [g]. Commands passed in and positions reported out are absolute [deg].
+
+Timing convention (the one of :class:`aircraft.plant.Plant`): at control step ``k`` (time
+``t = 4 k`` frames of 0.01 s) the measurement of channel ``c`` is the sensor reading of
+frame ``t - D_c`` (``D_c`` = its delay in frames); the command computed at ``t`` is held
+over frames ``[t, t + 4)``. ``update(measurement, last_command_deg)`` receives the command
+that was held over the *previous* period ``[t - 4, t)``; it keeps a frame-level history of
+the commands so that any delay in whole frames is handled exactly.
+
+Elevator-state observer (Section 3.1)
+-------------------------------------
+One Luenberger observer per surface on the nominal third-order model (eq. (2)) at the
+controller period, in filter ("current") form::
+
+    x⁻ = Φ x⁺_prev + Γ u                  (over the 4 frames before the measurement time)
+    r  = δ_m - pos(x⁻)                    (the FD residual, see below)
+    x⁺ = x⁻ + L r
+
+``L`` by pole placement so that ``eig((I - L C) Φ) = exp(f · p_j · Ts)``, ``p_j`` the
+continuous poles of the actuator model and ``f = observer_pole_factor`` (default 1.5): the
+observer is faster than the actuator but not deadbeat (NOTES-diagnosis.md: slower poles
+needed odd gains and made the loop bang-bang; a deadbeat gain makes the corrected
+residual identically zero).
+
+Saturation rule (Section 3.1): when the measured position is at a **known** travel limit
+(``|δ_m - limit| <= saturation_tolerance_deg``; the limits are configuration, by default the
+actuator model's travel), the velocity and acceleration estimates are set to 0 and the
+position estimate to the measurement. It is never applied on "looks saturated"
+heuristics (NOTES-diagnosis.md: that hid the residual of a jam).
+
+FD residual (for Section 3.3)
+-----------------------------
+``residual_deg = r`` above: *measured position minus the one-step (one control period)
+prediction of the nominal elevator model from the previous a-posteriori estimate and the
+commands in force*, compared at the same instant (with a delayed position sensor the
+observer runs ``D_δ`` frames in the past, so the delayed measurement is compared with the
+model at the delayed time; NOTES-diagnosis.md). It is *not* the eq. (3) increment, which
+washes out (NOTES-diagnosis.md). It is the only residual definition in this package.
+
+Disturbance observer, eq. (3)
+-----------------------------
+``d = [d_nz, d_δ]`` with ``d(t+1) = d(t) + K_d e``, ``K_d = diag(disturbance_gain_nz,
+disturbance_gain_delta x 4)`` (paper: 1). The errors ``e`` are measured minus the augmented
+model's output *including* the current ``d`` (without ``d`` an integrator fed by a jam's
+persistent error winds up; with it and ``K_d = 1`` the update is ``d = measured - model
+output without d``):
+
+- ``e_δ = δ_m - (pos(x⁺) + d_δ)`` at the measurement time: with ``K_d = 1`` the
+  effective position ``pos + d_δ`` handed to the MPC equals the measured one.
+- ``e_nz = nz_m - (C_nz x̄_AC + D_nz δ_eff + d_nz)`` at the nz measurement time, with the
+  (delay-compensated) aircraft state: ``d_nz`` absorbs constant nz sensor and output-map
+  errors, so the MPC tracks the *measured* nz without offset. (A sensor bias cannot be
+  told from a true nz offset with these measurements: the true nz is then off by it.)
+
+:meth:`StateEstimator.freeze_elevator_disturbance` holds ``d_δi`` constant and
+:meth:`StateEstimator.reset_elevator_disturbance` sets it, for the supervisor when it pins
+a surface's artificial reference (NOTES-diagnosis.md: a disturbance winding up against a
+pinned bound made the QP infeasible).
+
+Mismatch bound eps_nl (Section 3.2)
+-----------------------------------
+``eps_nl = || S (x̂_t - x_{t|t-1}) ||_2`` over the MPC's aircraft states ``x̄_AC``, where
+``x_{t|t-1}`` is the MPC's own prediction (eq. (6) at Ts) from the previous estimate and
+the command held since. ``S = diag(1/scale)``, default scales 1 deg/s for q, 1 kt for V,
+1 deg for alpha (theta 1 deg, h 10 ft if kept): one unit of eps_nl is a one-sample
+prediction error of about the size a pilot would notice, so the three states weigh alike
+and eps_nl is dimensionless. ``eps_nl_g = |C_nz (x̂_t - x_{t|t-1})|`` is the g-equivalent:
+the error in the predicted nz that the state error causes (the output map the MPC
+constrains), which is the natural unit for tightening nz bounds.
+
+Delay compensation (Section 2.1)
+--------------------------------
+The physical states are propagated on a 0.01-s frame model so that any delay in frames
+is exact. Elevators: the observer runs at ``t - D_δ``; its estimate is propagated to ``t``
+with the commands already sent. Aircraft: with the (full, e.g. 5-state) aircraft model
+``x(j+1) = Φ_aa x(j) + Φ_ae x_el(j) + Γ_a u(j) + Γ_ad d_δ``, each measured channel ``c``
+gives one linear equation in the current state,
+``e_cᵀ Φ_aa^{-D_c} x(t) = y_c + e_cᵀ Φ_aa^{-D_c} F_c`` (``F_c``: forced response over the
+last ``D_c`` frames from the elevator-estimate and command histories); the square system
+(one row per measured state, inverse precomputed) gives ``x(t)``. On a plant that *is* the
+frame model the reconstruction is exact for any delays. The frame model follows
+JSBSim's order by default (``frame_model="jsbsim_order"``: the aircraft integrates over a
+frame with the surface positions of the start of the frame, as
+:class:`aircraft.linear_plant.LinearPlant` does); ``"exact_zoh"`` uses the exact ZOH of the
+cascade instead.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import block_diag
+from scipy.signal import place_poles
+
+from aircraft.parameters import FRAME_DT_S, SURFACES, ActuatorParams, surface_index
+from aircraft.signals import LONGITUDINAL_STATES, SENSOR_CHANNELS, Measurement
+from ftmpc.errors import ConfigError, FtmpcError
+from ftmpc.prediction import PredictionModel, TrimValues, as_trim_values, zoh
+
+if TYPE_CHECKING:
+    from aircraft.flight_point import OperatingPoint
+
+N_SURFACES: Final[int] = len(SURFACES)
+FPS_PER_KT: Final[float] = 6076.11549 / 3600.0
+"""Feet per second in one knot."""
+
+DEFAULT_EPS_SCALE: Final[dict[str, float]] = {
+    "q": math.radians(1.0),  # 1 deg/s, in rad/s
+    "V": FPS_PER_KT,  # 1 kt, in ft/s
+    "alpha": math.radians(1.0),  # 1 deg, in rad
+    "theta": math.radians(1.0),  # 1 deg, in rad
+    "h": 10.0,  # 10 ft
+}
+"""Per-state unit of the eps_nl nondimensionalisation ``S = diag(1/scale)`` (docstring)."""
+
+FRAME_MODELS: Final[tuple[str, ...]] = ("jsbsim_order", "exact_zoh")
+
+
+class EstimatorInputError(FtmpcError, ValueError):
+    """A measurement or command given to the estimator has the wrong shape."""
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Settings of :class:`StateEstimator`.
+
+    Attributes:
+        delays_frames: sensor channel (``q, V, alpha, theta, h, nz, delta``) -> delay in
+            0.01-s frames (int >= 0); missing channels have no delay. These are the
+            delays the controller *knows* (they must equal the plant's to be exact).
+        observer_pole_factor: observer poles = this factor x the actuator model's
+            continuous poles, mapped by ``z = exp(s Ts)``; >= 1 (not slower than the
+            actuator) and <= 10 (10 is close to deadbeat).
+        disturbance_gain_nz: ``K_d`` of eq. (3) for ``d_nz``, in [0, 2) (paper: 1).
+        disturbance_gain_delta: ``K_d`` of eq. (3) for each ``d_δi``, in [0, 2) (paper: 1).
+        saturation_tolerance_deg: the saturation rule fires when the measured position is
+            within this distance of a travel limit [deg], >= 0.
+        travel_limits_deg: surface -> (lower, upper) absolute travel [deg] for the
+            saturation rule; ``None`` = the actuator model's ``min_deg, max_deg``.
+        eps_scale: state -> unit of the eps_nl nondimensionalisation (rad/s, ft/s, rad,
+            rad, ft); missing states take :data:`DEFAULT_EPS_SCALE`.
+        frame_model: ``"jsbsim_order"`` (default) or ``"exact_zoh"`` (module docstring).
+    """
+
+    delays_frames: Mapping[str, int] = field(default_factory=dict)
+    observer_pole_factor: float = 1.5
+    disturbance_gain_nz: float = 1.0
+    disturbance_gain_delta: float = 1.0
+    saturation_tolerance_deg: float = 0.05
+    travel_limits_deg: Mapping[str, tuple[float, float]] | None = None
+    eps_scale: Mapping[str, float] = field(default_factory=dict)
+    frame_model: str = "jsbsim_order"
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.delays_frames) - set(SENSOR_CHANNELS))
+        if unknown:
+            raise ConfigError(
+                f"EstimatorConfig.delays_frames: unknown channel(s) {unknown}; "
+                f"expected among {SENSOR_CHANNELS}"
+            )
+        delays: dict[str, int] = {}
+        for c in SENSOR_CHANNELS:
+            d = self.delays_frames.get(c, 0)
+            if isinstance(d, bool) or not isinstance(d, int | np.integer) or d < 0:
+                raise ConfigError(
+                    f"EstimatorConfig.delays_frames[{c!r}] must be an integer >= 0, got {d!r}"
+                )
+            delays[c] = int(d)
+        object.__setattr__(self, "delays_frames", delays)
+        f = self.observer_pole_factor
+        if not (math.isfinite(f) and 1.0 <= f <= 10.0):
+            raise ConfigError(
+                f"EstimatorConfig.observer_pole_factor must be within [1, 10], got {f!r}"
+            )
+        for name in ("disturbance_gain_nz", "disturbance_gain_delta"):
+            k = getattr(self, name)
+            if not (math.isfinite(k) and 0.0 <= k < 2.0):
+                raise ConfigError(f"EstimatorConfig.{name} must be within [0, 2), got {k!r}")
+        tol = self.saturation_tolerance_deg
+        if not (math.isfinite(tol) and tol >= 0):
+            raise ConfigError(
+                f"EstimatorConfig.saturation_tolerance_deg must be >= 0, got {tol!r}"
+            )
+        if self.travel_limits_deg is not None:
+            missing = sorted(set(SURFACES) - set(self.travel_limits_deg))
+            extra = sorted(set(self.travel_limits_deg) - set(SURFACES))
+            if missing or extra:
+                raise ConfigError(
+                    f"EstimatorConfig.travel_limits_deg must have exactly the surfaces "
+                    f"{SURFACES}; missing {missing}, unknown {extra}"
+                )
+            limits: dict[str, tuple[float, float]] = {}
+            for s, (lo, hi) in self.travel_limits_deg.items():
+                if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                    raise ConfigError(
+                        f"EstimatorConfig.travel_limits_deg[{s!r}] must be finite with "
+                        f"lower < upper, got ({lo!r}, {hi!r})"
+                    )
+                limits[s] = (float(lo), float(hi))
+            object.__setattr__(self, "travel_limits_deg", limits)
+        unknown = sorted(set(self.eps_scale) - set(LONGITUDINAL_STATES))
+        if unknown:
+            raise ConfigError(
+                f"EstimatorConfig.eps_scale: unknown state(s) {unknown}; "
+                f"expected among {LONGITUDINAL_STATES}"
+            )
+        scales = {**DEFAULT_EPS_SCALE, **{k: float(v) for k, v in self.eps_scale.items()}}
+        for k, v in scales.items():
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"EstimatorConfig.eps_scale[{k!r}] must be > 0, got {v!r}")
+        object.__setattr__(self, "eps_scale", scales)
+        if self.frame_model not in FRAME_MODELS:
+            raise ConfigError(
+                f"EstimatorConfig.frame_model must be one of {FRAME_MODELS}, "
+                f"got {self.frame_model!r}"
+            )
+
+
+@dataclass(frozen=True)
+class ElevatorObserver:
+    """Luenberger observer of one surface (Section 3.1), filter form, at period ``ts``.
+
+    Attributes:
+        surface: ``li``, ``ri``, ``lo`` or ``ro``.
+        ts: period [s].
+        Phi, Gamma: nominal eq. (2) over ``ts`` (state pos/vel/acc [deg, deg/s, deg/s^2]).
+        L: gain (3,) [per deg of innovation].
+        poles: discrete observer poles ``eig((I - L C) Phi)`` (3,).
+        continuous_poles: the continuous equivalents ``log(z)/ts`` [1/s].
+    """
+
+    surface: str
+    ts: float
+    Phi: NDArray[np.float64]
+    Gamma: NDArray[np.float64]
+    L: NDArray[np.float64]
+    poles: NDArray[np.complex128]
+    continuous_poles: NDArray[np.complex128]
+
+    @classmethod
+    def design(
+        cls, surface: str, params: ActuatorParams, ts: float, pole_factor: float
+    ) -> ElevatorObserver:
+        """Place the observer poles at ``pole_factor`` x the actuator's continuous poles."""
+        Phi, Gam = params.discrete(ts)
+        A, _ = params.continuous()
+        s_act = np.linalg.eigvals(A)
+        z_des = np.exp(pole_factor * s_act * ts)
+        C = np.array([[1.0, 0.0, 0.0]])
+        # (I - L C) Phi = Phi - L (C Phi): place eig(Phiᵀ - (C Phi)ᵀ Lᵀ).
+        res = place_poles(Phi.T, (C @ Phi).T, z_des)
+        L = np.asarray(res.gain_matrix).T[:, 0]
+        z = np.asarray(np.linalg.eigvals((np.eye(3) - np.outer(L, C)) @ Phi), dtype=complex)
+        return cls(surface, float(ts), Phi, Gam[:, 0], L, z, np.log(z) / ts)
+
+    def predict(self, x: NDArray[np.float64], u: float) -> NDArray[np.float64]:
+        """One period of the nominal model with command ``u`` [deg] held."""
+        return self.Phi @ x + self.Gamma * u
+
+    def correct(
+        self, x_prior: NDArray[np.float64], y: float
+    ) -> tuple[NDArray[np.float64], float]:
+        """``(x⁺, r)``: corrected estimate and innovation ``r = y - pos(x_prior)`` [deg]."""
+        r = float(y - x_prior[0])
+        return x_prior + self.L * r, r
+
+
+@dataclass(frozen=True, eq=False)
+class EstimatorState:
+    """Everything :class:`StateEstimator` remembers between steps (deviations from trim).
+
+    Attributes:
+        step: number of updates done.
+        x_el_post: a-posteriori elevator estimate (12,) at the delayed time ``t - D_δ``.
+        d: disturbance ``[d_nz [g], d_δ (4) [deg]]``.
+        d_frozen: surfaces whose ``d_δ`` is held (4,) bool.
+        el_hist: elevator estimates per frame, last row = frame ``t`` (rows, 12).
+        u_hist: commands per frame, last row = frame ``t - 1`` (rows, 4).
+        x_init_prev: previous MPC initial state (n,), for eps_nl; ``None`` before the first.
+    """
+
+    step: int
+    x_el_post: NDArray[np.float64]
+    d: NDArray[np.float64]
+    d_frozen: NDArray[np.bool_]
+    el_hist: NDArray[np.float64]
+    u_hist: NDArray[np.float64]
+    x_init_prev: NDArray[np.float64] | None
+
+
+@dataclass(frozen=True, eq=False)
+class EstimatorOutput:
+    """What one :meth:`StateEstimator.update` produced.
+
+    Attributes:
+        t: measurement time [s].
+        x_init: MPC initial state in the augmented coordinates of eq. (6) (deviations).
+        residual_deg: FD residual per surface (module docstring) [deg].
+        e_nz: eq. (3) nz error, measured minus predicted [g].
+        e_delta_deg: eq. (3) elevator errors (4,) [deg].
+        eps_nl: nondimensional one-step prediction mismatch of the aircraft states [-].
+        eps_nl_g: its g-equivalent ``|C_nz Δx̄|`` [g].
+        predicted_position_deg: one-step model prediction δ^p at the measurement time,
+            absolute [deg] (so ``residual_deg = δ_m - predicted_position_deg``).
+        effective_position_deg: ``pos + d_δ`` at ``t`` handed to the MPC, absolute [deg].
+        disturbance: ``d`` after the update (5,).
+        aircraft_state: delay-compensated aircraft state at ``t``, all states of the model
+            (e.g. q, V, alpha, theta, h), deviations.
+        saturation_reset: surfaces the Section 3.1 rule reset this step (4,) bool.
+    """
+
+    t: float
+    x_init: NDArray[np.float64]
+    residual_deg: NDArray[np.float64]
+    e_nz: float
+    e_delta_deg: NDArray[np.float64]
+    eps_nl: float
+    eps_nl_g: float
+    predicted_position_deg: NDArray[np.float64]
+    effective_position_deg: NDArray[np.float64]
+    disturbance: NDArray[np.float64]
+    aircraft_state: NDArray[np.float64]
+    saturation_reset: NDArray[np.bool_]
+
+
+class StateEstimator:
+    """Elevator observers + disturbance observer + eps_nl + delay compensation.
+
+    Args:
+        model: the MPC's prediction model (its nominal actuators and aircraft model).
+        trim: the operating point the deviations are taken from.
+        config: :class:`EstimatorConfig`.
+        initial_command_deg: command held before the first step, absolute (default trim).
+
+    Inspectable: :attr:`state`, :attr:`observers` (per surface, with ``L`` and poles),
+    :attr:`frames_per_step`, :attr:`delays_frames`.
+    """
+
+    def __init__(
+        self,
+        model: PredictionModel,
+        trim: TrimValues | OperatingPoint,
+        config: EstimatorConfig | None = None,
+        initial_command_deg: ArrayLike | None = None,
+    ) -> None:
+        self.model = model
+        self.trim = as_trim_values(trim)
+        self.config = config or EstimatorConfig()
+        cfg = self.config
+        fps = model.ts / FRAME_DT_S
+        if abs(fps - round(fps)) > 1e-9 or round(fps) < 1:
+            raise ConfigError(
+                f"StateEstimator: model.ts={model.ts} s is not a whole number of "
+                f"{FRAME_DT_S}-s frames"
+            )
+        self.frames_per_step = F = round(fps)
+        self.delays_frames: dict[str, int] = dict(cfg.delays_frames)
+        lay = model.layout
+        self._lay = lay
+        unmeasured = [s for s in model.full_states if s not in LONGITUDINAL_STATES]
+        if unmeasured:
+            raise ConfigError(
+                f"StateEstimator: aircraft state(s) {unmeasured} have no sensor; the "
+                f"measured states are {LONGITUDINAL_STATES}"
+            )
+        self._full_idx = [LONGITUDINAL_STATES.index(s) for s in model.full_states]
+        nf = len(model.full_states)
+        self._nf = nf
+
+        # --- elevator observers (Section 3.1) -------------------------------------------
+        self.observers: dict[str, ElevatorObserver] = {
+            s: ElevatorObserver.design(s, model.actuators[s], model.ts, cfg.observer_pole_factor)
+            for s in SURFACES
+        }
+        self._L = block_diag(*[self.observers[s].L[:, None] for s in SURFACES])  # (12, 4)
+        pos_sel = np.zeros((N_SURFACES, 3 * N_SURFACES))
+        for i in range(N_SURFACES):
+            pos_sel[i, 3 * i] = 1.0
+        self._pos_sel = pos_sel
+        limits = cfg.travel_limits_deg or {
+            s: (model.actuators[s].min_deg, model.actuators[s].max_deg) for s in SURFACES
+        }
+        self._lower = np.array([limits[s][0] for s in SURFACES])
+        self._upper = np.array([limits[s][1] for s in SURFACES])
+        self._kd = np.array([cfg.disturbance_gain_nz] + [cfg.disturbance_gain_delta] * 4)
+
+        # --- 0.01-s frame model of [x_ac (all states), x_el] ---------------------------
+        dt = FRAME_DT_S
+        Aee = block_diag(*[model.actuators[s].continuous()[0] for s in SURFACES])
+        Bee = block_diag(*[model.actuators[s].continuous()[1] for s in SURFACES])
+        Phi_ee, Gam_e = zoh(Aee, Bee, dt)
+        Af, Bf = np.asarray(model.A_full), np.asarray(model.B_full)
+        if cfg.frame_model == "jsbsim_order":
+            Phi_aa, Gam_ap = zoh(Af, Bf, dt)
+            Phi_ae = Gam_ap @ pos_sel
+            Gam_a = np.zeros((nf, N_SURFACES))
+            Gam_ad = Gam_ap
+        else:
+            ne = 3 * N_SURFACES
+            Ac = np.zeros((nf + ne, nf + ne))
+            Ac[:nf, :nf] = Af
+            Ac[:nf, nf:] = Bf @ pos_sel
+            Ac[nf:, nf:] = Aee
+            Bc = np.zeros((nf + ne, 2 * N_SURFACES))
+            Bc[nf:, :N_SURFACES] = Bee
+            Bc[:nf, N_SURFACES:] = Bf
+            Phi, Gam = zoh(Ac, Bc, dt)
+            Phi_aa, Phi_ae = Phi[:nf, :nf], Phi[:nf, nf:]
+            Gam_a, Gam_ad = Gam[:nf, :N_SURFACES], Gam[:nf, N_SURFACES:]
+            Phi_ee, Gam_e = Phi[nf:, nf:], Gam[nf:, :N_SURFACES]
+        self._Phi_ee, self._Gam_e = Phi_ee, Gam_e
+
+        # --- delay compensation of the aircraft states ----------------------------------
+        dmax = max(self.delays_frames.values())
+        self._hist_len = dmax + F + 1
+        Phi_inv = np.linalg.inv(Phi_aa)
+
+        def window_maps(w: NDArray[np.float64], D: int) -> tuple[
+            NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]
+        ]:
+            # Row maps of w · F over the last D frames (oldest first) and of d_δ.
+            h_el = np.zeros((D, 3 * N_SURFACES))
+            h_u = np.zeros((D, N_SURFACES))
+            h_d = np.zeros(N_SURFACES)
+            P = np.eye(nf)  # Φ_aa^(D-1-i), built from i = D-1 down
+            for i in range(D - 1, -1, -1):
+                wp = w @ P
+                h_el[i] = wp @ Phi_ae
+                h_u[i] = wp @ Gam_a
+                h_d += wp @ Gam_ad
+                P = P @ Phi_aa
+            return h_el, h_u, h_d
+
+        rows = []
+        self._ac_maps = []
+        for j, name in enumerate(model.full_states):
+            D = self.delays_frames[name]
+            w = np.linalg.matrix_power(Phi_inv, D)[j]
+            rows.append(w)
+            self._ac_maps.append((D, *window_maps(w, D)))
+        self._M_inv = np.linalg.inv(np.array(rows))
+        c_emb = np.zeros(nf)
+        c_emb[list(model.kept)] = model.C_nz
+        Dn = self.delays_frames["nz"]
+        a = c_emb @ np.linalg.matrix_power(Phi_inv, Dn)
+        self._nz_map = (Dn, a, *window_maps(a, Dn))
+
+        # --- eps_nl --------------------------------------------------------------------
+        self._S = np.array([1.0 / cfg.eps_scale[s] for s in model.aircraft_states])
+        self._A_ts = np.asarray(model.A)
+        self._B_ts = np.asarray(model.B)
+
+        u0 = (np.zeros(N_SURFACES) if initial_command_deg is None
+              else self._command_dev(initial_command_deg))
+        self._initial_u = u0
+        self._state = self.initial_state()
+
+    # --- state ---------------------------------------------------------------------------
+    def initial_state(self) -> EstimatorState:
+        """At rest at trim, the initial command held before ``t = 0``."""
+        return EstimatorState(
+            step=0,
+            x_el_post=np.zeros(3 * N_SURFACES),
+            d=np.zeros(1 + N_SURFACES),
+            d_frozen=np.zeros(N_SURFACES, dtype=bool),
+            el_hist=np.zeros((self._hist_len + 1, 3 * N_SURFACES)),
+            u_hist=np.tile(self._initial_u, (self._hist_len, 1)),
+            x_init_prev=None,
+        )
+
+    @property
+    def state(self) -> EstimatorState:
+        """The current state (read-only view; use :meth:`reset` to replace it)."""
+        return self._state
+
+    def reset(self, state: EstimatorState | None = None) -> None:
+        """Replace the state (default: :meth:`initial_state`)."""
+        self._state = state if state is not None else self.initial_state()
+
+    def freeze_elevator_disturbance(self, surface: str, frozen: bool = True) -> None:
+        """Hold (or release) ``d_δ`` of ``surface``: eq. (3) stops updating it."""
+        i = _surface(surface)
+        mask = self._state.d_frozen.copy()
+        mask[i] = bool(frozen)
+        self._state = replace(self._state, d_frozen=mask)
+
+    def set_frozen_disturbances(self, mask: ArrayLike) -> None:
+        """Hold ``d_δ`` of the surfaces where ``mask`` (4,) is true, release the others."""
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != (N_SURFACES,):
+            raise EstimatorInputError(f"mask must have shape (4,) ({SURFACES}), got {m.shape}")
+        self._state = replace(self._state, d_frozen=m.copy())
+
+    def reset_elevator_disturbance(self, surface: str, value_deg: float = 0.0) -> None:
+        """Set ``d_δ`` of ``surface`` to ``value_deg`` [deg] (default 0)."""
+        i = _surface(surface)
+        if not math.isfinite(value_deg):
+            raise EstimatorInputError(f"value_deg must be finite, got {value_deg!r}")
+        d = self._state.d.copy()
+        d[1 + i] = value_deg
+        self._state = replace(self._state, d=d)
+
+    # --- the step ----------------------------------------------------------------------
+    def update(
+        self, measurement: Measurement, last_command_deg: ArrayLike
+    ) -> EstimatorOutput:
+        """:meth:`step` on the held state, keeping the new state."""
+        self._state, out = self.step(self._state, measurement, last_command_deg)
+        return out
+
+    def step(
+        self, state: EstimatorState, measurement: Measurement, last_command_deg: ArrayLike
+    ) -> tuple[EstimatorState, EstimatorOutput]:
+        """One controller period: ``(state, measurement at t, command held over
+        [t - Ts, t)) -> (next state, output)``. Pure: ``state`` is not modified."""
+        F = self.frames_per_step
+        lay = self._lay
+        trim = self.trim
+        u_dev = self._command_dev(last_command_deg)
+        delta_m = np.asarray(measurement.delta, dtype=float)
+        if delta_m.shape != (N_SURFACES,):
+            raise EstimatorInputError(
+                f"measurement.delta must have shape (4,) ({SURFACES}), got {delta_m.shape}"
+            )
+
+        u_hist = np.empty_like(state.u_hist)
+        u_hist[:-F] = state.u_hist[F:]
+        u_hist[-F:] = u_dev
+        el_hist = np.empty_like(state.el_hist)
+        el_hist[:-F] = state.el_hist[F:]
+        el_hist[-F:] = state.el_hist[-1]  # overwritten below
+
+        # --- elevators at the delayed time t_δ = t - D_δ (Section 3.1) ------------------
+        Dd = self.delays_frames["delta"]
+        Phi, Gam = self._Phi_ee, self._Gam_e
+        x = state.x_el_post
+        for i in range(F):  # frames t_δ - F + i, i = 0..F-1
+            x = Phi @ x + Gam @ u_hist[-(Dd + F) + i]
+            el_hist[-(Dd + F) + i] = x  # row of frame t_δ - F + i + 1
+        prior_pos = x[0::3].copy()
+        y_delta = delta_m - trim.delta_deg
+        residual = y_delta - prior_pos
+        x = x + self._L @ residual
+        at_limit = (np.abs(delta_m - self._lower) <= self.config.saturation_tolerance_deg) | (
+            np.abs(delta_m - self._upper) <= self.config.saturation_tolerance_deg
+        )
+        if at_limit.any():
+            x = x.copy()
+            for js in np.flatnonzero(at_limit):
+                x[3 * js: 3 * js + 3] = (y_delta[js], 0.0, 0.0)
+        x_post = x
+        el_hist[-(Dd + 1)] = x_post
+        d = state.d.copy()
+        e_delta = y_delta - (x_post[0::3] + d[1:])
+        upd = ~state.d_frozen
+        d[1:][upd] += self._kd[1:][upd] * e_delta[upd]
+        for i in range(Dd):  # forward to t with the commands already sent
+            x = Phi @ x + Gam @ u_hist[-Dd + i]
+            el_hist[-Dd + i] = x
+        x_el = x
+        d_delta = d[1:]
+
+        # --- aircraft states at t from the delayed channels ------------------------------
+        y_all = measurement_longitudinal(measurement) - trim.longitudinal()
+        b = np.empty(self._nf)
+        for j, (D, h_el, h_u, h_d) in enumerate(self._ac_maps):
+            bj = float(y_all[self._full_idx[j]])
+            if D:
+                bj += float(np.sum(h_el * el_hist[-(D + 1):-1]) + np.sum(h_u * u_hist[-D:])
+                            + h_d @ d_delta)
+            b[j] = bj
+        x_ac = self._M_inv @ b
+
+        # --- nz disturbance, eq. (3) -------------------------------------------------------
+        Dn, a, h_el, h_u, h_d = self._nz_map
+        nz_model = float(a @ x_ac)
+        if Dn:
+            nz_model -= float(np.sum(h_el * el_hist[-(Dn + 1):-1]) + np.sum(h_u * u_hist[-Dn:])
+                              + h_d @ d_delta)
+        pos_n = el_hist[-(Dn + 1)][0::3]
+        nz_model += float(self.model.D_nz @ (pos_n + d_delta))
+        e_nz = float(measurement.nz - trim.nz_g) - (nz_model + d[0])
+        d[0] += self._kd[0] * e_nz
+
+        # --- MPC initial state and eps_nl -----------------------------------------------
+        x_init = np.concatenate([x_ac[list(self.model.kept)], x_el, d])
+        if state.x_init_prev is None:
+            eps, eps_g = 0.0, 0.0
+        else:
+            x_pred = self._A_ts @ state.x_init_prev + self._B_ts @ u_dev
+            diff = x_init[lay.aircraft] - x_pred[lay.aircraft]
+            eps = float(np.linalg.norm(self._S * diff))
+            eps_g = abs(float(self.model.C_nz @ diff))
+
+        new_state = EstimatorState(
+            step=state.step + 1, x_el_post=x_post, d=d, d_frozen=state.d_frozen.copy(),
+            el_hist=el_hist, u_hist=u_hist, x_init_prev=x_init,
+        )
+        out = EstimatorOutput(
+            t=float(measurement.t), x_init=x_init.copy(), residual_deg=residual,
+            e_nz=e_nz, e_delta_deg=e_delta, eps_nl=eps, eps_nl_g=eps_g,
+            predicted_position_deg=prior_pos + trim.delta_deg,
+            effective_position_deg=x_el[0::3] + d_delta + trim.delta_deg,
+            disturbance=d.copy(), aircraft_state=x_ac, saturation_reset=at_limit,
+        )
+        return new_state, out
+
+    def _command_dev(self, command_deg: ArrayLike) -> NDArray[np.float64]:
+        u = np.asarray(command_deg, dtype=float)
+        if u.shape != (N_SURFACES,):
+            raise EstimatorInputError(
+                f"command must have shape (4,) ({SURFACES}) [deg], got {u.shape}"
+            )
+        return u - self.trim.delta_deg
+
+
+def measurement_longitudinal(m: Measurement) -> NDArray[np.float64]:
+    """``[q, V, alpha, theta, h]`` of a measurement (rad/s, ft/s, rad, rad, ft)."""
+    return np.array([m.q, m.V, m.alpha, m.theta, m.h], dtype=float)
+
+
+def _surface(surface: str) -> int:
+    try:
+        return surface_index(surface)
+    except ValueError as exc:
+        raise EstimatorInputError(str(exc)) from None
+
+
+__all__ = [
+    "DEFAULT_EPS_SCALE",
+    "ElevatorObserver",
+    "EstimatorConfig",
+    "EstimatorInputError",
+    "EstimatorOutput",
+    "EstimatorState",
+    "StateEstimator",
+    "measurement_longitudinal",
+]

@@ -1,0 +1,317 @@
+"""Estimator (ftmpc.estimation): observers, saturation rule, residual, eq. (3), delays.
+
+All on the synthetic fixture (no JSBSim). "Matched" plants use the controller's nominal
+actuators, so the model is exact and the checks can be to round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from aircraft.parameters import MODEL_ACTUATORS, PLANT_ACTUATORS
+from aircraft.signals import SENSOR_CHANNELS
+from ftmpc.errors import ConfigError
+from ftmpc.estimation import EstimatorConfig, EstimatorInputError, StateEstimator
+from tests.linear_fixtures import FIXTURE_TRIM, FramePlant, fixture_aircraft, fixture_model
+
+TRIM_U = FIXTURE_TRIM.delta_deg
+
+
+def matched_plant(**kw) -> FramePlant:  # type: ignore[no-untyped-def]
+    kw.setdefault("clip_travel", False)
+    return FramePlant(fixture_aircraft(), actuators=dict(MODEL_ACTUATORS), **kw)
+
+
+def random_commands(n: int, seed: int, std: float = 1.0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    # piecewise constant over 3 steps, so the actuators move and settle a little
+    steps = rng.normal(0.0, std, size=(n // 3 + 1, 4))
+    return TRIM_U + np.repeat(steps, 3, axis=0)[:n]
+
+
+def test_config_validation_names_the_field() -> None:
+    with pytest.raises(ConfigError, match="unknown channel"):
+        EstimatorConfig(delays_frames={"pitch": 2})
+    with pytest.raises(ConfigError, match=r"delays_frames\['q'\]"):
+        EstimatorConfig(delays_frames={"q": -1})
+    with pytest.raises(ConfigError, match=r"delays_frames\['nz'\]"):
+        EstimatorConfig(delays_frames={"nz": True})
+    with pytest.raises(ConfigError, match="observer_pole_factor"):
+        EstimatorConfig(observer_pole_factor=0.8)
+    with pytest.raises(ConfigError, match="disturbance_gain_nz"):
+        EstimatorConfig(disturbance_gain_nz=2.0)
+    with pytest.raises(ConfigError, match="travel_limits_deg"):
+        EstimatorConfig(travel_limits_deg={"li": (-30.0, 17.0)})
+    with pytest.raises(ConfigError, match="frame_model"):
+        EstimatorConfig(frame_model="euler")
+    cfg = EstimatorConfig(delays_frames={"q": 3})
+    assert cfg.delays_frames == {**{c: 0 for c in SENSOR_CHANNELS}, "q": 3}
+
+
+def test_observer_poles_faster_than_actuator_not_deadbeat() -> None:
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM)
+    for s, obs in est.observers.items():
+        act = np.linalg.eigvals(MODEL_ACTUATORS[s].continuous()[0])
+        z_act = np.exp(act * 0.04)
+        assert np.all(np.abs(obs.poles) < 1.0)
+        assert np.abs(obs.poles).max() < np.abs(z_act).min()  # faster than the actuator
+        assert np.abs(obs.poles).min() > 0.1  # not deadbeat
+        np.testing.assert_allclose(sorted(obs.continuous_poles.real), sorted(1.5 * act.real),
+                                   rtol=1e-6)
+
+
+def test_observer_converges_from_a_wrong_estimate() -> None:
+    model = fixture_model()
+    est = StateEstimator(model, FIXTURE_TRIM)
+    wrong = replace(est.initial_state(), x_el_post=np.tile([2.0, -30.0, 500.0], 4))
+    est.reset(wrong)
+    plant = matched_plant()
+    u, meas = TRIM_U, plant.measure()
+    errs = []
+    for cmd in random_commands(40, seed=3):
+        out = est.update(meas, u)
+        errs.append(np.abs(out.x_init[3:15] - plant.el.reshape(-1)).max())
+        u = cmd
+        meas = plant.step(u)
+    assert errs[0] > 1.0
+    assert errs[10] < 1e-3 * errs[0]
+    assert max(errs[-10:]) < 1e-9
+
+
+def test_saturation_reset_only_at_a_known_limit() -> None:
+    model = fixture_model()
+    est = StateEstimator(model, FIXTURE_TRIM)
+    plant = FramePlant(fixture_aircraft(), actuators=dict(MODEL_ACTUATORS), clip_travel=True)
+    upper = MODEL_ACTUATORS["li"].max_deg
+    u, meas = TRIM_U, plant.measure()
+    cmd = TRIM_U.copy()
+    cmd[0] = upper + 5.0  # drive li into its upper stop
+    resets = []
+    for _ in range(30):
+        out = est.update(meas, u)
+        resets.append(out.saturation_reset.copy())
+        u = cmd
+        meas = plant.step(u)
+    out = est.update(meas, u)
+    assert out.saturation_reset[0] and not out.saturation_reset[1:].any()
+    assert meas.delta[0] == pytest.approx(upper)
+    # position estimate = measurement, velocity and acceleration zero (D_δ = 0)
+    np.testing.assert_allclose(out.x_init[3:6], [upper - TRIM_U[0], 0.0, 0.0], atol=1e-12)
+    # the residual is computed before the reset: the model still expects motion
+    assert abs(out.residual_deg[0]) > 0.0
+    assert not resets[0].any()
+
+    # A surface stuck away from the limits "looks saturated" but is not reset.
+    est2 = StateEstimator(model, FIXTURE_TRIM)
+    plant2 = matched_plant()
+    u, meas = TRIM_U, plant2.measure()
+    for k, c in enumerate(random_commands(30, seed=5)):
+        if k == 10:
+            plant2.stick("lo")
+        out = est2.update(meas, u)
+        assert not out.saturation_reset.any()
+        u = c
+        meas = plant2.step(u)
+
+
+@pytest.mark.parametrize("delay", [0, 3, 4, 7])
+def test_delay_compensation_is_exact_on_the_linear_model(delay: int) -> None:
+    delays = {c: delay for c in SENSOR_CHANNELS}
+    model = fixture_model()
+    est = StateEstimator(model, FIXTURE_TRIM, EstimatorConfig(delays_frames=delays))
+    plant = matched_plant(delays_frames=delays)
+    u, meas = TRIM_U, plant.measure()
+    worst = 0.0
+    for cmd in random_commands(60, seed=delay):
+        out = est.update(meas, u)
+        worst = max(worst,
+                    np.abs(out.x_init[:15] - plant.true_x_init_physical(model)).max(),
+                    np.abs(out.aircraft_state - plant.x_ac).max(),
+                    np.abs(out.residual_deg).max(), abs(out.e_nz))
+        u = cmd
+        meas = plant.step(u)
+    assert worst < 1e-9
+
+
+def test_delay_compensation_mixed_delays() -> None:
+    delays = {"q": 2, "V": 0, "alpha": 5, "theta": 7, "h": 1, "nz": 6, "delta": 3}
+    model = fixture_model()
+    est = StateEstimator(model, FIXTURE_TRIM, EstimatorConfig(delays_frames=delays))
+    plant = matched_plant(delays_frames=delays)
+    u, meas = TRIM_U, plant.measure()
+    for cmd in random_commands(60, seed=11):
+        out = est.update(meas, u)
+        np.testing.assert_allclose(out.x_init[:15], plant.true_x_init_physical(model),
+                                   atol=1e-9)
+        u = cmd
+        meas = plant.step(u)
+
+
+def test_uncompensated_delay_would_be_wrong() -> None:
+    """Sanity check of the test above: ignoring a 7-frame delay gives visible errors."""
+    delays = {c: 7 for c in SENSOR_CHANNELS}
+    model = fixture_model()
+    est = StateEstimator(model, FIXTURE_TRIM)  # believes there is no delay
+    plant = matched_plant(delays_frames=delays)
+    u, meas = TRIM_U, plant.measure()
+    worst = 0.0
+    for cmd in random_commands(30, seed=7):
+        out = est.update(meas, u)
+        worst = max(worst, np.abs(out.x_init[:15] - plant.true_x_init_physical(model)).max())
+        u = cmd
+        meas = plant.step(u)
+    assert worst > 0.1
+
+
+def test_residual_zero_when_healthy_large_when_stuck() -> None:
+    delays = {c: 4 for c in SENSOR_CHANNELS}
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM, EstimatorConfig(delays_frames=delays))
+    plant = matched_plant(delays_frames=delays)
+    u, meas = TRIM_U, plant.measure()
+    res = []
+    for k, cmd in enumerate(random_commands(90, seed=2)):
+        if k == 30:
+            plant.stick("li")
+        out = est.update(meas, u)
+        res.append(out.residual_deg)
+        u = cmd
+        meas = plant.step(u)
+    r = np.array(res)
+    assert np.abs(r[:30]).max() < 1e-9
+    rms_after = np.sqrt(np.mean(r[40:] ** 2, axis=0))
+    assert rms_after[0] > 0.2  # deg: the stuck surface
+    assert rms_after[1:].max() < 1e-9  # the healthy ones, matched model
+
+
+def test_residual_is_measured_minus_predicted() -> None:
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM)
+    plant = FramePlant(fixture_aircraft(), actuators=dict(PLANT_ACTUATORS))  # mismatched
+    u, meas = TRIM_U, plant.measure()
+    for cmd in random_commands(12, seed=9):
+        out = est.update(meas, u)
+        np.testing.assert_allclose(out.residual_deg, meas.delta - out.predicted_position_deg,
+                                   atol=1e-12)
+        # with K_d = 1 the effective position handed to the MPC is the measured one (D = 0)
+        np.testing.assert_allclose(out.effective_position_deg, meas.delta, atol=1e-12)
+        u = cmd
+        meas = plant.step(u)
+    assert np.abs(out.residual_deg).max() > 1e-4  # the 10 % actuator mismatch shows
+
+
+def test_nz_disturbance_absorbs_a_sensor_bias() -> None:
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM)
+    plant = matched_plant(nz_bias_g=0.05)
+    u, meas = TRIM_U, plant.measure()
+    lay = est.model.layout
+    for cmd in random_commands(10, seed=4):
+        out = est.update(meas, u)
+        assert out.disturbance[0] == pytest.approx(0.05, abs=1e-9)  # K_d = 1: at once
+        nz_pred = float(est.model.C[0] @ out.x_init) + FIXTURE_TRIM.nz_g
+        assert nz_pred == pytest.approx(meas.nz, abs=1e-9)  # prediction = measurement
+        assert out.x_init[lay.d_nz] == out.disturbance[0]
+        u = cmd
+        meas = plant.step(u)
+
+
+def test_freeze_and_reset_elevator_disturbance() -> None:
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM)
+    plant = FramePlant(fixture_aircraft(), actuators=dict(PLANT_ACTUATORS))
+    u, meas = TRIM_U, plant.measure()
+    cmds = random_commands(30, seed=8)
+    for cmd in cmds[:10]:
+        out = est.update(meas, u)
+        u = cmd
+        meas = plant.step(u)
+    est.reset_elevator_disturbance("ri", 0.25)
+    est.freeze_elevator_disturbance("ri")
+    assert est.state.d[2] == 0.25 and est.state.d_frozen[1]
+    moving = []
+    for cmd in cmds[10:]:
+        out = est.update(meas, u)
+        moving.append(out.disturbance[[1, 3]].copy())
+        assert out.disturbance[2] == 0.25
+        u = cmd
+        meas = plant.step(u)
+    assert np.ptp(np.array(moving), axis=0).min() > 0  # the others still update
+    est.freeze_elevator_disturbance("ri", frozen=False)
+    assert not est.state.d_frozen.any()
+    est.set_frozen_disturbances([True, False, False, True])
+    assert list(est.state.d_frozen) == [True, False, False, True]
+    with pytest.raises(EstimatorInputError, match="'xx'"):
+        est.freeze_elevator_disturbance("xx")
+    with pytest.raises(EstimatorInputError, match="shape"):
+        est.set_frozen_disturbances([True, False])
+
+
+def test_eps_nl_zero_at_rest_and_grows_with_mismatch() -> None:
+    model = fixture_model()
+
+    def run(plant: FramePlant) -> float:
+        est = StateEstimator(model, FIXTURE_TRIM)
+        u, meas = TRIM_U, plant.measure()
+        eps = []
+        for cmd in random_commands(40, seed=6, std=0.5):
+            out = est.update(meas, u)
+            eps.append(out.eps_nl)
+            assert out.eps_nl_g >= 0.0
+            u = cmd
+            meas = plant.step(u)
+        return float(np.mean(eps))
+
+    est = StateEstimator(model, FIXTURE_TRIM)
+    plant = matched_plant()
+    for _ in range(5):
+        out = est.update(plant.measure(), TRIM_U)
+        plant.step(TRIM_U)
+        assert out.eps_nl == 0.0
+    nominal = run(matched_plant())
+    mismatched = run(FramePlant(fixture_aircraft(m_delta_scale=0.6),
+                                actuators=dict(MODEL_ACTUATORS), clip_travel=False))
+    assert mismatched > 2.0 * nominal > 0.0
+
+
+def test_step_is_pure_and_update_keeps_state() -> None:
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM)
+    plant = matched_plant()
+    s0 = est.state
+    m = plant.measure()
+    s1, o1 = est.step(s0, m, TRIM_U)
+    assert s0.step == 0 and s1.step == 1 and est.state is s0
+    o2 = est.update(m, TRIM_U)
+    np.testing.assert_array_equal(o1.x_init, o2.x_init)
+    assert est.state.step == 1
+    with pytest.raises(EstimatorInputError, match="shape"):
+        est.update(m, TRIM_U[:3])
+
+
+def test_exact_on_the_project_linear_plant() -> None:
+    """Interop: aircraft.linear_plant (same frame order), delays through its sensors."""
+    lp = pytest.importorskip("aircraft.linear_plant")
+    from aircraft.flight_point import FlightPoint, OperatingPoint
+    from aircraft.plant import PlantConfig
+    from aircraft.sensors import SensorConfig
+    from ftmpc.prediction import build_prediction_model
+
+    op = OperatingPoint(
+        flight_point=FlightPoint(), vt_fps=FIXTURE_TRIM.V, alpha_rad=FIXTURE_TRIM.alpha,
+        theta_rad=FIXTURE_TRIM.theta, h_ft=FIXTURE_TRIM.h, throttle=0.95,
+        elevator_deg={"li": -1.0, "ri": -1.0, "lo": -1.0, "ro": -1.0},
+        nz_g=FIXTURE_TRIM.nz_g, mach=0.6,
+    )
+    delays = {"q": 3, "V": 4, "alpha": 3, "theta": 4, "h": 4, "nz": 5, "delta": 4}
+    plant = lp.LinearPlant(PlantConfig(duration_s=5.0, sensors=SensorConfig(delays_frames=delays)),
+                           fixture_aircraft(), op)
+    model = build_prediction_model(fixture_aircraft(), PLANT_ACTUATORS)  # the plant's own
+    est = StateEstimator(model, op, EstimatorConfig(delays_frames=delays))
+    u = TRIM_U.copy()
+    meas = plant.output().measurement
+    for cmd in random_commands(60, seed=1, std=0.3):  # small: no rate limiting
+        out = est.update(meas, u)
+        truth = np.concatenate([plant.x[list(model.kept)], plant.actuators.x.reshape(-1)
+                                - np.repeat(TRIM_U, 3) * np.tile([1.0, 0.0, 0.0], 4)])
+        np.testing.assert_allclose(out.x_init[:15], truth, atol=1e-8)
+        u = cmd
+        meas = plant.step(u).measurement
