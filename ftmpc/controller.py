@@ -41,6 +41,12 @@ BASELINES = ("none", "no-reconfiguration", "passive")
 are recorded, the bounds never change. ``passive``: detection only; a detected surface is
 assumed stuck (the conservative case, no active diagnosis) and pinned at δf."""
 
+REDUNDANCY_FLOOR_DEG = 0.006
+"""Floor of the redundancy check [deg RMS]: 20x the fault-free J on a plateau (~3e-4 deg)
+and low enough that a pair jammed while drifting at ~0.1 deg/s (the paper's 2.65-s fault)
+is flagged within 0.5 s; the ratio test (J_i >= 4 J_j) guards the transients, where inner
+and outer J rise together."""
+
 _SUPERVISOR_MODE = {"none": SupervisionMode.ACTIVE,
                     "no-reconfiguration": SupervisionMode.NO_RECONFIGURATION,
                     "passive": SupervisionMode.PASSIVE}
@@ -64,7 +70,9 @@ class ControllerConfig:
     mpc: MPCConfig = field(default_factory=MPCConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     fault_detection: FaultDetectionConfig = field(
-        default_factory=lambda: FaultDetectionConfig(thresholds_deg=shipped_thresholds())
+        default_factory=lambda: FaultDetectionConfig(
+            thresholds_deg=shipped_thresholds(), redundancy_floor_deg=REDUNDANCY_FLOOR_DEG
+        )
     )
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     baseline: str = "none"
