@@ -32,18 +32,25 @@ when the manoeuvres were milder than the faulted runs; the redundancy check carr
 detection of isolated faults)."""
 
 
-def calibration_manoeuvres(turbulence: str = "none", seed: int = 0) -> list[Scenario]:
+def calibration_manoeuvres(
+    turbulence: Sequence[str] = ("none", "light"), seed: int = 0
+) -> list[Scenario]:
     """Fault-free dynamic manoeuvres: the paper's doublets and faster, larger ones.
 
-    Doublets of 0.1-0.4 g with half periods of 2-10 s, all up first (down-first doublets
-    overspeed the aircraft with fixed thrust, NOTES-jsbsim.md), 30 s each except the
-    paper's 60-s run.
+    Doublets of 0.15-0.4 g with half periods of 1-5 s, all up first (down-first doublets
+    overspeed the aircraft with fixed thrust, NOTES-jsbsim.md), 30 s each, plus the
+    paper's 60-s run; each in calm air and in light turbulence (seed ``seed``; the
+    scenario tests check light turbulence with another seed, held out).
     """
-    out = [Scenario("calib-paper", turbulence=turbulence, seed=seed)]
-    for amp, half in ((0.15, 2.0), (0.3, 2.0), (0.3, 5.0), (0.4, 5.0), (0.2, 1.0)):
-        ref = Reference((Doublet(0.04, half, amp), Doublet(0.04 + 2 * half + 5.0, half, amp / 2)))
-        out.append(Scenario(f"calib-{amp:g}g-{half:g}s", duration_s=30.0, reference=ref,
-                            turbulence=turbulence, seed=seed))
+    out = []
+    for level in turbulence:
+        tag = "" if level == "none" else f"-{level}"
+        out.append(Scenario(f"calib-paper{tag}", turbulence=level, seed=seed))
+        for amp, half in ((0.15, 2.0), (0.3, 2.0), (0.3, 5.0), (0.4, 5.0), (0.2, 1.0)):
+            ref = Reference((Doublet(0.04, half, amp),
+                             Doublet(0.04 + 2 * half + 5.0, half, amp / 2)))
+            out.append(Scenario(f"calib-{amp:g}g-{half:g}s{tag}", duration_s=30.0, reference=ref,
+                                turbulence=level, seed=seed))
     return out
 
 

@@ -166,7 +166,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     """Set FD thresholds from fault-free dynamic manoeuvres (Section 3.3)."""
     from ftmpc.calibration import calibrate, calibration_manoeuvres, shipped_calibration_path
 
-    cal = calibrate(calibration_manoeuvres(args.turbulence), margin=args.margin, plant=args.plant)
+    levels = ("none",) if args.plant == "linear" else tuple(args.turbulence)
+    cal = calibrate(calibration_manoeuvres(levels), margin=args.margin, plant=args.plant)
     path = shipped_calibration_path() if args.install else args.out
     if path:
         cal.save(path)
@@ -191,7 +192,8 @@ def _add_calibrate(sub: argparse._SubParsersAction) -> None:
                        allow_abbrev=False)
     p.add_argument("--margin", type=float, default=DEFAULT_MARGIN)
     p.add_argument("--plant", choices=["jsbsim", "linear"], default="jsbsim")
-    p.add_argument("--turbulence", choices=["none", "light", "moderate", "severe"], default="none")
+    p.add_argument("--turbulence", choices=["none", "light", "moderate", "severe"], nargs="+",
+                   default=["none", "light"], help="turbulence levels of the manoeuvres")
     p.add_argument("--out", metavar="FILE", help="write the calibration (JSON) here")
     p.add_argument("--install", action="store_true",
                    help="overwrite the shipped defaults (ftmpc/data/thresholds.json)")

@@ -47,6 +47,12 @@ and low enough that a pair jammed while drifting at ~0.1 deg/s (the paper's 2.65
 is flagged within 0.5 s; the ratio test (J_i >= 4 J_j) guards the transients, where inner
 and outer J rise together."""
 
+REARM_HOLDOFF_STEPS = 10
+"""Steps after a restored surface re-arms before it serves again as a healthy comparator
+(= N_eval): its FD window was cleared, so its J reads low until the window refills, and the
+redundancy check would flag the other pair against it (seen on the linear plant: a false
+detection of the inner pair one step after the outer pair's stall load ended)."""
+
 _SUPERVISOR_MODE = {"none": SupervisionMode.ACTIVE,
                     "no-reconfiguration": SupervisionMode.NO_RECONFIGURATION,
                     "passive": SupervisionMode.PASSIVE}
@@ -74,7 +80,9 @@ class ControllerConfig:
             thresholds_deg=shipped_thresholds(), redundancy_floor_deg=REDUNDANCY_FLOOR_DEG
         )
     )
-    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    supervisor: SupervisorConfig = field(
+        default_factory=lambda: SupervisorConfig(rearm_holdoff_steps=REARM_HOLDOFF_STEPS)
+    )
     baseline: str = "none"
     actuators: Mapping[str, ActuatorParams] = field(default_factory=lambda: dict(MODEL_ACTUATORS))
 

@@ -71,8 +71,13 @@ pinned bound made the QP infeasible).
 Mismatch bound eps_nl (Section 3.2)
 -----------------------------------
 ``eps_nl = || S (x̂_t - x_{t|t-1}) ||_2`` over the MPC's aircraft states ``x̄_AC``, where
-``x_{t|t-1}`` is the MPC's own prediction (eq. (6) at Ts) from the previous estimate and
-the command held since. ``S = diag(1/scale)``, default scales 1 deg/s for q, 1 kt for V,
+``x_{t|t-1}`` is the one-period prediction from the previous estimate. By default
+(``eps_model="full"``) it is made with the *full* linearized aircraft (all five states, so
+the deliberate truncation of eq. (6) is not counted) driven by the estimated surface
+positions over the period: eps_nl then measures what the paper's name says, the plant's
+nonlinearity and mismatch against its linearization, and is near zero on the linear plant.
+``eps_model="prediction"`` uses the MPC's own model (6) and the command held since.
+``S = diag(1/scale)``, default scales 1 deg/s for q, 1 kt for V,
 1 deg for alpha (theta 1 deg, h 10 ft if kept): one unit of eps_nl is a one-sample
 prediction error of about the size a pilot would notice, so the three states weigh alike
 and eps_nl is dimensionless. ``eps_nl_g = |C_nz (x̂_t - x_{t|t-1})|`` is the g-equivalent:
@@ -130,6 +135,7 @@ DEFAULT_EPS_SCALE: Final[dict[str, float]] = {
 """Per-state unit of the eps_nl nondimensionalisation ``S = diag(1/scale)`` (docstring)."""
 
 FRAME_MODELS: Final[tuple[str, ...]] = ("jsbsim_order", "exact_zoh")
+EPS_MODELS: Final[tuple[str, ...]] = ("full", "prediction")
 
 
 class EstimatorInputError(FtmpcError, ValueError):
@@ -156,16 +162,22 @@ class EstimatorConfig:
         eps_scale: state -> unit of the eps_nl nondimensionalisation (rad/s, ft/s, rad,
             rad, ft); missing states take :data:`DEFAULT_EPS_SCALE`.
         frame_model: ``"jsbsim_order"`` (default) or ``"exact_zoh"`` (module docstring).
+        eps_model: ``"full"`` (default): ``x_{t|t-1}`` is predicted with the full linear
+            aircraft model driven by the estimated surface positions, so eps_nl measures
+            the plant's departure from its linearization (the "nl" of eps_nl: zero on the
+            linear plant up to actuator-estimate errors); ``"prediction"``: with the MPC's
+            own truncated prediction model (6), which adds the cost of dropping theta and h.
     """
 
     delays_frames: Mapping[str, int] = field(default_factory=dict)
     observer_pole_factor: float = 1.5
-    disturbance_gain_nz: float = 1.0
+    disturbance_gain_nz: float = 0.3
     disturbance_gain_delta: float = 1.0
     saturation_tolerance_deg: float = 0.05
     travel_limits_deg: Mapping[str, tuple[float, float]] | None = None
     eps_scale: Mapping[str, float] = field(default_factory=dict)
     frame_model: str = "jsbsim_order"
+    eps_model: str = "full"
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.delays_frames) - set(SENSOR_CHANNELS))
@@ -225,6 +237,10 @@ class EstimatorConfig:
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"EstimatorConfig.eps_scale[{k!r}] must be > 0, got {v!r}")
         object.__setattr__(self, "eps_scale", scales)
+        if self.eps_model not in EPS_MODELS:
+            raise ConfigError(
+                f"EstimatorConfig.eps_model must be one of {EPS_MODELS}, got {self.eps_model!r}"
+            )
         if self.frame_model not in FRAME_MODELS:
             raise ConfigError(
                 f"EstimatorConfig.frame_model must be one of {FRAME_MODELS}, "
@@ -293,6 +309,7 @@ class EstimatorState:
         el_hist: elevator estimates per frame, last row = frame ``t`` (rows, 12).
         u_hist: commands per frame, last row = frame ``t - 1`` (rows, 4).
         x_init_prev: previous MPC initial state (n,), for eps_nl; ``None`` before the first.
+        x_ac_prev: previous full aircraft state estimate, for eps_nl (``eps_model="full"``).
     """
 
     step: int
@@ -302,6 +319,7 @@ class EstimatorState:
     el_hist: NDArray[np.float64]
     u_hist: NDArray[np.float64]
     x_init_prev: NDArray[np.float64] | None
+    x_ac_prev: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -425,6 +443,7 @@ class StateEstimator:
             Gam_a, Gam_ad = Gam[:nf, :N_SURFACES], Gam[:nf, N_SURFACES:]
             Phi_ee, Gam_e = Phi[nf:, nf:], Gam[nf:, :N_SURFACES]
         self._Phi_ee, self._Gam_e = Phi_ee, Gam_e
+        self._Phi_aa, self._Phi_ae, self._Gam_a, self._Gam_ad = Phi_aa, Phi_ae, Gam_a, Gam_ad
 
         # --- delay compensation of the aircraft states ----------------------------------
         dmax = max(self.delays_frames.values())
@@ -600,17 +619,24 @@ class StateEstimator:
 
         # --- MPC initial state and eps_nl -----------------------------------------------
         x_init = np.concatenate([x_ac[list(self.model.kept)], x_el, d])
-        if state.x_init_prev is None:
+        if state.x_init_prev is None or state.x_ac_prev is None:
             eps, eps_g = 0.0, 0.0
         else:
-            x_pred = self._A_ts @ state.x_init_prev + self._B_ts @ u_dev
-            diff = x_init[lay.aircraft] - x_pred[lay.aircraft]
+            if self.config.eps_model == "full":
+                xf = state.x_ac_prev
+                for i in range(F):  # frames t - F .. t - 1, with the estimated positions
+                    xf = (self._Phi_aa @ xf + self._Phi_ae @ el_hist[-(F + 1) + i]
+                          + self._Gam_a @ u_hist[-F + i] + self._Gam_ad @ d_delta)
+                diff = (x_ac - xf)[list(self.model.kept)]
+            else:
+                x_pred = self._A_ts @ state.x_init_prev + self._B_ts @ u_dev
+                diff = x_init[lay.aircraft] - x_pred[lay.aircraft]
             eps = float(np.linalg.norm(self._S * diff))
             eps_g = abs(float(self.model.C_nz @ diff))
 
         new_state = EstimatorState(
             step=state.step + 1, x_el_post=x_post, d=d, d_frozen=state.d_frozen.copy(),
-            el_hist=el_hist, u_hist=u_hist, x_init_prev=x_init,
+            el_hist=el_hist, u_hist=u_hist, x_init_prev=x_init, x_ac_prev=x_ac,
         )
         out = EstimatorOutput(
             t=float(measurement.t), x_init=x_init.copy(), residual_deg=residual,

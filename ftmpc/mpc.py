@@ -317,7 +317,7 @@ class MPCConfig:
     rate_slack_quadratic: float = 100.0
     steady_nz_margin_g: float = 0.005
     tightening: bool = True
-    k_eps_g: float = 0.05
+    k_eps_g: float = 1.0
     steady_command_in_reference_bounds: bool = False
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
 

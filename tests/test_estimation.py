@@ -202,7 +202,8 @@ def test_residual_is_measured_minus_predicted() -> None:
 
 
 def test_nz_disturbance_absorbs_a_sensor_bias() -> None:
-    est = StateEstimator(fixture_model(), FIXTURE_TRIM)
+    """Eq. (3) with the paper's gain 1 absorbs the bias at once."""
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM, EstimatorConfig(disturbance_gain_nz=1.0))
     plant = matched_plant(nz_bias_g=0.05)
     u, meas = TRIM_U, plant.measure()
     lay = est.model.layout
@@ -315,3 +316,15 @@ def test_exact_on_the_project_linear_plant() -> None:
         np.testing.assert_allclose(out.x_init[:15], truth, atol=1e-8)
         u = cmd
         meas = plant.step(u).measurement
+
+
+def test_nz_disturbance_with_a_lower_gain_converges_geometrically() -> None:
+    """The default K_d = 0.3 filters turbulence: the bias is absorbed as 1 - 0.7^k."""
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM)
+    assert est.config.disturbance_gain_nz == 0.3
+    plant = matched_plant(nz_bias_g=0.05)
+    meas = plant.measure()
+    for k in range(1, 30):
+        out = est.update(meas, TRIM_U)
+        assert out.disturbance[0] == pytest.approx(0.05 * (1 - 0.7**k), abs=1e-9)
+        meas = plant.step(TRIM_U)
