@@ -116,8 +116,8 @@ def plot_elevators(result: RunResult, fault_free: RunResult | None = None) -> Fi
     ax.set_ylabel("J [deg RMS]")
     ax.set_xlabel("time [s]")
     ax.legend(loc="upper right", fontsize=7, ncol=4)
-    axes[0].set_title(f"Elevators and residuals: {result.scenario}, {result.plant} plant "
-                      "(shaded: orange diagnosis, grey stall load, red stuck)")
+    axes[0].set_title(f"Elevators and residuals: {result.scenario}, {result.plant} plant\n"
+                      "shaded: orange diagnosis, grey stall load, red stuck", fontsize=10)
     return fig
 
 

@@ -1,0 +1,66 @@
+"""`ftmpc run`: the JSON outcome, the files it writes, and one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ftmpc.results import RunResult
+
+pytestmark = pytest.mark.slow
+
+
+def _ftmpc(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "ftmpc.cli", *args], capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_run_stall_load_json_and_files(tmp_path: Path) -> None:
+    r = _ftmpc("run", "stall-load", "--plant", "linear", "--out", str(tmp_path), "--json",
+               "--no-reference-run")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for key in ("scenario", "plant", "nz_violation_max_g", "tracking_rmse_g", "eps_nl_max",
+                "events", "solver"):
+        assert key in d
+    assert d["scenario"] == "stall-load" and d["plant"] == "linear"
+    assert {"p50_ms", "p99_ms", "fallbacks"} <= set(d["solver"])
+    assert all({"t", "surface", "kind"} <= set(e) for e in d["events"])
+    kinds = {e["kind"] for e in d["events"]}
+    assert {"detected", "diagnosed_stall_load", "fault_stall_load_start"} <= kinds
+    for name in ("series.parquet", "events.json", "meta.json", "nz.png", "elevators.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    back = RunResult.load(tmp_path)
+    assert len(back.series) == 1500
+    assert back.series.index[-1] == pytest.approx(59.96)
+
+
+def test_result_roundtrips_identically(tmp_path: Path) -> None:
+    from ftmpc.closed_loop import run_scenario
+    from ftmpc.scenarios import get_scenario
+
+    r = run_scenario(get_scenario("stuck").with_(duration_s=6.0), plant="linear")
+    r.save(tmp_path)
+    back = RunResult.load(tmp_path)
+    assert back.events == r.events
+    assert back.meta["scenario"] == "stuck"
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(back.series, r.series)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [(("run", "stal-load"), "invalid choice: 'stal-load'"),
+     (("run", "fault-free", "--plant", "nonlinear"), "invalid choice: 'nonlinear'"),
+     (("run", "fault-free", "--baseline", "off"), "invalid choice: 'off'")],
+)
+def test_bad_run_arguments_exit_nonzero_with_one_line(args: tuple[str, ...], needle: str) -> None:
+    r = _ftmpc(*args)
+    assert r.returncode == 2
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert needle in r.stderr
