@@ -224,6 +224,7 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
 
 _REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
     _add_trim, _add_run, _add_calibrate, _add_bench,
+    *__import__("ftmpc.cli_campaign", fromlist=["REGISTRARS"]).REGISTRARS,
 ]
 
 
