@@ -279,8 +279,8 @@ class JSBSimPlant(Plant):
         return pos, rate
 
     def _set_command(self, command_deg: NDArray[np.float64]) -> None:
-        for node, c in zip(self.aircraft._cmd_nodes, command_deg, strict=True):
-            node.set_double_value(float(c))
+        for node, c in zip(self.aircraft._cmd_nodes, command_deg.tolist(), strict=True):
+            node.set_double_value(c)
 
     def _set_travel(self, lower: NDArray[np.float64], upper: NDArray[np.float64]) -> None:
         a = self.aircraft

@@ -5,6 +5,12 @@ A plant advances one controller period (Ts = 0.04 s = 4 frames of 0.01 s) per
 schedule at the exact frame, and returns delayed measurements plus the true state.
 :class:`aircraft.jsbsim_plant.JSBSimPlant` (nonlinear) and
 :class:`aircraft.linear_plant.LinearPlant` differ only in how one frame is computed.
+
+The sensor reading of a frame is taken only if a measurement will use it (with the default
+4-frame delays, the last frame of each step: the measurement at the end of step k reads
+frame 4k - 4 for every channel) or if ``log_frames`` is on; the other frames still draw
+their sensor noise, so the measurements are those of reading every frame. The divergence
+check runs on every reading taken (at least once per step).
 """
 
 from __future__ import annotations
@@ -98,9 +104,21 @@ class Plant(ABC):
         lo, hi = nominal_travel()
         self.injector = FaultInjector(config.faults, lo, hi)
         self._n_frames = round(config.duration_s / FRAME_DT_S)
-        self.sensors = SensorBank(config.sensors, self._reading())
+        reading = self._reading()
+        self.sensors = SensorBank(config.sensors, reading)
         if self.frame_log is not None:
             self.frame_log.append(self._reading())
+        # Frames whose reading is never consumed: a measurement is only taken at the end of
+        # a step (frame multiple of FRAMES_PER_STEP) and reads channel c at frame k - D_c,
+        # so frame f is needed only if (f + D_c) % FRAMES_PER_STEP == 0 for some c. The
+        # last frame of each step is always read (divergence check, truth()); with
+        # log_frames every frame is.
+        needed = self.sensors.frames_needed(FRAMES_PER_STEP)
+        self._read_frame = tuple(
+            self.frame_log is not None or r == 0 or needed[r] for r in range(FRAMES_PER_STEP)
+        )
+        self._last_reading = reading
+        self._last_reading_frame = 0
 
     # --- what a concrete plant provides -------------------------------------------------
     @abstractmethod
@@ -144,7 +162,7 @@ class Plant(ABC):
 
     def truth(self) -> TrueState:
         """The true state now."""
-        r = self._reading()
+        r = self._last_reading if self._last_reading_frame == self.frame else self._reading()
         pos, rate = self._surface_state()
         cas, phi = self._extra_truth()
         return TrueState(
@@ -156,7 +174,7 @@ class Plant(ABC):
     def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
         """Hold ``command_deg`` (4,) [deg, absolute] for one controller period (4 frames)."""
         command = np.asarray(command_deg, dtype=float)
-        if command.shape != (len(SURFACES),) or not np.all(np.isfinite(command)):
+        if command.shape != (len(SURFACES),) or not np.isfinite(command).all():
             raise PlantError(
                 f"command must be 4 finite deflections [deg] in order {SURFACES}, got {command!r}"
             )
@@ -166,17 +184,24 @@ class Plant(ABC):
             )
         self.command_deg = command.copy()
         self._set_command(command)
+        # (due() is monotone in the frame: nothing due by the last frame, nothing before)
+        faults_due = self.injector.due(self.frame + FRAMES_PER_STEP - 1)
         for _ in range(FRAMES_PER_STEP):
-            if self.injector.due(self.frame):
+            if faults_due and self.injector.due(self.frame):
                 pos, rate = self._surface_state()
                 self.injector.update(self.frame, pos, rate, self.command_deg)
                 self._set_travel(self.injector.lower, self.injector.upper)
             self._run_frame()
             self.frame += 1
+            if not self._read_frame[self.frame % FRAMES_PER_STEP]:
+                self.sensors.skip(self.frame)  # never measured (see __init__)
+                continue
             reading = self._reading()
             self.sensors.record(self.frame, reading)
+            self._last_reading = reading
+            self._last_reading_frame = self.frame
             if self.frame_log is not None:
                 self.frame_log.append(reading)
-            if not np.all(np.isfinite(self.sensors.last)):
+            if not np.isfinite(self.sensors.last).all():
                 raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
         return self.output()

@@ -72,6 +72,7 @@ class SensorBank:
         self.config = config
         self._delay = np.array([config.delays_frames[c] for c in _COLUMNS])
         self._std = np.array([config.noise_std.get(c, 0.0) for c in _COLUMNS])
+        self._noise = bool(self._std.any())
         self._rng = np.random.default_rng(config.seed)
         depth = int(self._delay.max()) + 1
         self._buffer = np.empty((depth, len(_COLUMNS)))
@@ -81,9 +82,12 @@ class SensorBank:
         self._buffer[:] = self._initial
         self.last = self._initial
         self._frame = 0
+        self._cols = np.arange(len(_COLUMNS))
+        # Buffer rows read at a frame k >= max delay depend only on k % depth.
+        self._src_steady = [(k - self._delay) % depth for k in range(depth)]
 
     def _noisy(self, reading: NDArray[np.float64]) -> NDArray[np.float64]:
-        if not self._std.any():
+        if not self._noise:
             return reading.copy()
         return reading + self._std * self._rng.standard_normal(len(_COLUMNS))
 
@@ -95,10 +99,31 @@ class SensorBank:
         self._buffer[frame % self._depth] = self.last
         self._frame = frame
 
+    def skip(self, frame: int) -> None:
+        """Advance past ``frame`` without its reading: for a frame no measurement will read
+        (:meth:`frames_needed`). The noise of the frame is still drawn, so the noise of every
+        recorded frame is what it would have been; the slot holds NaN, and :attr:`last`
+        stays the last recorded reading."""
+        if frame != self._frame + 1:
+            raise PlantError(f"SensorBank: frame {frame} skipped after frame {self._frame}")
+        if self._noise:
+            self._rng.standard_normal(len(_COLUMNS))
+        self._buffer[frame % self._depth] = np.nan
+        self._frame = frame
+
+    def frames_needed(self, period: int) -> tuple[bool, ...]:
+        """For measurements taken every ``period`` frames (at frames multiple of it): per
+        residue ``r`` of a frame number modulo ``period``, whether some channel reads that
+        frame (``(r + delay) % period == 0``)."""
+        return tuple(bool(np.any((r + self._delay) % period == 0)) for r in range(period))
+
     def measure(self, t: float) -> Measurement:
         """The measurement available at the latest recorded frame, at time ``t`` [s]."""
-        src = np.maximum(self._frame - self._delay, 0) % self._depth
-        v = self._buffer[src, np.arange(len(_COLUMNS))]
-        return Measurement(
-            t=t, q=v[0], V=v[1], alpha=v[2], theta=v[3], h=v[4], nz=v[5], delta=v[6:10].copy()
-        )
+        k = self._frame
+        if k >= self._depth - 1:  # no delay reaches before frame 0
+            src = self._src_steady[k % self._depth]
+        else:
+            src = np.maximum(k - self._delay, 0) % self._depth
+        v = self._buffer[src, self._cols]
+        q, V, alpha, theta, h, nz = v[:6].tolist()
+        return Measurement(t=t, q=q, V=V, alpha=alpha, theta=theta, h=h, nz=nz, delta=v[6:10])

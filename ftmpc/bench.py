@@ -46,10 +46,12 @@ class _Recorder:
 
     def step(self, measurement: Any, nu_g: float) -> ControllerOutput:
         out = self.inner.step(measurement, nu_g)
-        qp = self.inner.mpc.export_qp()
-        self.q.append(qp.q)
-        self.l.append(qp.l)
-        self.u.append(qp.u)
+        # Only the vectors (P and A never change): the closed loop times this whole call as
+        # the MPC step, so the recording must cost next to nothing.
+        q, l_, u_ = self.inner.mpc.qp_vectors()
+        self.q.append(q)
+        self.l.append(l_)
+        self.u.append(u_)
         self.u0.append(out.command_deg.copy())
         step = self.inner.last_step
         self.ok.append(bool(step is not None and not step.fallback_used))

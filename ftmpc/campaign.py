@@ -64,8 +64,8 @@ distribution leaves the others' draws unchanged). With ``realizations = N`` the 
 draws a realization ``r`` and takes the turbulence and noise seeds of
 ``SeedSequence(seed, spawn_key=(2**32, r))`` instead.
 
-Determinism. The OSQP wall-clock limit (``time_limit``, 0.02 s by default in the
-controller) makes a solve's outcome depend on the machine's load; a campaign switches it
+Determinism. An OSQP wall-clock limit (``time_limit``, off by default in the controller
+too) makes a solve's outcome depend on the machine's load; a campaign keeps it
 off by default (``osqp_time_limit_s = 0``) so that its results depend only on its spec
 and the code. The iteration limit still bounds each solve; ``ftmpc bench`` measures the
 real-time budget. The FD thresholds are resolved when the campaign starts (the shipped

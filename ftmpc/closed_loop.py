@@ -69,31 +69,33 @@ def simulate(
     """Run ``controller`` on ``plant`` for the scenario's duration and record everything."""
     n_steps = round(scenario.duration_s / CONTROL_PERIOD_S)
     nz_trim = plant.operating_point.nz_g
-    rows: list[dict[str, Any]] = []
+    log = _SeriesLog()
+    telemetry: list[dict[str, Any]] = []
     events: list[Event] = []
     out = plant.output()
-    wall0 = time.perf_counter()
+    perf_counter = time.perf_counter
+    wall0 = perf_counter()
     for k in range(n_steps):
         t = out.truth.t
         nu = scenario.reference.nz(t, nz_trim)
-        tic = time.perf_counter()
+        tic = perf_counter()
         step = controller.step(out.measurement, nu)
-        step_ms = 1e3 * (time.perf_counter() - tic)
-        events.extend(step.events)
-        row = _row(t, nu, out, step.command_deg, step_ms)
-        row.update(step.telemetry)
-        rows.append(row)
+        step_ms = 1e3 * (perf_counter() - tic)
+        if step.events:
+            events.extend(step.events)
+        log.record(t, nu, out, step.command_deg, step_ms)
+        telemetry.append(step.telemetry)
         if k == n_steps - 1:
             break
         out = plant.step(step.command_deg)
         if progress is not None:
             progress(k + 1, n_steps)
-    wall = time.perf_counter() - wall0
+    wall = perf_counter() - wall0
     for fe in plant.fault_events:
         events.append(Event(fe.t, fe.surface, f"fault_{fe.kind}",
                             f"delta_f_deg={fe.delta_f_deg:.4f}" + (f" side={fe.side}" if fe.side else "")))
     events.sort(key=lambda e: (e.t, e.surface, e.kind))
-    series = pd.DataFrame(rows).set_index("t")
+    series = log.frame(telemetry)
     info = {
         "scenario": scenario.name, "plant": plant.kind, "ts": CONTROL_PERIOD_S,
         "frames_per_step": FRAMES_PER_STEP, "duration_s": scenario.duration_s,
@@ -112,21 +114,59 @@ def simulate(
     return RunResult(series, events, info)
 
 
-def _row(t: float, nu: float, out: Any, command: np.ndarray, step_ms: float) -> dict[str, Any]:
-    tr, m = out.truth, out.measurement
-    row: dict[str, Any] = {
-        "t": round(t, 6), "nz_ref": nu, "nz_true": tr.nz, "nz_meas": m.nz,
-        "cas_kt": tr.cas_kt, "h_ft": tr.h, "alpha_deg": math.degrees(tr.alpha),
-        "theta_deg": math.degrees(tr.theta), "q_dps": math.degrees(tr.q),
-        "phi_deg": math.degrees(tr.phi), "vt_fps": tr.V, "step_ms": step_ms,
-    }
-    for i, s in enumerate(SURFACES):
-        row[f"cmd_{s}"] = float(command[i])
-        row[f"pos_{s}"] = float(tr.delta[i])
-        row[f"pos_meas_{s}"] = float(m.delta[i])
-        row[f"travel_lower_{s}"] = float(tr.lower_deg[i])
-        row[f"travel_upper_{s}"] = float(tr.upper_deg[i])
-    return row
+_SCALARS = ("t", "nz_ref", "nz_true", "nz_meas", "cas_kt", "h_ft", "alpha_deg", "theta_deg",
+            "q_dps", "phi_deg", "vt_fps", "step_ms")
+_PER_SURFACE = ("cmd", "pos", "pos_meas", "travel_lower", "travel_upper")
+_DEGREES = ("alpha_deg", "theta_deg", "q_dps", "phi_deg")
+
+
+class _SeriesLog:
+    """The plant side of the time series (one row per controller period), kept as the
+    step's own values and arrays and turned into columns once at the end.
+
+    Columns and values are what a per-step row dict ``t, nz_ref, nz_true, nz_meas, cas_kt,
+    h_ft, alpha_deg, theta_deg, q_dps, phi_deg, vt_fps, step_ms`` then per surface ``cmd_,
+    pos_, pos_meas_, travel_lower_, travel_upper_`` would give, followed by the
+    controller's telemetry.
+    """
+
+    def __init__(self) -> None:
+        self.scalars: list[tuple[float, ...]] = []
+        self.arrays: list[tuple[np.ndarray, ...]] = []
+
+    def record(self, t: float, nu: float, out: Any, command: np.ndarray, step_ms: float) -> None:
+        tr, m = out.truth, out.measurement
+        # angles in rad here, converted to deg (math.degrees, bit for bit) in frame()
+        self.scalars.append((round(t, 6), nu, tr.nz, m.nz, tr.cas_kt, tr.h, tr.alpha,
+                             tr.theta, tr.q, tr.phi, tr.V, step_ms))
+        # The plant's arrays are its own per step (Plant.truth, SensorBank.measure); the
+        # command is copied (a controller may reuse its array).
+        self.arrays.append((np.array(command, dtype=float), tr.delta, m.delta, tr.lower_deg,
+                            tr.upper_deg))
+
+    def frame(self, telemetry: list[dict[str, Any]]) -> pd.DataFrame:
+        n = len(self.scalars)
+        scalars = np.array(self.scalars, dtype=float).reshape(n, len(_SCALARS))
+        surfaces = np.array(self.arrays, dtype=float).reshape(n, len(_PER_SURFACE),
+                                                             len(SURFACES))
+        data: dict[str, Any] = {}
+        for j, name in enumerate(_SCALARS):
+            col = scalars[:, j]
+            data[name] = [math.degrees(v) for v in col.tolist()] if name in _DEGREES else col
+        for i, s in enumerate(SURFACES):
+            for j, prefix in enumerate(_PER_SURFACE):
+                data[f"{prefix}_{s}"] = surfaces[:, j, i]
+        keys = tuple(telemetry[0]) if telemetry else ()
+        if all(len(d) == len(keys) and tuple(d) == keys for d in telemetry):
+            for key in keys:  # a key the plant side also has is overwritten (as dict.update)
+                data[key] = [d[key] for d in telemetry]
+            frame = pd.DataFrame(data)
+        else:  # telemetry keys differ between steps: per-row dicts, as pandas aligns them
+            plant_cols = pd.DataFrame(data)
+            rows = [{**r, **d} for r, d in zip(plant_cols.to_dict("records"), telemetry,
+                                               strict=True)]
+            frame = pd.DataFrame(rows)
+        return frame.set_index("t")
 
 
 def controller_config_for(scenario: Scenario, config: ControllerConfig | None = None,

@@ -129,13 +129,17 @@ class FaultTolerantController:
         est = self.estimator.update(measurement, self.command_deg)
         fd = self.detector.update(est.residual_deg, supervised=self._supervised)
         decision = self.supervisor.step(t, fd, measurement.delta)
-        for i in np.flatnonzero(decision.clear_fd_window).tolist():
-            self.detector.clear(i)
+        clear = decision.clear_fd_window
+        if clear.any():
+            for i in np.flatnonzero(clear).tolist():
+                self.detector.clear(i)
         self._supervised = np.asarray(decision.under_supervision, dtype=bool)
         bounds = np.asarray(decision.reference_bounds)
-        for j in np.flatnonzero(np.any(bounds != self._bounds, axis=1)).tolist():
-            self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]), float(bounds[j, 1]))
-        self._bounds = bounds.copy()
+        if (bounds != self._bounds).any():
+            for j in np.flatnonzero(np.any(bounds != self._bounds, axis=1)).tolist():
+                self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]),
+                                              float(bounds[j, 1]))
+            self._bounds = bounds.copy()
         step = self.mpc.solve(est.x_init, nu_g, est.eps_nl)
         self.last_step = step
         self.command_deg = np.asarray(step.u0_deg, dtype=float).copy()
@@ -144,17 +148,24 @@ class FaultTolerantController:
         if step.fallback_used:
             events.append(Event(t, "", "solver_fallback",
                                 f"status={step.status.value} source={step.fallback_source.value}"))
-        tel: dict[str, Any] = {
-            "nz_hat": step.reference.nz_s_g, "eps_nl": est.eps_nl, "eps_nl_g": est.eps_nl_g,
-            "status": step.status.value, "iterations": step.iterations,
-            "solve_ms": 1e3 * step.solve_time_s, "slack_max": step.slack_max_g,
-            "fallback": step.fallback_used, "d_nz": float(est.disturbance[0]),
-        }
-        for i, s in enumerate(SURFACES):
-            tel[f"residual_{s}"] = float(est.residual_deg[i])
-            tel[f"J_{s}"] = float(fd.residual_rms[i])
-            tel[f"mode_{s}"] = decision.modes[i].name
-            tel[f"ref_lower_{s}"] = float(bounds[i, 0])
-            tel[f"ref_upper_{s}"] = float(bounds[i, 1])
-            tel[f"d_delta_{s}"] = float(est.disturbance[1 + i])
+        dist = est.disturbance.tolist()
+        tel: dict[str, Any] = _TELEMETRY_TEMPLATE.copy()  # (fixes the column order)
+        tel.update(zip(_TELEMETRY_KEYS, (
+            step.reference.nz_s_g, est.eps_nl, est.eps_nl_g, step.status.value,
+            step.iterations, 1e3 * step.solve_time_s, step.slack_max_g, step.fallback_used,
+            dist[0], *est.residual_deg.tolist(), *fd.residual_rms.tolist(),
+            *[m.name for m in decision.modes], *bounds[:, 0].tolist(), *bounds[:, 1].tolist(),
+            *dist[1:1 + len(SURFACES)]), strict=True))
         return ControllerOutput(self.command_deg.copy(), tel, events)
+
+
+_SCALAR_KEYS = ("nz_hat", "eps_nl", "eps_nl_g", "status", "iterations", "solve_ms",
+                "slack_max", "fallback", "d_nz")
+_PER_SURFACE_KEYS = ("residual", "J", "mode", "ref_lower", "ref_upper", "d_delta")
+_TELEMETRY_TEMPLATE: dict[str, Any] = dict.fromkeys(
+    [*_SCALAR_KEYS, *(f"{name}_{s}" for s in SURFACES for name in _PER_SURFACE_KEYS)])
+"""Telemetry keys in column order: the scalars, then per surface residual_, J_, mode_,
+ref_lower_, ref_upper_, d_delta_."""
+_TELEMETRY_KEYS: tuple[str, ...] = (
+    *_SCALAR_KEYS, *(f"{name}_{s}" for name in _PER_SURFACE_KEYS for s in SURFACES))
+"""The same keys in the order the values are gathered (per quantity, then surface)."""

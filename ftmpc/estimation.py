@@ -99,6 +99,12 @@ JSBSim's order by default (``frame_model="jsbsim_order"``: the aircraft integrat
 frame with the surface positions of the start of the frame, as
 :class:`aircraft.linear_plant.LinearPlant` does); ``"exact_zoh"`` uses the exact ZOH of the
 cascade instead.
+
+Implementation: every frame-by-frame recursion above is linear, so :meth:`StateEstimator.step`
+evaluates them as two precomputed stacked maps (powers of the frame matrices): one for the
+elevator estimate (observer frames, correction, forward frames), one for the aircraft
+reconstruction, the nz model and the eps_nl prediction. Same equations; only the rounding of
+the sums differs (relative 1e-13 on random sequences against the frame loops).
 """
 
 from __future__ import annotations
@@ -484,11 +490,127 @@ class StateEstimator:
         self._S = np.array([1.0 / cfg.eps_scale[s] for s in model.aircraft_states])
         self._A_ts = np.asarray(model.A)
         self._B_ts = np.asarray(model.B)
+        self._precompute_step_maps()
 
         u0 = (np.zeros(N_SURFACES) if initial_command_deg is None
               else self._command_dev(initial_command_deg))
         self._initial_u = u0
         self._state = self.initial_state()
+
+    def _precompute_step_maps(self) -> None:
+        """The per-step frame loops of :meth:`step` as two stacked linear maps.
+
+        Same equations as frame-by-frame loops (only the rounding of the sums differs):
+
+        - elevator estimate: the observer frames ``t_δ - F .. t_δ`` (prior), the correction
+          ``x⁺ = (I - L C) x⁻ + L y`` and the forward frames ``t_δ .. t`` are linear in
+          ``[x⁺_prev; commands over [t_δ - F, t); y_δ]``: one map (``Φ`` powers and the
+          convolution with ``Γ``). When the saturation rule overrides ``x⁺``, the forward
+          frames are recomputed from it (``_fw_psi``, ``_fw_theta``);
+        - aircraft state at ``t`` from the delayed channels, the nz model and the eps_nl
+          prediction ``x_{t|t-1}`` over the last period are linear in
+          ``[y_dev; el_hist rows; u_hist rows; d_δ; x_ac,prev]``: a second map.
+        """
+        F = self.frames_per_step
+        ne, nu, nf = 3 * N_SURFACES, N_SURFACES, self._nf
+        H = self._hist_len  # u_hist has H rows (last: frame t-1), el_hist H+1 (last: t)
+        Dd = self.delays_frames["delta"]
+        Phi, Gam = self._Phi_ee, self._Gam_e
+
+        def frame_maps(n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            # X (n*ne) = Ψ x0 + Θ [u_0; ...; u_{n-1}] with x_{i+1} = Φ x_i + Γ u_i.
+            powers = [np.eye(ne)]
+            for _ in range(n):
+                powers.append(Phi @ powers[-1])
+            psi = np.zeros((n * ne, ne))
+            theta = np.zeros((n * ne, n * nu))
+            for i in range(n):
+                psi[i * ne:(i + 1) * ne] = powers[i + 1]
+                for j in range(i + 1):
+                    theta[i * ne:(i + 1) * ne, j * nu:(j + 1) * nu] = powers[i - j] @ Gam
+            return psi, theta
+
+        obs_psi, obs_theta = frame_maps(F)
+        self._fw_psi, self._fw_theta = frame_maps(Dd)
+        # Elevator map on [x⁺_prev (ne); u_hist rows [H-Dd-F, H) ((Dd+F) nu); y_δ (nu)] ->
+        # [observer frames 1..F-1 ((F-1) ne); x⁺ (ne); forward frames (Dd ne); prior x⁻
+        # (ne)]: the first F+Dd blocks are the el_hist rows [H+1-Dd-F, H+1) in order (the
+        # a-posteriori estimate replaces the prior in its row).
+        C = np.zeros((nu, ne))
+        C[np.arange(nu), 3 * np.arange(nu)] = 1.0
+        n_in = ne + (Dd + F) * nu + nu
+        obs = np.zeros((F * ne, n_in))
+        obs[:, :ne] = obs_psi
+        obs[:, ne:ne + F * nu] = obs_theta
+        prior = obs[(F - 1) * ne:]
+        post = (np.eye(ne) - self._L @ C) @ prior
+        post[:, ne + (Dd + F) * nu:] = self._L
+        fw = np.zeros((Dd * ne, n_in))
+        if Dd:
+            fw[:] = self._fw_psi @ post
+            fw[:, ne + F * nu:ne + (F + Dd) * nu] += self._fw_theta
+        self._el_map = np.vstack([obs[:(F - 1) * ne], post, fw, prior])
+        self._el_u = slice(H - (Dd + F), H)  # u_hist rows: observer, then forward frames
+        self._fw_u = slice(H - Dd, H)
+        self._el_rows = slice(H + 1 - (Dd + F), H + 1)  # el_hist rows written each step
+
+        # Aircraft, nz model and eps_nl on v = [y_dev (5), el_hist rows [H-W, H] (W+1),
+        # u_hist rows [H-W, H) (W), d_δ (4), x_ac,prev (nf)], W = max(largest delay, F)
+        # -> [x_ac (nf); nz_model; x_{t|t-1} (nf)].
+        Dm = max(self.delays_frames.values())
+        W = max(Dm, F)
+        n_y = len(LONGITUDINAL_STATES)
+        o_el = n_y
+        o_u = o_el + (W + 1) * ne
+        o_d = o_u + W * nu
+        o_x = o_d + nu
+        n_v = o_x + nf
+
+        def el_cols(rows_back: int, count: int) -> slice:
+            # columns of el_hist rows [H - rows_back, H - rows_back + count) in v
+            start = o_el + (W - rows_back) * ne
+            return slice(start, start + count * ne)
+
+        def u_cols(rows_back: int, count: int) -> slice:
+            start = o_u + (W - rows_back) * nu
+            return slice(start, start + count * nu)
+
+        B = np.zeros((nf, n_v))
+        for j, (D, h_el, h_u, h_d) in enumerate(self._ac_maps):
+            B[j, self._full_idx[j]] = 1.0
+            if D:  # el_hist rows [H-D, H), u_hist rows [H-D, H)
+                B[j, el_cols(D, D)] = h_el.ravel()
+                B[j, u_cols(D, D)] = h_u.ravel()
+                B[j, o_d:o_x] = h_d
+        K_ac = self._M_inv @ B
+        Dn, a, h_el_n, h_u_n, h_d_n = self._nz_map
+        k_nz = np.zeros(n_v)
+        if Dn:
+            k_nz[el_cols(Dn, Dn)] = -h_el_n.ravel()
+            k_nz[u_cols(Dn, Dn)] = -h_u_n.ravel()
+            k_nz[o_d:o_x] = -h_d_n
+        row_n = el_cols(Dn, 1).start  # el_hist row H-Dn = -(Dn+1): positions at 0::3
+        k_nz[row_n: row_n + ne: 3] += self.model.D_nz
+        k_nz[o_d:o_x] += self.model.D_nz
+        # eps_nl ("full"): frames t-F .. t-1 from x_ac,prev with el_hist rows [H-F, H),
+        # u_hist rows [H-F, H) and d_δ.
+        E = np.zeros((nf, n_v))
+        P = np.eye(nf)  # Φ_aa^(F-1-i), from i = F-1 down
+        for i in range(F - 1, -1, -1):
+            E[:, el_cols(F - i, 1)] = P @ self._Phi_ae
+            E[:, u_cols(F - i, 1)] = P @ self._Gam_a
+            E[:, o_d:o_x] += P @ self._Gam_ad
+            P = P @ self._Phi_aa
+        E[:, o_x:] = P  # Φ_aa^F
+        self._ac_map = np.vstack([K_ac, a @ K_ac + k_nz, E])
+        self._ac_el = slice(H - W, H + 1)
+        self._ac_u = slice(H - W, H)
+        self._kept_idx = np.array(self.model.kept, dtype=np.intp)
+        self._trim_long = self.trim.longitudinal()
+        self._tol_sat = self.config.saturation_tolerance_deg
+        self._lower_l = self._lower.tolist()
+        self._upper_l = self._upper.tolist()
+        self._zeros_ac = np.zeros(nf)
 
     # --- state ---------------------------------------------------------------------------
     def initial_state(self) -> EstimatorState:
@@ -549,7 +671,7 @@ class StateEstimator:
         """One controller period: ``(state, measurement at t, command held over
         [t - Ts, t)) -> (next state, output)``. Pure: ``state`` is not modified."""
         F = self.frames_per_step
-        lay = self._lay
+        ne = 3 * N_SURFACES
         trim = self.trim
         u_dev = self._command_dev(last_command_deg)
         delta_m = np.asarray(measurement.delta, dtype=float)
@@ -563,89 +685,85 @@ class StateEstimator:
         u_hist[-F:] = u_dev
         el_hist = np.empty_like(state.el_hist)
         el_hist[:-F] = state.el_hist[F:]
-        el_hist[-F:] = state.el_hist[-1]  # overwritten below
+        # (the last F rows are all written below: observer, a-posteriori, forward frames)
 
-        # --- elevators at the delayed time t_δ = t - D_δ (Section 3.1) ------------------
-        Dd = self.delays_frames["delta"]
-        Phi, Gam = self._Phi_ee, self._Gam_e
-        x = state.x_el_post
-        for i in range(F):  # frames t_δ - F + i, i = 0..F-1
-            x = Phi @ x + Gam @ u_hist[-(Dd + F) + i]
-            el_hist[-(Dd + F) + i] = x  # row of frame t_δ - F + i + 1
-        prior_pos = x[0::3].copy()
+        # --- elevators (Section 3.1): observer frames t_δ - F .. t_δ (t_δ = t - D_δ),
+        # correction at t_δ, forward frames to t with the commands already sent ----------
         y_delta = delta_m - trim.delta_deg
+        frames = self._el_map @ np.concatenate(
+            (state.x_el_post, u_hist[self._el_u].ravel(), y_delta))
+        n_rows = self._el_rows.stop - self._el_rows.start  # F + D_δ
+        post = slice((F - 1) * ne, F * ne)
+        x_post = frames[post]
+        prior_pos = frames[n_rows * ne::3]
         residual = y_delta - prior_pos
-        x = x + self._L @ residual
-        at_limit = (np.abs(delta_m - self._lower) <= self.config.saturation_tolerance_deg) | (
-            np.abs(delta_m - self._upper) <= self.config.saturation_tolerance_deg
-        )
-        if at_limit.any():
-            x = x.copy()
-            for js in np.flatnonzero(at_limit):
-                x[3 * js: 3 * js + 3] = (y_delta[js], 0.0, 0.0)
-        x_post = x
-        el_hist[-(Dd + 1)] = x_post
+        tol = self._tol_sat
+        at = [abs(m - lo) <= tol or abs(m - hi) <= tol
+              for m, lo, hi in zip(delta_m.tolist(), self._lower_l, self._upper_l, strict=True)]
+        at_limit = np.array(at, dtype=bool)
+        if any(at):  # saturation rule, then the forward frames from the reset estimate
+            x_post = x_post.copy()
+            for js in np.flatnonzero(at_limit).tolist():
+                x_post[3 * js: 3 * js + 3] = (y_delta[js], 0.0, 0.0)
+            frames[post] = x_post
+            if self._fw_psi.size:
+                frames[F * ne:n_rows * ne] = (self._fw_psi @ x_post
+                                              + self._fw_theta @ u_hist[self._fw_u].ravel())
+        el_hist[self._el_rows] = frames[:n_rows * ne].reshape(n_rows, ne)
         d = state.d.copy()
         e_delta = y_delta - (x_post[0::3] + d[1:])
         upd = ~state.d_frozen
-        d[1:][upd] += self._kd[1:][upd] * e_delta[upd]
-        for i in range(Dd):  # forward to t with the commands already sent
-            x = Phi @ x + Gam @ u_hist[-Dd + i]
-            el_hist[-Dd + i] = x
-        x_el = x
+        if upd.all():
+            d[1:] += self._kd[1:] * e_delta
+        else:
+            d[1:][upd] += self._kd[1:][upd] * e_delta[upd]
+        x_el = el_hist[-1]
         d_delta = d[1:]
 
-        # --- aircraft states at t from the delayed channels ------------------------------
-        y_all = measurement_longitudinal(measurement) - trim.longitudinal()
-        b = np.empty(self._nf)
-        for j, (D, h_el, h_u, h_d) in enumerate(self._ac_maps):
-            bj = float(y_all[self._full_idx[j]])
-            if D:
-                bj += float(np.sum(h_el * el_hist[-(D + 1):-1]) + np.sum(h_u * u_hist[-D:])
-                            + h_d @ d_delta)
-            b[j] = bj
-        x_ac = self._M_inv @ b
+        # --- aircraft states at t from the delayed channels, nz model, eps_nl prediction -
+        y_dev = measurement_longitudinal(measurement) - self._trim_long
+        x_init_prev, x_ac_prev = state.x_init_prev, state.x_ac_prev
+        if x_ac_prev is None:  # first step: no prediction to compare with (eps_nl = 0)
+            x_ac_prev = self._zeros_ac
+        out = self._ac_map @ np.concatenate(
+            (y_dev, el_hist[self._ac_el].ravel(), u_hist[self._ac_u].ravel(), d_delta,
+             x_ac_prev))
+        nf = self._nf
+        x_ac = out[:nf]
+        nz_model = float(out[nf])
 
         # --- nz disturbance, eq. (3) -------------------------------------------------------
-        Dn, a, h_el, h_u, h_d = self._nz_map
-        nz_model = float(a @ x_ac)
-        if Dn:
-            nz_model -= float(np.sum(h_el * el_hist[-(Dn + 1):-1]) + np.sum(h_u * u_hist[-Dn:])
-                              + h_d @ d_delta)
-        pos_n = el_hist[-(Dn + 1)][0::3]
-        nz_model += float(self.model.D_nz @ (pos_n + d_delta))
         e_nz = float(measurement.nz - trim.nz_g) - (nz_model + d[0])
         d[0] += self._kd[0] * e_nz
 
         # --- MPC initial state and eps_nl -----------------------------------------------
-        x_init = np.concatenate([x_ac[list(self.model.kept)], x_el, d])
-        if state.x_init_prev is None or state.x_ac_prev is None:
+        kept = self._kept_idx
+        x_init = np.concatenate((x_ac[kept], x_el, d))
+        if x_init_prev is None or state.x_ac_prev is None:
             eps, eps_g = 0.0, 0.0
         else:
             if self.config.eps_model == "full":
-                xf = state.x_ac_prev
-                for i in range(F):  # frames t - F .. t - 1, with the estimated positions
-                    xf = (self._Phi_aa @ xf + self._Phi_ae @ el_hist[-(F + 1) + i]
-                          + self._Gam_a @ u_hist[-F + i] + self._Gam_ad @ d_delta)
-                diff = (x_ac - xf)[list(self.model.kept)]
+                diff = (x_ac - out[nf + 1:])[kept]
             else:
-                x_pred = self._A_ts @ state.x_init_prev + self._B_ts @ u_dev
+                x_pred = self._A_ts @ x_init_prev + self._B_ts @ u_dev
+                lay = self._lay
                 diff = x_init[lay.aircraft] - x_pred[lay.aircraft]
-            eps = float(np.linalg.norm(self._S * diff))
+            sd = self._S * diff
+            eps = math.sqrt(float(sd.dot(sd)))
             eps_g = abs(float(self.model.C_nz @ diff))
 
         new_state = EstimatorState(
             step=state.step + 1, x_el_post=x_post, d=d, d_frozen=state.d_frozen.copy(),
             el_hist=el_hist, u_hist=u_hist, x_init_prev=x_init, x_ac_prev=x_ac,
         )
-        out = EstimatorOutput(
+        out_ = EstimatorOutput(
             t=float(measurement.t), x_init=x_init.copy(), residual_deg=residual,
             e_nz=e_nz, e_delta_deg=e_delta, eps_nl=eps, eps_nl_g=eps_g,
             predicted_position_deg=prior_pos + trim.delta_deg,
             effective_position_deg=x_el[0::3] + d_delta + trim.delta_deg,
             disturbance=d.copy(), aircraft_state=x_ac, saturation_reset=at_limit,
         )
-        return new_state, out
+        return new_state, out_
 
     def _command_dev(self, command_deg: ArrayLike) -> NDArray[np.float64]:
         u = np.asarray(command_deg, dtype=float)

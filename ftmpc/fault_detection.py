@@ -218,6 +218,27 @@ class FDOutput:
         if len(self.reasons) != N_SURFACES:
             raise FDInputError(f"FDOutput.reasons must have 4 entries, got {len(self.reasons)}")
 
+    @classmethod
+    def _from_owned(
+        cls,
+        residual_rms: NDArray[np.float64],
+        thresholds_deg: NDArray[np.float64],
+        flagged: NDArray[np.bool_],
+        reasons: tuple[FlagReason | None, FlagReason | None, FlagReason | None, FlagReason | None],
+        residual_sign: NDArray[np.int_],
+        residual_deg: NDArray[np.float64],
+    ) -> FDOutput:
+        """For :class:`FaultDetector`: arrays of shape (4,) that nothing else holds (or that
+        are read-only already) are frozen in place instead of copied."""
+        out = object.__new__(cls)
+        for name, arr in (("residual_rms", residual_rms), ("thresholds_deg", thresholds_deg),
+                          ("flagged", flagged), ("residual_sign", residual_sign),
+                          ("residual_deg", residual_deg)):
+            arr.setflags(write=False)
+            object.__setattr__(out, name, arr)
+        object.__setattr__(out, "reasons", reasons)
+        return out
+
 
 @dataclass
 class FDState:
@@ -261,6 +282,16 @@ class FaultDetector:
 
     def __post_init__(self) -> None:
         self.state = FDState(window=np.zeros((self.config.n_eval, N_SURFACES)))
+        self._thresholds_of: FaultDetectionConfig | None = None
+        self._thresholds = self.config.thresholds
+
+    def _shared_thresholds(self) -> NDArray[np.float64]:
+        """``config.thresholds``, one read-only array shared by the outputs (per config)."""
+        if self._thresholds_of is not self.config:
+            self._thresholds = self.config.thresholds
+            self._thresholds.setflags(write=False)
+            self._thresholds_of = self.config
+        return self._thresholds
 
     def reset(self) -> None:
         """Empty the window of every surface."""
@@ -297,31 +328,37 @@ class FaultDetector:
         """
         e = np.array(residual_deg, dtype=float)
         _check_shape("residual_deg", e)
-        if not np.all(np.isfinite(e)):
+        if not np.isfinite(e).all():
             raise FDInputError(f"residual_deg must be finite, got {e}")
         if supervised is None:
-            mask = np.zeros(N_SURFACES, dtype=bool)
+            sup = [False] * N_SURFACES
         else:
             raw = np.asarray(supervised)
             _check_shape("supervised", raw)
             if raw.dtype != np.bool_:
                 raise FDInputError(f"supervised must be a bool mask, got dtype {raw.dtype}")
-            mask = raw.astype(bool)
+            sup = raw.tolist()
         st = self.state
         st.window[st.next_row, :] = e
         st.next_row = (st.next_row + 1) % self.config.n_eval
         st.n_updates += 1
         J = rms_of_window(st.window)
-        return evaluate(self.config, J, e, mask, self._signs(e))
+        signs = self._signs(e)
+        flagged, reasons = _decide(self.config, J.tolist(), sup)
+        # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
+        return FDOutput._from_owned(J, self._shared_thresholds(), np.array(flagged, dtype=bool),
+                                    reasons, signs, e)
 
     def _signs(self, e: NDArray[np.float64]) -> NDArray[np.int_]:
         """Sign per surface (see FaultDetectionConfig.sign_from_window_mean)."""
         st = self.state
         n = self.config.n_eval
-        newest_first = [(st.next_row - 1 - k) % n for k in range(n)]
-        base = st.window.mean(axis=0) if self.config.sign_from_window_mean else e
+        base = _window_mean(st.window) if self.config.sign_from_window_mean else e
         signs = np.sign(base).astype(int)
-        for i in np.flatnonzero(signs == 0):
+        if signs.all():
+            return signs
+        newest_first = [(st.next_row - 1 - k) % n for k in range(n)]
+        for i in np.flatnonzero(signs == 0).tolist():
             for row in newest_first:
                 v = st.window[row, i]
                 if v != 0.0:
@@ -332,7 +369,13 @@ class FaultDetector:
 
 def rms_of_window(window: NDArray[np.float64]) -> NDArray[np.float64]:
     """Eq. (4) on a window of shape (N_eval, 4): ``sqrt(mean(e^2))`` per column [deg RMS]."""
-    return np.sqrt(np.mean(np.square(window), axis=0))
+    # = np.sqrt(np.mean(np.square(window), axis=0)), bit for bit, without np.mean's overhead
+    return np.sqrt(np.add.reduce(np.square(window), axis=0) / window.shape[0])
+
+
+def _window_mean(window: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Column mean of a window (= ``window.mean(axis=0)``, bit for bit, faster)."""
+    return np.add.reduce(window, axis=0) / window.shape[0]
 
 
 def evaluate(
@@ -356,29 +399,39 @@ def evaluate(
         residual_sign: sign to report, shape (4,).
     """
     J = np.asarray(residual_rms, dtype=float)
-    th = config.thresholds
-    over = np.greater(J, th)
-    redundant = np.zeros(N_SURFACES, dtype=bool)
+    flagged, reasons = _decide(config, J.tolist(), np.asarray(supervised).tolist())
+    return FDOutput(
+        residual_rms=J,
+        thresholds_deg=config.thresholds,
+        flagged=np.array(flagged, dtype=bool),
+        reasons=reasons,
+        residual_sign=np.asarray(residual_sign, dtype=int),
+        residual_deg=np.asarray(residual_deg, dtype=float),
+    )
+
+
+def _decide(
+    config: FaultDetectionConfig, J: list[float], supervised: list[bool]
+) -> tuple[list[bool],
+           tuple[FlagReason | None, FlagReason | None, FlagReason | None, FlagReason | None]]:
+    """Test (5) and the redundancy check on J (4 floats): flags and reasons (see evaluate)."""
+    over = [j > t for j, t in zip(J, config.thresholds_deg, strict=True)]
+    redundant = [False] * N_SURFACES
     if config.redundancy_check:
+        floor, ratio = config.redundancy_floor_deg, config.redundancy_ratio
         for i in range(N_SURFACES):
             comparators = [j for j in OTHER_PAIR[i] if not supervised[j]]
             redundant[i] = (
                 bool(comparators)
-                and J[i] >= config.redundancy_floor_deg
-                and all(J[i] >= config.redundancy_ratio * J[j] for j in comparators)
+                and J[i] >= floor
+                and all(J[i] >= ratio * J[j] for j in comparators)
             )
     reasons = tuple(
-        FlagReason.THRESHOLD if over[i] else FlagReason.REDUNDANCY if redundant[i] else None
-        for i in range(N_SURFACES)
+        FlagReason.THRESHOLD if o else FlagReason.REDUNDANCY if r else None
+        for o, r in zip(over, redundant, strict=True)
     )
-    return FDOutput(
-        residual_rms=J,
-        thresholds_deg=th,
-        flagged=over | redundant,
-        reasons=(reasons[0], reasons[1], reasons[2], reasons[3]),
-        residual_sign=np.asarray(residual_sign, dtype=int),
-        residual_deg=np.asarray(residual_deg, dtype=float),
-    )
+    flagged = [o or r for o, r in zip(over, redundant, strict=True)]
+    return flagged, (reasons[0], reasons[1], reasons[2], reasons[3])
 
 
 def sliding_rms(residuals_deg: ArrayLike, n_eval: int) -> NDArray[np.float64]:

@@ -70,9 +70,16 @@ Design decisions
   ``1/sqrt(linear penalty)`` so that neither ``q`` nor ``z`` carries large entries (OSQP's
   relative tolerances scale with both).
 - **Solver.** OSQP is set up once; per step only ``update(q=, l=, u=)`` (precomputed dense
-  affine maps of ``x_init, w, ν, g_θ`` and the steady nz bounds) and a warm start from
-  the previous solution shifted by one stage (primal and dual). Settings:
-  :class:`OSQPSettings`, all passed explicitly. ``eps_rel`` defaults to 1e-4, not
+  affine maps of ``x_init, w, ν, g_θ`` and the steady nz bounds, evaluated on the rows
+  that depend on them) and a warm start from the previous solution shifted by one stage
+  (primal and dual). The per-step calls go straight to the compiled solver behind
+  ``osqp.OSQP`` (same calls as its Python wrapper, without the wrapper's per-call work).
+  Entries of ``P`` and ``A`` that are rounding noise of the assembly (``< 1e-12`` of their
+  row's and column's largest, :func:`_drop_negligible`) are dropped: they were a third of
+  ``P``'s nonzeros and 8 % of the KKT factor. Measured on the 60-s fault-free JSBSim run
+  (``ftmpc bench``), OSQP is ~60 % of the step, ~20 iterations of ~15 µs plus ~55 µs per
+  solve; the plan and reference arrays of :class:`MPCStep` are computed when first read.
+  Settings: :class:`OSQPSettings`, all passed explicitly. ``eps_rel`` defaults to 1e-4, not
   NOTES-qp.md's 1e-3: checked against Clarabel on the fixture (60-s doublet scenario,
   first doublet beyond the nz limits), 1e-3 gave first moves off by up to 0.8 deg in the
   constrained transients (1e-4: 0.05 deg), for a 99th-percentile solve time of about
@@ -89,11 +96,12 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from enum import Enum
+from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Any, ClassVar, Final
 
 import numpy as np
 import osqp
@@ -178,10 +186,14 @@ class OSQPSettings:
 
     Defaults are NOTES-qp.md's "tuned" set (``eps_abs 1e-4``, polishing off, adaptive
     rho, ``check_termination 5``, dual-gap check off) except ``eps_rel = 1e-4`` instead of
-    1e-3 (module docstring: measured against Clarabel), plus an explicit iteration and
-    time limit (a solve cut short is a fallback, not a silent answer).
+    1e-3 (module docstring: measured against Clarabel), plus an explicit iteration limit
+    (a solve cut short is a fallback, not a silent answer). The wall-clock ``time_limit``
+    is off by default: with it, whether a hard solve is cut depended on the machine's load
+    and runs were not repeatable; 1,500 iterations take ~25 ms here, inside Ts = 40 ms. A
+    real-time deployment would set ``time_limit`` below Ts.
 
     Attributes:
+        max_iter: OSQP iteration limit.
         time_limit: [s]; 0 disables it.
     """
 
@@ -189,8 +201,8 @@ class OSQPSettings:
     eps_rel: float = 1e-4
     eps_prim_inf: float = 1e-5
     eps_dual_inf: float = 1e-5
-    max_iter: int = 4000
-    time_limit: float = 0.02
+    max_iter: int = 1500
+    time_limit: float = 0.0
     polishing: bool = False
     polish_refine_iter: int = 3
     adaptive_rho: bool = True
@@ -285,7 +297,11 @@ class MPCConfig:
             inside the trajectory constraints, which also keeps the QP non-degenerate).
         tightening: apply ``E ε_nl`` of (7e) to the steady nz bounds.
         k_eps_g: tightening gain [g per unit of the ``eps_nl`` passed to
-            :meth:`TrackingMPC.solve`]. Not calibrated: tune it on the nonlinear plant.
+            :meth:`TrackingMPC.solve`]. 1 g per unit, chosen on the JSBSim plant: the
+            fault-free nz violation fell from 0.0065 g (off) to 0.003 g.
+        tightening_max_g: cap on the tightening [g]. In light turbulence eps_nl reached
+            ~1.9 (gusts are plant-model mismatch too), which uncapped collapsed the steady
+            nz interval to its midpoint; 0.05 g is a quarter of the 0.2 g half-band.
         steady_command_in_reference_bounds: bound steady commands by ``g_θ`` too.
         osqp: :class:`OSQPSettings`.
     """
@@ -318,6 +334,7 @@ class MPCConfig:
     steady_nz_margin_g: float = 0.005
     tightening: bool = True
     k_eps_g: float = 1.0
+    tightening_max_g: float = 0.05
     steady_command_in_reference_bounds: bool = False
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
 
@@ -328,7 +345,7 @@ class MPCConfig:
                      "allocation_weight", "rho1_exact",
                      "nz_slack_linear", "nz_slack_quadratic", "steady_nz_slack_linear",
                      "steady_nz_slack_quadratic", "rate_slack_linear", "rate_slack_quadratic",
-                     "k_eps_g", "steady_nz_margin_g"):
+                     "k_eps_g", "steady_nz_margin_g", "tightening_max_g"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"MPCConfig.{name} must be finite and >= 0, got {v!r}")
@@ -399,6 +416,83 @@ class ArtificialReference:
     u_s_deg: NDArray[np.float64]
     nz_s_g: float
     delta_eff_s_deg: NDArray[np.float64]
+
+
+class _Deferred:
+    """Mixin for the result dataclasses that :meth:`TrackingMPC.solve` builds once per step:
+    the fields named in ``_deferred`` are computed from the QP solution when first read
+    (most steps' plans are never read), then stored like ordinary fields. Copies and
+    pickles are plain instances of the base class."""
+
+    _deferred: ClassVar[tuple[str, ...]] = ()
+
+    def __getattr__(self, name: str) -> Any:  # only for attributes not set yet
+        compute = self.__dict__.get("_compute")
+        if compute is None or name not in self._deferred:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        del self.__dict__["_compute"]
+        self.__dict__.update(zip(self._deferred, compute(), strict=True))
+        return self.__dict__[name]
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        base = type(self).__mro__[2]  # the dataclass after _Deferred
+        return base, tuple(getattr(self, f.name) for f in fields(base))
+
+    @classmethod
+    def _deferred_from(cls, compute: Callable[[], tuple[Any, ...]], **now: Any) -> Any:
+        obj = object.__new__(cls)
+        obj.__dict__.update(now, _compute=compute)
+        return obj
+
+
+@dataclass(frozen=True, eq=False)
+class _SolutionMaps:
+    """What turns a scaled solution ``z`` and ``w`` into the plan's and the reference's
+    arrays (held apart from :class:`TrackingMPC` so that a plan does not keep it alive)."""
+
+    N: int
+    nx: int
+    nu: int
+    offsets: tuple[int, int, int, int]  # x, u, theta, end of theta in z
+    sx: NDArray[np.float64]
+    su: NDArray[np.float64]
+    trim_delta_deg: NDArray[np.float64]
+    trim_nz_g: float
+    c_phys: NDArray[np.float64]
+    c_d: NDArray[np.float64]
+    ipos: NDArray[np.intp]
+    idd: NDArray[np.intp]
+    ML: NDArray[np.float64]  # [M_x L_x; M_u L_u]
+    s_xu: NDArray[np.float64]  # [s_x; s_u]
+
+    def plan_arrays(self, z: NDArray[np.float64], d: NDArray[np.float64]
+                    ) -> tuple[NDArray[np.float64], ...]:
+        N, nx, nu = self.N, self.nx, self.nu
+        ox, ou, oth, _ = self.offsets
+        xs = z[ox:ou].reshape(N + 1, nx) * self.sx
+        us = z[ou:oth].reshape(N, nu) * self.su
+        trim_d = self.trim_delta_deg
+        nz = xs @ self.c_phys + float(self.c_d @ d) + self.trim_nz_g
+        eff = xs[:, self.ipos] + d[self.idd] + trim_d
+        return xs, us + trim_d, nz, eff
+
+    def reference_arrays(self, z: NDArray[np.float64], d: NDArray[np.float64]
+                         ) -> tuple[NDArray[np.float64], ...]:
+        nx = self.nx
+        th = z[self.offsets[2]:self.offsets[3]].copy()
+        # [x_s; u_s] = ([M_x L_x; M_u L_u] [θ; w]) * [s_x; s_u] in one product
+        xu = (self.ML @ np.concatenate((th, d))) * self.s_xu
+        x_s = xu[:nx]
+        trim_d = self.trim_delta_deg
+        return th, x_s, xu[nx:] + trim_d, x_s[self.ipos] + d[self.idd] + trim_d
+
+
+class _SolvedPlan(_Deferred, MPCPlan):
+    _deferred = ("states", "inputs_deg", "nz_g", "effective_position_deg")
+
+
+class _SolvedReference(_Deferred, ArtificialReference):
+    _deferred = ("theta", "x_s", "u_s_deg", "delta_eff_s_deg")
 
 
 @dataclass(frozen=True, eq=False)
@@ -505,6 +599,36 @@ class ExportedQP:
                 row_layout={k: slice(a, b) for k, (a, b) in meta["row_layout"].items()},
                 variable_scale=f["variable_scale"].copy(),
             )
+
+
+NEGLIGIBLE_RTOL: Final[float] = 1e-12
+"""Entries of ``P`` and ``A`` smaller than this times the largest entry of both their row and
+their column are dropped (:func:`_drop_negligible`)."""
+
+
+def _drop_negligible(M: sp.csc_matrix, *, symmetric: bool = False,
+                     rtol: float = NEGLIGIBLE_RTOL) -> sp.csc_matrix:
+    """``M`` without the entries that are rounding noise of its assembly.
+
+    The steady-state basis has rows of ~1e-17 for the surface rates and accelerations (they
+    are zero at any steady state), so ``E^T W E`` couples θ to every rate and acceleration
+    of the horizon with entries of ~1e-16 (a third of ``P``'s nonzeros on the default
+    problem), and the linearization's nz row has a ~1e-14 pitch-rate coefficient. As
+    explicit nonzeros they only add fill to OSQP's KKT factor (8 % of it) and work to every
+    product; dropping an entry ``|m_ij| < rtol * min(max_row_i, max_col_j)`` changes the
+    solution at that relative level. ``symmetric``: ``M`` is the upper triangle of a
+    symmetric matrix (row and column maxima taken over the whole matrix).
+    """
+    C = M.tocoo()
+    a = np.abs(C.data)
+    rmax = np.zeros(C.shape[0])
+    cmax = np.zeros(C.shape[1])
+    np.maximum.at(rmax, C.row, a)
+    np.maximum.at(cmax, C.col, a)
+    if symmetric:
+        rmax = cmax = np.maximum(rmax, cmax)
+    keep = a >= rtol * np.minimum(rmax[C.row], cmax[C.col])
+    return sp.csc_matrix((C.data[keep], (C.row[keep], C.col[keep])), shape=C.shape)
 
 
 class TrackingMPC:
@@ -658,6 +782,12 @@ class TrackingMPC:
         vscale[oss] = sig * k_nzs
         vscale[oto] = sig * k_off
         self._vscale = vscale
+        self._slack_scale = (float(vscale[osn]), float(vscale[osr]), float(vscale[oss]))
+        self._solution_maps = _SolutionMaps(
+            N=N, nx=nx, nu=nu, offsets=(ox, ou, oth, osn), sx=sx, su=su,
+            trim_delta_deg=self.trim.delta_deg, trim_nz_g=self.trim.nz_g, c_phys=c_phys,
+            c_d=c_d, ipos=np.asarray(ipos, dtype=np.intp), idd=np.asarray(idd, dtype=np.intp),
+            ML=np.block([[Mx, Lx], [Mu, Lu]]), s_xu=np.concatenate([sx, su]))
 
         def xi(k: int) -> slice:
             return slice(ox + k * nx, ox + (k + 1) * nx)
@@ -718,7 +848,7 @@ class TrackingMPC:
         slack_lin[oss] = cfg.steady_nz_slack_linear * k_nzs
         slack_lin[oto] = cfg.rho1_exact * k_off
         Pq = (Pq + sp.diags(2.0 * slack_quad)).tocsc()
-        self._P = sp.triu(Pq, format="csc")
+        self._P = _drop_negligible(sp.triu(Pq, format="csc"), symmetric=True)
         self._q0 = slack_lin
         self._Gq = np.hstack([-2.0 * np.asarray(EW @ Fm), -2.0 * np.asarray(EW @ gv)[:, None]])
 
@@ -882,7 +1012,7 @@ class TrackingMPC:
             G[0, ip_nu] = -sign / sig
             add(name, Ab, np.zeros(1), np.full(1, np.inf), G, zeros_g(1))
 
-        self._A = sp.vstack(A_blocks, format="csc")
+        self._A = _drop_negligible(sp.vstack(A_blocks, format="csc"))
         self._l0 = np.concatenate(l0)
         self._u0 = np.concatenate(u0)
         self._Gl = np.vstack(Gl)
@@ -909,6 +1039,7 @@ class TrackingMPC:
         # --- reference bounds g_θ (absolute deg) ------------------------------------------
         self._travel_abs = np.column_stack([travel_lo, travel_hi]) + self.trim.delta_deg[:, None]
         self._ref_bounds = self._travel_abs.copy()
+        self._g_dev: NDArray[np.float64] | None = None  # [g_lo; g_hi] deviations, cached
         self._cmd_bounds = self._travel_abs.copy()
         cr = row_layout["command"]
         self._cmd_rows = [cr.start + np.arange(N) * nu + i for i in range(nu)]
@@ -921,6 +1052,16 @@ class TrackingMPC:
         self._l = self._l0 + self._Gl @ p0
         self._u = self._u0 + self._Gu @ p0
         self._setup()
+        # Per-step buffers (solve() fills them; export_qp() and qp_vectors() copy).
+        self._pq = np.zeros(nd + 1)  # [w, ν] for q
+        self._p = np.zeros(self._np)
+        self._l_osqp = np.empty(nrow)  # l, u clamped to ±OSQP_INFTY for the solver
+        self._u_osqp = np.empty(nrow)
+        # l and u depend on p only in the rows where G_l, G_u have nonzeros (186 of 689 by
+        # default): one dense product over those rows, stacked (l rows, then u rows).
+        self._rows_l = np.flatnonzero(np.any(self._Gl != 0.0, axis=1))
+        self._rows_u = np.flatnonzero(np.any(self._Gu != 0.0, axis=1))
+        self._G_lu = np.vstack([self._Gl[self._rows_l], self._Gu[self._rows_u]])
         self._last_z: NDArray[np.float64] | None = None
         self._last_y: NDArray[np.float64] | None = None
         self._good_plan: MPCPlan | None = None
@@ -932,6 +1073,15 @@ class TrackingMPC:
         self._solver.setup(P=self._P, q=self._q, A=self._A, l=self._l, u=self._u,
                            **self.config.osqp.as_osqp_kwargs())
         self.setup_count += 1
+        # The compiled solver behind osqp.OSQP: the per-step calls (vector update, warm
+        # start, solve, reading the result) go to it directly, which skips the wrapper's
+        # per-call work (looking up OSQP_INFTY twice per update; a namespace of every info
+        # field per solve). Same C calls, same results; without it (another osqp build)
+        # the wrapper is used.
+        self._osqp_infty = float(osqp.constant("OSQP_INFTY"))
+        ext = getattr(self._solver, "_solver", None)
+        needed = ("update_data_vec", "warm_start", "solve", "info", "solution")
+        self._ext = ext if ext is not None and all(hasattr(ext, a) for a in needed) else None
 
     @property
     def solver(self) -> osqp.OSQP:
@@ -961,6 +1111,7 @@ class TrackingMPC:
         i = self._checked_surface(surface)
         lo, hi = self._checked_interval(surface, lower_deg, upper_deg)
         self._ref_bounds[i] = (lo, hi)
+        self._g_dev = None
 
     def set_all_reference_bounds(self, bounds_deg: ArrayLike) -> None:
         """Set ``g_θ`` of all surfaces from an array (4, 2) of (lower, upper), absolute [deg]."""
@@ -973,6 +1124,7 @@ class TrackingMPC:
     def reset_reference_bounds(self) -> None:
         """Restore ``g_θ = g`` (the full travel) for every surface."""
         self._ref_bounds = self._travel_abs.copy()
+        self._g_dev = None
 
     @property
     def command_bounds(self) -> dict[str, tuple[float, float]]:
@@ -1042,7 +1194,7 @@ class TrackingMPC:
         m = self.config.steady_nz_margin_g
         lo, hi = lo + m, hi - m
         if self.config.tightening:
-            t = self.config.k_eps_g * max(eps_nl, 0.0)
+            t = min(self.config.k_eps_g * max(eps_nl, 0.0), self.config.tightening_max_g)
             lo, hi = lo + t, hi - t
         clamped = lo > hi
         if clamped:
@@ -1071,72 +1223,110 @@ class TrackingMPC:
         x = np.asarray(x_init, dtype=float)
         if x.shape != (self._lay.n,):
             raise MPCInputError(f"x_init must have shape ({self._lay.n},), got {x.shape}")
-        nzs_lo, nzs_hi, clamped = self._steady_nz_bounds(float(eps_nl) if math.isfinite(
-            eps_nl) else 0.0)
-        bounds_abs = (nzs_lo + self.trim.nz_g, nzs_hi + self.trim.nz_g)
-        if not (np.all(np.isfinite(x)) and math.isfinite(nu_nz_abs_g) and math.isfinite(eps_nl)):
+        eps_ok = math.isfinite(eps_nl)
+        nzs_lo, nzs_hi, clamped = self._steady_nz_bounds(float(eps_nl) if eps_ok else 0.0)
+        nz_trim = self.trim.nz_g
+        bounds_abs = (nzs_lo + nz_trim, nzs_hi + nz_trim)
+        if not (eps_ok and math.isfinite(nu_nz_abs_g) and np.isfinite(x).all()):
             return self._fallback(MPCStatus.INVALID_INPUT, 0, t0, clamped, bounds_abs)
-        x_p = x[self._dy]
+        nx, nd = self._nx, self._nd
         d = x[self._pa]
         # ν saturated to the steady nz interval widened by nz_scale/2 (module docstring).
         band = 0.5 * self._sig
-        nu_dev = min(max(float(nu_nz_abs_g) - self.trim.nz_g, nzs_lo - band), nzs_hi + band)
-        p = self._params(x_p, d, nzs_lo, nzs_hi, nu_dev)
-        self._q = self._q0 + self._Gq @ np.append(d, nu_dev)
-        self._l = self._l0 + self._Gl @ p
-        self._u = self._u0 + self._Gu @ p
-        solver = self._solver
+        nu_dev = min(max(float(nu_nz_abs_g) - nz_trim, nzs_lo - band), nzs_hi + band)
+        # p = [x_p, w, g_lo, g_hi, nz_s_lo, nz_s_hi, ν] (see _params), in place
+        p = self._p
+        p[:nx] = x[self._dy]
+        p[nx:nx + nd] = d
+        if self._g_dev is None:
+            g = self._ref_bounds - self.trim.delta_deg[:, None]
+            self._g_dev = np.concatenate([g[:, 0], g[:, 1]])
+        p[nx + nd:nx + nd + 8] = self._g_dev
+        p[nx + nd + 8:] = (nzs_lo, nzs_hi, nu_dev)
+        pq = self._pq
+        pq[:nd] = d
+        pq[nd] = nu_dev
+        self._q = self._q0 + self._Gq @ pq
+        # = l0 + G_l p and u0 + G_u p (the other rows of G are zero)
+        r = self._G_lu @ p
+        nl = len(self._rows_l)
+        self._l = self._l0.copy()
+        self._l[self._rows_l] += r[:nl]
+        self._u = self._u0.copy()
+        self._u[self._rows_u] += r[nl:]
+        ws = self._warm_start_point()
+        ext = self._ext
         try:
-            solver.update(q=self._q, l=self._l, u=self._u)
-            if self._last_z is not None and self._last_y is not None:
-                solver.warm_start(x=self._last_z[self._shift_x], y=self._last_y[self._shift_y])
-            res = solver.solve(raise_error=False)
-            status = OSQP_STATUS_MAP.get(int(res.info.status_val), MPCStatus.SOLVER_ERROR)
-            iters = int(res.info.iter)
-            z = np.asarray(res.x, dtype=float)
-            y = np.asarray(res.y, dtype=float)
+            if ext is not None:
+                # vectors only; ±inf clamped to ±OSQP_INFTY as OSQP.update does
+                inf = self._osqp_infty
+                ext.update_data_vec(q=self._q, l=np.maximum(self._l, -inf, out=self._l_osqp),
+                                    u=np.minimum(self._u, inf, out=self._u_osqp))
+                if ws is not None:
+                    ext.warm_start(*ws)
+                ext.solve()
+                info = ext.info
+                sol = ext.solution
+                status_val, iters, obj = int(info.status_val), int(info.iter), info.obj_val
+                z = np.asarray(sol.x, dtype=float)
+                y = np.asarray(sol.y, dtype=float)
+            else:
+                solver = self._solver
+                solver.update(q=self._q, l=self._l, u=self._u)  # vectors only
+                if ws is not None:
+                    solver.warm_start(x=ws[0], y=ws[1])
+                res = solver.solve(raise_error=False)
+                status_val, iters, obj = int(res.info.status_val), int(res.info.iter), \
+                    res.info.obj_val
+                z = np.asarray(res.x, dtype=float)
+                y = np.asarray(res.y, dtype=float)
+            status = OSQP_STATUS_MAP.get(status_val, MPCStatus.SOLVER_ERROR)
         except (osqp.OSQPException, ValueError, RuntimeError):
             return self._fallback(MPCStatus.SOLVER_ERROR, 0, t0, clamped, bounds_abs)
-        if status is MPCStatus.SOLVED and not (np.all(np.isfinite(z)) and np.all(np.isfinite(y))):
+        # (a sum is finite iff every term is, short of overflowing 1.8e308)
+        if status is MPCStatus.SOLVED and not math.isfinite(float(z.sum()) + float(y.sum())):
             status = MPCStatus.SOLVER_ERROR
         if not status.ok:
             return self._fallback(status, iters, t0, clamped, bounds_abs)
 
-        self._last_z, self._last_y = z.copy(), y.copy()
+        self._last_z, self._last_y = z, y  # this solve's own arrays (read-only from here)
         plan, ref = self._unpack(z, d)
-        _, _, _, osn, osr, oss = self._o
-        u0 = np.clip(plan.inputs_deg[0], self._cmd_bounds[:, 0], self._cmd_bounds[:, 1])
+        _, ou, _, osn, _, oss = self._o
+        cmd_b = self._cmd_bounds
+        u_first = z[ou:ou + self._nu] * self._su + self.trim.delta_deg  # = plan.inputs_deg[0]
+        u0 = np.minimum(np.maximum(u_first, cmd_b[:, 0]), cmd_b[:, 1])
         self._good_plan = plan
         self._steps_since_good = 0
         self._last_u0 = u0.copy()
+        s_nz, s_rate, s_nzs = self._slack_scale
+        slack = z[osn:oss + 1].tolist()  # s_nz (N), s_rate, s_nz_steady
         return MPCStep(
             u0_deg=u0, status=status, iterations=iters,
             solve_time_s=time.perf_counter() - t0, plan=plan, reference=ref,
-            nz_slack_max_g=float(max(z[osn:osr].max(initial=0.0), 0.0) * self._vscale[osn]),
-            steady_nz_slack_g=float(max(z[oss], 0.0) * self._vscale[oss]),
-            rate_slack_dps=float(max(z[osr], 0.0) * self._vscale[osr]),
+            nz_slack_max_g=max(*slack[:-2], 0.0) * s_nz,
+            steady_nz_slack_g=max(slack[-1], 0.0) * s_nzs,
+            rate_slack_dps=max(slack[-2], 0.0) * s_rate,
             fallback_used=False, fallback_source=FallbackSource.NONE,
             tightening_clamped=clamped, steady_nz_bounds_g=bounds_abs,
-            nu_used_g=nu_dev + self.trim.nz_g, objective=float(res.info.obj_val),
+            nu_used_g=nu_dev + nz_trim, objective=float(obj),
         )
+
+    def _warm_start_point(self) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """Primal and dual warm start: the last good solution shifted by one stage."""
+        z, y = self._last_z, self._last_y
+        if z is None or y is None:
+            return None
+        return z[self._shift_x], y[self._shift_y]
 
     def _unpack(self, z: NDArray[np.float64], d: NDArray[np.float64]
                 ) -> tuple[MPCPlan, ArtificialReference]:
-        N, nx, nu = self.N, self._nx, self._nu
-        ox, ou, oth, osn, _, _ = self._o
-        xs = z[ox:ou].reshape(N + 1, nx) * self._sx
-        us = z[ou:oth].reshape(N, nu) * self._su
-        th = z[oth:osn].copy()
-        trim_d = self.trim.delta_deg
-        d_delta = d[self._idd]
-        nz = xs @ self._c_phys + float(self._c_d @ d) + self.trim.nz_g
-        eff = xs[:, self._ipos] + d_delta + trim_d
-        plan = MPCPlan(states=xs, inputs_deg=us + trim_d, nz_g=nz, effective_position_deg=eff)
-        x_s = (self._Mx @ th + self._Lx @ d) * self._sx
-        u_s = (self._Mu @ th + self._Lu @ d) * self._su
-        nz_s = float(self.N_theta[0] @ th + self.N_d[0] @ d) + self.trim.nz_g
-        ref = ArtificialReference(theta=th, x_s=x_s, u_s_deg=u_s + trim_d, nz_s_g=nz_s,
-                                  delta_eff_s_deg=x_s[self._ipos] + d_delta + trim_d)
+        """Plan and artificial reference of a solution ``z`` (arrays computed when read)."""
+        oth, osn = self._o[2], self._o[3]
+        nz_s = float(self.N_theta[0] @ z[oth:osn] + self.N_d[0] @ d) + self.trim.nz_g
+        maps = self._solution_maps
+        plan = _SolvedPlan._deferred_from(partial(maps.plan_arrays, z, d))
+        ref = _SolvedReference._deferred_from(partial(maps.reference_arrays, z, d),
+                                              nz_s_g=nz_s)
         return plan, ref
 
     def _fallback(self, status: MPCStatus, iters: int, t0: float, clamped: bool,
@@ -1180,6 +1370,11 @@ class TrackingMPC:
             u=self._u.copy(), layout=dict(self.layout), row_layout=dict(self.row_layout),
             variable_scale=self._vscale.copy(),
         )
+
+    def qp_vectors(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Copies of ``(q, l, u)`` of the last :meth:`solve` (what :meth:`export_qp` gives,
+        without copying the constant ``P`` and ``A``)."""
+        return self._q.copy(), self._l.copy(), self._u.copy()
 
     def last_solution(self) -> NDArray[np.float64] | None:
         """The scaled primal solution ``z`` of the last successful solve (or ``None``)."""

@@ -348,6 +348,23 @@ class SurfaceSupervision:
     flag_latched: bool = False
 
 
+_SURFACE_FIELDS: Final[frozenset[str]] = frozenset(
+    f.name for f in dataclasses.fields(SurfaceSupervision)
+)
+
+
+def _evolve(s: SurfaceSupervision, **changes: object) -> SurfaceSupervision:
+    """``dataclasses.replace(s, **changes)`` without its per-call introspection (this runs
+    for every surface at every step). :class:`SurfaceSupervision` has no ``__post_init__``,
+    so copying the field values is all ``replace`` would do."""
+    assert _SURFACE_FIELDS.issuperset(changes), sorted(set(changes) - _SURFACE_FIELDS)
+    new = object.__new__(SurfaceSupervision)
+    fields_ = new.__dict__
+    fields_.update(s.__dict__)
+    fields_.update(changes)
+    return new
+
+
 @dataclass(frozen=True)
 class SupervisorState:
     """State of the supervisor: one :class:`SurfaceSupervision` per surface, and the time of
@@ -405,6 +422,31 @@ class SupervisorDecision:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
+    @classmethod
+    def _from_owned(
+        cls,
+        t: float,
+        reference_bounds: NDArray[np.float64],
+        modes: tuple[Mode, ...],
+        events: tuple[SupervisorEvent, ...],
+        under_supervision: NDArray[np.bool_],
+        clear_fd_window: NDArray[np.bool_],
+        reset_disturbance: NDArray[np.bool_],
+    ) -> SupervisorDecision:
+        """For :func:`supervise`: arrays that nothing else holds are frozen in place instead
+        of copied."""
+        out = object.__new__(cls)
+        object.__setattr__(out, "t", t)
+        object.__setattr__(out, "modes", modes)
+        object.__setattr__(out, "events", events)
+        for name, arr in (("reference_bounds", reference_bounds),
+                          ("under_supervision", under_supervision),
+                          ("clear_fd_window", clear_fd_window),
+                          ("reset_disturbance", reset_disturbance)):
+            arr.setflags(write=False)
+            object.__setattr__(out, name, arr)
+        return out
+
     @property
     def lower_deg(self) -> NDArray[np.float64]:
         """Lower bounds of ``g_θ``, shape (4,) [deg]."""
@@ -422,7 +464,7 @@ def _vector(name: str, value: ArrayLike) -> NDArray[np.float64]:
         raise SupervisorInputError(
             f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise SupervisorInputError(f"{name} must be finite, got {arr}")
     return arr
 
@@ -479,7 +521,7 @@ def _advance_surface(
 ) -> SurfaceSupervision:
     """One step of surface ``i``'s state machine (Fig. 3). Pure apart from filling ``out``."""
     flagged = bool(fd.flagged[i])
-    replace = dataclasses.replace
+    replace = _evolve
 
     if config.mode is SupervisionMode.NO_RECONFIGURATION:
         # Baseline: record detections on the flag's rising edge; never reconfigure.
@@ -600,23 +642,46 @@ def supervise(
     if len(state.surfaces) != N_SURFACES:
         raise SupervisorInputError(f"state must have 4 surfaces, got {len(state.surfaces)}")
 
+    if (
+        config.mode is not SupervisionMode.NO_RECONFIGURATION
+        and not fd_output.flagged.any()
+        and all(s.mode is Mode.MONITORING and s.holdoff_steps == 0 for s in state.surfaces)
+    ):
+        # Nearly every step: all surfaces monitoring, nothing flagged. Each surface only
+        # counts the step (what _advance_surface does in that case); no events, no masks.
+        quiet = tuple(
+            _evolve(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False)
+            for s in state.surfaces
+        )
+        return SupervisorState(surfaces=quiet, t_last=t), SupervisorDecision._from_owned(
+            t=t,
+            reference_bounds=np.array([[s.lower_deg, s.upper_deg] for s in quiet]),
+            modes=(Mode.MONITORING,) * N_SURFACES,
+            events=(),
+            under_supervision=np.zeros(N_SURFACES, dtype=bool),
+            clear_fd_window=np.zeros(N_SURFACES, dtype=bool),
+            reset_disturbance=np.zeros(N_SURFACES, dtype=bool),
+        )
+
     surfaces: list[SurfaceSupervision] = []
     events: list[SupervisorEvent] = []
     clear = np.zeros(N_SURFACES, dtype=bool)
     reset = np.zeros(N_SURFACES, dtype=bool)
+    measured_l = measured.tolist()
     for i, s in enumerate(state.surfaces):
         out = _Step()
-        new = _advance_surface(config, i, s, t, fd_output, float(measured[i]), out)
+        new = _advance_surface(config, i, s, t, fd_output, measured_l[i], out)
         # Invariant (every mode): travel_lo <= lower <= upper <= travel_hi.
         lo0, hi0 = config.travel_deg[i]
         assert lo0 <= new.lower_deg <= new.upper_deg <= hi0, (i, new)
         surfaces.append(new)
-        events.extend(SupervisorEvent(t=t, surface=SURFACES[i], kind=k) for k in out.events)
+        if out.events:
+            events.extend(SupervisorEvent(t=t, surface=SURFACES[i], kind=k) for k in out.events)
         clear[i] = out.clear_window
         reset[i] = out.reset_disturbance
 
     next_state = SupervisorState(surfaces=tuple(surfaces), t_last=t)
-    decision = SupervisorDecision(
+    decision = SupervisorDecision._from_owned(
         t=t,
         reference_bounds=np.array([[s.lower_deg, s.upper_deg] for s in surfaces]),
         modes=tuple(s.mode for s in surfaces),

@@ -8,6 +8,9 @@ tight tolerances (:data:`TIGHT`) and compare to 1e-4 deg.
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+
 import numpy as np
 import osqp
 import pytest
@@ -18,11 +21,14 @@ from ftmpc.errors import ConfigError
 from ftmpc.estimation import EstimatorConfig, StateEstimator
 from ftmpc.mpc import (
     OSQP_STATUS_MAP,
+    ArtificialReference,
     ExportedQP,
     FallbackSource,
     MPCConfig,
     MPCInputError,
+    MPCPlan,
     MPCStatus,
+    MPCStep,
     OSQPSettings,
     TrackingMPC,
 )
@@ -239,8 +245,39 @@ def test_export_save_load_roundtrip(tmp_path, mpc) -> None:  # type: ignore[no-u
 
 
 # --- reconfiguration: vectors only ---------------------------------------------------------
+class _CallRecorder:
+    """Forwards to the compiled OSQP solver and records (method, keyword names) per call."""
+
+    def __init__(self, inner: object) -> None:
+        self._inner = inner
+        self.calls: list[tuple[str, set[str]]] = []
+
+    def __getattr__(self, name: str) -> object:
+        attr = getattr(self._inner, name)
+        if not callable(attr):
+            return attr
+
+        def call(*args, **kw):  # type: ignore[no-untyped-def]
+            self.calls.append((name, set(kw)))
+            return attr(*args, **kw)
+
+        return call
+
+
+def _reconfigure_and_solve(mpc: TrackingMPC, n: int) -> tuple[MPCStep, MPCStep]:
+    st0 = mpc.solve(np.zeros(n), NZ0 + 0.15)
+    mpc.set_reference_bounds("li", -4.0, -4.0)
+    mpc.set_reference_bounds("ri", -4.0, -4.0)
+    st1 = mpc.solve(np.zeros(n), NZ0 + 0.15)
+    mpc.set_all_reference_bounds([[-30.0, 17.0]] * 4)
+    mpc.solve(np.zeros(n), NZ0 + 0.15)
+    return st0, st1
+
+
 def test_reconfiguration_changes_vectors_only(model) -> None:  # type: ignore[no-untyped-def]
+    # Through OSQP's Python interface (the path without direct access to the compiled solver).
     mpc = TrackingMPC(model, FIXTURE_TRIM)
+    mpc._ext = None
     solver = mpc.solver
     calls: list[set[str]] = []
     original = solver.update
@@ -251,18 +288,54 @@ def test_reconfiguration_changes_vectors_only(model) -> None:  # type: ignore[no
 
     solver.update = spy  # type: ignore[method-assign]
     P_before, A_before = mpc.export_qp().P, mpc.export_qp().A
-    st0 = mpc.solve(np.zeros(model.n), NZ0 + 0.15)
-    mpc.set_reference_bounds("li", -4.0, -4.0)
-    mpc.set_reference_bounds("ri", -4.0, -4.0)
-    st1 = mpc.solve(np.zeros(model.n), NZ0 + 0.15)
-    mpc.set_all_reference_bounds([[-30.0, 17.0]] * 4)
-    mpc.solve(np.zeros(model.n), NZ0 + 0.15)
+    st0, st1 = _reconfigure_and_solve(mpc, model.n)
     assert mpc.solver is solver and mpc.setup_count == 1
     assert calls and all(c <= {"q", "l", "u"} for c in calls)
     qp = mpc.export_qp()
     assert (P_before != qp.P).nnz == 0 and (A_before != qp.A).nnz == 0
     assert st1.reference.delta_eff_s_deg[:2] == pytest.approx([-4.0, -4.0], abs=TOL_DEG)
     assert not np.allclose(st0.reference.delta_eff_s_deg, st1.reference.delta_eff_s_deg)
+
+    # The default path: the same calls on the compiled solver, with the same results.
+    fast = TrackingMPC(model, FIXTURE_TRIM)
+    assert fast._ext is not None
+    recorder = _CallRecorder(fast._ext)
+    fast._ext = recorder  # type: ignore[assignment]
+    f0, f1 = _reconfigure_and_solve(fast, model.n)
+    assert fast.setup_count == 1
+    names = {name for name, _ in recorder.calls}
+    assert names <= {"update_data_vec", "warm_start", "solve"} and "update_data_vec" in names
+    assert all(kw <= {"q", "l", "u"} for name, kw in recorder.calls if name == "update_data_vec")
+    qp_fast = fast.export_qp()
+    assert (P_before != qp_fast.P).nnz == 0 and (A_before != qp_fast.A).nnz == 0
+    for a, b in ((st0, f0), (st1, f1)):
+        assert a.iterations == b.iterations and a.status is b.status
+        np.testing.assert_array_equal(a.u0_deg, b.u0_deg)
+        np.testing.assert_array_equal(a.plan.states, b.plan.states)
+
+
+def test_plan_and_reference_of_a_solve_behave_as_plain_dataclasses(model, mpc) -> None:  # type: ignore[no-untyped-def]
+    # solve() computes the plan's and reference's arrays when first read: the values are
+    # those of the solution, and copies/pickles are ordinary instances.
+    st = mpc.solve(random_x_init(model, np.random.default_rng(11)), NZ0 + 0.1)
+    z = mpc.last_solution()
+    assert z is not None
+    lay, scale = mpc.layout, mpc.export_qp().variable_scale
+    u = (scale * z)[lay["u"]].reshape(mpc.N, 4) + TRIM_U
+    np.testing.assert_array_equal(st.plan.inputs_deg, u)
+    np.testing.assert_array_equal(st.u0_deg, np.clip(u[0], -30.0, 17.0))
+    np.testing.assert_array_equal(st.reference.theta, z[lay["theta"]])
+    assert st.plan.states.shape == (mpc.N + 1, len(mpc.dynamic_state_names))
+    for obj, cls in ((st.plan, MPCPlan), (st.reference, ArtificialReference)):
+        back = pickle.loads(pickle.dumps(obj))
+        assert type(back) is cls
+        for f in dataclasses.fields(cls):
+            np.testing.assert_array_equal(getattr(back, f.name), getattr(obj, f.name))
+        assert repr(obj).startswith(type(obj).__name__)
+    moved = dataclasses.replace(st.plan, nz_g=st.plan.nz_g + 1.0)
+    np.testing.assert_array_equal(moved.nz_g, st.plan.nz_g + 1.0)
+    with pytest.raises(AttributeError):
+        _ = st.plan.no_such_field  # type: ignore[attr-defined]
 
 
 def test_command_bounds_option_pins_the_planned_commands(model) -> None:  # type: ignore[no-untyped-def]
@@ -360,7 +433,7 @@ def model_loop(mpc: TrackingMPC, x: np.ndarray, nu: float, eps_nl: float, steps:
 
 
 def test_tightening_by_eps_nl_and_clamp(model) -> None:  # type: ignore[no-untyped-def]
-    cfg = MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0)
+    cfg = MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0, tightening_max_g=1.0)
     mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
     x = np.zeros(model.n)
     st = model_loop(mpc, x, 2.0, eps_nl=0.5, steps=150)  # reference far above the limit
@@ -372,6 +445,10 @@ def test_tightening_by_eps_nl_and_clamp(model) -> None:  # type: ignore[no-untyp
     assert st.tightening_clamped and st.steady_nz_bounds_g == pytest.approx((1.0, 1.0))
     off = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(tightening=False, steady_nz_margin_g=0.0))
     assert off.solve(x, 2.0, eps_nl=3.0).steady_nz_bounds_g == pytest.approx((0.8, 1.2))
+    capped = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0,
+                                                        tightening_max_g=0.05))
+    st = capped.solve(x, 2.0, eps_nl=3.0)  # 0.3 g asked, capped at 0.05 g
+    assert not st.tightening_clamped and st.steady_nz_bounds_g == pytest.approx((0.85, 1.15))
 
 
 def test_config_validation_names_the_field(model) -> None:  # type: ignore[no-untyped-def]

@@ -37,6 +37,26 @@ def test_each_channel_is_delayed_by_exactly_its_frames(kind, linear_model) -> No
     assert not np.allclose(rows[10][1][6:], log[rows[10][0] + 4, 6:10])
 
 
+@pytest.mark.parametrize("kind", PLANT_KINDS)
+@pytest.mark.parametrize("delays", [{}, DELAYS, {"q": 2, "V": 6, "nz": 1, "delta": 0}])
+def test_frames_no_measurement_reads_are_not_read_and_nothing_changes(  # type: ignore[no-untyped-def]
+        kind, delays, linear_model) -> None:
+    # Without log_frames the plant reads only the frames a measurement will use; the noise
+    # of the others is still drawn. Same measurements and truth as reading every frame.
+    sensors = SensorConfig(delays_frames=delays, noise_std={"q": 1e-3, "nz": 0.01}, seed=3)
+    cfg = PlantConfig(duration_s=2.0, sensors=sensors)
+    every, needed = make(kind, cfg, linear_model, log_frames=True), make(kind, cfg, linear_model)
+    trim = every.command_deg
+    for k in range(45):
+        c = trim + (2.0 if 5 <= k < 20 else 0.0) * np.array([1, 1, -1, -1])
+        a, b = every.step(c), needed.step(c)
+        np.testing.assert_array_equal(_measurement_row(a.measurement), _measurement_row(b.measurement))
+        for name in ("q", "V", "alpha", "theta", "h", "nz", "cas_kt", "phi"):
+            assert getattr(a.truth, name) == getattr(b.truth, name)
+        for name in ("delta", "delta_rate", "lower_deg", "upper_deg"):
+            np.testing.assert_array_equal(getattr(a.truth, name), getattr(b.truth, name))
+
+
 def test_noise_is_seeded_and_has_the_requested_size(linear_model) -> None:  # type: ignore[no-untyped-def]
     def run(seed: int) -> np.ndarray:
         cfg = PlantConfig(duration_s=8.0,
