@@ -299,9 +299,12 @@ class MPCConfig:
         k_eps_g: tightening gain [g per unit of the ``eps_nl`` passed to
             :meth:`TrackingMPC.solve`]. 1 g per unit, chosen on the JSBSim plant: the
             fault-free nz violation fell from 0.0065 g (off) to 0.003 g.
-        tightening_max_g: cap on the tightening [g]. In light turbulence eps_nl reached
-            ~1.9 (gusts are plant-model mismatch too), which uncapped collapsed the steady
-            nz interval to its midpoint; 0.05 g is a quarter of the 0.2 g half-band.
+        tightening_max_g: cap on the tightening [g]; none by default (the paper). In light
+            turbulence eps_nl reaches ~1.9 (gusts are plant-model mismatch too) and the
+            steady nz interval collapses to its midpoint: the artificial reference stops
+            following the doublet and nz stays inside its limits. Measured on the 200-case
+            light-turbulence campaign: with a 0.05-g cap the peak nz violation rose from a
+            median 0.048 g to 0.151 g and the time outside from 0.24 s to 5.0 s per run.
         steady_command_in_reference_bounds: bound steady commands by ``g_θ`` too.
         osqp: :class:`OSQPSettings`.
     """
@@ -334,7 +337,7 @@ class MPCConfig:
     steady_nz_margin_g: float = 0.005
     tightening: bool = True
     k_eps_g: float = 1.0
-    tightening_max_g: float = 0.05
+    tightening_max_g: float = math.inf
     steady_command_in_reference_bounds: bool = False
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
 
@@ -345,7 +348,7 @@ class MPCConfig:
                      "allocation_weight", "rho1_exact",
                      "nz_slack_linear", "nz_slack_quadratic", "steady_nz_slack_linear",
                      "steady_nz_slack_quadratic", "rate_slack_linear", "rate_slack_quadratic",
-                     "k_eps_g", "steady_nz_margin_g", "tightening_max_g"):
+                     "k_eps_g", "steady_nz_margin_g"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"MPCConfig.{name} must be finite and >= 0, got {v!r}")
@@ -376,6 +379,10 @@ class MPCConfig:
         if isinstance(self.osqp, Mapping):  # e.g. a TOML table
             object.__setattr__(self, "osqp",
                                from_mapping(OSQPSettings, self.osqp, where="MPCConfig.osqp"))
+        if not (self.tightening_max_g >= 0):  # +inf (no cap) allowed, NaN and < 0 not
+            raise ConfigError(
+                f"MPCConfig.tightening_max_g must be >= 0 (inf: no cap), got {self.tightening_max_g!r}"
+            )
         if not isinstance(self.osqp, OSQPSettings):
             raise ConfigError(f"MPCConfig.osqp must be OSQPSettings, got {type(self.osqp)}")
 

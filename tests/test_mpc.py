@@ -433,7 +433,7 @@ def model_loop(mpc: TrackingMPC, x: np.ndarray, nu: float, eps_nl: float, steps:
 
 
 def test_tightening_by_eps_nl_and_clamp(model) -> None:  # type: ignore[no-untyped-def]
-    cfg = MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0, tightening_max_g=1.0)
+    cfg = MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0)
     mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
     x = np.zeros(model.n)
     st = model_loop(mpc, x, 2.0, eps_nl=0.5, steps=150)  # reference far above the limit

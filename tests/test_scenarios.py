@@ -80,14 +80,13 @@ def test_fault_free_holds_nz_limits_without_any_detection(plant: str) -> None:
 
 
 def test_fault_free_in_light_turbulence_has_no_detection() -> None:
-    """Held-out seed (thresholds were calibrated with seed 0). Gusts alone move nz by
-    ~0.15 g at this speed, faster than the delayed loop can reject, hence the wide band."""
+    """Held-out seed (thresholds were calibrated with seed 0)."""
     r = _run("fault-free", "jsbsim", turbulence="light")
     assert _supervisor_events(r) == []
-    assert nz_violation_max_g(r) <= 0.2
-    # The tightening is capped: the artificial reference still follows the doublet
-    # (uncapped, eps_nl ~1.8 in gusts collapsed it to mid-band).
-    assert r.series.loc[2.0:9.0, "nz_hat"].mean() > 1.1
+    assert nz_violation_max_g(r) <= 0.1
+    # The E eps_nl tightening is what keeps nz near its limits in gusts: eps_nl is large
+    # and the artificial reference is pulled inside the band.
+    assert r.series["eps_nl"].max() > 0.5
 
 
 def test_linear_plant_eps_nl_is_near_zero_and_below_jsbsim() -> None:
