@@ -94,7 +94,7 @@ def simulate(
     for fe in plant.fault_events:
         events.append(Event(fe.t, fe.surface, f"fault_{fe.kind}",
                             f"delta_f_deg={fe.delta_f_deg:.4f}" + (f" side={fe.side}" if fe.side else "")))
-    events.sort(key=lambda e: (e.t, e.surface, e.kind))
+    events.sort(key=lambda e: e.t)  # stable: same-time events keep their causal order
     series = log.frame(telemetry)
     info = {
         "scenario": scenario.name, "plant": plant.kind, "ts": CONTROL_PERIOD_S,
