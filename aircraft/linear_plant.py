@@ -27,7 +27,7 @@ from aircraft.actuator import ActuatorBank
 from aircraft.errors import PlantError
 from aircraft.flight_point import OperatingPoint
 from aircraft.parameters import FRAME_DT_S, PLANT_ACTUATORS, SURFACES
-from aircraft.plant import Plant, PlantConfig
+from aircraft.plant import Plant, PlantConfig, nominal_travel
 
 _KT_PER_FPS = 3600.0 / 6076.11549
 
@@ -73,10 +73,9 @@ class LinearPlant(Plant):
         self.x = np.zeros(5)
         self.actuators = ActuatorBank(PLANT_ACTUATORS)
         self.actuators.reset(self._delta_trim)
-        self._lower, self._upper = None, None
+        self._lower, self._upper = nominal_travel()
         self._command = self._delta_trim.copy()
         super().__init__(config, operating_point, log_frames=log_frames)
-        self._lower, self._upper = self.injector.lower.copy(), self.injector.upper.copy()
 
     def _reading(self) -> NDArray[np.float64]:
         delta = self.actuators.x[:, 0]
@@ -95,7 +94,6 @@ class LinearPlant(Plant):
     def _run_frame(self) -> None:
         delta = self.actuators.x[:, 0]
         self.x = self._phi @ self.x + self._gamma @ (delta - self._delta_trim)
-        assert self._lower is not None and self._upper is not None
         self.actuators.step(self._command, self._lower, self._upper)
 
     def _extra_truth(self) -> tuple[float, float]:

@@ -167,8 +167,6 @@ STOCK_CM_DE: Final[float] = -1.5000
 """Stock A320 pitching moment due to elevator [1/rad] (A320.xml, ``CmDe``)."""
 STOCK_CD_DE: Final[float] = 0.0500
 """Stock A320 drag due to |elevator| [1/rad] (A320.xml, ``CDde``)."""
-WINGSPAN_FT: Final[float] = 111.3
-"""Stock A320 wingspan [ft] (A320.xml ``metrics/bw-ft``), the rolling-moment reference."""
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -114,10 +114,6 @@ def shipped_calibration_path() -> Path:
     """Where ``ftmpc calibrate --install`` writes (inside the source tree)."""
     return Path(__file__).resolve().parent / _DATA
 
-
-def with_thresholds(fd_config: Any, thresholds: Sequence[float]) -> Any:
-    """``fd_config`` with ``thresholds_deg`` replaced."""
-    return replace(fd_config, thresholds_deg=tuple(float(v) for v in thresholds))
 
 
 __all__ = ["Calibration", "calibrate", "calibration_manoeuvres", "shipped_thresholds"]

@@ -416,7 +416,6 @@ class StateEstimator:
         pos_sel = np.zeros((N_SURFACES, 3 * N_SURFACES))
         for i in range(N_SURFACES):
             pos_sel[i, 3 * i] = 1.0
-        self._pos_sel = pos_sel
         limits = cfg.travel_limits_deg or {
             s: (model.actuators[s].min_deg, model.actuators[s].max_deg) for s in SURFACES
         }
