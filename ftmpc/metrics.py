@@ -6,7 +6,13 @@ from typing import Any
 
 import numpy as np
 
+from aircraft.parameters import PLANT_ACTUATORS, SURFACES
 from ftmpc.results import RunResult
+
+PLATEAU_SETTLE_S = 2.0
+"""Time [s] skipped at the start of each reference plateau before its achieved nz is
+averaged (:func:`plateaus`): the closed loop's nz settles in ~1 s (short period at
+3.3 rad/s, MPC horizon 0.8 s); 2 s leaves the transient out with margin."""
 
 
 def nz_limits(result: RunResult) -> tuple[float, float]:
@@ -64,6 +70,85 @@ def steady_error_g(result: RunResult, t_from: float, t_to: float) -> float:
                                 - achievable_reference(result)[mask])))
 
 
+def nz_outside_fraction(result: RunResult, *, tolerance_g: float = 0.0,
+                        mask: np.ndarray | None = None) -> float:
+    """Fraction of samples whose true nz lies more than ``tolerance_g`` beyond its limits
+    (the per-sample exceedance probability a campaign estimates) [-]; over ``mask`` if given."""
+    lo, hi = nz_limits(result)
+    nz = result.series["nz_true"].to_numpy()
+    outside = (nz > hi + tolerance_g) | (nz < lo - tolerance_g)
+    if mask is not None:
+        outside = outside[mask]
+    return float(np.mean(outside)) if outside.size else 0.0
+
+
+def plateaus(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S,
+             backoff_g: float = 0.0) -> list[dict[str, float]]:
+    """The reference's plateaus and the nz the aircraft achieved on each (absolute metric).
+
+    A plateau is a maximal run of samples with the same pilot reference ν away from the trim
+    nz (a doublet half). For each: ``t_start_s``, ``t_end_s``, ``target_g`` (ν), ``clipped_g``
+    (ν clipped to the nz limits: the best an admissible controller can fly), ``design_g``
+    (``clipped_g`` pulled inside the limits by ``backoff_g``, what a controller with that
+    back-off designs for), ``achieved_g`` (mean true nz from ``t_start + settle_s`` to the
+    plateau's end), ``error_g`` (achieved - clipped) and ``error_vs_design_g``
+    (achieved - design). Units g.
+    """
+    lo, hi = nz_limits(result)
+    t = result.series.index.to_numpy()
+    ref = result.series["nz_ref"].to_numpy()
+    nz = result.series["nz_true"].to_numpy()
+    trim = float(result.meta.get("nz_trim_g", ref[0] if ref.size else 1.0))
+    out: list[dict[str, float]] = []
+    if ref.size == 0:
+        return out
+    edges = np.flatnonzero(np.diff(ref) != 0.0) + 1
+    for a, b in zip(np.r_[0, edges], np.r_[edges, ref.size], strict=True):
+        target = float(ref[a])
+        if abs(target - trim) < 1e-9:
+            continue
+        t0, t1 = float(t[a]), float(t[b - 1])
+        sel = slice(a, b)
+        window = t[sel] >= t0 + settle_s
+        if not window.any():
+            continue
+        clipped = float(np.clip(target, lo, hi))
+        design = float(np.clip(clipped, lo + backoff_g, hi - backoff_g))
+        achieved = float(np.mean(nz[sel][window]))
+        out.append({"t_start_s": t0, "t_end_s": t1, "target_g": target, "clipped_g": clipped,
+                    "design_g": design, "achieved_g": achieved, "error_g": achieved - clipped,
+                    "error_vs_design_g": achieved - design})
+    return out
+
+
+def plateau_error_max_g(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S) -> float:
+    """Largest |achieved - clipped target| over the reference's plateaus [g] (0 if none)."""
+    errs = [abs(p["error_g"]) for p in plateaus(result, settle_s=settle_s)]
+    return float(max(errs)) if errs else 0.0
+
+
+def rate_limited_step_fraction(result: RunResult) -> float:
+    """Fraction of controller steps [-] whose command change on any surface asks for more
+    than that surface's hardware rate limit can give in one period (|Δcmd| > rate·Ts):
+    such a step is partly ignored by the actuator and only adds chatter."""
+    ts = float(result.meta.get("ts", 0.04))
+    cmds = np.column_stack([result.series[f"cmd_{s}"].to_numpy() for s in SURFACES])
+    if cmds.shape[0] < 2:
+        return 0.0
+    limit = np.array([PLANT_ACTUATORS[s].rate_limit_dps * ts for s in SURFACES])
+    over = np.abs(np.diff(cmds, axis=0)) > limit + 1e-9
+    return float(np.mean(over.any(axis=1)))
+
+
+def surface_rate_rms_dps(result: RunResult, surface: str) -> float:
+    """RMS rate of a surface's true position [deg/s] (finite difference per period)."""
+    ts = float(result.meta.get("ts", 0.04))
+    pos = result.series[f"pos_{surface}"].to_numpy()
+    if pos.size < 2:
+        return 0.0
+    return float(np.sqrt(np.mean((np.diff(pos) / ts) ** 2)))
+
+
 def solver_stats(result: RunResult) -> dict[str, Any]:
     """Per-step MPC timing [ms] percentiles, iterations and the number of fallbacks."""
     s = result.series
@@ -89,6 +174,12 @@ def summary(result: RunResult) -> dict[str, Any]:
         "nz_violation_max_g": nz_violation_max_g(result),
         "nz_time_outside_s": nz_time_outside_s(result, tolerance_g=0.01),
         "tracking_rmse_g": tracking_rmse_g(result),
+        "tracking_rmse_abs_g": tracking_rmse_g(result),
+        "plateau_error_max_g": plateau_error_max_g(result),
+        "plateaus": plateaus(result),
+        "nz_outside_fraction": nz_outside_fraction(result),
+        "rate_limited_step_fraction": rate_limited_step_fraction(result),
+        "inner_rate_rms_dps": max(surface_rate_rms_dps(result, s) for s in ("li", "ri")),
         "eps_nl_max": float(s["eps_nl"].max()),
         "eps_nl_mean": float(s["eps_nl"].mean()),
         "cas_kt_range": [float(s["cas_kt"].min()), float(s["cas_kt"].max())],

@@ -1,0 +1,88 @@
+"""Metrics as pure functions of a result: constructed series with known answers, and the
+calm-air paper scenario on the linear plant (where the answers are physical bounds)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from aircraft.parameters import PLANT_ACTUATORS, SURFACES
+from ftmpc import metrics
+from ftmpc.results import RunResult
+from ftmpc.scenarios import NZ_LIMITS_G, PAPER_REFERENCE
+
+TS = 0.04
+TRIM = 1.0
+
+
+def _result(nz_true: np.ndarray, *, cmd: np.ndarray | None = None) -> RunResult:
+    t = np.round(np.arange(nz_true.size) * TS, 6)
+    ref = np.array([PAPER_REFERENCE.nz(tk, TRIM) for tk in t])
+    data = {"t": t, "nz_ref": ref, "nz_true": nz_true}
+    cmd = np.zeros((t.size, 4)) if cmd is None else cmd
+    for i, s in enumerate(SURFACES):
+        data[f"cmd_{s}"] = cmd[:, i]
+        data[f"pos_{s}"] = cmd[:, i]
+    series = pd.DataFrame(data).set_index("t")
+    return RunResult(series, [], {"ts": TS, "nz_limits_g": list(NZ_LIMITS_G), "nz_trim_g": TRIM})
+
+
+def test_plateaus_find_the_four_doublet_halves_and_measure_against_the_clipped_target() -> None:
+    n = round(60.0 / TS)
+    t = np.arange(n) * TS
+    ref = np.array([PAPER_REFERENCE.nz(tk, TRIM) for tk in t])
+    flown = np.clip(ref, *NZ_LIMITS_G) - 0.05 * np.sign(ref - TRIM)  # 0.05 g short everywhere
+    ps = metrics.plateaus(_result(flown))
+    assert [round(p["target_g"], 6) for p in ps] == [1.3, 0.7, 1.1, 0.9]
+    assert [round(p["clipped_g"], 6) for p in ps] == [1.2, 0.8, 1.1, 0.9]
+    for p in ps:
+        assert p["error_g"] == pytest.approx(-0.05 * np.sign(p["target_g"] - TRIM), abs=1e-12)
+        assert p["t_end_s"] - p["t_start_s"] == pytest.approx(10.0 - TS, abs=1e-9)
+    assert metrics.plateau_error_max_g(_result(flown)) == pytest.approx(0.05, abs=1e-12)
+    # a back-off moves the design target inside the limits, not the plateaus inside them
+    ps_b = metrics.plateaus(_result(flown), backoff_g=0.05)
+    assert [round(p["design_g"], 6) for p in ps_b] == [1.15, 0.85, 1.1, 0.9]
+    assert ps_b[0]["error_vs_design_g"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_outside_fraction_counts_samples_beyond_the_band() -> None:
+    nz = np.full(1000, 1.0)
+    nz[:30] = 1.25  # 3 % above the upper limit
+    nz[30:40] = 0.79  # 1 % below the lower one
+    r = _result(nz)
+    assert metrics.nz_outside_fraction(r) == pytest.approx(0.04)
+    assert metrics.nz_outside_fraction(r, tolerance_g=0.02) == pytest.approx(0.03)
+    assert metrics.nz_time_outside_s(r) == pytest.approx(40 * TS)
+
+
+def test_rate_limited_fraction_uses_each_surfaces_hardware_limit() -> None:
+    n = 101
+    cmd = np.zeros((n, 4))
+    inner_step = PLANT_ACTUATORS["li"].rate_limit_dps * TS  # 1.6 deg: exactly the limit
+    outer_step = PLANT_ACTUATORS["lo"].rate_limit_dps * TS  # 1.4 deg
+    cmd[1::2, 0] = inner_step  # at the limit every step: allowed
+    cmd[10, 2] = outer_step + 0.01  # one step beyond the outer limit, and the step back
+    r = _result(np.ones(n), cmd=cmd)
+    assert metrics.rate_limited_step_fraction(r) == pytest.approx(2 / (n - 1))
+    assert metrics.surface_rate_rms_dps(r, "li") == pytest.approx(inner_step / TS)
+
+
+@pytest.mark.slow
+def test_calm_air_paper_scenario_flies_its_plateaus() -> None:
+    from ftmpc.closed_loop import run_scenario
+
+    r = run_scenario("fault-free", plant="linear")
+    ps = metrics.plateaus(r)
+    assert len(ps) == 4
+    # the second doublet lies inside the limits: flown to the target
+    assert max(abs(p["error_g"]) for p in ps[2:]) < 0.02
+    # The MPC has no command-rate constraint yet (issue 9): in calm air the steps that ask
+    # for more than the rate limit are the first three after each reference step (0.04 s,
+    # 10.04, 20.04, 30.04, 40.04, 50.04 s), 10 of 1,499 measured; none anywhere else.
+    frac = metrics.rate_limited_step_fraction(r)
+    assert 0.0 < frac <= 18 / 1499
+    s = metrics.summary(r)
+    for key in ("tracking_rmse_abs_g", "plateau_error_max_g", "nz_time_outside_s",
+                "rate_limited_step_fraction"):
+        assert np.isfinite(s[key])
