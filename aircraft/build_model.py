@@ -26,6 +26,9 @@ What changes against the stock model (everything else is the stock A320):
 * Aerodynamics: the stock ``CLDe``, ``CmDe`` and ``CDde`` split over the surfaces by
   :data:`aircraft.parameters.GEOMETRY` shares (four equal deflections give the stock
   totals), plus a rolling moment ``-y_i * (lift of surface i)`` from left/right asymmetry.
+* The rest of the FCS (:mod:`aircraft.fcs`): a wings-level roll-attitude hold added to the
+  stock aileron command, the stock yaw damper made switchable, and an optional autothrust
+  (CAS hold) on the throttles, each switched by a property at start-up.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ from aircraft.parameters import (
     SURFACES,
     AircraftSpec,
 )
+from aircraft.fcs import install as install_fcs
 from aircraft.paths import MODEL_NAME, model_xml_path, stock_a320_xml
 
 TRIM_SCALE_DEG = 20.0
@@ -256,6 +260,7 @@ def build(spec: AircraftSpec | None = None) -> ET.Element:
     for offset, s in enumerate(SURFACES):
         fcs.insert(index + offset, _surface_channel(s, spec))
     fcs.insert(index + len(SURFACES), _collective_channel(spec))
+    install_fcs(fcs)
 
     aero = root.find("aerodynamics")
     if aero is None:

@@ -7,8 +7,10 @@ set through ``ic/...``, derivatives, JSBSim's own ``FGLinearization``).
 :class:`JSBSimPlant` is the closed loop's plant on top of it (frame loop in
 :class:`aircraft.plant.Plant`).
 
-Thrust is held at its trim value for the whole run (at 12,500 ft / 335 kt CAS the A320
-trims at ~0.95 throttle, so there is no margin to hold speed in a pull-up anyway).
+Thrust is held at its trim value for the whole run unless the autothrust acts (at
+12,500 ft / 335 kt CAS the A320 trims at ~0.95 throttle, so there is little margin to hold
+speed in a pull-up anyway). The lateral hold, yaw damper and autothrust are JSBSim FCS
+components (:mod:`aircraft.fcs`), switched once at start-up from ``PlantConfig.fcs``.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from aircraft import fcs
 from aircraft.errors import PlantError, TrimError
 from aircraft.flight_point import FlightPoint, OperatingPoint
 from aircraft.parameters import FRAME_DT_S, SURFACES
@@ -47,7 +50,7 @@ _WRITTEN = (
     "ic/phi-deg", "ic/beta-deg", "ic/psi-true-deg", "ic/vt-fps", "ic/alpha-rad", "ic/theta-rad",
     "ic/q-rad_sec", "ic/p-rad_sec", "ic/r-rad_sec", "atmosphere/turb-type",
     "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps",
-    "atmosphere/turbulence/milspec/severity", "simulation/randomseed",
+    "atmosphere/turbulence/milspec/severity", "simulation/randomseed", *fcs.WRITTEN,
 )
 
 
@@ -102,7 +105,7 @@ class JSBSimAircraft:
             raise PlantError(f"JSBSim could not load {MODEL_NAME} from {AIRCRAFT_DIR}")
         self.fdm = fdm
         self._pm = fdm.get_property_manager()
-        missing = [p for p in (*_WRITTEN, *_READ) if not self._pm.hasNode(p)]
+        missing = [p for p in (*_WRITTEN, *_READ, *fcs.READ) if not self._pm.hasNode(p)]
         if missing:
             raise PlantError(f"properties missing from the JSBSim model: {missing}")
         self._nodes = {p: self._node(p) for p in (*_WRITTEN, *_READ)}
@@ -265,8 +268,12 @@ class JSBSimPlant(Plant):
     def __init__(self, config: PlantConfig, *, log_frames: bool = False) -> None:
         self.aircraft = JSBSimAircraft(turbulence=config.turbulence, seed=config.turbulence_seed)
         op = self.aircraft.trim(config.flight_point)
+        for name, value in config.fcs.properties().items():
+            self.aircraft.set(name, value)
+        self.aircraft.set(fcs.AT_CAS_REF, self.aircraft.get("velocities/vc-kts"))
         self._cas = self.aircraft._node("velocities/vc-kts")
         self._phi = self.aircraft._node("attitude/phi-rad")
+        self._fcs_nodes = [self.aircraft._node(p) for p in fcs.READ[:4]]
         super().__init__(config, op, log_frames=log_frames)
 
     def _reading(self) -> NDArray[np.float64]:
@@ -294,3 +301,7 @@ class JSBSimPlant(Plant):
 
     def _extra_truth(self) -> tuple[float, float]:
         return float(self._cas.get_double_value()), float(self._phi.get_double_value())
+
+    def _fcs_truth(self) -> tuple[float, float, float, float]:
+        ail, rud, thr, beta = (float(n.get_double_value()) for n in self._fcs_nodes)
+        return beta, ail, rud, thr

@@ -186,3 +186,124 @@ class AircraftSpec:
         total = sum(g.share for g in self.geometry.values())
         if abs(total - 1.0) > 1e-12:
             raise ValueError(f"AircraftSpec.geometry shares must sum to 1, got {total}")
+
+
+# --- The rest of the flight-control system (issue 12): lateral hold and autothrust -------
+# These laws run inside JSBSim as FCS components of the generated model
+# (aircraft/fcs.py builds them, aircraft/build_model.py inserts them), outside the pitch
+# MPC, as in a real aircraft's FCS.
+
+LATERAL_DESIGN_POINT: Final[str] = "12,500 ft / 335 kt CAS (the paper's trim point)"
+
+STOCK_ROLL_LP_PER_S: Final[float] = -2.231
+"""Roll damping L_p [1/s] of the derived A320 at :data:`LATERAL_DESIGN_POINT`, with the stock
+yaw damper on: the (P, P) entry of JSBSim's ``FGLinearization`` (12 states, inputs throttle,
+aileron, elevator, rudder) at the trim; roll mode pole -2.21 1/s (time constant 0.45 s).
+``tests/test_fcs.py`` re-measures it."""
+
+STOCK_ROLL_LDA_PER_S2: Final[float] = 3.776
+"""Roll control power L_da [rad/s^2 per unit of ``fcs/aileron-cmd-norm``] at the same point:
+the (P, DaCmd) entry of the linearization. The stock roll channel maps +1 to +15 deg and -1
+to -20 deg of left aileron (times 0.02 rad/deg), so the gain differs by +-14 % between the
+two directions around this central-difference mean; the loop below tolerates that."""
+
+STOCK_DUTCH_ROLL: Final[tuple[float, float]] = (4.54, 0.73)
+"""Dutch roll (natural frequency [rad/s], damping ratio) with the stock yaw damper, poles
+-3.33 +/- 3.09j of the same linearization."""
+
+
+@dataclass(frozen=True)
+class RollHoldParams:
+    """Wings-level roll-attitude hold on the ailerons, a classical PID on the bank angle.
+
+    Law (normalized aileron command, added to the stock ``fcs/aileron-cmd-norm``)::
+
+        u = clip(-K_phi (phi - phi_ref) - K_p p - K_i integral(phi - phi_ref) dt, +-authority)
+
+    Design (pole placement on the roll-mode model ``phi'' = L_p phi' + L_da u``): with the
+    integral, the closed loop is ``s^3 + (-L_p + L_da K_p) s^2 + L_da K_phi s + L_da K_i``;
+    we place it at ``(s + a)(s^2 + 2 zeta w s + w^2)``:
+
+    * ``w`` = 1.5 rad/s, ``zeta`` = 0.8: a bank loop a little faster than the open-loop roll
+      mode (2.2 1/s) needs (the hold fights slow spiral divergence and gust rolls, not
+      manoeuvres), well below the aileron's own bandwidth (stock: instantaneous) and the
+      Dutch roll (4.5 rad/s), and at half the pitch loop's short period (3.3 rad/s) so the
+      rolling moment of an elevator asymmetry is a slow disturbance to it.
+    * ``a`` = w / 5: the integral removes the steady bank a single-surface elevator fault's
+      rolling moment would leave; slow enough not to erode the phase margin.
+    * authority 0.5 (about 8-10 deg of aileron): an autopilot's limited authority; the
+      integrator is clipped to it (anti-windup).
+    * rate limit 2.5 /s of normalized command (~40 deg/s of aileron).
+
+    The gains hold at the design point; elsewhere L_da scales with dynamic pressure and the
+    bandwidth with it (scheduling is issue 12 item 3, not done).
+    """
+
+    omega_rad_s: float = 1.5
+    zeta: float = 0.8
+    integral_ratio: float = 0.2
+    authority_norm: float = 0.5
+    rate_limit_norm_per_s: float = 2.5
+    l_p: float = STOCK_ROLL_LP_PER_S
+    l_da: float = STOCK_ROLL_LDA_PER_S2
+
+    def __post_init__(self) -> None:
+        for name in ("omega_rad_s", "zeta", "integral_ratio", "authority_norm",
+                     "rate_limit_norm_per_s", "l_da"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"RollHoldParams.{name} must be finite and > 0, got {v!r}")
+        if not (math.isfinite(self.l_p) and self.l_p < 0):
+            raise ValueError(f"RollHoldParams.l_p must be < 0 (roll damping), got {self.l_p!r}")
+
+    @property
+    def gains(self) -> tuple[float, float, float]:
+        """``(K_phi [1/rad], K_p [s/rad], K_i [1/(rad s)])`` from the pole placement."""
+        w, z, a = self.omega_rad_s, self.zeta, self.integral_ratio * self.omega_rad_s
+        c2, c1, c0 = 2 * z * w + a, w * w + 2 * z * w * a, a * w * w
+        k_p = (c2 + self.l_p) / self.l_da
+        if k_p < 0:
+            raise ValueError(f"RollHoldParams: the roll mode is already faster than asked "
+                             f"(K_p = {k_p:.3f} < 0); raise omega_rad_s")
+        return c1 / self.l_da, k_p, c0 / self.l_da
+
+
+STOCK_YAW_DAMPER: Final[tuple[float, float]] = (2.0, -5.0)
+"""The stock A320's yaw damper (A320.xml, channel Yaw): rudder command
+``2 r - 5 beta`` [normalized, r in rad/s, beta in rad; 1 = 25 deg of rudder]. Kept as the
+yaw damper of the lateral hold (Dutch roll damping 0.73, :data:`STOCK_DUTCH_ROLL`, above any
+target a new design would aim at); made switchable."""
+
+AUTOTHRUST_DV_DTHROTTLE_KT_S: Final[float] = 7.35
+"""Speed authority of the throttle [kt CAS /s per unit throttle] at the design point: the
+(Vt, ThtlCmd) entry of the linearization, 14.76 ft/s^2, times CAS/TAS = 0.84 there."""
+
+
+@dataclass(frozen=True)
+class AutothrustParams:
+    """CAS hold on both throttles: a PI law with anti-windup, around the trim throttle.
+
+    Law: ``throttle = clip(throttle_trim + K_v e + K_i integral(e) dt, 0, 1)`` with
+    ``e = CAS_ref - CAS`` [kt], the integral clipped so that the sum stays in [0, 1].
+    Design on ``CAS' = b * throttle`` (b = :data:`AUTOTHRUST_DV_DTHROTTLE_KT_S`): closed loop
+    ``s^2 + b K_v s + b K_i`` at ``w`` = 0.15 rad/s, ``zeta`` = 0.9, half the altitude hold's
+    bandwidth (``ftmpc.autopilot``: speed on the throttle slower than the flight path on the
+    elevator, the classical separation) and slow against the CFM56 spool (~1-2 s).
+    Margin: the trim throttle is 0.95 at the design point, so the hold can add only ~0.4 kt/s.
+    """
+
+    omega_rad_s: float = 0.15
+    zeta: float = 0.9
+    dv_dthrottle_kt_s: float = AUTOTHRUST_DV_DTHROTTLE_KT_S
+
+    def __post_init__(self) -> None:
+        for name in ("omega_rad_s", "zeta", "dv_dthrottle_kt_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"AutothrustParams.{name} must be finite and > 0, got {v!r}")
+
+    @property
+    def gains(self) -> tuple[float, float]:
+        """``(K_v [1/kt], K_i [1/(kt s)])``."""
+        b = self.dv_dthrottle_kt_s
+        return 2 * self.zeta * self.omega_rad_s / b, self.omega_rad_s**2 / b

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aircraft.errors import PlantError
+from aircraft.fcs import FcsConfig
 from aircraft.faults import FaultEvent, FaultInjector, FaultSchedule
 from aircraft.flight_point import FlightPoint, OperatingPoint
 from aircraft.parameters import (
@@ -56,6 +57,8 @@ class PlantConfig:
         sensors: sensor delays and noise.
         turbulence: ``none``, ``light``, ``moderate`` or ``severe``.
         turbulence_seed: seed of JSBSim's random generator.
+        fcs: which of the FCS laws around the pitch channel act (:mod:`aircraft.fcs`;
+            no-ops on the linear plant).
     """
 
     flight_point: FlightPoint = field(default_factory=FlightPoint)
@@ -64,6 +67,7 @@ class PlantConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     turbulence: str = "none"
     turbulence_seed: int = 0
+    fcs: FcsConfig = field(default_factory=FcsConfig)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s > 0):
@@ -145,6 +149,11 @@ class Plant(ABC):
     def _extra_truth(self) -> tuple[float, float]:
         """Calibrated airspeed [kt] and bank angle [rad] now."""
 
+    def _fcs_truth(self) -> tuple[float, float, float, float]:
+        """Sideslip [rad], aileron [deg], rudder [deg], throttle [-] now (no lateral axes
+        and fixed thrust unless a plant overrides this)."""
+        return 0.0, 0.0, 0.0, self.operating_point.throttle
+
     # --- the shared loop -----------------------------------------------------------------
     @property
     def t(self) -> float:
@@ -165,10 +174,12 @@ class Plant(ABC):
         r = self._last_reading if self._last_reading_frame == self.frame else self._reading()
         pos, rate = self._surface_state()
         cas, phi = self._extra_truth()
+        beta, aileron, rudder, throttle = self._fcs_truth()
         return TrueState(
             t=self.t, q=r[0], V=r[1], alpha=r[2], theta=r[3], h=r[4], nz=r[5],
             delta=pos, delta_rate=rate, command=self.command_deg.copy(), cas_kt=cas, phi=phi,
             lower_deg=self.injector.lower.copy(), upper_deg=self.injector.upper.copy(),
+            beta=beta, aileron_deg=aileron, rudder_deg=rudder, throttle=throttle,
         )
 
     def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:

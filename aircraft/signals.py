@@ -58,6 +58,11 @@ class TrueState:
         cas_kt: calibrated airspeed [kt].
         phi: bank angle [rad] (left/right asymmetry rolls the aircraft).
         lower_deg, upper_deg: the travel each surface has now (faults shrink it) [deg].
+        beta: sideslip [rad] (0 on the linear plant, which has no lateral axes).
+        aileron_deg: roll-effective (left) aileron [deg], positive rolling right: what the
+            lateral hold (:mod:`aircraft.fcs`) spends holding wings level.
+        rudder_deg: rudder [deg] (positive trailing edge left, JSBSim's convention).
+        throttle: throttle position of engine 1 [-] (the trim value unless autothrust acts).
     """
 
     t: float
@@ -74,6 +79,10 @@ class TrueState:
     phi: float
     lower_deg: NDArray[np.float64]
     upper_deg: NDArray[np.float64]
+    beta: float = 0.0
+    aileron_deg: float = 0.0
+    rudder_deg: float = 0.0
+    throttle: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -115,9 +115,10 @@ def simulate(
 
 
 _SCALARS = ("t", "nz_ref", "nz_true", "nz_meas", "cas_kt", "h_ft", "alpha_deg", "theta_deg",
-            "q_dps", "phi_deg", "vt_fps", "step_ms")
+            "q_dps", "phi_deg", "vt_fps", "step_ms", "beta_deg", "aileron_deg", "rudder_deg",
+            "throttle")
 _PER_SURFACE = ("cmd", "pos", "pos_meas", "travel_lower", "travel_upper")
-_DEGREES = ("alpha_deg", "theta_deg", "q_dps", "phi_deg")
+_DEGREES = ("alpha_deg", "theta_deg", "q_dps", "phi_deg", "beta_deg")
 
 
 class _SeriesLog:
@@ -125,7 +126,8 @@ class _SeriesLog:
     step's own values and arrays and turned into columns once at the end.
 
     Columns and values are what a per-step row dict ``t, nz_ref, nz_true, nz_meas, cas_kt,
-    h_ft, alpha_deg, theta_deg, q_dps, phi_deg, vt_fps, step_ms`` then per surface ``cmd_,
+    h_ft, alpha_deg, theta_deg, q_dps, phi_deg, vt_fps, step_ms, beta_deg, aileron_deg,
+    rudder_deg, throttle`` (the FCS around the pitch channel) then per surface ``cmd_,
     pos_, pos_meas_, travel_lower_, travel_upper_`` would give, followed by the
     controller's telemetry.
     """
@@ -138,7 +140,8 @@ class _SeriesLog:
         tr, m = out.truth, out.measurement
         # angles in rad here, converted to deg (math.degrees, bit for bit) in frame()
         self.scalars.append((round(t, 6), nu, tr.nz, m.nz, tr.cas_kt, tr.h, tr.alpha,
-                             tr.theta, tr.q, tr.phi, tr.V, step_ms))
+                             tr.theta, tr.q, tr.phi, tr.V, step_ms, tr.beta, tr.aileron_deg,
+                             tr.rudder_deg, tr.throttle))
         # The plant's arrays are its own per step (Plant.truth, SensorBank.measure); the
         # command is copied (a controller may reuse its array).
         self.arrays.append((np.array(command, dtype=float), tr.delta, m.delta, tr.lower_deg,

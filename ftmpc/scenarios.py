@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from aircraft.faults import Fault, FaultSchedule
+from aircraft.fcs import FcsConfig
 from aircraft.flight_point import FlightPoint
 from aircraft.parameters import INNER, OUTER
 from aircraft.plant import TURBULENCE_LEVELS, PlantConfig
@@ -84,6 +85,14 @@ class Scenario:
         sensors: delays and noise.
         turbulence: ``none``/``light``/``moderate``/``severe``.
         seed: seed of the turbulence (and of anything random in the run).
+        lateral_hold: wings-level roll-attitude hold on the ailerons, plant side (JSBSim FCS,
+            :mod:`aircraft.fcs`; a no-op on the linear plant). On by default.
+        yaw_damper: the stock yaw damper on the rudder, plant side. On by default.
+        autothrust: CAS hold on the throttles at the trimmed CAS, plant side. Off by default
+            (the paper holds thrust at trim).
+        altitude_hold: the autopilot's altitude hold (:mod:`ftmpc.autopilot`), controller
+            side: it produces the nz reference ν (plus the doublets' offsets) from the
+            measured altitude. Off by default (the paper's ν is the pilot's doublets).
     """
 
     name: str
@@ -95,6 +104,10 @@ class Scenario:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     turbulence: str = "none"
     seed: int = 0
+    lateral_hold: bool = True
+    yaw_damper: bool = True
+    autothrust: bool = False
+    altitude_hold: bool = False
 
     def __post_init__(self) -> None:
         lo, hi = self.nz_limits_g
@@ -107,14 +120,25 @@ class Scenario:
                 f"Scenario.turbulence: unknown level {self.turbulence!r}; expected one of "
                 f"{', '.join(TURBULENCE_LEVELS)}"
             )
-        self.plant_config()  # validates faults against the duration
+        if not isinstance(self.altitude_hold, bool):
+            raise ConfigError(f"Scenario.altitude_hold must be a bool, got {self.altitude_hold!r}")
+        self.plant_config()  # validates faults against the duration and the FCS switches
 
     def plant_config(self) -> PlantConfig:
         """The plant's part of the scenario."""
         return PlantConfig(
             flight_point=self.flight_point, duration_s=self.duration_s, faults=self.faults,
             sensors=self.sensors, turbulence=self.turbulence, turbulence_seed=self.seed,
+            fcs=self.fcs_config(),
         )
+
+    def fcs_config(self) -> FcsConfig:
+        """The plant-side FCS switches of the scenario."""
+        try:
+            return FcsConfig(lateral_hold=self.lateral_hold, yaw_damper=self.yaw_damper,
+                             autothrust=self.autothrust)
+        except ValueError as exc:
+            raise ConfigError(f"Scenario: {exc}") from None
 
     def with_(self, **changes: object) -> Scenario:
         """A copy with some fields changed (validated again)."""

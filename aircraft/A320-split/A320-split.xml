@@ -290,6 +290,11 @@
     </tank>
   </propulsion>
   <flight_control name="FCS: A320">
+    <property value="1.0">fcs/lateral-hold/enable</property>
+    <property value="0">fcs/lateral-hold/phi-ref-rad</property>
+    <property value="1.0">fcs/yaw-damper/enable</property>
+    <property value="0.0">fcs/autothrust/enable</property>
+    <property value="0">fcs/autothrust/cas-ref-kt</property>
     <property value="0">fcs/elevator-li/cmd-deg</property>
     <property value="-30.0">fcs/elevator-li/lower-deg</property>
     <property value="17.0">fcs/elevator-li/upper-deg</property>
@@ -1103,10 +1108,84 @@
         <output>fcs/elevator-pos-rad</output>
       </fcs_function>
     </channel>
+    <channel name="Lateral hold">
+      <fcs_function name="fcs/lateral-hold/active">
+        <function>
+          <product>
+            <property>fcs/lateral-hold/enable</property>
+            <gt>
+              <property>simulation/channel-dt</property>
+              <value>0.0</value>
+            </gt>
+          </product>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/lateral-hold/phi-err-rad">
+        <function>
+          <difference>
+            <property>attitude/phi-rad</property>
+            <property>fcs/lateral-hold/phi-ref-rad</property>
+          </difference>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/lateral-hold/integral">
+        <function>
+          <product>
+            <property>fcs/lateral-hold/active</property>
+            <max>
+              <value>-2.797037037037037</value>
+              <min>
+                <value>2.797037037037037</value>
+                <sum>
+                  <property>fcs/lateral-hold/integral</property>
+                  <product>
+                    <property>fcs/lateral-hold/phi-err-rad</property>
+                    <property>simulation/channel-dt</property>
+                  </product>
+                </sum>
+              </min>
+            </max>
+          </product>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/lateral-hold/law">
+        <function>
+          <product>
+            <property>fcs/lateral-hold/active</property>
+            <max>
+              <value>-0.5</value>
+              <min>
+                <value>0.5</value>
+                <sum>
+                  <product>
+                    <value>-0.7865466101694916</value>
+                    <property>fcs/lateral-hold/phi-err-rad</property>
+                  </product>
+                  <product>
+                    <value>-0.12420550847457636</value>
+                    <property>velocities/p-rad_sec</property>
+                  </product>
+                  <product>
+                    <value>-0.178760593220339</value>
+                    <property>fcs/lateral-hold/integral</property>
+                  </product>
+                </sum>
+              </min>
+            </max>
+          </product>
+        </function>
+      </fcs_function>
+      <actuator name="fcs/lateral-hold/servo">
+        <input>fcs/lateral-hold/law</input>
+        <rate_limit>2.5</rate_limit>
+        <output>fcs/lateral-hold/aileron-cmd-norm</output>
+      </actuator>
+    </channel>
     <channel name="Roll">
       <summer name="Roll Trim Sum">
         <input>fcs/aileron-cmd-norm</input>
         <input>fcs/roll-trim-cmd-norm</input>
+        <input>fcs/lateral-hold/aileron-cmd-norm</input>
         <clipto>
           <min>-1</min>
           <max>1</max>
@@ -1155,13 +1234,31 @@
         <output>fcs/right-aileron-pos-norm</output>
       </aerosurface_scale>
     </channel>
+    <channel name="Yaw damper switch">
+      <fcs_function name="fcs/yaw-damper/r-rad_sec">
+        <function>
+          <product>
+            <property>fcs/yaw-damper/enable</property>
+            <property>velocities/r-rad_sec</property>
+          </product>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/yaw-damper/beta-rad">
+        <function>
+          <product>
+            <property>fcs/yaw-damper/enable</property>
+            <property>aero/beta-rad</property>
+          </product>
+        </function>
+      </fcs_function>
+    </channel>
     <channel name="Yaw">
       <pure_gain name="Yaw Damper Rate">
-        <input>velocities/r-rad_sec</input>
+        <input>fcs/yaw-damper/r-rad_sec</input>
         <gain>2</gain>
       </pure_gain>
       <pure_gain name="Yaw Damper Beta">
-        <input>aero/beta-rad</input>
+        <input>fcs/yaw-damper/beta-rad</input>
         <gain>-5</gain>
       </pure_gain>
       <summer name="Yaw Trim Sum">
@@ -1202,6 +1299,109 @@
         </range>
         <output>fcs/rudder-pos-norm</output>
       </aerosurface_scale>
+    </channel>
+    <channel name="Autothrust">
+      <fcs_function name="fcs/autothrust/active">
+        <function>
+          <product>
+            <property>fcs/autothrust/enable</property>
+            <gt>
+              <property>simulation/channel-dt</property>
+              <value>0.0</value>
+            </gt>
+          </product>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/autothrust/cas-err-kt">
+        <function>
+          <difference>
+            <property>fcs/autothrust/cas-ref-kt</property>
+            <property>velocities/vc-kts</property>
+          </difference>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/autothrust/prop">
+        <function>
+          <product>
+            <value>0.036734693877551024</value>
+            <property>fcs/autothrust/cas-err-kt</property>
+          </product>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/autothrust/integral">
+        <function>
+          <product>
+            <property>fcs/autothrust/active</property>
+            <max>
+              <difference>
+                <product>
+                  <value>-1.0</value>
+                  <property>fcs/throttle-cmd-norm[0]</property>
+                </product>
+                <property>fcs/autothrust/prop</property>
+              </difference>
+              <min>
+                <difference>
+                  <difference>
+                    <value>1.0</value>
+                    <property>fcs/throttle-cmd-norm[0]</property>
+                  </difference>
+                  <property>fcs/autothrust/prop</property>
+                </difference>
+                <sum>
+                  <property>fcs/autothrust/integral</property>
+                  <product>
+                    <value>0.003061224489795918</value>
+                    <property>fcs/autothrust/cas-err-kt</property>
+                    <property>simulation/channel-dt</property>
+                  </product>
+                </sum>
+              </min>
+            </max>
+          </product>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/autothrust/delta">
+        <function>
+          <product>
+            <property>fcs/autothrust/active</property>
+            <sum>
+              <property>fcs/autothrust/prop</property>
+              <property>fcs/autothrust/integral</property>
+            </sum>
+          </product>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/autothrust/throttle-0">
+        <function>
+          <max>
+            <value>0.0</value>
+            <min>
+              <value>1.0</value>
+              <sum>
+                <property>fcs/throttle-cmd-norm[0]</property>
+                <property>fcs/autothrust/delta</property>
+              </sum>
+            </min>
+          </max>
+        </function>
+        <output>fcs/throttle-pos-norm[0]</output>
+      </fcs_function>
+      <fcs_function name="fcs/autothrust/throttle-1">
+        <function>
+          <max>
+            <value>0.0</value>
+            <min>
+              <value>1.0</value>
+              <sum>
+                <property>fcs/throttle-cmd-norm[1]</property>
+                <property>fcs/autothrust/delta</property>
+              </sum>
+            </min>
+          </max>
+        </function>
+        <output>fcs/throttle-pos-norm[1]</output>
+      </fcs_function>
     </channel>
     <channel name="Flaps">
       <kinematic name="Flaps Control">
