@@ -37,6 +37,7 @@ import math
 import sys
 import xml.etree.ElementTree as ET
 
+from aircraft.fcs import install as install_fcs
 from aircraft.parameters import (
     FRAME_DT_S,
     STOCK_CD_DE,
@@ -45,7 +46,6 @@ from aircraft.parameters import (
     SURFACES,
     AircraftSpec,
 )
-from aircraft.fcs import install as install_fcs
 from aircraft.paths import MODEL_NAME, model_xml_path, stock_a320_xml
 
 TRIM_SCALE_DEG = 20.0

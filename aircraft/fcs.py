@@ -77,8 +77,11 @@ class FcsConfig:
 
     def properties(self) -> dict[str, float]:
         """The switch properties and their values."""
-        return {ROLL_ENABLE: float(self.lateral_hold), YAW_DAMPER_ENABLE: float(self.yaw_damper),
-                AT_ENABLE: float(self.autothrust)}
+        return {
+            ROLL_ENABLE: float(self.lateral_hold),
+            YAW_DAMPER_ENABLE: float(self.yaw_damper),
+            AT_ENABLE: float(self.autothrust),
+        }
 
 
 @dataclass(frozen=True)
@@ -145,21 +148,39 @@ def roll_hold_channel(p: RollHoldParams) -> ET.Element:
     base = "fcs/lateral-hold"
     ch = _el("channel", name="Lateral hold")
     ch.append(_fn(f"{base}/active", _active(ROLL_ENABLE)))
-    ch.append(_fn(f"{base}/phi-err-rad",
-                  _op("difference", _p("attitude/phi-rad"), _p(ROLL_PHI_REF))))
+    ch.append(_fn(f"{base}/phi-err-rad", _op("difference", _p("attitude/phi-rad"), _p(ROLL_PHI_REF))))
     i_max = p.authority_norm / k_i
     # integral of the bank error [rad s]: frozen while inactive, clipped (anti-windup)
-    ch.append(_fn(f"{base}/integral", _op(
-        "product", _p(f"{base}/active"),
-        _clip(_op("sum", _p(f"{base}/integral"),
-                  _op("product", _p(f"{base}/phi-err-rad"), _p("simulation/channel-dt"))),
-              _v(-i_max), _v(i_max)))))
-    law = _op("sum",
-              _op("product", _v(-k_phi), _p(f"{base}/phi-err-rad")),
-              _op("product", _v(-k_p), _p("velocities/p-rad_sec")),
-              _op("product", _v(-k_i), _p(f"{base}/integral")))
-    ch.append(_fn(f"{base}/law", _op("product", _p(f"{base}/active"),
-                                     _clip(law, _v(-p.authority_norm), _v(p.authority_norm)))))
+    ch.append(
+        _fn(
+            f"{base}/integral",
+            _op(
+                "product",
+                _p(f"{base}/active"),
+                _clip(
+                    _op(
+                        "sum",
+                        _p(f"{base}/integral"),
+                        _op("product", _p(f"{base}/phi-err-rad"), _p("simulation/channel-dt")),
+                    ),
+                    _v(-i_max),
+                    _v(i_max),
+                ),
+            ),
+        )
+    )
+    law = _op(
+        "sum",
+        _op("product", _v(-k_phi), _p(f"{base}/phi-err-rad")),
+        _op("product", _v(-k_p), _p("velocities/p-rad_sec")),
+        _op("product", _v(-k_i), _p(f"{base}/integral")),
+    )
+    ch.append(
+        _fn(
+            f"{base}/law",
+            _op("product", _p(f"{base}/active"), _clip(law, _v(-p.authority_norm), _v(p.authority_norm))),
+        )
+    )
     act = _el("actuator", name=f"{base}/servo")
     act.append(_el("input", f"{base}/law"))
     act.append(_el("rate_limit", repr(float(p.rate_limit_norm_per_s))))
@@ -171,8 +192,10 @@ def roll_hold_channel(p: RollHoldParams) -> ET.Element:
 def yaw_damper_inputs() -> ET.Element:
     """``enable * r`` and ``enable * beta``: the stock yaw damper's inputs, made switchable."""
     ch = _el("channel", name="Yaw damper switch")
-    for src, out in (("velocities/r-rad_sec", "fcs/yaw-damper/r-rad_sec"),
-                     ("aero/beta-rad", "fcs/yaw-damper/beta-rad")):
+    for src, out in (
+        ("velocities/r-rad_sec", "fcs/yaw-damper/r-rad_sec"),
+        ("aero/beta-rad", "fcs/yaw-damper/beta-rad"),
+    ):
         ch.append(_fn(out, _op("product", _p(YAW_DAMPER_ENABLE), _p(src))))
     return ch
 
@@ -188,22 +211,61 @@ def autothrust_channel(p: AutothrustParams) -> ET.Element:
     cmd = "fcs/throttle-cmd-norm[0]"
     ch = _el("channel", name="Autothrust")
     ch.append(_fn(f"{base}/active", _active(AT_ENABLE)))
-    ch.append(_fn(f"{base}/cas-err-kt", _op("difference", _p(AT_CAS_REF), _p("velocities/vc-kts"))))
+    ch.append(_fn(f"{base}/cas-err-raw-kt", _op("difference", _p(AT_CAS_REF), _p("velocities/vc-kts"))))
+    # first-order filter of the error (gusts), frozen while inactive: f += dt/tau (e - f)
+    ch.append(
+        _fn(
+            f"{base}/cas-err-kt",
+            _op(
+                "product",
+                _p(f"{base}/active"),
+                _op(
+                    "sum",
+                    _p(f"{base}/cas-err-kt"),
+                    _op(
+                        "product",
+                        _v(1.0 / p.filter_tau_s),
+                        _p("simulation/channel-dt"),
+                        _op("difference", _p(f"{base}/cas-err-raw-kt"), _p(f"{base}/cas-err-kt")),
+                    ),
+                ),
+            ),
+        )
+    )
     ch.append(_fn(f"{base}/prop", _op("product", _v(k_v), _p(f"{base}/cas-err-kt"))))
-    # integral term [throttle], clipped so that cmd + prop + integral stays in [0, 1]
-    ch.append(_fn(f"{base}/integral", _op(
-        "product", _p(f"{base}/active"),
-        _clip(_op("sum", _p(f"{base}/integral"),
-                  _op("product", _v(k_i), _p(f"{base}/cas-err-kt"), _p("simulation/channel-dt"))),
-              _op("difference", _op("product", _v(-1.0), _p(cmd)), _p(f"{base}/prop")),
-              _op("difference", _op("difference", _v(1.0), _p(cmd)), _p(f"{base}/prop"))))))
-    ch.append(_fn(f"{base}/delta", _op("product", _p(f"{base}/active"),
-                                       _op("sum", _p(f"{base}/prop"), _p(f"{base}/integral")))))
+    # integral term [throttle], clipped to the throttle's range around the command
+    ch.append(
+        _fn(
+            f"{base}/integral",
+            _op(
+                "product",
+                _p(f"{base}/active"),
+                _clip(
+                    _op(
+                        "sum",
+                        _p(f"{base}/integral"),
+                        _op("product", _v(k_i), _p(f"{base}/cas-err-kt"), _p("simulation/channel-dt")),
+                    ),
+                    _op("product", _v(-1.0), _p(cmd)),
+                    _op("difference", _v(1.0), _p(cmd)),
+                ),
+            ),
+        )
+    )
+    ch.append(
+        _fn(
+            f"{base}/delta",
+            _op("product", _p(f"{base}/active"), _op("sum", _p(f"{base}/prop"), _p(f"{base}/integral"))),
+        )
+    )
     for i in (0, 1):
-        ch.append(_fn(f"{base}/throttle-{i}",
-                      _clip(_op("sum", _p(f"fcs/throttle-cmd-norm[{i}]"), _p(f"{base}/delta")),
-                            _v(0.0), _v(1.0)),
-                      output=f"fcs/throttle-pos-norm[{i}]"))
+        ch.append(
+            _fn(
+                f"{base}/throttle-{i}",
+                _clip(_op("sum", _p(f"fcs/throttle-cmd-norm[{i}]"), _p(f"{base}/delta")), _v(0.0), _v(1.0)),
+                output=f"fcs/throttle-pos-norm[{i}]",
+            )
+        )
     return ch
 
 
@@ -224,8 +286,10 @@ def install(fcs: ET.Element, spec: FcsSpec | None = None) -> None:
     inputs = summer.findall("input")
     summer.insert(list(summer).index(inputs[-1]) + 1, _el("input", ROLL_CMD))
     damper = {c.get("name"): c for c in yaw}
-    for name, src, new in (("Yaw Damper Rate", "velocities/r-rad_sec", "fcs/yaw-damper/r-rad_sec"),
-                           ("Yaw Damper Beta", "aero/beta-rad", "fcs/yaw-damper/beta-rad")):
+    for name, src, new in (
+        ("Yaw Damper Rate", "velocities/r-rad_sec", "fcs/yaw-damper/r-rad_sec"),
+        ("Yaw Damper Beta", "aero/beta-rad", "fcs/yaw-damper/beta-rad"),
+    ):
         comp = damper.get(name)
         inp = comp.find("input") if comp is not None else None
         gain = comp.find("gain") if comp is not None else None
@@ -233,8 +297,7 @@ def install(fcs: ET.Element, spec: FcsSpec | None = None) -> None:
             raise RuntimeError(f"stock A320 Yaw channel: {name!r} is not the expected gain on {src}")
         inp.text = new
     expected = STOCK_YAW_DAMPER
-    got = tuple(float(damper[n].findtext("gain") or "nan")
-                for n in ("Yaw Damper Rate", "Yaw Damper Beta"))
+    got = tuple(float(damper[n].findtext("gain") or "nan") for n in ("Yaw Damper Rate", "Yaw Damper Beta"))
     if got != expected:
         raise RuntimeError(f"stock A320 yaw damper gains {got} differ from {expected}")
     index = list(fcs).index(roll)
@@ -247,8 +310,23 @@ def install(fcs: ET.Element, spec: FcsSpec | None = None) -> None:
 
 
 __all__ = [
-    "AILERON_DEG", "AT_CAS_REF", "AT_ENABLE", "BETA_RAD", "READ", "ROLL_CMD", "ROLL_ENABLE",
-    "ROLL_PHI_REF", "RUDDER_DEG", "THROTTLE_POS", "WRITTEN", "YAW_DAMPER_ENABLE", "FcsConfig",
-    "FcsSpec", "autothrust_channel", "defaults", "install", "roll_hold_channel",
+    "AILERON_DEG",
+    "AT_CAS_REF",
+    "AT_ENABLE",
+    "BETA_RAD",
+    "READ",
+    "ROLL_CMD",
+    "ROLL_ENABLE",
+    "ROLL_PHI_REF",
+    "RUDDER_DEG",
+    "THROTTLE_POS",
+    "WRITTEN",
+    "YAW_DAMPER_ENABLE",
+    "FcsConfig",
+    "FcsSpec",
+    "autothrust_channel",
+    "defaults",
+    "install",
+    "roll_hold_channel",
     "yaw_damper_inputs",
 ]

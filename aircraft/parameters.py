@@ -284,20 +284,26 @@ class AutothrustParams:
     """CAS hold on both throttles: a PI law with anti-windup, around the trim throttle.
 
     Law: ``throttle = clip(throttle_trim + K_v e + K_i integral(e) dt, 0, 1)`` with
-    ``e = CAS_ref - CAS`` [kt], the integral clipped so that the sum stays in [0, 1].
+    ``e`` = ``CAS_ref - CAS`` [kt] through a first-order filter of ``filter_tau_s`` = 5 s (the
+    airspeed carries the longitudinal gust, ~2 kt sigma in light turbulence; with 2 s and
+    0.15 rad/s the throttle swung 0.73-1.0 and sat at full 34 % of a 600-s run, with 5 s
+    and 0.1 rad/s 0.86-1.0 and 8 %, for the same 10-s-mean CAS band), the
+    integral term clipped to the throttle's range ``[-throttle_trim, 1 - throttle_trim]``
+    (anti-windup).
     Design on ``CAS' = b * throttle`` (b = :data:`AUTOTHRUST_DV_DTHROTTLE_KT_S`): closed loop
-    ``s^2 + b K_v s + b K_i`` at ``w`` = 0.15 rad/s, ``zeta`` = 0.9, half the altitude hold's
-    bandwidth (``ftmpc.autopilot``: speed on the throttle slower than the flight path on the
-    elevator, the classical separation) and slow against the CFM56 spool (~1-2 s).
+    ``s^2 + b K_v s + b K_i`` at ``w`` = 0.1 rad/s, ``zeta`` = 1, a third of the altitude
+    hold's bandwidth (``ftmpc.autopilot``: speed on the throttle slower than the flight path
+    on the elevator, the classical separation) and slow against the CFM56 spool (~1-2 s).
     Margin: the trim throttle is 0.95 at the design point, so the hold can add only ~0.4 kt/s.
     """
 
-    omega_rad_s: float = 0.15
-    zeta: float = 0.9
+    omega_rad_s: float = 0.1
+    zeta: float = 1.0
+    filter_tau_s: float = 5.0
     dv_dthrottle_kt_s: float = AUTOTHRUST_DV_DTHROTTLE_KT_S
 
     def __post_init__(self) -> None:
-        for name in ("omega_rad_s", "zeta", "dv_dthrottle_kt_s"):
+        for name in ("omega_rad_s", "zeta", "filter_tau_s", "dv_dthrottle_kt_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"AutothrustParams.{name} must be finite and > 0, got {v!r}")

@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aircraft.errors import PlantError
-from aircraft.fcs import FcsConfig
 from aircraft.faults import FaultEvent, FaultInjector, FaultSchedule
+from aircraft.fcs import FcsConfig
 from aircraft.flight_point import FlightPoint, OperatingPoint
 from aircraft.parameters import (
     FRAME_DT_S,

@@ -24,6 +24,7 @@ from aircraft.linear_plant import LinearPlant
 from aircraft.parameters import CONTROL_PERIOD_S, FRAMES_PER_STEP, SURFACES
 from aircraft.plant import Plant
 from aircraft.signals import Measurement
+from ftmpc.autopilot import AltitudeHold, AltitudeHoldConfig
 from ftmpc.controller import ControllerConfig, FaultTolerantController
 from ftmpc.errors import ConfigError
 from ftmpc.results import Event, RunResult
@@ -66,9 +67,16 @@ def simulate(
     meta: dict[str, Any] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> RunResult:
-    """Run ``controller`` on ``plant`` for the scenario's duration and record everything."""
+    """Run ``controller`` on ``plant`` for the scenario's duration and record everything.
+
+    With ``scenario.altitude_hold`` the autopilot (:mod:`ftmpc.autopilot`) turns the
+    measurement into ν, adding the reference's departure from trim (the doublets).
+    """
     n_steps = round(scenario.duration_s / CONTROL_PERIOD_S)
     nz_trim = plant.operating_point.nz_g
+    autopilot = (AltitudeHold(AltitudeHoldConfig(), h_ref_ft=plant.operating_point.h_ft,
+                              nz_trim_g=nz_trim, nz_limits_g=scenario.nz_limits_g,
+                              ts_s=CONTROL_PERIOD_S) if scenario.altitude_hold else None)
     log = _SeriesLog()
     telemetry: list[dict[str, Any]] = []
     events: list[Event] = []
@@ -78,6 +86,8 @@ def simulate(
     for k in range(n_steps):
         t = out.truth.t
         nu = scenario.reference.nz(t, nz_trim)
+        if autopilot is not None:
+            nu = autopilot.step(out.measurement, nu - nz_trim)
         tic = perf_counter()
         step = controller.step(out.measurement, nu)
         step_ms = 1e3 * (perf_counter() - tic)
@@ -109,6 +119,9 @@ def simulate(
             for f in scenario.faults.faults
         ],
         "sensor_delays_frames": dict(scenario.sensors.delays_frames),
+        "fcs": {"lateral_hold": scenario.lateral_hold, "yaw_damper": scenario.yaw_damper,
+                "autothrust": scenario.autothrust, "altitude_hold": scenario.altitude_hold,
+                "plant_side_acts": plant.kind == "jsbsim"},
         **(meta or {}),
     }
     return RunResult(series, events, info)

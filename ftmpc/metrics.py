@@ -64,6 +64,17 @@ def steady_error_g(result: RunResult, t_from: float, t_to: float) -> float:
                                 - achievable_reference(result)[mask])))
 
 
+def bank_max_deg(result: RunResult) -> float:
+    """Largest |bank angle| over the run [deg] (0 on the linear plant: no lateral axes)."""
+    return float(np.max(np.abs(result.series["phi_deg"].to_numpy())))
+
+
+def cas_drift_kt(result: RunResult) -> float:
+    """Largest |CAS(t) - CAS(0)| over the run [kt]: how far speed wandered from trim."""
+    cas = result.series["cas_kt"].to_numpy()
+    return float(np.max(np.abs(cas - cas[0])))
+
+
 def solver_stats(result: RunResult) -> dict[str, Any]:
     """Per-step MPC timing [ms] percentiles, iterations and the number of fallbacks."""
     s = result.series
@@ -94,6 +105,8 @@ def summary(result: RunResult) -> dict[str, Any]:
         "cas_kt_range": [float(s["cas_kt"].min()), float(s["cas_kt"].max())],
         "altitude_ft_range": [float(s["h_ft"].min()), float(s["h_ft"].max())],
         "theta_deg_max": float(s["theta_deg"].max()),
+        "bank_max_deg": bank_max_deg(result),
+        "cas_drift_kt": cas_drift_kt(result),
         "events": [e.as_dict() for e in result.events],
         "solver": solver_stats(result),
         "wall_time_s": float(result.meta.get("wall_time_s", float("nan"))),

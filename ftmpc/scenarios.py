@@ -145,6 +145,17 @@ class Scenario:
         return replace(self, **changes)  # type: ignore[arg-type]
 
 
+LONG_RUN_S = 600.0
+"""Length of the long regulation scenarios [s] (issue 12: a 10-minute turbulent run)."""
+
+LONG_NZ_LIMITS_G: tuple[float, float] = (0.796, 1.196)
+"""nz limits of the long regulation scenarios [g]: the default point's trim nz (0.996 g)
++-0.2 g, centred on trim. In turbulence eps_nl exceeds ~0.2 most of the time and the MPC's
+steady nz interval (7e) collapses to the midpoint of the limits (``MPCConfig.k_eps_g``);
+with the paper's [0.8, 1.2] that midpoint is 1.0 g, 0.004 g above level flight, a steady
+pull that ν cannot override: measured, it is what climbed 5,500-6,500 ft in 600 s. Centred
+limits remove the bias; the altitude hold steers whenever the interval opens."""
+
 FAULT_TIME_S = 2.65
 STALL_DURATION_S = 3.0
 
@@ -160,9 +171,18 @@ SCENARIOS: dict[str, Callable[[], Scenario]] = {
     "stuck": lambda: Scenario("stuck", faults=_pair_faults(INNER, "stuck")),
     "stall-load-outer": lambda: Scenario("stall-load-outer", faults=_pair_faults(OUTER, "stall_load")),
     "stuck-outer": lambda: Scenario("stuck-outer", faults=_pair_faults(OUTER, "stuck")),
+    "long-regulation": lambda: Scenario(
+        "long-regulation", duration_s=LONG_RUN_S, reference=Reference(),
+        nz_limits_g=LONG_NZ_LIMITS_G, turbulence="light", seed=1, autothrust=True,
+        altitude_hold=True),
+    "long-regulation-fixed": lambda: Scenario(
+        "long-regulation-fixed", duration_s=LONG_RUN_S, reference=Reference(),
+        nz_limits_g=LONG_NZ_LIMITS_G, turbulence="light", seed=1),
 }
 """Built-in scenarios by name: the paper's fault-free, stall-load and stuck runs (inner
-pair) and the same faults on the outer pair."""
+pair), the same faults on the outer pair, and 600 s of regulation at trim nz in light
+turbulence with the autothrust and the altitude hold (``long-regulation``) or, as the
+paper's scenarios, with thrust fixed and ν = trim nz (``long-regulation-fixed``)."""
 
 
 def get_scenario(name: str) -> Scenario:

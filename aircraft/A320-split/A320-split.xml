@@ -1312,7 +1312,7 @@
           </product>
         </function>
       </fcs_function>
-      <fcs_function name="fcs/autothrust/cas-err-kt">
+      <fcs_function name="fcs/autothrust/cas-err-raw-kt">
         <function>
           <difference>
             <property>fcs/autothrust/cas-ref-kt</property>
@@ -1320,10 +1320,28 @@
           </difference>
         </function>
       </fcs_function>
+      <fcs_function name="fcs/autothrust/cas-err-kt">
+        <function>
+          <product>
+            <property>fcs/autothrust/active</property>
+            <sum>
+              <property>fcs/autothrust/cas-err-kt</property>
+              <product>
+                <value>0.2</value>
+                <property>simulation/channel-dt</property>
+                <difference>
+                  <property>fcs/autothrust/cas-err-raw-kt</property>
+                  <property>fcs/autothrust/cas-err-kt</property>
+                </difference>
+              </product>
+            </sum>
+          </product>
+        </function>
+      </fcs_function>
       <fcs_function name="fcs/autothrust/prop">
         <function>
           <product>
-            <value>0.036734693877551024</value>
+            <value>0.0272108843537415</value>
             <property>fcs/autothrust/cas-err-kt</property>
           </product>
         </function>
@@ -1333,25 +1351,19 @@
           <product>
             <property>fcs/autothrust/active</property>
             <max>
-              <difference>
-                <product>
-                  <value>-1.0</value>
-                  <property>fcs/throttle-cmd-norm[0]</property>
-                </product>
-                <property>fcs/autothrust/prop</property>
-              </difference>
+              <product>
+                <value>-1.0</value>
+                <property>fcs/throttle-cmd-norm[0]</property>
+              </product>
               <min>
                 <difference>
-                  <difference>
-                    <value>1.0</value>
-                    <property>fcs/throttle-cmd-norm[0]</property>
-                  </difference>
-                  <property>fcs/autothrust/prop</property>
+                  <value>1.0</value>
+                  <property>fcs/throttle-cmd-norm[0]</property>
                 </difference>
                 <sum>
                   <property>fcs/autothrust/integral</property>
                   <product>
-                    <value>0.003061224489795918</value>
+                    <value>0.0013605442176870752</value>
                     <property>fcs/autothrust/cas-err-kt</property>
                     <property>simulation/channel-dt</property>
                   </product>
