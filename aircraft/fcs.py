@@ -9,7 +9,9 @@ never sees them: to it they are part of the plant. Laws, gains and their derivat
 :class:`aircraft.parameters.RollHoldParams`, :data:`aircraft.parameters.STOCK_YAW_DAMPER`,
 :class:`aircraft.parameters.AutothrustParams`.
 
-Each law is gated by ``active = enable * (simulation/channel-dt > 0)``: during trim,
+A law's channel runs only while its switch is on (JSBSim's ``<channel execute=...>``, so
+a law switched off costs nothing per frame), and inside it the law is gated by
+``active = enable * (simulation/channel-dt > 0)``: during trim,
 ``run_ic`` and linearization (channel-dt = 0) its output is 0 and its integrator frozen,
 so trims and linear models are those of the stock aircraft (the trim's own aileron and
 throttle settle the point; the laws then act on deviations). Switched off, a law adds an
@@ -146,7 +148,7 @@ def roll_hold_channel(p: RollHoldParams) -> ET.Element:
     """The roll-attitude hold (law and gains: :class:`RollHoldParams`)."""
     k_phi, k_p, k_i = p.gains
     base = "fcs/lateral-hold"
-    ch = _el("channel", name="Lateral hold")
+    ch = _el("channel", name="Lateral hold", execute=ROLL_ENABLE)
     ch.append(_fn(f"{base}/active", _active(ROLL_ENABLE)))
     ch.append(_fn(f"{base}/phi-err-rad", _op("difference", _p("attitude/phi-rad"), _p(ROLL_PHI_REF))))
     i_max = p.authority_norm / k_i
@@ -209,7 +211,7 @@ def autothrust_channel(p: AutothrustParams) -> ET.Element:
     k_v, k_i = p.gains
     base = "fcs/autothrust"
     cmd = "fcs/throttle-cmd-norm[0]"
-    ch = _el("channel", name="Autothrust")
+    ch = _el("channel", name="Autothrust", execute=AT_ENABLE)
     ch.append(_fn(f"{base}/active", _active(AT_ENABLE)))
     ch.append(_fn(f"{base}/cas-err-raw-kt", _op("difference", _p(AT_CAS_REF), _p("velocities/vc-kts"))))
     # first-order filter of the error (gusts), frozen while inactive: f += dt/tau (e - f)

@@ -153,8 +153,11 @@ LONG_NZ_LIMITS_G: tuple[float, float] = (0.796, 1.196)
 +-0.2 g, centred on trim. In turbulence eps_nl exceeds ~0.2 most of the time and the MPC's
 steady nz interval (7e) collapses to the midpoint of the limits (``MPCConfig.k_eps_g``);
 with the paper's [0.8, 1.2] that midpoint is 1.0 g, 0.004 g above level flight, a steady
-pull that ν cannot override: measured, it is what climbed 5,500-6,500 ft in 600 s. Centred
-limits remove the bias; the altitude hold steers whenever the interval opens."""
+pull that ν cannot override while the interval is collapsed. Measured over 600 s with the
+altitude hold and autothrust: -1/+177 ft with the paper's limits, -17/+37 ft centred.
+(Without them the run climbs ~6,700 ft with either limits: at fixed thrust and nz held
+at 1 g speed is traded for height.)"""
+
 
 FAULT_TIME_S = 2.65
 STALL_DURATION_S = 3.0

@@ -1108,7 +1108,7 @@
         <output>fcs/elevator-pos-rad</output>
       </fcs_function>
     </channel>
-    <channel name="Lateral hold">
+    <channel name="Lateral hold" execute="fcs/lateral-hold/enable">
       <fcs_function name="fcs/lateral-hold/active">
         <function>
           <product>
@@ -1300,7 +1300,7 @@
         <output>fcs/rudder-pos-norm</output>
       </aerosurface_scale>
     </channel>
-    <channel name="Autothrust">
+    <channel name="Autothrust" execute="fcs/autothrust/enable">
       <fcs_function name="fcs/autothrust/active">
         <function>
           <product>
