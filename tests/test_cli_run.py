@@ -25,8 +25,9 @@ def test_run_stall_load_json_and_files(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     for key in ("scenario", "plant", "nz_violation_max_g", "tracking_rmse_g", "eps_nl_max",
-                "events", "solver"):
+                "events", "solver", "bank_max_deg", "cas_drift_kt"):
         assert key in d
+    assert d["bank_max_deg"] == 0.0 and d["cas_drift_kt"] > 0.0  # linear: no lateral axes
     assert d["scenario"] == "stall-load" and d["plant"] == "linear"
     assert {"p50_ms", "p99_ms", "fallbacks"} <= set(d["solver"])
     assert all({"t", "surface", "kind"} <= set(e) for e in d["events"])

@@ -1,0 +1,124 @@
+"""The README's figures for the FCS around the pitch channel (issue 12), one JSON line each.
+
+    python examples/fcs_results.py bank     # bank with/without the lateral hold, 60 runs
+    python examples/fcs_results.py long     # 600-s regulation with/without AP and autothrust
+
+``bank``: the paper's reference in light turbulence, sensor noise as campaign_200,
+turbulence seeds 2-6 x {no fault, li stuck at 2.65/31 s, ro stall load at 2.65/12/33 s}, the
+lateral hold on and off (about 3 s of wall time per run on an idle core). ``long``: the
+``long-regulation`` scenarios over seeds and with a fault at 400 s (about 1 min per run).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from aircraft.faults import Fault, FaultKind, FaultSchedule
+from aircraft.sensors import SensorConfig
+from ftmpc.closed_loop import run_scenario
+from ftmpc.metrics import bank_max_deg, cas_drift_kt
+from ftmpc.results import RunResult
+from ftmpc.scenarios import NZ_LIMITS_G, get_scenario
+from trim import linearize
+
+STALL = FaultKind.STALL_LOAD
+STUCK = FaultKind.STUCK
+
+
+def _events(r: RunResult) -> list[tuple[float, str, str]]:
+    return [(round(e.t, 2), e.kind, e.surface) for e in r.events]
+
+
+def bank() -> None:
+    base = get_scenario("fault-free")
+    model = linearize(base.flight_point)
+    faults: dict[str, Fault | None] = {
+        "none": None,
+        "li stuck 2.65 s": Fault("li", STUCK, 2.65),
+        "li stuck 31 s": Fault("li", STUCK, 31.0),
+        "ro stall load 2.65 s": Fault("ro", STALL, 2.65, t_end_s=5.65),
+        "ro stall load 12 s": Fault("ro", STALL, 12.0, t_end_s=15.0),
+        "ro stall load 33 s": Fault("ro", STALL, 33.0, t_end_s=36.0),
+    }
+    for seed in (2, 3, 4, 5, 6):
+        noise = SensorConfig(noise_std={"nz": 0.002, "q": 0.0002, "delta": 0.02}, seed=100 + seed)
+        for name, f in faults.items():
+            for hold in (True, False):
+                s = base.with_(
+                    name="bank-sweep",
+                    turbulence="light",
+                    seed=seed,
+                    sensors=noise,
+                    lateral_hold=hold,
+                    faults=FaultSchedule(() if f is None else (f,)),
+                )
+                r = run_scenario(s, model=model)
+                ser = r.series
+                print(
+                    json.dumps(
+                        {
+                            "seed": seed,
+                            "fault": name,
+                            "lateral_hold": hold,
+                            "bank_max_deg": round(bank_max_deg(r), 2),
+                            "aileron_max_deg": round(float(ser["aileron_deg"].abs().max()), 3),
+                            "beta_max_deg": round(float(ser["beta_deg"].abs().max()), 3),
+                            "rudder_max_deg": round(float(ser["rudder_deg"].abs().max()), 3),
+                            "events": [e for e in _events(r) if not e[1].startswith("fault_")],
+                        }
+                    ),
+                    flush=True,
+                )
+
+
+def _long_report(tag: str, r: RunResult) -> None:
+    s = r.series
+    c10 = s["cas_kt"].rolling(250, center=True).mean().dropna() - s["cas_kt"].iloc[0]
+    h = s["h_ft"] - s["h_ft"].iloc[0]
+    print(
+        json.dumps(
+            {
+                "run": tag,
+                "h_dev_ft": [round(h.min()), round(h.max())],
+                "cas_kt": [round(s["cas_kt"].min(), 1), round(s["cas_kt"].max(), 1)],
+                "cas_10s_mean_dev_kt": [round(c10.min(), 1), round(c10.max(), 1)],
+                "cas_drift_kt": round(cas_drift_kt(r), 1),
+                "bank_max_deg": round(bank_max_deg(r), 2),
+                "throttle": [round(s["throttle"].min(), 3), round(s["throttle"].max(), 3)],
+                "elevator_min_deg": round(min(s[f"pos_{x}"].min() for x in ("li", "ri", "lo", "ro")), 1),
+                "eps_nl_mean": round(s["eps_nl"].mean(), 3),
+                "eps_nl_p95": round(s["eps_nl"].quantile(0.95), 3),
+                "events": _events(r),
+            }
+        ),
+        flush=True,
+    )
+
+
+def long() -> None:
+    fixed = get_scenario("long-regulation-fixed")
+    _long_report(
+        "before issue 12 (no lateral hold, fixed thrust, paper limits)",
+        run_scenario(fixed.with_(nz_limits_g=NZ_LIMITS_G, lateral_hold=False)),
+    )
+    _long_report("long-regulation-fixed", run_scenario(fixed))
+    for seed in (1, 2, 3, 4):
+        _long_report(
+            f"long-regulation seed {seed}", run_scenario(get_scenario("long-regulation").with_(seed=seed))
+        )
+    _long_report(
+        "long-regulation, paper limits",
+        run_scenario(get_scenario("long-regulation").with_(nz_limits_g=NZ_LIMITS_G)),
+    )
+    for name in ("long-regulation", "long-regulation-fixed"):
+        for f in (Fault("li", STUCK, 400.0), Fault("ro", STALL, 400.0, t_end_s=403.0)):
+            s = get_scenario(name).with_(faults=FaultSchedule((f,)))
+            _long_report(f"{name} + {f.surface} {f.kind.value} at 400 s", run_scenario(s))
+
+
+if __name__ == "__main__":
+    jobs = {"bank": bank, "long": long}
+    if len(sys.argv) != 2 or sys.argv[1] not in jobs:
+        sys.exit(f"usage: python examples/fcs_results.py {{{'|'.join(jobs)}}}")
+    jobs[sys.argv[1]]()
