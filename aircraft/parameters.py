@@ -272,7 +272,10 @@ STOCK_YAW_DAMPER: Final[tuple[float, float]] = (2.0, -5.0)
 """The stock A320's yaw damper (A320.xml, channel Yaw): rudder command
 ``2 r - 5 beta`` [normalized, r in rad/s, beta in rad; 1 = 25 deg of rudder]. Kept as the
 yaw damper of the lateral hold (Dutch roll damping 0.73, :data:`STOCK_DUTCH_ROLL`, above any
-target a new design would aim at); made switchable."""
+target a new design would aim at); made switchable. Without it the same linearization
+gives a Dutch roll of 1.81 rad/s at zeta 0.075 (zeta*wn 0.14), short of MIL-F-8785C Level 1
+for a transport (zeta >= 0.08, zeta*wn >= 0.15), and a near-neutral spiral (-0.001 1/s
+against -0.031 with it)."""
 
 AUTOTHRUST_DV_DTHROTTLE_KT_S: Final[float] = 7.35
 """Speed authority of the throttle [kt CAS /s per unit throttle] at the design point: the

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from aircraft.faults import Fault, FaultKind, FaultSchedule
-from aircraft.fcs import ROLL_CMD, FcsConfig
+from aircraft.fcs import ROLL_CMD, YAW_DAMPER_ENABLE, FcsConfig
 from aircraft.flight_point import FlightPoint
 from aircraft.jsbsim_plant import JSBSimAircraft
 from aircraft.parameters import (
@@ -190,3 +190,19 @@ def test_scenario_switches_and_defaults() -> None:
     assert long.duration_s == 600.0 and long.turbulence == "light"
     fixed = get_scenario("long-regulation-fixed")
     assert not fixed.autothrust and not fixed.altitude_hold
+
+
+@pytest.mark.parametrize(("on", "zeta_range"), [(True, (0.7, 0.77)), (False, (0.05, 0.1))])
+def test_yaw_damper_switch_sets_the_dutch_roll_damping(on: bool, zeta_range: tuple[float, float]) -> None:
+    """The switch really removes the rudder feedback: Dutch roll zeta 0.73 with the stock
+    damper, 0.075 without (JSBSim's linearization of the lateral states at the trim)."""
+    ac = JSBSimAircraft()
+    ac.set(YAW_DAMPER_ENABLE, float(on))
+    ac.trim(FlightPoint())
+    lin = ac.jsbsim_linearization()
+    states = list(lin["states"])  # type: ignore[call-overload]
+    A = lin["A"]
+    assert isinstance(A, np.ndarray)
+    lat = [states.index(s) for s in ("Beta", "Phi", "P", "R")]
+    dutch = max(np.linalg.eigvals(A[np.ix_(lat, lat)]), key=lambda e: abs(e.imag))
+    assert zeta_range[0] < -dutch.real / abs(dutch) < zeta_range[1]
