@@ -24,6 +24,7 @@ from aircraft.linear_plant import LinearPlant
 from aircraft.parameters import CONTROL_PERIOD_S, FRAMES_PER_STEP, SURFACES
 from aircraft.plant import Plant
 from aircraft.signals import Measurement
+from ftmpc.autopilot import AltitudeHold, AltitudeHoldConfig
 from ftmpc.controller import ControllerConfig, FaultTolerantController
 from ftmpc.errors import ConfigError
 from ftmpc.results import Event, RunResult
@@ -66,9 +67,16 @@ def simulate(
     meta: dict[str, Any] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> RunResult:
-    """Run ``controller`` on ``plant`` for the scenario's duration and record everything."""
+    """Run ``controller`` on ``plant`` for the scenario's duration and record everything.
+
+    With ``scenario.altitude_hold`` the autopilot (:mod:`ftmpc.autopilot`) turns the
+    measurement into ν, adding the reference's departure from trim (the doublets).
+    """
     n_steps = round(scenario.duration_s / CONTROL_PERIOD_S)
     nz_trim = plant.operating_point.nz_g
+    autopilot = (AltitudeHold(AltitudeHoldConfig(), h_ref_ft=plant.operating_point.h_ft,
+                              nz_trim_g=nz_trim, nz_limits_g=scenario.nz_limits_g,
+                              ts_s=CONTROL_PERIOD_S) if scenario.altitude_hold else None)
     log = _SeriesLog()
     telemetry: list[dict[str, Any]] = []
     events: list[Event] = []
@@ -78,6 +86,8 @@ def simulate(
     for k in range(n_steps):
         t = out.truth.t
         nu = scenario.reference.nz(t, nz_trim)
+        if autopilot is not None:
+            nu = autopilot.step(out.measurement, nu - nz_trim)
         tic = perf_counter()
         step = controller.step(out.measurement, nu)
         step_ms = 1e3 * (perf_counter() - tic)
@@ -109,15 +119,19 @@ def simulate(
             for f in scenario.faults.faults
         ],
         "sensor_delays_frames": dict(scenario.sensors.delays_frames),
+        "fcs": {"lateral_hold": scenario.lateral_hold, "yaw_damper": scenario.yaw_damper,
+                "autothrust": scenario.autothrust, "altitude_hold": scenario.altitude_hold,
+                "plant_side_acts": plant.kind == "jsbsim"},
         **(meta or {}),
     }
     return RunResult(series, events, info)
 
 
 _SCALARS = ("t", "nz_ref", "nz_true", "nz_meas", "cas_kt", "h_ft", "alpha_deg", "theta_deg",
-            "q_dps", "phi_deg", "vt_fps", "step_ms")
+            "q_dps", "phi_deg", "vt_fps", "step_ms", "beta_deg", "aileron_deg", "rudder_deg",
+            "throttle")
 _PER_SURFACE = ("cmd", "pos", "pos_meas", "travel_lower", "travel_upper")
-_DEGREES = ("alpha_deg", "theta_deg", "q_dps", "phi_deg")
+_DEGREES = ("alpha_deg", "theta_deg", "q_dps", "phi_deg", "beta_deg")
 
 
 class _SeriesLog:
@@ -125,7 +139,8 @@ class _SeriesLog:
     step's own values and arrays and turned into columns once at the end.
 
     Columns and values are what a per-step row dict ``t, nz_ref, nz_true, nz_meas, cas_kt,
-    h_ft, alpha_deg, theta_deg, q_dps, phi_deg, vt_fps, step_ms`` then per surface ``cmd_,
+    h_ft, alpha_deg, theta_deg, q_dps, phi_deg, vt_fps, step_ms, beta_deg, aileron_deg,
+    rudder_deg, throttle`` (the FCS around the pitch channel) then per surface ``cmd_,
     pos_, pos_meas_, travel_lower_, travel_upper_`` would give, followed by the
     controller's telemetry.
     """
@@ -138,7 +153,8 @@ class _SeriesLog:
         tr, m = out.truth, out.measurement
         # angles in rad here, converted to deg (math.degrees, bit for bit) in frame()
         self.scalars.append((round(t, 6), nu, tr.nz, m.nz, tr.cas_kt, tr.h, tr.alpha,
-                             tr.theta, tr.q, tr.phi, tr.V, step_ms))
+                             tr.theta, tr.q, tr.phi, tr.V, step_ms, tr.beta, tr.aileron_deg,
+                             tr.rudder_deg, tr.throttle))
         # The plant's arrays are its own per step (Plant.truth, SensorBank.measure); the
         # command is copied (a controller may reuse its array).
         self.arrays.append((np.array(command, dtype=float), tr.delta, m.delta, tr.lower_deg,

@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from aircraft.faults import Fault, FaultSchedule
+from aircraft.fcs import FcsConfig
 from aircraft.flight_point import FlightPoint
 from aircraft.parameters import INNER, OUTER
 from aircraft.plant import TURBULENCE_LEVELS, PlantConfig
@@ -84,6 +85,14 @@ class Scenario:
         sensors: delays and noise.
         turbulence: ``none``/``light``/``moderate``/``severe``.
         seed: seed of the turbulence (and of anything random in the run).
+        lateral_hold: wings-level roll-attitude hold on the ailerons, plant side (JSBSim FCS,
+            :mod:`aircraft.fcs`; a no-op on the linear plant). On by default.
+        yaw_damper: the stock yaw damper on the rudder, plant side. On by default.
+        autothrust: CAS hold on the throttles at the trimmed CAS, plant side. Off by default
+            (the paper holds thrust at trim).
+        altitude_hold: the autopilot's altitude hold (:mod:`ftmpc.autopilot`), controller
+            side: it produces the nz reference ν (plus the doublets' offsets) from the
+            measured altitude. Off by default (the paper's ν is the pilot's doublets).
     """
 
     name: str
@@ -95,6 +104,10 @@ class Scenario:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     turbulence: str = "none"
     seed: int = 0
+    lateral_hold: bool = True
+    yaw_damper: bool = True
+    autothrust: bool = False
+    altitude_hold: bool = False
 
     def __post_init__(self) -> None:
         lo, hi = self.nz_limits_g
@@ -107,18 +120,43 @@ class Scenario:
                 f"Scenario.turbulence: unknown level {self.turbulence!r}; expected one of "
                 f"{', '.join(TURBULENCE_LEVELS)}"
             )
-        self.plant_config()  # validates faults against the duration
+        if not isinstance(self.altitude_hold, bool):
+            raise ConfigError(f"Scenario.altitude_hold must be a bool, got {self.altitude_hold!r}")
+        self.plant_config()  # validates faults against the duration and the FCS switches
 
     def plant_config(self) -> PlantConfig:
         """The plant's part of the scenario."""
         return PlantConfig(
             flight_point=self.flight_point, duration_s=self.duration_s, faults=self.faults,
             sensors=self.sensors, turbulence=self.turbulence, turbulence_seed=self.seed,
+            fcs=self.fcs_config(),
         )
+
+    def fcs_config(self) -> FcsConfig:
+        """The plant-side FCS switches of the scenario."""
+        try:
+            return FcsConfig(lateral_hold=self.lateral_hold, yaw_damper=self.yaw_damper,
+                             autothrust=self.autothrust)
+        except ValueError as exc:
+            raise ConfigError(f"Scenario: {exc}") from None
 
     def with_(self, **changes: object) -> Scenario:
         """A copy with some fields changed (validated again)."""
         return replace(self, **changes)  # type: ignore[arg-type]
+
+
+LONG_RUN_S = 600.0
+"""Length of the long regulation scenarios [s] (issue 12: a 10-minute turbulent run)."""
+
+LONG_NZ_LIMITS_G: tuple[float, float] = (0.796, 1.196)
+"""nz limits of the long regulation scenarios [g]: the default point's trim nz (0.996 g)
++-0.2 g, centred on trim. In turbulence eps_nl exceeds ~0.2 most of the time and the MPC's
+steady nz interval (7e) collapses to the midpoint of the limits (``MPCConfig.k_eps_g``);
+with the paper's [0.8, 1.2] that midpoint is 1.0 g, 0.004 g above level flight, a steady
+pull that ν cannot override while the interval is collapsed. Measured over 600 s with the
+altitude hold and autothrust: -1/+177 ft with the paper's limits, -17/+37 ft centred.
+(Without them the run climbs ~6,700 ft with either limits: at fixed thrust and nz held
+at 1 g speed is traded for height.)"""
 
 
 FAULT_TIME_S = 2.65
@@ -136,9 +174,18 @@ SCENARIOS: dict[str, Callable[[], Scenario]] = {
     "stuck": lambda: Scenario("stuck", faults=_pair_faults(INNER, "stuck")),
     "stall-load-outer": lambda: Scenario("stall-load-outer", faults=_pair_faults(OUTER, "stall_load")),
     "stuck-outer": lambda: Scenario("stuck-outer", faults=_pair_faults(OUTER, "stuck")),
+    "long-regulation": lambda: Scenario(
+        "long-regulation", duration_s=LONG_RUN_S, reference=Reference(),
+        nz_limits_g=LONG_NZ_LIMITS_G, turbulence="light", seed=1, autothrust=True,
+        altitude_hold=True),
+    "long-regulation-fixed": lambda: Scenario(
+        "long-regulation-fixed", duration_s=LONG_RUN_S, reference=Reference(),
+        nz_limits_g=LONG_NZ_LIMITS_G, turbulence="light", seed=1),
 }
 """Built-in scenarios by name: the paper's fault-free, stall-load and stuck runs (inner
-pair) and the same faults on the outer pair."""
+pair), the same faults on the outer pair, and 600 s of regulation at trim nz in light
+turbulence with the autothrust and the altitude hold (``long-regulation``) or, as the
+paper's scenarios, with thrust fixed and ν = trim nz (``long-regulation-fixed``)."""
 
 
 def get_scenario(name: str) -> Scenario:
