@@ -165,7 +165,7 @@ def compare_results(jsbsim: RunResult, linear: RunResult, *, k_eps_g: float | No
     Args:
         jsbsim, linear: the two runs (same scenario and controller).
         k_eps_g: the MPC's tightening gain [g per unit eps_nl]; default that of
-            :class:`ftmpc.mpc.MPCConfig`.
+            :class:`ftmpc.control.mpc.MPCConfig`.
         scenario: name to report; default the runs' scenario name.
     """
     if k_eps_g is None:

@@ -8,7 +8,7 @@ Order within one controller period (Ts = 0.04 s), measurement available at ``t``
    redundancy check, with the surfaces under supervision excluded as comparators;
 3. :class:`ftmpc.supervisor.Supervisor` (4, Fig. 3): mode transitions and the
    artificial-reference bounds ``g_θ``; FD windows cleared where it says so;
-4. :class:`ftmpc.mpc.TrackingMPC` (3.4): bounds updated (vectors only), QP solved,
+4. :class:`ftmpc.control.mpc.TrackingMPC` (3.4): bounds updated (vectors only), QP solved,
    first move returned (or the documented fallback, recorded as an event).
 
 The controller never sees the plant: measurements in, commands and telemetry out.
@@ -27,10 +27,10 @@ from numpy.typing import NDArray
 from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, SURFACES, ActuatorParams
 from aircraft.signals import Measurement
 from ftmpc.calibration import shipped_thresholds
+from ftmpc.control.mpc import MPCConfig, MPCStep, TrackingMPC
 from ftmpc.errors import ConfigError
 from ftmpc.estimation import EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import FaultDetectionConfig, FaultDetector
-from ftmpc.mpc import MPCConfig, MPCStep, TrackingMPC
 from ftmpc.prediction import build_prediction_model
 from ftmpc.results import Event
 from ftmpc.supervisor import SupervisionMode, Supervisor, SupervisorConfig

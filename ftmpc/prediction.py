@@ -1,6 +1,6 @@
 """The MPC's augmented prediction model, paper eq. (6): aircraft + elevators + disturbances.
 
-Design (decided for this project; see also :mod:`ftmpc.mpc`)
+Design (decided for this project; see also :mod:`ftmpc.control.mpc`)
 -------------------------------------------------------------
 **Aircraft subset.** The linearized aircraft (paper eq. (1), from :mod:`trim`) has the
 states ``[q, V, alpha, theta, h]`` (rad/s, ft/s, rad, rad, ft; deviations from trim). The

@@ -1,4 +1,4 @@
-"""MPC for tracking (ftmpc.mpc), eqs. (7)-(8), on the synthetic fixture (no JSBSim).
+"""MPC for tracking (ftmpc.control.mpc), eqs. (7)-(8), on the synthetic fixture (no JSBSim).
 
 Tolerances: OSQP stops at ``eps_abs + eps_rel * max(...)`` in *scaled* units (1 scaled
 unit = 10 deg of surface), i.e. about 1e-3 scaled = 0.01 deg for the default settings;
@@ -17,10 +17,7 @@ import pytest
 import scipy.sparse as sp
 
 from aircraft.parameters import MODEL_ACTUATORS, PLANT_ACTUATORS, SURFACES
-from ftmpc.errors import ConfigError
-from ftmpc.estimation import EstimatorConfig, StateEstimator
-from ftmpc.mpc import (
-    OSQP_STATUS_MAP,
+from ftmpc.control.mpc import (
     ArtificialReference,
     ExportedQP,
     FallbackSource,
@@ -32,6 +29,9 @@ from ftmpc.mpc import (
     OSQPSettings,
     TrackingMPC,
 )
+from ftmpc.control.mpc.backends.osqp import OSQP_STATUS_MAP, map_status
+from ftmpc.errors import ConfigError
+from ftmpc.estimation import EstimatorConfig, StateEstimator
 from ftmpc.prediction import build_prediction_model
 from tests.linear_fixtures import (
     FIXTURE_TRIM,
@@ -245,25 +245,6 @@ def test_export_save_load_roundtrip(tmp_path, mpc) -> None:  # type: ignore[no-u
 
 
 # --- reconfiguration: vectors only ---------------------------------------------------------
-class _CallRecorder:
-    """Forwards to the compiled OSQP solver and records (method, keyword names) per call."""
-
-    def __init__(self, inner: object) -> None:
-        self._inner = inner
-        self.calls: list[tuple[str, set[str]]] = []
-
-    def __getattr__(self, name: str) -> object:
-        attr = getattr(self._inner, name)
-        if not callable(attr):
-            return attr
-
-        def call(*args, **kw):  # type: ignore[no-untyped-def]
-            self.calls.append((name, set(kw)))
-            return attr(*args, **kw)
-
-        return call
-
-
 def _reconfigure_and_solve(mpc: TrackingMPC, n: int) -> tuple[MPCStep, MPCStep]:
     st0 = mpc.solve(np.zeros(n), NZ0 + 0.15)
     mpc.set_reference_bounds("li", -4.0, -4.0)
@@ -274,44 +255,38 @@ def _reconfigure_and_solve(mpc: TrackingMPC, n: int) -> tuple[MPCStep, MPCStep]:
     return st0, st1
 
 
-def test_reconfiguration_changes_vectors_only(model) -> None:  # type: ignore[no-untyped-def]
-    # Through OSQP's Python interface (the path without direct access to the compiled solver).
-    mpc = TrackingMPC(model, FIXTURE_TRIM)
-    mpc._ext = None
-    solver = mpc.solver
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_reconfiguration_changes_vectors_only(model, solver) -> None:  # type: ignore[no-untyped-def]
+    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver=solver))
+    obj = mpc.solver  # osqp.OSQP or daqp.Model, set up once in the constructor
     calls: list[set[str]] = []
-    original = solver.update
+    original = obj.update
 
-    def spy(**kw):  # type: ignore[no-untyped-def]
-        calls.append(set(kw))
-        return original(**kw)
+    class Spy:  # records the keyword names of every update (the extension type is sealed)
+        def __init__(self, inner):  # type: ignore[no-untyped-def]
+            self._inner = inner
 
-    solver.update = spy  # type: ignore[method-assign]
+        def __getattr__(self, name):  # type: ignore[no-untyped-def]
+            return getattr(self._inner, name)
+
+        def update(self, **kw):  # type: ignore[no-untyped-def]
+            calls.append(set(kw))
+            return original(**kw)
+
+    if solver == "osqp":
+        mpc.backend.solver = Spy(obj)  # type: ignore[attr-defined]
+        allowed = {"q", "l", "u"}
+    else:
+        mpc.backend.model = Spy(obj)  # type: ignore[attr-defined]
+        allowed = {"f", "bupper", "blower", "sense"}  # sense: only when pinned rows change
     P_before, A_before = mpc.export_qp().P, mpc.export_qp().A
     st0, st1 = _reconfigure_and_solve(mpc, model.n)
-    assert mpc.solver is solver and mpc.setup_count == 1
-    assert calls and all(c <= {"q", "l", "u"} for c in calls)
+    assert mpc.setup_count == 1
+    assert calls and all(c <= allowed for c in calls)
     qp = mpc.export_qp()
     assert (P_before != qp.P).nnz == 0 and (A_before != qp.A).nnz == 0
     assert st1.reference.delta_eff_s_deg[:2] == pytest.approx([-4.0, -4.0], abs=TOL_DEG)
     assert not np.allclose(st0.reference.delta_eff_s_deg, st1.reference.delta_eff_s_deg)
-
-    # The default path: the same calls on the compiled solver, with the same results.
-    fast = TrackingMPC(model, FIXTURE_TRIM)
-    assert fast._ext is not None
-    recorder = _CallRecorder(fast._ext)
-    fast._ext = recorder  # type: ignore[assignment]
-    f0, f1 = _reconfigure_and_solve(fast, model.n)
-    assert fast.setup_count == 1
-    names = {name for name, _ in recorder.calls}
-    assert names <= {"update_data_vec", "warm_start", "solve"} and "update_data_vec" in names
-    assert all(kw <= {"q", "l", "u"} for name, kw in recorder.calls if name == "update_data_vec")
-    qp_fast = fast.export_qp()
-    assert (P_before != qp_fast.P).nnz == 0 and (A_before != qp_fast.A).nnz == 0
-    for a, b in ((st0, f0), (st1, f1)):
-        assert a.iterations == b.iterations and a.status is b.status
-        np.testing.assert_array_equal(a.u0_deg, b.u0_deg)
-        np.testing.assert_array_equal(a.plan.states, b.plan.states)
 
 
 def test_plan_and_reference_of_a_solve_behave_as_plain_dataclasses(model, mpc) -> None:  # type: ignore[no-untyped-def]
@@ -385,6 +360,10 @@ def test_osqp_settings_are_passed_explicitly_and_read_back(mpc) -> None:  # type
 
 def test_status_mapping_uses_osqp_values_not_strings() -> None:
     assert OSQP_STATUS_MAP[int(osqp.SolverStatus.OSQP_SOLVED)] is MPCStatus.SOLVED
+    # an interrupted solve (SIGINT) is Ctrl-C, never a fallback
+    with pytest.raises(KeyboardInterrupt):
+        map_status(int(osqp.SolverStatus.OSQP_SIGINT))
+    assert map_status(int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)) is MPCStatus.MAX_ITER_REACHED
     inacc = OSQP_STATUS_MAP[int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)]
     assert inacc is MPCStatus.SOLVED_INACCURATE and not inacc.ok
     assert OSQP_STATUS_MAP[int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)] is \

@@ -1,0 +1,80 @@
+"""The interface every QP backend implements: set up once, update vectors, solve, status,
+solution. Only the backend modules import a solver package."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftmpc.control.mpc.qp import TrackingQP
+from ftmpc.control.mpc.results import MPCStatus
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class StepParameters:
+    """What changes per step (all built by :func:`ftmpc.control.mpc.step.mpc_step`).
+
+    Attributes:
+        p: the parameter vector (:class:`~ftmpc.control.mpc.blocks.ParameterLayout`).
+        pq: ``[w; ν]`` (the part of ``p`` the cost vector depends on).
+        l_base, u_base: ``l0``/``u0`` with the command rows set to the command bounds.
+        bounds_version: :attr:`SurfaceBounds.version` they were built from.
+    """
+
+    p: Array
+    pq: Array
+    l_base: Array
+    u_base: Array
+    bounds_version: int
+
+
+@dataclass(frozen=True, eq=False)
+class SolveResult:
+    """What a backend's :meth:`Backend.solve` returns.
+
+    Attributes:
+        status: mapped status; only :attr:`MPCStatus.SOLVED` counts as a solution.
+        iterations: solver iterations.
+        objective: ``½ zᵀPz + qᵀz`` of the sparse QP at the solution (NaN if not solved).
+        tail: ``z[ou:]`` (inputs, θ, slacks, t), scaled; ``None`` if not solved.
+        full: returns the whole scaled ``z`` (computed when called: the condensed backend
+            reconstructs the states then); ``None`` if not solved.
+    """
+
+    status: MPCStatus
+    iterations: int
+    objective: float
+    tail: Array | None
+    full: Callable[[], Array] | None
+
+
+class Backend(Protocol):
+    """A QP backend for :class:`~ftmpc.control.mpc.qp.TrackingQP` (set up in ``__init__``).
+
+    Attributes:
+        name: ``"osqp"`` or ``"daqp"``.
+        setup_count: how many times the solver was set up (1: never rebuilt).
+    """
+
+    name: str
+    setup_count: int
+    qp: TrackingQP
+
+    def update(self, params: StepParameters) -> None:
+        """Load the step's vectors (never the matrices)."""
+
+    def solve(self) -> SolveResult:
+        """Solve with the vectors of the last :meth:`update`. Raises ``KeyboardInterrupt``
+        when the solve was interrupted by SIGINT; never raises on solver trouble."""
+
+    def reset(self) -> None:
+        """Forget the warm/hot start (a new run)."""
+
+    def qp_vectors(self) -> tuple[Array, Array, Array]:
+        """``(q, l, u)`` of the sparse QP of the last :meth:`update` (copies)."""

@@ -1,0 +1,215 @@
+"""Exact condensed backend: the QP of :mod:`ftmpc.control.mpc.qp` with the states
+eliminated, solved by DAQP (dual active set, hot-started). With :mod:`.osqp`, the only
+module that imports a solver.
+
+Condensing (done once, at set-up; no per-step dense rebuild). The rows (7h) and (7b) of
+the sparse QP are ``A_x z_x + A_v v = b(p)`` with ``z_x = [x_0..x_N]`` and
+``v = [u_0..u_{N-1}, θ, s, t]``; ``A_x`` is block lower-triangular with identity blocks, so
+``z_x = Φ v + Ψ p + ψ`` exactly: the affine prediction map of the model (``x_k`` from
+``x_init``, ``w`` and the inputs, eq. (6)). With ``z = T v + S p + s_0``:
+
+* Hessian ``H = Tᵀ P T`` (dense, ~107 x 107 at N = 20), constant; entries of its diagonal
+  below :attr:`DAQPSettings.regularization` are raised to it (the exact-offset variable
+  ``t`` has only a linear cost; DAQP needs ``H`` positive definite);
+* cost ``f(p) = f_0 + F p``; the constant ``½ (Sp+s_0)ᵀP(Sp+s_0) + q(p)ᵀ(Sp+s_0)`` is
+  added back to DAQP's objective, which is then the sparse QP's;
+* the command rows (7d) and the slack rows (7f) are DAQP *simple bounds* on ``v``; every
+  other row (positions, rates, nz, (7e), offset) becomes a dense row ``A_I T v`` with bounds
+  ``l_I(p) - A_I (S p + s_0)`` (affine in ``p``, precomputed maps).
+
+The nz, rate and steady-nz constraints stay soft through their slack variables (the same
+variables and penalties as the sparse QP, so both backends solve the same problem). Per
+step: two dense products, ``Model.update(f=, bupper=, blower=)`` (the working set of the
+previous solve is kept: a hot start), ``Model.solve()``.
+
+Statuses (DAQP's exit flags, :data:`DAQP_STATUS_MAP`): 1 -> solved; anything else is a
+failed solve. With :attr:`DAQPSettings.cold_retry` a failed hot-started solve is repeated
+once from an empty working set; if that fails too the step applies the same fallback as with
+OSQP (recorded as ``solver_fallback``). Rows whose bounds coincide (a pinned ``g_θ`` or
+command) are passed as DAQP equality constraints (the ``sense`` flags change only when that
+set changes, which also restarts the working set).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Final
+
+import daqp
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from ftmpc.control.mpc.backends.base import SolveResult, StepParameters
+from ftmpc.control.mpc.qp import TrackingQP
+from ftmpc.control.mpc.results import MPCStatus
+
+Array = NDArray[np.float64]
+
+DAQP_INF: Final[float] = 1e30
+"""Bounds beyond this are "no bound" for DAQP."""
+
+DAQP_STATUS_MAP: Final[dict[int, MPCStatus]] = {
+    1: MPCStatus.SOLVED,
+    2: MPCStatus.SOLVED_INACCURATE,  # soft optimum (no soft constraints are passed)
+    -1: MPCStatus.PRIMAL_INFEASIBLE,
+    -2: MPCStatus.UNSOLVED,  # cycling
+    -3: MPCStatus.DUAL_INFEASIBLE,  # unbounded
+    -4: MPCStatus.MAX_ITER_REACHED,
+    -5: MPCStatus.NON_CONVEX,
+    -6: MPCStatus.UNSOLVED,  # overdetermined initial working set
+    -7: MPCStatus.TIME_LIMIT_REACHED,
+}
+"""DAQP exit flag -> :class:`MPCStatus` (unknown flags map to ``SOLVER_ERROR``)."""
+
+_EQUALITY: Final[int] = 5  # DAQP sense flag: equality constraint (immutable + active)
+
+
+class DAQPBackend:
+    """DAQP on the condensed QP (module docstring). Inspectable: :attr:`H`, :attr:`C`
+    (dense constraint rows), :attr:`n_simple` (simple bounds), :attr:`setup_count`."""
+
+    name = "daqp"
+
+    def __init__(self, qp: TrackingQP, p0: StepParameters) -> None:
+        self.qp = qp
+        self.settings = st = qp.problem.config.daqp
+        vl, pl = qp.variables, qp.parameters
+        ou, n = vl.ou, vl.n
+        nv = n - ou
+        Pu = qp.P.tocsc()
+        Pf = (Pu + sp.triu(Pu, 1).T).toarray()
+        A = qp.A.tocsr()
+        rl = qp.row_layout
+        eq_rows = np.r_[rl["initial"], rl["dynamics"]]
+        Gq_p = np.zeros((n, pl.n))
+        Gq_p[:, pl.w] = qp.Gq[:, :-1]
+        Gq_p[:, pl.nu] = qp.Gq[:, -1]
+        # z_x = Φ v + Ψ p + ψ from the equality rows (7h), (7b)
+        Aeq = A[eq_rows].toarray()
+        A_x, A_v = Aeq[:, :ou], Aeq[:, ou:]
+        rhs = np.hstack([-A_v, qp.Gl[eq_rows], qp.l0[eq_rows][:, None]])
+        sol = np.linalg.solve(A_x, rhs)
+        Phi, Psi, psi = sol[:, :nv], sol[:, nv:nv + pl.n], sol[:, -1]
+        T = np.vstack([Phi, np.eye(nv)])
+        S = np.vstack([Psi, np.zeros((nv, pl.n))])
+        s0 = np.concatenate([psi, np.zeros(nv)])
+        self._Phi, self._Psi, self._psi = Phi, Psi, psi
+        H = T.T @ Pf @ T
+        H = 0.5 * (H + H.T)
+        d = np.diag(H).copy()
+        small = d < st.regularization
+        H[np.flatnonzero(small), np.flatnonzero(small)] = st.regularization
+        self.H = H
+        PfS = Pf @ S + Gq_p
+        self._f0 = T.T @ (Pf @ s0 + qp.q0)
+        self._F = T.T @ PfS
+        # objective constant: ½ wᵀ Pf w + q(p)ᵀ w with w = S p + s0
+        self._Cpp = 0.5 * S.T @ Pf @ S + Gq_p.T @ S
+        self._cp = S.T @ (Pf @ s0) + S.T @ qp.q0 + Gq_p.T @ s0
+        self._c0 = float(0.5 * s0 @ Pf @ s0 + qp.q0 @ s0)
+        # simple bounds on v: command rows (7d) -> u, slack rows (7f) -> s, t; θ free
+        cmd, slk = rl["command"], rl["slack"]
+        self._cmd_rows = np.arange(cmd.start, cmd.stop)
+        assert cmd.stop - cmd.start == vl.oth - ou
+        self._slack_l = qp.l0[slk]
+        self._slack_u = qp.u0[slk]
+        self.n_simple = nv
+        # dense rows: everything else
+        skip = np.zeros(qp.n_constraints, dtype=bool)
+        for name in ("initial", "dynamics", "command", "slack"):
+            skip[rl[name]] = True
+        ineq = np.flatnonzero(~skip)
+        AI = A[ineq].toarray()
+        self.C = np.ascontiguousarray(AI @ T)
+        Cp = AI @ S
+        c0 = AI @ s0
+        lo0, hi0 = qp.l0[ineq], qp.u0[ineq]
+        self._fin_l = np.flatnonzero(np.isfinite(lo0))
+        self._fin_u = np.flatnonzero(np.isfinite(hi0))
+        self._bl0 = (lo0 - c0)[self._fin_l]
+        self._bu0 = (hi0 - c0)[self._fin_u]
+        self._Gbl = np.ascontiguousarray((qp.Gl[ineq] - Cp)[self._fin_l])
+        self._Gbu = np.ascontiguousarray((qp.Gu[ineq] - Cp)[self._fin_u])
+        m = nv + len(ineq)
+        self._bl = np.full(m, -DAQP_INF)
+        self._bu = np.full(m, DAQP_INF)
+        self._bl[vl.osn - ou:nv] = np.maximum(self._slack_l, -DAQP_INF)
+        self._bu[vl.osn - ou:nv] = np.minimum(self._slack_u, DAQP_INF)
+        self._m = m
+        self._sense = np.zeros(m, dtype=np.int32)
+        self._params: StepParameters | None = None
+        self._p = p0.p
+        self._fill(p0)
+        self.model = daqp.Model()
+        self.model.settings = {"primal_tol": st.primal_tol, "dual_tol": st.dual_tol,
+                               "iter_limit": st.iter_limit}
+        self._eq = self._bl == self._bu
+        self._sense = np.where(self._eq, _EQUALITY, 0).astype(np.int32)
+        flag, _ = self.model.setup(self.H, self._f, self.C, self._bu, self._bl, self._sense)
+        if flag < 0:
+            from ftmpc.errors import SolverError
+
+            raise SolverError(f"DAQP set-up failed (exit flag {flag})")
+        self.setup_count = 1
+        self._cold = False
+
+    # --- vectors ----------------------------------------------------------------------------
+    def _fill(self, params: StepParameters) -> None:
+        p = params.p
+        ou, nv = self.qp.variables.ou, self.n_simple
+        self._f = self._f0 + self._F @ p
+        bl, bu = self._bl, self._bu
+        nu_rows = len(self._cmd_rows)
+        bl[:nu_rows] = params.l_base[self._cmd_rows]
+        bu[:nu_rows] = params.u_base[self._cmd_rows]
+        del ou
+        bl[nv + self._fin_l] = self._bl0 + self._Gbl @ p
+        bu[nv + self._fin_u] = self._bu0 + self._Gbu @ p
+        self._params = params
+        self._p = p
+
+    def update(self, params: StepParameters) -> None:
+        """Vectors only: ``Model.update(f=, bupper=, blower=)`` (``sense`` only when the set
+        of coinciding bounds changes)."""
+        self._fill(params)
+        eq = self._bl == self._bu
+        if (eq != self._eq).any():
+            self._eq = eq
+            self._sense = np.where(eq, _EQUALITY, 0).astype(np.int32)
+            self.model.update(f=self._f, bupper=self._bu, blower=self._bl, sense=self._sense)
+        else:
+            self.model.update(f=self._f, bupper=self._bu, blower=self._bl)
+
+    def solve(self) -> SolveResult:
+        """Hot-started solve (cold retry on failure, module docstring)."""
+        x, fval, flag, info = self.model.solve()
+        iters = int(info["iterations"])
+        status = DAQP_STATUS_MAP.get(int(flag), MPCStatus.SOLVER_ERROR)
+        if not status.ok and self.settings.cold_retry:
+            self.reset()
+            x, fval, flag, info = self.model.solve()
+            iters += int(info["iterations"])
+            status = DAQP_STATUS_MAP.get(int(flag), MPCStatus.SOLVER_ERROR)
+        v = np.asarray(x, dtype=float)
+        if status.ok and not math.isfinite(float(v.sum())):
+            status = MPCStatus.SOLVER_ERROR
+        if not status.ok:
+            self.reset()  # do not hot-start from a failed working set
+            return SolveResult(status, iters, math.nan, None, None)
+        p = self._p
+        obj = float(fval) + float(p @ (self._Cpp @ p)) + float(self._cp @ p) + self._c0
+        return SolveResult(status, iters, obj, v, lambda: self._full(v, p))
+
+    def _full(self, v: Array, p: Array) -> Array:
+        return np.concatenate([self._Phi @ v + self._Psi @ p + self._psi, v])
+
+    def reset(self) -> None:
+        """Empty working set for the next solve (equalities kept)."""
+        self.model.update(f=self._f, bupper=self._bu, blower=self._bl,
+                          sense=np.where(self._eq, _EQUALITY, 0).astype(np.int32))
+
+    def qp_vectors(self) -> tuple[Array, Array, Array]:
+        prm = self._params
+        assert prm is not None
+        return self.qp.vectors(prm.p, prm.pq, prm.l_base, prm.u_base)

@@ -1,0 +1,281 @@
+"""Settings of the MPC for tracking (paper Section 3.4, eqs. (7)-(8)) and of its solvers.
+
+Frozen dataclasses validated at construction (the project's rule): :class:`MPCConfig` (the
+problem and which backend solves it), :class:`OSQPSettings` (the sparse backend) and
+:class:`DAQPSettings` (the exact condensed backend). Nothing here imports a solver.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any, Final
+
+from aircraft.signals import LONGITUDINAL_STATES
+from ftmpc.config import from_mapping
+from ftmpc.errors import ConfigError
+
+SOLVERS: Final[tuple[str, ...]] = ("osqp", "daqp")
+"""Backends of :attr:`MPCConfig.solver`: ``osqp`` (sparse ADMM, :mod:`.backends.osqp`) and
+``daqp`` (condensed, exact dual active set, :mod:`.backends.daqp`)."""
+
+
+@dataclass(frozen=True)
+class OSQPSettings:
+    """OSQP settings, all passed explicitly to ``setup`` (names as OSQP 1.x).
+
+    Defaults are NOTES-qp.md's "tuned" set (``eps_abs 1e-4``, polishing off, adaptive
+    rho, ``check_termination 5``, dual-gap check off) except ``eps_rel = 1e-4`` instead of
+    1e-3 (module docstring: measured against Clarabel), plus an explicit iteration limit
+    (a solve cut short is a fallback, not a silent answer). The wall-clock ``time_limit``
+    is off by default: with it, whether a hard solve is cut depended on the machine's load
+    and runs were not repeatable; 1,500 iterations take ~25 ms here, inside Ts = 40 ms. A
+    real-time deployment would set ``time_limit`` below Ts.
+
+    Attributes:
+        max_iter: OSQP iteration limit.
+        time_limit: [s]; 0 disables it.
+    """
+
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
+    eps_prim_inf: float = 1e-5
+    eps_dual_inf: float = 1e-5
+    max_iter: int = 1500
+    time_limit: float = 0.0
+    polishing: bool = False
+    polish_refine_iter: int = 3
+    adaptive_rho: bool = True
+    adaptive_rho_interval: int = 25
+    adaptive_rho_tolerance: float = 5.0
+    adaptive_rho_fraction: float = 0.4
+    check_termination: int = 5
+    check_dualgap: bool = False
+    rho: float = 0.1
+    sigma: float = 1e-6
+    alpha: float = 1.6
+    delta: float = 1e-6
+    scaling: int = 10
+    scaled_termination: bool = False
+    warm_starting: bool = True
+    rho_is_vec: bool = True
+    verbose: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf", "rho", "sigma",
+                     "delta", "adaptive_rho_tolerance", "adaptive_rho_fraction"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"OSQPSettings.{name} must be finite and > 0, got {v!r}")
+        if not (0.0 < self.alpha < 2.0):
+            raise ConfigError(f"OSQPSettings.alpha must be within (0, 2), got {self.alpha!r}")
+        if not (math.isfinite(self.time_limit) and self.time_limit >= 0):
+            raise ConfigError(f"OSQPSettings.time_limit must be >= 0 s, got {self.time_limit!r}")
+        for name in ("max_iter", "check_termination", "scaling", "adaptive_rho_interval",
+                     "polish_refine_iter"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ConfigError(f"OSQPSettings.{name} must be an integer >= 0, got {v!r}")
+        if self.max_iter < 1:
+            raise ConfigError(f"OSQPSettings.max_iter must be >= 1, got {self.max_iter!r}")
+
+    def as_osqp_kwargs(self) -> dict[str, Any]:
+        """Every setting as the keyword OSQP's ``setup`` takes (``time_limit`` 0 -> off)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = int(v) if isinstance(v, bool) else v
+        if self.time_limit == 0:
+            out["time_limit"] = 1e10  # OSQP's own "no limit"
+        return out
+
+
+
+
+@dataclass(frozen=True)
+class DAQPSettings:
+    """Settings of the condensed DAQP backend (:mod:`ftmpc.control.mpc.backends.daqp`).
+
+    DAQP is a dual active-set method: it stops at the exact optimum of the condensed QP (to
+    ``primal_tol``/``dual_tol``) or reports why it could not. Defaults are DAQP's own except
+    ``iter_limit``, which is explicit (a cut solve is a fallback).
+
+    Attributes:
+        primal_tol: DAQP's primal feasibility tolerance (scaled units).
+        dual_tol: DAQP's dual feasibility tolerance.
+        iter_limit: DAQP's iteration limit (one iteration adds or removes one constraint).
+        regularization: added to every diagonal entry of the condensed Hessian smaller than
+            it (the exact-offset variable ``t`` has no quadratic cost; DAQP needs a positive
+            definite Hessian, NOTES-qp.md: 1e-9 was enough and changes no first move
+            measurably).
+        cold_retry: on a failed hot-started solve, solve once more from an empty working
+            set before the fallback applies.
+    """
+
+    primal_tol: float = 1e-6
+    dual_tol: float = 1e-12
+    iter_limit: int = 1000
+    regularization: float = 1e-9
+    cold_retry: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("primal_tol", "dual_tol", "regularization"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"DAQPSettings.{name} must be finite and > 0, got {v!r}")
+        v = self.iter_limit
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ConfigError(f"DAQPSettings.iter_limit must be an integer >= 1, got {v!r}")
+        if not isinstance(self.cold_retry, bool):
+            raise ConfigError(f"DAQPSettings.cold_retry must be a boolean, got {self.cold_retry!r}")
+
+def _default_aircraft_weights() -> dict[str, float]:
+    # V is held by default (not a decision state); its weight is used only with
+    # held_states=() and is 0 there too: nz, through the output weight, is what matters.
+    return {"q": 0.1, "V": 0.0, "alpha": 0.1, "theta": 0.1, "h": 0.0}
+
+
+def _default_aircraft_scales() -> dict[str, float]:
+    # rad/s, ft/s, rad, rad, ft: the size of a typical manoeuvre deviation.
+    return {"q": 0.05, "V": 10.0, "alpha": 0.02, "theta": 0.05, "h": 100.0}
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """Settings of :class:`TrackingMPC`. Weights and penalties are in *scaled* units.
+
+    Attributes:
+        horizon: N (paper: 20).
+        aircraft_weights: Q diagonal for the kept aircraft states (scaled units).
+        position_weight, rate_weight, acceleration_weight: Q diagonal of each surface's
+            pos/vel/acc (scaled units).
+        input_weight: R diagonal (scaled units).
+        nz_weight: output part of Q, ``w_nz c̃ᵀ c̃`` (per (nz_scale_g)²).
+        rho1: ρ1 of eq. (8), on ``((nz_s - ν)/nz_scale_g)²``.
+        rho1_exact: weight of an added exact (l1) offset penalty ``|nz_s - ν|/nz_scale_g``
+            (module docstring: without it the slow speed mode leaves an offset).
+        allocation_weight: weight on the non-collective part ``(I - 11ᵀ/4) δ_eff,s`` of the
+            effective steady positions (per position_scale_deg²): prefers equal
+            deflection and fixes the steady directions (8) leaves flat (module docstring).
+        aircraft_scales: physical size of one scaled unit per aircraft state
+            (rad/s, ft/s, rad, rad, ft).
+        position_scale_deg, rate_scale_dps, acceleration_scale_dps2, input_scale_deg:
+            size of one scaled unit of surface position [deg], velocity [deg/s],
+            acceleration [deg/s^2], command [deg].
+        nz_scale_g: size of one scaled unit of nz [g] (also the unit of the nz slacks).
+        nz_min_g, nz_max_g: load-factor limits, absolute [g].
+        nz_slack_linear, nz_slack_quadratic: penalties of the nz slacks of (7d), per
+            scaled unit (linear) and per scaled unit squared (quadratic).
+        steady_nz_slack_linear, steady_nz_slack_quadratic: same for the soft steady nz of
+            (7e).
+        rate_constraints: include the soft rate constraints of (7d).
+        rate_slack_linear, rate_slack_quadratic: penalties of the shared rate slack (unit
+            rate_scale_dps).
+        steady_nz_margin_g: constant tightening of the steady nz bounds of (7e) [g] (the
+            λ-contraction of Limon et al. 2008: the artificial reference stays strictly
+            inside the trajectory constraints, which also keeps the QP non-degenerate).
+        tightening: apply ``E ε_nl`` of (7e) to the steady nz bounds.
+        k_eps_g: tightening gain [g per unit of the ``eps_nl`` passed to
+            :meth:`~ftmpc.control.mpc.TrackingMPC.solve`]. 1 g per unit, chosen on the JSBSim plant: the
+            fault-free nz violation fell from 0.0065 g (off) to 0.003 g.
+        tightening_max_g: cap on the tightening [g]; none by default (the paper). In light
+            turbulence eps_nl reaches ~1.9 (gusts are plant-model mismatch too) and the
+            steady nz interval collapses to its midpoint: the artificial reference stops
+            following the doublet and nz stays inside its limits. Measured on the 200-case
+            light-turbulence campaign: with a 0.05-g cap the peak nz violation rose from a
+            median 0.048 g to 0.151 g and the time outside from 0.24 s to 5.0 s per run.
+        steady_command_in_reference_bounds: bound steady commands by ``g_θ`` too.
+        solver: the backend, ``"osqp"`` (sparse, default) or ``"daqp"`` (condensed,
+            exact); :data:`SOLVERS`. Both solve the same QP (:mod:`ftmpc.control.mpc.qp`).
+        osqp: :class:`OSQPSettings` (used when ``solver == "osqp"``).
+        daqp: :class:`DAQPSettings` (used when ``solver == "daqp"``).
+    """
+
+    horizon: int = 20
+    aircraft_weights: Mapping[str, float] = field(default_factory=_default_aircraft_weights)
+    position_weight: float = 0.1
+    rate_weight: float = 0.1
+    acceleration_weight: float = 0.1
+    input_weight: float = 1.0
+    nz_weight: float = 3.0
+    rho1: float = 10.0
+    rho1_exact: float = 10.0
+    allocation_weight: float = 1.0
+    aircraft_scales: Mapping[str, float] = field(default_factory=_default_aircraft_scales)
+    position_scale_deg: float = 10.0
+    rate_scale_dps: float = 40.0
+    acceleration_scale_dps2: float = 1000.0
+    input_scale_deg: float = 10.0
+    nz_scale_g: float = 0.1
+    nz_min_g: float = 0.8
+    nz_max_g: float = 1.2
+    nz_slack_linear: float = 30.0
+    nz_slack_quadratic: float = 100.0
+    steady_nz_slack_linear: float = 1000.0
+    steady_nz_slack_quadratic: float = 1000.0
+    rate_constraints: bool = True
+    rate_slack_linear: float = 100.0
+    rate_slack_quadratic: float = 100.0
+    steady_nz_margin_g: float = 0.005
+    tightening: bool = True
+    k_eps_g: float = 1.0
+    tightening_max_g: float = math.inf
+    steady_command_in_reference_bounds: bool = False
+    solver: str = "osqp"
+    osqp: OSQPSettings = field(default_factory=OSQPSettings)
+    daqp: DAQPSettings = field(default_factory=DAQPSettings)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 1:
+            raise ConfigError(f"MPCConfig.horizon must be an integer >= 1, got {self.horizon!r}")
+        for name in ("position_weight", "rate_weight", "acceleration_weight", "nz_weight",
+                     "allocation_weight", "rho1_exact",
+                     "nz_slack_linear", "nz_slack_quadratic", "steady_nz_slack_linear",
+                     "steady_nz_slack_quadratic", "rate_slack_linear", "rate_slack_quadratic",
+                     "k_eps_g", "steady_nz_margin_g"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"MPCConfig.{name} must be finite and >= 0, got {v!r}")
+        for name in ("input_weight", "rho1", "position_scale_deg", "rate_scale_dps",
+                     "acceleration_scale_dps2", "input_scale_deg", "nz_scale_g"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"MPCConfig.{name} must be finite and > 0, got {v!r}")
+        for name in ("aircraft_weights", "aircraft_scales"):
+            table = dict(getattr(self, name))
+            unknown = sorted(set(table) - set(LONGITUDINAL_STATES))
+            if unknown:
+                raise ConfigError(f"MPCConfig.{name}: unknown state(s) {unknown}; expected "
+                                  f"among {LONGITUDINAL_STATES}")
+            for k, v in table.items():
+                ok = math.isfinite(v) and (v >= 0 if name == "aircraft_weights" else v > 0)
+                if not ok:
+                    raise ConfigError(f"MPCConfig.{name}[{k!r}] must be finite and "
+                                      f"{'>= 0' if name == 'aircraft_weights' else '> 0'}, "
+                                      f"got {v!r}")
+            object.__setattr__(self, name, {k: float(v) for k, v in table.items()})
+        if not (math.isfinite(self.nz_min_g) and math.isfinite(self.nz_max_g)
+                and self.nz_min_g < self.nz_max_g):
+            raise ConfigError(
+                f"MPCConfig.nz_min_g < nz_max_g required (finite), got "
+                f"[{self.nz_min_g!r}, {self.nz_max_g!r}]"
+            )
+        if isinstance(self.osqp, Mapping):  # e.g. a TOML table
+            object.__setattr__(self, "osqp",
+                               from_mapping(OSQPSettings, self.osqp, where="MPCConfig.osqp"))
+        if not (self.tightening_max_g >= 0):  # +inf (no cap) allowed, NaN and < 0 not
+            raise ConfigError(
+                f"MPCConfig.tightening_max_g must be >= 0 (inf: no cap), got {self.tightening_max_g!r}"
+            )
+        if not isinstance(self.osqp, OSQPSettings):
+            raise ConfigError(f"MPCConfig.osqp must be OSQPSettings, got {type(self.osqp)}")
+        if isinstance(self.daqp, Mapping):
+            object.__setattr__(self, "daqp",
+                               from_mapping(DAQPSettings, self.daqp, where="MPCConfig.daqp"))
+        if not isinstance(self.daqp, DAQPSettings):
+            raise ConfigError(f"MPCConfig.daqp must be DAQPSettings, got {type(self.daqp)}")
+        if self.solver not in SOLVERS:
+            raise ConfigError(f"MPCConfig.solver: unknown solver {self.solver!r}; expected one "
+                              f"of {', '.join(SOLVERS)}")
+

@@ -1,0 +1,206 @@
+"""Validated problem data of the MPC for tracking (paper eqs. (6)-(8)), in scaled units.
+
+:func:`build_problem` turns the prediction model of eq. (6), the trim and
+:class:`~ftmpc.control.mpc.config.MPCConfig` into :class:`TrackingProblem`: the scaled
+dynamics of the decision states, the weights ``Q``, ``R``, the terminal cost ``P`` (discrete
+Riccati equation) and LQR gain, the steady-state maps of (7c)/(7g) and the physical limits.
+Everything the QP blocks (:mod:`.blocks`) need, computed once, validated, read-only.
+
+``x`` are the *dynamic* states (:attr:`StateLayout.dynamic`), ``w`` the *parametric* ones
+(held aircraft states and ``d``), constant over the horizon. Scaling: ``x = s_x x̃``,
+``u = s_u ũ`` (NOTES-qp.md: unscaled, OSQP returned wrong "solved" answers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Final
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import null_space, solve_discrete_are
+
+from aircraft.parameters import SURFACES
+from ftmpc.control.mpc.config import MPCConfig
+from ftmpc.errors import ConfigError, SolverError
+from ftmpc.prediction import PredictionModel, TrimValues, as_trim_values
+
+if TYPE_CHECKING:
+    from aircraft.flight_point import OperatingPoint
+
+N_SURFACES: Final[int] = len(SURFACES)
+
+Array = NDArray[np.float64]
+Index = NDArray[np.intp]
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingProblem:
+    """The data of (7)-(8) for one prediction model, trim and configuration.
+
+    Attributes (scaled units unless stated; ``x`` dynamic states, ``w`` parametric):
+        model, trim, config: what it was built from.
+        N: horizon; nx, nu, nd: numbers of dynamic states, inputs, parametric states.
+        dy, pa: indices of the dynamic / parametric states in the augmented state.
+        ipos, irate, iacc: positions of each surface's pos/vel/acc inside ``x``.
+        idd: positions of ``d_δ`` inside ``w``.
+        sx, su: scale of one scaled unit of each dynamic state / input (physical units).
+        sig: scale of nz [g] (``nz_scale_g``).
+        At, Bt: ``x̃_{k+1} = At x̃_k + Bt ũ_k + Adt w`` (7b); Adt per *physical* ``w``.
+        c_phys, c_d: nz row over the physical ``x`` and over ``w`` [g per unit].
+        ct: nz row in scaled units (scaled nz per scaled state).
+        Qt, Rt, Pt: stage weights and terminal cost (Riccati), scaled.
+        Kt: scaled LQR gain; K: physical gain (``u - u_s = -K (x - x_s)``, deg per unit).
+        Mx, Mu, Lx, Lu: ``[x̃_s; ũ_s] = [Mx; Mu] θ + [Lx; Lu] w`` (7c).
+        n_theta: dimension of θ.
+        M_theta, L_d: the same in physical units; N_theta, N_d: ``[nz_s; δ_eff,s]`` (7g).
+        travel_lo, travel_hi: surface travel, deviations from trim [deg] (4,).
+        travel_abs: travel, absolute [deg] (4, 2).
+        rate: rate limits [deg/s] (4,).
+        nz_dev_bounds: nz limits, deviations from trim [g].
+        dynamic_state_names, parametric_state_names: names of ``x`` and ``w``.
+    """
+
+    model: PredictionModel
+    trim: TrimValues
+    config: MPCConfig
+    N: int
+    nx: int
+    nu: int
+    nd: int
+    dy: Index
+    pa: Index
+    ipos: Index
+    irate: Index
+    iacc: Index
+    idd: Index
+    sx: Array
+    su: Array
+    sig: float
+    At: Array
+    Bt: Array
+    Adt: Array
+    c_phys: Array
+    c_d: Array
+    ct: Array
+    Qt: Array
+    Rt: Array
+    Pt: Array
+    Kt: Array
+    K: Array
+    Mx: Array
+    Mu: Array
+    Lx: Array
+    Lu: Array
+    n_theta: int
+    M_theta: Array
+    L_d: Array
+    N_theta: Array
+    N_d: Array
+    travel_lo: Array
+    travel_hi: Array
+    travel_abs: Array
+    rate: Array
+    nz_dev_bounds: tuple[float, float]
+    dynamic_state_names: tuple[str, ...]
+    parametric_state_names: tuple[str, ...]
+
+
+def build_problem(model: PredictionModel, trim: TrimValues | OperatingPoint,
+                  config: MPCConfig | None = None) -> TrackingProblem:
+    """Validate and compute the problem data (module docstring).
+
+    Raises:
+        ConfigError: a kept aircraft state without weight or scale; a model with no steady
+            state other than the origin, or none with nz different from trim.
+        SolverError: the Riccati equation of the terminal cost has no solution.
+    """
+    trim = as_trim_values(trim)
+    cfg = config or MPCConfig()
+    lay = model.layout
+    N = cfg.horizon
+    dy, pa = lay.dynamic, lay.parametric
+    nx, nu = len(dy), N_SURFACES
+    A_pp = np.asarray(model.A)[np.ix_(dy, dy)]
+    B_p = np.asarray(model.B)[dy]
+    A_pd = np.asarray(model.A)[np.ix_(dy, pa)]
+    nd = len(pa)
+    ipos = lay.local(lay.position, dy)
+    irate = lay.local(lay.rate, dy)
+    iacc = lay.local(lay.acceleration, dy)
+    idd = lay.local(np.arange(lay.d_delta.start, lay.d_delta.stop), pa)  # d_δ inside w
+    dyn_ac = [model.aircraft_states[j] for j in range(lay.n_aircraft) if j not in lay.held]
+
+    # --- scaling --------------------------------------------------------------------
+    missing = [s for s in dyn_ac
+               if s not in cfg.aircraft_weights or s not in cfg.aircraft_scales]
+    if missing:
+        raise ConfigError(
+            f"MPCConfig.aircraft_weights/aircraft_scales need the state(s) {missing}"
+        )
+    sx = np.empty(nx)
+    qd = np.empty(nx)
+    for j, s in enumerate(dyn_ac):
+        sx[j] = cfg.aircraft_scales[s]
+        qd[j] = cfg.aircraft_weights[s]
+    sx[ipos] = cfg.position_scale_deg
+    sx[irate] = cfg.rate_scale_dps
+    sx[iacc] = cfg.acceleration_scale_dps2
+    qd[ipos] = cfg.position_weight
+    qd[irate] = cfg.rate_weight
+    qd[iacc] = cfg.acceleration_weight
+    su = np.full(nu, cfg.input_scale_deg)
+    sig = cfg.nz_scale_g
+    At = A_pp * sx[None, :] / sx[:, None]
+    Bt = B_p * su[None, :] / sx[:, None]
+    Adt = A_pd / sx[:, None]  # per physical w
+    c_phys = np.asarray(model.C)[0, dy]
+    c_d = np.asarray(model.C)[0, pa]
+    ct = c_phys * sx / sig  # scaled nz per scaled state
+    Qt = np.diag(qd) + cfg.nz_weight * np.outer(ct, ct)
+    Rt = cfg.input_weight * np.eye(nu)
+
+    # --- terminal cost and LQR ----------------------------------------------------------
+    try:
+        Pt = solve_discrete_are(At, Bt, Qt, Rt)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise SolverError(f"TrackingMPC: the Riccati equation has no solution: {exc}") from exc
+    Kt = np.linalg.solve(Rt + Bt.T @ Pt @ Bt, Bt.T @ Pt @ At)
+    K = su[:, None] * Kt / sx[None, :]  # physical: u - u_s = -K (x - x_s)
+
+    # --- steady-state manifold (7c), (7g) ----------------------------------------------
+    Ess = np.hstack([At - np.eye(nx), Bt])
+    Mt = null_space(Ess)
+    nth = Mt.shape[1]
+    if nth == 0:
+        raise ConfigError("TrackingMPC: the model has no steady state other than the origin")
+    Lt = -np.linalg.pinv(Ess) @ Adt
+    Mx, Mu, Lx, Lu = Mt[:nx], Mt[nx:], Lt[:nx], Lt[nx:]
+    scale_xu = np.concatenate([sx, su])
+    Cp = np.asarray(model.C)[:, dy]
+    Cd = np.asarray(model.C)[:, pa]
+    N_theta = Cp @ (Mx * sx[:, None])
+    N_d = Cp @ (Lx * sx[:, None]) + Cd
+    if np.linalg.norm(N_theta[0]) < 1e-9:
+        raise ConfigError(
+            f"TrackingMPC: with the aircraft states {model.aircraft_states} no steady "
+            f"state has nz different from trim (drop the integrators theta, h)"
+        )
+
+    # --- limits (deviations from trim) --------------------------------------------------
+    travel_lo = np.array([model.actuators[s].min_deg for s in SURFACES]) - trim.delta_deg
+    travel_hi = np.array([model.actuators[s].max_deg for s in SURFACES]) - trim.delta_deg
+    rate = np.array([model.actuators[s].rate_limit_dps for s in SURFACES])
+    nz_dev = (cfg.nz_min_g - trim.nz_g, cfg.nz_max_g - trim.nz_g)
+    travel_abs = np.column_stack([travel_lo, travel_hi]) + trim.delta_deg[:, None]
+
+    return TrackingProblem(
+        model=model, trim=trim, config=cfg, N=N, nx=nx, nu=nu, nd=nd, dy=dy, pa=pa,
+        ipos=ipos, irate=irate, iacc=iacc, idd=idd, sx=sx, su=su, sig=sig, At=At, Bt=Bt,
+        Adt=Adt, c_phys=c_phys, c_d=c_d, ct=ct, Qt=Qt, Rt=Rt, Pt=Pt, Kt=Kt, K=K, Mx=Mx,
+        Mu=Mu, Lx=Lx, Lu=Lu, n_theta=nth, M_theta=Mt * scale_xu[:, None],
+        L_d=Lt * scale_xu[:, None], N_theta=N_theta, N_d=N_d, travel_lo=travel_lo,
+        travel_hi=travel_hi, travel_abs=travel_abs, rate=rate, nz_dev_bounds=nz_dev,
+        dynamic_state_names=tuple(model.state_names[i] for i in dy),
+        parametric_state_names=tuple(model.state_names[i] for i in pa),
+    )

@@ -1,0 +1,233 @@
+"""One MPC step: (QP, backend, run-time state, estimate, bounds, eps_nl) -> plan.
+
+:func:`mpc_step` builds the parameter vector ``p`` of the QP
+(:class:`~ftmpc.control.mpc.blocks.ParameterLayout`) from the estimate ``x_init``, the
+reference ν, the mismatch bound ``ε_nl`` (the tightening ``E ε_nl`` of (7e)) and the
+surface bounds (:class:`~ftmpc.control.mpc.bounds.SurfaceBounds`: ``g_θ`` and command
+bounds, inputs of the step), hands the vectors to the backend, solves, and turns the
+solution into an :class:`~ftmpc.control.mpc.results.MPCStep`.
+
+**Fallback** (any status other than solved, also "solved inaccurate", and non-finite
+inputs): apply the previous good plan's next input (the plan shifted by the steps since it
+was computed) or, when that plan is used up or absent, hold the last command.
+:attr:`MPCStep.fallback_used` flags it; nothing is raised mid-run, except
+``KeyboardInterrupt`` from an interrupted solve (never a fallback).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftmpc.control.mpc.backends.base import Backend, StepParameters
+from ftmpc.control.mpc.bounds import SurfaceBounds
+from ftmpc.control.mpc.qp import TrackingQP
+from ftmpc.control.mpc.results import (
+    ArtificialReference,
+    FallbackSource,
+    MPCInputError,
+    MPCPlan,
+    MPCStatus,
+    MPCStep,
+    _SolvedPlan,
+    _SolvedReference,
+)
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class StepState:
+    """The run-time state between steps (explicit and inspectable).
+
+    Attributes:
+        good_plan: the last successful plan (``None`` before the first).
+        steps_since_good: steps since it was computed.
+        last_u0: the last applied command, absolute [deg].
+        last_solution: returns the scaled ``z`` of the last successful solve.
+        bounds_version: the :attr:`SurfaceBounds.version` the cached vectors below are for.
+        g_dev: ``[g_lo; g_hi]`` deviations from trim [deg].
+        l_base, u_base: ``l0``/``u0`` of the QP with the command bounds in.
+    """
+
+    last_u0: Array
+    good_plan: MPCPlan | None = None
+    steps_since_good: int = 0
+    last_solution: Any = None
+    bounds_version: int = -1
+    g_dev: Array = field(default_factory=lambda: np.zeros(0))
+    l_base: Array = field(default_factory=lambda: np.zeros(0))
+    u_base: Array = field(default_factory=lambda: np.zeros(0))
+
+
+def new_state(qp: TrackingQP) -> StepState:
+    """The state of a new run (no plan, last command = trim)."""
+    return StepState(last_u0=qp.problem.trim.delta_deg.copy())
+
+
+def steady_nz_bounds(qp: TrackingQP, eps_nl: float) -> tuple[float, float, bool]:
+    """(7e): the steady nz interval (deviations [g]) tightened by the margin and
+    ``k_ε ε_nl`` (capped); clamped to its midpoint when empty (third value ``True``)."""
+    cfg = qp.problem.config
+    lo, hi = qp.problem.nz_dev_bounds
+    m = cfg.steady_nz_margin_g
+    lo, hi = lo + m, hi - m
+    if cfg.tightening:
+        t = min(cfg.k_eps_g * max(eps_nl, 0.0), cfg.tightening_max_g)
+        lo, hi = lo + t, hi - t
+    clamped = lo > hi
+    if clamped:
+        lo = hi = 0.5 * (lo + hi)
+    return lo, hi, clamped
+
+
+def sync_bounds(qp: TrackingQP, state: StepState, bounds: SurfaceBounds) -> None:
+    """Refresh the bound-dependent vectors of ``state`` if ``bounds`` changed."""
+    if state.bounds_version == bounds.version:
+        return
+    pr = qp.problem
+    trim = pr.trim.delta_deg
+    g = bounds.reference_view() - trim[:, None]
+    state.g_dev = np.concatenate([g[:, 0], g[:, 1]])
+    l_base, u_base = qp.l0.copy(), qp.u0.copy()
+    cmd = bounds.command_view()
+    for i in np.flatnonzero(bounds.command_bounded()).tolist():
+        rows = qp.cmd_rows[i]
+        l_base[rows] = (cmd[i, 0] - trim[i]) / pr.su[i]
+        u_base[rows] = (cmd[i, 1] - trim[i]) / pr.su[i]
+    state.l_base, state.u_base = l_base, u_base
+    state.bounds_version = bounds.version
+
+
+def parameters(qp: TrackingQP, state: StepState, x: Array, nzs_lo: float, nzs_hi: float,
+               nu_dev: float) -> StepParameters:
+    """The step's :class:`StepParameters` (``p`` in the named layout)."""
+    pr, pl = qp.problem, qp.parameters
+    p = np.empty(pl.n)
+    d = x[pr.pa]
+    p[pl.x_init] = x[pr.dy]
+    p[pl.w] = d
+    p[pl.g] = state.g_dev
+    p[pl.nz_s_lo:] = (nzs_lo, nzs_hi, nu_dev)
+    pq = np.empty(pr.nd + 1)
+    pq[:pr.nd] = d
+    pq[pr.nd] = nu_dev
+    return StepParameters(p, pq, state.l_base, state.u_base, state.bounds_version)
+
+
+def mpc_step(qp: TrackingQP, backend: Backend, state: StepState, bounds: SurfaceBounds,
+             x_init: Any, nu_nz_abs_g: float, eps_nl: float = 0.0) -> MPCStep:
+    """Solve (7)-(8) for the estimate ``x_init`` (augmented state of eq. (6), deviations),
+    the reference ν [g, absolute] and ``eps_nl``, with ``bounds``; update ``state``.
+
+    Raises:
+        MPCInputError: ``x_init`` of the wrong shape. (Solver trouble: fallback.)
+        KeyboardInterrupt: the solve was interrupted.
+    """
+    t0 = time.perf_counter()
+    pr = qp.problem
+    x = np.asarray(x_init, dtype=float)
+    n = pr.model.layout.n
+    if x.shape != (n,):
+        raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
+    eps_ok = math.isfinite(eps_nl)
+    nzs_lo, nzs_hi, clamped = steady_nz_bounds(qp, float(eps_nl) if eps_ok else 0.0)
+    nz_trim = pr.trim.nz_g
+    bounds_abs = (nzs_lo + nz_trim, nzs_hi + nz_trim)
+    if not (eps_ok and math.isfinite(nu_nz_abs_g) and np.isfinite(x).all()):
+        return fallback(qp, state, MPCStatus.INVALID_INPUT, 0, t0, clamped, bounds_abs)
+    sync_bounds(qp, state, bounds)
+    # ν saturated to the steady nz interval widened by nz_scale/2 (package docstring).
+    band = 0.5 * pr.sig
+    nu_dev = min(max(float(nu_nz_abs_g) - nz_trim, nzs_lo - band), nzs_hi + band)
+    params = parameters(qp, state, x, nzs_lo, nzs_hi, nu_dev)
+    backend.update(params)
+    res = backend.solve()
+    if not res.status.ok or res.tail is None or res.full is None:
+        return fallback(qp, state, res.status, res.iterations, t0, clamped, bounds_abs)
+
+    vl = qp.variables
+    v = res.tail  # z[ou:]
+    d = params.pq[:pr.nd]
+    full = _Once(res.full)
+    maps = qp.solution_maps
+    th = v[vl.oth - vl.ou:vl.osn - vl.ou]
+    nz_s = float(pr.N_theta[0] @ th + pr.N_d[0] @ d) + nz_trim
+    plan = _SolvedPlan._deferred_from(lambda: maps.plan_arrays(full(), d))
+    ref = _SolvedReference._deferred_from(lambda: maps.reference_arrays(full(), d),
+                                          nz_s_g=nz_s)
+    cmd_b = bounds.command_view()
+    u_first = v[:pr.nu] * pr.su + pr.trim.delta_deg  # = plan.inputs_deg[0]
+    u0 = np.minimum(np.maximum(u_first, cmd_b[:, 0]), cmd_b[:, 1])
+    state.good_plan = plan
+    state.steps_since_good = 0
+    state.last_u0 = u0.copy()
+    state.last_solution = full
+    s_nz, s_rate, s_nzs = qp.slack_scale
+    slack = v[vl.osn - vl.ou:vl.oss + 1 - vl.ou].tolist()  # s_nz (N), s_rate, s_nz_steady
+    return MPCStep(
+        u0_deg=u0, status=res.status, iterations=res.iterations,
+        solve_time_s=time.perf_counter() - t0, plan=plan, reference=ref,
+        nz_slack_max_g=max(*slack[:-2], 0.0) * s_nz,
+        steady_nz_slack_g=max(slack[-1], 0.0) * s_nzs,
+        rate_slack_dps=max(slack[-2], 0.0) * s_rate,
+        fallback_used=False, fallback_source=FallbackSource.NONE,
+        tightening_clamped=clamped, steady_nz_bounds_g=bounds_abs,
+        nu_used_g=nu_dev + nz_trim, objective=res.objective,
+    )
+
+
+class _Once:
+    """A memoised zero-argument function."""
+
+    __slots__ = ("_f", "_v")
+
+    def __init__(self, f: Any) -> None:
+        self._f = f
+        self._v: Array | None = None
+
+    def __call__(self) -> Array:
+        if self._v is None:
+            self._v = self._f()
+        return self._v
+
+
+def fallback(qp: TrackingQP, state: StepState, status: MPCStatus, iters: int, t0: float,
+             clamped: bool, bounds_abs: tuple[float, float]) -> MPCStep:
+    """The documented fallback (module docstring); updates ``state``."""
+    pr = qp.problem
+    N, nx, nu = pr.N, pr.nx, pr.nu
+    state.steps_since_good += 1
+    j = state.steps_since_good
+    gp = state.good_plan
+    nan_ref = ArtificialReference(
+        theta=np.full(pr.n_theta, np.nan), x_s=np.full(nx, np.nan),
+        u_s_deg=np.full(nu, np.nan), nz_s_g=math.nan,
+        delta_eff_s_deg=np.full(nu, np.nan))
+    if gp is not None and j < N:
+        u0 = gp.inputs_deg[j].copy()
+        source = FallbackSource.PREVIOUS_PLAN
+        idx_x = np.minimum(np.arange(N + 1) + j, N)
+        idx_u = np.minimum(np.arange(N) + j, N - 1)
+        plan = MPCPlan(states=gp.states[idx_x], inputs_deg=gp.inputs_deg[idx_u],
+                       nz_g=gp.nz_g[idx_x],
+                       effective_position_deg=gp.effective_position_deg[idx_x])
+    else:
+        u0 = state.last_u0.copy()
+        source = FallbackSource.HOLD_LAST
+        plan = MPCPlan(states=np.full((N + 1, nx), np.nan),
+                       inputs_deg=np.tile(u0, (N, 1)), nz_g=np.full(N + 1, np.nan),
+                       effective_position_deg=np.full((N + 1, nu), np.nan))
+    state.last_u0 = u0.copy()
+    return MPCStep(
+        u0_deg=u0, status=status, iterations=iters,
+        solve_time_s=time.perf_counter() - t0, plan=plan, reference=nan_ref,
+        nz_slack_max_g=math.nan, steady_nz_slack_g=math.nan, rate_slack_dps=math.nan,
+        fallback_used=True, fallback_source=source, tightening_clamped=clamped,
+        steady_nz_bounds_g=bounds_abs, nu_used_g=math.nan, objective=math.nan,
+    )
