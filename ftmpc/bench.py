@@ -1,141 +1,106 @@
-"""``ftmpc bench``: speed of the MPC step and of the closed loop, and that it is not bought
-with wrong answers (SPEC Section 7; NOTES-qp.md).
+"""``ftmpc bench``: speed of every MPC backend and of the closed loop, and that it is not
+bought with wrong answers (SPEC Section 7; NOTES-qp.md).
 
-One run of the paper's 60-s fault-free scenario on the JSBSim plant, recording every
-step's QP vectors ``(q, l, u)`` (``P`` and ``A`` never change). Reported, all from this
-one run on this machine (absolute times are noisy on shared machines; the ratios hold):
+One run on this machine, all figures from it (absolute times are noisy on shared machines;
+the ratios between backends hold because they are measured interleaved):
 
-* MPC step time (estimator + FD + supervisor + QP update/solve + bookkeeping) p50/p99 [ms]
-  and the OSQP solve time and iterations;
-* closed-loop real-time factor (simulated time / wall time), and JSBSim alone;
-* the recorded QP sequence re-solved by an exact interior-point solver (Clarabel): the
-  largest first-move difference [deg], in physical units;
-* the same QP sequence through cvxpy with Parameters (what a user would otherwise write),
-  and the ratio of its solve time to ours.
+1. **Closed loop**, the paper's 60-s fault-free scenario on the JSBSim plant, once per
+   backend: real-time factor (simulated / wall time), the controller step (estimator + FD +
+   supervisor + MPC) p50/p99 and the controller time *excluding* the QP solve;
+   ``jsbsim_raw_real_time_factor`` (bare ``fdm.run``, 6,000 frames) beside the plant
+   wrapper's (``Plant.step`` with trim commands).
+2. **Interleaved replay**: the MPC inputs of every step of the closed loop run with
+   ``--solver`` (estimate, reference, ``eps_nl``, bounds) are fed, step by step, to one
+   fresh :class:`~ftmpc.control.mpc.TrackingMPC` per backend, in turn on the same step. Per
+   backend: MPC step p50/p99 [ms] (vector build + solve + bookkeeping), iterations,
+   fallbacks.
+3. **Exactness**: every step's sparse QP re-solved by Clarabel (interior point, tolerances
+   1e-10); the first move of each backend against it [deg].
+4. **cvxpy**: the same QPs through cvxpy with Parameters and OSQP at *the same* OSQP
+   settings, interleaved with our OSQP step on the first ``max_cvxpy_steps`` steps:
+   ``ratio_to_ours`` = cvxpy median / our OSQP step median.
+5. ``horizons``: the replay at other horizons N (each with its own closed loop run) for a
+   scaling table.
 
-Targets (SPEC Section 7): p99 < 1.5 ms, real-time factor > 50.
+A QP file written by ``ftmpc run --export-qp`` can be re-solved instead
+(:func:`bench_qp_file`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
-from aircraft.parameters import SURFACES
 from ftmpc.closed_loop import controller_config_for, make_plant, simulate
-from ftmpc.controller import ControllerOutput, FaultTolerantController
-from ftmpc.metrics import solver_stats
+from ftmpc.control.mpc import SOLVERS, MPCConfig, TrackingMPC
+from ftmpc.controller import ControllerConfig, FaultTolerantController
+from ftmpc.qp_export import RecordingMPC
 from ftmpc.scenarios import get_scenario
 from trim import linearize
 
-
-class _Recorder:
-    """Wraps the controller and keeps each step's QP vectors and first move."""
-
-    def __init__(self, inner: FaultTolerantController) -> None:
-        self.inner = inner
-        self.q: list[np.ndarray] = []
-        self.l: list[np.ndarray] = []
-        self.u: list[np.ndarray] = []
-        self.u0: list[np.ndarray] = []
-        self.ok: list[bool] = []
-
-    def step(self, measurement: Any, nu_g: float) -> ControllerOutput:
-        out = self.inner.step(measurement, nu_g)
-        # Only the vectors (P and A never change): the closed loop times this whole call as
-        # the MPC step, so the recording must cost next to nothing.
-        q, l_, u_ = self.inner.mpc.qp_vectors()
-        self.q.append(q)
-        self.l.append(l_)
-        self.u.append(u_)
-        self.u0.append(out.command_deg.copy())
-        step = self.inner.last_step
-        self.ok.append(bool(step is not None and not step.fallback_used))
-        return out
+TARGETS = {"daqp_step_p99_ms": 0.3, "daqp_speedup_vs_osqp": 4.0, "osqp_step_p99_ms": 1.0,
+           "first_move_error_deg_max_daqp": 1e-4, "first_move_error_deg_p99_osqp": 0.015,
+           "real_time_factor_best": 80.0, "real_time_factor_osqp": 45.0}
+"""SPEC Section 7 / issue 10 targets the report is read against."""
 
 
-def _first_move(z: np.ndarray, qp: Any, trim: np.ndarray) -> np.ndarray:
-    """Absolute first command [deg] from a scaled primal solution."""
-    sl = qp.layout["u"]
-    u = (qp.variable_scale * z)[sl][: len(SURFACES)]
-    return trim + u
+def _pct(a: Sequence[float], q: float) -> float:
+    return float(np.percentile(np.asarray(a), q)) if a else math.nan
 
 
-def run_benchmark(*, exact: bool = True, cvxpy: bool = True, max_cvxpy_steps: int = 300) -> dict[str, Any]:
-    """Run the benchmark and return its figures (see module docstring)."""
-    scenario = get_scenario("fault-free")
-    model = linearize(scenario.flight_point)
-    cfg = controller_config_for(scenario)
-    ctrl = _Recorder(FaultTolerantController(model, cfg))
-    result = simulate(scenario=scenario, plant=make_plant("jsbsim", scenario, model), controller=ctrl)
-    stats = solver_stats(result)
-
-    plant = make_plant("jsbsim", scenario, model)
-    trim_cmd = plant.command_deg.copy()
-    tic = time.perf_counter()
-    for _ in range(round(scenario.duration_s / 0.04) - 1):
-        plant.step(trim_cmd)
-    jsbsim_alone = time.perf_counter() - tic
-
-    out: dict[str, Any] = {
-        "scenario": "fault-free", "plant": "jsbsim", "steps": len(ctrl.q),
-        "mpc_step_ms": {"p50": stats["p50_ms"], "p99": stats["p99_ms"]},
-        "osqp_solve_ms": {"p50": stats["solve_p50_ms"], "p99": stats["solve_p99_ms"]},
-        "osqp_iterations": {"p50": stats["iterations_p50"], "max": stats["iterations_max"]},
-        "fallbacks": stats["fallbacks"],
-        "real_time_factor": result.meta["real_time_factor"],
-        "jsbsim_alone_real_time_factor": scenario.duration_s / jsbsim_alone,
-        "targets": {"mpc_step_p99_ms": 1.5, "real_time_factor": 50.0},
-    }
-    qp0 = ctrl.inner.mpc.export_qp()
-    if exact:
-        out["exact"] = _exact_check(ctrl, qp0, trim_cmd)
-    if cvxpy:
-        out["cvxpy"] = _cvxpy_check(ctrl, qp0, max_cvxpy_steps, stats["solve_p50_ms"])
-    return out
+def _closed_loop(model: Any, cfg: ControllerConfig, scenario: Any, record: bool
+                 ) -> tuple[Any, list[Any], FaultTolerantController]:
+    ctrl = FaultTolerantController(model, cfg)
+    rec = None
+    if record:
+        rec = RecordingMPC(ctrl.mpc)
+        ctrl.mpc = rec  # type: ignore[assignment]
+    result = simulate(scenario=scenario, plant=make_plant("jsbsim", scenario, model),
+                      controller=ctrl)
+    return result, (rec.inputs if rec is not None else []), ctrl
 
 
-def _exact_check(ctrl: _Recorder, qp0: Any, trim: np.ndarray) -> dict[str, Any]:
-    try:
-        import clarabel
-    except ImportError:
-        return {"skipped": "clarabel not installed (pip install ftmpc[check])"}
-    P = sp.triu(qp0.P).tocsc()
-    P = (P + sp.triu(P, 1).T).tocsc()
-    A = qp0.A.tocsc()
-    n = A.shape[1]
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    errs, times, unsolved = [], [], 0
-    for q, l_, u_, u0, ok in zip(ctrl.q, ctrl.l, ctrl.u, ctrl.u0, ctrl.ok, strict=True):
-        if not ok:
-            continue
-        Ac, b, cones = _to_conic(A, l_, u_)
-        tic = time.perf_counter()
-        sol = clarabel.DefaultSolver(P, q, Ac, b, cones, settings).solve()
-        times.append(time.perf_counter() - tic)
-        if str(sol.status) != "Solved":
-            unsolved += 1
-            continue
-        z = np.asarray(sol.x)[:n]
-        errs.append(np.max(np.abs(_first_move(z, qp0, trim) - u0)))
-    e = np.array(errs)
-    return {
-        "solver": "clarabel", "compared_steps": len(errs), "not_solved": unsolved,
-        "first_move_error_deg": {"max": float(e.max()), "p99": float(np.percentile(e, 99)),
-                                 "median": float(np.median(e))},
-        "solve_ms_p50": 1e3 * float(np.median(times)),
-    }
+def _set_bounds(mpc: TrackingMPC, ref: np.ndarray, cmd: np.ndarray) -> None:
+    b = mpc.bounds
+    if not np.array_equal(b.reference_view(), ref):
+        b.set_all_reference(ref)
+    if not np.array_equal(b.command_view(), cmd):
+        b.reset_command()
+        travel = b.travel
+        from aircraft.parameters import SURFACES
+
+        for i, s in enumerate(SURFACES):
+            if not np.array_equal(cmd[i], travel[i]):
+                b.set_command(s, cmd[i, 0], cmd[i, 1])
+
+
+def _clarabel_first_move(mpc: TrackingMPC, qp_vecs: tuple[np.ndarray, ...], solver_data: Any
+                         ) -> np.ndarray | None:
+    import clarabel
+
+    P, A, settings = solver_data
+    q, l_, u_ = qp_vecs
+    Ac, b, cones = _to_conic(A, l_, u_)
+    sol = clarabel.DefaultSolver(P, q, Ac, b, cones, settings).solve()
+    if str(sol.status) != "Solved":
+        return None
+    z = np.asarray(sol.x)
+    lay = mpc.layout["u"]
+    return (mpc.qp.variable_scale * z)[lay][:4] + mpc.trim.delta_deg
 
 
 def _to_conic(A: sp.csc_matrix, l_: np.ndarray, u_: np.ndarray) -> tuple[Any, np.ndarray, list[Any]]:
     """``l <= A z <= u`` as Clarabel's ``A z + s = b, s in K`` (equalities, then two-sided)."""
     import clarabel
 
+    A = A.tocsr()
     eq = np.isfinite(l_) & np.isfinite(u_) & (np.abs(u_ - l_) < 1e-12)
     up = np.isfinite(u_) & ~eq
     lo = np.isfinite(l_) & ~eq
@@ -145,60 +110,270 @@ def _to_conic(A: sp.csc_matrix, l_: np.ndarray, u_: np.ndarray) -> tuple[Any, np
     return sp.vstack(blocks).tocsc(), b, cones
 
 
-def _cvxpy_check(ctrl: _Recorder, qp0: Any, max_steps: int, ours_ms: float) -> dict[str, Any]:
+def _clarabel_setup(P_upper: sp.csc_matrix, A: sp.csc_matrix) -> Any:
     try:
-        import cvxpy as cp
+        import clarabel
     except ImportError:
-        return {"skipped": "cvxpy not installed (pip install ftmpc[check])"}
-    P = sp.triu(qp0.P).tocsc()
-    P = (P + sp.triu(P, 1).T).tocsc()
-    n = P.shape[0]
-    z = cp.Variable(n)
-    q = cp.Parameter(n)
-    lb = cp.Parameter(qp0.A.shape[0])
-    ub = cp.Parameter(qp0.A.shape[0])
-    big = 1e9
-    prob = cp.Problem(cp.Minimize(0.5 * cp.quad_form(z, cp.psd_wrap(P)) + q @ z),
-                      [qp0.A @ z >= lb, qp0.A @ z <= ub])
-    times = []
-    steps = min(max_steps, len(ctrl.q))
-    for k in range(steps):
-        q.value = ctrl.q[k]
-        lb.value = np.maximum(ctrl.l[k], -big)
-        ub.value = np.minimum(ctrl.u[k], big)
+        return None
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+    return sp.triu(P_upper).tocsc(), A.tocsc(), settings
+
+
+class _CvxpyOSQP:
+    """The same QP in cvxpy with Parameters, solved by OSQP at our OSQP settings."""
+
+    def __init__(self, mpc: TrackingMPC) -> None:
+        import cvxpy as cp
+
+        qp = mpc.qp
+        P = (qp.P + sp.triu(qp.P, 1).T).tocsc()
+        n, m = P.shape[0], qp.A.shape[0]
+        self.z = cp.Variable(n)
+        self.q = cp.Parameter(n)
+        self.lb = cp.Parameter(m)
+        self.ub = cp.Parameter(m)
+        self.prob = cp.Problem(cp.Minimize(0.5 * cp.quad_form(self.z, cp.psd_wrap(P))
+                                           + self.q @ self.z),
+                               [qp.A @ self.z >= self.lb, qp.A @ self.z <= self.ub])
+        s = mpc.config.osqp
+        self.kw = {"eps_abs": s.eps_abs, "eps_rel": s.eps_rel, "max_iter": s.max_iter,
+                   "polishing": s.polishing, "adaptive_rho": s.adaptive_rho,
+                   "check_termination": s.check_termination, "rho": s.rho,
+                   "alpha": s.alpha, "scaling": s.scaling}
+        self.cp = cp
+
+    def solve(self, q: np.ndarray, l_: np.ndarray, u_: np.ndarray) -> float:
+        big = 1e9
+        self.q.value = q
+        self.lb.value = np.maximum(l_, -big)
+        self.ub.value = np.minimum(u_, big)
         tic = time.perf_counter()
-        prob.solve(solver=cp.OSQP, warm_start=True, eps_abs=1e-4, eps_rel=1e-3, polishing=False)
-        times.append(time.perf_counter() - tic)
-    med = 1e3 * float(np.median(times[1:] if len(times) > 1 else times))
-    return {"solver": "cvxpy+OSQP (Parameters)", "steps": steps, "solve_ms_p50": med,
-            "ratio_to_ours": med / ours_ms if ours_ms > 0 else math.inf}
+        self.prob.solve(solver=self.cp.OSQP, warm_start=True, **self.kw)
+        return time.perf_counter() - tic
+
+
+def replay(model: Any, cfg: MPCConfig, inputs: list[Any], *, exact: bool = True,
+           cvxpy_steps: int = 0, vectors: Any = None) -> dict[str, Any]:
+    """Feed the recorded MPC inputs to one fresh MPC per backend, interleaved per step.
+
+    ``vectors``: the recorded ``(q, l, u)`` per step (a QP file): Clarabel solves those, and
+    their largest difference from the rebuilt MPC's vectors is reported."""
+    op = model.operating_point
+    from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS
+    from ftmpc.prediction import build_prediction_model
+
+    pm = build_prediction_model(model.continuous, dict(MODEL_ACTUATORS), CONTROL_PERIOD_S)
+    mpcs = {s: TrackingMPC(pm, op, dataclasses.replace(cfg, solver=s)) for s in SOLVERS}
+    any_mpc = mpcs["osqp"]
+    times: dict[str, list[float]] = {s: [] for s in SOLVERS}
+    iters: dict[str, list[int]] = {s: [] for s in SOLVERS}
+    fallbacks = dict.fromkeys(SOLVERS, 0)
+    errors: dict[str, list[float]] = {s: [] for s in SOLVERS}
+    csetup = _clarabel_setup(any_mpc.qp.P, any_mpc.qp.A) if exact else None
+    cvx = None
+    if cvxpy_steps:
+        try:
+            cvx = _CvxpyOSQP(any_mpc)
+        except ImportError:
+            cvx = None
+    cvx_times: list[float] = []
+    ours_on_cvx_steps: list[float] = []
+    not_solved = 0
+    mismatch = 0.0
+    perf = time.perf_counter
+    for k, (x, nu, eps, ref, cmd) in enumerate(inputs):
+        firsts: dict[str, np.ndarray | None] = {}
+        for s, mpc in mpcs.items():
+            _set_bounds(mpc, ref, cmd)
+            tic = perf()
+            st = mpc.solve(x, nu, eps)
+            dt = perf() - tic
+            times[s].append(dt)
+            iters[s].append(st.iterations)
+            if st.fallback_used:
+                fallbacks[s] += 1
+                firsts[s] = None
+            else:
+                firsts[s] = st.plan.inputs_deg[0]
+            if s == "osqp" and cvx is not None and k < cvxpy_steps:
+                ours_on_cvx_steps.append(dt)
+        vecs = any_mpc.qp_vectors()
+        if vectors is not None:
+            rec_v = vectors[k]
+            for a, b in zip(vecs, rec_v, strict=True):
+                fin = np.isfinite(a) & np.isfinite(b)
+                if not np.array_equal(np.isfinite(a), np.isfinite(b)):
+                    mismatch = math.inf
+                elif fin.any():
+                    mismatch = max(mismatch, float(np.max(np.abs(a[fin] - b[fin]))))
+            vecs = rec_v
+        if csetup is not None:
+            u_ref = _clarabel_first_move(any_mpc, vecs, csetup)
+            if u_ref is None:
+                not_solved += 1
+            else:
+                for s in SOLVERS:
+                    f = firsts[s]
+                    if f is not None:
+                        errors[s].append(float(np.max(np.abs(f - u_ref))))
+        if cvx is not None and k < cvxpy_steps:
+            cvx_times.append(cvx.solve(*any_mpc.qp_vectors()))
+    out: dict[str, Any] = {"steps": len(inputs), "horizon": cfg.horizon,
+                           "max_vector_mismatch": mismatch if vectors is not None else None,
+                           "n_variables": any_mpc.n_variables,
+                           "n_constraints": any_mpc.n_constraints, "backends": {}}
+    for s in SOLVERS:
+        t = [1e3 * v for v in times[s]]
+        e = errors[s]
+        out["backends"][s] = {
+            "p50_ms": _pct(t, 50), "p99_ms": _pct(t, 99), "max_ms": max(t) if t else math.nan,
+            "iterations_p50": _pct(iters[s], 50),
+            "iterations_max": int(max(iters[s])) if iters[s] else 0,
+            "fallbacks": fallbacks[s],
+            "first_move_error_deg_max": max(e) if e else math.nan,
+            "first_move_error_deg_p99": _pct(e, 99), "compared_steps": len(e),
+        }
+    b = out["backends"]
+    out["daqp_speedup_p50"] = b["osqp"]["p50_ms"] / b["daqp"]["p50_ms"]
+    out["daqp_speedup_p99"] = b["osqp"]["p99_ms"] / b["daqp"]["p99_ms"]
+    out["exact"] = ({"solver": "clarabel (tol 1e-10)", "not_solved": not_solved}
+                    if csetup is not None else {"skipped": "clarabel not installed"})
+    if cvx is not None and cvx_times:
+        med = 1e3 * float(np.median(cvx_times[1:] or cvx_times))
+        ours = 1e3 * float(np.median(ours_on_cvx_steps[1:] or ours_on_cvx_steps))
+        out["cvxpy"] = {"solver": "cvxpy+OSQP (Parameters, our OSQP settings)",
+                        "steps": len(cvx_times), "solve_ms_p50": med, "ours_ms_p50": ours,
+                        "ratio_to_ours": med / ours if ours > 0 else math.inf}
+    elif cvxpy_steps:
+        out["cvxpy"] = {"skipped": "cvxpy not installed (pip install ftmpc[check])"}
+    return out
+
+
+def _jsbsim_alone(scenario: Any, model: Any) -> dict[str, float]:
+    plant = make_plant("jsbsim", scenario, model)
+    trim_cmd = plant.command_deg.copy()
+    n_steps = round(scenario.duration_s / 0.04)
+    tic = time.perf_counter()
+    for _ in range(n_steps - 1):
+        plant.step(trim_cmd)
+    wrapper = time.perf_counter() - tic
+    fdm = make_plant("jsbsim", scenario, model).aircraft.fdm  # type: ignore[attr-defined]
+    tic = time.perf_counter()
+    for _ in range(4 * (n_steps - 1)):
+        fdm.run()
+    raw = time.perf_counter() - tic
+    sim = (n_steps - 1) * 0.04
+    return {"jsbsim_raw_real_time_factor": sim / raw,
+            "jsbsim_wrapper_real_time_factor": sim / wrapper,
+            "wrapper_over_raw": wrapper / raw}
+
+
+def run_benchmark(*, exact: bool = True, cvxpy: bool = True, max_cvxpy_steps: int = 300,
+                  solver: str = "osqp", horizons: tuple[int, ...] = ()) -> dict[str, Any]:
+    """Run the benchmark and return its figures (module docstring)."""
+    scenario = get_scenario("fault-free")
+    model = linearize(scenario.flight_point)
+    base = controller_config_for(scenario)
+    out: dict[str, Any] = {"scenario": "fault-free", "plant": "jsbsim",
+                           "recorded_with": solver, "targets": TARGETS}
+    closed: dict[str, Any] = {}
+    inputs: list[Any] = []
+    for s in SOLVERS:
+        cfg = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=s))
+        result, rec, _ = _closed_loop(model, cfg, scenario, record=(s == solver))
+        if s == solver:
+            inputs = rec
+        step = result.series["step_ms"].to_numpy()
+        solve = result.series["solve_ms"].to_numpy()
+        closed[s] = {
+            "real_time_factor": result.meta["real_time_factor"],
+            "controller_step_ms": {"p50": float(np.median(step)),
+                                   "p99": float(np.percentile(step, 99))},
+            "controller_minus_mpc_us_p50": 1e3 * float(np.median(step - solve)),
+            "fallbacks": int(result.series["fallback"].sum()),
+        }
+    if solver in closed:  # the recorded run paid for the recording: run it once more
+        cfg = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=solver))
+        result, _, _ = _closed_loop(model, cfg, scenario, record=False)
+        closed[solver]["real_time_factor"] = result.meta["real_time_factor"]
+    rep = replay(model, base.mpc, inputs, exact=exact, cvxpy_steps=max_cvxpy_steps if cvxpy else 0)
+    out["steps"] = rep["steps"]
+    out["backends"] = rep["backends"]
+    for s in SOLVERS:
+        out["backends"][s]["real_time_factor"] = closed[s]["real_time_factor"]
+        out["backends"][s]["closed_loop"] = closed[s]
+    out["daqp_speedup_p50"] = rep["daqp_speedup_p50"]
+    out["daqp_speedup_p99"] = rep["daqp_speedup_p99"]
+    out["exact"] = rep["exact"]
+    if "cvxpy" in rep:
+        out["cvxpy"] = rep["cvxpy"]
+    out.update(_jsbsim_alone(scenario, model))
+    if horizons:
+        table = []
+        for N in horizons:
+            mcfg = dataclasses.replace(base.mpc, horizon=N, solver=solver)
+            cfg = dataclasses.replace(base, mpc=mcfg)
+            _, rec_n, _ = _closed_loop(model, cfg, scenario, record=True)
+            r = replay(model, mcfg, rec_n, exact=exact, cvxpy_steps=0)
+            table.append({"horizon": N, "n_variables": r["n_variables"],
+                          "n_constraints": r["n_constraints"],
+                          **{f"{s}_{k}": r["backends"][s][k] for s in SOLVERS
+                             for k in ("p50_ms", "p99_ms", "first_move_error_deg_max",
+                                       "fallbacks")}})
+        out["horizons"] = table
+    return out
+
+
+def bench_qp_file(path: str | Path, *, exact: bool = True) -> dict[str, Any]:
+    """Re-solve an exported QP sequence (``ftmpc run --export-qp``) with every backend and
+    Clarabel, interleaved per step (:mod:`ftmpc.qp_export`)."""
+    from ftmpc.qp_export import load_qp_sequence
+
+    seq = load_qp_sequence(path)
+    cfg = MPCConfig(**seq.config)
+    inputs = list(seq.inputs())
+    vectors = list(zip(seq.q, seq.l, seq.u, strict=True))
+    rep = replay(seq.linear_model(), cfg, inputs, exact=exact, cvxpy_steps=0,
+                 vectors=vectors)
+    rep["file"] = str(path)
+    rep["scenario"] = seq.meta.get("scenario")
+    return rep
 
 
 def format_report(b: dict[str, Any]) -> str:
     """Human-readable benchmark report."""
-    lines = [
-        f"ftmpc bench: {b['scenario']} scenario, {b['plant']} plant, {b['steps']} MPC steps",
-        f"  MPC step        p50 {b['mpc_step_ms']['p50']:.3f} ms   p99 {b['mpc_step_ms']['p99']:.3f} ms"
-        f"   (target p99 < {b['targets']['mpc_step_p99_ms']} ms)",
-        f"  OSQP solve      p50 {b['osqp_solve_ms']['p50']:.3f} ms   p99 {b['osqp_solve_ms']['p99']:.3f} ms",
-        f"  OSQP iterations p50 {b['osqp_iterations']['p50']:.0f}   max {b['osqp_iterations']['max']}"
-        f"   fallbacks {b['fallbacks']}",
-        f"  closed loop     {b['real_time_factor']:.1f}x real time "
-        f"(target > {b['targets']['real_time_factor']:.0f}x);"
-        f" JSBSim alone {b['jsbsim_alone_real_time_factor']:.0f}x",
-    ]
-    ex = b.get("exact")
-    if ex and "skipped" not in ex:
-        fe = ex["first_move_error_deg"]
-        lines.append(f"  exact re-solve  {ex['solver']}: first-move error max {fe['max']:.2e} deg, "
-                     f"p99 {fe['p99']:.2e}, median {fe['median']:.2e} over {ex['compared_steps']} steps"
-                     f" ({ex['not_solved']} not solved); {ex['solve_ms_p50']:.2f} ms per solve")
-    elif ex:
-        lines.append(f"  exact re-solve  skipped: {ex['skipped']}")
+    lines = [f"ftmpc bench: {b.get('scenario', 'QP file')} scenario, {b.get('steps')} MPC steps "
+             f"(replayed on every backend, interleaved)"]
+    for s, r in b["backends"].items():
+        lines.append(
+            f"  {s:5s} MPC step p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  iterations "
+            f"p50 {r['iterations_p50']:.0f} max {r['iterations_max']}  fallbacks "
+            f"{r['fallbacks']}  first move vs Clarabel max {r['first_move_error_deg_max']:.2e} "
+            f"p99 {r['first_move_error_deg_p99']:.2e} deg")
+        if "closed_loop" in r:
+            c = r["closed_loop"]
+            lines.append(
+                f"        closed loop {r['real_time_factor']:.1f}x real time; controller step "
+                f"p50 {c['controller_step_ms']['p50']:.3f} ms p99 "
+                f"{c['controller_step_ms']['p99']:.3f} ms; controller minus MPC "
+                f"{c['controller_minus_mpc_us_p50']:.0f} us (p50)")
+    if "daqp_speedup_p50" in b:
+        lines.append(f"  DAQP faster than OSQP: {b['daqp_speedup_p50']:.1f}x (p50), "
+                     f"{b['daqp_speedup_p99']:.1f}x (p99)")
+    if "jsbsim_raw_real_time_factor" in b:
+        lines.append(f"  JSBSim raw fdm.run {b['jsbsim_raw_real_time_factor']:.0f}x real time, "
+                     f"plant wrapper {b['jsbsim_wrapper_real_time_factor']:.0f}x "
+                     f"({b['wrapper_over_raw']:.2f}x raw)")
     cv = b.get("cvxpy")
     if cv and "skipped" not in cv:
         lines.append(f"  cvxpy           {cv['solver']}: {cv['solve_ms_p50']:.2f} ms per solve, "
-                     f"{cv['ratio_to_ours']:.1f}x our OSQP solve ({cv['steps']} steps)")
+                     f"{cv['ratio_to_ours']:.1f}x our OSQP step ({cv['steps']} steps)")
     elif cv:
         lines.append(f"  cvxpy           skipped: {cv['skipped']}")
+    for row in b.get("horizons", []):
+        lines.append(f"  N = {row['horizon']:3d} ({row['n_variables']} variables): "
+                     + "  ".join(f"{s} p50 {row[f'{s}_p50_ms']:.3f} p99 {row[f'{s}_p99_ms']:.3f} ms"
+                                 for s in SOLVERS))
     return "\n".join(lines)

@@ -80,8 +80,12 @@ def calibrate(
     *,
     margin: float = DEFAULT_MARGIN,
     plant: str = "jsbsim",
+    config: Any = None,
 ) -> Calibration:
-    """Run fault-free ``scenarios`` and set thresholds from their peak J (see module doc)."""
+    """Run fault-free ``scenarios`` and set thresholds from their peak J (see module doc).
+
+    ``config``: the :class:`~ftmpc.controller.ControllerConfig` to run with (e.g. another
+    MPC solver); default the standard one."""
     from ftmpc.closed_loop import run_scenario
 
     scenarios = list(scenarios) if scenarios is not None else calibration_manoeuvres()
@@ -90,7 +94,7 @@ def calibrate(
             raise ConfigError(f"calibration scenario {s.name!r} has faults; use fault-free runs")
     traces, peaks = [], {}
     for s in scenarios:
-        r = run_scenario(s, plant=plant, baseline="no-reconfiguration")
+        r = run_scenario(s, plant=plant, baseline="no-reconfiguration", config=config)
         J = r.series[[f"J_{x}" for x in SURFACES]].to_numpy()
         traces.append(J)
         peaks[s.name] = [float(v) for v in J.max(axis=0)]

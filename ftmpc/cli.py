@@ -43,6 +43,27 @@ def _json_default(o: object) -> object:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+SOLVER_CHOICES = ("osqp", "daqp")
+"""= :data:`ftmpc.control.mpc.SOLVERS` (not imported here: ``--help`` stays light)."""
+
+
+def add_solver_option(p: argparse.ArgumentParser) -> None:
+    """``--solver osqp|daqp``: the MPC backend (:attr:`MPCConfig.solver`)."""
+    p.add_argument("--solver", choices=SOLVER_CHOICES, default="osqp",
+                   help="MPC QP backend: osqp (sparse) or daqp (condensed, exact); default osqp")
+
+
+def solver_config(args: argparse.Namespace) -> Any:
+    """The :class:`ControllerConfig` for ``--solver`` (``None``: the default one)."""
+    solver = getattr(args, "solver", "osqp")
+    if solver == "osqp":
+        return None
+    from ftmpc.control.mpc import MPCConfig
+    from ftmpc.controller import ControllerConfig
+
+    return ControllerConfig(mpc=MPCConfig(solver=solver))
+
+
 # --- trim --------------------------------------------------------------------------------
 def cmd_trim(args: argparse.Namespace) -> int:
     """Trim and linearize; print the trim point and the longitudinal poles."""
@@ -97,10 +118,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = get_scenario(args.scenario)
     model = _linear_model(scenario)
-    result = run_scenario(scenario, plant=args.plant, baseline=args.baseline, model=model)
+    cfg = solver_config(args)
+    if args.export_qp:
+        from ftmpc.qp_export import run_and_export
+
+        result = run_and_export(scenario, args.export_qp, plant=args.plant,
+                                baseline=args.baseline, config=cfg, model=model)
+    else:
+        result = run_scenario(scenario, plant=args.plant, baseline=args.baseline, model=model,
+                              config=cfg)
     fault_free = None
     if scenario.faults.faults and args.out and not args.no_reference_run:
-        fault_free = run_scenario(get_scenario("fault-free"), plant=args.plant, model=model)
+        fault_free = run_scenario(get_scenario("fault-free"), plant=args.plant, model=model,
+                                  config=cfg)
     out = summary(result)
     if args.out:
         d = Path(args.out)
@@ -110,6 +140,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         figures = save_figures(result, d, fault_free)
         (d / "summary.json").write_text(json.dumps(out, indent=1, default=_json_default) + "\n")
         out["files"] = [str(p) for p in (d / "series.parquet", d / "events.json", *figures)]
+    if args.export_qp:
+        out.setdefault("files", []).append(str(args.export_qp))
     if args.json:
         _emit(out)
         return 0
@@ -157,6 +189,9 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", help="write series, events and figures here")
     p.add_argument("--no-reference-run", action="store_true",
                    help="skip the fault-free run drawn for comparison in the figures")
+    add_solver_option(p)
+    p.add_argument("--export-qp", metavar="FILE",
+                   help="write the run's QP sequence (.npz, format in ftmpc.qp_export)")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.set_defaults(func=cmd_run)
 
@@ -167,7 +202,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from ftmpc.calibration import calibrate, calibration_manoeuvres, shipped_calibration_path
 
     levels = ("none",) if args.plant == "linear" else tuple(args.turbulence)
-    cal = calibrate(calibration_manoeuvres(levels), margin=args.margin, plant=args.plant)
+    cal = calibrate(calibration_manoeuvres(levels), margin=args.margin, plant=args.plant,
+                    config=solver_config(args))
     path = shipped_calibration_path() if args.install else args.out
     if path:
         cal.save(path)
@@ -197,6 +233,7 @@ def _add_calibrate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="FILE", help="write the calibration (JSON) here")
     p.add_argument("--install", action="store_true",
                    help="overwrite the shipped defaults (ftmpc/data/thresholds.json)")
+    add_solver_option(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_calibrate)
 
@@ -204,9 +241,13 @@ def _add_calibrate(sub: argparse._SubParsersAction) -> None:
 # --- bench ------------------------------------------------------------------------------
 def cmd_bench(args: argparse.Namespace) -> int:
     """MPC and closed-loop speed, with the exact-solver and cvxpy cross-checks."""
-    from ftmpc.bench import format_report, run_benchmark
+    from ftmpc.bench import bench_qp_file, format_report, run_benchmark
 
-    b = run_benchmark(exact=not args.no_exact, cvxpy=not args.no_cvxpy)
+    if args.qp:
+        b = bench_qp_file(args.qp, exact=not args.no_exact)
+    else:
+        b = run_benchmark(exact=not args.no_exact, cvxpy=not args.no_cvxpy, solver=args.solver,
+                          horizons=tuple(args.horizon or ()))
     if args.json:
         _emit(b)
     else:
@@ -218,6 +259,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="benchmark the MPC step and the closed loop", allow_abbrev=False)
     p.add_argument("--no-exact", action="store_true", help="skip the Clarabel re-solve")
     p.add_argument("--no-cvxpy", action="store_true", help="skip the cvxpy comparison")
+    add_solver_option(p)
+    p.add_argument("--horizon", type=int, nargs="+", metavar="N",
+                   help="also replay at these horizons (scaling table), e.g. 10 20 40")
+    p.add_argument("--qp", metavar="FILE",
+                   help="re-solve a QP sequence written by 'ftmpc run --export-qp'")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -205,7 +205,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     if args.duration_s is not None:
         scenario = scenario.with_(duration_s=args.duration_s)
-    comparison, nonlinear, linear = compare_scenario(scenario)
+    config = None
+    if args.solver != "osqp":
+        from ftmpc.control.mpc import MPCConfig
+        from ftmpc.controller import ControllerConfig
+
+        config = ControllerConfig(mpc=MPCConfig(solver=args.solver))
+    comparison, nonlinear, linear = compare_scenario(scenario, config=config)
     out = comparison.as_dict()
     if args.out:
         d = Path(args.out)
@@ -236,6 +242,8 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
                    help=f"built-in scenario: {', '.join(SCENARIOS)}")
     p.add_argument("--duration-s", type=float, metavar="T", help="shorten the run to T seconds")
     p.add_argument("--out", metavar="DIR", help="save both runs, comparison.json and compare.png")
+    p.add_argument("--solver", choices=("osqp", "daqp"), default="osqp",
+                   help="MPC QP backend: osqp (sparse) or daqp (condensed, exact); default osqp")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.set_defaults(func=cmd_compare)
 
