@@ -1,0 +1,245 @@
+"""Both MPC backends (ftmpc.control.mpc.backends): the same QP, exact where claimed, the same
+fallback semantics, Ctrl-C never a fallback, the QP export, events identical across backends.
+
+DAQP solves the condensed QP exactly (active set), so its checks against the KKT/LQR oracle
+and Clarabel use 1e-4 deg; OSQP's are in tests/test_mpc.py.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from aircraft.parameters import MODEL_ACTUATORS, SURFACES
+from ftmpc.control.mpc import (
+    DAQPSettings,
+    FallbackSource,
+    MPCConfig,
+    MPCStatus,
+    TrackingMPC,
+)
+from ftmpc.control.mpc.backends.daqp import DAQP_STATUS_MAP
+from ftmpc.prediction import build_prediction_model
+from tests.linear_fixtures import FIXTURE_TRIM, fixture_aircraft, fixture_model, wide_actuators
+from tests.test_mpc import TIGHT, random_x_init, solve_clarabel
+
+TRIM_U = FIXTURE_TRIM.delta_deg
+NZ0 = FIXTURE_TRIM.nz_g
+EXACT_DEG = 1e-4
+
+
+@pytest.fixture(scope="module")
+def model():  # type: ignore[no-untyped-def]
+    return fixture_model()
+
+
+def test_daqp_unconstrained_first_move_is_the_lqr_law() -> None:
+    model = build_prediction_model(fixture_aircraft(), wide_actuators())
+    wide = dict(nz_min_g=-50.0, nz_max_g=50.0, rate_constraints=False, rho1_exact=0.0,
+                tightening=False)
+    daqp = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver="daqp", **wide))
+    tight = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(osqp=TIGHT, **wide))
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = random_x_init(model, rng)
+        nu = NZ0 + rng.uniform(-0.3, 0.3)
+        st, ref = daqp.solve(x, nu), tight.solve(x, nu)
+        assert st.status is MPCStatus.SOLVED
+        np.testing.assert_allclose(st.u0_deg, ref.u0_deg, atol=EXACT_DEG)
+        u_lqr = (st.reference.u_s_deg - TRIM_U) - daqp.K @ (
+            x[model.layout.dynamic] - st.reference.x_s)
+        np.testing.assert_allclose(st.u0_deg - TRIM_U, u_lqr, atol=EXACT_DEG)
+
+
+def test_daqp_is_exact_against_clarabel_and_meets_the_constraints(model) -> None:  # type: ignore[no-untyped-def]
+    pytest.importorskip("clarabel")
+    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver="daqp"))
+    lo = np.array([MODEL_ACTUATORS[s].min_deg for s in SURFACES])
+    hi = np.array([MODEL_ACTUATORS[s].max_deg for s in SURFACES])
+    rng = np.random.default_rng(4)
+    for trial in range(16):
+        x = random_x_init(model, rng, d_scale=0.3)
+        nu = rng.uniform(0.7, 1.3) if trial % 3 else NZ0 + 0.5  # last: beyond the limit
+        if trial % 4 == 3:  # a pinned surface: an equality row for DAQP
+            mpc.set_reference_bounds("li", -3.0, -3.0)
+        st = mpc.solve(x, nu, eps_nl=0.1)
+        assert st.status is MPCStatus.SOLVED and not st.fallback_used
+        qp = mpc.export_qp()
+        z_ref = solve_clarabel(qp)
+        z = mpc.last_solution()
+        assert z is not None
+        u_ref = (z_ref * qp.variable_scale)[qp.layout["u"]][:4] + TRIM_U
+        np.testing.assert_allclose(st.plan.inputs_deg[0], u_ref, atol=EXACT_DEG)
+        # the reconstructed states satisfy the dynamics and every row of the sparse QP
+        Az = qp.A @ z
+        assert np.all(Az >= qp.l - 1e-6) and np.all(Az <= qp.u + 1e-6)
+        P = (qp.P + sp.triu(qp.P, 1).T).tocsc()
+        f = float(0.5 * z @ (P @ z) + qp.q @ z)
+        assert st.objective == pytest.approx(f, rel=1e-8, abs=1e-8)
+        eff = st.plan.effective_position_deg[1:]
+        assert np.all(eff >= lo - 1e-6) and np.all(eff <= hi + 1e-6)
+        if trial % 4 == 3:
+            assert st.reference.delta_eff_s_deg[0] == pytest.approx(-3.0, abs=1e-6)
+            mpc.reset_reference_bounds()
+
+
+def test_daqp_command_bounds_and_setup_once(model) -> None:  # type: ignore[no-untyped-def]
+    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver="daqp"))
+    solver = mpc.solver
+    mpc.set_reference_bounds("li", -2.5, -2.5)
+    mpc.set_command_bounds("li", -2.5, -2.5)
+    st = mpc.solve(random_x_init(model, np.random.default_rng(6), d_scale=0.0), NZ0 + 0.1)
+    assert st.status is MPCStatus.SOLVED
+    np.testing.assert_allclose(st.plan.inputs_deg[:, 0], -2.5, atol=1e-9)
+    mpc.reset_command_bounds()
+    mpc.reset_reference_bounds()
+    st = mpc.solve(random_x_init(model, np.random.default_rng(7), d_scale=0.0), NZ0 + 0.1)
+    assert st.status is MPCStatus.SOLVED
+    assert mpc.solver is solver and mpc.setup_count == 1
+
+
+def test_daqp_failed_solve_gives_the_same_fallback_as_osqp(model) -> None:  # type: ignore[no-untyped-def]
+    """An iteration limit of 1 (no cold retry) fails every solve that needs more: the
+    fallback applies the previous plan, then holds; non-finite input is flagged."""
+    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(horizon=5, solver="daqp"))
+    x = np.zeros(model.n)
+    good = mpc.solve(x, NZ0 + 0.1)
+    assert good.status is MPCStatus.SOLVED
+    sabotaged = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(
+        horizon=5, solver="daqp", daqp=DAQPSettings(iter_limit=1, cold_retry=False)))
+    st = sabotaged.solve(random_x_init(model, np.random.default_rng(5)), NZ0 + 0.4)
+    assert st.fallback_used and st.status is MPCStatus.MAX_ITER_REACHED
+    assert st.fallback_source is FallbackSource.HOLD_LAST
+    np.testing.assert_array_equal(st.u0_deg, TRIM_U)
+    bad = x.copy()
+    bad[0] = np.nan
+    st = mpc.solve(bad, NZ0)
+    assert st.status is MPCStatus.INVALID_INPUT and st.fallback_source is \
+        FallbackSource.PREVIOUS_PLAN
+    np.testing.assert_array_equal(st.u0_deg, good.plan.inputs_deg[1])
+    assert DAQP_STATUS_MAP[1] is MPCStatus.SOLVED and not DAQP_STATUS_MAP[2].ok
+
+
+_INTERRUPT_SCRIPT = textwrap.dedent("""
+    import os, signal, sys, threading
+    import numpy as np
+    from ftmpc.control.mpc import MPCConfig, OSQPSettings, TrackingMPC
+    from tests.linear_fixtures import FIXTURE_TRIM, fixture_model
+    from tests.test_mpc import random_x_init
+    model = fixture_model()
+    # a long horizon and tolerances OSQP cannot meet: each solve runs ~seconds
+    cfg = MPCConfig(horizon=200, osqp=OSQPSettings(eps_abs=1e-15, eps_rel=1e-15,
+                                                   max_iter=10_000_000))
+    mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
+    rng = np.random.default_rng(0)
+    x = random_x_init(model, rng)
+    print("ready", flush=True)
+    fallbacks = 0
+    for k in range(50):
+        st = mpc.solve(x, FIXTURE_TRIM.nz_g + 0.3)
+        fallbacks += st.fallback_used
+        print("solved", k, st.status.value, flush=True)
+    print("finished fallbacks", fallbacks, flush=True)
+""")
+
+
+def test_sigint_during_an_osqp_solve_raises_keyboardinterrupt(tmp_path: Path) -> None:
+    """OSQP catches SIGINT inside its solve and returns "interrupted": the backend turns
+    that into KeyboardInterrupt (issue 11), so the run stops and records no fallback."""
+    script = tmp_path / "interrupt.py"
+    script.write_text(_INTERRUPT_SCRIPT)
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen([sys.executable, str(script)], cwd=root, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(root)})
+    assert proc.stdout is not None
+    assert proc.stdout.readline().strip() == "ready"
+    import time
+
+    time.sleep(1.0)  # inside the first solve (each takes seconds)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert "KeyboardInterrupt" in err, err
+    assert "OSQP solve interrupted" in err, err  # raised by the backend, not by Python
+    # the interrupted solve returned nothing (no "solved" line, no fallback, no finish)
+    assert not any(line.startswith(("solved", "finished")) for line in out.splitlines()), out
+    assert proc.returncode != 0
+
+
+@pytest.fixture(scope="module")
+def short_linear_run(tmp_path_factory, linear_model):  # type: ignore[no-untyped-def]
+    from ftmpc.qp_export import run_and_export
+    from ftmpc.scenarios import get_scenario
+
+    path = tmp_path_factory.mktemp("qp") / "run.npz"
+    s = get_scenario("stuck").with_(duration_s=4.0)  # fault at 2.65 s, reconfigurations
+    result = run_and_export(s, path, plant="linear", model=linear_model)
+    return s, path, result
+
+
+def test_export_qp_file_replays_on_every_backend(short_linear_run, linear_model) -> None:  # type: ignore[no-untyped-def]
+    pytest.importorskip("clarabel")
+    from ftmpc.bench import bench_qp_file
+    from ftmpc.closed_loop import run_scenario
+    from ftmpc.qp_export import load_qp_sequence
+
+    s, path, result = short_linear_run
+    plain = run_scenario(s, plant="linear", model=linear_model)
+    cols = [c for c in plain.series.columns if c not in ("step_ms", "solve_ms")]
+    assert plain.series[cols].equals(result.series[cols])  # the export changes nothing
+    seq = load_qp_sequence(path)
+    K = len(result.series)
+    assert seq.q.shape[0] == seq.l.shape[0] == seq.x_init.shape[0] == K
+    assert seq.P.shape[0] == seq.q.shape[1] and seq.A.shape == (seq.l.shape[1], seq.q.shape[1])
+    np.testing.assert_array_equal(seq.u0_deg, result.series[[f"cmd_{x}" for x in SURFACES]])
+    rep = bench_qp_file(path)
+    assert rep["max_vector_mismatch"] == 0.0  # the rebuilt MPC gives the file's QPs
+    d, o = rep["backends"]["daqp"], rep["backends"]["osqp"]
+    assert d["compared_steps"] == o["compared_steps"] == K
+    assert d["first_move_error_deg_max"] < EXACT_DEG
+    assert o["first_move_error_deg_max"] < 0.1
+    assert d["fallbacks"] == o["fallbacks"] == 0
+
+
+def _events(scenario: str, plant: str, solver: str, model) -> list[tuple[float, str, str]]:  # type: ignore[no-untyped-def]
+    from ftmpc.closed_loop import run_scenario
+    from ftmpc.controller import ControllerConfig
+
+    r = run_scenario(scenario, plant=plant, model=model,
+                     config=ControllerConfig(mpc=MPCConfig(solver=solver)))
+    assert not any(e.kind == "solver_fallback" for e in r.events)
+    return [(round(e.t, 6), e.surface, e.kind) for e in r.events]
+
+
+def _same_events(a: list[tuple[float, str, str]], b: list[tuple[float, str, str]],
+                 tol_s: float) -> None:
+    key = sorted((s, k) for _, s, k in a)
+    assert key == sorted((s, k) for _, s, k in b)  # the same events, per surface
+    ta = {(s, k): t for t, s, k in a}
+    tb = {(s, k): t for t, s, k in b}
+    assert all(abs(ta[e] - tb[e]) <= tol_s + 1e-9 for e in ta), (a, b)
+
+
+@pytest.mark.parametrize("scenario", ["stall-load", "stuck"])
+def test_paper_scenario_events_identical_across_backends_linear(scenario, linear_model) -> None:  # type: ignore[no-untyped-def]
+    """On the (left/right symmetric) linear plant the events agree to one controller period:
+    measured, OSQP detects ``li`` one step before ``ri`` (its inexact first moves, up to
+    ~0.1 deg, break the symmetry), DAQP (exact) both at once."""
+    _same_events(_events(scenario, "linear", "osqp", linear_model),
+                 _events(scenario, "linear", "daqp", linear_model), tol_s=0.04)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["stall-load", "stuck"])
+def test_paper_scenario_events_identical_across_backends_jsbsim(scenario, linear_model) -> None:  # type: ignore[no-untyped-def]
+    """On JSBSim the paper scenarios' events are identical (times included), measured."""
+    assert _events(scenario, "jsbsim", "osqp", linear_model) == \
+        _events(scenario, "jsbsim", "daqp", linear_model)
