@@ -154,8 +154,14 @@ class _CvxpyOSQP:
         return time.perf_counter() - tic
 
 
+VARIANTS: dict[str, dict[str, Any]] = {"osqp_warm_previous": {"solver": "osqp",
+                                                              "osqp_warm_start": "previous"}}
+"""Extra configurations replayed beside the backends (reported under ``variants``)."""
+
+
 def replay(model: Any, cfg: MPCConfig, inputs: list[Any], *, exact: bool = True,
-           cvxpy_steps: int = 0, vectors: Any = None) -> dict[str, Any]:
+           cvxpy_steps: int = 0, vectors: Any = None,
+           variants: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
     """Feed the recorded MPC inputs to one fresh MPC per backend, interleaved per step.
 
     ``vectors``: the recorded ``(q, l, u)`` per step (a QP file): Clarabel solves those, and
@@ -166,11 +172,14 @@ def replay(model: Any, cfg: MPCConfig, inputs: list[Any], *, exact: bool = True,
 
     pm = build_prediction_model(model.continuous, dict(MODEL_ACTUATORS), CONTROL_PERIOD_S)
     mpcs = {s: TrackingMPC(pm, op, dataclasses.replace(cfg, solver=s)) for s in SOLVERS}
+    for name, changes in (variants or {}).items():
+        mpcs[name] = TrackingMPC(pm, op, dataclasses.replace(cfg, **changes))
+    names = list(mpcs)
     any_mpc = mpcs["osqp"]
-    times: dict[str, list[float]] = {s: [] for s in SOLVERS}
-    iters: dict[str, list[int]] = {s: [] for s in SOLVERS}
-    fallbacks = dict.fromkeys(SOLVERS, 0)
-    errors: dict[str, list[float]] = {s: [] for s in SOLVERS}
+    times: dict[str, list[float]] = {s: [] for s in names}
+    iters: dict[str, list[int]] = {s: [] for s in names}
+    fallbacks = dict.fromkeys(names, 0)
+    errors: dict[str, list[float]] = {s: [] for s in names}
     csetup = _clarabel_setup(any_mpc.qp.P, any_mpc.qp.A) if exact else None
     cvx = None
     if cvxpy_steps:
@@ -214,7 +223,7 @@ def replay(model: Any, cfg: MPCConfig, inputs: list[Any], *, exact: bool = True,
             if u_ref is None:
                 not_solved += 1
             else:
-                for s in SOLVERS:
+                for s in names:
                     f = firsts[s]
                     if f is not None:
                         errors[s].append(float(np.max(np.abs(f - u_ref))))
@@ -223,11 +232,12 @@ def replay(model: Any, cfg: MPCConfig, inputs: list[Any], *, exact: bool = True,
     out: dict[str, Any] = {"steps": len(inputs), "horizon": cfg.horizon,
                            "max_vector_mismatch": mismatch if vectors is not None else None,
                            "n_variables": any_mpc.n_variables,
-                           "n_constraints": any_mpc.n_constraints, "backends": {}}
-    for s in SOLVERS:
+                           "n_constraints": any_mpc.n_constraints, "backends": {},
+                           "variants": {}}
+    for s in names:
         t = [1e3 * v for v in times[s]]
         e = errors[s]
-        out["backends"][s] = {
+        out["backends" if s in SOLVERS else "variants"][s] = {
             "p50_ms": _pct(t, 50), "p99_ms": _pct(t, 99), "max_ms": max(t) if t else math.nan,
             "iterations_p50": _pct(iters[s], 50),
             "iterations_max": int(max(iters[s])) if iters[s] else 0,
@@ -298,7 +308,9 @@ def run_benchmark(*, exact: bool = True, cvxpy: bool = True, max_cvxpy_steps: in
         cfg = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=solver))
         result, _, _ = _closed_loop(model, cfg, scenario, record=False)
         closed[solver]["real_time_factor"] = result.meta["real_time_factor"]
-    rep = replay(model, base.mpc, inputs, exact=exact, cvxpy_steps=max_cvxpy_steps if cvxpy else 0)
+    rep = replay(model, base.mpc, inputs, exact=exact,
+                 cvxpy_steps=max_cvxpy_steps if cvxpy else 0, variants=VARIANTS)
+    out["variants"] = rep["variants"]
     out["steps"] = rep["steps"]
     out["backends"] = rep["backends"]
     for s in SOLVERS:
@@ -359,6 +371,11 @@ def format_report(b: dict[str, Any]) -> str:
                 f"p50 {c['controller_step_ms']['p50']:.3f} ms p99 "
                 f"{c['controller_step_ms']['p99']:.3f} ms; controller minus MPC "
                 f"{c['controller_minus_mpc_us_p50']:.0f} us (p50)")
+    for s, r in b.get("variants", {}).items():
+        lines.append(
+            f"  {s}: p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  iterations p50 "
+            f"{r['iterations_p50']:.0f}  first move vs Clarabel max "
+            f"{r['first_move_error_deg_max']:.2e} p99 {r['first_move_error_deg_p99']:.2e} deg")
     if "daqp_speedup_p50" in b:
         lines.append(f"  DAQP faster than OSQP: {b['daqp_speedup_p50']:.1f}x (p50), "
                      f"{b['daqp_speedup_p99']:.1f}x (p99)")

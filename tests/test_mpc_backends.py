@@ -243,3 +243,24 @@ def test_paper_scenario_events_identical_across_backends_jsbsim(scenario, linear
     """On JSBSim the paper scenarios' events are identical (times included), measured."""
     assert _events(scenario, "jsbsim", "osqp", linear_model) == \
         _events(scenario, "jsbsim", "daqp", linear_model)
+
+
+def test_solver_config_and_cli_option() -> None:
+    from ftmpc.cli import SOLVER_CHOICES, build_parser
+    from ftmpc.config import from_mapping
+    from ftmpc.control.mpc import SOLVERS
+    from ftmpc.errors import ConfigError
+
+    assert SOLVER_CHOICES == SOLVERS and MPCConfig().solver == "osqp"
+    with pytest.raises(ConfigError, match="solver.*'cplex'"):
+        MPCConfig(solver="cplex")
+    cfg = from_mapping(MPCConfig, {"solver": "daqp", "daqp": {"iter_limit": 50}})
+    assert cfg.daqp.iter_limit == 50
+    with pytest.raises(ConfigError, match=r"MPCConfig\.daqp.*'tol'"):
+        from_mapping(MPCConfig, {"daqp": {"tol": 1.0}})
+    parser = build_parser()
+    for cmd in (["run"], ["compare", "stuck"], ["bench"], ["calibrate"]):
+        assert parser.parse_args([*cmd, "--solver", "daqp"]).solver == "daqp"
+        assert parser.parse_args(cmd).solver == "osqp"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["run", "--solver", "cplex"])

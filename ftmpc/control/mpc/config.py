@@ -189,6 +189,9 @@ class MPCConfig:
         solver: the backend, ``"osqp"`` (sparse, default) or ``"daqp"`` (condensed,
             exact); :data:`SOLVERS`. Both solve the same QP (:mod:`ftmpc.control.mpc.qp`).
         osqp: :class:`OSQPSettings` (used when ``solver == "osqp"``).
+        osqp_warm_start: ``"shifted"`` (default: the last good primal and dual solution
+            shifted by one stage) or ``"previous"`` (unshifted; NOTES-qp.md measured 15
+            instead of 20 iterations; ``ftmpc bench`` reports both).
         daqp: :class:`DAQPSettings` (used when ``solver == "daqp"``).
     """
 
@@ -224,6 +227,7 @@ class MPCConfig:
     steady_command_in_reference_bounds: bool = False
     solver: str = "osqp"
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
+    osqp_warm_start: str = "shifted"
     daqp: DAQPSettings = field(default_factory=DAQPSettings)
 
     def __post_init__(self) -> None:
@@ -275,6 +279,9 @@ class MPCConfig:
                                from_mapping(DAQPSettings, self.daqp, where="MPCConfig.daqp"))
         if not isinstance(self.daqp, DAQPSettings):
             raise ConfigError(f"MPCConfig.daqp must be DAQPSettings, got {type(self.daqp)}")
+        if self.osqp_warm_start not in ("shifted", "previous"):
+            raise ConfigError(f"MPCConfig.osqp_warm_start must be 'shifted' or 'previous', "
+                              f"got {self.osqp_warm_start!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(f"MPCConfig.solver: unknown solver {self.solver!r}; expected one "
                               f"of {', '.join(SOLVERS)}")

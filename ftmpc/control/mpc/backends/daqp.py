@@ -131,6 +131,13 @@ class DAQPBackend:
         self._bu0 = (hi0 - c0)[self._fin_u]
         self._Gbl = np.ascontiguousarray((qp.Gl[ineq] - Cp)[self._fin_l])
         self._Gbu = np.ascontiguousarray((qp.Gu[ineq] - Cp)[self._fin_u])
+        # one dense product per step: [f; finite lower bounds; finite upper bounds]
+        self._G_all = np.ascontiguousarray(np.vstack([self._F, self._Gbl, self._Gbu]))
+        self._b_all = np.concatenate([self._f0, self._bl0, self._bu0])
+        n_l = len(self._fin_l)
+        self._cuts = (nv, nv + n_l)
+        self._idx_l = nv + self._fin_l
+        self._idx_u = nv + self._fin_u
         m = nv + len(ineq)
         self._bl = np.full(m, -DAQP_INF)
         self._bu = np.full(m, DAQP_INF)
@@ -139,6 +146,7 @@ class DAQPBackend:
         self._m = m
         self._sense = np.zeros(m, dtype=np.int32)
         self._params: StepParameters | None = None
+        self._bounds_version = -1
         self._p = p0.p
         self._fill(p0)
         self.model = daqp.Model()
@@ -157,15 +165,17 @@ class DAQPBackend:
     # --- vectors ----------------------------------------------------------------------------
     def _fill(self, params: StepParameters) -> None:
         p = params.p
-        ou, nv = self.qp.variables.ou, self.n_simple
-        self._f = self._f0 + self._F @ p
+        r = self._b_all + self._G_all @ p
+        c1, c2 = self._cuts
+        self._f = r[:c1]
         bl, bu = self._bl, self._bu
-        nu_rows = len(self._cmd_rows)
-        bl[:nu_rows] = params.l_base[self._cmd_rows]
-        bu[:nu_rows] = params.u_base[self._cmd_rows]
-        del ou
-        bl[nv + self._fin_l] = self._bl0 + self._Gbl @ p
-        bu[nv + self._fin_u] = self._bu0 + self._Gbu @ p
+        if params.bounds_version != self._bounds_version:  # command bounds -> simple bounds
+            nu_rows = len(self._cmd_rows)
+            bl[:nu_rows] = params.l_base[self._cmd_rows]
+            bu[:nu_rows] = params.u_base[self._cmd_rows]
+            self._bounds_version = params.bounds_version
+        bl[self._idx_l] = r[c1:c2]
+        bu[self._idx_u] = r[c2:]
         self._params = params
         self._p = p
 

@@ -4,7 +4,8 @@ OSQP's public Python API only. The only module besides :mod:`.daqp` that imports
 Set up once (``OSQP.setup`` with every :class:`~ftmpc.control.mpc.config.OSQPSettings`
 passed explicitly); per step ``OSQP.update(q=, l=, u=)`` (vectors only: reconfiguration
 never rebuilds the solver), a primal and dual warm start from the last good solution
-shifted by one stage, ``OSQP.solve(raise_error=False)``.
+shifted by one stage (or unshifted, ``MPCConfig.osqp_warm_start``),
+``OSQP.solve(raise_error=False)``.
 
 Statuses come from OSQP's numeric ``status_val`` (:data:`OSQP_STATUS_MAP`), never from
 strings. Anything but ``solved`` (also ``solved inaccurate``: OSQP's "solved" is not an
@@ -74,6 +75,7 @@ class OSQPBackend:
         self._last_z: Array | None = None
         self._last_y: Array | None = None
         self._update_error = False
+        self._shift = qp.problem.config.osqp_warm_start == "shifted"
 
     def update(self, params: StepParameters) -> None:
         """Vectors only: ``OSQP.update(q=, l=, u=)``."""
@@ -93,7 +95,10 @@ class OSQPBackend:
         solver = self.solver
         try:
             if z_last is not None and y_last is not None:
-                solver.warm_start(x=z_last[self.qp.shift_x], y=y_last[self.qp.shift_y])
+                if self._shift:
+                    solver.warm_start(x=z_last[self.qp.shift_x], y=y_last[self.qp.shift_y])
+                else:
+                    solver.warm_start(x=z_last, y=y_last)
             res = solver.solve(raise_error=False)
             status_val, iters, obj = int(res.info.status_val), int(res.info.iter), \
                 res.info.obj_val
