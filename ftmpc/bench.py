@@ -45,9 +45,15 @@ from ftmpc.qp_export import RecordingMPC
 from ftmpc.scenarios import get_scenario
 from trim import linearize
 
-TARGETS = {"daqp_step_p99_ms": 0.3, "daqp_speedup_vs_osqp": 4.0, "osqp_step_p99_ms": 1.0,
-           "first_move_error_deg_max_daqp": 1e-4, "first_move_error_deg_p99_osqp": 0.015,
-           "real_time_factor_best": 80.0, "real_time_factor_osqp": 45.0}
+TARGETS = {
+    "daqp_step_p99_ms": 0.3,
+    "daqp_speedup_vs_osqp": 4.0,
+    "osqp_step_p99_ms": 1.0,
+    "first_move_error_deg_max_daqp": 1e-4,
+    "first_move_error_deg_p99_osqp": 0.015,
+    "real_time_factor_best": 80.0,
+    "real_time_factor_osqp": 45.0,
+}
 """SPEC Section 7 / issue 10 targets the report is read against."""
 
 
@@ -55,15 +61,15 @@ def _pct(a: Sequence[float], q: float) -> float:
     return float(np.percentile(np.asarray(a), q)) if a else math.nan
 
 
-def _closed_loop(model: Any, cfg: ControllerConfig, scenario: Any, record: bool
-                 ) -> tuple[Any, list[Any], FaultTolerantController]:
+def _closed_loop(
+    model: Any, cfg: ControllerConfig, scenario: Any, record: bool
+) -> tuple[Any, list[Any], FaultTolerantController]:
     ctrl = FaultTolerantController(model, cfg)
     rec = None
     if record:
         rec = RecordingMPC(ctrl.mpc)
         ctrl.mpc = rec  # type: ignore[assignment]
-    result = simulate(scenario=scenario, plant=make_plant("jsbsim", scenario, model),
-                      controller=ctrl)
+    result = simulate(scenario=scenario, plant=make_plant("jsbsim", scenario, model), controller=ctrl)
     return result, (rec.inputs if rec is not None else []), ctrl
 
 
@@ -81,8 +87,9 @@ def _set_bounds(mpc: TrackingMPC, ref: np.ndarray, cmd: np.ndarray) -> None:
                 b.set_command(s, cmd[i, 0], cmd[i, 1])
 
 
-def _clarabel_first_move(mpc: TrackingMPC, qp_vecs: tuple[np.ndarray, ...], solver_data: Any
-                         ) -> np.ndarray | None:
+def _clarabel_first_move(
+    mpc: TrackingMPC, qp_vecs: tuple[np.ndarray, ...], solver_data: Any
+) -> np.ndarray | None:
     import clarabel
 
     P, A, settings = solver_data
@@ -134,14 +141,22 @@ class _CvxpyOSQP:
         self.q = cp.Parameter(n)
         self.lb = cp.Parameter(m)
         self.ub = cp.Parameter(m)
-        self.prob = cp.Problem(cp.Minimize(0.5 * cp.quad_form(self.z, cp.psd_wrap(P))
-                                           + self.q @ self.z),
-                               [qp.A @ self.z >= self.lb, qp.A @ self.z <= self.ub])
+        self.prob = cp.Problem(
+            cp.Minimize(0.5 * cp.quad_form(self.z, cp.psd_wrap(P)) + self.q @ self.z),
+            [qp.A @ self.z >= self.lb, qp.A @ self.z <= self.ub],
+        )
         s = mpc.config.osqp
-        self.kw = {"eps_abs": s.eps_abs, "eps_rel": s.eps_rel, "max_iter": s.max_iter,
-                   "polishing": s.polishing, "adaptive_rho": s.adaptive_rho,
-                   "check_termination": s.check_termination, "rho": s.rho,
-                   "alpha": s.alpha, "scaling": s.scaling}
+        self.kw = {
+            "eps_abs": s.eps_abs,
+            "eps_rel": s.eps_rel,
+            "max_iter": s.max_iter,
+            "polishing": s.polishing,
+            "adaptive_rho": s.adaptive_rho,
+            "check_termination": s.check_termination,
+            "rho": s.rho,
+            "alpha": s.alpha,
+            "scaling": s.scaling,
+        }
         self.cp = cp
 
     def solve(self, q: np.ndarray, l_: np.ndarray, u_: np.ndarray) -> float:
@@ -154,14 +169,22 @@ class _CvxpyOSQP:
         return time.perf_counter() - tic
 
 
-VARIANTS: dict[str, dict[str, Any]] = {"osqp_warm_previous": {"solver": "osqp",
-                                                              "osqp_warm_start": "previous"}}
+VARIANTS: dict[str, dict[str, Any]] = {
+    "osqp_warm_previous": {"solver": "osqp", "osqp_warm_start": "previous"}
+}
 """Extra configurations replayed beside the backends (reported under ``variants``)."""
 
 
-def replay(model: Any, cfg: MPCConfig, inputs: list[Any], *, exact: bool = True,
-           cvxpy_steps: int = 0, vectors: Any = None,
-           variants: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+def replay(
+    model: Any,
+    cfg: MPCConfig,
+    inputs: list[Any],
+    *,
+    exact: bool = True,
+    cvxpy_steps: int = 0,
+    vectors: Any = None,
+    variants: dict[str, dict[str, Any]] | None = None,
+) -> dict[str, Any]:
     """Feed the recorded MPC inputs to one fresh MPC per backend, interleaved per step.
 
     ``vectors``: the recorded ``(q, l, u)`` per step (a QP file): Clarabel solves those, and
@@ -229,33 +252,47 @@ def replay(model: Any, cfg: MPCConfig, inputs: list[Any], *, exact: bool = True,
                         errors[s].append(float(np.max(np.abs(f - u_ref))))
         if cvx is not None and k < cvxpy_steps:
             cvx_times.append(cvx.solve(*any_mpc.qp_vectors()))
-    out: dict[str, Any] = {"steps": len(inputs), "horizon": cfg.horizon,
-                           "max_vector_mismatch": mismatch if vectors is not None else None,
-                           "n_variables": any_mpc.n_variables,
-                           "n_constraints": any_mpc.n_constraints, "backends": {},
-                           "variants": {}}
+    out: dict[str, Any] = {
+        "steps": len(inputs),
+        "horizon": cfg.horizon,
+        "max_vector_mismatch": mismatch if vectors is not None else None,
+        "n_variables": any_mpc.n_variables,
+        "n_constraints": any_mpc.n_constraints,
+        "backends": {},
+        "variants": {},
+    }
     for s in names:
         t = [1e3 * v for v in times[s]]
         e = errors[s]
         out["backends" if s in SOLVERS else "variants"][s] = {
-            "p50_ms": _pct(t, 50), "p99_ms": _pct(t, 99), "max_ms": max(t) if t else math.nan,
+            "p50_ms": _pct(t, 50),
+            "p99_ms": _pct(t, 99),
+            "max_ms": max(t) if t else math.nan,
             "iterations_p50": _pct(iters[s], 50),
             "iterations_max": int(max(iters[s])) if iters[s] else 0,
             "fallbacks": fallbacks[s],
             "first_move_error_deg_max": max(e) if e else math.nan,
-            "first_move_error_deg_p99": _pct(e, 99), "compared_steps": len(e),
+            "first_move_error_deg_p99": _pct(e, 99),
+            "compared_steps": len(e),
         }
     b = out["backends"]
     out["daqp_speedup_p50"] = b["osqp"]["p50_ms"] / b["daqp"]["p50_ms"]
     out["daqp_speedup_p99"] = b["osqp"]["p99_ms"] / b["daqp"]["p99_ms"]
-    out["exact"] = ({"solver": "clarabel (tol 1e-10)", "not_solved": not_solved}
-                    if csetup is not None else {"skipped": "clarabel not installed"})
+    out["exact"] = (
+        {"solver": "clarabel (tol 1e-10)", "not_solved": not_solved}
+        if csetup is not None
+        else {"skipped": "clarabel not installed"}
+    )
     if cvx is not None and cvx_times:
         med = 1e3 * float(np.median(cvx_times[1:] or cvx_times))
         ours = 1e3 * float(np.median(ours_on_cvx_steps[1:] or ours_on_cvx_steps))
-        out["cvxpy"] = {"solver": "cvxpy+OSQP (Parameters, our OSQP settings)",
-                        "steps": len(cvx_times), "solve_ms_p50": med, "ours_ms_p50": ours,
-                        "ratio_to_ours": med / ours if ours > 0 else math.inf}
+        out["cvxpy"] = {
+            "solver": "cvxpy+OSQP (Parameters, our OSQP settings)",
+            "steps": len(cvx_times),
+            "solve_ms_p50": med,
+            "ours_ms_p50": ours,
+            "ratio_to_ours": med / ours if ours > 0 else math.inf,
+        }
     elif cvxpy_steps:
         out["cvxpy"] = {"skipped": "cvxpy not installed (pip install ftmpc[check])"}
     return out
@@ -275,19 +312,31 @@ def _jsbsim_alone(scenario: Any, model: Any) -> dict[str, float]:
         fdm.run()
     raw = time.perf_counter() - tic
     sim = (n_steps - 1) * 0.04
-    return {"jsbsim_raw_real_time_factor": sim / raw,
-            "jsbsim_wrapper_real_time_factor": sim / wrapper,
-            "wrapper_over_raw": wrapper / raw}
+    return {
+        "jsbsim_raw_real_time_factor": sim / raw,
+        "jsbsim_wrapper_real_time_factor": sim / wrapper,
+        "wrapper_over_raw": wrapper / raw,
+    }
 
 
-def run_benchmark(*, exact: bool = True, cvxpy: bool = True, max_cvxpy_steps: int = 300,
-                  solver: str = "osqp", horizons: tuple[int, ...] = ()) -> dict[str, Any]:
+def run_benchmark(
+    *,
+    exact: bool = True,
+    cvxpy: bool = True,
+    max_cvxpy_steps: int = 300,
+    solver: str = "osqp",
+    horizons: tuple[int, ...] = (),
+) -> dict[str, Any]:
     """Run the benchmark and return its figures (module docstring)."""
     scenario = get_scenario("fault-free")
     model = linearize(scenario.flight_point)
     base = controller_config_for(scenario)
-    out: dict[str, Any] = {"scenario": "fault-free", "plant": "jsbsim",
-                           "recorded_with": solver, "targets": TARGETS}
+    out: dict[str, Any] = {
+        "scenario": "fault-free",
+        "plant": "jsbsim",
+        "recorded_with": solver,
+        "targets": TARGETS,
+    }
     closed: dict[str, Any] = {}
     inputs: list[Any] = []
     for s in SOLVERS:
@@ -299,8 +348,7 @@ def run_benchmark(*, exact: bool = True, cvxpy: bool = True, max_cvxpy_steps: in
         solve = result.series["solve_ms"].to_numpy()
         closed[s] = {
             "real_time_factor": result.meta["real_time_factor"],
-            "controller_step_ms": {"p50": float(np.median(step)),
-                                   "p99": float(np.percentile(step, 99))},
+            "controller_step_ms": {"p50": float(np.median(step)), "p99": float(np.percentile(step, 99))},
             "controller_minus_mpc_us_p50": 1e3 * float(np.median(step - solve)),
             "fallbacks": int(result.series["fallback"].sum()),
         }
@@ -308,8 +356,9 @@ def run_benchmark(*, exact: bool = True, cvxpy: bool = True, max_cvxpy_steps: in
         cfg = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=solver))
         result, _, _ = _closed_loop(model, cfg, scenario, record=False)
         closed[solver]["real_time_factor"] = result.meta["real_time_factor"]
-    rep = replay(model, base.mpc, inputs, exact=exact,
-                 cvxpy_steps=max_cvxpy_steps if cvxpy else 0, variants=VARIANTS)
+    rep = replay(
+        model, base.mpc, inputs, exact=exact, cvxpy_steps=max_cvxpy_steps if cvxpy else 0, variants=VARIANTS
+    )
     out["variants"] = rep["variants"]
     out["steps"] = rep["steps"]
     out["backends"] = rep["backends"]
@@ -329,11 +378,18 @@ def run_benchmark(*, exact: bool = True, cvxpy: bool = True, max_cvxpy_steps: in
             cfg = dataclasses.replace(base, mpc=mcfg)
             _, rec_n, _ = _closed_loop(model, cfg, scenario, record=True)
             r = replay(model, mcfg, rec_n, exact=exact, cvxpy_steps=0)
-            table.append({"horizon": N, "n_variables": r["n_variables"],
-                          "n_constraints": r["n_constraints"],
-                          **{f"{s}_{k}": r["backends"][s][k] for s in SOLVERS
-                             for k in ("p50_ms", "p99_ms", "first_move_error_deg_max",
-                                       "fallbacks")}})
+            table.append(
+                {
+                    "horizon": N,
+                    "n_variables": r["n_variables"],
+                    "n_constraints": r["n_constraints"],
+                    **{
+                        f"{s}_{k}": r["backends"][s][k]
+                        for s in SOLVERS
+                        for k in ("p50_ms", "p99_ms", "first_move_error_deg_max", "fallbacks")
+                    },
+                }
+            )
         out["horizons"] = table
     return out
 
@@ -347,8 +403,7 @@ def bench_qp_file(path: str | Path, *, exact: bool = True) -> dict[str, Any]:
     cfg = MPCConfig(**seq.config)
     inputs = list(seq.inputs())
     vectors = list(zip(seq.q, seq.l, seq.u, strict=True))
-    rep = replay(seq.linear_model(), cfg, inputs, exact=exact, cvxpy_steps=0,
-                 vectors=vectors)
+    rep = replay(seq.linear_model(), cfg, inputs, exact=exact, cvxpy_steps=0, vectors=vectors)
     rep["file"] = str(path)
     rep["scenario"] = seq.meta.get("scenario")
     return rep
@@ -356,41 +411,52 @@ def bench_qp_file(path: str | Path, *, exact: bool = True) -> dict[str, Any]:
 
 def format_report(b: dict[str, Any]) -> str:
     """Human-readable benchmark report."""
-    lines = [f"ftmpc bench: {b.get('scenario', 'QP file')} scenario, {b.get('steps')} MPC steps "
-             f"(replayed on every backend, interleaved)"]
+    lines = [
+        f"ftmpc bench: {b.get('scenario', 'QP file')} scenario, {b.get('steps')} MPC steps "
+        f"(replayed on every backend, interleaved)"
+    ]
     for s, r in b["backends"].items():
         lines.append(
             f"  {s:5s} MPC step p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  iterations "
             f"p50 {r['iterations_p50']:.0f} max {r['iterations_max']}  fallbacks "
             f"{r['fallbacks']}  first move vs Clarabel max {r['first_move_error_deg_max']:.2e} "
-            f"p99 {r['first_move_error_deg_p99']:.2e} deg")
+            f"p99 {r['first_move_error_deg_p99']:.2e} deg"
+        )
         if "closed_loop" in r:
             c = r["closed_loop"]
             lines.append(
                 f"        closed loop {r['real_time_factor']:.1f}x real time; controller step "
                 f"p50 {c['controller_step_ms']['p50']:.3f} ms p99 "
                 f"{c['controller_step_ms']['p99']:.3f} ms; controller minus MPC "
-                f"{c['controller_minus_mpc_us_p50']:.0f} us (p50)")
+                f"{c['controller_minus_mpc_us_p50']:.0f} us (p50)"
+            )
     for s, r in b.get("variants", {}).items():
         lines.append(
             f"  {s}: p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  iterations p50 "
             f"{r['iterations_p50']:.0f}  first move vs Clarabel max "
-            f"{r['first_move_error_deg_max']:.2e} p99 {r['first_move_error_deg_p99']:.2e} deg")
+            f"{r['first_move_error_deg_max']:.2e} p99 {r['first_move_error_deg_p99']:.2e} deg"
+        )
     if "daqp_speedup_p50" in b:
-        lines.append(f"  DAQP faster than OSQP: {b['daqp_speedup_p50']:.1f}x (p50), "
-                     f"{b['daqp_speedup_p99']:.1f}x (p99)")
+        lines.append(
+            f"  DAQP faster than OSQP: {b['daqp_speedup_p50']:.1f}x (p50), {b['daqp_speedup_p99']:.1f}x (p99)"
+        )
     if "jsbsim_raw_real_time_factor" in b:
-        lines.append(f"  JSBSim raw fdm.run {b['jsbsim_raw_real_time_factor']:.0f}x real time, "
-                     f"plant wrapper {b['jsbsim_wrapper_real_time_factor']:.0f}x "
-                     f"({b['wrapper_over_raw']:.2f}x raw)")
+        lines.append(
+            f"  JSBSim raw fdm.run {b['jsbsim_raw_real_time_factor']:.0f}x real time, "
+            f"plant wrapper {b['jsbsim_wrapper_real_time_factor']:.0f}x "
+            f"({b['wrapper_over_raw']:.2f}x raw)"
+        )
     cv = b.get("cvxpy")
     if cv and "skipped" not in cv:
-        lines.append(f"  cvxpy           {cv['solver']}: {cv['solve_ms_p50']:.2f} ms per solve, "
-                     f"{cv['ratio_to_ours']:.1f}x our OSQP step ({cv['steps']} steps)")
+        lines.append(
+            f"  cvxpy           {cv['solver']}: {cv['solve_ms_p50']:.2f} ms per solve, "
+            f"{cv['ratio_to_ours']:.1f}x our OSQP step ({cv['steps']} steps)"
+        )
     elif cv:
         lines.append(f"  cvxpy           skipped: {cv['skipped']}")
     for row in b.get("horizons", []):
-        lines.append(f"  N = {row['horizon']:3d} ({row['n_variables']} variables): "
-                     + "  ".join(f"{s} p50 {row[f'{s}_p50_ms']:.3f} p99 {row[f'{s}_p99_ms']:.3f} ms"
-                                 for s in SOLVERS))
+        lines.append(
+            f"  N = {row['horizon']:3d} ({row['n_variables']} variables): "
+            + "  ".join(f"{s} p50 {row[f'{s}_p50_ms']:.3f} p99 {row[f'{s}_p99_ms']:.3f} ms" for s in SOLVERS)
+        )
     return "\n".join(lines)

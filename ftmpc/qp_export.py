@@ -66,8 +66,7 @@ class RecordingMPC:
 
     def solve(self, x_init: Any, nu: float, eps_nl: float = 0.0) -> Any:
         b = self._inner.bounds
-        self.inputs.append((np.array(x_init, dtype=float), float(nu), float(eps_nl),
-                            b.reference, b.command))
+        self.inputs.append((np.array(x_init, dtype=float), float(nu), float(eps_nl), b.reference, b.command))
         st = self._inner.solve(x_init, nu, eps_nl)
         if self._vectors:
             self.qps.append(self._inner.qp_vectors())
@@ -75,8 +74,15 @@ class RecordingMPC:
         return st
 
 
-def run_and_export(scenario: Any, path: str | Path, *, plant: str = "jsbsim",
-                   baseline: str | None = None, config: Any = None, model: Any = None) -> Any:
+def run_and_export(
+    scenario: Any,
+    path: str | Path,
+    *,
+    plant: str = "jsbsim",
+    baseline: str | None = None,
+    config: Any = None,
+    model: Any = None,
+) -> Any:
     """Run ``scenario`` as :func:`ftmpc.closed_loop.run_scenario` does and write its QP
     sequence to ``path`` (module docstring). Returns the run's result (identical to a run
     without the export)."""
@@ -93,11 +99,13 @@ def run_and_export(scenario: Any, path: str | Path, *, plant: str = "jsbsim",
     ctrl = FaultTolerantController(model, cfg)
     rec = RecordingMPC(ctrl.mpc, vectors=True)
     ctrl.mpc = rec  # type: ignore[assignment]
-    meta = {"baseline": cfg.baseline,
-            "thresholds_deg": list(cfg.fault_detection.thresholds_deg),
-            "gamma_deg": cfg.supervisor.gamma_deg, "tightening": cfg.mpc.tightening}
-    result = simulate(scenario=scenario, plant=make_plant(plant, scenario, model),
-                      controller=ctrl, meta=meta)
+    meta = {
+        "baseline": cfg.baseline,
+        "thresholds_deg": list(cfg.fault_detection.thresholds_deg),
+        "gamma_deg": cfg.supervisor.gamma_deg,
+        "tightening": cfg.mpc.tightening,
+    }
+    result = simulate(scenario=scenario, plant=make_plant(plant, scenario, model), controller=ctrl, meta=meta)
     mpc = rec._inner
     mcfg = {f.name: getattr(cfg.mpc, f.name) for f in dataclasses.fields(MPCConfig)}
     mcfg["osqp"] = dataclasses.asdict(cfg.mpc.osqp)
@@ -109,12 +117,14 @@ def run_and_export(scenario: Any, path: str | Path, *, plant: str = "jsbsim",
         "format": FORMAT,
         "layout": {k: [s.start, s.stop] for k, s in mpc.layout.items()},
         "row_layout": {k: [s.start, s.stop] for k, s in mpc.row_layout.items()},
-        "parameter_layout": {k: [s.start, s.stop]
-                             for k, s in mpc.qp.parameters.names().items()},
-        "mpc_config": mcfg, "solver": cfg.mpc.solver, "scenario": scenario.name,
+        "parameter_layout": {k: [s.start, s.stop] for k, s in mpc.qp.parameters.names().items()},
+        "mpc_config": mcfg,
+        "solver": cfg.mpc.solver,
+        "scenario": scenario.name,
         "plant": plant,
         "flight_point": {"altitude_ft": fp.altitude_ft, "cas_kt": fp.cas_kt},
-        "trim_delta_deg": mpc.trim.delta_deg.tolist(), "trim_nz_g": mpc.trim.nz_g,
+        "trim_delta_deg": mpc.trim.delta_deg.tolist(),
+        "trim_nz_g": mpc.trim.nz_g,
     }
     P, A = mpc.qp.P, mpc.qp.A
     x, nu, eps, ref, cmd = (list(c) for c in zip(*rec.inputs, strict=True))
@@ -122,14 +132,27 @@ def run_and_export(scenario: Any, path: str | Path, *, plant: str = "jsbsim",
     path = Path(path)
     with path.open("wb") as fh:
         np.savez(
-            fh, P_data=P.data, P_indices=P.indices, P_indptr=P.indptr,
-            P_shape=np.array(P.shape), A_data=A.data, A_indices=A.indices,
-            A_indptr=A.indptr, A_shape=np.array(A.shape), q=q, l=lo, u=hi,
-            variable_scale=mpc.qp.variable_scale, x_init=np.array(x), nu_g=np.array(nu),
-            eps_nl=np.array(eps), reference_bounds_deg=np.array(ref),
+            fh,
+            P_data=P.data,
+            P_indices=P.indices,
+            P_indptr=P.indptr,
+            P_shape=np.array(P.shape),
+            A_data=A.data,
+            A_indices=A.indices,
+            A_indptr=A.indptr,
+            A_shape=np.array(A.shape),
+            q=q,
+            l=lo,
+            u=hi,
+            variable_scale=mpc.qp.variable_scale,
+            x_init=np.array(x),
+            nu_g=np.array(nu),
+            eps_nl=np.array(eps),
+            reference_bounds_deg=np.array(ref),
             command_bounds_deg=np.array(cmd),
             u0_deg=np.array([s[0] for s in rec.steps]),
-            fallback=np.array([s[1] for s in rec.steps]), meta=json.dumps(info, default=float),
+            fallback=np.array([s[1] for s in rec.steps]),
+            meta=json.dumps(info, default=float),
         )
     return result
 
@@ -161,8 +184,13 @@ class QPSequence:
     def inputs(self) -> Iterator[tuple[np.ndarray, float, float, np.ndarray, np.ndarray]]:
         """Per step ``(x_init, nu, eps_nl, reference bounds, command bounds)``."""
         for k in range(len(self.nu_g)):
-            yield (self.x_init[k], float(self.nu_g[k]), float(self.eps_nl[k]),
-                   self.reference_bounds_deg[k], self.command_bounds_deg[k])
+            yield (
+                self.x_init[k],
+                float(self.nu_g[k]),
+                float(self.eps_nl[k]),
+                self.reference_bounds_deg[k],
+                self.command_bounds_deg[k],
+            )
 
     def linear_model(self) -> Any:
         """The linearization at the recorded flight point (what the run's MPC used)."""
@@ -191,11 +219,22 @@ def load_qp_sequence(path: str | Path) -> QPSequence:
             raise FtmpcError(f"{path}: not an ftmpc QP sequence file (no meta)") from None
         if meta.get("format") != FORMAT:
             raise FtmpcError(f"{path}: not an {FORMAT} file (format {meta.get('format')!r})")
-        P = sp.csc_matrix((f["P_data"], f["P_indices"], f["P_indptr"]),
-                          shape=tuple(f["P_shape"]))
-        A = sp.csc_matrix((f["A_data"], f["A_indices"], f["A_indptr"]),
-                          shape=tuple(f["A_shape"]))
-        arrays = {k: f[k].copy() for k in ("q", "l", "u", "variable_scale", "x_init", "nu_g",
-                                           "eps_nl", "reference_bounds_deg",
-                                           "command_bounds_deg", "u0_deg", "fallback")}
+        P = sp.csc_matrix((f["P_data"], f["P_indices"], f["P_indptr"]), shape=tuple(f["P_shape"]))
+        A = sp.csc_matrix((f["A_data"], f["A_indices"], f["A_indptr"]), shape=tuple(f["A_shape"]))
+        arrays = {
+            k: f[k].copy()
+            for k in (
+                "q",
+                "l",
+                "u",
+                "variable_scale",
+                "x_init",
+                "nu_g",
+                "eps_nl",
+                "reference_bounds_deg",
+                "command_bounds_deg",
+                "u0_deg",
+                "fallback",
+            )
+        }
     return QPSequence(P=P, A=A, meta=meta, **arrays)

@@ -43,8 +43,7 @@ def model():  # type: ignore[no-untyped-def]
 
 def test_daqp_unconstrained_first_move_is_the_lqr_law() -> None:
     model = build_prediction_model(fixture_aircraft(), wide_actuators())
-    wide = dict(nz_min_g=-50.0, nz_max_g=50.0, rate_constraints=False, rho1_exact=0.0,
-                tightening=False)
+    wide = dict(nz_min_g=-50.0, nz_max_g=50.0, rate_constraints=False, rho1_exact=0.0, tightening=False)
     daqp = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver="daqp", **wide))
     tight = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(osqp=TIGHT, **wide))
     rng = np.random.default_rng(1)
@@ -54,8 +53,7 @@ def test_daqp_unconstrained_first_move_is_the_lqr_law() -> None:
         st, ref = daqp.solve(x, nu), tight.solve(x, nu)
         assert st.status is MPCStatus.SOLVED
         np.testing.assert_allclose(st.u0_deg, ref.u0_deg, atol=EXACT_DEG)
-        u_lqr = (st.reference.u_s_deg - TRIM_U) - daqp.K @ (
-            x[model.layout.dynamic] - st.reference.x_s)
+        u_lqr = (st.reference.u_s_deg - TRIM_U) - daqp.K @ (x[model.layout.dynamic] - st.reference.x_s)
         np.testing.assert_allclose(st.u0_deg - TRIM_U, u_lqr, atol=EXACT_DEG)
 
 
@@ -113,8 +111,11 @@ def test_daqp_failed_solve_gives_the_same_fallback_as_osqp(model) -> None:  # ty
     x = np.zeros(model.n)
     good = mpc.solve(x, NZ0 + 0.1)
     assert good.status is MPCStatus.SOLVED
-    sabotaged = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(
-        horizon=5, solver="daqp", daqp=DAQPSettings(iter_limit=1, cold_retry=False)))
+    sabotaged = TrackingMPC(
+        model,
+        FIXTURE_TRIM,
+        MPCConfig(horizon=5, solver="daqp", daqp=DAQPSettings(iter_limit=1, cold_retry=False)),
+    )
     st = sabotaged.solve(random_x_init(model, np.random.default_rng(5)), NZ0 + 0.4)
     assert st.fallback_used and st.status is MPCStatus.MAX_ITER_REACHED
     assert st.fallback_source is FallbackSource.HOLD_LAST
@@ -122,8 +123,7 @@ def test_daqp_failed_solve_gives_the_same_fallback_as_osqp(model) -> None:  # ty
     bad = x.copy()
     bad[0] = np.nan
     st = mpc.solve(bad, NZ0)
-    assert st.status is MPCStatus.INVALID_INPUT and st.fallback_source is \
-        FallbackSource.PREVIOUS_PLAN
+    assert st.status is MPCStatus.INVALID_INPUT and st.fallback_source is FallbackSource.PREVIOUS_PLAN
     np.testing.assert_array_equal(st.u0_deg, good.plan.inputs_deg[1])
     assert DAQP_STATUS_MAP[1] is MPCStatus.SOLVED and not DAQP_STATUS_MAP[2].ok
 
@@ -157,9 +157,14 @@ def test_sigint_during_an_osqp_solve_raises_keyboardinterrupt(tmp_path: Path) ->
     script = tmp_path / "interrupt.py"
     script.write_text(_INTERRUPT_SCRIPT)
     root = Path(__file__).resolve().parents[1]
-    proc = subprocess.Popen([sys.executable, str(script)], cwd=root, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONPATH": str(root)})
+    proc = subprocess.Popen(
+        [sys.executable, str(script)],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
     assert proc.stdout is not None
     assert proc.stdout.readline().strip() == "ready"
     import time
@@ -213,14 +218,14 @@ def _events(scenario: str, plant: str, solver: str, model) -> list[tuple[float, 
     from ftmpc.closed_loop import run_scenario
     from ftmpc.controller import ControllerConfig
 
-    r = run_scenario(scenario, plant=plant, model=model,
-                     config=ControllerConfig(mpc=MPCConfig(solver=solver)))
+    r = run_scenario(
+        scenario, plant=plant, model=model, config=ControllerConfig(mpc=MPCConfig(solver=solver))
+    )
     assert not any(e.kind == "solver_fallback" for e in r.events)
     return [(round(e.t, 6), e.surface, e.kind) for e in r.events]
 
 
-def _same_events(a: list[tuple[float, str, str]], b: list[tuple[float, str, str]],
-                 tol_s: float) -> None:
+def _same_events(a: list[tuple[float, str, str]], b: list[tuple[float, str, str]], tol_s: float) -> None:
     key = sorted((s, k) for _, s, k in a)
     assert key == sorted((s, k) for _, s, k in b)  # the same events, per surface
     ta = {(s, k): t for t, s, k in a}
@@ -233,16 +238,20 @@ def test_paper_scenario_events_identical_across_backends_linear(scenario, linear
     """On the (left/right symmetric) linear plant the events agree to one controller period:
     measured, OSQP detects ``li`` one step before ``ri`` (its inexact first moves, up to
     ~0.1 deg, break the symmetry), DAQP (exact) both at once."""
-    _same_events(_events(scenario, "linear", "osqp", linear_model),
-                 _events(scenario, "linear", "daqp", linear_model), tol_s=0.04)
+    _same_events(
+        _events(scenario, "linear", "osqp", linear_model),
+        _events(scenario, "linear", "daqp", linear_model),
+        tol_s=0.04,
+    )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["stall-load", "stuck"])
 def test_paper_scenario_events_identical_across_backends_jsbsim(scenario, linear_model) -> None:  # type: ignore[no-untyped-def]
     """On JSBSim the paper scenarios' events are identical (times included), measured."""
-    assert _events(scenario, "jsbsim", "osqp", linear_model) == \
-        _events(scenario, "jsbsim", "daqp", linear_model)
+    assert _events(scenario, "jsbsim", "osqp", linear_model) == _events(
+        scenario, "jsbsim", "daqp", linear_model
+    )
 
 
 def test_solver_config_and_cli_option() -> None:
@@ -252,7 +261,7 @@ def test_solver_config_and_cli_option() -> None:
     from ftmpc.errors import ConfigError
 
     assert SOLVER_CHOICES == SOLVERS and MPCConfig().solver == "osqp"
-    with pytest.raises(ConfigError, match="solver.*'cplex'"):
+    with pytest.raises(ConfigError, match=r"solver.*'cplex'"):
         MPCConfig(solver="cplex")
     cfg = from_mapping(MPCConfig, {"solver": "daqp", "daqp": {"iter_limit": 50}})
     assert cfg.daqp.iter_limit == 50

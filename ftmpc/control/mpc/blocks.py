@@ -109,8 +109,10 @@ class VariableLayout:
     def slices(self) -> dict[str, slice]:
         """Block name -> slice of ``z`` (``ExportedQP.layout``)."""
         return {
-            "x": slice(self.ox, self.ou), "u": slice(self.ou, self.oth),
-            "theta": slice(self.oth, self.osn), "s_nz": slice(self.osn, self.osr),
+            "x": slice(self.ox, self.ou),
+            "u": slice(self.ou, self.oth),
+            "theta": slice(self.oth, self.osn),
+            "s_nz": slice(self.osn, self.osr),
             "s_rate": slice(self.osr, self.osr + 1),
             "s_nz_steady": slice(self.oss, self.oss + 1),
             "t_offset": slice(self.oto, self.oto + 1),
@@ -169,10 +171,15 @@ class ParameterLayout:
 
     def names(self) -> dict[str, slice]:
         """Name -> slice of ``p`` (documented in exported QP files)."""
-        return {"x_init": self.x_init, "w": self.w, "g_lo": self.g_lo, "g_hi": self.g_hi,
-                "nz_s_lo": slice(self.nz_s_lo, self.nz_s_lo + 1),
-                "nz_s_hi": slice(self.nz_s_hi, self.nz_s_hi + 1),
-                "nu": slice(self.nu, self.nu + 1)}
+        return {
+            "x_init": self.x_init,
+            "w": self.w,
+            "g_lo": self.g_lo,
+            "g_hi": self.g_hi,
+            "nz_s_lo": slice(self.nz_s_lo, self.nz_s_lo + 1),
+            "nz_s_hi": slice(self.nz_s_hi, self.nz_s_hi + 1),
+            "nu": slice(self.nu, self.nu + 1),
+        }
 
 
 # --- cost (7a), (8) ------------------------------------------------------------------------
@@ -219,8 +226,9 @@ def offset_cost(pr: TrackingProblem, vl: VariableLayout) -> CostTerm:
     """(8): ``ρ1 ((nz_s - ν)/σ)²`` with ``nz_s = N_θ θ + N_d w`` (7g)."""
     Ek = sp.lil_matrix((1, vl.n))
     Ek[0, vl.theta] = pr.N_theta[0] / pr.sig
-    return CostTerm([Ek], [-(pr.N_d[0] / pr.sig)[None, :]], [np.array([1.0 / pr.sig])],
-                    [np.array([[pr.config.rho1]])])
+    return CostTerm(
+        [Ek], [-(pr.N_d[0] / pr.sig)[None, :]], [np.array([1.0 / pr.sig])], [np.array([[pr.config.rho1]])]
+    )
 
 
 def allocation_cost(pr: TrackingProblem, vl: VariableLayout) -> CostTerm:
@@ -233,8 +241,9 @@ def allocation_cost(pr: TrackingProblem, vl: VariableLayout) -> CostTerm:
     Sdd[:, pr.idd] = np.eye(nu) / cfg.position_scale_deg
     Ek = sp.lil_matrix((nu, vl.n))
     Ek[:, vl.theta] = Pi @ pr.Mx[pr.ipos]
-    return CostTerm([Ek], [-Pi @ (pr.Lx[pr.ipos] + Sdd)], [np.zeros(nu)],
-                    [cfg.allocation_weight * np.eye(nu)])
+    return CostTerm(
+        [Ek], [-Pi @ (pr.Lx[pr.ipos] + Sdd)], [np.zeros(nu)], [cfg.allocation_weight * np.eye(nu)]
+    )
 
 
 def slack_penalties(pr: TrackingProblem, vl: VariableLayout) -> tuple[Array, Array]:
@@ -246,8 +255,8 @@ def slack_penalties(pr: TrackingProblem, vl: VariableLayout) -> tuple[Array, Arr
     k_nzs, k_off = slack_unit(cfg.steady_nz_slack_linear), slack_unit(cfg.rho1_exact)
     quad = np.zeros(vl.n)
     lin = np.zeros(vl.n)
-    quad[vl.osn:vl.osr] = cfg.nz_slack_quadratic * k_nz**2
-    lin[vl.osn:vl.osr] = cfg.nz_slack_linear * k_nz
+    quad[vl.osn : vl.osr] = cfg.nz_slack_quadratic * k_nz**2
+    lin[vl.osn : vl.osr] = cfg.nz_slack_linear * k_nz
     quad[vl.osr] = cfg.rate_slack_quadratic * k_rate**2
     lin[vl.osr] = cfg.rate_slack_linear * k_rate
     quad[vl.oss] = cfg.steady_nz_slack_quadratic * k_nzs**2
@@ -278,8 +287,7 @@ def _zeros_g(r: int, pl: ParameterLayout) -> Array:
     return np.zeros((r, pl.n))
 
 
-def initial_state(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
-                  ) -> list[RowBlock]:
+def initial_state(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """(7h): ``x_0 = x_init`` (scaled)."""
     nx = pr.nx
     Ab = sp.lil_matrix((nx, vl.n))
@@ -303,8 +311,7 @@ def dynamics(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> li
     return [RowBlock("dynamics", Ab, np.zeros(N * nx), np.zeros(N * nx), G, G.copy(), nx, N)]
 
 
-def effective_positions(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
-                        ) -> list[RowBlock]:
+def effective_positions(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """(7d), hard: travel on the effective positions ``pos_k + d_δ``, ``k = 1..N``."""
     N, nu, ps = pr.N, pr.nu, pr.config.position_scale_deg
     Ab = sp.lil_matrix((N * nu, vl.n))
@@ -314,8 +321,18 @@ def effective_positions(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLa
             row = k * nu + i
             Ab[row, vl.ox + (k + 1) * pr.nx + pr.ipos[i]] = 1.0
             Glb[row, pl.w.start + pr.idd[i]] = -1.0 / ps
-    return [RowBlock("position", Ab, np.tile(pr.travel_lo, N) / ps,
-                     np.tile(pr.travel_hi, N) / ps, Glb, Glb.copy(), nu, N)]
+    return [
+        RowBlock(
+            "position",
+            Ab,
+            np.tile(pr.travel_lo, N) / ps,
+            np.tile(pr.travel_hi, N) / ps,
+            Glb,
+            Glb.copy(),
+            nu,
+            N,
+        )
+    ]
 
 
 def commands(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
@@ -324,10 +341,19 @@ def commands(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> li
     N, nu = pr.N, pr.nu
     Ab = sp.lil_matrix((N * nu, vl.n))
     for k in range(N):
-        Ab[k * nu:(k + 1) * nu, vl.u(k)] = sp.eye(nu)
-    return [RowBlock("command", Ab, np.tile(pr.travel_lo / pr.su, N),
-                     np.tile(pr.travel_hi / pr.su, N), _zeros_g(N * nu, pl),
-                     _zeros_g(N * nu, pl), nu, N)]
+        Ab[k * nu : (k + 1) * nu, vl.u(k)] = sp.eye(nu)
+    return [
+        RowBlock(
+            "command",
+            Ab,
+            np.tile(pr.travel_lo / pr.su, N),
+            np.tile(pr.travel_hi / pr.su, N),
+            _zeros_g(N * nu, pl),
+            _zeros_g(N * nu, pl),
+            nu,
+            N,
+        )
+    ]
 
 
 def rates(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
@@ -347,16 +373,21 @@ def rates(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[
                 Ab[row, vl.ox + (k + 1) * pr.nx + pr.irate[i]] = 1.0
                 Ab[row, vl.osr] = sign * k_rate
         if sign < 0:
-            out.append(RowBlock(name, Ab, np.full(N * nu, -np.inf), lim, _zeros_g(N * nu, pl),
-                                _zeros_g(N * nu, pl), nu, N))
+            out.append(
+                RowBlock(
+                    name, Ab, np.full(N * nu, -np.inf), lim, _zeros_g(N * nu, pl), _zeros_g(N * nu, pl), nu, N
+                )
+            )
         else:
-            out.append(RowBlock(name, Ab, -lim, np.full(N * nu, np.inf), _zeros_g(N * nu, pl),
-                                _zeros_g(N * nu, pl), nu, N))
+            out.append(
+                RowBlock(
+                    name, Ab, -lim, np.full(N * nu, np.inf), _zeros_g(N * nu, pl), _zeros_g(N * nu, pl), nu, N
+                )
+            )
     return out
 
 
-def load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
-                ) -> list[RowBlock]:
+def load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """(7d), soft: ``nz_min - s_k <= nz_k <= nz_max + s_k``, ``k = 1..N``."""
     N, sig = pr.N, pr.sig
     k_nz = slack_unit(pr.config.nz_slack_linear)
@@ -370,26 +401,25 @@ def load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
             Ab[k, vl.osn + k] = sign * k_nz
             G[k, pl.w] = -pr.c_d / sig
         if sign < 0:
-            out.append(RowBlock(name, Ab, np.full(N, -np.inf), np.full(N, nzmax / sig),
-                                _zeros_g(N, pl), G, 1, N))
+            out.append(
+                RowBlock(name, Ab, np.full(N, -np.inf), np.full(N, nzmax / sig), _zeros_g(N, pl), G, 1, N)
+            )
         else:
-            out.append(RowBlock(name, Ab, np.full(N, nzmin / sig), np.full(N, np.inf), G,
-                                _zeros_g(N, pl), 1, N))
+            out.append(
+                RowBlock(name, Ab, np.full(N, nzmin / sig), np.full(N, np.inf), G, _zeros_g(N, pl), 1, N)
+            )
     return out
 
 
-def slacks_nonnegative(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
-                       ) -> list[RowBlock]:
+def slacks_nonnegative(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """(7f): ``s >= 0`` (nz slacks, rate slack, steady nz slack) and ``t >= 0``."""
     n = pr.N + 3
     Ab = sp.lil_matrix((n, vl.n))
-    Ab[:, vl.osn:vl.n] = sp.eye(n)
-    return [RowBlock("slack", Ab, np.zeros(n), np.full(n, np.inf), _zeros_g(n, pl),
-                     _zeros_g(n, pl))]
+    Ab[:, vl.osn : vl.n] = sp.eye(n)
+    return [RowBlock("slack", Ab, np.zeros(n), np.full(n, np.inf), _zeros_g(n, pl), _zeros_g(n, pl))]
 
 
-def reference_positions(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
-                        ) -> list[RowBlock]:
+def reference_positions(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """(7e), hard: ``g_θ,lo <= δ_eff,s = pos_s + d_δ <= g_θ,hi`` (the reconfigured bound)."""
     nu, ps = pr.nu, pr.config.position_scale_deg
     Ab = sp.lil_matrix((nu, vl.n))
@@ -404,8 +434,7 @@ def reference_positions(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLa
     return [RowBlock("reference_position", Ab, np.zeros(nu), np.zeros(nu), Glb, Gub)]
 
 
-def reference_commands(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
-                       ) -> list[RowBlock]:
+def reference_commands(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """(7e), hard: steady commands within the travel (or within ``g_θ`` with
     ``steady_command_in_reference_bounds``)."""
     nu = pr.nu
@@ -419,12 +448,10 @@ def reference_commands(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLay
         Glb[:, pl.g_lo] = np.diag(1.0 / pr.su)
         Gub[:, pl.g_hi] = np.diag(1.0 / pr.su)
         return [RowBlock("reference_command", Ab, np.zeros(nu), np.zeros(nu), Glb, Gub)]
-    return [RowBlock("reference_command", Ab, pr.travel_lo / pr.su, pr.travel_hi / pr.su,
-                     Glb, Gub)]
+    return [RowBlock("reference_command", Ab, pr.travel_lo / pr.su, pr.travel_hi / pr.su, Glb, Gub)]
 
 
-def reference_load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
-                          ) -> list[RowBlock]:
+def reference_load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """(7e), soft: ``nz_s`` in the steady interval tightened by the margin and ``E ε_nl``
     (the interval is the parameter ``[nz_s_lo, nz_s_hi]``; own slack, heavily penalised)."""
     sig = pr.sig
@@ -438,17 +465,14 @@ def reference_load_factor(pr: TrackingProblem, vl: VariableLayout, pl: Parameter
         G[0, pl.w] = -pr.N_d[0] / sig
         if sign < 0:
             G[0, pl.nz_s_hi] += 1.0 / sig
-            out.append(RowBlock(name, Ab, np.full(1, -np.inf), np.zeros(1), _zeros_g(1, pl),
-                                G))
+            out.append(RowBlock(name, Ab, np.full(1, -np.inf), np.zeros(1), _zeros_g(1, pl), G))
         else:
             G[0, pl.nz_s_lo] += 1.0 / sig
-            out.append(RowBlock(name, Ab, np.zeros(1), np.full(1, np.inf), G,
-                                _zeros_g(1, pl)))
+            out.append(RowBlock(name, Ab, np.zeros(1), np.full(1, np.inf), G, _zeros_g(1, pl)))
     return out
 
 
-def offset_epigraph(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
-                    ) -> list[RowBlock]:
+def offset_epigraph(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """Exact offset penalty of (8) as an epigraph: ``t >= |nz_s - ν| / σ`` (the cost has
     ``ρ1e t``; Ferramosca et al. 2009)."""
     sig = pr.sig
@@ -466,9 +490,19 @@ def offset_epigraph(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout
     return out
 
 
-CONSTRAINT_BUILDERS = (initial_state, dynamics, effective_positions, commands, rates,
-                       load_factor, slacks_nonnegative, reference_positions,
-                       reference_commands, reference_load_factor, offset_epigraph)
+CONSTRAINT_BUILDERS = (
+    initial_state,
+    dynamics,
+    effective_positions,
+    commands,
+    rates,
+    load_factor,
+    slacks_nonnegative,
+    reference_positions,
+    reference_commands,
+    reference_load_factor,
+    offset_epigraph,
+)
 """The constraint builders in row order."""
 
 COST_BUILDERS = (state_tracking, input_tracking, offset_cost, allocation_cost)

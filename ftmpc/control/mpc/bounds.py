@@ -111,7 +111,8 @@ class SurfaceBounds:
         if lo < t_lo or hi > t_hi:
             raise MPCInputError(
                 f"command bounds of {surface!r} [{lo}, {hi}] deg must lie inside the travel "
-                f"[{t_lo}, {t_hi}] deg")
+                f"[{t_lo}, {t_hi}] deg"
+            )
         self._cmd[i] = (lo, hi)
         self._cmd_set[i] = True
         self.version += 1

@@ -63,8 +63,17 @@ class OSQPSettings:
     verbose: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf", "rho", "sigma",
-                     "delta", "adaptive_rho_tolerance", "adaptive_rho_fraction"):
+        for name in (
+            "eps_abs",
+            "eps_rel",
+            "eps_prim_inf",
+            "eps_dual_inf",
+            "rho",
+            "sigma",
+            "delta",
+            "adaptive_rho_tolerance",
+            "adaptive_rho_fraction",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"OSQPSettings.{name} must be finite and > 0, got {v!r}")
@@ -72,8 +81,13 @@ class OSQPSettings:
             raise ConfigError(f"OSQPSettings.alpha must be within (0, 2), got {self.alpha!r}")
         if not (math.isfinite(self.time_limit) and self.time_limit >= 0):
             raise ConfigError(f"OSQPSettings.time_limit must be >= 0 s, got {self.time_limit!r}")
-        for name in ("max_iter", "check_termination", "scaling", "adaptive_rho_interval",
-                     "polish_refine_iter"):
+        for name in (
+            "max_iter",
+            "check_termination",
+            "scaling",
+            "adaptive_rho_interval",
+            "polish_refine_iter",
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ConfigError(f"OSQPSettings.{name} must be an integer >= 0, got {v!r}")
@@ -89,8 +103,6 @@ class OSQPSettings:
         if self.time_limit == 0:
             out["time_limit"] = 1e10  # OSQP's own "no limit"
         return out
-
-
 
 
 @dataclass(frozen=True)
@@ -129,6 +141,7 @@ class DAQPSettings:
             raise ConfigError(f"DAQPSettings.iter_limit must be an integer >= 1, got {v!r}")
         if not isinstance(self.cold_retry, bool):
             raise ConfigError(f"DAQPSettings.cold_retry must be a boolean, got {self.cold_retry!r}")
+
 
 def _default_aircraft_weights() -> dict[str, float]:
     # V is held by default (not a decision state); its weight is used only with
@@ -233,16 +246,34 @@ class MPCConfig:
     def __post_init__(self) -> None:
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 1:
             raise ConfigError(f"MPCConfig.horizon must be an integer >= 1, got {self.horizon!r}")
-        for name in ("position_weight", "rate_weight", "acceleration_weight", "nz_weight",
-                     "allocation_weight", "rho1_exact",
-                     "nz_slack_linear", "nz_slack_quadratic", "steady_nz_slack_linear",
-                     "steady_nz_slack_quadratic", "rate_slack_linear", "rate_slack_quadratic",
-                     "k_eps_g", "steady_nz_margin_g"):
+        for name in (
+            "position_weight",
+            "rate_weight",
+            "acceleration_weight",
+            "nz_weight",
+            "allocation_weight",
+            "rho1_exact",
+            "nz_slack_linear",
+            "nz_slack_quadratic",
+            "steady_nz_slack_linear",
+            "steady_nz_slack_quadratic",
+            "rate_slack_linear",
+            "rate_slack_quadratic",
+            "k_eps_g",
+            "steady_nz_margin_g",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"MPCConfig.{name} must be finite and >= 0, got {v!r}")
-        for name in ("input_weight", "rho1", "position_scale_deg", "rate_scale_dps",
-                     "acceleration_scale_dps2", "input_scale_deg", "nz_scale_g"):
+        for name in (
+            "input_weight",
+            "rho1",
+            "position_scale_deg",
+            "rate_scale_dps",
+            "acceleration_scale_dps2",
+            "input_scale_deg",
+            "nz_scale_g",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"MPCConfig.{name} must be finite and > 0, got {v!r}")
@@ -250,24 +281,26 @@ class MPCConfig:
             table = dict(getattr(self, name))
             unknown = sorted(set(table) - set(LONGITUDINAL_STATES))
             if unknown:
-                raise ConfigError(f"MPCConfig.{name}: unknown state(s) {unknown}; expected "
-                                  f"among {LONGITUDINAL_STATES}")
+                raise ConfigError(
+                    f"MPCConfig.{name}: unknown state(s) {unknown}; expected among {LONGITUDINAL_STATES}"
+                )
             for k, v in table.items():
                 ok = math.isfinite(v) and (v >= 0 if name == "aircraft_weights" else v > 0)
                 if not ok:
-                    raise ConfigError(f"MPCConfig.{name}[{k!r}] must be finite and "
-                                      f"{'>= 0' if name == 'aircraft_weights' else '> 0'}, "
-                                      f"got {v!r}")
+                    raise ConfigError(
+                        f"MPCConfig.{name}[{k!r}] must be finite and "
+                        f"{'>= 0' if name == 'aircraft_weights' else '> 0'}, "
+                        f"got {v!r}"
+                    )
             object.__setattr__(self, name, {k: float(v) for k, v in table.items()})
-        if not (math.isfinite(self.nz_min_g) and math.isfinite(self.nz_max_g)
-                and self.nz_min_g < self.nz_max_g):
+        if not (
+            math.isfinite(self.nz_min_g) and math.isfinite(self.nz_max_g) and self.nz_min_g < self.nz_max_g
+        ):
             raise ConfigError(
-                f"MPCConfig.nz_min_g < nz_max_g required (finite), got "
-                f"[{self.nz_min_g!r}, {self.nz_max_g!r}]"
+                f"MPCConfig.nz_min_g < nz_max_g required (finite), got [{self.nz_min_g!r}, {self.nz_max_g!r}]"
             )
         if isinstance(self.osqp, Mapping):  # e.g. a TOML table
-            object.__setattr__(self, "osqp",
-                               from_mapping(OSQPSettings, self.osqp, where="MPCConfig.osqp"))
+            object.__setattr__(self, "osqp", from_mapping(OSQPSettings, self.osqp, where="MPCConfig.osqp"))
         if not (self.tightening_max_g >= 0):  # +inf (no cap) allowed, NaN and < 0 not
             raise ConfigError(
                 f"MPCConfig.tightening_max_g must be >= 0 (inf: no cap), got {self.tightening_max_g!r}"
@@ -275,14 +308,14 @@ class MPCConfig:
         if not isinstance(self.osqp, OSQPSettings):
             raise ConfigError(f"MPCConfig.osqp must be OSQPSettings, got {type(self.osqp)}")
         if isinstance(self.daqp, Mapping):
-            object.__setattr__(self, "daqp",
-                               from_mapping(DAQPSettings, self.daqp, where="MPCConfig.daqp"))
+            object.__setattr__(self, "daqp", from_mapping(DAQPSettings, self.daqp, where="MPCConfig.daqp"))
         if not isinstance(self.daqp, DAQPSettings):
             raise ConfigError(f"MPCConfig.daqp must be DAQPSettings, got {type(self.daqp)}")
         if self.osqp_warm_start not in ("shifted", "previous"):
-            raise ConfigError(f"MPCConfig.osqp_warm_start must be 'shifted' or 'previous', "
-                              f"got {self.osqp_warm_start!r}")
+            raise ConfigError(
+                f"MPCConfig.osqp_warm_start must be 'shifted' or 'previous', got {self.osqp_warm_start!r}"
+            )
         if self.solver not in SOLVERS:
-            raise ConfigError(f"MPCConfig.solver: unknown solver {self.solver!r}; expected one "
-                              f"of {', '.join(SOLVERS)}")
-
+            raise ConfigError(
+                f"MPCConfig.solver: unknown solver {self.solver!r}; expected one of {', '.join(SOLVERS)}"
+            )

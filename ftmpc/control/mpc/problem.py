@@ -106,8 +106,9 @@ class TrackingProblem:
     parametric_state_names: tuple[str, ...]
 
 
-def build_problem(model: PredictionModel, trim: TrimValues | OperatingPoint,
-                  config: MPCConfig | None = None) -> TrackingProblem:
+def build_problem(
+    model: PredictionModel, trim: TrimValues | OperatingPoint, config: MPCConfig | None = None
+) -> TrackingProblem:
     """Validate and compute the problem data (module docstring).
 
     Raises:
@@ -132,12 +133,9 @@ def build_problem(model: PredictionModel, trim: TrimValues | OperatingPoint,
     dyn_ac = [model.aircraft_states[j] for j in range(lay.n_aircraft) if j not in lay.held]
 
     # --- scaling --------------------------------------------------------------------
-    missing = [s for s in dyn_ac
-               if s not in cfg.aircraft_weights or s not in cfg.aircraft_scales]
+    missing = [s for s in dyn_ac if s not in cfg.aircraft_weights or s not in cfg.aircraft_scales]
     if missing:
-        raise ConfigError(
-            f"MPCConfig.aircraft_weights/aircraft_scales need the state(s) {missing}"
-        )
+        raise ConfigError(f"MPCConfig.aircraft_weights/aircraft_scales need the state(s) {missing}")
     sx = np.empty(nx)
     qd = np.empty(nx)
     for j, s in enumerate(dyn_ac):
@@ -195,12 +193,47 @@ def build_problem(model: PredictionModel, trim: TrimValues | OperatingPoint,
     travel_abs = np.column_stack([travel_lo, travel_hi]) + trim.delta_deg[:, None]
 
     return TrackingProblem(
-        model=model, trim=trim, config=cfg, N=N, nx=nx, nu=nu, nd=nd, dy=dy, pa=pa,
-        ipos=ipos, irate=irate, iacc=iacc, idd=idd, sx=sx, su=su, sig=sig, At=At, Bt=Bt,
-        Adt=Adt, c_phys=c_phys, c_d=c_d, ct=ct, Qt=Qt, Rt=Rt, Pt=Pt, Kt=Kt, K=K, Mx=Mx,
-        Mu=Mu, Lx=Lx, Lu=Lu, n_theta=nth, M_theta=Mt * scale_xu[:, None],
-        L_d=Lt * scale_xu[:, None], N_theta=N_theta, N_d=N_d, travel_lo=travel_lo,
-        travel_hi=travel_hi, travel_abs=travel_abs, rate=rate, nz_dev_bounds=nz_dev,
+        model=model,
+        trim=trim,
+        config=cfg,
+        N=N,
+        nx=nx,
+        nu=nu,
+        nd=nd,
+        dy=dy,
+        pa=pa,
+        ipos=ipos,
+        irate=irate,
+        iacc=iacc,
+        idd=idd,
+        sx=sx,
+        su=su,
+        sig=sig,
+        At=At,
+        Bt=Bt,
+        Adt=Adt,
+        c_phys=c_phys,
+        c_d=c_d,
+        ct=ct,
+        Qt=Qt,
+        Rt=Rt,
+        Pt=Pt,
+        Kt=Kt,
+        K=K,
+        Mx=Mx,
+        Mu=Mu,
+        Lx=Lx,
+        Lu=Lu,
+        n_theta=nth,
+        M_theta=Mt * scale_xu[:, None],
+        L_d=Lt * scale_xu[:, None],
+        N_theta=N_theta,
+        N_d=N_d,
+        travel_lo=travel_lo,
+        travel_hi=travel_hi,
+        travel_abs=travel_abs,
+        rate=rate,
+        nz_dev_bounds=nz_dev,
         dynamic_state_names=tuple(model.state_names[i] for i in dy),
         parametric_state_names=tuple(model.state_names[i] for i in pa),
     )

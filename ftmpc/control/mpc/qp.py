@@ -31,8 +31,9 @@ NEGLIGIBLE_RTOL: Final[float] = 1e-12
 their column are dropped (:func:`_drop_negligible`)."""
 
 
-def _drop_negligible(M: sp.csc_matrix, *, symmetric: bool = False,
-                     rtol: float = NEGLIGIBLE_RTOL) -> sp.csc_matrix:
+def _drop_negligible(
+    M: sp.csc_matrix, *, symmetric: bool = False, rtol: float = NEGLIGIBLE_RTOL
+) -> sp.csc_matrix:
     """``M`` without the entries that are rounding noise of its assembly.
 
     The steady-state basis has rows of ~1e-17 for the surface rates and accelerations (they
@@ -54,8 +55,6 @@ def _drop_negligible(M: sp.csc_matrix, *, symmetric: bool = False,
         rmax = cmax = np.maximum(rmax, cmax)
     keep = a >= rtol * np.minimum(rmax[C.row], cmax[C.col])
     return sp.csc_matrix((C.data[keep], (C.row[keep], C.col[keep])), shape=C.shape)
-
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,8 +114,7 @@ class TrackingQP:
         """``(q, l, u)`` by the full products (what the solvers are set up with)."""
         return self.q0 + self.Gq @ pq, self.l0 + self.Gl @ p, self.u0 + self.Gu @ p
 
-    def vectors(self, p: Array, pq: Array, l_base: Array, u_base: Array
-                ) -> tuple[Array, Array, Array]:
+    def vectors(self, p: Array, pq: Array, l_base: Array, u_base: Array) -> tuple[Array, Array, Array]:
         """``(q, l, u)`` for the parameters ``p`` (and ``pq = [w; ν]``), from the bases
         ``l_base``/``u_base`` (``l0``/``u0`` with the step's command bounds). New arrays."""
         q = self.q0 + self.Gq @ pq
@@ -144,18 +142,28 @@ def build_qp(pr: TrackingProblem) -> TrackingQP:
     k_nzs = slack_unit(cfg.steady_nz_slack_linear)
     k_off = slack_unit(cfg.rho1_exact)
     vscale = np.ones(vl.n)
-    vscale[vl.ox:vl.ou] = np.tile(pr.sx, N + 1)
-    vscale[vl.ou:vl.oth] = np.tile(pr.su, N)
-    vscale[vl.osn:vl.osr] = sig * k_nz
+    vscale[vl.ox : vl.ou] = np.tile(pr.sx, N + 1)
+    vscale[vl.ou : vl.oth] = np.tile(pr.su, N)
+    vscale[vl.osn : vl.osr] = sig * k_nz
     vscale[vl.osr] = cfg.rate_scale_dps * k_rate
     vscale[vl.oss] = sig * k_nzs
     vscale[vl.oto] = sig * k_off
     maps = _SolutionMaps(
-        N=N, nx=nx, nu=nu, offsets=(vl.ox, vl.ou, vl.oth, vl.osn), sx=pr.sx, su=pr.su,
-        trim_delta_deg=pr.trim.delta_deg, trim_nz_g=pr.trim.nz_g, c_phys=pr.c_phys,
-        c_d=pr.c_d, ipos=np.asarray(pr.ipos, dtype=np.intp),
+        N=N,
+        nx=nx,
+        nu=nu,
+        offsets=(vl.ox, vl.ou, vl.oth, vl.osn),
+        sx=pr.sx,
+        su=pr.su,
+        trim_delta_deg=pr.trim.delta_deg,
+        trim_nz_g=pr.trim.nz_g,
+        c_phys=pr.c_phys,
+        c_d=pr.c_d,
+        ipos=np.asarray(pr.ipos, dtype=np.intp),
         idd=np.asarray(pr.idd, dtype=np.intp),
-        ML=np.block([[pr.Mx, pr.Lx], [pr.Mu, pr.Lu]]), s_xu=np.concatenate([pr.sx, pr.su]))
+        ML=np.block([[pr.Mx, pr.Lx], [pr.Mu, pr.Lu]]),
+        s_xu=np.concatenate([pr.sx, pr.su]),
+    )
 
     # --- cost: Σ rᵀWr with r = E z - F w - g ν (7a), (8) --------------------------------
     E_rows: list[sp.spmatrix] = []
@@ -205,20 +213,35 @@ def build_qp(pr: TrackingProblem) -> TrackingQP:
     for start, per, stages in ((vl.ox, nx, N + 1), (vl.ou, nu, N), (vl.osn, 1, N)):
         for k in range(stages):
             kk = min(k + 1, stages - 1)
-            src[start + k * per: start + (k + 1) * per] = np.arange(
-                start + kk * per, start + (kk + 1) * per)
+            src[start + k * per : start + (k + 1) * per] = np.arange(start + kk * per, start + (kk + 1) * per)
     srcy = np.arange(nrow)
     for start, per, stages in groups:
         for k in range(stages):
             kk = min(k + 1, stages - 1)
-            srcy[start + k * per: start + (k + 1) * per] = np.arange(
-                start + kk * per, start + (kk + 1) * per)
+            srcy[start + k * per : start + (k + 1) * per] = np.arange(
+                start + kk * per, start + (kk + 1) * per
+            )
     cr = row_layout["command"]
     return TrackingQP(
-        problem=pr, variables=vl, parameters=pl, P=P, A=A, q0=slack_lin, Gq=Gq, l0=l0,
-        u0=u0, Gl=Gl, Gu=Gu, rows_l=rows_l, rows_u=rows_u,
-        G_lu=np.vstack([Gl[rows_l], Gu[rows_u]]), row_layout=row_layout,
-        groups=tuple(groups), shift_x=src, shift_y=srcy, variable_scale=vscale,
+        problem=pr,
+        variables=vl,
+        parameters=pl,
+        P=P,
+        A=A,
+        q0=slack_lin,
+        Gq=Gq,
+        l0=l0,
+        u0=u0,
+        Gl=Gl,
+        Gu=Gu,
+        rows_l=rows_l,
+        rows_u=rows_u,
+        G_lu=np.vstack([Gl[rows_l], Gu[rows_u]]),
+        row_layout=row_layout,
+        groups=tuple(groups),
+        shift_x=src,
+        shift_y=srcy,
+        variable_scale=vscale,
         slack_scale=(float(vscale[vl.osn]), float(vscale[vl.osr]), float(vscale[vl.oss])),
         cmd_rows=tuple(cr.start + np.arange(N) * nu + i for i in range(nu)),
         solution_maps=maps,

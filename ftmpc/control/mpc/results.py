@@ -51,7 +51,6 @@ class MPCStatus(Enum):
         return self is MPCStatus.SOLVED
 
 
-
 class FallbackSource(Enum):
     """Where the applied command came from."""
 
@@ -61,7 +60,6 @@ class FallbackSource(Enum):
     """The last good plan, shifted by the steps since it was computed."""
     HOLD_LAST = "hold_last"
     """No usable plan: the last applied command is held."""
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,8 +147,7 @@ class _SolutionMaps:
     ML: NDArray[np.float64]  # [M_x L_x; M_u L_u]
     s_xu: NDArray[np.float64]  # [s_x; s_u]
 
-    def plan_arrays(self, z: NDArray[np.float64], d: NDArray[np.float64]
-                    ) -> tuple[NDArray[np.float64], ...]:
+    def plan_arrays(self, z: NDArray[np.float64], d: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         N, nx, nu = self.N, self.nx, self.nu
         ox, ou, oth, _ = self.offsets
         xs = z[ox:ou].reshape(N + 1, nx) * self.sx
@@ -160,10 +157,11 @@ class _SolutionMaps:
         eff = xs[:, self.ipos] + d[self.idd] + trim_d
         return xs, us + trim_d, nz, eff
 
-    def reference_arrays(self, z: NDArray[np.float64], d: NDArray[np.float64]
-                         ) -> tuple[NDArray[np.float64], ...]:
+    def reference_arrays(
+        self, z: NDArray[np.float64], d: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], ...]:
         nx = self.nx
-        th = z[self.offsets[2]:self.offsets[3]].copy()
+        th = z[self.offsets[2] : self.offsets[3]].copy()
         # [x_s; u_s] = ([M_x L_x; M_u L_u] [θ; w]) * [s_x; s_u] in one product
         xu = (self.ML @ np.concatenate((th, d))) * self.s_xu
         x_s = xu[:nx]
@@ -257,11 +255,18 @@ class ExportedQP:
         }
         np.savez(
             path,
-            P_data=self.P.data, P_indices=self.P.indices, P_indptr=self.P.indptr,
+            P_data=self.P.data,
+            P_indices=self.P.indices,
+            P_indptr=self.P.indptr,
             P_shape=np.array(self.P.shape),
-            A_data=self.A.data, A_indices=self.A.indices, A_indptr=self.A.indptr,
+            A_data=self.A.data,
+            A_indices=self.A.indices,
+            A_indptr=self.A.indptr,
             A_shape=np.array(self.A.shape),
-            q=self.q, l=self.l, u=self.u, variable_scale=self.variable_scale,
+            q=self.q,
+            l=self.l,
+            u=self.u,
+            variable_scale=self.variable_scale,
             meta=json.dumps(meta),
         )
         return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
@@ -273,14 +278,15 @@ class ExportedQP:
             meta = json.loads(str(f["meta"]))
             if meta.get("format") != "ftmpc-qp-1":
                 raise FtmpcError(f"{path}: not an ftmpc QP file")
-            P = sp.csc_matrix((f["P_data"], f["P_indices"], f["P_indptr"]),
-                              shape=tuple(f["P_shape"]))
-            A = sp.csc_matrix((f["A_data"], f["A_indices"], f["A_indptr"]),
-                              shape=tuple(f["A_shape"]))
+            P = sp.csc_matrix((f["P_data"], f["P_indices"], f["P_indptr"]), shape=tuple(f["P_shape"]))
+            A = sp.csc_matrix((f["A_data"], f["A_indices"], f["A_indptr"]), shape=tuple(f["A_shape"]))
             return cls(
-                P=P, q=f["q"].copy(), A=A, l=f["l"].copy(), u=f["u"].copy(),
+                P=P,
+                q=f["q"].copy(),
+                A=A,
+                l=f["l"].copy(),
+                u=f["u"].copy(),
                 layout={k: slice(a, b) for k, (a, b) in meta["layout"].items()},
                 row_layout={k: slice(a, b) for k, (a, b) in meta["row_layout"].items()},
                 variable_scale=f["variable_scale"].copy(),
             )
-

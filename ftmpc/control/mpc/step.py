@@ -104,8 +104,9 @@ def sync_bounds(qp: TrackingQP, state: StepState, bounds: SurfaceBounds) -> None
     state.bounds_version = bounds.version
 
 
-def parameters(qp: TrackingQP, state: StepState, x: Array, nzs_lo: float, nzs_hi: float,
-               nu_dev: float) -> StepParameters:
+def parameters(
+    qp: TrackingQP, state: StepState, x: Array, nzs_lo: float, nzs_hi: float, nu_dev: float
+) -> StepParameters:
     """The step's :class:`StepParameters` (``p`` in the named layout)."""
     pr, pl = qp.problem, qp.parameters
     p = np.empty(pl.n)
@@ -113,15 +114,22 @@ def parameters(qp: TrackingQP, state: StepState, x: Array, nzs_lo: float, nzs_hi
     p[pl.x_init] = x[pr.dy]
     p[pl.w] = d
     p[pl.g] = state.g_dev
-    p[pl.nz_s_lo:] = (nzs_lo, nzs_hi, nu_dev)
+    p[pl.nz_s_lo :] = (nzs_lo, nzs_hi, nu_dev)
     pq = np.empty(pr.nd + 1)
-    pq[:pr.nd] = d
+    pq[: pr.nd] = d
     pq[pr.nd] = nu_dev
     return StepParameters(p, pq, state.l_base, state.u_base, state.bounds_version)
 
 
-def mpc_step(qp: TrackingQP, backend: Backend, state: StepState, bounds: SurfaceBounds,
-             x_init: Any, nu_nz_abs_g: float, eps_nl: float = 0.0) -> MPCStep:
+def mpc_step(
+    qp: TrackingQP,
+    backend: Backend,
+    state: StepState,
+    bounds: SurfaceBounds,
+    x_init: Any,
+    nu_nz_abs_g: float,
+    eps_nl: float = 0.0,
+) -> MPCStep:
     """Solve (7)-(8) for the estimate ``x_init`` (augmented state of eq. (6), deviations),
     the reference ν [g, absolute] and ``eps_nl``, with ``bounds``; update ``state``.
 
@@ -153,32 +161,38 @@ def mpc_step(qp: TrackingQP, backend: Backend, state: StepState, bounds: Surface
 
     vl = qp.variables
     v = res.tail  # z[ou:]
-    d = params.pq[:pr.nd]
+    d = params.pq[: pr.nd]
     full = _Once(res.full)
     maps = qp.solution_maps
-    th = v[vl.oth - vl.ou:vl.osn - vl.ou]
+    th = v[vl.oth - vl.ou : vl.osn - vl.ou]
     nz_s = float(pr.N_theta[0] @ th + pr.N_d[0] @ d) + nz_trim
     plan = _SolvedPlan._deferred_from(lambda: maps.plan_arrays(full(), d))
-    ref = _SolvedReference._deferred_from(lambda: maps.reference_arrays(full(), d),
-                                          nz_s_g=nz_s)
+    ref = _SolvedReference._deferred_from(lambda: maps.reference_arrays(full(), d), nz_s_g=nz_s)
     cmd_b = bounds.command_view()
-    u_first = v[:pr.nu] * pr.su + pr.trim.delta_deg  # = plan.inputs_deg[0]
+    u_first = v[: pr.nu] * pr.su + pr.trim.delta_deg  # = plan.inputs_deg[0]
     u0 = np.minimum(np.maximum(u_first, cmd_b[:, 0]), cmd_b[:, 1])
     state.good_plan = plan
     state.steps_since_good = 0
     state.last_u0 = u0.copy()
     state.last_solution = full
     s_nz, s_rate, s_nzs = qp.slack_scale
-    slack = v[vl.osn - vl.ou:vl.oss + 1 - vl.ou].tolist()  # s_nz (N), s_rate, s_nz_steady
+    slack = v[vl.osn - vl.ou : vl.oss + 1 - vl.ou].tolist()  # s_nz (N), s_rate, s_nz_steady
     return MPCStep(
-        u0_deg=u0, status=res.status, iterations=res.iterations,
-        solve_time_s=time.perf_counter() - t0, plan=plan, reference=ref,
+        u0_deg=u0,
+        status=res.status,
+        iterations=res.iterations,
+        solve_time_s=time.perf_counter() - t0,
+        plan=plan,
+        reference=ref,
         nz_slack_max_g=max(*slack[:-2], 0.0) * s_nz,
         steady_nz_slack_g=max(slack[-1], 0.0) * s_nzs,
         rate_slack_dps=max(slack[-2], 0.0) * s_rate,
-        fallback_used=False, fallback_source=FallbackSource.NONE,
-        tightening_clamped=clamped, steady_nz_bounds_g=bounds_abs,
-        nu_used_g=nu_dev + nz_trim, objective=res.objective,
+        fallback_used=False,
+        fallback_source=FallbackSource.NONE,
+        tightening_clamped=clamped,
+        steady_nz_bounds_g=bounds_abs,
+        nu_used_g=nu_dev + nz_trim,
+        objective=res.objective,
     )
 
 
@@ -197,8 +211,15 @@ class _Once:
         return self._v
 
 
-def fallback(qp: TrackingQP, state: StepState, status: MPCStatus, iters: int, t0: float,
-             clamped: bool, bounds_abs: tuple[float, float]) -> MPCStep:
+def fallback(
+    qp: TrackingQP,
+    state: StepState,
+    status: MPCStatus,
+    iters: int,
+    t0: float,
+    clamped: bool,
+    bounds_abs: tuple[float, float],
+) -> MPCStep:
     """The documented fallback (module docstring); updates ``state``."""
     pr = qp.problem
     N, nx, nu = pr.N, pr.nx, pr.nu
@@ -206,28 +227,47 @@ def fallback(qp: TrackingQP, state: StepState, status: MPCStatus, iters: int, t0
     j = state.steps_since_good
     gp = state.good_plan
     nan_ref = ArtificialReference(
-        theta=np.full(pr.n_theta, np.nan), x_s=np.full(nx, np.nan),
-        u_s_deg=np.full(nu, np.nan), nz_s_g=math.nan,
-        delta_eff_s_deg=np.full(nu, np.nan))
+        theta=np.full(pr.n_theta, np.nan),
+        x_s=np.full(nx, np.nan),
+        u_s_deg=np.full(nu, np.nan),
+        nz_s_g=math.nan,
+        delta_eff_s_deg=np.full(nu, np.nan),
+    )
     if gp is not None and j < N:
         u0 = gp.inputs_deg[j].copy()
         source = FallbackSource.PREVIOUS_PLAN
         idx_x = np.minimum(np.arange(N + 1) + j, N)
         idx_u = np.minimum(np.arange(N) + j, N - 1)
-        plan = MPCPlan(states=gp.states[idx_x], inputs_deg=gp.inputs_deg[idx_u],
-                       nz_g=gp.nz_g[idx_x],
-                       effective_position_deg=gp.effective_position_deg[idx_x])
+        plan = MPCPlan(
+            states=gp.states[idx_x],
+            inputs_deg=gp.inputs_deg[idx_u],
+            nz_g=gp.nz_g[idx_x],
+            effective_position_deg=gp.effective_position_deg[idx_x],
+        )
     else:
         u0 = state.last_u0.copy()
         source = FallbackSource.HOLD_LAST
-        plan = MPCPlan(states=np.full((N + 1, nx), np.nan),
-                       inputs_deg=np.tile(u0, (N, 1)), nz_g=np.full(N + 1, np.nan),
-                       effective_position_deg=np.full((N + 1, nu), np.nan))
+        plan = MPCPlan(
+            states=np.full((N + 1, nx), np.nan),
+            inputs_deg=np.tile(u0, (N, 1)),
+            nz_g=np.full(N + 1, np.nan),
+            effective_position_deg=np.full((N + 1, nu), np.nan),
+        )
     state.last_u0 = u0.copy()
     return MPCStep(
-        u0_deg=u0, status=status, iterations=iters,
-        solve_time_s=time.perf_counter() - t0, plan=plan, reference=nan_ref,
-        nz_slack_max_g=math.nan, steady_nz_slack_g=math.nan, rate_slack_dps=math.nan,
-        fallback_used=True, fallback_source=source, tightening_clamped=clamped,
-        steady_nz_bounds_g=bounds_abs, nu_used_g=math.nan, objective=math.nan,
+        u0_deg=u0,
+        status=status,
+        iterations=iters,
+        solve_time_s=time.perf_counter() - t0,
+        plan=plan,
+        reference=nan_ref,
+        nz_slack_max_g=math.nan,
+        steady_nz_slack_g=math.nan,
+        rate_slack_dps=math.nan,
+        fallback_used=True,
+        fallback_source=source,
+        tightening_clamped=clamped,
+        steady_nz_bounds_g=bounds_abs,
+        nu_used_g=math.nan,
+        objective=math.nan,
     )

@@ -50,8 +50,9 @@ class TrackingMPC:
     :attr:`n_constraints`.
     """
 
-    def __init__(self, model: PredictionModel, trim: TrimValues | OperatingPoint,
-                 config: MPCConfig | None = None) -> None:
+    def __init__(
+        self, model: PredictionModel, trim: TrimValues | OperatingPoint, config: MPCConfig | None = None
+    ) -> None:
         self.problem = pr = build_problem(model, trim, config)
         self.model = model
         self.trim = pr.trim
@@ -73,8 +74,9 @@ class TrackingMPC:
         sync_bounds(qp, self.state, self.bounds)
         lo, hi, _ = steady_nz_bounds(qp, 0.0)
         x0 = np.zeros(model.layout.n)
-        self.backend: Backend = make_backend(pr.config.solver, qp,
-                                             parameters(qp, self.state, x0, lo, hi, 0.0))
+        self.backend: Backend = make_backend(
+            pr.config.solver, qp, parameters(qp, self.state, x0, lo, hi, 0.0)
+        )
 
     @property
     def setup_count(self) -> int:
@@ -163,16 +165,21 @@ class TrackingMPC:
             :class:`MPCInputError` on a wrong shape and ``KeyboardInterrupt`` when the solve
             was interrupted.
         """
-        return mpc_step(self.qp, self.backend, self.state, self.bounds, x_init, nu_nz_abs_g,
-                        eps_nl)
+        return mpc_step(self.qp, self.backend, self.state, self.bounds, x_init, nu_nz_abs_g, eps_nl)
 
     # --- export ----------------------------------------------------------------------------
     def export_qp(self) -> ExportedQP:
         """The sparse QP of the last :meth:`solve` (or of the nominal parameters before any)."""
         q, lv, uv = self.backend.qp_vectors()
         return ExportedQP(
-            P=self.qp.P.copy(), q=q, A=self.qp.A.copy(), l=lv, u=uv, layout=dict(self.layout),
-            row_layout=dict(self.row_layout), variable_scale=self.qp.variable_scale.copy(),
+            P=self.qp.P.copy(),
+            q=q,
+            A=self.qp.A.copy(),
+            l=lv,
+            u=uv,
+            layout=dict(self.layout),
+            row_layout=dict(self.row_layout),
+            variable_scale=self.qp.variable_scale.copy(),
         )
 
     def qp_vectors(self) -> tuple[Array, Array, Array]:

@@ -90,7 +90,7 @@ class DAQPBackend:
         A_x, A_v = Aeq[:, :ou], Aeq[:, ou:]
         rhs = np.hstack([-A_v, qp.Gl[eq_rows], qp.l0[eq_rows][:, None]])
         sol = np.linalg.solve(A_x, rhs)
-        Phi, Psi, psi = sol[:, :nv], sol[:, nv:nv + pl.n], sol[:, -1]
+        Phi, Psi, psi = sol[:, :nv], sol[:, nv : nv + pl.n], sol[:, -1]
         T = np.vstack([Phi, np.eye(nv)])
         S = np.vstack([Psi, np.zeros((nv, pl.n))])
         s0 = np.concatenate([psi, np.zeros(nv)])
@@ -141,8 +141,8 @@ class DAQPBackend:
         m = nv + len(ineq)
         self._bl = np.full(m, -DAQP_INF)
         self._bu = np.full(m, DAQP_INF)
-        self._bl[vl.osn - ou:nv] = np.maximum(self._slack_l, -DAQP_INF)
-        self._bu[vl.osn - ou:nv] = np.minimum(self._slack_u, DAQP_INF)
+        self._bl[vl.osn - ou : nv] = np.maximum(self._slack_l, -DAQP_INF)
+        self._bu[vl.osn - ou : nv] = np.minimum(self._slack_u, DAQP_INF)
         self._m = m
         self._sense = np.zeros(m, dtype=np.int32)
         self._params: StepParameters | None = None
@@ -150,8 +150,11 @@ class DAQPBackend:
         self._p = p0.p
         self._fill(p0)
         self.model = daqp.Model()
-        self.model.settings = {"primal_tol": st.primal_tol, "dual_tol": st.dual_tol,
-                               "iter_limit": st.iter_limit}
+        self.model.settings = {
+            "primal_tol": st.primal_tol,
+            "dual_tol": st.dual_tol,
+            "iter_limit": st.iter_limit,
+        }
         self._eq = self._bl == self._bu
         self._sense = np.where(self._eq, _EQUALITY, 0).astype(np.int32)
         flag, _ = self.model.setup(self.H, self._f, self.C, self._bu, self._bl, self._sense)
@@ -216,8 +219,12 @@ class DAQPBackend:
 
     def reset(self) -> None:
         """Empty working set for the next solve (equalities kept)."""
-        self.model.update(f=self._f, bupper=self._bu, blower=self._bl,
-                          sense=np.where(self._eq, _EQUALITY, 0).astype(np.int32))
+        self.model.update(
+            f=self._f,
+            bupper=self._bu,
+            blower=self._bl,
+            sense=np.where(self._eq, _EQUALITY, 0).astype(np.int32),
+        )
 
     def qp_vectors(self) -> tuple[Array, Array, Array]:
         prm = self._params

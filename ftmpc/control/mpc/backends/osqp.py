@@ -69,8 +69,7 @@ class OSQPBackend:
         self.settings = qp.problem.config.osqp
         self.solver = osqp.OSQP()
         self._q, self._l, self._u = qp.setup_vectors(p0.p, p0.pq)
-        self.solver.setup(P=qp.P, q=self._q, A=qp.A, l=self._l, u=self._u,
-                          **self.settings.as_osqp_kwargs())
+        self.solver.setup(P=qp.P, q=self._q, A=qp.A, l=self._l, u=self._u, **self.settings.as_osqp_kwargs())
         self.setup_count = 1
         self._last_z: Array | None = None
         self._last_y: Array | None = None
@@ -79,8 +78,7 @@ class OSQPBackend:
 
     def update(self, params: StepParameters) -> None:
         """Vectors only: ``OSQP.update(q=, l=, u=)``."""
-        self._q, self._l, self._u = self.qp.vectors(params.p, params.pq, params.l_base,
-                                                    params.u_base)
+        self._q, self._l, self._u = self.qp.vectors(params.p, params.pq, params.l_base, params.u_base)
         try:
             self.solver.update(q=self._q, l=self._l, u=self._u)
             self._update_error = False
@@ -100,8 +98,7 @@ class OSQPBackend:
                 else:
                     solver.warm_start(x=z_last, y=y_last)
             res = solver.solve(raise_error=False)
-            status_val, iters, obj = int(res.info.status_val), int(res.info.iter), \
-                res.info.obj_val
+            status_val, iters, obj = int(res.info.status_val), int(res.info.iter), res.info.obj_val
             z = np.asarray(res.x, dtype=float)
             y = np.asarray(res.y, dtype=float)
         except (osqp.OSQPException, ValueError, RuntimeError):
@@ -113,7 +110,7 @@ class OSQPBackend:
         if not status.ok:
             return SolveResult(status, iters, math.nan, None, None)
         self._last_z, self._last_y = z, y  # this solve's own arrays (read-only from here)
-        return SolveResult(status, iters, float(obj), z[self.qp.variables.ou:], lambda: z)
+        return SolveResult(status, iters, float(obj), z[self.qp.variables.ou :], lambda: z)
 
     def reset(self) -> None:
         self._last_z = None
