@@ -261,6 +261,7 @@ class JSBSimPlant(Plant):
     """The nonlinear plant for one run: a fresh, trimmed :class:`JSBSimAircraft`."""
 
     kind = "jsbsim"
+    _reading_has_positions = True  # _READ ends with the four position nodes
 
     def __init__(self, config: PlantConfig, *, log_frames: bool = False) -> None:
         self.aircraft = JSBSimAircraft(turbulence=config.turbulence, seed=config.turbulence_seed)
@@ -277,6 +278,9 @@ class JSBSimPlant(Plant):
         pos = np.array([n.get_double_value() for n in a._read_nodes[6:]])
         rate = np.array([n.get_double_value() for n in a._rate_nodes])
         return pos, rate
+
+    def _surface_rates(self) -> NDArray[np.float64]:
+        return np.array([n.get_double_value() for n in self.aircraft._rate_nodes])
 
     def _set_command(self, command_deg: NDArray[np.float64]) -> None:
         for node, c in zip(self.aircraft._cmd_nodes, command_deg.tolist(), strict=True):

@@ -91,6 +91,9 @@ class Plant(ABC):
     """
 
     kind: str = ""
+    _reading_has_positions: bool = False
+    """Columns 6:10 of :meth:`_reading` are exactly the surface positions
+    :meth:`_surface_state` returns (then :meth:`truth` does not read them twice)."""
 
     def __init__(
         self, config: PlantConfig, operating_point: OperatingPoint, *, log_frames: bool = False
@@ -129,6 +132,10 @@ class Plant(ABC):
     def _surface_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """True surface positions [deg] and rates [deg/s]."""
 
+    def _surface_rates(self) -> NDArray[np.float64]:
+        """True surface rates [deg/s] (default: from :meth:`_surface_state`)."""
+        return self._surface_state()[1]
+
     @abstractmethod
     def _set_command(self, command_deg: NDArray[np.float64]) -> None:
         """Hold ``command_deg`` from now on."""
@@ -163,7 +170,10 @@ class Plant(ABC):
     def truth(self) -> TrueState:
         """The true state now."""
         r = self._last_reading if self._last_reading_frame == self.frame else self._reading()
-        pos, rate = self._surface_state()
+        if self._reading_has_positions:
+            pos, rate = r[6:10].copy(), self._surface_rates()
+        else:
+            pos, rate = self._surface_state()
         cas, phi = self._extra_truth()
         return TrueState(
             t=self.t, q=r[0], V=r[1], alpha=r[2], theta=r[3], h=r[4], nz=r[5],
