@@ -11,14 +11,15 @@ the ratios between backends hold because they are measured interleaved):
    wrapper's (``Plant.step`` with trim commands).
 2. **Interleaved replay**: the MPC inputs of every step of the closed loop run with
    ``--solver`` (estimate, reference, ``eps_nl``, bounds) are fed, step by step, to one
-   fresh :class:`~ftmpc.control.mpc.TrackingMPC` per backend, in turn on the same step. Per
-   backend: MPC step p50/p99 [ms] (vector build + solve + bookkeeping), iterations,
-   fallbacks.
+   fresh :class:`~ftmpc.control.mpc.TrackingMPC` per backend, in turn on the same step
+   (nothing else runs in between: the exact and cvxpy solves come in later passes, so their
+   allocations do not evict the backends' data from the caches). Per backend: MPC step
+   p50/p99 [ms] (vector build + solve + bookkeeping), iterations, fallbacks.
 3. **Exactness**: every step's sparse QP re-solved by Clarabel (interior point, tolerances
    1e-10); the first move of each backend against it [deg].
 4. **cvxpy**: the same QPs through cvxpy with Parameters and OSQP at *the same* OSQP
-   settings, interleaved with our OSQP step on the first ``max_cvxpy_steps`` steps:
-   ``ratio_to_ours`` = cvxpy median / our OSQP step median.
+   settings, in turn with our OSQP step (a fresh MPC) on each of the first
+   ``max_cvxpy_steps`` steps: ``ratio_to_ours`` = cvxpy median / our OSQP step median.
 5. ``horizons``: the replay at other horizons N (each with its own closed loop run) for a
    scaling table.
 
@@ -210,28 +211,38 @@ def replay(
             cvx = _CvxpyOSQP(any_mpc)
         except ImportError:
             cvx = None
-    cvx_times: list[float] = []
-    ours_on_cvx_steps: list[float] = []
     not_solved = 0
     mismatch = 0.0
     perf = time.perf_counter
-    for k, (x, nu, eps, ref, cmd) in enumerate(inputs):
-        firsts: dict[str, np.ndarray | None] = {}
+    # pass 1: the backends (and variants) in turn on each step, nothing else in between
+    firsts: list[dict[str, np.ndarray | None]] = []
+    step_vecs: list[tuple[np.ndarray, ...]] = []
+    for x, nu, eps, ref, cmd in inputs:
+        first: dict[str, np.ndarray | None] = {}
         for s, mpc in mpcs.items():
             _set_bounds(mpc, ref, cmd)
             tic = perf()
             st = mpc.solve(x, nu, eps)
-            dt = perf() - tic
-            times[s].append(dt)
+            times[s].append(perf() - tic)
             iters[s].append(st.iterations)
             if st.fallback_used:
                 fallbacks[s] += 1
-                firsts[s] = None
-            else:
-                firsts[s] = st.plan.inputs_deg[0]
-            if s == "osqp" and cvx is not None and k < cvxpy_steps:
-                ours_on_cvx_steps.append(dt)
-        vecs = any_mpc.qp_vectors()
+            first[s] = None if st.fallback_used else st.plan.inputs_deg[0]
+        firsts.append(first)
+        step_vecs.append(any_mpc.qp_vectors())
+    # pass 2: cvxpy and our OSQP step (a fresh MPC) in turn on the first cvxpy_steps steps
+    cvx_times: list[float] = []
+    ours_on_cvx_steps: list[float] = []
+    if cvx is not None:
+        mpc_c = TrackingMPC(pm, op, dataclasses.replace(cfg, solver="osqp"))
+        for (x, nu, eps, ref, cmd), vecs in zip(inputs[:cvxpy_steps], step_vecs, strict=False):
+            _set_bounds(mpc_c, ref, cmd)
+            tic = perf()
+            mpc_c.solve(x, nu, eps)
+            ours_on_cvx_steps.append(perf() - tic)
+            cvx_times.append(cvx.solve(*vecs))
+    # pass 3: the exact re-solve (Clarabel) of every step
+    for k, vecs in enumerate(step_vecs):
         if vectors is not None:
             rec_v = vectors[k]
             for a, b in zip(vecs, rec_v, strict=True):
@@ -241,17 +252,16 @@ def replay(
                 elif fin.any():
                     mismatch = max(mismatch, float(np.max(np.abs(a[fin] - b[fin]))))
             vecs = rec_v
-        if csetup is not None:
-            u_ref = _clarabel_first_move(any_mpc, vecs, csetup)
-            if u_ref is None:
-                not_solved += 1
-            else:
-                for s in names:
-                    f = firsts[s]
-                    if f is not None:
-                        errors[s].append(float(np.max(np.abs(f - u_ref))))
-        if cvx is not None and k < cvxpy_steps:
-            cvx_times.append(cvx.solve(*any_mpc.qp_vectors()))
+        if csetup is None:
+            continue
+        u_ref = _clarabel_first_move(any_mpc, vecs, csetup)
+        if u_ref is None:
+            not_solved += 1
+            continue
+        for s in names:
+            f = firsts[k][s]
+            if f is not None:
+                errors[s].append(float(np.max(np.abs(f - u_ref))))
     out: dict[str, Any] = {
         "steps": len(inputs),
         "horizon": cfg.horizon,
