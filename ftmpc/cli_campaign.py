@@ -154,7 +154,7 @@ def add_campaign(sub: argparse._SubParsersAction) -> None:
     """Register ``ftmpc campaign``."""
     p = sub.add_parser("campaign", help="run a campaign of closed-loop cases (TOML spec)",
                        allow_abbrev=False)
-    p.add_argument("config", metavar="CONFIG.toml", help="campaign spec (see ftmpc.campaign)")
+    p.add_argument("config", metavar="CONFIG.toml", help="campaign spec (see docs/campaign-format.md)")
     p.add_argument("--out", metavar="DIR", required=True, help="campaign directory")
     p.add_argument("--workers", type=_count, default=1,
                    help="worker processes (default 1; 0: in this process, for debugging)")
@@ -173,7 +173,7 @@ def add_campaign(sub: argparse._SubParsersAction) -> None:
 # --- report -----------------------------------------------------------------------------
 def cmd_report(args: argparse.Namespace) -> int:
     """Markdown summary and figures of a finished or partial campaign."""
-    from ftmpc.report import write_report
+    from ftmpc.campaign.report import write_report
 
     rep = write_report(args.dir, args.out)
     if args.json:
@@ -211,7 +211,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         d = Path(args.out)
         nonlinear.save(d / "jsbsim")
         linear.save(d / "linear")
-        from ftmpc.report import plot_comparison
+        from ftmpc.campaign.report import plot_comparison
 
         fig = plot_comparison(nonlinear, linear)
         fig.savefig(d / "compare.png", dpi=110)

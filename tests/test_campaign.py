@@ -35,7 +35,7 @@ from ftmpc.campaign import (
     parse_campaign,
     run_campaign,
 )
-from ftmpc.campaign_stats import (
+from ftmpc.campaign.stats import (
     case_statistics,
     clopper_pearson_interval,
     quantile_interval,
@@ -286,7 +286,7 @@ def test_limit_runs_the_first_cases_and_resume_completes(
     part = pd.read_parquet(out / "results.parquet")
     pd.testing.assert_frame_equal(deterministic_view(part),
                                   deterministic_view(uninterrupted.iloc[:2]))
-    from ftmpc.report import write_report
+    from ftmpc.campaign.report import write_report
 
     rep = write_report(out)  # a partial campaign reports too
     assert "2 of 10 cases finished" in rep.markdown.read_text()
@@ -525,7 +525,7 @@ def test_campaign_on_both_plants_compares_every_case(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert summary["plant"] == "jsbsim" and set(summary["by_plant"]) == {"jsbsim", "linear"}
     assert summary["comparison"]["cases"] == 2
-    from ftmpc.report import write_report
+    from ftmpc.campaign.report import write_report
 
     rep = write_report(tmp_path / "b")
     assert "comparison.png" in {f.name for f in rep.figures}

@@ -1,7 +1,7 @@
 """Campaign reports: a Markdown summary and figures from a (finished or partial) campaign.
 
 :func:`write_report` reads a campaign directory (:class:`ftmpc.campaign.CampaignStore`),
-computes :func:`ftmpc.campaign_stats.campaign_statistics` per plant and writes
+computes :func:`ftmpc.campaign.stats.campaign_statistics` per plant and writes
 ``report.md`` with the figures next to it:
 
 * ``confusion_matrix.png``: true vs diagnosed fault kind (counts), per plant;
@@ -32,8 +32,9 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from aircraft.parameters import SURFACES
-from ftmpc.campaign import CampaignStore, comparison_table, summarize
-from ftmpc.campaign_stats import DIAGNOSED_KINDS, campaign_statistics
+from ftmpc.campaign.stats import DIAGNOSED_KINDS, campaign_statistics
+from ftmpc.campaign.store import CampaignStore, comparison_table
+from ftmpc.campaign.summary import summarize
 from ftmpc.errors import ConfigError
 from ftmpc.results import RunResult
 

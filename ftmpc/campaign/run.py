@@ -1,0 +1,442 @@
+"""Running cases: a :class:`CaseRunner` (built by a factory, caches passed in) and the
+campaign orchestration (:func:`run_campaign`) over any ``concurrent.futures`` executor.
+
+A :class:`CaseRunner` holds what a process reuses from case to case: the linearized models
+by flight point and the fault-free twins (in memory, bounded, and on disk in the
+campaign's ``baselines/``). Nothing is cached at module level: the runner is made by
+:func:`make_runner` and passed to :func:`execute_case`; a worker process makes its own
+once, in the pool's initializer (:func:`_init_worker`), and keeps it in its one
+per-process slot for the cases it is sent.
+
+Execution goes through the :mod:`concurrent.futures` interface: a ``ProcessPoolExecutor``
+of ``workers`` processes (``spawn`` start method; each worker builds its own JSBSim
+instances, only the picklable :class:`~ftmpc.campaign.cases.CaseSpec` travels), any
+``Executor`` passed in, e.g. ``dask.distributed.Client(address).get_executor()``, or
+``workers=0``: in this process, one case after the other (for debugging). Worker
+processes start with one BLAS/OpenMP thread each (``OPENBLAS_NUM_THREADS`` etc., unless
+already set): the controller's matrices are small, and threaded BLAS was measured slower
+even in a single process (4 linear cases: 4.8 s with OpenBLAS' default threads, 3.8 s
+with one), let alone two processes on two cores (see :func:`worker_environment`).
+
+Determinism. An OSQP wall-clock limit (``time_limit``, off by default in the controller
+too) makes a solve's outcome depend on the machine's load; a campaign keeps it off by
+default (``osqp_time_limit_s = 0``) so that its results depend only on its spec and the
+code. A case that raises is recorded with its error (type, message, traceback) and the
+campaign goes on.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import json
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from collections import OrderedDict
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from ftmpc.campaign._json import jsonable
+from ftmpc.campaign.cases import CaseSpec, case_at, generate_cases
+from ftmpc.campaign.provenance import campaign_identity
+from ftmpc.campaign.spec import CampaignSpec
+from ftmpc.campaign.stats import case_statistics, timing_statistics
+from ftmpc.campaign.store import RECORD_FORMAT, CampaignStore, atomic_write_text
+from ftmpc.campaign.summary import summarize
+from ftmpc.errors import ConfigError, FtmpcError
+from ftmpc.results import RunResult
+
+BASELINE_MEMO = 64
+"""Fault-free twins a runner keeps in memory (least recently used dropped first)."""
+
+
+# --- one case ---------------------------------------------------------------------------
+@dataclass
+class CaseRunner:
+    """Runs cases; holds the caches one process reuses between them.
+
+    Attributes:
+        cache_dir: directory of the fault-free twin cache on disk (None: memory only).
+        models: linearized models by ``(altitude_ft, cas_kt)``.
+        baselines: fault-free twins (their ``nz_true`` only) by
+            :meth:`~ftmpc.campaign.cases.CaseSpec.baseline_key`, most recent last.
+        memo: how many twins ``baselines`` keeps.
+    """
+
+    cache_dir: Path | None = None
+    models: dict[tuple[float, float], Any] = field(default_factory=dict)
+    baselines: OrderedDict[str, RunResult] = field(default_factory=OrderedDict)
+    memo: int = BASELINE_MEMO
+
+    def model(self, case: CaseSpec) -> Any:
+        """The linearized model at the case's flight point (built once per runner)."""
+        fp = case.flight_point
+        key = (fp.altitude_ft, fp.cas_kt)
+        if key not in self.models:
+            from trim import linearize
+
+            self.models[key] = linearize(fp)
+        return self.models[key]
+
+    def run(self, case: CaseSpec, plant: str) -> RunResult:
+        """One closed-loop run of the case on ``plant``."""
+        from ftmpc.closed_loop import run_scenario
+
+        return run_scenario(case.scenario, plant=plant, config=case.controller.config(),
+                            model=self.model(case))
+
+    def remember(self, key: str, result: RunResult) -> RunResult:
+        """Keep a fault-free run's ``nz_true`` in memory and on disk; return the slim copy."""
+        slim = RunResult(result.series[["nz_true"]].copy(), [], {"scenario": result.scenario})
+        self._keep(key, slim)
+        if self.cache_dir is not None:
+            try:
+                path = self.cache_dir / f"{key}.parquet"
+                if not path.exists():
+                    self.cache_dir.mkdir(parents=True, exist_ok=True)
+                    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+                    slim.series.to_parquet(tmp)
+                    os.replace(tmp, path)
+            except OSError:
+                pass  # the cache is an optimisation; an unwritable directory only costs reruns
+        return slim
+
+    def _keep(self, key: str, slim: RunResult) -> None:
+        self.baselines[key] = slim
+        self.baselines.move_to_end(key)
+        while len(self.baselines) > self.memo:
+            self.baselines.popitem(last=False)
+
+    def cached_twin(self, key: str) -> RunResult | None:
+        """A fault-free twin from memory or the disk cache; None if neither has it."""
+        if key in self.baselines:
+            self.baselines.move_to_end(key)
+            return self.baselines[key]
+        if self.cache_dir is not None:
+            path = self.cache_dir / f"{key}.parquet"
+            if path.exists():
+                try:
+                    slim = RunResult(pd.read_parquet(path), [], {})
+                except (OSError, ValueError):
+                    return None
+                self._keep(key, slim)
+                return slim
+        return None
+
+    def fault_free(self, case: CaseSpec, plant: str) -> RunResult:
+        """The fault-free twin of ``case`` on ``plant``: from memory, the disk cache, or run now."""
+        key = case.baseline_key(plant)
+        cached = self.cached_twin(key)
+        if cached is not None:
+            return cached
+        return self.remember(key, self.run(case.fault_free(), plant))
+
+
+def make_runner(cache_dir: str | Path | None = None) -> CaseRunner:
+    """The factory of case runners (one per process; ``cache_dir``: the twin cache)."""
+    return CaseRunner(cache_dir=Path(cache_dir) if cache_dir else None)
+
+
+def _error(exc: BaseException) -> dict[str, str]:
+    return {"type": type(exc).__name__, "message": str(exc),
+            "traceback": "".join(traceback.format_exception(exc))}
+
+
+def build_case_record(case: CaseSpec, runs: Mapping[str, RunResult | BaseException],
+                      twins: Mapping[str, RunResult | None], wall_s: float) -> dict[str, Any]:
+    """The record of one finished case: the one place where a record is assembled.
+
+    Args:
+        case: the case.
+        runs: plant -> its run, or the exception the run raised.
+        twins: plant -> the fault-free twin (None for a fault-free case).
+        wall_s: wall time of the whole case [s].
+
+    Returns:
+        ``format``, ``case``, ``campaign``, ``status`` (``ok`` / ``failed``), ``case_spec``,
+        per plant ``runs[plant]`` = {``status``, ``stats``, ``timing``, ``events``,
+        ``error``}, for two plants the ``comparison`` (:mod:`ftmpc.compare`) and its
+        ``comparison_flat`` scalars, ``timing_wall_s``.
+    """
+    from ftmpc.compare import compare_results
+
+    out: dict[str, Any] = {}
+    ok: dict[str, RunResult] = {}
+    for plant, r in runs.items():
+        if isinstance(r, BaseException):
+            out[plant] = {"status": "failed", "stats": None, "timing": None, "events": [],
+                          "error": _error(r)}
+            continue
+        try:
+            stats = case_statistics(r, fault_free=twins.get(plant),
+                                    nz_tolerance_g=case.nz_tolerance_g)
+            out[plant] = {"status": "ok", "stats": stats, "timing": timing_statistics(r),
+                          "events": [e.as_dict() for e in r.events], "error": None}
+            ok[plant] = r
+        except Exception as exc:  # a failing case is data, not the end of the campaign
+            out[plant] = {"status": "failed", "stats": None, "timing": None, "events": [],
+                          "error": _error(exc)}
+    comparison = flat = None
+    if len(ok) == 2:
+        try:
+            c = compare_results(ok["jsbsim"], ok["linear"],
+                                k_eps_g=case.controller.config().mpc.k_eps_g, scenario=case.name)
+            comparison, flat = c.as_dict(), c.flat()
+        except Exception as exc:
+            comparison = {"error": _error(exc)}
+    status = "ok" if all(r["status"] == "ok" for r in out.values()) else "failed"
+    return jsonable({
+        "format": RECORD_FORMAT, "case": case.index, "campaign": case.campaign, "status": status,
+        "case_spec": case.as_dict(), "runs": out, "comparison": comparison,
+        "comparison_flat": flat, "timing_wall_s": wall_s,
+    })
+
+
+def execute_case(case: CaseSpec, cache_dir: str | None = None, save_dir: str | None = None,
+                 *, runner: CaseRunner | None = None) -> dict[str, Any]:
+    """Run one case on each of its plants and return its record (never raises for the case).
+
+    Args:
+        case: the case.
+        cache_dir: directory of the fault-free baseline cache (used only to make a runner
+            when ``runner`` is None; None: memory only).
+        save_dir: if given, each run's full result is saved in ``save_dir/<plant>/``.
+        runner: the :class:`CaseRunner` whose caches to use (default: a new one).
+
+    Returns:
+        the record (:func:`build_case_record`).
+    """
+    runner = runner if runner is not None else make_runner(cache_dir)
+    wall0 = time.perf_counter()
+    runs: dict[str, RunResult | BaseException] = {}
+    twins: dict[str, RunResult | None] = {}
+    for plant in case.plants:
+        try:
+            r = runner.run(case, plant)
+            if case.fault_kind == "none":
+                runner.remember(case.baseline_key(plant), r)
+                twins[plant] = None
+            else:
+                twins[plant] = runner.fault_free(case, plant)
+            runs[plant] = r
+            if save_dir:
+                r.save(Path(save_dir) / plant)
+        except Exception as exc:  # a failing case is data, not the end of the campaign
+            runs[plant] = exc
+    return build_case_record(case, runs, twins, time.perf_counter() - wall0)
+
+
+def run_single_case(spec: CampaignSpec, index: int, out_dir: str | Path) -> dict[str, Any]:
+    """Rerun case ``index`` alone (same seeds as in the campaign) and keep everything.
+
+    Writes ``out_dir/record.json`` and each plant's full time series into
+    ``out_dir/<plant>/`` (:meth:`ftmpc.results.RunResult.save`).
+    """
+    case = case_at(spec, index)
+    d = Path(out_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    rec = execute_case(case, None, str(d))
+    atomic_write_text(d / "record.json", json.dumps(rec, indent=1, allow_nan=False) + "\n")
+    return rec
+
+
+# --- worker processes --------------------------------------------------------------------
+_PROCESS_RUNNER: CaseRunner | None = None
+"""This process's runner when it is a campaign worker (set by :func:`_init_worker`)."""
+
+
+def _init_worker(cache_dir: str | None) -> None:
+    """Pool initializer: make this worker's runner once."""
+    global _PROCESS_RUNNER
+    _PROCESS_RUNNER = make_runner(cache_dir)
+
+
+def _execute_in_worker(case: CaseSpec, cache_dir: str | None) -> dict[str, Any]:
+    """What a worker runs per case: :func:`execute_case` with the process's runner.
+
+    An executor without our initializer (Dask) gets its runner on the first case.
+    """
+    if _PROCESS_RUNNER is None:
+        _init_worker(cache_dir)
+    return execute_case(case, runner=_PROCESS_RUNNER)
+
+
+# --- the campaign run ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class CampaignRun:
+    """Outcome of :func:`run_campaign`.
+
+    Attributes:
+        out_dir: the campaign directory.
+        cases: cases in scope (all, the first ``limit``, or the given indices).
+        already_done: cases of the scope finished before this call (resume).
+        ran: cases run by this call.
+        completed, failed: cases of the scope finished ok / with an error.
+        lost: cases of this call the executor lost (not recorded; rerun with resume).
+        wall_time_s: duration of this call [s].
+        workers: worker processes (0: in this process; None: an external executor).
+    """
+
+    out_dir: Path
+    cases: int
+    already_done: int
+    ran: int
+    completed: int
+    failed: int
+    lost: tuple[int, ...]
+    wall_time_s: float
+    workers: int | None
+
+    @property
+    def throughput_cases_per_min(self) -> float | None:
+        """Cases run by this call per minute of wall time."""
+        return 60.0 * self.ran / self.wall_time_s if self.ran and self.wall_time_s > 0 else None
+
+
+THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""Environment variables set to 1 for worker processes (unless set already)."""
+
+
+@contextmanager
+def worker_environment() -> Iterator[None]:
+    """While active, processes started from here get one BLAS/OpenMP thread each.
+
+    The variables are read when a worker loads numpy, so they must be in the environment
+    when the pool spawns its processes; they are restored afterwards.
+    """
+    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
+    for k in THREAD_VARIABLES:
+        os.environ.setdefault(k, "1")
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _iterate(todo: Sequence[CaseSpec], executor: cf.Executor | None, runner: CaseRunner,
+             cache_dir: str) -> Iterator[tuple[CaseSpec, dict[str, Any] | None, BaseException | None]]:
+    if executor is None:
+        for c in todo:
+            yield c, execute_case(c, runner=runner), None
+        return
+    with worker_environment():  # the pool spawns its processes on submit
+        futures = {executor.submit(_execute_in_worker, c, cache_dir): c for c in todo}
+    try:
+        for fut in cf.as_completed(futures):
+            c = futures[fut]
+            exc = fut.exception()
+            yield c, (None if exc is not None else fut.result()), exc
+    finally:
+        for fut in futures:
+            fut.cancel()
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    out_dir: str | Path,
+    *,
+    workers: int = 1,
+    resume: bool = False,
+    limit: int | None = None,
+    indices: Sequence[int] | None = None,
+    executor: cf.Executor | None = None,
+    progress: bool = True,
+) -> CampaignRun:
+    """Run (or resume) a campaign into ``out_dir`` (:mod:`ftmpc.campaign`).
+
+    Args:
+        spec: the campaign.
+        out_dir: campaign directory (created; must be empty or, with ``resume``, hold
+            this same campaign).
+        workers: worker processes; 0 runs the cases in this process, one by one.
+        resume: continue a campaign in ``out_dir``, skipping its finished cases.
+        limit: run only the first ``limit`` cases (with their full-campaign seeds).
+        indices: run only these cases (instead of ``limit``).
+        executor: a ``concurrent.futures.Executor`` to use instead of ``workers``
+            (e.g. Dask's ``Client.get_executor()``); not shut down here.
+        progress: tqdm progress bar with an ETA on stderr.
+
+    Raises:
+        ConfigError: bad spec/arguments or a directory holding another campaign, before
+            anything runs.
+        FtmpcError: after recording what finished, if the executor lost cases.
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise ConfigError(f"--workers must be an integer >= 0, got {workers!r}")
+    # Thresholds read once: a shipped file changing mid-campaign cannot mix two settings.
+    spec = dataclasses.replace(spec, controller=spec.controller.resolved())
+    spec_hash = campaign_identity(spec)["spec_hash"]
+    cases = generate_cases(spec, limit=limit, indices=indices)
+    store = CampaignStore(out_dir)
+    store.open(spec, resume=resume)
+    records = store.records()
+    scope = {c.index for c in cases}
+    done_before = scope & set(records)
+    # Fault-free cases first: they are the baselines of the faulted ones (cache hits).
+    todo = sorted((c for c in cases if c.index not in records),
+                  key=lambda c: (c.fault_kind != "none", c.index))
+    store.write_tables(records)
+    wall0 = time.perf_counter()
+    lost: list[int] = []
+    ran = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(cases), initial=len(done_before), desc=spec.name, unit="case",
+                   file=sys.stderr, smoothing=0.05, dynamic_ncols=True, mininterval=0.5)
+    own_pool: cf.Executor | None = None
+    cache_dir = str(store.baselines_dir)
+    if executor is None and workers > 0 and todo:
+        own_pool = cf.ProcessPoolExecutor(max_workers=workers,
+                                          mp_context=multiprocessing.get_context("spawn"),
+                                          initializer=_init_worker, initargs=(cache_dir,))
+    failed_now = sum(1 for i in done_before if records[i]["status"] != "ok")
+    try:
+        for case, rec, exc in _iterate(todo, executor or own_pool, make_runner(cache_dir),
+                                       cache_dir):
+            if rec is None:
+                lost.append(case.index)
+                print(f"ftmpc: case {case.index} lost by the executor: {type(exc).__name__}: {exc}",
+                      file=sys.stderr)
+                continue
+            rec["spec_hash"] = spec_hash
+            store.write_record(rec)
+            records[case.index] = rec
+            store.write_tables(records)
+            ran += 1
+            failed_now += rec["status"] != "ok"
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(failed=failed_now, refresh=False)
+    finally:
+        if bar is not None:
+            bar.close()
+        if own_pool is not None:
+            own_pool.shutdown(wait=True, cancel_futures=True)
+    wall = time.perf_counter() - wall0
+    in_scope = [records[i] for i in sorted(scope) if i in records]
+    run = CampaignRun(
+        out_dir=store.root, cases=len(cases), already_done=len(done_before), ran=ran,
+        completed=sum(1 for r in in_scope if r["status"] == "ok"),
+        failed=sum(1 for r in in_scope if r["status"] != "ok"), lost=tuple(sorted(lost)),
+        wall_time_s=wall, workers=None if executor is not None else workers,
+    )
+    summary = summarize(store, run)
+    atomic_write_text(store.summary_path, json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    if lost:
+        raise FtmpcError(f"{len(lost)} case(s) lost by the executor ({lost[:10]}...); the others "
+                         f"are recorded: rerun with --resume")
+    return run
