@@ -543,3 +543,19 @@ def test_example_campaigns_are_valid() -> None:
     assert {c.turbulence for c in cases} == {"light"}
     assert len({c.surfaces_label for c in cases if c.surfaces_label}) >= 3
     assert small.n_cases >= 1
+
+
+def test_each_fault_free_twin_runs_once_whatever_the_worker_count(tmp_path: Path) -> None:
+    """Issue 10 item 4: with shared realizations, every twin is run exactly once, by one
+    worker, however many workers ask for it; and the results equal the in-process ones."""
+    spec = parse_campaign(tomllib.loads(TINY.replace("cases = 10", "cases = 6")))
+    cases = generate_cases(spec)
+    keys = {c.baseline_key("linear") for c in cases if c.fault_kind != "none"}
+    provided = {c.baseline_key("linear") for c in cases if c.fault_kind == "none"}
+    expected = len(keys - provided)
+    assert expected >= 1  # the check needs twins that no fault-free case provides
+    two = run_campaign(spec, tmp_path / "two", workers=2, progress=False)
+    here = run_campaign(spec, tmp_path / "here", workers=0, progress=False)
+    assert two.twin_runs == here.twin_runs == expected
+    pd.testing.assert_frame_equal(deterministic_view(CampaignStore(tmp_path / "two").table()),
+                                  deterministic_view(CampaignStore(tmp_path / "here").table()))

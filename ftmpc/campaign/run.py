@@ -35,7 +35,7 @@ import os
 import sys
 import time
 import traceback
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -53,6 +53,11 @@ from ftmpc.campaign.store import RECORD_FORMAT, CampaignStore, atomic_write_text
 from ftmpc.campaign.summary import summarize
 from ftmpc.errors import ConfigError, FtmpcError
 from ftmpc.results import RunResult
+
+TABLE_INTERVAL_S = 10.0
+"""``results.parquet`` is rebuilt from the records at most this often during a run [s]
+(and always at its end): the records, not the table, are what a resume reads, and
+rebuilding it after every case cost the parent process CPU the workers need."""
 
 BASELINE_MEMO = 64
 """Fault-free twins a runner keeps in memory (least recently used dropped first)."""
@@ -75,6 +80,8 @@ class CaseRunner:
     models: dict[tuple[float, float], Any] = field(default_factory=dict)
     baselines: OrderedDict[str, RunResult] = field(default_factory=OrderedDict)
     memo: int = BASELINE_MEMO
+    twins_run: int = 0
+    """Fault-free twins this runner has run (not found in a cache)."""
 
     def model(self, case: CaseSpec) -> Any:
         """The linearized model at the case's flight point (built once per runner)."""
@@ -137,6 +144,7 @@ class CaseRunner:
         cached = self.cached_twin(key)
         if cached is not None:
             return cached
+        self.twins_run += 1
         return self.remember(key, self.run(case.fault_free(), plant))
 
 
@@ -215,6 +223,7 @@ def execute_case(case: CaseSpec, cache_dir: str | None = None, save_dir: str | N
         the record (:func:`build_case_record`).
     """
     runner = runner if runner is not None else make_runner(cache_dir)
+    twins_before = runner.twins_run
     wall0 = time.perf_counter()
     runs: dict[str, RunResult | BaseException] = {}
     twins: dict[str, RunResult | None] = {}
@@ -231,7 +240,9 @@ def execute_case(case: CaseSpec, cache_dir: str | None = None, save_dir: str | N
                 r.save(Path(save_dir) / plant)
         except Exception as exc:  # a failing case is data, not the end of the campaign
             runs[plant] = exc
-    return build_case_record(case, runs, twins, time.perf_counter() - wall0)
+    rec = build_case_record(case, runs, twins, time.perf_counter() - wall0)
+    rec["twins_run"] = runner.twins_run - twins_before  # how the twins were got, not a result
+    return rec
 
 
 def run_single_case(spec: CampaignSpec, index: int, out_dir: str | Path) -> dict[str, Any]:
@@ -253,10 +264,21 @@ _PROCESS_RUNNER: CaseRunner | None = None
 """This process's runner when it is a campaign worker (set by :func:`_init_worker`)."""
 
 
-def _init_worker(cache_dir: str | None) -> None:
-    """Pool initializer: make this worker's runner once."""
+def _init_worker(cache_dir: str | None, flight_points: Sequence[Any] = ()) -> None:
+    """Pool initializer: import and build once per worker process.
+
+    Imports the closed loop (JSBSim, the controller, the QP solver) and makes the
+    process's runner, with the linearized models of the campaign's flight points.
+    """
     global _PROCESS_RUNNER
-    _PROCESS_RUNNER = make_runner(cache_dir)
+    import ftmpc.closed_loop  # noqa: F401  (the imports, once, before the first case)
+
+    runner = make_runner(cache_dir)
+    for fp in flight_points:
+        from trim import linearize
+
+        runner.models[(fp.altitude_ft, fp.cas_kt)] = linearize(fp)
+    _PROCESS_RUNNER = runner
 
 
 def _execute_in_worker(case: CaseSpec, cache_dir: str | None) -> dict[str, Any]:
@@ -267,6 +289,16 @@ def _execute_in_worker(case: CaseSpec, cache_dir: str | None) -> dict[str, Any]:
     if _PROCESS_RUNNER is None:
         _init_worker(cache_dir)
     return execute_case(case, runner=_PROCESS_RUNNER)
+
+
+def _twin_in_worker(case: CaseSpec, plant: str, cache_dir: str | None) -> str:
+    """What a worker runs per fault-free twin: compute it into the disk cache; its key."""
+    if _PROCESS_RUNNER is None:
+        _init_worker(cache_dir)
+    assert _PROCESS_RUNNER is not None
+    before = _PROCESS_RUNNER.twins_run
+    _PROCESS_RUNNER.fault_free(case, plant)
+    return _PROCESS_RUNNER.twins_run - before
 
 
 # --- the campaign run ---------------------------------------------------------------------
@@ -283,6 +315,8 @@ class CampaignRun:
         lost: cases of this call the executor lost (not recorded; rerun with resume).
         wall_time_s: duration of this call [s].
         workers: worker processes (0: in this process; None: an external executor).
+        twin_runs: fault-free twins run by this call (each at most once whatever the
+            worker count, unless a worker cannot see the twin cache on disk).
     """
 
     out_dir: Path
@@ -294,6 +328,7 @@ class CampaignRun:
     lost: tuple[int, ...]
     wall_time_s: float
     workers: int | None
+    twin_runs: int = 0
 
     @property
     def throughput_cases_per_min(self) -> float | None:
@@ -325,21 +360,79 @@ def worker_environment() -> Iterator[None]:
                 os.environ[k] = v
 
 
-def _iterate(todo: Sequence[CaseSpec], executor: cf.Executor | None, runner: CaseRunner,
-             cache_dir: str) -> Iterator[tuple[CaseSpec, dict[str, Any] | None, BaseException | None]]:
-    if executor is None:
-        for c in todo:
-            yield c, execute_case(c, runner=runner), None
-        return
-    with worker_environment():  # the pool spawns its processes on submit
-        futures = {executor.submit(_execute_in_worker, c, cache_dir): c for c in todo}
+Outcome = tuple[CaseSpec, "dict[str, Any] | None", "BaseException | None"]
+
+
+def _iterate_here(todo: Sequence[CaseSpec], runner: CaseRunner) -> Iterator[Outcome]:
+    """In this process, one case after the other (each twin computed once by ``runner``)."""
+    for c in todo:
+        yield c, execute_case(c, runner=runner), None
+
+
+def _iterate_executor(todo: Sequence[CaseSpec], executor: cf.Executor, cache_dir: str,
+                      max_in_flight: int | None, twin_runs: list[int]) -> Iterator[Outcome]:
+    """On an executor, with every fault-free twin computed once whatever the worker count.
+
+    A faulted case is submitted only once each of its twins is on disk: computed by a
+    fault-free case of the campaign (same seeds) or by a separate twin task, run once per
+    twin. Ready cases go before new twin tasks; at most ``max_in_flight`` tasks are out at
+    a time (None: no limit), so a pool's queue stays short. A twin task that fails is
+    not fatal: its case then runs the twin itself (and records its error if it fails).
+    ``twin_runs[0]`` counts the twins the twin tasks ran.
+    """
+    cache = Path(cache_dir)
+    have = {p.stem for p in cache.glob("*.parquet")} if cache.is_dir() else set()
+    provided = {c.baseline_key(p) for c in todo if c.fault_kind == "none" for p in c.plants}
+    needs: dict[int, set[str]] = {}
+    twins: OrderedDict[str, tuple[CaseSpec, str]] = OrderedDict()
+    for c in todo:
+        if c.fault_kind == "none":
+            continue
+        keys = {c.baseline_key(p): p for p in c.plants}
+        needs[c.index] = set(keys) - have
+        for k, p in keys.items():
+            if k not in have and k not in provided and k not in twins:
+                twins[k] = (c, p)
+    ready = deque(c for c in todo if not needs.get(c.index))
+    waiting = [c for c in todo if needs.get(c.index)]
+    out: dict[cf.Future[Any], tuple[str, Any]] = {}
+
+    def key_ready(key: str) -> None:
+        nonlocal waiting
+        still: list[CaseSpec] = []
+        for c in waiting:
+            needs[c.index].discard(key)
+            (still if needs[c.index] else ready).append(c)
+        waiting = still
+
     try:
-        for fut in cf.as_completed(futures):
-            c = futures[fut]
-            exc = fut.exception()
-            yield c, (None if exc is not None else fut.result()), exc
+        while ready or twins or waiting or out:
+            while (ready or twins) and (max_in_flight is None or len(out) < max_in_flight):
+                with worker_environment():  # a pool spawns its processes on submit
+                    if ready:
+                        c = ready.popleft()
+                        out[executor.submit(_execute_in_worker, c, cache_dir)] = ("case", c)
+                    else:
+                        key, (c, plant) = twins.popitem(last=False)
+                        out[executor.submit(_twin_in_worker, c, plant, cache_dir)] = ("twin", key)
+            if not out:  # only waiting cases whose twins will never come: run them anyway
+                ready.extend(waiting)
+                waiting = []
+                continue
+            done, _ = cf.wait(out, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                kind, obj = out.pop(fut)
+                exc = fut.exception()
+                if kind == "twin":
+                    key_ready(obj)
+                    twin_runs[0] += fut.result() if exc is None else 0
+                    continue
+                if obj.fault_kind == "none":
+                    for p in obj.plants:
+                        key_ready(obj.baseline_key(p))
+                yield obj, (None if exc is not None else fut.result()), exc
     finally:
-        for fut in futures:
+        for fut in out:
             fut.cancel()
 
 
@@ -400,22 +493,31 @@ def run_campaign(
     own_pool: cf.Executor | None = None
     cache_dir = str(store.baselines_dir)
     if executor is None and workers > 0 and todo:
+        points = sorted({c.flight_point for c in todo}, key=lambda f: (f.altitude_ft, f.cas_kt))
         own_pool = cf.ProcessPoolExecutor(max_workers=workers,
                                           mp_context=multiprocessing.get_context("spawn"),
-                                          initializer=_init_worker, initargs=(cache_dir,))
+                                          initializer=_init_worker, initargs=(cache_dir, points))
     failed_now = sum(1 for i in done_before if records[i]["status"] != "ok")
+    pool = executor or own_pool
+    twin_runs = [0]
+    outcomes = (_iterate_here(todo, make_runner(cache_dir)) if pool is None else
+                _iterate_executor(todo, pool, cache_dir,
+                                  2 * workers if own_pool is not None else None, twin_runs))
+    last_tables = time.monotonic()
     try:
-        for case, rec, exc in _iterate(todo, executor or own_pool, make_runner(cache_dir),
-                                       cache_dir):
+        for case, rec, exc in outcomes:
             if rec is None:
                 lost.append(case.index)
                 print(f"ftmpc: case {case.index} lost by the executor: {type(exc).__name__}: {exc}",
                       file=sys.stderr)
                 continue
             rec["spec_hash"] = spec_hash
+            twin_runs[0] += int(rec.pop("twins_run", 0))
             store.write_record(rec)
             records[case.index] = rec
-            store.write_tables(records)
+            if time.monotonic() - last_tables >= TABLE_INTERVAL_S:
+                store.write_tables(records)
+                last_tables = time.monotonic()
             ran += 1
             failed_now += rec["status"] != "ok"
             if bar is not None:
@@ -426,6 +528,7 @@ def run_campaign(
             bar.close()
         if own_pool is not None:
             own_pool.shutdown(wait=True, cancel_futures=True)
+    store.write_tables(records)
     wall = time.perf_counter() - wall0
     in_scope = [records[i] for i in sorted(scope) if i in records]
     run = CampaignRun(
@@ -433,6 +536,7 @@ def run_campaign(
         completed=sum(1 for r in in_scope if r["status"] == "ok"),
         failed=sum(1 for r in in_scope if r["status"] != "ok"), lost=tuple(sorted(lost)),
         wall_time_s=wall, workers=None if executor is not None else workers,
+        twin_runs=twin_runs[0],
     )
     summary = summarize(store, run)
     atomic_write_text(store.summary_path, json.dumps(summary, indent=1, allow_nan=False) + "\n")

@@ -44,7 +44,8 @@ def summarize(store: CampaignStore, run: CampaignRun | None = None) -> dict[str,
     if run is not None:
         out.update({"ran": run.ran, "already_done": run.already_done, "lost": list(run.lost),
                     "wall_time_s": run.wall_time_s, "workers": run.workers,
-                    "throughput_cases_per_min": run.throughput_cases_per_min})
+                    "throughput_cases_per_min": run.throughput_cases_per_min,
+                    "twin_runs": run.twin_runs})
     out["failures"] = [
         {"case": r["case"], **{p: (x["error"] or {}).get("type", "") + ": " + (x["error"] or {}).get(
             "message", "") for p, x in r["runs"].items() if x["status"] != "ok"}}
