@@ -15,7 +15,7 @@ The shipped defaults live in ``ftmpc/data/thresholds.json`` (written by
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -80,8 +80,12 @@ def calibrate(
     *,
     margin: float = DEFAULT_MARGIN,
     plant: str = "jsbsim",
+    progress: Callable[[int, int], None] | None = None,
 ) -> Calibration:
-    """Run fault-free ``scenarios`` and set thresholds from their peak J (see module doc)."""
+    """Run fault-free ``scenarios`` and set thresholds from their peak J (see module doc).
+
+    ``progress(done, total)`` is called after each scenario (e.g. a progress bar).
+    """
     from ftmpc.closed_loop import run_scenario
 
     scenarios = list(scenarios) if scenarios is not None else calibration_manoeuvres()
@@ -89,11 +93,13 @@ def calibrate(
         if s.faults.faults:
             raise ConfigError(f"calibration scenario {s.name!r} has faults; use fault-free runs")
     traces, peaks = [], {}
-    for s in scenarios:
+    for k, s in enumerate(scenarios):
         r = run_scenario(s, plant=plant, baseline="no-reconfiguration")
         J = r.series[[f"J_{x}" for x in SURFACES]].to_numpy()
         traces.append(J)
         peaks[s.name] = [float(v) for v in J.max(axis=0)]
+        if progress is not None:
+            progress(k + 1, len(scenarios))
     th = calibrate_thresholds(traces, margin)
     return Calibration(tuple(float(v) for v in th), margin, peaks, plant)  # type: ignore[arg-type]
 

@@ -1,7 +1,16 @@
-"""The ``ftmpc`` command line. Every command has a library function behind it.
+"""The ftmpc command line. Every command has a library function behind it.
 
-Errors (bad arguments, trim failures, bad scenario settings) exit with status 2 and one
-line on stderr; ``--json`` output is one JSON object on stdout.
+Exit status: 0 success; 2 an error (bad arguments, a file-system problem, trim failures,
+bad scenario or campaign settings: one line on stderr, ``ftmpc: error: ...``); 3 a
+campaign that finished with failed cases (listed on stderr; rerun them with
+``--resume --retry-failed``); 130 interrupted (Ctrl-C: one line, no traceback, nothing
+half-written is kept as a result). ``--json`` output is one JSON object on stdout.
+Progress bars (with an ETA) go to stderr, only when it is a terminal, and ``--no-progress``
+turns them off.
+
+The module imports only the standard library and ``ftmpc.errors`` at start-up: each
+command imports what it needs when it runs, so that ``ftmpc --help`` is fast. The choice
+lists below are copies of the library's (``tests/test_cli_help.py`` checks they agree).
 """
 
 from __future__ import annotations
@@ -9,24 +18,49 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any, NoReturn
 
-from aircraft.errors import PlantError, TrimError
 from ftmpc.errors import FtmpcError
+
+EXIT_ERROR = 2
+EXIT_FAILED_CASES = 3
+EXIT_INTERRUPTED = 130
+
+SCENARIO_NAMES = ("fault-free", "stall-load", "stuck", "stall-load-outer", "stuck-outer")
+"""``ftmpc.scenarios.SCENARIOS``."""
+BASELINE_NAMES = ("none", "no-reconfiguration", "passive")
+"""``ftmpc.controller.BASELINES``."""
+TURBULENCE_NAMES = ("none", "light", "moderate", "severe")
+"""``aircraft.plant.TURBULENCE_LEVELS``."""
+PLANT_NAMES = ("jsbsim", "linear")
+DEFAULT_MARGIN = 2.0
+"""``ftmpc.calibration.DEFAULT_MARGIN``."""
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help with every option's default shown, descriptions kept as written."""
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors on stderr (subparsers inherit the class)."""
+    """argparse with one-line errors on stderr and defaults in the help (subparsers too)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"ftmpc: error: {message}\n")
+        self.exit(EXIT_ERROR, f"ftmpc: error: {message}\n")
 
 
 def _fail(message: str) -> NoReturn:
     print(f"ftmpc: error: {' '.join(message.split())}", file=sys.stderr)
-    raise SystemExit(2)
+    raise SystemExit(EXIT_ERROR)
 
 
 def _emit(obj: dict[str, Any]) -> None:
@@ -40,7 +74,73 @@ def _json_default(o: object) -> object:
         return o.item()
     if isinstance(o, np.ndarray):
         return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+# --- shared checks and helpers -------------------------------------------------------------
+def check_out_dir(path: str | Path, option: str = "--out") -> Path:
+    """An output *directory* (created later by the command): refuse a file, before compute."""
+    p = Path(path)
+    for q in (p, *p.parents):
+        if q.exists():
+            if not q.is_dir():
+                raise FtmpcError(f"{option} {p}: {'it' if q == p else q} is not a directory")
+            if not os.access(q, os.W_OK | os.X_OK):
+                raise FtmpcError(f"{option} {p}: {q} is not writable")
+            break
+    return p
+
+
+def check_out_file(path: str | Path, option: str = "--out") -> Path:
+    """An output *file*: its directory must exist (it is not created), before compute."""
+    p = Path(path)
+    parent = p.parent if str(p.parent) else Path(".")
+    if p.is_dir():
+        raise FtmpcError(f"{option} {p}: is a directory; give a file name")
+    if not parent.exists():
+        raise FtmpcError(f"{option} {p}: directory {parent} does not exist (it is not created)")
+    if not parent.is_dir():
+        raise FtmpcError(f"{option} {p}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise FtmpcError(f"{option} {p}: not writable")
+    return p
+
+
+def progress_enabled(args: argparse.Namespace) -> bool:
+    """Progress bars: on unless ``--no-progress`` or stderr is not a terminal."""
+    return not getattr(args, "no_progress", False) and sys.stderr.isatty()
+
+
+@contextmanager
+def progress_bar(enabled: bool, desc: str, unit: str) -> Iterator[Callable[[int, int], None] | None]:
+    """A ``progress(done, total)`` callback drawing a tqdm bar with an ETA on stderr."""
+    if not enabled:
+        yield None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True, mininterval=0.5)
+
+    def update(done: int, total: int) -> None:
+        if bar.total != total:
+            bar.reset(total=total)
+        bar.update(done - bar.n)
+
+    try:
+        yield update
+    finally:
+        bar.close()
+
+
+def _add_no_progress(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar on stderr (off anyway when stderr is not a terminal)")
+
+
+def _add_json(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
 
 # --- trim --------------------------------------------------------------------------------
@@ -49,6 +149,8 @@ def cmd_trim(args: argparse.Namespace) -> int:
     from aircraft.flight_point import FlightPoint
     from trim import linearize
 
+    if args.save:
+        check_out_file(args.save, "--save")
     model = linearize(FlightPoint(args.altitude_ft, args.cas_kt))
     op = model.operating_point
     poles = sorted(model.poles, key=lambda p: (p.real, p.imag))
@@ -69,15 +171,19 @@ def cmd_trim(args: argparse.Namespace) -> int:
     print("poles of the longitudinal model [1/s]:")
     for p in poles:
         print(f"  {p.real:+.5f} {p.imag:+.5f}j")
+    if args.save:
+        print(f"wrote {args.save}")
     return 0
 
 
 def _add_trim(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("trim", help="trim and linearize at a flight point", allow_abbrev=False)
-    p.add_argument("--altitude-ft", type=float, default=12_500.0, help="default 12500")
-    p.add_argument("--cas-kt", type=float, default=335.0, help="default 335")
-    p.add_argument("--save", metavar="FILE", help="write the linear model (.npz)")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p = sub.add_parser("trim", help="trim and linearize at a flight point",
+                       description="Trim the JSBSim A320 and linearize it (longitudinal model).")
+    p.add_argument("--altitude-ft", type=float, default=12_500.0, help="altitude [ft]")
+    p.add_argument("--cas-kt", type=float, default=335.0, help="calibrated airspeed [kt]")
+    p.add_argument("--save", metavar="FILE",
+                   help="write the linear model (.npz) to FILE (its directory must exist)")
+    _add_json(p)
     p.set_defaults(func=cmd_trim)
 
 
@@ -88,28 +194,36 @@ DEFAULT_SCENARIO = "stall-load"
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run one scenario; write series, events and figures; print the outcome."""
-    from pathlib import Path
-
+    out_dir = check_out_dir(args.out) if args.out else None
     from ftmpc.closed_loop import run_scenario
     from ftmpc.metrics import summary
-    from ftmpc.plots import save_figures
+    from ftmpc.results import SAVED_FILES
     from ftmpc.scenarios import get_scenario
 
     scenario = get_scenario(args.scenario)
     model = _linear_model(scenario)
-    result = run_scenario(scenario, plant=args.plant, baseline=args.baseline, model=model)
+    with progress_bar(progress_enabled(args), scenario.name, "step") as progress:
+        result = run_scenario(scenario, plant=args.plant, baseline=args.baseline, model=model,
+                              progress=progress)
     fault_free = None
-    if scenario.faults.faults and args.out and not args.no_reference_run:
-        fault_free = run_scenario(get_scenario("fault-free"), plant=args.plant, model=model)
+    if scenario.faults.faults and out_dir is not None and not args.no_reference_run:
+        with progress_bar(progress_enabled(args), "fault-free", "step") as progress:
+            fault_free = run_scenario(get_scenario("fault-free"), plant=args.plant, model=model,
+                                      progress=progress)
     out = summary(result)
-    if args.out:
-        d = Path(args.out)
+    if out_dir is not None:
+        from ftmpc.plots import save_figures
+
+        d = out_dir
         result.save(d)
+        files = [d / f for f in SAVED_FILES]
         if fault_free is not None:
             fault_free.save(d / "fault-free")
-        figures = save_figures(result, d, fault_free)
+            files += [d / "fault-free" / f for f in SAVED_FILES]
+        files += save_figures(result, d, fault_free)
         (d / "summary.json").write_text(json.dumps(out, indent=1, default=_json_default) + "\n")
-        out["files"] = [str(p) for p in (d / "series.parquet", d / "events.json", *figures)]
+        files.append(d / "summary.json")
+        out["files"] = [str(p) for p in files]
     if args.json:
         _emit(out)
         return 0
@@ -145,39 +259,44 @@ def _print_summary(out: dict[str, Any]) -> None:
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
-    from ftmpc.controller import BASELINES
-    from ftmpc.scenarios import SCENARIOS
-
-    p = sub.add_parser("run", help="run one closed-loop scenario", allow_abbrev=False)
-    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, choices=list(SCENARIOS),
-                   help=f"default {DEFAULT_SCENARIO} (the paper's scenario)")
-    p.add_argument("--plant", choices=["jsbsim", "linear"], default="jsbsim")
-    p.add_argument("--baseline", choices=list(BASELINES), default="none",
+    p = sub.add_parser("run", help="run one closed-loop scenario",
+                       description="Run one of the paper's scenarios closed loop.")
+    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, choices=SCENARIO_NAMES,
+                   help="built-in scenario (stall-load: the paper's)")
+    p.add_argument("--plant", choices=PLANT_NAMES, default="jsbsim", help="plant to fly")
+    p.add_argument("--baseline", choices=BASELINE_NAMES, default="none",
                    help="none = the active FD-MPC scheme")
-    p.add_argument("--out", metavar="DIR", help="write series, events and figures here")
+    p.add_argument("--out", metavar="DIR",
+                   help="write series, events, meta, figures and summary.json into DIR (created)")
     p.add_argument("--no-reference-run", action="store_true",
                    help="skip the fault-free run drawn for comparison in the figures")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    _add_no_progress(p)
+    _add_json(p)
     p.set_defaults(func=cmd_run)
 
 
 # --- calibrate --------------------------------------------------------------------------
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Set FD thresholds from fault-free dynamic manoeuvres (Section 3.3)."""
+    if args.out:
+        check_out_file(args.out)
     from ftmpc.calibration import calibrate, calibration_manoeuvres, shipped_calibration_path
 
+    path = shipped_calibration_path() if args.install else (Path(args.out) if args.out else None)
     levels = ("none",) if args.plant == "linear" else tuple(args.turbulence)
-    cal = calibrate(calibration_manoeuvres(levels), margin=args.margin, plant=args.plant)
-    path = shipped_calibration_path() if args.install else args.out
+    with progress_bar(progress_enabled(args), "calibrate", "run") as progress:
+        cal = calibrate(calibration_manoeuvres(levels), margin=args.margin, plant=args.plant,
+                        progress=progress)
     if path:
-        cal.save(path)
+        from ftmpc.campaign.store import atomic_write_text
+
+        atomic_write_text(path, json.dumps(cal.as_dict(), indent=1) + "\n")
     if args.json:
         _emit({**cal.as_dict(), "written": str(path) if path else None})
         return 0
     print(f"thresholds [deg RMS] (peak fault-free J x {cal.margin:g}, {cal.plant} plant):")
-    from aircraft.parameters import SURFACES
-
-    print("  " + "  ".join(f"{s} {v:.4f}" for s, v in zip(SURFACES, cal.thresholds_deg, strict=True)))
+    surfaces = ("li", "ri", "lo", "ro")
+    print("  " + "  ".join(f"{s} {v:.4f}" for s, v in zip(surfaces, cal.thresholds_deg, strict=True)))
     for name, peaks in cal.peaks_deg.items():
         print(f"  peak J in {name:22s}: " + " ".join(f"{v:.4f}" for v in peaks))
     if path:
@@ -186,18 +305,22 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _add_calibrate(sub: argparse._SubParsersAction) -> None:
-    from ftmpc.calibration import DEFAULT_MARGIN
-
     p = sub.add_parser("calibrate", help="calibrate FD thresholds on fault-free manoeuvres",
-                       allow_abbrev=False)
-    p.add_argument("--margin", type=float, default=DEFAULT_MARGIN)
-    p.add_argument("--plant", choices=["jsbsim", "linear"], default="jsbsim")
-    p.add_argument("--turbulence", choices=["none", "light", "moderate", "severe"], nargs="+",
-                   default=["none", "light"], help="turbulence levels of the manoeuvres")
-    p.add_argument("--out", metavar="FILE", help="write the calibration (JSON) here")
-    p.add_argument("--install", action="store_true",
-                   help="overwrite the shipped defaults (ftmpc/data/thresholds.json)")
-    p.add_argument("--json", action="store_true")
+                       description="FD thresholds = margin x peak fault-free J over dynamic "
+                                   "manoeuvres (paper, Section 3.3).")
+    p.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
+                   help="multiplier on the peak fault-free J")
+    p.add_argument("--plant", choices=PLANT_NAMES, default="jsbsim", help="plant to fly")
+    p.add_argument("--turbulence", choices=TURBULENCE_NAMES, nargs="+",
+                   default=["none", "light"],
+                   help="turbulence levels of the manoeuvres (JSBSim only; linear: none)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--out", metavar="FILE",
+                       help="write the calibration (JSON) to FILE (its directory must exist)")
+    where.add_argument("--install", action="store_true",
+                       help="overwrite the shipped defaults (ftmpc/data/thresholds.json)")
+    _add_no_progress(p)
+    _add_json(p)
     p.set_defaults(func=cmd_calibrate)
 
 
@@ -215,10 +338,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="benchmark the MPC step and the closed loop", allow_abbrev=False)
+    p = sub.add_parser("bench", help="benchmark the MPC step and the closed loop",
+                       description="MPC step time, closed-loop real-time factor, solver checks.")
     p.add_argument("--no-exact", action="store_true", help="skip the Clarabel re-solve")
     p.add_argument("--no-cvxpy", action="store_true", help="skip the cvxpy comparison")
-    p.add_argument("--json", action="store_true")
+    _add_json(p)
     p.set_defaults(func=cmd_bench)
 
 
@@ -230,20 +354,42 @@ _REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
-    parser = _Parser(prog="ftmpc", description=__doc__.splitlines()[0], allow_abbrev=False)
-    sub = parser.add_subparsers(dest="command", required=True)
+    from ftmpc import __version__
+
+    parser = _Parser(prog="ftmpc", description=__doc__.split("\n\n")[0].replace("\n", " "),
+                     epilog="Exit status: 0 ok, 2 error, 3 campaign with failed cases, "
+                            "130 interrupted. 'ftmpc COMMAND --help' for a command's options.")
+    parser.add_argument("--version", action="version", version=f"ftmpc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands",
+                                parser_class=_Parser)
     for register in _REGISTRARS:
         register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``ftmpc`` console script."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``ftmpc`` console script (exit status: module docstring)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_ERROR
     try:
         return int(args.func(args))
-    except (TrimError, PlantError, FtmpcError, ValueError) as exc:
+    except KeyboardInterrupt:
+        print("ftmpc: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as exc:
+        where = exc.filename if exc.filename is not None else ""
+        _fail(f"{where}: {exc.strerror or exc}" if where else str(exc))
+    except (FtmpcError, ValueError) as exc:
         _fail(str(exc))
+    except Exception as exc:
+        from aircraft.errors import PlantError, TrimError
+
+        if isinstance(exc, TrimError | PlantError):
+            _fail(str(exc))
+        raise
 
 
 if __name__ == "__main__":

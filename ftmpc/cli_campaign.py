@@ -1,15 +1,17 @@
 """Command-line registrars for campaigns, reports, linear-vs-nonlinear comparison and
 threshold calibration at scale (appended to ``ftmpc.cli._REGISTRARS``).
 
-``ftmpc campaign CONFIG.toml --out DIR [--workers N] [--resume] [--limit K] [--case I]
-[--scheduler ADDRESS] [--no-progress] [--json]``, ``ftmpc report DIR [--out OUT] [--json]``,
+``ftmpc campaign CONFIG.toml --out DIR [--workers N] [--resume [--retry-failed]]
+[--limit K] [--case I] [--scheduler ADDRESS] [--no-progress] [--json]``,
+``ftmpc report DIR [--out OUT] [--json]``,
 ``ftmpc compare SCENARIO [--duration-s T] [--out DIR] [--json]``,
 ``ftmpc calibrate-campaign CONFIG.toml --out DIR [--margin M] [--holdout F] [--no-rerun]
-[--workers N] [--resume] [--limit K] [--scheduler ADDRESS] [--json]``.
+[--workers N] [--resume] [--limit K] [--scheduler ADDRESS] [--no-progress] [--json]``.
 
 Errors are :class:`~ftmpc.errors.FtmpcError` / ``ValueError`` subclasses, which
-:func:`ftmpc.cli.main` prints as one line on stderr with exit status 2. This module does
-not import :mod:`ftmpc.cli` (which imports it), so it has its own JSON printer.
+:func:`ftmpc.cli.main` prints as one line on stderr with exit status 2; a campaign with
+failed cases exits with status 3 (:data:`EXIT_FAILED_CASES`) after listing them. This module
+does not import :mod:`ftmpc.cli` (which imports it), so it has its own JSON printer.
 """
 
 from __future__ import annotations
@@ -23,6 +25,13 @@ from pathlib import Path
 from typing import Any
 
 from ftmpc.errors import ConfigError, FtmpcError
+
+EXIT_FAILED_CASES = 3
+"""Exit status of a campaign that finished with failed cases (``ftmpc.cli`` documents it)."""
+DEFAULT_MARGIN = 2.0
+"""``ftmpc.calibration.DEFAULT_MARGIN`` (a copy: the parser imports nothing heavy)."""
+SCENARIO_NAMES = ("fault-free", "stall-load", "stuck", "stall-load-outer", "stuck-outer")
+"""``ftmpc.scenarios.SCENARIOS`` (a copy, checked by the tests)."""
 
 
 def _emit(obj: Any) -> None:
@@ -129,6 +138,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     spec = load_campaign(args.config)
     if args.case is not None:
+        if args.resume or args.retry_failed or args.limit is not None:
+            raise ConfigError("--case runs one case alone; it takes no --resume, --retry-failed "
+                              "or --limit")
         rec = run_single_case(spec, args.case, args.out)
         if args.json:
             _emit(rec)
@@ -140,34 +152,71 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             print(f"wrote {args.out}")
         return 0
     with _executor(args.scheduler) as ex:
-        run_campaign(spec, args.out, workers=args.workers, resume=args.resume, limit=args.limit,
-                     executor=ex, progress=not args.no_progress)
+        run_campaign(spec, args.out, workers=args.workers, resume=args.resume or args.retry_failed,
+                     retry_failed=args.retry_failed, limit=args.limit, executor=ex,
+                     progress=_progress(args))
     summary = json.loads((Path(args.out) / "summary.json").read_text())
     if args.json:
         _emit(summary)
     else:
         print_summary(summary)
-    return 0
+    return _failed_cases_status(summary, args.out)
+
+
+def _progress(args: argparse.Namespace) -> bool:
+    import sys
+
+    return not args.no_progress and sys.stderr.isatty()
+
+
+def _failed_cases_status(summary: dict[str, Any], out: str) -> int:
+    """0, or :data:`EXIT_FAILED_CASES` after listing the failed cases on stderr."""
+    import sys
+
+    if not summary.get("failed"):
+        return 0
+    ids = [str(f["case"]) for f in summary.get("failures", [])]
+    more = summary["failed"] - len(ids)
+    print(f"ftmpc: {summary['failed']} case(s) failed: {', '.join(ids)}"
+          + (f" and {more} more" if more > 0 else "") + f" (records in {out}/cases); rerun them "
+          f"with --resume --retry-failed", file=sys.stderr)
+    return EXIT_FAILED_CASES
 
 
 def add_campaign(sub: argparse._SubParsersAction) -> None:
     """Register ``ftmpc campaign``."""
     p = sub.add_parser("campaign", help="run a campaign of closed-loop cases (TOML spec)",
                        allow_abbrev=False)
-    p.add_argument("config", metavar="CONFIG.toml", help="campaign spec (see docs/campaign-format.md)")
-    p.add_argument("--out", metavar="DIR", required=True, help="campaign directory")
+    p.add_argument("config", metavar="CONFIG.toml",
+                   help="campaign spec (format: docs/campaign-format.md)")
+    p.add_argument("--out", metavar="DIR", required=True,
+                   help="campaign directory (created; locked while a run owns it)")
     p.add_argument("--workers", type=_count, default=1,
-                   help="worker processes (default 1; 0: in this process, for debugging)")
-    p.add_argument("--resume", action="store_true", help="continue the campaign in DIR")
+                   help="worker processes (0: in this process, for debugging)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the campaign in DIR (corrupt records are set aside and rerun)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="with --resume (implied): also rerun the cases recorded as failed")
     p.add_argument("--limit", type=_positive_int, metavar="K",
-                   help="run only the first K cases (with their full-campaign seeds)")
+                   help="run only the first K cases (with their full-campaign seeds; "
+                        "default: all)")
     p.add_argument("--case", type=int, metavar="I",
-                   help="run case I alone and save its full time series into DIR")
+                   help="run case I alone and save its full time series into DIR (not a "
+                        "campaign directory)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a dask.distributed scheduler (extra 'dask') instead of --workers")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    _no_progress(p)
+    _json(p)
     p.set_defaults(func=cmd_campaign)
+
+
+def _no_progress(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar on stderr (off anyway when stderr is not a terminal)")
+
+
+def _json(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
 
 # --- report -----------------------------------------------------------------------------
@@ -175,15 +224,25 @@ def cmd_report(args: argparse.Namespace) -> int:
     """Markdown summary and figures of a finished or partial campaign."""
     from ftmpc.campaign.report import write_report
 
+    if args.out:
+        _check_out_dir(args.out)
     rep = write_report(args.dir, args.out)
     if args.json:
         _emit({"markdown": str(rep.markdown), "figures": [str(f) for f in rep.figures],
-               **rep.headline})
+               "provenance": rep.provenance, **rep.headline})
     else:
+        for line in rep.provenance_lines():
+            print(line)
         print(f"wrote {rep.markdown}")
         for f in rep.figures:
             print(f"wrote {f}")
     return 0
+
+
+def _check_out_dir(path: str) -> None:
+    from ftmpc.cli import check_out_dir
+
+    check_out_dir(path)
 
 
 def add_report(sub: argparse._SubParsersAction) -> None:
@@ -191,15 +250,20 @@ def add_report(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("report", help="Markdown summary and figures of a campaign directory",
                        allow_abbrev=False)
     p.add_argument("dir", metavar="DIR", help="campaign directory (finished or partial)")
-    p.add_argument("--out", metavar="OUT", help="where to write (default DIR/report)")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("--out", metavar="OUT",
+                   help="directory to write report.md and the figures into (created; "
+                        "default: DIR/report)")
+    _json(p)
     p.set_defaults(func=cmd_report)
 
 
 # --- compare ----------------------------------------------------------------------------
 def cmd_compare(args: argparse.Namespace) -> int:
     """One scenario on the JSBSim and the linear plant, and their differences."""
+    if args.out:
+        _check_out_dir(args.out)
     from ftmpc.compare import compare_scenario, format_comparison
+    from ftmpc.results import SAVED_FILES
     from ftmpc.scenarios import get_scenario
 
     scenario = get_scenario(args.scenario)
@@ -216,7 +280,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         fig = plot_comparison(nonlinear, linear)
         fig.savefig(d / "compare.png", dpi=110)
         (d / "comparison.json").write_text(json.dumps(out, indent=1, default=_default) + "\n")
-        out["files"] = [str(d / "comparison.json"), str(d / "compare.png")]
+        out["files"] = [str(d / plant / f) for plant in ("jsbsim", "linear") for f in SAVED_FILES]
+        out["files"] += [str(d / "comparison.json"), str(d / "compare.png")]
     if args.json:
         _emit(out)
     else:
@@ -228,15 +293,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def add_compare(sub: argparse._SubParsersAction) -> None:
     """Register ``ftmpc compare``."""
-    from ftmpc.scenarios import SCENARIOS
-
     p = sub.add_parser("compare", help="run one scenario on both plants and compare",
                        allow_abbrev=False)
-    p.add_argument("scenario", metavar="SCENARIO", choices=list(SCENARIOS),
-                   help=f"built-in scenario: {', '.join(SCENARIOS)}")
-    p.add_argument("--duration-s", type=float, metavar="T", help="shorten the run to T seconds")
-    p.add_argument("--out", metavar="DIR", help="save both runs, comparison.json and compare.png")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("scenario", metavar="SCENARIO", choices=SCENARIO_NAMES,
+                   help=f"built-in scenario: {', '.join(SCENARIO_NAMES)}")
+    p.add_argument("--duration-s", type=float, metavar="T",
+                   help="shorten the run to T seconds (default: the scenario's, 60 s)")
+    p.add_argument("--out", metavar="DIR",
+                   help="save both runs, comparison.json and compare.png into DIR (created)")
+    _json(p)
     p.set_defaults(func=cmd_compare)
 
 
@@ -246,12 +311,13 @@ def cmd_calibrate_campaign(args: argparse.Namespace) -> int:
     from aircraft.parameters import SURFACES
     from ftmpc.campaign import calibrate_campaign, load_campaign
 
+    _check_out_dir(args.out)
     spec = load_campaign(args.config)
     with _executor(args.scheduler) as ex:
         cal = calibrate_campaign(spec, args.out, margin=args.margin, holdout_fraction=args.holdout,
                                  rerun_holdout=not args.no_rerun, workers=args.workers,
                                  resume=args.resume, limit=args.limit, executor=ex,
-                                 progress=not args.no_progress)
+                                 progress=_progress(args))
     d = cal.as_dict()
     d["written"] = str(Path(args.out) / "thresholds.json")
     if args.json:
@@ -275,8 +341,6 @@ def cmd_calibrate_campaign(args: argparse.Namespace) -> int:
 
 def add_calibrate_campaign(sub: argparse._SubParsersAction) -> None:
     """Register ``ftmpc calibrate-campaign``."""
-    from ftmpc.calibration import DEFAULT_MARGIN
-
     p = sub.add_parser("calibrate-campaign",
                        help="FD thresholds from a fault-free campaign, held-out false-alarm rate",
                        allow_abbrev=False)
@@ -284,18 +348,21 @@ def add_calibrate_campaign(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", required=True,
                    help="directory for the runs and thresholds.json")
     p.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
-                   help=f"multiplier on the peak J (default {DEFAULT_MARGIN:g})")
+                   help="multiplier on the peak fault-free J")
     p.add_argument("--holdout", type=float, default=0.3, metavar="F",
-                   help="fraction of cases held out (default 0.3)")
+                   help="fraction of cases held out")
     p.add_argument("--no-rerun", action="store_true",
                    help="skip rerunning the held-out cases with the new thresholds")
     p.add_argument("--workers", type=_count, default=1,
-                   help="worker processes (default 1; 0: in this process)")
-    p.add_argument("--resume", action="store_true")
-    p.add_argument("--limit", type=_positive_int, metavar="K")
-    p.add_argument("--scheduler", metavar="ADDRESS")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--json", action="store_true")
+                   help="worker processes (0: in this process)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the calibration campaign in DIR")
+    p.add_argument("--limit", type=_positive_int, metavar="K",
+                   help="use only the first K cases (default: all)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a dask.distributed scheduler (extra 'dask') instead of --workers")
+    _no_progress(p)
+    _json(p)
     p.set_defaults(func=cmd_calibrate_campaign)
 
 

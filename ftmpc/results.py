@@ -32,6 +32,10 @@ EVENT_KINDS_PLANT = ("fault_stuck_start", "fault_stall_load_start", "fault_stall
 EVENT_KINDS_SOLVER = ("solver_fallback",)
 
 
+SAVED_FILES = ("series.parquet", "events.json", "meta.json")
+"""What :meth:`RunResult.save` writes into its directory."""
+
+
 @dataclass(frozen=True)
 class Event:
     """Something that happened at time ``t`` [s] on ``surface`` (``""``: none in particular).
@@ -72,12 +76,22 @@ class RunResult:
         return [e for e in self.events if e.kind == kind and (surface is None or e.surface == surface)]
 
     def save(self, directory: str | Path) -> Path:
-        """Write ``series.parquet``, ``events.json`` and ``meta.json`` into ``directory``."""
+        """Write :data:`SAVED_FILES` (``series.parquet``, ``events.json``, ``meta.json``)
+        into ``directory`` (created).
+
+        ``meta.json`` also records the environment that ran it under ``provenance``
+        (:func:`ftmpc.environment.environment`: package versions, aircraft XML hash,
+        Python, platform) unless the meta already has one.
+        """
+        from ftmpc.environment import environment
+
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         self.series.to_parquet(d / "series.parquet")
         (d / "events.json").write_text(json.dumps([e.as_dict() for e in self.events], indent=1))
-        (d / "meta.json").write_text(json.dumps(self.meta, indent=1, default=str))
+        meta = {**self.meta}
+        meta.setdefault("provenance", environment())
+        (d / "meta.json").write_text(json.dumps(meta, indent=1, default=str))
         return d
 
     @classmethod

@@ -1,4 +1,5 @@
-"""Provenance: which campaign a directory holds (its identity) and which code ran it."""
+"""Provenance: which campaign a directory holds (its identity) and which code ran it;
+the environment (:func:`ftmpc.environment.environment`) is recorded beside them."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from typing import Any
 
 from ftmpc.campaign._json import jsonable
 from ftmpc.campaign.spec import CampaignSpec
+from ftmpc.environment import environment, format_environment
 
 MANIFEST_FORMAT = "ftmpc-campaign/1"
 _ROOT = Path(__file__).resolve().parent.parent.parent
@@ -56,3 +58,8 @@ def code_version() -> dict[str, Any]:
     except (OSError, subprocess.SubprocessError):
         return {"git_commit": None, "uncommitted_changes": None, "source_sha256": source}
     return {"git_commit": head, "uncommitted_changes": bool(dirty), "source_sha256": source}
+
+
+
+__all__ = ["campaign_identity", "code_version", "environment", "format_environment",
+           "ftmpc_version"]

@@ -35,6 +35,7 @@ from aircraft.parameters import SURFACES
 from ftmpc.campaign.stats import DIAGNOSED_KINDS, campaign_statistics
 from ftmpc.campaign.store import CampaignStore, comparison_table
 from ftmpc.campaign.summary import summarize
+from ftmpc.environment import format_environment
 from ftmpc.errors import ConfigError
 from ftmpc.results import RunResult
 
@@ -56,6 +57,17 @@ class Report:
     figures: tuple[Path, ...]
     headline: dict[str, Any] = field(default_factory=dict)
     statistics: dict[str, Any] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
+    """The manifest's ``code`` and ``environment`` (empty dicts if not recorded)."""
+
+    def provenance_lines(self) -> list[str]:
+        """Human-readable provenance: code, then environment."""
+        code = self.provenance.get("code") or {}
+        env = self.provenance.get("environment") or {}
+        dirty = " (uncommitted changes)" if code.get("uncommitted_changes") else ""
+        return [f"code: git {code.get('git_commit')}{dirty}, sources {code.get('source_sha256')}",
+                f"environment: {format_environment(env)}" if env else
+                "environment: not recorded in this campaign's manifest"]
 
 
 # --- figures ----------------------------------------------------------------------------
@@ -256,6 +268,9 @@ def render_markdown(summary: Mapping[str, Any], spec: Mapping[str, Any], figures
         dirty = " with uncommitted changes" if code.get("uncommitted_changes") else ""
         src = f", sources `{code['source_sha256']}`" if code.get("source_sha256") else ""
         lines += [f"Code: git `{str(code.get('git_commit'))[:10]}`{dirty}{src}.", ""]
+    env = manifest.get("environment")
+    lines += [f"Environment: {format_environment(env)}." if env else
+              "Environment: not recorded (campaign started before provenance was recorded).", ""]
     last = summary.get("last_run")
     if last and last.get("wall_time_s") is not None:
         tput = last.get("throughput_cases_per_min")
@@ -394,7 +409,9 @@ def write_report(campaign_dir: str | Path, out_dir: str | Path | None = None) ->
     head = {k: summary[k] for k in ("campaign", "cases", "campaign_cases", "finished", "completed",
                                     "failed", "detection_rate", "false_alarm_rate",
                                     "diagnosis_accuracy", "nz_violation_rate")}
-    return Report(path, tuple(figures), head, summary["by_plant"])
+    manifest = store.manifest()
+    prov = {"code": manifest.get("code") or {}, "environment": manifest.get("environment") or {}}
+    return Report(path, tuple(figures), head, summary["by_plant"], prov)
 
 
 __all__ = ["Report", "plot_campaign_comparison", "plot_comparison", "plot_confusion",

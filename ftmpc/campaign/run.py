@@ -28,11 +28,14 @@ campaign goes on.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import dataclasses
 import json
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections import OrderedDict, deque
@@ -49,7 +52,12 @@ from ftmpc.campaign.cases import CaseSpec, case_at, generate_cases
 from ftmpc.campaign.provenance import campaign_identity
 from ftmpc.campaign.spec import CampaignSpec
 from ftmpc.campaign.stats import case_statistics, timing_statistics
-from ftmpc.campaign.store import RECORD_FORMAT, CampaignStore, atomic_write_text
+from ftmpc.campaign.store import (
+    RECORD_FORMAT,
+    CampaignStore,
+    atomic_write_text,
+    check_output_dir,
+)
 from ftmpc.campaign.summary import summarize
 from ftmpc.errors import ConfigError, FtmpcError
 from ftmpc.results import RunResult
@@ -58,6 +66,9 @@ TABLE_INTERVAL_S = 10.0
 """``results.parquet`` is rebuilt from the records at most this often during a run [s]
 (and always at its end): the records, not the table, are what a resume reads, and
 rebuilding it after every case cost the parent process CPU the workers need."""
+
+_PR_SET_PDEATHSIG = 1
+"""``PR_SET_PDEATHSIG`` of ``<linux/prctl.h>``."""
 
 BASELINE_MEMO = 64
 """Fault-free twins a runner keeps in memory (least recently used dropped first)."""
@@ -250,9 +261,16 @@ def run_single_case(spec: CampaignSpec, index: int, out_dir: str | Path) -> dict
 
     Writes ``out_dir/record.json`` and each plant's full time series into
     ``out_dir/<plant>/`` (:meth:`ftmpc.results.RunResult.save`).
+
+    Raises:
+        ConfigError: ``out_dir`` is a campaign directory or not a directory (before compute).
     """
     case = case_at(spec, index)
     d = Path(out_dir)
+    check_output_dir(d)
+    if CampaignStore(d).manifest_path.exists() or (d / "cases").is_dir():
+        raise ConfigError(f"--out {d} is a campaign directory; --case writes one case's full "
+                          f"series: choose another --out")
     d.mkdir(parents=True, exist_ok=True)
     rec = execute_case(case, None, str(d))
     atomic_write_text(d / "record.json", json.dumps(rec, indent=1, allow_nan=False) + "\n")
@@ -264,13 +282,51 @@ _PROCESS_RUNNER: CaseRunner | None = None
 """This process's runner when it is a campaign worker (set by :func:`_init_worker`)."""
 
 
-def _init_worker(cache_dir: str | None, flight_points: Sequence[Any] = ()) -> None:
-    """Pool initializer: import and build once per worker process.
+def _die_with_parent(parent_pid: int) -> None:
+    """Make this worker end when its parent does, whatever kills the parent.
 
-    Imports the closed loop (JSBSim, the controller, the QP solver) and makes the
-    process's runner, with the linearized models of the campaign's flight points.
+    On Linux the kernel sends SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG)``,
+    through ctypes); everywhere a daemon thread checks once a second that the parent is
+    still ours (``os.getppid()``) and ends the process otherwise. With the workers gone, the
+    multiprocessing resource tracker sees its last pipe close and exits too.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the watchdog below still applies
+    if os.getppid() != parent_pid:  # the parent died before the prctl
+        os._exit(1)
+
+    def watchdog() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watchdog, name="ftmpc-parent-watchdog", daemon=True).start()
+
+
+def _init_worker(cache_dir: str | None, flight_points: Sequence[Any] = (),
+                 parent_pid: int | None = None) -> None:
+    """Pool initializer: tie the worker to its parent, then import and build once.
+
+    With ``parent_pid`` (our own pool), the worker dies with its parent
+    (:func:`_die_with_parent`), leaves the terminal's process group and ignores SIGINT: a
+    Ctrl-C reaches only the parent, which discards the in-flight cases by killing the
+    workers, so that no solve in a worker ever sees the interrupt (OSQP would report it as
+    a solver status and the case would finish with changed results). Then it imports the
+    closed loop (JSBSim, the controller, the QP solver) and makes the process's runner,
+    with the linearized models of the campaign's flight points.
     """
     global _PROCESS_RUNNER
+    if parent_pid is not None:
+        _die_with_parent(parent_pid)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        with contextlib.suppress(OSError):
+            os.setpgid(0, 0)
     import ftmpc.closed_loop  # noqa: F401  (the imports, once, before the first case)
 
     runner = make_runner(cache_dir)
@@ -291,8 +347,8 @@ def _execute_in_worker(case: CaseSpec, cache_dir: str | None) -> dict[str, Any]:
     return execute_case(case, runner=_PROCESS_RUNNER)
 
 
-def _twin_in_worker(case: CaseSpec, plant: str, cache_dir: str | None) -> str:
-    """What a worker runs per fault-free twin: compute it into the disk cache; its key."""
+def _twin_in_worker(case: CaseSpec, plant: str, cache_dir: str | None) -> int:
+    """What a worker runs per fault-free twin: compute it into the disk cache; twins run."""
     if _PROCESS_RUNNER is None:
         _init_worker(cache_dir)
     assert _PROCESS_RUNNER is not None
@@ -436,12 +492,23 @@ def _iterate_executor(todo: Sequence[CaseSpec], executor: cf.Executor, cache_dir
             fut.cancel()
 
 
+def _kill_pool(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop a process pool now: its in-flight cases are discarded, not waited for."""
+    procs = list(getattr(pool, "_processes", {}).values())  # stdlib internals, stable since 3.8
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.kill()
+    for proc in procs:
+        proc.join(timeout=5)
+
+
 def run_campaign(
     spec: CampaignSpec,
     out_dir: str | Path,
     *,
     workers: int = 1,
     resume: bool = False,
+    retry_failed: bool = False,
     limit: int | None = None,
     indices: Sequence[int] | None = None,
     executor: cf.Executor | None = None,
@@ -449,12 +516,20 @@ def run_campaign(
 ) -> CampaignRun:
     """Run (or resume) a campaign into ``out_dir`` (:mod:`ftmpc.campaign`).
 
+    The directory is locked while this runs (:meth:`CampaignStore.lock`). On
+    ``KeyboardInterrupt`` (Ctrl-C) the finished cases are kept (their records and the
+    tables written), the in-flight ones are discarded (their worker processes killed), and
+    the interrupt propagates; a resume continues from there.
+
     Args:
         spec: the campaign.
         out_dir: campaign directory (created; must be empty or, with ``resume``, hold
             this same campaign).
         workers: worker processes; 0 runs the cases in this process, one by one.
-        resume: continue a campaign in ``out_dir``, skipping its finished cases.
+        resume: continue a campaign in ``out_dir``, skipping its finished cases (a
+            corrupt record is set aside and its case rerun).
+        retry_failed: with ``resume``, rerun the cases of the scope recorded as failed
+            (their record is replaced when the rerun finishes).
         limit: run only the first ``limit`` cases (with their full-campaign seeds).
         indices: run only these cases (instead of ``limit``).
         executor: a ``concurrent.futures.Executor`` to use instead of ``workers``
@@ -462,23 +537,36 @@ def run_campaign(
         progress: tqdm progress bar with an ETA on stderr.
 
     Raises:
-        ConfigError: bad spec/arguments or a directory holding another campaign, before
-            anything runs.
+        ConfigError: bad spec/arguments, a directory holding another campaign or locked
+            by another run, before anything runs.
         FtmpcError: after recording what finished, if the executor lost cases.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise ConfigError(f"--workers must be an integer >= 0, got {workers!r}")
+    if retry_failed and not resume:
+        raise ConfigError("--retry-failed needs --resume (it reruns failed cases of a campaign)")
     # Thresholds read once: a shipped file changing mid-campaign cannot mix two settings.
     spec = dataclasses.replace(spec, controller=spec.controller.resolved())
     spec_hash = campaign_identity(spec)["spec_hash"]
     cases = generate_cases(spec, limit=limit, indices=indices)
     store = CampaignStore(out_dir)
     store.open(spec, resume=resume)
-    records = store.records()
+    try:
+        return _run_locked(spec, spec_hash, cases, store, workers=workers,
+                           retry_failed=retry_failed, executor=executor, progress=progress)
+    finally:
+        store.close()
+
+
+def _run_locked(spec: CampaignSpec, spec_hash: str, cases: list[CaseSpec], store: CampaignStore,
+                *, workers: int, retry_failed: bool, executor: cf.Executor | None,
+                progress: bool) -> CampaignRun:
+    records = store.records(set_aside=True)
     scope = {c.index for c in cases}
-    done_before = scope & set(records)
+    retry = {i for i in scope & set(records) if records[i]["status"] != "ok"} if retry_failed else set()
+    done_before = (scope & set(records)) - retry
     # Fault-free cases first: they are the baselines of the faulted ones (cache hits).
-    todo = sorted((c for c in cases if c.index not in records),
+    todo = sorted((c for c in cases if c.index not in records or c.index in retry),
                   key=lambda c: (c.fault_kind != "none", c.index))
     store.write_tables(records)
     wall0 = time.perf_counter()
@@ -490,13 +578,13 @@ def run_campaign(
 
         bar = tqdm(total=len(cases), initial=len(done_before), desc=spec.name, unit="case",
                    file=sys.stderr, smoothing=0.05, dynamic_ncols=True, mininterval=0.5)
-    own_pool: cf.Executor | None = None
+    own_pool: cf.ProcessPoolExecutor | None = None
     cache_dir = str(store.baselines_dir)
     if executor is None and workers > 0 and todo:
         points = sorted({c.flight_point for c in todo}, key=lambda f: (f.altitude_ft, f.cas_kt))
-        own_pool = cf.ProcessPoolExecutor(max_workers=workers,
-                                          mp_context=multiprocessing.get_context("spawn"),
-                                          initializer=_init_worker, initargs=(cache_dir, points))
+        own_pool = cf.ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker, initargs=(cache_dir, points, os.getpid()))
     failed_now = sum(1 for i in done_before if records[i]["status"] != "ok")
     pool = executor or own_pool
     twin_runs = [0]
@@ -504,6 +592,7 @@ def run_campaign(
                 _iterate_executor(todo, pool, cache_dir,
                                   2 * workers if own_pool is not None else None, twin_runs))
     last_tables = time.monotonic()
+    interrupted = True
     try:
         for case, rec, exc in outcomes:
             if rec is None:
@@ -523,12 +612,19 @@ def run_campaign(
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(failed=failed_now, refresh=False)
+        interrupted = False
     finally:
         if bar is not None:
             bar.close()
         if own_pool is not None:
-            own_pool.shutdown(wait=True, cancel_futures=True)
-    store.write_tables(records)
+            if interrupted:  # Ctrl-C or an error here: in-flight cases are discarded
+                _kill_pool(own_pool)
+            else:
+                own_pool.shutdown(wait=True, cancel_futures=True)
+        if hasattr(outcomes, "close"):
+            outcomes.close()
+        store.write_tables(records)  # what finished is kept, whatever stopped the run
+        store.remove_temp_files()  # every writer is gone now
     wall = time.perf_counter() - wall0
     in_scope = [records[i] for i in sorted(scope) if i in records]
     run = CampaignRun(

@@ -4,14 +4,18 @@ Layout: ``DIR/manifest.json`` (identity and provenance), ``DIR/campaign.json`` (
 spec), ``DIR/cases/case-NNNNNN.json`` (one record per finished case, written atomically:
 temp file + ``os.replace``), ``DIR/results.parquet`` (one row per case and plant, rebuilt
 from the records) and, for ``plant = "both"``, ``DIR/comparison.parquet``;
-``DIR/baselines/`` caches fault-free nz traces. A campaign killed at any moment resumes
-from its records: no finished case is lost or repeated.
+``DIR/baselines/`` caches fault-free nz traces; ``DIR/.lock`` is the OS lock a running
+campaign holds (:meth:`CampaignStore.lock`); ``DIR/cases/corrupt/`` holds records set aside
+as unreadable. A campaign killed at any moment resumes from its records: no finished case
+is lost or repeated.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import socket
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -21,12 +25,42 @@ from typing import Any
 import pandas as pd
 
 from ftmpc.campaign.cases import PARAM_COLUMNS
-from ftmpc.campaign.provenance import campaign_identity, code_version, ftmpc_version
+from ftmpc.campaign.provenance import campaign_identity, code_version, environment, ftmpc_version
 from ftmpc.campaign.spec import CampaignSpec
 from ftmpc.campaign.stats import CASE_FIELDS, TIMING_FIELDS
 from ftmpc.errors import ConfigError
 
 RECORD_FORMAT = "ftmpc-campaign-case/1"
+LOCK_NAME = ".lock"
+"""The lock file of a campaign directory (:meth:`CampaignStore.lock`)."""
+
+
+def check_output_dir(path: Path) -> None:
+    """Refuse an output directory path that exists and is not a directory, before compute.
+
+    Raises:
+        ConfigError: naming the path.
+    """
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                what = "it" if p == path else f"{p}"
+                raise ConfigError(f"--out {path}: {what} is not a directory")
+            if not os.access(p, os.W_OK | os.X_OK):
+                raise ConfigError(f"--out {path}: {p} is not writable")
+            return
+
+
+def _record_problem(rec: Any, path: Path) -> str | None:
+    """Why ``rec`` (read from ``path``) is not a usable case record; None if it is."""
+    if not isinstance(rec, dict):
+        return "not a JSON object"
+    missing = [k for k in ("case", "status", "case_spec", "runs") if k not in rec]
+    if missing:
+        return f"missing {', '.join(missing)}"
+    if not isinstance(rec["case"], int) or path.name != f"case-{rec['case']:06d}.json":
+        return f"case {rec['case']!r} does not match the file name"
+    return None
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -106,42 +140,106 @@ class CampaignStore:
         self.table_path = self.root / "results.parquet"
         self.comparison_path = self.root / "comparison.parquet"
         self.summary_path = self.root / "summary.json"
+        self._lock_fd: int | None = None
 
     def open(self, spec: CampaignSpec, *, resume: bool) -> None:
-        """Create the directory, or check that it holds this campaign when resuming.
+        """Create the directory and lock it, or check that it holds this campaign when resuming.
+
+        The lock (:meth:`lock`) is held until :meth:`close`. Stale temp files of a killed
+        run are removed (under the lock: no other run writes here).
 
         Raises:
-            ConfigError: the directory holds another campaign, or holds one and
-                ``resume`` is False, or is not empty and not a campaign directory.
+            ConfigError: ``root`` is not a directory; the directory holds another
+                campaign, or holds one and ``resume`` is False, or is not empty and not a
+                campaign directory; another run holds the lock.
         """
+        check_output_dir(self.root)
         ident = campaign_identity(spec)
-        if self.manifest_path.exists():
-            old = json.loads(self.manifest_path.read_text())
-            if not resume:
-                raise ConfigError(f"{self.root} already holds campaign {old.get('name')!r}; pass "
-                                  f"--resume to continue it, or choose another --out")
-            old_src = (old.get("code") or {}).get("source_sha256")
-            if old_src and old_src != code_version()["source_sha256"]:
-                print(f"ftmpc: warning: {self.root} was started with other source code "
-                      f"({old_src}); resumed cases will run the current code", file=sys.stderr)
-            if old.get("spec_hash") != ident["spec_hash"]:
-                raise ConfigError(
-                    f"{self.root} holds campaign {old.get('name')!r} with another spec or other FD "
-                    f"thresholds (hash {old.get('spec_hash')} vs {ident['spec_hash']}; thresholds "
-                    f"{old.get('thresholds_deg')} vs {ident['thresholds_deg']}); it cannot be "
-                    f"resumed with this one"
-                )
-        else:
-            if self.root.exists() and any(self.root.iterdir()):
-                raise ConfigError(f"{self.root} is not empty and is not a campaign directory")
-            self.root.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(self.root / "campaign.json", json.dumps(spec.as_dict(), indent=1) + "\n")
-            atomic_write_text(self.manifest_path, json.dumps(
-                {**ident, "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                 "ftmpc_version": ftmpc_version(), "code": code_version()}, indent=1) + "\n")
-        self.cases_dir.mkdir(exist_ok=True)
-        for stale in self.cases_dir.glob(".*.tmp"):
-            stale.unlink(missing_ok=True)
+        fresh = not self.manifest_path.exists()
+        if fresh and self.root.exists() and any(p.name != LOCK_NAME for p in self.root.iterdir()):
+            raise ConfigError(f"{self.root} is not empty and is not a campaign directory")
+        if not fresh and not resume:
+            old = self._read_json(self.manifest_path)
+            raise ConfigError(f"{self.root} already holds campaign {old.get('name')!r}; pass "
+                              f"--resume to continue it, or choose another --out")
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.lock()
+        try:
+            if fresh:
+                atomic_write_text(self.root / "campaign.json", json.dumps(spec.as_dict(), indent=1) + "\n")
+                atomic_write_text(self.manifest_path, json.dumps(
+                    {**ident, "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                     "ftmpc_version": ftmpc_version(), "code": code_version(),
+                     "environment": environment()}, indent=1) + "\n")
+            else:
+                old = self._read_json(self.manifest_path)
+                old_src = (old.get("code") or {}).get("source_sha256")
+                if old_src and old_src != code_version()["source_sha256"]:
+                    print(f"ftmpc: warning: {self.root} was started with other source code "
+                          f"({old_src}); resumed cases will run the current code", file=sys.stderr)
+                if old.get("spec_hash") != ident["spec_hash"]:
+                    raise ConfigError(
+                        f"{self.root} holds campaign {old.get('name')!r} with another spec or other FD "
+                        f"thresholds (hash {old.get('spec_hash')} vs {ident['spec_hash']}; thresholds "
+                        f"{old.get('thresholds_deg')} vs {ident['thresholds_deg']}); it cannot be "
+                        f"resumed with this one"
+                    )
+            self.cases_dir.mkdir(exist_ok=True)
+            self.remove_temp_files()
+        except BaseException:
+            self.close()
+            raise
+
+    def _read_json(self, path: Path) -> dict[str, Any]:
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{path}: unreadable or corrupt ({exc})") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: corrupt (not a JSON object)")
+        return data
+
+    # --- the lock ------------------------------------------------------------------------
+    def lock(self) -> None:
+        """Take the directory's OS lock (``flock`` on ``DIR/.lock``, exclusive, not waiting).
+
+        The kernel drops the lock when the process ends, however it ends (a SIGKILL leaves
+        no stale lock). The file holds the owner's pid, for the refusal message.
+
+        Raises:
+            ConfigError: another process holds it (naming its pid).
+        """
+        if self._lock_fd is not None:
+            return
+        path = self.root / LOCK_NAME
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(fd, 200, 0).decode(errors="replace").split()
+            os.close(fd)
+            who = f"pid {owner[0]}" if owner else "another process"
+            raise ConfigError(f"{self.root} is in use by another ftmpc run ({who}); wait for it "
+                              f"to finish or stop it") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
+        self._lock_fd = fd
+
+    def close(self) -> None:
+        """Release the lock (idempotent)."""
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def remove_temp_files(self) -> list[Path]:
+        """Delete temp files of interrupted writes (call with the lock held); the paths."""
+        gone = []
+        for d in (self.root, self.cases_dir, self.baselines_dir):
+            if d.is_dir():
+                for stale in d.glob(".*.tmp"):
+                    stale.unlink(missing_ok=True)
+                    gone.append(stale)
+        return gone
 
     def spec(self) -> dict[str, Any]:
         """The normalized spec the directory was created with."""
@@ -155,14 +253,33 @@ class CampaignStore:
         """Where case ``index``'s record lives."""
         return self.cases_dir / f"case-{index:06d}.json"
 
-    def records(self) -> dict[int, dict[str, Any]]:
-        """Every finished case's record, by index (temp files of a killed write are ignored)."""
+    def records(self, *, set_aside: bool = False) -> dict[int, dict[str, Any]]:
+        """Every finished case's record, by index.
+
+        A record that cannot be read, is empty or is not a case record (e.g. a file
+        truncated by a full disk) is named on stderr and skipped; with ``set_aside`` it is
+        moved to ``cases/corrupt/`` (so that a resume reruns its case). Temp files of a
+        killed write are ignored.
+        """
         out: dict[int, dict[str, Any]] = {}
         if not self.cases_dir.exists():
             return out
         for p in sorted(self.cases_dir.glob("case-*.json")):
-            rec = json.loads(p.read_text())
-            out[int(rec["case"])] = rec
+            try:
+                rec = json.loads(p.read_text())
+                problem = _record_problem(rec, p)
+            except (OSError, ValueError) as exc:
+                problem = f"unreadable ({' '.join(str(exc).split()) or type(exc).__name__})"
+            if problem is None:
+                out[int(rec["case"])] = rec
+                continue
+            note = "skipped"
+            if set_aside:
+                dest = self.cases_dir / "corrupt" / f"{p.name}.{time.strftime('%Y%m%dT%H%M%S')}"
+                dest.parent.mkdir(exist_ok=True)
+                os.replace(p, dest)
+                note = f"moved to {dest}; its case will be rerun"
+            print(f"ftmpc: warning: {p}: corrupt case record ({problem}); {note}", file=sys.stderr)
         return out
 
     def write_record(self, record: Mapping[str, Any]) -> Path:
