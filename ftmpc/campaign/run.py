@@ -330,10 +330,13 @@ def _init_worker(cache_dir: str | None, flight_points: Sequence[Any] = (),
     import ftmpc.closed_loop  # noqa: F401  (the imports, once, before the first case)
 
     runner = make_runner(cache_dir)
-    for fp in flight_points:
-        from trim import linearize
+    from trim import linearize
 
-        runner.models[(fp.altitude_ft, fp.cas_kt)] = linearize(fp)
+    for fp in flight_points:
+        try:
+            runner.models[(fp.altitude_ft, fp.cas_kt)] = linearize(fp)
+        except Exception:  # its cases raise it again, and record it as their error
+            continue
     _PROCESS_RUNNER = runner
 
 
