@@ -1,0 +1,73 @@
+"""The command line as users expect it (issue 11 item 5): usage with the command list,
+--version, help text and default for every option, lazy imports behind --help."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+
+from ftmpc import cli, cli_campaign
+
+
+def _ftmpc(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "ftmpc.cli", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    raise AssertionError("no subcommands")
+
+
+def test_bare_ftmpc_prints_usage_and_every_command() -> None:
+    r = _ftmpc()
+    assert r.returncode == 2
+    assert r.stdout.startswith("usage: ftmpc")
+    for name in _subparsers(cli.build_parser()):
+        assert f"    {name}" in r.stdout
+    assert "``" not in r.stdout  # no raw markup
+
+
+def test_version() -> None:
+    from ftmpc import __version__
+
+    r = _ftmpc("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"ftmpc {__version__}"
+
+
+def test_every_option_has_help_text_and_shows_its_default() -> None:
+    for name, sub in _subparsers(cli.build_parser()).items():
+        text = sub.format_help()
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help, f"ftmpc {name} {action.dest}: no help text"
+            if action.option_strings:
+                assert "(default:" in argparse.ArgumentDefaultsHelpFormatter(name)._get_help_string(
+                    action) % {"default": action.default}, f"ftmpc {name} {action.dest}"
+        assert "usage: ftmpc" in text
+
+
+def test_the_parser_imports_nothing_heavy() -> None:
+    """--help stays fast (measured ~0.15 s): building the parser imports no numerical stack."""
+    code = ("import sys, ftmpc.cli; ftmpc.cli.build_parser(); "
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'numpy', 'pandas', 'scipy', "
+            "'jsbsim', 'osqp', 'matplotlib', 'trim', 'aircraft'}))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
+
+
+def test_the_parser_choice_lists_match_the_library() -> None:
+    from aircraft.plant import TURBULENCE_LEVELS
+    from ftmpc.calibration import DEFAULT_MARGIN
+    from ftmpc.controller import BASELINES
+    from ftmpc.scenarios import SCENARIOS
+
+    assert cli.SCENARIO_NAMES == cli_campaign.SCENARIO_NAMES == tuple(SCENARIOS)
+    assert cli.BASELINE_NAMES == tuple(BASELINES)
+    assert cli.TURBULENCE_NAMES == tuple(TURBULENCE_LEVELS)
+    assert cli.DEFAULT_MARGIN == cli_campaign.DEFAULT_MARGIN == DEFAULT_MARGIN
