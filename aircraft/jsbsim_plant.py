@@ -24,7 +24,7 @@ from aircraft.errors import PlantError, TrimError
 from aircraft.flight_point import FlightPoint, OperatingPoint
 from aircraft.parameters import FRAME_DT_S, SURFACES
 from aircraft.paths import AIRCRAFT_DIR, MODEL_NAME, jsbsim_root
-from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig
+from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig, jsbsim_seed
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")
 import jsbsim
@@ -114,7 +114,7 @@ class JSBSimAircraft:
         level = TURBULENCE_LEVELS.get(turbulence)
         if level is None:
             raise PlantError(f"unknown turbulence level {turbulence!r}")
-        self.set("simulation/randomseed", float(seed))
+        self.set("simulation/randomseed", float(jsbsim_seed(seed)))  # 0 != 1 (plant.py)
         if level[0] > 0:
             self.set("atmosphere/turb-type", 3.0)
             self.set("atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps", level[0])

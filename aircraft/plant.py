@@ -55,7 +55,8 @@ class PlantConfig:
         faults: the fault schedule.
         sensors: sensor delays and noise.
         turbulence: ``none``, ``light``, ``moderate`` or ``severe``.
-        turbulence_seed: seed of JSBSim's random generator.
+        turbulence_seed: seed of the turbulence, in ``[0, MAX_TURBULENCE_SEED]``; JSBSim
+            gets :func:`jsbsim_seed` of it (distinct seeds, distinct turbulence).
     """
 
     flight_point: FlightPoint = field(default_factory=FlightPoint)
@@ -73,7 +74,32 @@ class PlantConfig:
                 f"PlantConfig.turbulence: unknown level {self.turbulence!r}; expected one of "
                 f"{', '.join(TURBULENCE_LEVELS)}"
             )
+        ts = self.turbulence_seed
+        if isinstance(ts, bool) or not isinstance(ts, int | np.integer) or not (
+                0 <= ts <= MAX_TURBULENCE_SEED):
+            raise PlantError(f"PlantConfig.turbulence_seed must be an integer in "
+                             f"[0, {MAX_TURBULENCE_SEED}], got {ts!r}")
         self.faults.validate_for(self.duration_s)
+
+
+MAX_TURBULENCE_SEED = 2**31 - 3
+"""Largest turbulence seed: :func:`jsbsim_seed` is one-to-one on ``[0, 2**31 - 3]``."""
+
+
+def jsbsim_seed(seed: int) -> int:
+    """The value written to JSBSim's ``simulation/randomseed`` for a turbulence seed.
+
+    JSBSim 1.3.3 seeds a ``std::default_random_engine``, libstdc++'s ``minstd_rand0``: its
+    state is ``seed mod (2**31 - 1)`` with 0 replaced by 1, so the seeds 0, 1 and
+    ``2**31 - 1`` (and any seed above ``2**31 - 1``, which the int conversion folds) give
+    the same turbulence -- measured: identical gust series. Only ``2**31 - 2`` states
+    exist, ``1 .. 2**31 - 2``. The map keeps every seed ``1 .. 2**31 - 3`` as it is (their
+    results are unchanged) and sends 0 to ``2**31 - 2``, the state no other seed reaches:
+    distinct seeds in ``[0, MAX_TURBULENCE_SEED]`` give distinct generator states.
+    """
+    if not 0 <= seed <= MAX_TURBULENCE_SEED:
+        raise PlantError(f"turbulence seed must be in [0, {MAX_TURBULENCE_SEED}], got {seed!r}")
+    return int(seed) if seed > 0 else 2**31 - 2
 
 
 def nominal_travel() -> tuple[NDArray[np.float64], NDArray[np.float64]]:

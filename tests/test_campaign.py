@@ -8,6 +8,7 @@ as alone in this process, and that a campaign on both plants produces its compar
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -559,3 +560,44 @@ def test_each_fault_free_twin_runs_once_whatever_the_worker_count(tmp_path: Path
     assert two.twin_runs == here.twin_runs == expected
     pd.testing.assert_frame_equal(deterministic_view(CampaignStore(tmp_path / "two").table()),
                                   deterministic_view(CampaignStore(tmp_path / "here").table()))
+
+
+@pytest.mark.jsbsim
+def test_distinct_turbulence_seeds_give_distinct_turbulence() -> None:
+    """Issue 11 item 10: JSBSim's generator folds seeds 0 and 1 (and 2**31 - 1) into one
+    state; through :func:`aircraft.plant.jsbsim_seed` every seed gives its own gusts."""
+    from aircraft.flight_point import FlightPoint
+    from aircraft.jsbsim_plant import JSBSimAircraft
+    from aircraft.plant import MAX_TURBULENCE_SEED, PlantConfig
+
+    def gusts(seed: int) -> tuple[float, ...]:
+        a = JSBSimAircraft(turbulence="light", seed=seed)
+        a.trim(FlightPoint())
+        out = []
+        for _ in range(60):
+            a.fdm.run()
+            out.append(a.get("atmosphere/total-wind-down-fps"))
+        return tuple(out)
+
+    seeds = (0, 1, 2, MAX_TURBULENCE_SEED)
+    series = {s: gusts(s) for s in seeds}
+    assert len(set(series.values())) == len(seeds)
+    assert gusts(1) == series[1]  # and a seed still reproduces its turbulence
+    with pytest.raises(Exception, match="turbulence_seed"):
+        PlantConfig(turbulence_seed=MAX_TURBULENCE_SEED + 1)
+
+
+def test_cases_meant_to_differ_never_share_a_turbulence_seed() -> None:
+    from aircraft.plant import jsbsim_seed
+    from ftmpc.campaign.cases import check_distinct_turbulence
+
+    root = Path(__file__).resolve().parent.parent
+    spec = load_campaign(root / "examples" / "campaign_small.toml")  # 6 shared realizations
+    cases = generate_cases(spec)
+    by_realization = {c.realization: c.turbulence_seed for c in cases}
+    assert len(set(by_realization.values())) == len(by_realization)
+    assert len({jsbsim_seed(s) for s in by_realization.values()}) == len(by_realization)
+    a, b = (c for c in cases if c.realization != cases[0].realization).__next__(), cases[0]
+    clash = dataclasses.replace(a, scenario=a.scenario.with_(seed=b.turbulence_seed))
+    with pytest.raises(ConfigError, match="would share a turbulence realization"):
+        check_distinct_turbulence([b, clash])

@@ -28,6 +28,7 @@ import numpy as np
 from aircraft.errors import PlantError
 from aircraft.faults import Fault, FaultSchedule
 from aircraft.flight_point import FlightPoint
+from aircraft.plant import MAX_TURBULENCE_SEED
 from aircraft.sensors import SensorConfig
 from aircraft.signals import SENSOR_CHANNELS
 from ftmpc.campaign._json import jsonable
@@ -54,8 +55,13 @@ def _child(ss: np.random.SeedSequence, j: int) -> np.random.SeedSequence:
 
 
 def _seed31(ss: np.random.SeedSequence) -> int:
-    """A 31-bit integer seed from ``ss`` (JSBSim's random seed is a C int)."""
-    return int(ss.generate_state(1, np.uint32)[0] >> 1)
+    """A seed in ``[0, MAX_TURBULENCE_SEED]`` from ``ss``: the first 32-bit word of its state
+    shifted right by one (31 bits), or the next word if that exceeds ``2**31 - 3``
+    (:func:`aircraft.plant.jsbsim_seed` is one-to-one below it; two values in 2**31 redraw)."""
+    for word in ss.generate_state(8, np.uint32):
+        if int(word >> 1) <= MAX_TURBULENCE_SEED:
+            return int(word >> 1)
+    raise ConfigError("no seed in range in eight draws")  # probability 2**-224
 
 
 @dataclass(frozen=True)
@@ -272,7 +278,33 @@ def generate_cases(spec: CampaignSpec, *, limit: int | None = None,
         raise ConfigError(f"--limit must be an integer >= 1, got {limit!r}")
     idx = list(range(min(n, limit) if limit is not None else n)) if indices is None else list(indices)
     controller = spec.controller.resolved()
-    return [case_at(spec, i, controller=controller) for i in idx]
+    cases = [case_at(spec, i, controller=controller) for i in idx]
+    check_distinct_turbulence(cases)
+    return cases
+
+
+def check_distinct_turbulence(cases: Sequence[CaseSpec]) -> None:
+    """Refuse cases meant to differ (another realization, or with ``realizations = 0``
+    another case) that would share a turbulence realization (same JSBSim seed).
+
+    Derived seeds are 31-bit draws: two cases of a campaign collide with probability
+    about ``n**2 / 2**32`` (a 200-case campaign: 1e-5); :func:`aircraft.plant.jsbsim_seed`
+    makes distinct seeds give distinct turbulence, and this check makes distinct cases
+    have distinct seeds.
+
+    Raises:
+        ConfigError: naming the two cases (choose another ``[campaign] seed``).
+    """
+    owner: dict[int, CaseSpec] = {}
+    for c in cases:
+        if c.turbulence == "none":
+            continue
+        other = owner.setdefault(c.turbulence_seed, c)
+        same_source = (other.realization is not None and other.realization == c.realization)
+        if other is not c and not same_source:
+            raise ConfigError(f"cases {other.index} and {c.index} would share a turbulence "
+                              f"realization (seed {c.turbulence_seed}); choose another "
+                              f"[campaign] seed")
 
 
 PARAM_COLUMNS: dict[str, str] = {
