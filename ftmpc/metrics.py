@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -64,15 +65,23 @@ def steady_error_g(result: RunResult, t_from: float, t_to: float) -> float:
                                 - achievable_reference(result)[mask])))
 
 
+def percentiles(values: Any, qs: Sequence[float]) -> tuple[float, ...]:
+    """The one percentile helper: ``numpy.percentile`` (linear interpolation) of ``values``
+    at each ``q`` in ``qs`` [0-100], as floats."""
+    return tuple(float(v) for v in np.percentile(np.asarray(values, dtype=float), list(qs)))
+
+
 def solver_stats(result: RunResult) -> dict[str, Any]:
     """Per-step MPC timing [ms] percentiles, iterations and the number of fallbacks."""
     s = result.series
+    step50, step99 = percentiles(s["step_ms"], (50, 99))
+    solve50, solve99 = percentiles(s["solve_ms"], (50, 99))
     return {
-        "p50_ms": float(np.percentile(s["step_ms"], 50)),
-        "p99_ms": float(np.percentile(s["step_ms"], 99)),
-        "solve_p50_ms": float(np.percentile(s["solve_ms"], 50)),
-        "solve_p99_ms": float(np.percentile(s["solve_ms"], 99)),
-        "iterations_p50": float(np.percentile(s["iterations"], 50)),
+        "p50_ms": step50,
+        "p99_ms": step99,
+        "solve_p50_ms": solve50,
+        "solve_p99_ms": solve99,
+        "iterations_p50": percentiles(s["iterations"], (50,))[0],
         "iterations_max": int(s["iterations"].max()),
         "fallbacks": len(result.events_of("solver_fallback")),
     }

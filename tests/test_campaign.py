@@ -601,3 +601,17 @@ def test_cases_meant_to_differ_never_share_a_turbulence_seed() -> None:
     clash = dataclasses.replace(a, scenario=a.scenario.with_(seed=b.turbulence_seed))
     with pytest.raises(ConfigError, match="would share a turbulence realization"):
         check_distinct_turbulence([b, clash])
+
+
+def test_the_number_validator_names_the_value_and_the_rule() -> None:
+    from ftmpc.config import check_number
+
+    assert check_number(3, "x", low=0) == 3.0 and check_number(3, "n", integer=True) == 3
+    assert check_number(float("inf"), "t", low=0, low_open=True, finite=False) == float("inf")
+    for value, kw, needle in ((True, {}, "a finite number, got True"),
+                              (float("nan"), {"finite": False}, "got nan"),
+                              (0, {"low": 0, "low_open": True}, "> 0, got 0"),
+                              (1.5, {"integer": True}, "an integer, got 1.5"),
+                              (2, {"high": 1}, "<= 1, got 2")):
+        with pytest.raises(ConfigError, match=needle):
+            check_number(value, "[t] v", **kw)

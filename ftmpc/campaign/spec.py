@@ -78,7 +78,7 @@ from aircraft.signals import SENSOR_CHANNELS
 from ftmpc.calibration import shipped_thresholds
 from ftmpc.campaign._json import jsonable
 from ftmpc.campaign.stats import DEFAULT_NZ_TOLERANCE_G
-from ftmpc.config import from_mapping
+from ftmpc.config import check_number, from_mapping
 from ftmpc.controller import BASELINES, ControllerConfig
 from ftmpc.errors import ConfigError
 from ftmpc.scenarios import (
@@ -215,11 +215,8 @@ class ControllerSpec:
         if self.baseline not in BASELINES:
             raise ConfigError(f"baseline: unknown baseline {self.baseline!r}; expected one of "
                               f"{', '.join(BASELINES)}")
-        if isinstance(self.osqp_time_limit_s, bool) or not isinstance(
-                self.osqp_time_limit_s, int | float) or not (
-                math.isfinite(self.osqp_time_limit_s) and self.osqp_time_limit_s >= 0):
-            raise ConfigError(f"osqp_time_limit_s must be >= 0 s, got {self.osqp_time_limit_s!r}")
-        object.__setattr__(self, "osqp_time_limit_s", float(self.osqp_time_limit_s))
+        object.__setattr__(self, "osqp_time_limit_s",
+                           check_number(self.osqp_time_limit_s, "osqp_time_limit_s [s]", low=0))
         if not isinstance(self.tightening, bool):
             raise ConfigError(f"tightening must be true or false, got {self.tightening!r}")
         if self.thresholds_deg is not None:
@@ -257,12 +254,6 @@ class _Dim:
     check: Callable[[Any, CampaignSpec], Any]
 
 
-def _number(v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ConfigError(f"expected a number, got {v!r}")
-    return float(v)
-
-
 def _check_point(v: Any, spec: CampaignSpec) -> FlightPoint:
     if isinstance(v, FlightPoint):
         return v
@@ -280,10 +271,7 @@ def _check_point(v: Any, spec: CampaignSpec) -> FlightPoint:
 
 
 def _check_scale(v: Any, spec: CampaignSpec) -> float:
-    x = _number(v)
-    if not math.isfinite(x):
-        raise ConfigError(f"expected a finite number, got {v!r}")
-    return x
+    return float(check_number(v, "a scale"))
 
 
 def _check_kind(v: Any, spec: CampaignSpec) -> str:
@@ -298,9 +286,7 @@ def _check_surfaces(v: Any, spec: CampaignSpec) -> str:
 
 
 def _check_time(v: Any, spec: CampaignSpec) -> float:
-    x = _number(v)
-    if not (math.isfinite(x) and x >= 0):
-        raise ConfigError(f"fault time must be finite and >= 0 s, got {v!r}")
+    x = float(check_number(v, "a fault time [s]", low=0))
     if x >= spec.duration_s:
         raise ConfigError(f"fault time {x:g} s is at or after the end of the run "
                           f"([campaign] duration_s = {spec.duration_s:g} s)")
@@ -308,10 +294,8 @@ def _check_time(v: Any, spec: CampaignSpec) -> float:
 
 
 def _check_stall(v: Any, spec: CampaignSpec) -> float:
-    x = _number(v)
-    if not (x > 0) or math.isnan(x):
-        raise ConfigError(f"stall-load duration must be > 0 s (inf: lasts the run), got {v!r}")
-    return x
+    return float(check_number(v, "a stall-load duration [s] (inf: lasts the run)", low=0,
+                              low_open=True, finite=False))
 
 
 def _check_side(v: Any, spec: CampaignSpec) -> str:
@@ -331,16 +315,11 @@ def _check_turbulence(v: Any, spec: CampaignSpec) -> str:
 
 
 def _check_delay(v: Any, spec: CampaignSpec) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise ConfigError(f"a delay is an integer >= 0 frames of 0.01 s, got {v!r}")
-    return int(v)
+    return int(check_number(v, "a delay [0.01-s frames]", low=0, integer=True))
 
 
 def _check_noise_scale(v: Any, spec: CampaignSpec) -> float:
-    x = _number(v)
-    if not (math.isfinite(x) and x >= 0):
-        raise ConfigError(f"noise_scale must be finite and >= 0, got {v!r}")
-    return x
+    return float(check_number(v, "noise_scale", low=0))
 
 
 DIMENSIONS: tuple[_Dim, ...] = (
@@ -404,18 +383,14 @@ class CampaignSpec:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name or "/" in self.name:
             raise ConfigError(f"[campaign] name must be a non-empty string without '/', got {self.name!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"[campaign] seed must be an integer >= 0, got {self.seed!r}")
+        check_number(self.seed, "[campaign] seed", low=0, integer=True)
         if self.plant not in PLANT_CHOICES:
             raise ConfigError(f"[campaign] plant: unknown plant {self.plant!r}; expected one of "
                               f"{', '.join(PLANT_CHOICES)}")
-        d = self.duration_s
-        if isinstance(d, bool) or not isinstance(d, int | float) or not (math.isfinite(d) and d > 0):
-            raise ConfigError(f"[campaign] duration_s must be > 0 s, got {d!r}")
-        object.__setattr__(self, "duration_s", float(d))
-        r = self.realizations
-        if isinstance(r, bool) or not isinstance(r, int) or not 0 <= r < 2**31:
-            raise ConfigError(f"[campaign] realizations must be an integer >= 0, got {r!r}")
+        object.__setattr__(self, "duration_s", check_number(
+            self.duration_s, "[campaign] duration_s [s]", low=0, low_open=True))
+        check_number(self.realizations, "[campaign] realizations", low=0, high=2**31,
+                     high_open=True, integer=True)
         for dim in DIMENSIONS:
             dist = getattr(self, dim.field)
             if not isinstance(dist, Dist):
@@ -432,8 +407,8 @@ class CampaignSpec:
         if n is None:
             if not self.grid_dimensions():
                 raise ConfigError("[campaign] cases is required unless a dimension is a grid")
-        elif isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_CASES:
-            raise ConfigError(f"[campaign] cases must be an integer in [1, {MAX_CASES}], got {n!r}")
+        else:
+            check_number(n, "[campaign] cases", low=1, high=MAX_CASES, integer=True)
         lo_hi = tuple(self.nz_limits_g)
         if len(lo_hi) != 2 or not all(isinstance(v, int | float) and not isinstance(v, bool)
                                       for v in lo_hi) or not lo_hi[0] < lo_hi[1]:
@@ -445,15 +420,11 @@ class CampaignSpec:
             if c not in SENSOR_CHANNELS:
                 raise ConfigError(f"[sensors] noise_std: unknown channel {c!r}; expected among "
                                   f"{', '.join(SENSOR_CHANNELS)}")
-            if isinstance(s, bool) or not isinstance(s, int | float) or not (math.isfinite(s) and s >= 0):
-                raise ConfigError(f"[sensors] noise_std.{c} must be finite and >= 0, got {s!r}")
+            check_number(s, f"[sensors] noise_std.{c}", low=0)
         object.__setattr__(self, "noise_std", tuple((c, float(s)) for c, s in noise))
-        tol = self.nz_tolerance_g
-        if isinstance(tol, bool) or not isinstance(tol, int | float) or not (math.isfinite(tol) and tol >= 0):
-            raise ConfigError(f"[statistics] nz_tolerance_g must be >= 0 g, got {tol!r}")
-        conf = self.confidence
-        if isinstance(conf, bool) or not isinstance(conf, int | float) or not 0 < conf < 1:
-            raise ConfigError(f"[statistics] confidence must be in (0, 1), got {conf!r}")
+        check_number(self.nz_tolerance_g, "[statistics] nz_tolerance_g [g]", low=0)
+        check_number(self.confidence, "[statistics] confidence", low=0, high=1, low_open=True,
+                     high_open=True)
         self._check_stall_end()
 
     def _check_stall_end(self) -> None:

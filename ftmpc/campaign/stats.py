@@ -290,14 +290,14 @@ def case_statistics(
 
 def timing_statistics(result: RunResult) -> dict[str, float]:
     """The wall-clock statistics of :data:`TIMING_FIELDS` [s, ms, -]."""
-    s = result.series
+    sol = metrics.solver_stats(result)
     return {
         "timing_wall_s": float(result.meta.get("wall_time_s", float("nan"))),
         "timing_real_time_factor": float(result.meta.get("real_time_factor", float("nan"))),
-        "timing_step_p50_ms": float(np.percentile(s["step_ms"], 50)),
-        "timing_step_p99_ms": float(np.percentile(s["step_ms"], 99)),
-        "timing_solve_p50_ms": float(np.percentile(s["solve_ms"], 50)),
-        "timing_solve_p99_ms": float(np.percentile(s["solve_ms"], 99)),
+        "timing_step_p50_ms": sol["p50_ms"],
+        "timing_step_p99_ms": sol["p99_ms"],
+        "timing_solve_p50_ms": sol["solve_p50_ms"],
+        "timing_solve_p99_ms": sol["solve_p99_ms"],
     }
 
 
@@ -334,25 +334,22 @@ class Proportion:
 
 
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> list[float] | None:
-    """Wilson score interval for a binomial proportion ``k/n``; None if n = 0."""
-    if n == 0:
-        return None
-    z = float(sps.norm.ppf(0.5 + confidence / 2))
-    p = k / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return [max(0.0, centre - half), min(1.0, centre + half)]
+    """Wilson score interval for a binomial proportion ``k/n``; None if n = 0
+    (``scipy.stats.binomtest(k, n).proportion_ci(method="wilson")``)."""
+    return _proportion_ci(k, n, confidence, "wilson")
 
 
 def clopper_pearson_interval(k: int, n: int, confidence: float = 0.95) -> list[float] | None:
-    """Exact (Clopper-Pearson) interval for a binomial proportion ``k/n``; None if n = 0."""
+    """Exact (Clopper-Pearson) interval for a binomial proportion ``k/n``; None if n = 0
+    (``scipy.stats.binomtest(k, n).proportion_ci(method="exact")``)."""
+    return _proportion_ci(k, n, confidence, "exact")
+
+
+def _proportion_ci(k: int, n: int, confidence: float, method: str) -> list[float] | None:
     if n == 0:
         return None
-    a = 1 - confidence
-    lo = 0.0 if k == 0 else float(sps.beta.ppf(a / 2, k, n - k + 1))
-    hi = 1.0 if k == n else float(sps.beta.ppf(1 - a / 2, k + 1, n - k))
-    return [lo, hi]
+    ci = sps.binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method=method)
+    return [max(0.0, float(ci.low)), min(1.0, float(ci.high))]
 
 
 def quantile_interval(values: Sequence[float], q: float,
@@ -379,7 +376,8 @@ def distribution(values: Iterable[float | None], confidence: float = 0.95) -> di
     x = np.asarray([v for v in values if v is not None and not pd.isna(v)], dtype=float)
     if len(x) == 0:
         return {"n": 0}
-    pct = {f"p{p}": float(np.percentile(x, p)) for p in (5, 50, 90, 95, 99)}
+    pct = {f"p{p}": v for p, v in zip((5, 50, 90, 95, 99),
+                                      metrics.percentiles(x, (5, 50, 90, 95, 99)), strict=True)}
     return {"n": len(x), "mean": float(np.mean(x)), "min": float(np.min(x)),
             "max": float(np.max(x)), **pct,
             "median_interval": quantile_interval(x.tolist(), 0.5, confidence)}
