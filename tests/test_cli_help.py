@@ -68,6 +68,6 @@ def test_the_parser_choice_lists_match_the_library() -> None:
     from ftmpc.scenarios import SCENARIOS
 
     assert cli.SCENARIO_NAMES == cli_campaign.SCENARIO_NAMES == tuple(SCENARIOS)
-    assert cli.BASELINE_NAMES == tuple(BASELINES)
-    assert cli.TURBULENCE_NAMES == tuple(TURBULENCE_LEVELS)
+    assert tuple(BASELINES) == cli.BASELINE_NAMES
+    assert tuple(TURBULENCE_LEVELS) == cli.TURBULENCE_NAMES
     assert cli.DEFAULT_MARGIN == cli_campaign.DEFAULT_MARGIN == DEFAULT_MARGIN
