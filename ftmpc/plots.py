@@ -5,7 +5,12 @@
 * :func:`plot_elevators` (Fig. 5 / 7): inner, outer and total (share-weighted) elevator
   deflection against the fault-free run, the artificial-reference bounds g_θ of the inner
   and outer surfaces, the residuals J with their thresholds, and the supervisor's modes
-  shaded over time.
+  shaded over time. Each ``detected`` event is marked on the J panel with the test that
+  fired, read from the event's detail (``reason`` = ``threshold`` (5) or ``redundancy``,
+  ``statistic_deg``, ``threshold_deg``); a record without them is marked "test not
+  recorded".
+
+Every shading and line has a legend entry.
 
 Matplotlib runs on the Agg backend (no screen needed).
 """
@@ -13,6 +18,7 @@ Matplotlib runs on the Agg backend (no screen needed).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -20,9 +26,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from aircraft.parameters import GEOMETRY, SURFACES
-from ftmpc.results import RunResult
+from ftmpc.results import Event, RunResult
 
 _MODE_COLOURS = {"DIAGNOSIS": "tab:orange", "STALL_LOAD": "0.75", "STUCK": "tab:red"}
 
@@ -44,10 +52,10 @@ def plot_nz(result: RunResult, fault_free: RunResult | None = None) -> Figure:
                 label="fault-free")
     ax.plot(t, result.series["nz_true"], color="tab:blue", lw=1.2,
             label=f"{result.scenario} ({result.plant})")
-    _shade_modes(ax, result)
+    shaded = _shade_modes(ax, result)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("nz [g]")
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, shaded, fontsize=8)
     ax.set_title(f"Vertical load factor: {result.scenario}, {result.plant} plant, "
                  f"baseline {result.meta.get('baseline', 'none')}")
     return fig
@@ -61,8 +69,10 @@ def _total(r: RunResult) -> np.ndarray:
     return np.sum([GEOMETRY[s].share * r.series[f"pos_{s}"].to_numpy() for s in SURFACES], axis=0)
 
 
-def _shade_modes(ax: plt.Axes, r: RunResult, surfaces: tuple[str, ...] = SURFACES) -> None:
+def _shade_modes(ax: plt.Axes, r: RunResult, surfaces: tuple[str, ...] = SURFACES) -> set[str]:
+    """Shade the supervisor's modes of ``surfaces`` over time; the modes shaded."""
     t = _t(r)
+    shaded: set[str] = set()
     for s in surfaces:
         col = f"mode_{s}"
         if col not in r.series:
@@ -72,9 +82,74 @@ def _shade_modes(ax: plt.Axes, r: RunResult, surfaces: tuple[str, ...] = SURFACE
             on = modes == mode
             if not on.any():
                 continue
+            shaded.add(mode)
             edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
             for a, b in zip(edges[::2], edges[1::2], strict=True):
                 ax.axvspan(t[a], t[min(b, len(t) - 1)], color=colour, alpha=0.15, lw=0)
+    return shaded
+
+
+_MODE_LABELS = {"DIAGNOSIS": "shaded: diagnosis", "STALL_LOAD": "shaded: stall load",
+                "STUCK": "shaded: stuck"}
+
+
+def _legend(ax: plt.Axes, shaded: set[str], extra: list[Line2D] | None = None,
+            **kwargs: object) -> None:
+    """The axes' legend plus one entry per shaded mode (and ``extra`` handles)."""
+    handles, labels = ax.get_legend_handles_labels()
+    for mode, colour in _MODE_COLOURS.items():
+        if mode in shaded:
+            handles.append(Patch(color=colour, alpha=0.3, lw=0))
+            labels.append(_MODE_LABELS[mode])
+    for h in extra or []:
+        handles.append(h)
+        labels.append(str(h.get_label()))
+    ax.legend(handles, labels, loc="upper right", **kwargs)
+
+
+def detail_fields(event: Event) -> dict[str, str]:
+    """An event's detail as fields: a mapping as is, or ``"k=v k=v"`` text split."""
+    d: object = event.detail
+    if isinstance(d, dict):
+        return {str(k): str(v) for k, v in d.items()}
+    out = {}
+    for part in str(d or "").replace(",", " ").split():
+        if "=" in part:
+            k, v = part.split("=", 1)
+            out[k] = v
+    return out
+
+
+def _number(text: str | None) -> float | None:
+    try:
+        return float(text) if text is not None else None
+    except ValueError:
+        return None
+
+
+def _mark_detections(ax: plt.Axes, r: RunResult, colours: dict[str, Any]) -> list[Line2D]:
+    """Mark each ``detected`` event on the J panel with the test that fired."""
+    markers = {"threshold": "v", "redundancy": "D"}
+    seen: dict[str, Line2D] = {}
+    for e in r.events_of("detected"):
+        f = detail_fields(e)
+        reason = f.get("reason", "test not recorded")
+        colour = colours.get(e.surface, "k")
+        ax.axvline(e.t, color=colour, lw=0.8, ls="-.", alpha=0.8)
+        y = _number(f.get("statistic_deg"))
+        if y is not None:
+            ax.plot([e.t], [y], marker=markers.get(reason, "o"), color=colour, ms=6)
+        ax.annotate(f"{e.surface} {reason}", (e.t, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(2, -10), textcoords="offset points", fontsize=7, color=colour,
+                    rotation=90, va="top")
+        if reason not in seen:
+            seen[reason] = Line2D([], [], color="0.3", lw=0.8, ls="-.",
+                                  marker=markers.get(reason, "o"),
+                                  label=f"detected: {reason}" + (
+                                      " test (5)" if reason == "threshold" else
+                                      " check" if reason == "redundancy" else ""))
+    # (records written before the detected event carried its reason: "test not recorded")
+    return list(seen.values())
 
 
 def plot_elevators(result: RunResult, fault_free: RunResult | None = None) -> Figure:
@@ -96,8 +171,7 @@ def plot_elevators(result: RunResult, fault_free: RunResult | None = None) -> Fi
         pad = max(1.0, 0.3 * (hi - lo))
         ax.set_ylim(lo - pad, hi + pad)
         ax.set_ylabel(f"{name} [deg]")
-        ax.legend(loc="upper right", fontsize=7, ncol=4)
-        _shade_modes(ax, result, pair)
+        _legend(ax, _shade_modes(ax, result, pair), fontsize=7, ncol=4)
     ax = axes[2]
     if fault_free is not None:
         ax.plot(_t(fault_free), _total(fault_free), "-.", color="tab:green", lw=1.2, label="fault-free")
@@ -106,16 +180,21 @@ def plot_elevators(result: RunResult, fault_free: RunResult | None = None) -> Fi
     ax.legend(loc="upper right", fontsize=7)
     ax = axes[3]
     thresholds = result.meta.get("thresholds_deg")
+    colours: dict[str, Any] = {}
     for i, s in enumerate(SURFACES):
         col = f"J_{s}"
         if col in result.series:
             (line,) = ax.plot(t, result.series[col], lw=1.0, label=f"J_{s}")
+            colours[s] = line.get_color()
             if thresholds is not None:
                 ax.axhline(thresholds[i], color=line.get_color(), lw=0.7, ls="--")
-    _shade_modes(ax, result)
+    extra = [Line2D([], [], color="0.3", lw=0.7, ls="--", label="threshold J_th")] \
+        if thresholds is not None else []
+    extra += _mark_detections(ax, result, colours)
+    shaded = _shade_modes(ax, result)
     ax.set_ylabel("J [deg RMS]")
     ax.set_xlabel("time [s]")
-    ax.legend(loc="upper right", fontsize=7, ncol=4)
+    _legend(ax, shaded, extra, fontsize=7, ncol=4)
     axes[0].set_title(f"Elevators and residuals: {result.scenario}, {result.plant} plant\n"
                       "shaded: orange diagnosis, grey stall load, red stuck", fontsize=10)
     return fig

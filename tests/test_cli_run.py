@@ -64,3 +64,25 @@ def test_bad_run_arguments_exit_nonzero_with_one_line(args: tuple[str, ...], nee
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert needle in r.stderr
+
+
+def test_the_j_panel_marks_which_test_fired() -> None:
+    """Issue 11 item 6: a detected event's reason is drawn and named in the legend; an old
+    record without it still plots."""
+    import numpy as np
+    import pandas as pd
+
+    from ftmpc.plots import detail_fields, plot_elevators
+    from ftmpc.results import Event
+
+    t = np.arange(0, 2, 0.04)
+    cols = {f"{k}_{s}": np.zeros_like(t) for k in ("pos", "J") for s in ("li", "ri", "lo", "ro")}
+    r = RunResult(pd.DataFrame(cols, index=t), [
+        Event(1.0, "lo", "detected", "reason=redundancy statistic_deg=0.05 threshold_deg=0.1"),
+        Event(1.5, "li", "detected", "")], {"thresholds_deg": [0.3, 0.3, 0.2, 0.2]})
+    assert detail_fields(r.events[0])["reason"] == "redundancy"
+    fig = plot_elevators(r)
+    labels = [x.get_text() for x in fig.axes[3].get_legend().get_texts()]
+    assert "detected: redundancy check" in labels
+    assert "detected: test not recorded" in labels
+    assert "threshold J_th" in labels
