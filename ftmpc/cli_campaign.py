@@ -160,6 +160,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         _emit(summary)
     else:
         print_summary(summary)
+        d = Path(args.out)
+        n = len(list((d / "cases").glob("case-*.json")))
+        for name in ("manifest.json", "campaign.json", f"cases/ ({n} records)", "results.parquet",
+                     "comparison.parquet", "baselines/", "summary.json"):
+            if (d / name.split(" ")[0]).exists():
+                print(f"wrote {d / name}")
     return _failed_cases_status(summary, args.out)
 
 

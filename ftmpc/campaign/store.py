@@ -243,11 +243,11 @@ class CampaignStore:
 
     def spec(self) -> dict[str, Any]:
         """The normalized spec the directory was created with."""
-        return json.loads((self.root / "campaign.json").read_text())
+        return self._read_json(self.root / "campaign.json")
 
     def manifest(self) -> dict[str, Any]:
         """The directory's identity."""
-        return json.loads(self.manifest_path.read_text())
+        return self._read_json(self.manifest_path)
 
     def record_path(self, index: int) -> Path:
         """Where case ``index``'s record lives."""
