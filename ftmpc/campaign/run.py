@@ -466,14 +466,26 @@ def _iterate_executor(todo: Sequence[CaseSpec], executor: cf.Executor, cache_dir
 
     try:
         while ready or twins or waiting or out:
-            while (ready or twins) and (max_in_flight is None or len(out) < max_in_flight):
-                with worker_environment():  # a pool spawns its processes on submit
-                    if ready:
-                        c = ready.popleft()
-                        out[executor.submit(_execute_in_worker, c, cache_dir)] = ("case", c)
-                    else:
-                        key, (c, plant) = twins.popitem(last=False)
-                        out[executor.submit(_twin_in_worker, c, plant, cache_dir)] = ("twin", key)
+            try:
+                while (ready or twins) and (max_in_flight is None or len(out) < max_in_flight):
+                    with worker_environment():  # a pool spawns its processes on submit
+                        if ready:
+                            c = ready[0]
+                            out[executor.submit(_execute_in_worker, c, cache_dir)] = ("case", c)
+                            ready.popleft()
+                        else:
+                            key, (c, plant) = next(iter(twins.items()))
+                            out[executor.submit(_twin_in_worker, c, plant, cache_dir)] = \
+                                ("twin", key)
+                            twins.pop(key)
+            except cf.BrokenExecutor as broken:  # e.g. a worker killed: the rest is lost
+                for c in [*ready, *waiting]:
+                    yield c, None, broken
+                ready.clear()
+                waiting = []
+                twins.clear()
+            if not out and not waiting:
+                break
             if not out:  # only waiting cases whose twins will never come: run them anyway
                 ready.extend(waiting)
                 waiting = []
@@ -600,8 +612,9 @@ def _run_locked(spec: CampaignSpec, spec_hash: str, cases: list[CaseSpec], store
         for case, rec, exc in outcomes:
             if rec is None:
                 lost.append(case.index)
-                print(f"ftmpc: case {case.index} lost by the executor: {type(exc).__name__}: {exc}",
-                      file=sys.stderr)
+                if len(lost) <= 3:  # the first few; the count comes at the end
+                    print(f"ftmpc: case {case.index} lost by the executor: "
+                          f"{type(exc).__name__}: {exc}", file=sys.stderr)
                 continue
             rec["spec_hash"] = spec_hash
             twin_runs[0] += int(rec.pop("twins_run", 0))
