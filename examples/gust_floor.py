@@ -31,8 +31,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov, solve_discrete_are
-from scipy.linalg import solve_discrete_lyapunov
+from scipy.linalg import (
+    solve_continuous_are,
+    solve_continuous_lyapunov,
+    solve_discrete_are,
+    solve_discrete_lyapunov,
+)
 
 from aircraft.parameters import CONTROL_PERIOD_S, PLANT_ACTUATORS, SURFACES
 from trim import LinearModel, linearize

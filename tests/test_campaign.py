@@ -8,6 +8,7 @@ as alone in this process, and that a campaign on both plants produces its compar
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -35,7 +36,7 @@ from ftmpc.campaign import (
     parse_campaign,
     run_campaign,
 )
-from ftmpc.campaign_stats import (
+from ftmpc.campaign.stats import (
     case_statistics,
     clopper_pearson_interval,
     quantile_interval,
@@ -286,7 +287,7 @@ def test_limit_runs_the_first_cases_and_resume_completes(
     part = pd.read_parquet(out / "results.parquet")
     pd.testing.assert_frame_equal(deterministic_view(part),
                                   deterministic_view(uninterrupted.iloc[:2]))
-    from ftmpc.report import write_report
+    from ftmpc.campaign.report import write_report
 
     rep = write_report(out)  # a partial campaign reports too
     assert "2 of 10 cases finished" in rep.markdown.read_text()
@@ -525,7 +526,7 @@ def test_campaign_on_both_plants_compares_every_case(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert summary["plant"] == "jsbsim" and set(summary["by_plant"]) == {"jsbsim", "linear"}
     assert summary["comparison"]["cases"] == 2
-    from ftmpc.report import write_report
+    from ftmpc.campaign.report import write_report
 
     rep = write_report(tmp_path / "b")
     assert "comparison.png" in {f.name for f in rep.figures}
@@ -543,3 +544,74 @@ def test_example_campaigns_are_valid() -> None:
     assert {c.turbulence for c in cases} == {"light"}
     assert len({c.surfaces_label for c in cases if c.surfaces_label}) >= 3
     assert small.n_cases >= 1
+
+
+def test_each_fault_free_twin_runs_once_whatever_the_worker_count(tmp_path: Path) -> None:
+    """Issue 10 item 4: with shared realizations, every twin is run exactly once, by one
+    worker, however many workers ask for it; and the results equal the in-process ones."""
+    spec = parse_campaign(tomllib.loads(TINY.replace("cases = 10", "cases = 6")))
+    cases = generate_cases(spec)
+    keys = {c.baseline_key("linear") for c in cases if c.fault_kind != "none"}
+    provided = {c.baseline_key("linear") for c in cases if c.fault_kind == "none"}
+    expected = len(keys - provided)
+    assert expected >= 1  # the check needs twins that no fault-free case provides
+    two = run_campaign(spec, tmp_path / "two", workers=2, progress=False)
+    here = run_campaign(spec, tmp_path / "here", workers=0, progress=False)
+    assert two.twin_runs == here.twin_runs == expected
+    pd.testing.assert_frame_equal(deterministic_view(CampaignStore(tmp_path / "two").table()),
+                                  deterministic_view(CampaignStore(tmp_path / "here").table()))
+
+
+@pytest.mark.jsbsim
+def test_distinct_turbulence_seeds_give_distinct_turbulence() -> None:
+    """Issue 11 item 10: JSBSim's generator folds seeds 0 and 1 (and 2**31 - 1) into one
+    state; through :func:`aircraft.plant.jsbsim_seed` every seed gives its own gusts."""
+    from aircraft.flight_point import FlightPoint
+    from aircraft.jsbsim_plant import JSBSimAircraft
+    from aircraft.plant import MAX_TURBULENCE_SEED, PlantConfig
+
+    def gusts(seed: int) -> tuple[float, ...]:
+        a = JSBSimAircraft(turbulence="light", seed=seed)
+        a.trim(FlightPoint())
+        out = []
+        for _ in range(60):
+            a.fdm.run()
+            out.append(a.get("atmosphere/total-wind-down-fps"))
+        return tuple(out)
+
+    seeds = (0, 1, 2, MAX_TURBULENCE_SEED)
+    series = {s: gusts(s) for s in seeds}
+    assert len(set(series.values())) == len(seeds)
+    assert gusts(1) == series[1]  # and a seed still reproduces its turbulence
+    with pytest.raises(Exception, match="turbulence_seed"):
+        PlantConfig(turbulence_seed=MAX_TURBULENCE_SEED + 1)
+
+
+def test_cases_meant_to_differ_never_share_a_turbulence_seed() -> None:
+    from aircraft.plant import jsbsim_seed
+    from ftmpc.campaign.cases import check_distinct_turbulence
+
+    root = Path(__file__).resolve().parent.parent
+    spec = load_campaign(root / "examples" / "campaign_small.toml")  # 6 shared realizations
+    cases = generate_cases(spec)
+    by_realization = {c.realization: c.turbulence_seed for c in cases}
+    assert len(set(by_realization.values())) == len(by_realization)
+    assert len({jsbsim_seed(s) for s in by_realization.values()}) == len(by_realization)
+    a, b = (c for c in cases if c.realization != cases[0].realization).__next__(), cases[0]
+    clash = dataclasses.replace(a, scenario=a.scenario.with_(seed=b.turbulence_seed))
+    with pytest.raises(ConfigError, match="would share a turbulence realization"):
+        check_distinct_turbulence([b, clash])
+
+
+def test_the_number_validator_names_the_value_and_the_rule() -> None:
+    from ftmpc.config import check_number
+
+    assert check_number(3, "x", low=0) == 3.0 and check_number(3, "n", integer=True) == 3
+    assert check_number(float("inf"), "t", low=0, low_open=True, finite=False) == float("inf")
+    for value, kw, needle in ((True, {}, "a finite number, got True"),
+                              (float("nan"), {"finite": False}, "got nan"),
+                              (0, {"low": 0, "low_open": True}, "> 0, got 0"),
+                              (1.5, {"integer": True}, "an integer, got 1.5"),
+                              (2, {"high": 1}, "<= 1, got 2")):
+        with pytest.raises(ConfigError, match=needle):
+            check_number(value, "[t] v", **kw)

@@ -4,6 +4,7 @@ and the elevator-only floor analysis (examples/gust_floor.py) against control th
 from __future__ import annotations
 
 import importlib.util
+import itertools
 import math
 from pathlib import Path
 
@@ -69,7 +70,7 @@ def test_floor_lies_between_zero_and_open_loop_and_delay_costs(floor, model) -> 
     fi = [floor.full_information_floor(aug, rho)[0] for rho in floor.RHO_SWEEP]
     dl = [floor.delayed_sampled_floor(aug, rho)[0] for rho in floor.RHO_SWEEP]
     assert all(0.0 < s < ol for s in fi + dl)
-    assert all(a >= b - 1e-6 for a, b in zip(fi, fi[1:], strict=False))  # cheaper control, lower
+    assert all(a >= b - 1e-6 for a, b in itertools.pairwise(fi))  # cheaper control, lower
     assert all(d >= f - 1e-6 for f, d in zip(fi, dl, strict=True))  # information late costs
     assert fi[-1] > 0.5 * ol  # the RHP zero and the direct gust lift keep a floor
 

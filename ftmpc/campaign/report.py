@@ -1,7 +1,7 @@
 """Campaign reports: a Markdown summary and figures from a (finished or partial) campaign.
 
 :func:`write_report` reads a campaign directory (:class:`ftmpc.campaign.CampaignStore`),
-computes :func:`ftmpc.campaign_stats.campaign_statistics` per plant and writes
+computes :func:`ftmpc.campaign.stats.campaign_statistics` per plant and writes
 ``report.md`` with the figures next to it:
 
 * ``confusion_matrix.png``: true vs diagnosed fault kind (counts), per plant;
@@ -32,8 +32,10 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from aircraft.parameters import SURFACES
-from ftmpc.campaign import CampaignStore, comparison_table, summarize
-from ftmpc.campaign_stats import DIAGNOSED_KINDS, campaign_statistics
+from ftmpc.campaign.stats import DIAGNOSED_KINDS, campaign_statistics
+from ftmpc.campaign.store import CampaignStore, comparison_table
+from ftmpc.campaign.summary import summarize
+from ftmpc.environment import format_environment
 from ftmpc.errors import ConfigError
 from ftmpc.results import RunResult
 
@@ -55,6 +57,17 @@ class Report:
     figures: tuple[Path, ...]
     headline: dict[str, Any] = field(default_factory=dict)
     statistics: dict[str, Any] = field(default_factory=dict)
+    provenance: dict[str, Any] = field(default_factory=dict)
+    """The manifest's ``code`` and ``environment`` (empty dicts if not recorded)."""
+
+    def provenance_lines(self) -> list[str]:
+        """Human-readable provenance: code, then environment."""
+        code = self.provenance.get("code") or {}
+        env = self.provenance.get("environment") or {}
+        dirty = " (uncommitted changes)" if code.get("uncommitted_changes") else ""
+        return [f"code: git {code.get('git_commit')}{dirty}, sources {code.get('source_sha256')}",
+                f"environment: {format_environment(env)}" if env else
+                "environment: not recorded in this campaign's manifest"]
 
 
 # --- figures ----------------------------------------------------------------------------
@@ -255,6 +268,9 @@ def render_markdown(summary: Mapping[str, Any], spec: Mapping[str, Any], figures
         dirty = " with uncommitted changes" if code.get("uncommitted_changes") else ""
         src = f", sources `{code['source_sha256']}`" if code.get("source_sha256") else ""
         lines += [f"Code: git `{str(code.get('git_commit'))[:10]}`{dirty}{src}.", ""]
+    env = manifest.get("environment")
+    lines += [f"Environment: {format_environment(env)}." if env else
+              "Environment: not recorded (campaign started before provenance was recorded).", ""]
     last = summary.get("last_run")
     if last and last.get("wall_time_s") is not None:
         tput = last.get("throughput_cases_per_min")
@@ -393,7 +409,9 @@ def write_report(campaign_dir: str | Path, out_dir: str | Path | None = None) ->
     head = {k: summary[k] for k in ("campaign", "cases", "campaign_cases", "finished", "completed",
                                     "failed", "detection_rate", "false_alarm_rate",
                                     "diagnosis_accuracy", "nz_violation_rate")}
-    return Report(path, tuple(figures), head, summary["by_plant"])
+    manifest = store.manifest()
+    prov = {"code": manifest.get("code") or {}, "environment": manifest.get("environment") or {}}
+    return Report(path, tuple(figures), head, summary["by_plant"], prov)
 
 
 __all__ = ["Report", "plot_campaign_comparison", "plot_comparison", "plot_confusion",
