@@ -615,3 +615,23 @@ def test_the_number_validator_names_the_value_and_the_rule() -> None:
                               (2, {"high": 1}, "<= 1, got 2")):
         with pytest.raises(ConfigError, match=needle):
             check_number(value, "[t] v", **kw)
+
+
+def test_campaign_solver_key_selects_the_mpc_backend_and_is_part_of_the_identity() -> None:
+    from ftmpc.campaign.spec import parse_campaign
+    from ftmpc.control.mpc import MPCConfig
+    from ftmpc.errors import ConfigError
+
+    base = {"campaign": {"seed": 1, "cases": 2, "plant": "linear", "duration_s": 5.0},
+            "fault": {"kind": "none"}}
+    spec = parse_campaign({**base, "controller": {"solver": "daqp"}})
+    assert spec.controller.config().mpc.solver == "daqp"
+    # unset: the package default, filled in when the campaign starts
+    default = parse_campaign(base).controller
+    assert default.solver is None and default.resolved().solver == MPCConfig().solver
+    from ftmpc.campaign.provenance import campaign_identity
+
+    other = parse_campaign({**base, "controller": {"solver": "osqp"}})
+    assert campaign_identity(spec)["spec_hash"] != campaign_identity(other)["spec_hash"]
+    with pytest.raises(ConfigError, match="solver: unknown MPC backend 'qpoases'"):
+        parse_campaign({**base, "controller": {"solver": "qpoases"}})

@@ -43,6 +43,7 @@ values, raise :class:`~ftmpc.errors.ConfigError` naming them before anything run
     osqp_time_limit_s = 0.0  # 0: off (see below)
     thresholds_deg = [...]   # FD thresholds li, ri, lo, ro; default the shipped ones
     tightening = true
+    solver = "daqp"          # MPC QP backend osqp | daqp; default the package's (MPCConfig)
 
     [statistics]
     nz_tolerance_g = 0.01
@@ -79,6 +80,7 @@ from ftmpc.calibration import shipped_thresholds
 from ftmpc.campaign._json import jsonable
 from ftmpc.campaign.stats import DEFAULT_NZ_TOLERANCE_G
 from ftmpc.config import check_number, from_mapping
+from ftmpc.control.mpc.config import SOLVERS, MPCConfig
 from ftmpc.controller import BASELINES, ControllerConfig
 from ftmpc.errors import ConfigError
 from ftmpc.scenarios import (
@@ -204,12 +206,16 @@ class ControllerSpec:
         osqp_time_limit_s: OSQP's wall-clock limit [s]; 0 = off (module docstring).
         thresholds_deg: FD thresholds li, ri, lo, ro [deg RMS]; None: the shipped ones.
         tightening: the eps_nl tightening of (7e).
+        solver: the MPC's QP backend (``osqp`` or ``daqp``); None: the package default
+            (:attr:`ftmpc.control.mpc.MPCConfig.solver`), resolved when the campaign starts
+            and part of its identity like the thresholds.
     """
 
     baseline: str = "none"
     osqp_time_limit_s: float = 0.0
     thresholds_deg: tuple[float, float, float, float] | None = None
     tightening: bool = True
+    solver: str | None = None
 
     def __post_init__(self) -> None:
         if self.baseline not in BASELINES:
@@ -219,6 +225,9 @@ class ControllerSpec:
                            check_number(self.osqp_time_limit_s, "osqp_time_limit_s [s]", low=0))
         if not isinstance(self.tightening, bool):
             raise ConfigError(f"tightening must be true or false, got {self.tightening!r}")
+        if self.solver is not None and self.solver not in SOLVERS:
+            raise ConfigError(f"solver: unknown MPC backend {self.solver!r}; expected one of "
+                              f"{', '.join(SOLVERS)}")
         if self.thresholds_deg is not None:
             th = tuple(self.thresholds_deg)
             if len(th) != len(SURFACES) or not all(
@@ -229,16 +238,24 @@ class ControllerSpec:
             object.__setattr__(self, "thresholds_deg", tuple(float(v) for v in th))
 
     def resolved(self) -> ControllerSpec:
-        """This spec with the thresholds filled in (the shipped ones if None)."""
-        if self.thresholds_deg is not None:
+        """This spec with the thresholds and the solver filled in (the shipped thresholds
+        and the package's default backend if None)."""
+        if self.thresholds_deg is not None and self.solver is not None:
             return self
-        return dataclasses.replace(self, thresholds_deg=shipped_thresholds())
+        return dataclasses.replace(
+            self,
+            thresholds_deg=self.thresholds_deg if self.thresholds_deg is not None
+            else shipped_thresholds(),
+            solver=self.solver if self.solver is not None else MPCConfig().solver,
+        )
 
     def config(self) -> Any:
         """The :class:`ftmpc.controller.ControllerConfig` these settings define."""
         cfg = ControllerConfig(baseline=self.baseline)
         osqp = dataclasses.replace(cfg.mpc.osqp, time_limit=self.osqp_time_limit_s)
         mpc = dataclasses.replace(cfg.mpc, osqp=osqp, tightening=self.tightening)
+        if self.solver is not None:
+            mpc = dataclasses.replace(mpc, solver=self.solver)
         fd = cfg.fault_detection
         if self.thresholds_deg is not None:
             fd = dataclasses.replace(fd, thresholds_deg=self.thresholds_deg)
@@ -487,7 +504,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "fault": ("kind", "surfaces", "time_s", "stall_duration_s", "side"),
     "environment": ("turbulence",),
     "sensors": ("delay_frames", "noise_std", "noise_scale"),
-    "controller": ("baseline", "osqp_time_limit_s", "thresholds_deg", "tightening"),
+    "controller": ("baseline", "osqp_time_limit_s", "thresholds_deg", "tightening", "solver"),
     "statistics": ("nz_tolerance_g", "confidence"),
 }
 _DIST_TABLE_KEYS = ("choice", "weights", "uniform", "grid")
