@@ -8,8 +8,18 @@ flight), takes the peak of each surface's J, and multiplies by ``margin``.
 :func:`ftmpc.fault_detection.calibrate_thresholds` does the arithmetic (one residual
 definition throughout: :mod:`ftmpc.estimation`).
 
-The shipped defaults live in ``ftmpc/data/thresholds.json`` (written by
-``ftmpc calibrate``); :func:`shipped_thresholds` reads them.
+The shipped calibration is data owned by the fault-detection layer:
+``ftmpc/data/thresholds.json``, read once per process by
+:func:`ftmpc.fault_detection.shipped_thresholds` (re-exported here). The controller takes
+its default thresholds from there, so this module is no longer imported by the
+controller (the former import cycle calibration -> closed_loop -> controller ->
+calibration is gone). Since issue 8 the shipped file comes from ``ftmpc
+calibrate-campaign examples/campaign_calibration.toml --budget-per-hour 0.01 --install``:
+100 fault-free JSBSim runs with sensor noise and light turbulence over many seeds and a
+scaled manoeuvre (not the tests' scenarios), 30 % held out, thresholds from a Gumbel fit
+of the per-run peak J at a false-alarm budget
+(:func:`ftmpc.fault_detection.thresholds_from_budget`). :func:`calibrate` (``ftmpc
+calibrate``) is the original small peak x margin calibration, kept for comparison.
 """
 
 from __future__ import annotations
@@ -17,13 +27,12 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from aircraft.parameters import SURFACES
 from ftmpc.errors import ConfigError
-from ftmpc.fault_detection import calibrate_thresholds
+from ftmpc.fault_detection import SHIPPED_CALIBRATION, calibrate_thresholds, shipped_thresholds
 from ftmpc.scenarios import Doublet, Reference, Scenario
 
 DEFAULT_MARGIN = 2.0
@@ -98,22 +107,11 @@ def calibrate(
     return Calibration(tuple(float(v) for v in th), margin, peaks, plant)  # type: ignore[arg-type]
 
 
-_DATA = "data/thresholds.json"
-
-
-def shipped_thresholds() -> tuple[float, float, float, float]:
-    """The calibrated default thresholds shipped with the package [deg RMS]."""
-    text = resources.files("ftmpc").joinpath(_DATA).read_text()
-    values = json.loads(text)["thresholds_deg"]
-    if len(values) != len(SURFACES):
-        raise ConfigError(f"ftmpc/{_DATA}: expected {len(SURFACES)} thresholds, got {values}")
-    return tuple(float(v) for v in values)  # type: ignore[return-value]
-
-
 def shipped_calibration_path() -> Path:
     """Where ``ftmpc calibrate --install`` writes (inside the source tree)."""
-    return Path(__file__).resolve().parent / _DATA
+    return Path(__file__).resolve().parent / SHIPPED_CALIBRATION
 
 
 
-__all__ = ["Calibration", "calibrate", "calibration_manoeuvres", "shipped_thresholds"]
+__all__ = ["Calibration", "calibrate", "calibration_manoeuvres", "shipped_calibration_path",
+           "shipped_thresholds"]

@@ -1538,11 +1538,14 @@ class CampaignCalibration:
     holdout_threshold_exceedances: dict[str, Any]
     holdout_false_alarm_rate: dict[str, Any] | None
     plant: str
+    budget: dict[str, Any] | None = None  # issue 8: thresholds from a false-alarm budget
 
     def as_dict(self) -> dict[str, Any]:
         """JSON form; ``thresholds_deg`` as in ``ftmpc/data/thresholds.json``."""
         return _jsonable({
             "thresholds_deg": list(self.thresholds_deg), "margin": self.margin,
+            "method": "budget" if self.budget is not None else "peak_x_margin",
+            "budget": self.budget,
             "peaks_deg": list(self.peaks_deg), "surfaces": list(SURFACES), "plant": self.plant,
             "calibration_cases": len(self.calibration_cases),
             "holdout_cases": len(self.holdout_cases),
@@ -1581,6 +1584,7 @@ def calibrate_campaign(
     limit: int | None = None,
     executor: cf.Executor | None = None,
     progress: bool = True,
+    budget_per_hour: float | None = None,
 ) -> CampaignCalibration:
     """Set FD thresholds from a fault-free campaign and report a held-out false-alarm rate.
 
@@ -1590,7 +1594,9 @@ def calibrate_campaign(
     (:func:`ftmpc.fault_detection.calibrate_thresholds`) over the calibration cases; the
     held-out cases are then rerun with the new thresholds in the active scheme into
     ``out_dir/holdout``, and any detection there is a false alarm. The result is written
-    to ``out_dir/thresholds.json``.
+    to ``out_dir/thresholds.json``. With ``budget_per_hour`` (issue 8) the thresholds come
+    instead from a Gumbel fit of the calibration cases' peak J at that false-alarm budget
+    (:func:`ftmpc.fault_detection.thresholds_from_budget`); ``margin`` is then unused.
 
     Raises:
         ConfigError: the campaign has faults or runs on both plants, or a bad argument.
@@ -1617,7 +1623,14 @@ def calibrate_campaign(
         raise FtmpcError("no calibration case finished; see the records in "
                          f"{root / 'calibration' / 'cases'}")
     peaks = cal[cols].to_numpy(dtype=float)
-    thresholds = calibrate_thresholds([peaks], margin)
+    budget = None
+    if budget_per_hour is None:
+        thresholds = calibrate_thresholds([peaks], margin)
+    else:  # issue 8: from a stated false-alarm budget
+        from ftmpc.fault_detection import thresholds_from_budget
+
+        thresholds, budget = thresholds_from_budget(peaks, spec.duration_s,
+                                                    budget_per_hour=budget_per_hour)
     hold = table[table["case"].isin(hold_idx)]
     exceed = (hold[cols].to_numpy(dtype=float) >= np.asarray(thresholds)).any(axis=1)
     exceedances = Proportion(int(exceed.sum()), len(hold), spec.confidence).as_dict()
@@ -1636,7 +1649,7 @@ def calibrate_campaign(
         calibration_cases=tuple(int(i) for i in cal["case"]),
         holdout_cases=tuple(int(i) for i in hold["case"]),
         holdout_threshold_exceedances=exceedances, holdout_false_alarm_rate=fa,
-        plant=spec.plant,
+        plant=spec.plant, budget=budget,
     )
     atomic_write_text(root / "thresholds.json", json.dumps(result.as_dict(), indent=1) + "\n")
     return result

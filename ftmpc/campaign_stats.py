@@ -50,6 +50,7 @@ from scipy import stats as sps
 from aircraft.parameters import SURFACES
 from ftmpc import metrics
 from ftmpc.results import Event, RunResult
+from ftmpc.scoring import SCORE_FIELDS, campaign_scores, case_scores
 
 FAULT_KINDS = ("none", "stuck", "stall_load")
 """True fault kinds of a case, in confusion-matrix order."""
@@ -99,6 +100,8 @@ CASE_FIELDS: dict[str, str] = {
     "unsolved_steps": "Int64",
     **{f"J_peak_{s}": "float64" for s in SURFACES},
     "duration_s": "float64",
+    # issue 8: per-surface scoring (ftmpc.scoring)
+    **SCORE_FIELDS,
 }
 """Every per-case statistic and its pandas dtype (nullable: a failed run has none)."""
 
@@ -285,6 +288,8 @@ def case_statistics(
     out["unsolved_steps"] = int((s["status"].astype(str) != "solved").sum())
     for x in SURFACES:
         out[f"J_peak_{x}"] = float(s[f"J_{x}"].max())
+    # issue 8: per-surface scoring (ftmpc.scoring)
+    out.update(case_scores(result))
     return out
 
 
@@ -491,6 +496,8 @@ def campaign_statistics(table: pd.DataFrame, *, confidence: float = 0.95) -> dic
         "runs_with_fallback": int((ok["fallbacks"].fillna(0) > 0).sum()),
         "by_kind": by_kind,
         "confidence": confidence,
+        # issue 8: per-surface scoring (ftmpc.scoring); false_alarms_per_hour is above
+        "scoring": campaign_scores(table, confidence=confidence),
     }
 
 
@@ -505,6 +512,11 @@ def headline(stats: Mapping[str, Any]) -> dict[str, Any]:
         "false_alarm_rate_fault_free": stats["false_alarm_rate_fault_free"]["value"],
         "detection_delay_p50_s": stats["detection_delay_s"].get("p50"),
         "detection_delay_p95_s": stats["detection_delay_s"].get("p95"),
+        # issue 8: per-surface scoring (ftmpc.scoring)
+        "diagnosis_accuracy_final": stats.get("scoring", {}).get("diagnosis_accuracy_final"),
+        "not_engaged": stats.get("scoring", {}).get("not_engaged"),
+        "false_alarms_per_hour": stats.get("false_alarms_per_hour"),
+        "stall_end_delay_p95_s": stats.get("scoring", {}).get("stall_end_delay_p95_s"),
     }
 
 

@@ -251,9 +251,15 @@ def cmd_calibrate_campaign(args: argparse.Namespace) -> int:
         cal = calibrate_campaign(spec, args.out, margin=args.margin, holdout_fraction=args.holdout,
                                  rerun_holdout=not args.no_rerun, workers=args.workers,
                                  resume=args.resume, limit=args.limit, executor=ex,
-                                 progress=not args.no_progress)
+                                 progress=not args.no_progress,
+                                 budget_per_hour=args.budget_per_hour)
     d = cal.as_dict()
     d["written"] = str(Path(args.out) / "thresholds.json")
+    if args.install:  # issue 8: ship it as the FD layer's data
+        from ftmpc.calibration import shipped_calibration_path
+
+        shipped_calibration_path().write_text(json.dumps(d, indent=1) + "\n")
+        d["installed"] = str(shipped_calibration_path())
     if args.json:
         _emit(d)
         return 0
@@ -289,6 +295,11 @@ def add_calibrate_campaign(sub: argparse._SubParsersAction) -> None:
                    help="fraction of cases held out (default 0.3)")
     p.add_argument("--no-rerun", action="store_true",
                    help="skip rerunning the held-out cases with the new thresholds")
+    p.add_argument("--budget-per-hour", type=float, default=None, metavar="B",
+                   help="thresholds from this false-alarm budget [1/h] (Gumbel fit of the "
+                        "peaks) instead of margin x peak")
+    p.add_argument("--install", action="store_true",
+                   help="also overwrite the shipped calibration (ftmpc/data/thresholds.json)")
     p.add_argument("--workers", type=_count, default=1,
                    help="worker processes (default 1; 0: in this process)")
     p.add_argument("--resume", action="store_true")

@@ -171,11 +171,16 @@ class _SeriesLog:
 
 def controller_config_for(scenario: Scenario, config: ControllerConfig | None = None,
                           baseline: str | None = None) -> ControllerConfig:
-    """``config`` with the scenario's nz limits and (known) sensor delays filled in."""
+    """``config`` with the scenario's nz limits and (known) sensor delays and position
+    noise std filled in (the noise only where the config leaves it None)."""
     cfg = config or ControllerConfig()
     lo, hi = scenario.nz_limits_g
+    noise = cfg.position_noise_std_deg
+    if noise is None:
+        noise = float(scenario.sensors.noise_std.get("delta", 0.0))
     return dataclasses.replace(
         cfg,
+        position_noise_std_deg=noise,
         mpc=dataclasses.replace(cfg.mpc, nz_min_g=lo, nz_max_g=hi),
         estimator=dataclasses.replace(cfg.estimator,
                                       delays_frames=dict(scenario.sensors.delays_frames)),

@@ -17,6 +17,7 @@ The controller never sees the plant: measurements in, commands and telemetry out
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,10 +27,16 @@ from numpy.typing import NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, SURFACES, ActuatorParams
 from aircraft.signals import Measurement
-from ftmpc.calibration import shipped_thresholds
 from ftmpc.errors import ConfigError
-from ftmpc.estimation import EstimatorConfig, StateEstimator
-from ftmpc.fault_detection import FaultDetectionConfig, FaultDetector
+from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
+from ftmpc.fault_detection import (
+    FaultDetectionConfig,
+    FaultDetector,
+    noise_level_floor_deg,
+    residual_noise_gain,
+    shipped_thresholds,
+    stuck_residual_gain,
+)
 from ftmpc.mpc import MPCConfig, MPCStep, TrackingMPC
 from ftmpc.prediction import build_prediction_model
 from ftmpc.results import Event
@@ -42,16 +49,126 @@ are recorded, the bounds never change. ``passive``: detection only; a detected s
 assumed stuck (the conservative case, no active diagnosis) and pinned at δf."""
 
 REDUNDANCY_FLOOR_DEG = 0.006
-"""Floor of the redundancy check [deg RMS]: 20x the fault-free J on a plateau (~3e-4 deg)
-and low enough that a pair jammed while drifting at ~0.1 deg/s (the paper's 2.65-s fault)
-is flagged within 0.5 s; the ratio test (J_i >= 4 J_j) guards the transients, where inner
-and outer J rise together."""
+"""The pre-issue-8 floor of the redundancy check [deg RMS] (20x the noiseless fault-free J
+on a plateau). Below the 0.02-deg position-sensor noise it let noise alone trip the
+scale-free ratio test; the default floor is now derived from the noise
+(:func:`diagnosis_design`); this value is kept for comparison runs only."""
 
 REARM_HOLDOFF_STEPS = 10
 """Steps after a restored surface re-arms before it serves again as a healthy comparator
 (= N_eval): its FD window was cleared, so its J reads low until the window refills, and the
 redundancy check would flag the other pair against it (seen on the linear plant: a false
-detection of the inner pair one step after the outer pair's stall load ended)."""
+detection of the inner pair one step after the outer pair's stall load ended). (The FD
+now also refuses a not-yet-full window as comparator; the hold-off is kept.)"""
+
+POSITION_NOISE_STD_DEG = 0.02
+"""Design std of the surface-position sensor noise [deg] (campaign_200's sensor)."""
+
+NOISE_FLOOR_P_STEP = 1e-6
+"""False-alarm budget of the redundancy floor per surface and step: white noise alone
+passes the floor with this probability (:func:`ftmpc.fault_detection.noise_level_floor_deg`).
+1e-6 x 4 surfaces x 25 steps/s x 3600 s = 0.36 noise-only floor crossings per flight hour,
+each of which must *also* pass the ratio test (P(F(10, 10) >= 16) = 7e-5 per comparator):
+< 1e-4 expected noise-only alarms per hour."""
+
+SEPARATION = 2.5
+"""Designed separation of the diagnosis: the stuck residual under the probe is sized to
+``SEPARATION x J^th`` (γ_i = SEPARATION J_i^th / g_stuck,i, :func:`diagnosis_design`), so
+that J/J^th >= 2 for stuck even with δf off by its noise and the window not fully settled,
+while a stall-loaded surface follows the bounded commands and reads J/J^th ~ noise/J^th."""
+
+ROBUST_SUPERVISOR = {
+    "probe_command_bound": True,
+    "delta_f_from_window": True,
+    "stall_end_two_sided": False,
+    "stall_end_threshold_deg": 0.5,
+    "stall_check_period_steps": 24,
+    "stall_check_steps": 4,
+    "stall_check_deg": 1.0,
+    "stall_check_clear_steps": 3,
+    "stall_redetect": True,
+}
+"""The issue-8 supervisor options the default controller uses (see
+:class:`ftmpc.supervisor.SupervisorConfig`): commands bounded during the probe and the
+stall load, δf from the jam plateau, an active one-sided stall-end check every 24 steps
+(0.96 s) of 4 steps (0.16 s) asking 1 deg into the jammed side, the end at 0.5 deg
+(25 σ of the position noise) past δf: worst-case end delay (24 - 4) x 0.04 s + the
+surface's response (~0.1 s) < 1 s."""
+
+
+@dataclass(frozen=True)
+class SurfaceDesign:
+    """One row of the diagnosis table (:func:`diagnosis_design`).
+
+    Attributes:
+        surface: li, ri, lo, ro.
+        travel_deg: (lower, upper) from ``aircraft.parameters.MODEL_ACTUATORS`` [deg].
+        h: ``C (I - Φ)⁻¹ L`` of the surface's observer [-].
+        g_stuck: steady residual per deg of command offset of a stuck surface [deg/deg].
+        noise_gain: residual std per std of position noise [-].
+        threshold_deg: J^th [deg RMS].
+        floor_deg: redundancy floor from the noise [deg RMS].
+        gamma_deg: probe margin γ [deg].
+        alpha_deg: stall-load margin α = 3γ [deg].
+    """
+
+    surface: str
+    travel_deg: tuple[float, float]
+    h: float
+    g_stuck: float
+    noise_gain: float
+    threshold_deg: float
+    floor_deg: float
+    gamma_deg: float
+    alpha_deg: float
+
+
+def diagnosis_design(
+    thresholds_deg: tuple[float, ...],
+    *,
+    actuators: Mapping[str, ActuatorParams] | None = None,
+    pole_factor: float = 1.5,
+    n_eval: int = 10,
+    noise_std_deg: float = POSITION_NOISE_STD_DEG,
+    p_step: float = NOISE_FLOOR_P_STEP,
+    separation: float = SEPARATION,
+) -> tuple[SurfaceDesign, ...]:
+    """Travel, γ, α, redundancy floor per surface from one table (issue 8).
+
+    * Stuck residual under the probe (:func:`ftmpc.fault_detection.stuck_residual_gain`):
+      with the suspect surface's commands held at least γ into the free side of δf
+      (``probe_command_bound``) a stuck surface's residual settles at ``g_stuck γ``
+      (0.585 γ inner, 0.50 γ outer), so ``J_stuck / J^th = g_stuck γ / J^th``.
+      γ_i = ``separation J_i^th / g_stuck,i``. A stall-loaded surface follows the same
+      commands; its J is the noise and model mismatch (fault-free J), ``<< J^th``.
+    * Redundancy floor: the J that the position noise alone passes with probability
+      ``p_step`` per step (:func:`ftmpc.fault_detection.noise_level_floor_deg`, with the
+      residual's noise std ``noise_gain x noise_std_deg``). One floor for all surfaces:
+      the largest.
+      Never below :data:`REDUNDANCY_FLOOR_DEG` (the model-mismatch floor measured
+      noiseless: 20x the fault-free J on a plateau), which is what it is with noiseless
+      sensors.
+    * α = 3 γ (the paper's Section 5 ratio).
+    """
+    acts = dict(MODEL_ACTUATORS) if actuators is None else dict(actuators)
+    rows = []
+    for s, th in zip(SURFACES, thresholds_deg, strict=True):
+        p = acts[s]
+        obs = ElevatorObserver.design(s, p, CONTROL_PERIOD_S, pole_factor)
+        inv = np.linalg.inv(np.eye(3) - obs.Phi)
+        h = float((inv @ obs.L)[0])
+        g = stuck_residual_gain(obs.Phi, obs.L, obs.Gamma)
+        ng = residual_noise_gain(obs.Phi, obs.L)
+        floor = REDUNDANCY_FLOOR_DEG
+        if noise_std_deg > 0:
+            floor = max(floor, noise_level_floor_deg(ng * noise_std_deg, n_eval, p_step))
+        gamma = round(separation * float(th) / g, 3)
+        rows.append(SurfaceDesign(s, (p.min_deg, p.max_deg), h, g, ng, float(th), floor,
+                                  gamma, 3.0 * gamma))
+    floor = max(r.floor_deg for r in rows)
+    return tuple(dataclasses.replace(r, floor_deg=floor) for r in rows)
+
+DISTURBANCE_POLICIES = ("keep", "reset", "reset_freeze")
 
 _SUPERVISOR_MODE = {"none": SupervisionMode.ACTIVE,
                     "no-reconfiguration": SupervisionMode.NO_RECONFIGURATION,
@@ -71,20 +188,36 @@ class ControllerConfig:
         baseline: ``none`` (active scheme), ``no-reconfiguration`` or ``passive``.
         actuators: the controller's nominal actuator models (eq. (2)); by default
             :data:`aircraft.parameters.MODEL_ACTUATORS` (10 % slower than the hardware).
+        designed: True: γ per surface and the redundancy floor are set at construction
+            from the thresholds in force and the observers (:func:`diagnosis_design`),
+            overriding ``supervisor.gamma_*`` and ``fault_detection.redundancy_floor_deg``;
+            False: taken as given.
+        position_noise_std_deg: std of the surface-position sensor noise [deg] the design
+            assumes (a known sensor characteristic, like the delays:
+            :func:`ftmpc.closed_loop.controller_config_for` fills it in from the
+            scenario's sensors); None: :data:`POSITION_NOISE_STD_DEG`.
+        disturbance_policy: what the controller does with the supervisor's
+            ``reset_disturbance`` / ``under_supervision`` outputs for ``d_δ`` (eq. (3)):
+            ``keep`` (ignore them), ``reset`` (reset ``d_δi`` to 0 at each transition),
+            ``reset_freeze`` (reset, and hold ``d_δi`` while the surface is supervised).
     """
 
     mpc: MPCConfig = field(default_factory=MPCConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     fault_detection: FaultDetectionConfig = field(
         default_factory=lambda: FaultDetectionConfig(
-            thresholds_deg=shipped_thresholds(), redundancy_floor_deg=REDUNDANCY_FLOOR_DEG
+            thresholds_deg=shipped_thresholds(), sign_from_window_mean=True,
         )
     )
     supervisor: SupervisorConfig = field(
-        default_factory=lambda: SupervisorConfig(rearm_holdoff_steps=REARM_HOLDOFF_STEPS)
+        default_factory=lambda: SupervisorConfig(rearm_holdoff_steps=REARM_HOLDOFF_STEPS,
+                                                 **ROBUST_SUPERVISOR)  # type: ignore[arg-type]
     )
     baseline: str = "none"
     actuators: Mapping[str, ActuatorParams] = field(default_factory=lambda: dict(MODEL_ACTUATORS))
+    designed: bool = True
+    disturbance_policy: str = "reset_freeze"
+    position_noise_std_deg: float | None = None
 
     def __post_init__(self) -> None:
         if self.baseline not in BASELINES:
@@ -92,6 +225,16 @@ class ControllerConfig:
                 f"ControllerConfig.baseline: unknown baseline {self.baseline!r}; expected one of "
                 f"{', '.join(BASELINES)}"
             )
+        if self.disturbance_policy not in DISTURBANCE_POLICIES:
+            raise ConfigError(
+                f"ControllerConfig.disturbance_policy: unknown {self.disturbance_policy!r}; "
+                f"expected one of {', '.join(DISTURBANCE_POLICIES)}")
+        if self.position_noise_std_deg is not None and not (
+                math.isfinite(self.position_noise_std_deg) and self.position_noise_std_deg >= 0):
+            raise ConfigError("ControllerConfig.position_noise_std_deg must be finite and >= 0, "
+                              f"got {self.position_noise_std_deg!r}")
+        if not isinstance(self.designed, bool):
+            raise ConfigError(f"ControllerConfig.designed must be a bool, got {self.designed!r}")
         mode = _SUPERVISOR_MODE[self.baseline]
         if self.supervisor.mode != mode:
             object.__setattr__(self, "supervisor", dataclasses.replace(self.supervisor, mode=mode))
@@ -111,7 +254,10 @@ class FaultTolerantController:
     :attr:`supervisor`, :attr:`mpc`; :attr:`last_step` is the last MPC decision."""
 
     def __init__(self, model: LinearModel, config: ControllerConfig | None = None) -> None:
-        self.config = cfg = config or ControllerConfig()
+        cfg = config or ControllerConfig()
+        if cfg.designed:
+            cfg = _apply_design(cfg)
+        self.config = cfg
         op = model.operating_point
         self.prediction = build_prediction_model(model.continuous, cfg.actuators, CONTROL_PERIOD_S)
         self.estimator = StateEstimator(self.prediction, op, cfg.estimator)
@@ -121,10 +267,12 @@ class FaultTolerantController:
         self.command_deg = np.array([op.elevator_deg[s] for s in SURFACES])
         self._supervised = np.zeros(len(SURFACES), dtype=bool)
         self._bounds = self.supervisor.reference_bounds.copy()
+        self._cmd_bounds = self._bounds.copy()
         self.last_step: MPCStep | None = None
 
     def step(self, measurement: Measurement, nu_g: float) -> ControllerOutput:
         """One controller period: measurement at ``t`` and reference ν [g] -> commands [deg]."""
+        cfg = self.config
         t = measurement.t
         est = self.estimator.update(measurement, self.command_deg)
         fd = self.detector.update(est.residual_deg, supervised=self._supervised)
@@ -140,11 +288,24 @@ class FaultTolerantController:
                 self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]),
                                               float(bounds[j, 1]))
             self._bounds = bounds.copy()
+        cmd = np.asarray(decision.command_bounds)
+        if (cmd != self._cmd_bounds).any():
+            for j in np.flatnonzero(np.any(cmd != self._cmd_bounds, axis=1)).tolist():
+                self.mpc.set_command_bounds(SURFACES[j], float(cmd[j, 0]), float(cmd[j, 1]))
+            self._cmd_bounds = cmd.copy()
+        policy = cfg.disturbance_policy
+        if policy != "keep":
+            reset = decision.reset_disturbance
+            if reset.any():
+                for j in np.flatnonzero(reset).tolist():
+                    self.estimator.reset_elevator_disturbance(SURFACES[j], 0.0)
+            if policy == "reset_freeze":
+                self.estimator.set_frozen_disturbances(self._supervised)
         step = self.mpc.solve(est.x_init, nu_g, est.eps_nl)
         self.last_step = step
         self.command_deg = np.asarray(step.u0_deg, dtype=float).copy()
 
-        events = [Event(e.t, e.surface, str(e.kind.value)) for e in decision.events]
+        events = [Event(e.t, e.surface, str(e.kind.value), e.detail) for e in decision.events]
         if step.fallback_used:
             events.append(Event(t, "", "solver_fallback",
                                 f"status={step.status.value} source={step.fallback_source.value}"))
@@ -157,6 +318,22 @@ class FaultTolerantController:
             *[m.name for m in decision.modes], *bounds[:, 0].tolist(), *bounds[:, 1].tolist(),
             *dist[1:1 + len(SURFACES)]), strict=True))
         return ControllerOutput(self.command_deg.copy(), tel, events)
+
+
+def _apply_design(cfg: ControllerConfig) -> ControllerConfig:
+    """γ per surface and the redundancy floor from :func:`diagnosis_design`."""
+    fd = cfg.fault_detection
+    noise = (POSITION_NOISE_STD_DEG if cfg.position_noise_std_deg is None
+             else cfg.position_noise_std_deg)
+    table = diagnosis_design(fd.thresholds_deg, actuators=cfg.actuators,
+                             pole_factor=cfg.estimator.observer_pole_factor, n_eval=fd.n_eval,
+                             noise_std_deg=noise)
+    sup = dataclasses.replace(cfg.supervisor,
+                              gamma_per_surface_deg=(table[0].gamma_deg, table[1].gamma_deg,
+                                                     table[2].gamma_deg, table[3].gamma_deg),
+                              position_noise_std_deg=noise)
+    fd = dataclasses.replace(fd, redundancy_floor_deg=table[0].floor_deg)
+    return dataclasses.replace(cfg, supervisor=sup, fault_detection=fd, designed=False)
 
 
 _SCALAR_KEYS = ("nz_hat", "eps_nl", "eps_nl_g", "status", "iterations", "solve_ms",

@@ -30,6 +30,8 @@ in deg); time in samples of ``Ts`` unless stated.
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -199,6 +201,10 @@ class FDOutput:
             reads at the detection instant (Section 4.2); see
             :attr:`FaultDetectionConfig.sign_from_window_mean`.
         residual_deg: the residual ``e_δi`` fed in this step, shape (4,) [deg].
+        redundancy_bar_deg: per surface the J the redundancy check asked for this step,
+            ``max(floor, ratio * max_j J_j)`` over the healthy, ready comparators [deg RMS]
+            (nan: no comparator); filled by :class:`FaultDetector` only on a step with a
+            flag (it is the ``threshold_deg`` of a ``reason=redundancy`` detection event).
     """
 
     residual_rms: NDArray[np.float64]
@@ -207,6 +213,7 @@ class FDOutput:
     reasons: tuple[FlagReason | None, FlagReason | None, FlagReason | None, FlagReason | None]
     residual_sign: NDArray[np.int_]
     residual_deg: NDArray[np.float64]
+    redundancy_bar_deg: tuple[float, ...] = (math.nan,) * N_SURFACES
 
     def __post_init__(self) -> None:
         for name in ("residual_rms", "thresholds_deg", "flagged", "residual_sign", "residual_deg"):
@@ -237,6 +244,7 @@ class FDOutput:
             arr.setflags(write=False)
             object.__setattr__(out, name, arr)
         object.__setattr__(out, "reasons", reasons)
+        object.__setattr__(out, "redundancy_bar_deg", (math.nan,) * N_SURFACES)
         return out
 
 
@@ -250,15 +258,27 @@ class FDState:
             gradually instead of overreacting to a single sample).
         next_row: the row the next residual is written to.
         n_updates: residuals received since construction.
+        filled: per surface, real residuals in the window since construction or the last
+            clear (capped at ``n_eval``), shape (4,) int. A surface decides (test (5), the
+            redundancy check) and serves as a redundancy comparator only once its window is
+            full (issue 8: every start-up false alarm of campaign_200 came from a
+            zero-filled window; a cleared window reads low and would make the redundancy
+            check flag the other pair against it).
     """
 
     window: NDArray[np.float64]
     next_row: int = 0
     n_updates: int = 0
+    filled: NDArray[np.int_] = field(default_factory=lambda: np.zeros(N_SURFACES, dtype=int))
 
     def copy(self) -> FDState:
         """An independent copy."""
-        return FDState(self.window.copy(), self.next_row, self.n_updates)
+        return FDState(self.window.copy(), self.next_row, self.n_updates, self.filled.copy())
+
+    @property
+    def ready(self) -> NDArray[np.bool_]:
+        """Surfaces whose window holds ``n_eval`` real residuals, shape (4,) bool."""
+        return self.filled >= self.window.shape[0]
 
 
 def _check_shape(name: str, arr: NDArray[np.generic]) -> None:
@@ -305,6 +325,7 @@ class FaultDetector:
         if not 0 <= i < N_SURFACES:
             raise FDInputError(f"surface index must be in 0..3, got {surface!r}")
         self.state.window[:, i] = 0.0
+        self.state.filled[i] = 0
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
@@ -342,12 +363,21 @@ class FaultDetector:
         st.window[st.next_row, :] = e
         st.next_row = (st.next_row + 1) % self.config.n_eval
         st.n_updates += 1
+        n = self.config.n_eval
+        filled = st.filled
+        if filled.min() < n:
+            np.minimum(filled + 1, n, out=filled)
+        ready = (filled >= n).tolist()
         J = rms_of_window(st.window)
         signs = self._signs(e)
-        flagged, reasons = _decide(self.config, J.tolist(), sup)
+        bars = [math.nan] * N_SURFACES
+        flagged, reasons = _decide(self.config, J.tolist(), sup, ready, bars)
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
-        return FDOutput._from_owned(J, self._shared_thresholds(), np.array(flagged, dtype=bool),
-                                    reasons, signs, e)
+        out = FDOutput._from_owned(J, self._shared_thresholds(), np.array(flagged, dtype=bool),
+                                   reasons, signs, e)
+        if any(flagged):
+            object.__setattr__(out, "redundancy_bar_deg", tuple(bars))
+        return out
 
     def _signs(self, e: NDArray[np.float64]) -> NDArray[np.int_]:
         """Sign per surface (see FaultDetectionConfig.sign_from_window_mean)."""
@@ -411,21 +441,33 @@ def evaluate(
 
 
 def _decide(
-    config: FaultDetectionConfig, J: list[float], supervised: list[bool]
+    config: FaultDetectionConfig, J: list[float], supervised: list[bool],
+    ready: list[bool] | None = None, bars: list[float] | None = None,
 ) -> tuple[list[bool],
            tuple[FlagReason | None, FlagReason | None, FlagReason | None, FlagReason | None]]:
-    """Test (5) and the redundancy check on J (4 floats): flags and reasons (see evaluate)."""
-    over = [j > t for j, t in zip(J, config.thresholds_deg, strict=True)]
+    """Test (5) and the redundancy check on J (4 floats): flags and reasons (see evaluate).
+
+    ``ready`` (default all): surfaces whose window is full; only they decide or serve as
+    comparators (:attr:`FDState.filled`)."""
+    rd = [True] * N_SURFACES if ready is None else ready
+    if bars is None:
+        bars = [math.nan] * N_SURFACES
+    over = [r and j > t for j, t, r in zip(J, config.thresholds_deg, rd, strict=True)]
     redundant = [False] * N_SURFACES
+    bars[:] = [math.nan] * N_SURFACES
     if config.redundancy_check:
         floor, ratio = config.redundancy_floor_deg, config.redundancy_ratio
         for i in range(N_SURFACES):
-            comparators = [j for j in OTHER_PAIR[i] if not supervised[j]]
+            if not rd[i]:
+                continue
+            comparators = [j for j in OTHER_PAIR[i] if not supervised[j] and rd[j]]
             redundant[i] = (
                 bool(comparators)
                 and J[i] >= floor
                 and all(J[i] >= ratio * J[j] for j in comparators)
             )
+            if comparators:
+                bars[i] = max(floor, ratio * max(J[j] for j in comparators))
     reasons = tuple(
         FlagReason.THRESHOLD if o else FlagReason.REDUNDANCY if r else None
         for o, r in zip(over, redundant, strict=True)
@@ -508,3 +550,176 @@ def calibrate_thresholds(
             peak[list(pair)] = peak[list(pair)].max()
     th = np.maximum(m * peak, floor)
     return (float(th[0]), float(th[1]), float(th[2]), float(th[3]))
+
+
+# --- design from the observer and the noise (issue 8) -------------------------------------
+def residual_noise_gain(Phi: ArrayLike, L: ArrayLike) -> float:
+    """Std of the residual per unit std of white position-sensor noise [-].
+
+    The residual is ``r_k = y_k - C x⁻_k`` of the filter-form observer of
+    :mod:`ftmpc.estimation` (``x⁺ = x⁻ + L r``, ``x⁻_{k+1} = Φ x⁺_k + Γ u_k``). With the
+    model exact and ``y = C x + n``, ``n`` white of variance σ², the prior error
+    ``e = x - x⁻`` obeys ``e_{k+1} = Φ (I - L C) e_k - Φ L n_k`` and ``r_k = C e_k + n_k``,
+    so in steady state ``var r = σ² (1 + C P Cᵀ)`` with ``P`` the solution of the discrete
+    Lyapunov equation ``P = A P Aᵀ + Φ L Lᵀ Φᵀ``, ``A = Φ (I - L C)`` (scipy). The noise
+    seen by the window is *larger* than the sensor's: the prediction carries the noise of
+    the past corrections.
+    """
+    from scipy.linalg import solve_discrete_lyapunov
+
+    Phi_ = np.asarray(Phi, dtype=float)
+    L_ = np.asarray(L, dtype=float).reshape(-1, 1)
+    n = Phi_.shape[0]
+    C = np.zeros((1, n))
+    C[0, 0] = 1.0
+    A = Phi_ @ (np.eye(n) - L_ @ C)
+    B = Phi_ @ L_
+    P = solve_discrete_lyapunov(A, B @ B.T)
+    return float(math.sqrt(1.0 + (C @ P @ C.T)[0, 0]))
+
+
+def stuck_residual_gain(Phi: ArrayLike, L: ArrayLike, Gamma: ArrayLike | None = None) -> float:
+    """Steady residual of a stuck surface per deg of command offset [deg/deg].
+
+    A surface stuck at ``p`` while the command is held at ``u`` = (the command that would
+    hold the model at ``p``) + Δu: in steady state ``x⁻ = Φ (x⁻ + L r) + Γ u`` and
+    ``r = p - C x⁻``; subtracting the model's own steady state at ``p`` gives
+    ``r (1 + C (I - Φ)⁻¹ Φ L) = -C (I - Φ)⁻¹ Γ Δu``. With a unit DC gain
+    (``C (I - Φ)⁻¹ Γ = 1``, the position loop) and ``h = C (I - Φ)⁻¹ L``
+    (NOTES-diagnosis.md: 1.477 inner, 1.672 outer), ``(I - Φ)⁻¹ Φ = (I - Φ)⁻¹ - I`` gives
+
+        |r| / |Δu| = g_stuck = dc / (1 + h - C L)
+
+    (0.585 inner, 0.50 outer: the figures of NOTES-diagnosis.md). ``Gamma`` gives the DC
+    gain ``dc`` (default 1). The probe's J of a stuck surface settles at ``g_stuck · γ``
+    when its commands are held γ off δf (:mod:`ftmpc.supervisor`).
+    """
+    Phi_ = np.asarray(Phi, dtype=float)
+    L_ = np.asarray(L, dtype=float).reshape(-1)
+    n = Phi_.shape[0]
+    inv = np.linalg.inv(np.eye(n) - Phi_)
+    h = float((inv @ L_)[0])
+    dc = 1.0 if Gamma is None else float((inv @ np.asarray(Gamma, dtype=float).reshape(-1))[0])
+    return dc / (1.0 + h - float(L_[0]))
+
+
+def noise_level_floor_deg(sigma_residual_deg: float, n_eval: int, p_step: float) -> float:
+    """Redundancy floor: the J that white noise alone exceeds with probability ``p_step``.
+
+    With ``r`` white Gaussian of std σ_r (:func:`residual_noise_gain` times the sensor's
+    std), ``N_eval J² / σ_r²`` is χ² with N_eval degrees of freedom, so
+    ``floor = σ_r sqrt(χ²_{N_eval}(1 - p_step) / N_eval)`` [deg RMS] (scipy). The redundancy
+    ratio then only has to separate a fault from what both pairs see together
+    (manoeuvre, gusts, model mismatch); its own noise-only exceedance is
+    ``P(F(N, N) >= ratio²)`` (:func:`ratio_noise_exceedance`).
+    """
+    from scipy.stats import chi2
+
+    n = _positive_int("n_eval", n_eval)
+    if not 0.0 < p_step < 1.0:
+        raise ConfigError(f"p_step must be in (0, 1), got {p_step!r}")
+    return float(sigma_residual_deg * math.sqrt(chi2.ppf(1.0 - p_step, n) / n))
+
+
+def ratio_noise_exceedance(ratio: float, n_eval: int) -> float:
+    """``P(J_i >= ratio J_j)`` for two independent noise-only windows: ``P(F(N, N) >= ratio²)``."""
+    from scipy.stats import f as f_dist
+
+    n = _positive_int("n_eval", n_eval)
+    return float(f_dist.sf(ratio * ratio, n, n))
+
+
+# --- the shipped calibration (data owned by this layer, loaded once) -----------------------
+SHIPPED_CALIBRATION: Final[str] = "data/thresholds.json"
+"""The shipped FD calibration inside the package (written by ``ftmpc calibrate
+--install`` / ``ftmpc calibrate-campaign --install``)."""
+
+
+@functools.cache
+def shipped_calibration() -> dict[str, object]:
+    """The shipped calibration (``ftmpc/data/thresholds.json``), parsed once per process."""
+    from importlib import resources
+
+    text = resources.files("ftmpc").joinpath(SHIPPED_CALIBRATION).read_text()
+    data = json.loads(text)
+    values = data.get("thresholds_deg")
+    if not isinstance(values, list) or len(values) != N_SURFACES:
+        raise ConfigError(f"ftmpc/{SHIPPED_CALIBRATION}: expected {N_SURFACES} thresholds, "
+                          f"got {values!r}")
+    return dict(data)
+
+
+def shipped_thresholds() -> tuple[float, float, float, float]:
+    """The calibrated default thresholds J_i^th shipped with the package [deg RMS]."""
+    v = shipped_calibration()["thresholds_deg"]
+    assert isinstance(v, list)
+    return (float(v[0]), float(v[1]), float(v[2]), float(v[3]))
+
+
+DEFAULT_FALSE_ALARM_BUDGET_PER_HOUR: Final[float] = 0.01
+"""Default false-alarm budget of test (5): expected threshold crossings per flight hour,
+all surfaces together, in fault-free flight like the calibration set (one false alarm in
+100 flight hours; a soak of 10 h should then show 0 with probability ~0.9)."""
+
+
+def thresholds_from_budget(
+    run_peaks_deg: ArrayLike,
+    run_duration_s: float,
+    *,
+    budget_per_hour: float = DEFAULT_FALSE_ALARM_BUDGET_PER_HOUR,
+    pool_pairs: bool = True,
+    min_threshold_deg: float = MIN_THRESHOLD_DEG,
+) -> tuple[tuple[float, float, float, float], dict[str, object]]:
+    """Thresholds J_i^th from a stated false-alarm budget (extreme-value fit, issue 8).
+
+    The peak of J over one fault-free run of ``run_duration_s`` is a maximum of many
+    weakly dependent values, so across runs it follows an extreme-value law; a Gumbel
+    law (scipy ``gumbel_r``) is fitted to the per-run peaks of each surface (pooled per
+    symmetric pair when ``pool_pairs``). A threshold crossed by a run's peak with
+    probability ``p_run`` gives ``p_run x 4 surfaces x runs per hour`` false alarms per
+    hour at most (a crossing by several surfaces in the same run counts once or more), so
+
+        p_run = budget_per_hour x (run_duration_s / 3600) / 4,   J^th = F⁻¹(1 - p_run).
+
+    Unlike "peak x margin" the threshold follows the budget and the spread of the peaks,
+    not a hand-picked factor; it is an extrapolation beyond the sample (check it on
+    held-out runs and a long soak).
+
+    Args:
+        run_peaks_deg: per-run peak J, shape (runs, 4) [deg RMS] (runs >= 10).
+        run_duration_s: flight time of one run [s].
+        budget_per_hour: expected false alarms per flight hour [1/h], > 0.
+        pool_pairs: one threshold per symmetric pair.
+        min_threshold_deg: floor [deg RMS].
+
+    Returns:
+        (thresholds li, ri, lo, ro [deg RMS], a report: p_run, Gumbel parameters per
+        surface/pair, sample peaks).
+    """
+    from scipy.stats import gumbel_r
+
+    P = np.asarray(run_peaks_deg, dtype=float)
+    if P.ndim != 2 or P.shape[1] != N_SURFACES or P.shape[0] < 10:
+        raise ConfigError(f"run_peaks_deg must have shape (runs >= 10, 4), got {P.shape}")
+    if not np.isfinite(P).all():
+        raise ConfigError("run_peaks_deg must be finite")
+    if not (budget_per_hour > 0 and run_duration_s > 0):
+        raise ConfigError("budget_per_hour and run_duration_s must be > 0")
+    p_run = budget_per_hour * (run_duration_s / 3600.0) / N_SURFACES
+    groups = ([list(_INNER_IDX), list(_OUTER_IDX)] if pool_pairs
+              else [[i] for i in range(N_SURFACES)])
+    th = np.zeros(N_SURFACES)
+    fits: dict[str, object] = {}
+    for g in groups:
+        sample = P[:, g].ravel()
+        loc, scale = gumbel_r.fit(sample)
+        value = max(float(gumbel_r.ppf(1.0 - p_run, loc, scale)), min_threshold_deg)
+        th[g] = value
+        fits["+".join(SURFACES[i] for i in g)] = {
+            "loc_deg": float(loc), "scale_deg": float(scale), "threshold_deg": value,
+            "sample_max_deg": float(sample.max()), "sample_median_deg": float(np.median(sample)),
+            "threshold_over_sample_max": value / float(sample.max()),
+        }
+    report = {"budget_per_hour": budget_per_hour, "p_run_per_surface": p_run,
+              "runs": int(P.shape[0]), "run_duration_s": run_duration_s, "fits": fits}
+    return (float(th[0]), float(th[1]), float(th[2]), float(th[3])), report

@@ -74,17 +74,19 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aircraft.parameters import CONTROL_PERIOD_S, SURFACES
+from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, SURFACES
 from ftmpc.errors import ConfigError, FtmpcError
-from ftmpc.fault_detection import FaultDetectionConfig, FDOutput
+from ftmpc.fault_detection import FaultDetectionConfig, FDOutput, FlagReason
 
 N_SURFACES: Final[int] = len(SURFACES)
 
-DEFAULT_TRAVEL_DEG: Final[tuple[tuple[float, float], ...]] = ((-30.0, 17.0),) * N_SURFACES
-"""Original bounds (lower, upper) per surface [deg] = the A320 travel of
-``aircraft.parameters.PLANT_ACTUATORS`` (30 deg trailing edge up, 17 deg down)."""
+DEFAULT_TRAVEL_DEG: Final[tuple[tuple[float, float], ...]] = tuple(
+    (MODEL_ACTUATORS[s].min_deg, MODEL_ACTUATORS[s].max_deg) for s in SURFACES
+)
+"""Original bounds (lower, upper) per surface [deg], read from the one actuator table
+``aircraft.parameters.MODEL_ACTUATORS`` (A320: 30 deg trailing edge up, 17 deg down)."""
 
-PAPER_GAMMA_DEG: Final[float] = 0.01 * (17.0 - (-30.0))
+PAPER_GAMMA_DEG: Final[float] = 0.01 * (DEFAULT_TRAVEL_DEG[0][1] - DEFAULT_TRAVEL_DEG[0][0])
 """γ of the paper (Section 5: 1 % of the command range) for the default travel: 0.47 deg."""
 
 ROBUST_GAMMA_DEG: Final[float] = 0.6
@@ -138,11 +140,21 @@ class EventKind(StrEnum):
 
 @dataclass(frozen=True)
 class SupervisorEvent:
-    """Something the supervisor decided: at time ``t`` [s], on ``surface`` (li/ri/lo/ro)."""
+    """Something the supervisor decided: at time ``t`` [s], on ``surface`` (li/ri/lo/ro).
+
+    ``detail``: ``key=value`` pairs separated by spaces (not compared). ``detected``:
+    ``reason`` (``threshold`` | ``redundancy``), ``statistic_deg`` (the J that fired) and
+    ``threshold_deg`` (``J_i^th``, or the redundancy bar ``max(floor, ratio max_j J_j)``),
+    plus ``delta_f_deg`` and ``side``. ``diagnosed_*``: ``statistic_deg`` (J at ``t_f + τ``)
+    and ``threshold_deg``. ``stall_load_ended``: ``check`` (1: during an active check).
+    ``detected`` with ``reason=stuck_on_stall`` is a new jam flagged on a surface under
+    stall load (it is re-probed).
+    """
 
     t: float
     surface: str
     kind: EventKind
+    detail: str = field(default="", compare=False)
 
 
 def _number(name: str, value: object) -> float:
@@ -193,6 +205,51 @@ class SupervisorConfig:
             supervision meanwhile. Default 0 (the paper re-arms at once; the FD window is
             cleared at the end anyway, which removed the spurious re-probes of
             NOTES-diagnosis.md).
+        gamma_per_surface_deg: γ per surface li, ri, lo, ro [deg], overriding ``gamma_deg``
+            (None: ``gamma_deg`` for all). The controller sizes it from the thresholds
+            and the stuck-residual gain (:func:`ftmpc.controller.diagnosis_design`).
+
+    Issue-8 extensions (all off by default = the paper's scheme; the controller turns
+    them on, see :data:`ftmpc.controller.ROBUST_SUPERVISOR`):
+
+        probe_command_bound: during the probe the suspect surface's trajectory *commands*
+            (the MPC's ``u_0..u_{N-1}``, not only ``g_θ``) are pinned at δf ± γ (γ into the
+            free side), and in STALL_LOAD bounded at δf (the jammed side closed). Only
+            bounding them on the jammed side let the MPC wind a stuck surface's command
+            6 deg into the free side (its effective position never followed), and the
+            other surfaces' compensation took nz 0.075 g past its limit in the paper's
+            stuck scenario; pinned, the probe is a designed step of γ. Without it the MPC
+            pushed 45-90 % of the probe commands of a stall-loaded surface into its jam
+            in turbulence, and the surface was called stuck (NOTES-diagnosis.md). With
+            the bound a stuck surface's residual settles at ``g_stuck γ`` and a stall-
+            loaded one follows: the decision is designed, not incidental. In STUCK the
+            commands are pinned at δf (the MPC option documented in
+            :meth:`ftmpc.mpc.TrackingMPC.set_command_bounds`).
+        delta_f_from_window: δf is the jam plateau of the last ``n_position_window``
+            measured positions (:func:`_jam_plateau`: the median position over the samples
+            whose residual shows the jam), instead of the one (noisy, delayed) sample at
+            detection, which may already have left the jam.
+        n_position_window: samples of that window [-].
+        position_noise_std_deg: std of the position sensor noise the design assumes [deg].
+        stall_check_period_steps: 0 (paper): the stall-load end test is passive
+            (``|δ^m - δf| > threshold``). P > 0: an *active* check every P steps asks for
+            travel on the jammed side (the first at once, at the diagnosis): for
+            ``stall_check_steps`` steps the commands are
+            bounded ``stall_check_deg`` beyond δf into the jammed side; the end is declared
+            when the measured position passes δf by ``stall_end_threshold`` on the
+            jammed side (one-sided: free-side turbulence cannot fool it; a still jammed
+            surface cannot get there). Worst-case delay ≈ (P - K) Ts + the surface's
+            response (and at most the time already spent in the probe, if the stall load
+            ended during it). Requires ``probe_command_bound``.
+        stall_check_steps: K, length of one check [-] (< P).
+        stall_check_deg: how far the check asks into the jammed side [deg].
+        stall_check_clear_steps: the FD window of the stall-loaded surface is cleared this
+            many steps after each check (the check's residual and the command's return
+            must not be read as a new fault) [-].
+        stall_redetect: in STALL_LOAD, an FD flag outside the checks (window full, cleared
+            after the check) means the surface does not follow commands on its free side
+            either: a stuck fault on top of the stall load. The surface is probed again
+            (event ``detected`` with ``reason=stuck_on_stall``).
     """
 
     mode: SupervisionMode = SupervisionMode.ACTIVE
@@ -203,6 +260,16 @@ class SupervisorConfig:
     stall_end_threshold_deg: float | None = None
     stall_end_two_sided: bool = True
     rearm_holdoff_steps: int = 0
+    gamma_per_surface_deg: tuple[float, float, float, float] | None = None
+    probe_command_bound: bool = False
+    delta_f_from_window: bool = False
+    n_position_window: int = 10
+    position_noise_std_deg: float = 0.02
+    stall_check_period_steps: int = 0
+    stall_check_steps: int = 4
+    stall_check_deg: float = 1.0
+    stall_check_clear_steps: int = 3
+    stall_redetect: bool = False
 
     def __post_init__(self) -> None:
         try:
@@ -232,24 +299,81 @@ class SupervisorConfig:
         object.__setattr__(
             self, "n_probe_steps", _integer("SupervisorConfig.n_probe_steps", self.n_probe_steps, 1)
         )
-        if self.stall_end_threshold_deg is not None:
-            thr = _number("SupervisorConfig.stall_end_threshold_deg", self.stall_end_threshold_deg)
-            if not gamma < thr <= self.alpha:
-                raise ConfigError(
-                    f"SupervisorConfig.stall_end_threshold_deg must be in (gamma_deg, alpha] = "
-                    f"({gamma}, {self.alpha}], got {thr}"
-                )
-            object.__setattr__(self, "stall_end_threshold_deg", thr)
         if not isinstance(self.stall_end_two_sided, bool):
             raise ConfigError(
                 f"SupervisorConfig.stall_end_two_sided must be a bool, "
                 f"got {self.stall_end_two_sided!r}"
             )
+        self._validate_extensions(min_range)
+        if self.stall_end_threshold_deg is not None:
+            thr = _number("SupervisorConfig.stall_end_threshold_deg", self.stall_end_threshold_deg)
+            # Two-sided, a stall-loaded surface sits >= γ off δf right after the probe, so
+            # the threshold must exceed γ; one-sided only the jammed side counts.
+            low = max(self.gammas) if self.stall_end_two_sided else 0.0
+            if not low < thr <= min(self.alpha_of(i) for i in range(N_SURFACES)):
+                raise ConfigError(
+                    f"SupervisorConfig.stall_end_threshold_deg must be in ({low}, alpha], "
+                    f"got {thr}"
+                )
+            object.__setattr__(self, "stall_end_threshold_deg", thr)
         object.__setattr__(
             self,
             "rearm_holdoff_steps",
             _integer("SupervisorConfig.rearm_holdoff_steps", self.rearm_holdoff_steps, 0),
         )
+
+    def _validate_extensions(self, min_range: float) -> None:
+        g = self.gamma_per_surface_deg
+        if g is not None:
+            if isinstance(g, (str, bytes)) or not isinstance(g, Sequence) or len(g) != N_SURFACES:
+                raise ConfigError(f"SupervisorConfig.gamma_per_surface_deg must be {N_SURFACES} "
+                                  f"numbers ({', '.join(SURFACES)}), got {g!r}")
+            vals = tuple(_number(f"SupervisorConfig.gamma_per_surface_deg[{s}]", v)
+                         for s, v in zip(SURFACES, g, strict=True))
+            for s, v in zip(SURFACES, vals, strict=True):
+                if not 0.0 < v < min_range:
+                    raise ConfigError(f"SupervisorConfig.gamma_per_surface_deg[{s}] must be in "
+                                      f"(0, {min_range}), got {v}")
+                if self.alpha_deg is not None and self.alpha_deg <= v:
+                    raise ConfigError(f"SupervisorConfig.alpha_deg must be > gamma of {s} = {v}")
+            object.__setattr__(self, "gamma_per_surface_deg", vals)
+        for name in ("probe_command_bound", "delta_f_from_window", "stall_redetect"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"SupervisorConfig.{name} must be a bool, "
+                                  f"got {getattr(self, name)!r}")
+        for name, minimum in (("n_position_window", 1), ("stall_check_period_steps", 0),
+                              ("stall_check_steps", 1), ("stall_check_clear_steps", 0)):
+            object.__setattr__(self, name, _integer(f"SupervisorConfig.{name}",
+                                                    getattr(self, name), minimum))
+        for name in ("position_noise_std_deg", "stall_check_deg"):
+            v = _number(f"SupervisorConfig.{name}", getattr(self, name))
+            if v < 0.0 or (name == "stall_check_deg" and v == 0.0):
+                raise ConfigError(f"SupervisorConfig.{name} must be > 0, got {v}")
+            object.__setattr__(self, name, v)
+        p = self.stall_check_period_steps
+        if p:
+            if not self.probe_command_bound:
+                raise ConfigError("SupervisorConfig.stall_check_period_steps > 0 needs "
+                                  "probe_command_bound (the check bounds the commands)")
+            if not self.stall_check_steps + self.stall_check_clear_steps < p:
+                raise ConfigError(
+                    f"SupervisorConfig: stall_check_steps + stall_check_clear_steps "
+                    f"({self.stall_check_steps} + {self.stall_check_clear_steps}) must be < "
+                    f"stall_check_period_steps ({p})")
+            if self.stall_end_two_sided:
+                raise ConfigError("SupervisorConfig: the active stall-end check is one-sided; "
+                                  "set stall_end_two_sided = False")
+
+    @property
+    def gammas(self) -> tuple[float, ...]:
+        """γ per surface in force [deg]."""
+        if self.gamma_per_surface_deg is None:
+            return (float(self.gamma_deg),) * N_SURFACES
+        return tuple(float(v) for v in self.gamma_per_surface_deg)
+
+    def alpha_of(self, i: int) -> float:
+        """α of surface ``i`` in force [deg]: ``alpha_deg``, or 3 γ_i when it is None."""
+        return 3.0 * self.gammas[i] if self.alpha_deg is None else float(self.alpha_deg)
 
     def _validate_travel(self) -> None:
         travel = self.travel_deg
@@ -335,17 +459,24 @@ class SurfaceSupervision:
         holdoff_steps: remaining re-arm hold-off steps after a stall-load end [-].
         flag_latched: the FD flag of the previous step (no-reconfiguration baseline:
             detections are recorded on the flag's rising edge).
+        cmd_lower_deg, cmd_upper_deg: bounds of the MPC's trajectory commands in force
+            [deg] (the travel unless ``probe_command_bound``).
+        stall_ended_once: a stall-load end was declared on this surface (a later jam is a
+            relapse; reported in the detection event).
     """
 
     mode: Mode
     lower_deg: float
     upper_deg: float
+    cmd_lower_deg: float = -math.inf
+    cmd_upper_deg: float = math.inf
     delta_f_deg: float | None = None
     jam_sign: int = 0
     t_detected: float | None = None
     steps_in_mode: int = 0
     holdoff_steps: int = 0
     flag_latched: bool = False
+    stall_ended_once: bool = False
 
 
 _SURFACE_FIELDS: Final[frozenset[str]] = frozenset(
@@ -372,13 +503,19 @@ class SupervisorState:
 
     surfaces: tuple[SurfaceSupervision, ...]
     t_last: float | None = None
+    positions: NDArray[np.float64] | None = None
+    """Last ``n_position_window`` measured positions and FD residuals, newest last (this
+    step's included), shape (n, 8): columns li, ri, lo, ro positions then residuals [deg]
+    (``delta_f_from_window``; None before the first step or when off). Never modified in
+    place: each step makes a new array."""
 
 
 def initial_state(config: SupervisorConfig) -> SupervisorState:
     """Every surface monitoring, with its original bounds."""
     return SupervisorState(
         surfaces=tuple(
-            SurfaceSupervision(mode=Mode.MONITORING, lower_deg=lo, upper_deg=hi)
+            SurfaceSupervision(mode=Mode.MONITORING, lower_deg=lo, upper_deg=hi,
+                               cmd_lower_deg=lo, cmd_upper_deg=hi)
             for lo, hi in config.travel_deg
         )
     )
@@ -405,6 +542,8 @@ class SupervisorDecision:
             reset now (every transition of that surface: detection, diagnosis, stall-load
             end), shape (4,) bool; NOTES-diagnosis.md: a disturbance winding up against a
             pinned bound made the QP infeasible.
+        command_bounds: bounds of the MPC's trajectory commands per surface, shape (4, 2),
+            absolute [deg] (the travel unless ``probe_command_bound``).
     """
 
     t: float
@@ -414,9 +553,13 @@ class SupervisorDecision:
     under_supervision: NDArray[np.bool_]
     clear_fd_window: NDArray[np.bool_]
     reset_disturbance: NDArray[np.bool_]
+    command_bounds: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
-        arrays = ("reference_bounds", "under_supervision", "clear_fd_window", "reset_disturbance")
+        if self.command_bounds is None:
+            object.__setattr__(self, "command_bounds", np.array(self.reference_bounds))
+        arrays = ("reference_bounds", "under_supervision", "clear_fd_window", "reset_disturbance",
+                  "command_bounds")
         for name in arrays:
             arr: NDArray[np.generic] = np.array(getattr(self, name))
             arr.setflags(write=False)
@@ -432,6 +575,7 @@ class SupervisorDecision:
         under_supervision: NDArray[np.bool_],
         clear_fd_window: NDArray[np.bool_],
         reset_disturbance: NDArray[np.bool_],
+        command_bounds: NDArray[np.float64],
     ) -> SupervisorDecision:
         """For :func:`supervise`: arrays that nothing else holds are frozen in place instead
         of copied."""
@@ -442,7 +586,8 @@ class SupervisorDecision:
         for name, arr in (("reference_bounds", reference_bounds),
                           ("under_supervision", under_supervision),
                           ("clear_fd_window", clear_fd_window),
-                          ("reset_disturbance", reset_disturbance)):
+                          ("reset_disturbance", reset_disturbance),
+                          ("command_bounds", command_bounds)):
             arr.setflags(write=False)
             object.__setattr__(out, name, arr)
         return out
@@ -473,7 +618,7 @@ def _vector(name: str, value: ArrayLike) -> NDArray[np.float64]:
 class _Step:
     """Outputs being accumulated for one surface during one step."""
 
-    events: list[EventKind] = field(default_factory=list)
+    events: list[tuple[EventKind, str]] = field(default_factory=list)
     clear_window: bool = False
     reset_disturbance: bool = False
 
@@ -484,9 +629,10 @@ def _probe_bounds(
     """Reconfiguration for diagnosis (Section 4.2): the jammed-side bound moves γ into the
     free side of δf (see the module docstring for the sign rule)."""
     lo0, hi0 = config.travel_deg[i]
+    gamma = config.gammas[i]
     if sign > 0:  # failed to go lower: lower side jammed -> ask for δ >= δf + γ
-        return min(delta_f + config.gamma_deg, hi0), hi0
-    return lo0, max(delta_f - config.gamma_deg, lo0)  # upper side jammed -> δ <= δf - γ
+        return min(delta_f + gamma, hi0), hi0
+    return lo0, max(delta_f - gamma, lo0)  # upper side jammed -> δ <= δf - γ
 
 
 def _stall_bounds(
@@ -495,19 +641,109 @@ def _stall_bounds(
     """Reconfiguration for stall-load start (Section 4.5): the jammed-side bound moves α
     beyond δf into the jammed side; the other bound stays original."""
     lo0, hi0 = config.travel_deg[i]
+    alpha = config.alpha_of(i)
     if sign > 0:
-        return max(delta_f - config.alpha, lo0), hi0
-    return lo0, min(delta_f + config.alpha, hi0)
+        return max(delta_f - alpha, lo0), hi0
+    return lo0, min(delta_f + alpha, hi0)
+
+
+def _closed_side(config: SupervisorConfig, i: int, bound: float, sign: int
+                 ) -> tuple[float, float]:
+    """Command bounds with the jammed side closed at ``bound`` (the free side open)."""
+    lo0, hi0 = config.travel_deg[i]
+    b = min(max(bound, lo0), hi0)
+    return (b, hi0) if sign > 0 else (lo0, b)
+
+
+def _check_bounds(config: SupervisorConfig, i: int, delta_f: float, sign: int
+                  ) -> tuple[float, float]:
+    """Active stall-end check: commands at least ``stall_check_deg`` into the jammed side."""
+    lo0, hi0 = config.travel_deg[i]
+    if sign > 0:
+        return lo0, max(delta_f - config.stall_check_deg, lo0)
+    return min(delta_f + config.stall_check_deg, hi0), hi0
 
 
 def _stall_ended(config: SupervisorConfig, s: SurfaceSupervision, measured: float) -> bool:
-    """Detection of the end of stall load (Section 4.6): ``|δ^m - δf| > threshold``."""
+    """Detection of the end of stall load (Section 4.6): ``|δ^m - δf| > threshold``, or
+    only on the jammed side (``stall_end_two_sided = False``)."""
     assert s.delta_f_deg is not None  # invariant: STALL_LOAD is entered with δf set
     dev = measured - s.delta_f_deg
     thr = config.stall_end_threshold
     if config.stall_end_two_sided:
         return abs(dev) > thr
     return dev < -thr if s.jam_sign > 0 else dev > thr
+
+
+def _jam_plateau(config: SupervisorConfig, window: NDArray[np.float64] | None, i: int,
+                 measured: float, sign: int) -> float:
+    """δf (``delta_f_from_window``, else the measurement at detection): the median of the
+    window's measured positions at the samples that show the jam, i.e. whose residual
+    points to the jammed side with at least half the window's largest such residual (and
+    3 σ_r of noise, σ_r = 1.13 σ, :func:`ftmpc.fault_detection.residual_noise_gain`). A
+    surface shows the jam only while commanded into it, and then it sits at δf; the
+    samples before the onset (moving, small residual) and after a stall-loaded surface
+    left the jam (residual decaying) are left out. (Taking the window's jammed-side
+    extreme instead picked the pre-onset position of a surface that had moved toward the
+    free side before it stuck: δf 1.8 deg off, first diagnosis wrong.)"""
+    if window is None or not config.delta_f_from_window:
+        return measured
+    n = window.shape[1] // 2
+    pos, res = window[:, i], sign * window[:, n + i]
+    peak = float(res.max())
+    bar = max(0.5 * peak, 3.0 * 1.13 * config.position_noise_std_deg)
+    sel = pos[res >= bar]
+    if sel.size == 0:
+        return measured
+    return float(np.median(sel))
+
+
+def _fmt(**kv: object) -> str:
+    return " ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in kv.items())
+
+
+def _detection_detail(fd: FDOutput, i: int, delta_f: float, sign: int,
+                      reason: str | None = None) -> str:
+    r = fd.reasons[i]
+    j_i = float(fd.residual_rms[i])
+    if reason is None:
+        reason = str(r.value) if r is not None else "threshold"
+    bars = fd.redundancy_bar_deg if r is FlagReason.REDUNDANCY else fd.thresholds_deg
+    thr = float(bars[i])
+    return _fmt(reason=reason, statistic_deg=j_i, threshold_deg=thr, delta_f_deg=delta_f,
+                side="lower" if sign > 0 else "upper")
+
+
+def _enter_diagnosis(config: SupervisorConfig, i: int, s: SurfaceSupervision, t: float,
+                     fd: FDOutput, measured: float, window: NDArray[np.float64] | None,
+                     out: _Step, reason: str | None = None) -> SurfaceSupervision:
+    """Detection at ``t_f``: δf, side, probe bounds (Section 4.2)."""
+    lo0, hi0 = config.travel_deg[i]
+    sign = int(fd.residual_sign[i]) or 1  # 0 cannot come from FaultDetector; see module doc
+    delta_f = min(max(_jam_plateau(config, window, i, measured, sign), lo0), hi0)
+    out.events.append((EventKind.DETECTED, _detection_detail(fd, i, delta_f, sign, reason)))
+    out.clear_window = True
+    out.reset_disturbance = True
+    common: dict[str, object] = {
+        "delta_f_deg": delta_f, "jam_sign": sign, "t_detected": t, "steps_in_mode": 0,
+        "flag_latched": True,
+    }
+    if config.mode is SupervisionMode.PASSIVE:
+        # Cannot tell stuck from stall: assume the conservative case, stuck.
+        out.events.append((EventKind.DIAGNOSED_STUCK, ""))
+        c_lo, c_hi = (delta_f, delta_f) if config.probe_command_bound else (lo0, hi0)
+        return _evolve(s, mode=Mode.STUCK, lower_deg=delta_f, upper_deg=delta_f,
+                       cmd_lower_deg=c_lo, cmd_upper_deg=c_hi, **common)
+    lo, hi = _probe_bounds(config, i, delta_f, sign)
+    if config.probe_command_bound:
+        # The probe's command: pinned γ into the free side (a designed step, see
+        # SupervisorConfig.probe_command_bound).
+        c = min(max(delta_f + sign * config.gammas[i], lo0), hi0)
+        c_lo, c_hi = c, c
+    else:
+        c_lo, c_hi = lo0, hi0
+    return _evolve(s, mode=Mode.DIAGNOSIS, lower_deg=lo, upper_deg=hi,
+                   cmd_lower_deg=c_lo, cmd_upper_deg=c_hi, **common)
 
 
 def _advance_surface(
@@ -518,6 +754,7 @@ def _advance_surface(
     fd: FDOutput,
     measured: float,
     out: _Step,
+    window: NDArray[np.float64] | None = None,
 ) -> SurfaceSupervision:
     """One step of surface ``i``'s state machine (Fig. 3). Pure apart from filling ``out``."""
     flagged = bool(fd.flagged[i])
@@ -526,15 +763,12 @@ def _advance_surface(
     if config.mode is SupervisionMode.NO_RECONFIGURATION:
         # Baseline: record detections on the flag's rising edge; never reconfigure.
         if flagged and not s.flag_latched:
-            out.events.append(EventKind.DETECTED)
             lo0, hi0 = config.travel_deg[i]
-            return replace(
-                s,
-                flag_latched=True,
-                t_detected=t,
-                delta_f_deg=min(max(measured, lo0), hi0),
-                jam_sign=int(fd.residual_sign[i]) or 1,
-            )
+            sign = int(fd.residual_sign[i]) or 1
+            delta_f = min(max(_jam_plateau(config, window, i, measured, sign), lo0), hi0)
+            out.events.append((EventKind.DETECTED, _detection_detail(fd, i, delta_f, sign)))
+            return replace(s, flag_latched=True, t_detected=t, delta_f_deg=delta_f,
+                           jam_sign=sign)
         return replace(s, flag_latched=flagged)
 
     if s.mode is Mode.MONITORING:
@@ -542,25 +776,11 @@ def _advance_surface(
             return replace(s, holdoff_steps=s.holdoff_steps - 1, flag_latched=flagged)
         if not flagged:
             return replace(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False)
-        lo0, hi0 = config.travel_deg[i]
-        delta_f = min(max(measured, lo0), hi0)
-        sign = int(fd.residual_sign[i]) or 1  # 0 cannot come from FaultDetector; see module doc
-        out.events.append(EventKind.DETECTED)
-        out.clear_window = True
-        out.reset_disturbance = True
-        common = {
-            "delta_f_deg": delta_f,
-            "jam_sign": sign,
-            "t_detected": t,
-            "steps_in_mode": 0,
-            "flag_latched": True,
-        }
-        if config.mode is SupervisionMode.PASSIVE:
-            # Cannot tell stuck from stall: assume the conservative case, stuck.
-            out.events.append(EventKind.DIAGNOSED_STUCK)
-            return replace(s, mode=Mode.STUCK, lower_deg=delta_f, upper_deg=delta_f, **common)
-        lo, hi = _probe_bounds(config, i, delta_f, sign)
-        return replace(s, mode=Mode.DIAGNOSIS, lower_deg=lo, upper_deg=hi, **common)
+        reason = None
+        if s.stall_ended_once:
+            r = fd.reasons[i]
+            reason = (str(r.value) if r is not None else "threshold") + "_relapse"
+        return _enter_diagnosis(config, i, s, t, fd, measured, window, out, reason)
 
     if s.mode is Mode.DIAGNOSIS:
         steps = s.steps_in_mode + 1
@@ -569,46 +789,108 @@ def _advance_surface(
         # Diagnosis of the root cause at t_f + τ (Section 4.3).
         assert s.delta_f_deg is not None  # invariant: DIAGNOSIS is entered with δf set
         out.reset_disturbance = True
-        if fd.residual_rms[i] >= fd.thresholds_deg[i]:
-            out.events.append(EventKind.DIAGNOSED_STUCK)
+        j_i, thr = float(fd.residual_rms[i]), float(fd.thresholds_deg[i])
+        detail = _fmt(statistic_deg=j_i, threshold_deg=thr, ratio=j_i / thr)
+        if j_i >= thr:
+            out.events.append((EventKind.DIAGNOSED_STUCK, detail))
+            lo0, hi0 = config.travel_deg[i]
+            c_lo, c_hi = ((s.delta_f_deg, s.delta_f_deg) if config.probe_command_bound
+                          else (lo0, hi0))
             return replace(
                 s,
                 mode=Mode.STUCK,
                 lower_deg=s.delta_f_deg,
                 upper_deg=s.delta_f_deg,
+                cmd_lower_deg=c_lo,
+                cmd_upper_deg=c_hi,
                 steps_in_mode=0,
                 flag_latched=flagged,
             )
-        out.events.append(EventKind.DIAGNOSED_STALL_LOAD)
+        out.events.append((EventKind.DIAGNOSED_STALL_LOAD, detail))
         lo, hi = _stall_bounds(config, i, s.delta_f_deg, s.jam_sign)
+        if config.stall_check_period_steps:  # the first active check starts at once
+            c_lo, c_hi = _check_bounds(config, i, s.delta_f_deg, s.jam_sign)
+            out.clear_window = True
+        elif config.probe_command_bound:
+            c_lo, c_hi = _closed_side(config, i, s.delta_f_deg, s.jam_sign)
+        else:
+            c_lo, c_hi = config.travel_deg[i]
         return replace(
             s,
             mode=Mode.STALL_LOAD,
             lower_deg=lo,
             upper_deg=hi,
+            cmd_lower_deg=c_lo,
+            cmd_upper_deg=c_hi,
             steps_in_mode=0,
             flag_latched=flagged,
         )
 
     if s.mode is Mode.STALL_LOAD:
-        if not _stall_ended(config, s, measured):
-            return replace(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=flagged)
-        out.events.extend((EventKind.STALL_LOAD_ENDED, EventKind.BOUNDS_RESTORED))
-        out.clear_window = True
-        out.reset_disturbance = True
-        lo0, hi0 = config.travel_deg[i]
-        return replace(
-            s,
-            mode=Mode.MONITORING,
-            lower_deg=lo0,
-            upper_deg=hi0,
-            steps_in_mode=0,
-            holdoff_steps=config.rearm_holdoff_steps,
-            flag_latched=False,
-        )
+        assert s.delta_f_deg is not None
+        steps = s.steps_in_mode + 1
+        P, K = config.stall_check_period_steps, config.stall_check_steps
+        if _stall_ended(config, s, measured):
+            in_check = P > 0 and (s.steps_in_mode % P) <= K
+            out.events.append((EventKind.STALL_LOAD_ENDED, _fmt(check=int(in_check))))
+            out.events.append((EventKind.BOUNDS_RESTORED, ""))
+            out.clear_window = True
+            out.reset_disturbance = True
+            lo0, hi0 = config.travel_deg[i]
+            return replace(
+                s,
+                mode=Mode.MONITORING,
+                lower_deg=lo0,
+                upper_deg=hi0,
+                cmd_lower_deg=lo0,
+                cmd_upper_deg=hi0,
+                steps_in_mode=0,
+                holdoff_steps=config.rearm_holdoff_steps,
+                flag_latched=False,
+                stall_ended_once=True,
+            )
+        if not P:
+            return replace(s, steps_in_mode=steps, flag_latched=flagged)
+        # Cycle of P steps from the diagnosis: K steps of check (commands pushed into the
+        # jammed side), then the jammed side closed. ``prev_c``: the cycle position of the
+        # commands in force over the last period; ``c``: of the commands decided now.
+        prev_c, c = s.steps_in_mode % P, steps % P
+        quiet_from = K + config.stall_check_clear_steps
+        if config.stall_redetect and flagged and prev_c > quiet_from:
+            # The FD window was cleared after the check and is full again (else no flag):
+            # the surface does not follow commands on its free side either: a stuck
+            # fault on top of the stall load. Probe again from here.
+            return _enter_diagnosis(config, i, s, t, fd, measured, window, out,
+                                    "stuck_on_stall")
+        if c < K:
+            c_lo, c_hi = _check_bounds(config, i, s.delta_f_deg, s.jam_sign)
+        else:
+            c_lo, c_hi = _closed_side(config, i, s.delta_f_deg, s.jam_sign)
+        if c == quiet_from:
+            out.clear_window = True
+        return replace(s, steps_in_mode=steps, flag_latched=flagged,
+                       cmd_lower_deg=c_lo, cmd_upper_deg=c_hi)
 
     # STUCK: terminal (Section 4.4: "the last reconfiguration for the stuck elevator").
     return replace(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=flagged)
+
+
+def _push_positions(config: SupervisorConfig, state: SupervisorState,
+                    measured: NDArray[np.float64],
+                    residual: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    if not config.delta_f_from_window:
+        return None
+    row = np.concatenate((measured, residual))
+    prev = state.positions
+    if prev is None:
+        out = np.tile(row, (config.n_position_window, 1))
+        out[:, N_SURFACES:] = 0.0
+        out[-1] = row
+        return out
+    new = np.empty_like(prev)
+    new[:-1] = prev[1:]
+    new[-1] = row
+    return new
 
 
 def supervise(
@@ -641,6 +923,7 @@ def supervise(
     measured = _vector("measured_delta_deg", measured_delta_deg)
     if len(state.surfaces) != N_SURFACES:
         raise SupervisorInputError(f"state must have 4 surfaces, got {len(state.surfaces)}")
+    positions = _push_positions(config, state, measured, fd_output.residual_deg)
 
     if (
         config.mode is not SupervisionMode.NO_RECONFIGURATION
@@ -653,34 +936,42 @@ def supervise(
             _evolve(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False)
             for s in state.surfaces
         )
-        return SupervisorState(surfaces=quiet, t_last=t), SupervisorDecision._from_owned(
-            t=t,
-            reference_bounds=np.array([[s.lower_deg, s.upper_deg] for s in quiet]),
-            modes=(Mode.MONITORING,) * N_SURFACES,
-            events=(),
-            under_supervision=np.zeros(N_SURFACES, dtype=bool),
-            clear_fd_window=np.zeros(N_SURFACES, dtype=bool),
-            reset_disturbance=np.zeros(N_SURFACES, dtype=bool),
-        )
+        bounds = np.array([[s.lower_deg, s.upper_deg] for s in quiet])
+        return (SupervisorState(surfaces=quiet, t_last=t, positions=positions),
+                SupervisorDecision._from_owned(
+                    t=t,
+                    reference_bounds=bounds,
+                    modes=(Mode.MONITORING,) * N_SURFACES,
+                    events=(),
+                    under_supervision=np.zeros(N_SURFACES, dtype=bool),
+                    clear_fd_window=np.zeros(N_SURFACES, dtype=bool),
+                    reset_disturbance=np.zeros(N_SURFACES, dtype=bool),
+                    command_bounds=np.array([[s.cmd_lower_deg, s.cmd_upper_deg]
+                                             for s in quiet]),
+                ))
 
     surfaces: list[SurfaceSupervision] = []
     events: list[SupervisorEvent] = []
     clear = np.zeros(N_SURFACES, dtype=bool)
     reset = np.zeros(N_SURFACES, dtype=bool)
     measured_l = measured.tolist()
+    window = positions
     for i, s in enumerate(state.surfaces):
         out = _Step()
-        new = _advance_surface(config, i, s, t, fd_output, measured_l[i], out)
-        # Invariant (every mode): travel_lo <= lower <= upper <= travel_hi.
+        new = _advance_surface(config, i, s, t, fd_output, measured_l[i], out, window)
+        # Invariant (every mode): travel_lo <= lower <= upper <= travel_hi, same for the
+        # command bounds.
         lo0, hi0 = config.travel_deg[i]
         assert lo0 <= new.lower_deg <= new.upper_deg <= hi0, (i, new)
+        assert lo0 <= new.cmd_lower_deg <= new.cmd_upper_deg <= hi0, (i, new)
         surfaces.append(new)
         if out.events:
-            events.extend(SupervisorEvent(t=t, surface=SURFACES[i], kind=k) for k in out.events)
+            events.extend(SupervisorEvent(t=t, surface=SURFACES[i], kind=k, detail=d)
+                          for k, d in out.events)
         clear[i] = out.clear_window
         reset[i] = out.reset_disturbance
 
-    next_state = SupervisorState(surfaces=tuple(surfaces), t_last=t)
+    next_state = SupervisorState(surfaces=tuple(surfaces), t_last=t, positions=positions)
     decision = SupervisorDecision._from_owned(
         t=t,
         reference_bounds=np.array([[s.lower_deg, s.upper_deg] for s in surfaces]),
@@ -691,6 +982,7 @@ def supervise(
         ),
         clear_fd_window=clear,
         reset_disturbance=reset,
+        command_bounds=np.array([[s.cmd_lower_deg, s.cmd_upper_deg] for s in surfaces]),
     )
     return next_state, decision
 

@@ -1,0 +1,296 @@
+"""Per-surface scoring of a run against its fault schedule (issue 8): pure functions.
+
+A campaign case used to be scored as a whole: only the first diagnosis counted (a relapse
+misdiagnosed later was invisible), a schedule with different kinds on different surfaces
+was "mixed" and so always wrong, and a fault the manoeuvre never exercised counted as a
+miss. Here each surface is scored on its own, from the :class:`~ftmpc.results.RunResult`
+alone (``meta["faults"]``, the plant's ``fault_*`` events and travel columns, the
+supervisor's events and the command column):
+
+* **engaged**: a jam can only show when the surface is asked to move into its jammed
+  side. The plant logs the travel available now (``travel_lower_<s>``, ``travel_upper_<s>``:
+  both at δf for a stuck surface, one of them for a stall load). The fault is *engaged*
+  if, while it is active, the command leaves that travel by more than
+  :data:`ENGAGE_MARGIN_DEG` (a stuck surface: either side; a stall load: its lost side).
+  A fault that never engages is ``not_engaged``: no scheme can detect it from the
+  surface's motion; it is reported, counted and listed, never silently dropped, and does
+  not count against detection or diagnosis.
+* **detection**: the first ``detected`` event on the surface at or after the onset.
+* **first / final diagnosis**: the first and the last ``diagnosed_*`` event on the surface
+  at or after the onset. ``final_kind`` is what the surface is left with.
+* **relapses**: detections on the surface after a declared ``stall_load_ended``;
+  ``relapse_final_stuck``: the surface ends diagnosed stuck after such a relapse (for a
+  true stall load: the failure the issue forbids).
+* **stall-load end**: ``stall_end_delay_s`` = first ``stall_load_ended`` at or after the
+  physical end (``fault_stall_load_end``) minus that end; ``early_ends``: ends declared
+  while the stall load was still active.
+* **false alarms** (per run): ``detected`` events on a surface without a fault, or before
+  its onset, start-up included; ``false_alarms_per_hour`` = count / flown time.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Final
+
+import numpy as np
+
+from aircraft.parameters import SURFACES
+from ftmpc.results import RunResult
+
+ENGAGE_MARGIN_DEG: Final[float] = 0.2
+"""How far the command must leave the travel available now, into the jammed side, for the
+fault to count as engaged [deg]: 10x the campaign's position-noise std (0.02 deg) and
+~0.1 deg of residual through the stuck-residual gain (0.5-0.585 deg/deg), about the
+noise-level J; a smaller request cannot be told from noise by any residual test."""
+
+_DIAG = {"diagnosed_stuck": "stuck", "diagnosed_stall_load": "stall_load"}
+_EPS = 1e-9
+
+
+def _fault_windows(result: RunResult) -> dict[str, dict[str, Any]]:
+    """Surface -> {kind, onset_s, end_s} from the schedule and the plant's events (first
+    fault per surface)."""
+    out: dict[str, dict[str, Any]] = {}
+    for f in sorted(result.meta.get("faults", []), key=lambda f: float(f["t_start_s"])):
+        s = str(f["surface"])
+        if s in out:
+            continue
+        started = [e.t for e in result.events
+                   if e.surface == s and e.kind in ("fault_stuck_start", "fault_stall_load_start")]
+        ended = [e.t for e in result.events if e.surface == s and e.kind == "fault_stall_load_end"]
+        end = float(ended[0]) if ended else (None if f.get("t_end_s") is None
+                                             else float(f["t_end_s"]))
+        out[s] = {"kind": str(f["kind"]), "onset_s": float(started[0]) if started
+                  else float(f["t_start_s"]), "end_s": end}
+    return out
+
+
+def engaged(result: RunResult, surface: str, onset_s: float, end_s: float | None,
+            margin_deg: float = ENGAGE_MARGIN_DEG) -> tuple[bool, float]:
+    """Whether the fault on ``surface`` engaged, and the largest request into its jammed
+    side while active [deg] (module docstring). A run without the command and travel
+    columns cannot tell: it counts as engaged (against detection, never dropped), with
+    an excess of nan."""
+    s = result.series
+    if not {f"cmd_{surface}", f"travel_lower_{surface}", f"travel_upper_{surface}"} <= set(
+            s.columns):
+        return True, math.nan
+    t = s.index.to_numpy(dtype=float)
+    active = t >= onset_s - _EPS
+    if end_s is not None:
+        active &= t < end_s - _EPS
+    if not active.any():
+        return False, 0.0
+    cmd = s[f"cmd_{surface}"].to_numpy(dtype=float)[active]
+    lo = s[f"travel_lower_{surface}"].to_numpy(dtype=float)[active]
+    hi = s[f"travel_upper_{surface}"].to_numpy(dtype=float)[active]
+    excess = np.maximum(lo - cmd, cmd - hi)
+    worst = float(excess.max())
+    return worst > margin_deg, worst
+
+
+def _detail_value(detail: str, key: str) -> str | None:
+    for part in detail.split():
+        k, _, v = part.partition("=")
+        if k == key:
+            return v
+    return None
+
+
+def score_surfaces(result: RunResult, margin_deg: float = ENGAGE_MARGIN_DEG
+                   ) -> list[dict[str, Any]]:
+    """One outcome dict per faulted surface, in :data:`SURFACES` order (module docstring).
+
+    Keys: ``surface``, ``kind``, ``onset_s``, ``end_s``, ``engaged``, ``engage_excess_deg``,
+    ``detected``, ``detection_delay_s``, ``detection_reason``, ``first_kind``,
+    ``final_kind`` (``none`` if never diagnosed), ``first_correct``, ``final_correct``,
+    ``diagnoses``, ``relapses``, ``relapse_final_stuck``, ``stall_end_delay_s``,
+    ``early_ends``, ``decision_ratios`` (J/J^th of each diagnosis, from the events).
+    """
+    windows = _fault_windows(result)
+    ev = sorted(result.events, key=lambda e: e.t)
+    out = []
+    for s in SURFACES:
+        if s not in windows:
+            continue
+        w = windows[s]
+        t0, t_end, kind = w["onset_s"], w["end_s"], w["kind"]
+        mine = [e for e in ev if e.surface == s and e.t >= t0 - _EPS]
+        is_eng, excess = engaged(result, s, t0, t_end, margin_deg)
+        dets = [e for e in mine if e.kind == "detected"]
+        diags = [e for e in mine if e.kind in _DIAG]
+        ends = [e for e in mine if e.kind == "stall_load_ended"]
+        first_end = ends[0].t if ends else None
+        relapses = [e for e in dets if first_end is not None and e.t > first_end + _EPS]
+        final_kind = _DIAG[diags[-1].kind] if diags else "none"
+        first_kind = _DIAG[diags[0].kind] if diags else "none"
+        ratios = []
+        for e in diags:
+            r = _detail_value(e.detail, "ratio")
+            if r is not None:
+                ratios.append(float(r))
+        stall_delay = None
+        early = 0
+        if kind == "stall_load" and t_end is not None:
+            early = sum(1 for e in ends if e.t < t_end - _EPS)
+            after = [e.t for e in ends if e.t >= t_end - _EPS]
+            if after:
+                stall_delay = after[0] - t_end
+        out.append({
+            "surface": s, "kind": kind, "onset_s": t0, "end_s": t_end,
+            "engaged": is_eng, "engage_excess_deg": excess,
+            "detected": bool(dets),
+            "detection_delay_s": dets[0].t - t0 if dets else None,
+            "detection_reason": _detail_value(dets[0].detail, "reason") if dets else None,
+            "first_kind": first_kind, "final_kind": final_kind,
+            "first_correct": first_kind == kind, "final_correct": final_kind == kind,
+            "diagnoses": len(diags), "relapses": len(relapses),
+            "relapse_final_stuck": bool(relapses) and final_kind == "stuck",
+            "stall_end_delay_s": stall_delay, "early_ends": early,
+            "decision_ratios": ratios,
+        })
+    return out
+
+
+def false_alarms(result: RunResult) -> list[dict[str, Any]]:
+    """``detected`` events on a surface without a fault, or before its onset (start-up
+    included): ``t``, ``surface``, ``detail``."""
+    windows = _fault_windows(result)
+    return [{"t": e.t, "surface": e.surface, "detail": e.detail} for e in result.events
+            if e.kind == "detected"
+            and (e.surface not in windows or e.t < windows[e.surface]["onset_s"] - _EPS)]
+
+
+SCORE_FIELDS: Final[dict[str, str]] = {
+    "surfaces_faulted": "Int64",
+    "surfaces_engaged": "Int64",
+    "surfaces_engaged_detected": "Int64",
+    "surfaces_final_correct": "Int64",
+    "surfaces_first_correct": "Int64",
+    "not_engaged": "Int64",
+    "not_engaged_surfaces": "string",
+    "relapses": "Int64",
+    "relapse_final_stuck": "Int64",
+    "stall_end_delay_max_s": "float64",
+    "stall_ends_missing": "Int64",
+    "early_stall_ends": "Int64",
+    "engaged_detection_delay_max_s": "float64",
+    "stuck_ratio_min": "float64",
+    "stall_ratio_max": "float64",
+    **{f"sc_{s}_{k}": t for s in SURFACES for k, t in (
+        ("engaged", "boolean"), ("detection_delay_s", "float64"), ("final_kind", "string"),
+        ("stall_end_delay_s", "float64"))},
+}
+"""Per-case columns :func:`case_scores` adds to the campaign's results table."""
+
+
+def case_scores(result: RunResult, margin_deg: float = ENGAGE_MARGIN_DEG) -> dict[str, Any]:
+    """The :data:`SCORE_FIELDS` of one run (aggregates of :func:`score_surfaces`).
+
+    ``stuck_ratio_min`` / ``stall_ratio_max``: the smallest J/J^th of a diagnosis on a
+    truly stuck surface and the largest on a truly stall-loaded one (the measured margins
+    of the designed separation; None where there is none)."""
+    rows = score_surfaces(result, margin_deg)
+    out: dict[str, Any] = dict.fromkeys(SCORE_FIELDS)
+    eng = [r for r in rows if r["engaged"]]
+    eng_det = [r for r in eng if r["detected"]]
+    out["surfaces_faulted"] = len(rows)
+    out["surfaces_engaged"] = len(eng)
+    out["surfaces_engaged_detected"] = len(eng_det)
+    out["surfaces_final_correct"] = sum(r["final_correct"] for r in eng_det)
+    out["surfaces_first_correct"] = sum(r["first_correct"] for r in eng_det)
+    out["not_engaged"] = len(rows) - len(eng)
+    out["not_engaged_surfaces"] = "+".join(r["surface"] for r in rows if not r["engaged"])
+    out["relapses"] = sum(r["relapses"] for r in rows)
+    out["relapse_final_stuck"] = sum(1 for r in rows
+                                     if r["relapse_final_stuck"] and r["kind"] == "stall_load")
+    stall = [r for r in eng_det if r["kind"] == "stall_load" and r["end_s"] is not None]
+    delays = [r["stall_end_delay_s"] for r in stall if r["stall_end_delay_s"] is not None]
+    out["stall_end_delay_max_s"] = max(delays) if delays else None
+    out["stall_ends_missing"] = sum(1 for r in stall if r["stall_end_delay_s"] is None
+                                    and r["end_s"] < float(result.meta.get("duration_s",
+                                                                            math.inf)) - 1.0)
+    out["early_stall_ends"] = sum(r["early_ends"] for r in rows)
+    dd = [r["detection_delay_s"] for r in eng_det]
+    out["engaged_detection_delay_max_s"] = max(dd) if dd else None
+    st = [x for r in rows if r["kind"] == "stuck" for x in r["decision_ratios"]]
+    sl = [x for r in rows if r["kind"] == "stall_load" for x in r["decision_ratios"]]
+    out["stuck_ratio_min"] = min(st) if st else None
+    out["stall_ratio_max"] = max(sl) if sl else None
+    for r in rows:
+        s = r["surface"]
+        out[f"sc_{s}_engaged"] = r["engaged"]
+        out[f"sc_{s}_detection_delay_s"] = r["detection_delay_s"]
+        out[f"sc_{s}_final_kind"] = r["final_kind"]
+        out[f"sc_{s}_stall_end_delay_s"] = r["stall_end_delay_s"]
+    return out
+
+
+def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
+    """Campaign-level per-surface figures over the completed rows of a results table with
+    :data:`SCORE_FIELDS` (pandas DataFrame). New ``ftmpc campaign --json`` keys:
+    ``diagnosis_accuracy_final`` (finally correct / detected engaged faulted surfaces),
+    ``not_engaged`` (count), ``false_alarms_per_hour``, ``stall_end_delay_p95_s``; plus the
+    per-surface detection rate and delays, relapses and the measured decision margins."""
+    import pandas as pd
+
+    from ftmpc.campaign_stats import Proportion, distribution
+
+    ok = table[table["status"] == "ok"]
+    if "surfaces_faulted" not in ok:
+        return {}
+
+    def total(col: str) -> int:
+        return int(pd.to_numeric(ok[col], errors="coerce").fillna(0).sum())
+
+    eng, eng_det = total("surfaces_engaged"), total("surfaces_engaged_detected")
+    final_ok, first_ok = total("surfaces_final_correct"), total("surfaces_first_correct")
+    det_delays: list[float] = []
+    stall_delays: list[float] = []
+    for s in SURFACES:
+        e = ok[f"sc_{s}_engaged"].fillna(False).astype(bool)
+        det_delays += [float(v) for v in ok.loc[e, f"sc_{s}_detection_delay_s"].dropna()]
+        stall_delays += [float(v) for v in ok[f"sc_{s}_stall_end_delay_s"].dropna()]
+    flown_h = float(ok["duration_s"].sum()) / 3600.0
+    n_false = int(ok["false_alarms"].fillna(0).sum())
+    stall_in_1s = sum(1 for d in stall_delays if d <= 1.0)
+    ne = ok[pd.to_numeric(ok["not_engaged"], errors="coerce").fillna(0) > 0]
+    listed = [{"case": int(c), "surfaces": str(x), "kind": str(k)}
+              for c, x, k in zip(ne["case"], ne["not_engaged_surfaces"], ne["true_kind"],
+                                 strict=True)]
+    sd = distribution(stall_delays, confidence)
+    st_r = pd.to_numeric(ok["stuck_ratio_min"], errors="coerce").dropna()
+    sl_r = pd.to_numeric(ok["stall_ratio_max"], errors="coerce").dropna()
+    return {
+        "diagnosis_accuracy_final": final_ok / eng_det if eng_det else None,
+        "diagnosis_accuracy_first_per_surface": first_ok / eng_det if eng_det else None,
+        "not_engaged": total("not_engaged"),
+        "not_engaged_cases": listed,
+        "false_alarms_per_hour": n_false / flown_h if flown_h > 0 else None,
+        "stall_end_delay_p95_s": sd.get("p95"),
+        "per_surface": {
+            "faulted": total("surfaces_faulted"), "engaged": eng,
+            "engaged_detected": eng_det, "final_correct": final_ok, "first_correct": first_ok,
+            "detection_rate_engaged": Proportion(eng_det, eng, confidence).as_dict(),
+            "diagnosis_accuracy_final": Proportion(final_ok, eng_det, confidence).as_dict(),
+            "detection_delay_s": distribution(det_delays, confidence),
+            "stall_end_delay_s": sd,
+            "stall_end_within_1s": Proportion(stall_in_1s, len(stall_delays),
+                                              confidence).as_dict(),
+            "stall_ends_missing": total("stall_ends_missing"),
+            "early_stall_ends": total("early_stall_ends"),
+            "relapses": total("relapses"),
+            "relapse_final_stuck": total("relapse_final_stuck"),
+        },
+        "decision_margins": {
+            "stuck_ratio_min": float(st_r.min()) if len(st_r) else None,
+            "stuck_ratio_p5": float(np.percentile(st_r, 5)) if len(st_r) else None,
+            "stall_ratio_max": float(sl_r.max()) if len(sl_r) else None,
+            "stall_ratio_p95": float(np.percentile(sl_r, 95)) if len(sl_r) else None,
+        },
+    }
+
+
+__all__ = ["ENGAGE_MARGIN_DEG", "SCORE_FIELDS", "campaign_scores", "case_scores", "engaged",
+           "false_alarms", "score_surfaces"]
