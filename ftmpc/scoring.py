@@ -10,11 +10,16 @@ supervisor's events and the command column):
 * **engaged**: a jam can only show when the surface is asked to move into its jammed
   side. The plant logs the travel available now (``travel_lower_<s>``, ``travel_upper_<s>``:
   both at δf for a stuck surface, one of them for a stall load). The fault is *engaged*
-  if, while it is active, the command leaves that travel by more than
-  :data:`ENGAGE_MARGIN_DEG` (a stuck surface: either side; a stall load: its lost side).
-  A fault that never engages is ``not_engaged``: no scheme can detect it from the
-  surface's motion; it is reported, counted and listed, never silently dropped, and does
-  not count against detection or diagnosis.
+  if, while it is active, the command leaves that travel by more than the surface's
+  detectability amount for at least one FD window (N_eval = 10 consecutive samples):
+  ``J_i^th / g_stuck,i`` [deg], the command offset whose steady residual reaches the
+  threshold of test (5) (:func:`ftmpc.fault_detection.stuck_residual_gain`; 0.53 deg
+  inner, 0.48 deg outer with the shipped thresholds). A fault that never engages is
+  ``not_engaged``: test (5) cannot see it; it is reported, counted and listed, never
+  silently dropped, and does not count against detection or diagnosis (the redundancy
+  check may still catch it: a detection of a not-engaged fault is reported as such).
+  ``engage_excess_deg`` is the largest request into the jammed side; ``engaged_any``
+  uses the loose :data:`ENGAGE_MARGIN_DEG` instead (reported alongside).
 * **detection**: the first ``detected`` event on the surface at or after the onset.
 * **first / final diagnosis**: the first and the last ``diagnosed_*`` event on the surface
   at or after the onset. ``final_kind`` is what the surface is left with.
@@ -66,8 +71,25 @@ def _fault_windows(result: RunResult) -> dict[str, dict[str, Any]]:
     return out
 
 
+ENGAGE_WINDOW_STEPS: Final[int] = 10
+"""Consecutive samples the request must last (one FD window, N_eval)."""
+
+
+def detectability_margins_deg(thresholds_deg: Any) -> tuple[float, ...]:
+    """``J_i^th / g_stuck,i`` per surface [deg] (module docstring)."""
+    from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS
+    from ftmpc.estimation import ElevatorObserver
+    from ftmpc.fault_detection import stuck_residual_gain
+
+    out = []
+    for s, th in zip(SURFACES, thresholds_deg, strict=True):
+        o = ElevatorObserver.design(s, MODEL_ACTUATORS[s], CONTROL_PERIOD_S, 1.5)
+        out.append(float(th) / stuck_residual_gain(o.Phi, o.L, o.Gamma))
+    return tuple(out)
+
+
 def engaged(result: RunResult, surface: str, onset_s: float, end_s: float | None,
-            margin_deg: float = ENGAGE_MARGIN_DEG) -> tuple[bool, float]:
+            margin_deg: float = ENGAGE_MARGIN_DEG, min_steps: int = 1) -> tuple[bool, float]:
     """Whether the fault on ``surface`` engaged, and the largest request into its jammed
     side while active [deg] (module docstring). A run without the command and travel
     columns cannot tell: it counts as engaged (against detection, never dropped), with
@@ -87,7 +109,14 @@ def engaged(result: RunResult, surface: str, onset_s: float, end_s: float | None
     hi = s[f"travel_upper_{surface}"].to_numpy(dtype=float)[active]
     excess = np.maximum(lo - cmd, cmd - hi)
     worst = float(excess.max())
-    return worst > margin_deg, worst
+    over = excess > margin_deg
+    if min_steps <= 1:
+        return bool(over.any()), worst
+    run = best = 0
+    for v in over.tolist():
+        run = run + 1 if v else 0
+        best = max(best, run)
+    return best >= min_steps, worst
 
 
 def _detail_value(detail: str, key: str) -> str | None:
@@ -98,8 +127,7 @@ def _detail_value(detail: str, key: str) -> str | None:
     return None
 
 
-def score_surfaces(result: RunResult, margin_deg: float = ENGAGE_MARGIN_DEG
-                   ) -> list[dict[str, Any]]:
+def score_surfaces(result: RunResult, margins_deg: Any = None) -> list[dict[str, Any]]:
     """One outcome dict per faulted surface, in :data:`SURFACES` order (module docstring).
 
     Keys: ``surface``, ``kind``, ``onset_s``, ``end_s``, ``engaged``, ``engage_excess_deg``,
@@ -110,6 +138,13 @@ def score_surfaces(result: RunResult, margin_deg: float = ENGAGE_MARGIN_DEG
     """
     windows = _fault_windows(result)
     ev = sorted(result.events, key=lambda e: e.t)
+    if margins_deg is None:
+        th = result.meta.get("thresholds_deg")
+        if th is None:
+            from ftmpc.fault_detection import shipped_thresholds
+
+            th = shipped_thresholds()
+        margins_deg = detectability_margins_deg(th)
     out = []
     for s in SURFACES:
         if s not in windows:
@@ -117,7 +152,9 @@ def score_surfaces(result: RunResult, margin_deg: float = ENGAGE_MARGIN_DEG
         w = windows[s]
         t0, t_end, kind = w["onset_s"], w["end_s"], w["kind"]
         mine = [e for e in ev if e.surface == s and e.t >= t0 - _EPS]
-        is_eng, excess = engaged(result, s, t0, t_end, margin_deg)
+        k = SURFACES.index(s)
+        is_eng, excess = engaged(result, s, t0, t_end, margins_deg[k], ENGAGE_WINDOW_STEPS)
+        eng_any, _ = engaged(result, s, t0, t_end, ENGAGE_MARGIN_DEG)
         dets = [e for e in mine if e.kind == "detected"]
         diags = [e for e in mine if e.kind in _DIAG]
         ends = [e for e in mine if e.kind == "stall_load_ended"]
@@ -139,7 +176,7 @@ def score_surfaces(result: RunResult, margin_deg: float = ENGAGE_MARGIN_DEG
                 stall_delay = after[0] - t_end
         out.append({
             "surface": s, "kind": kind, "onset_s": t0, "end_s": t_end,
-            "engaged": is_eng, "engage_excess_deg": excess,
+            "engaged": is_eng, "engaged_any": eng_any, "engage_excess_deg": excess,
             "detected": bool(dets),
             "detection_delay_s": dets[0].t - t0 if dets else None,
             "detection_reason": _detail_value(dets[0].detail, "reason") if dets else None,
@@ -170,6 +207,8 @@ SCORE_FIELDS: Final[dict[str, str]] = {
     "surfaces_first_correct": "Int64",
     "not_engaged": "Int64",
     "not_engaged_surfaces": "string",
+    "not_engaged_any": "Int64",
+    "not_engaged_detected": "Int64",
     "relapses": "Int64",
     "relapse_final_stuck": "Int64",
     "stall_end_delay_max_s": "float64",
@@ -185,13 +224,13 @@ SCORE_FIELDS: Final[dict[str, str]] = {
 """Per-case columns :func:`case_scores` adds to the campaign's results table."""
 
 
-def case_scores(result: RunResult, margin_deg: float = ENGAGE_MARGIN_DEG) -> dict[str, Any]:
+def case_scores(result: RunResult, margins_deg: Any = None) -> dict[str, Any]:
     """The :data:`SCORE_FIELDS` of one run (aggregates of :func:`score_surfaces`).
 
     ``stuck_ratio_min`` / ``stall_ratio_max``: the smallest J/J^th of a diagnosis on a
     truly stuck surface and the largest on a truly stall-loaded one (the measured margins
     of the designed separation; None where there is none)."""
-    rows = score_surfaces(result, margin_deg)
+    rows = score_surfaces(result, margins_deg)
     out: dict[str, Any] = dict.fromkeys(SCORE_FIELDS)
     eng = [r for r in rows if r["engaged"]]
     eng_det = [r for r in eng if r["detected"]]
@@ -202,6 +241,8 @@ def case_scores(result: RunResult, margin_deg: float = ENGAGE_MARGIN_DEG) -> dic
     out["surfaces_first_correct"] = sum(r["first_correct"] for r in eng_det)
     out["not_engaged"] = len(rows) - len(eng)
     out["not_engaged_surfaces"] = "+".join(r["surface"] for r in rows if not r["engaged"])
+    out["not_engaged_any"] = sum(1 for r in rows if not r["engaged_any"])
+    out["not_engaged_detected"] = sum(1 for r in rows if not r["engaged"] and r["detected"])
     out["relapses"] = sum(r["relapses"] for r in rows)
     out["relapse_final_stuck"] = sum(1 for r in rows
                                      if r["relapse_final_stuck"] and r["kind"] == "stall_load")
@@ -267,6 +308,8 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
         "diagnosis_accuracy_first_per_surface": first_ok / eng_det if eng_det else None,
         "not_engaged": total("not_engaged"),
         "not_engaged_cases": listed,
+        "not_engaged_any": total("not_engaged_any"),
+        "not_engaged_detected": total("not_engaged_detected"),
         "false_alarms_per_hour": n_false / flown_h if flown_h > 0 else None,
         "stall_end_delay_p95_s": sd.get("p95"),
         "per_surface": {
@@ -292,5 +335,6 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
     }
 
 
-__all__ = ["ENGAGE_MARGIN_DEG", "SCORE_FIELDS", "campaign_scores", "case_scores", "engaged",
-           "false_alarms", "score_surfaces"]
+__all__ = ["ENGAGE_MARGIN_DEG", "ENGAGE_WINDOW_STEPS", "SCORE_FIELDS", "campaign_scores",
+           "case_scores", "detectability_margins_deg", "engaged", "false_alarms",
+           "score_surfaces"]
