@@ -206,7 +206,7 @@ class ControllerConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     fault_detection: FaultDetectionConfig = field(
         default_factory=lambda: FaultDetectionConfig(
-            thresholds_deg=shipped_thresholds(), sign_from_window_mean=True,
+            thresholds_deg=shipped_thresholds(), sign_from_window_mean=True, partner_check=True,
         )
     )
     supervisor: SupervisorConfig = field(

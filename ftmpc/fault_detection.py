@@ -78,6 +78,9 @@ class FlagReason(StrEnum):
     """Test (5): ``J_i > J_i^th``."""
     REDUNDANCY = "redundancy"
     """Redundancy check: ``J_i >= ratio * J_j`` for every healthy ``j`` of the other pair."""
+    PARTNER = "partner"
+    """Partner check (issue 8): the RMS of ``(e_i - e_partner)/sqrt(2)`` over the window
+    passes the noise floor and ``J_i > J_partner`` (see FaultDetectionConfig.partner_check)."""
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -124,6 +127,16 @@ class FaultDetectionConfig:
             is the sign of ``e_δi`` at this step; if True, the sign of the window's mean
             residual (a noise-robust alternative). A sample of exactly 0 falls back to the
             newest nonzero sample in the window.
+        partner_check: issue 8, off by default (not in the paper). The two surfaces of a
+            symmetric pair get the same commands and have the same actuator (plant and
+            model), so in fault-free flight their residuals differ only by the sensor
+            noise, whatever the manoeuvre, gusts or model mismatch: the RMS ``D`` of
+            ``(e_i - e_p)/sqrt(2)`` over the window has the noise law of one residual.
+            ``D >= redundancy_floor_deg`` (the noise floor) with ``J_i > J_p`` flags
+            ``i``: a jam of one surface of a pair shows against its partner long before
+            its J clears a threshold sized for turbulent mismatch. Off while either is
+            under supervision or not ready; blind to a symmetric pair fault (the other
+            tests cover it).
 
     Note on the redundancy comparators: the paper (Section 5) writes ``J_i >= 4 J_j`` for all
     ``j != i``. Its faults are symmetric (Remark 9: both inner surfaces jam together), and a
@@ -138,6 +151,7 @@ class FaultDetectionConfig:
     redundancy_ratio: float = 4.0
     redundancy_floor_deg: float = 0.025
     sign_from_window_mean: bool = False
+    partner_check: bool = False
 
     def __post_init__(self) -> None:
         n_eval = _positive_int("FaultDetectionConfig.n_eval", self.n_eval)
@@ -156,7 +170,7 @@ class FaultDetectionConfig:
             if v <= 0.0:
                 raise ConfigError(f"FaultDetectionConfig.thresholds_deg[{s}] must be > 0, got {v}")
         object.__setattr__(self, "thresholds_deg", values)
-        for name in ("redundancy_check", "sign_from_window_mean"):
+        for name in ("redundancy_check", "sign_from_window_mean", "partner_check"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(
                     f"FaultDetectionConfig.{name} must be a bool, got {getattr(self, name)!r}"
@@ -204,7 +218,9 @@ class FDOutput:
         redundancy_bar_deg: per surface the J the redundancy check asked for this step,
             ``max(floor, ratio * max_j J_j)`` over the healthy, ready comparators [deg RMS]
             (nan: no comparator); filled by :class:`FaultDetector` only on a step with a
-            flag (it is the ``threshold_deg`` of a ``reason=redundancy`` detection event).
+            flag (it is the ``threshold_deg`` of a ``reason=redundancy`` detection event;
+            for ``reason=partner`` it is the floor).
+        partner_statistic_deg: the partner check's ``D`` where it flagged (else nan).
     """
 
     residual_rms: NDArray[np.float64]
@@ -214,6 +230,7 @@ class FDOutput:
     residual_sign: NDArray[np.int_]
     residual_deg: NDArray[np.float64]
     redundancy_bar_deg: tuple[float, ...] = (math.nan,) * N_SURFACES
+    partner_statistic_deg: tuple[float, ...] = (math.nan,) * N_SURFACES
 
     def __post_init__(self) -> None:
         for name in ("residual_rms", "thresholds_deg", "flagged", "residual_sign", "residual_deg"):
@@ -245,6 +262,7 @@ class FDOutput:
             object.__setattr__(out, name, arr)
         object.__setattr__(out, "reasons", reasons)
         object.__setattr__(out, "redundancy_bar_deg", (math.nan,) * N_SURFACES)
+        object.__setattr__(out, "partner_statistic_deg", (math.nan,) * N_SURFACES)
         return out
 
 
@@ -372,12 +390,37 @@ class FaultDetector:
         signs = self._signs(e)
         bars = [math.nan] * N_SURFACES
         flagged, reasons = _decide(self.config, J.tolist(), sup, ready, bars)
+        stats = [math.nan] * N_SURFACES
+        if self.config.partner_check:
+            self._partner(flagged, reasons_l := list(reasons), J, sup, ready, bars, stats)
+            reasons = (reasons_l[0], reasons_l[1], reasons_l[2], reasons_l[3])
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(J, self._shared_thresholds(), np.array(flagged, dtype=bool),
                                    reasons, signs, e)
         if any(flagged):
             object.__setattr__(out, "redundancy_bar_deg", tuple(bars))
+            object.__setattr__(out, "partner_statistic_deg", tuple(stats))
         return out
+
+    def _partner(self, flagged: list[bool], reasons: list[FlagReason | None],
+                 J: NDArray[np.float64], sup: list[bool], ready: list[bool],
+                 bars: list[float], stats: list[float]) -> None:
+        """The partner check (FaultDetectionConfig.partner_check), in place."""
+        w = self.state.window
+        floor = self.config.redundancy_floor_deg
+        for a, b in (_INNER_IDX, _OUTER_IDX):
+            if sup[a] or sup[b] or not (ready[a] and ready[b]):
+                continue
+            d = w[:, a] - w[:, b]
+            dist = math.sqrt(float(d.dot(d)) / (2.0 * d.shape[0]))
+            if dist < floor:
+                continue
+            i = a if J[a] > J[b] else b
+            if not flagged[i]:
+                flagged[i] = True
+                reasons[i] = FlagReason.PARTNER
+                bars[i] = floor
+                stats[i] = dist
 
     def _signs(self, e: NDArray[np.float64]) -> NDArray[np.int_]:
         """Sign per surface (see FaultDetectionConfig.sign_from_window_mean)."""

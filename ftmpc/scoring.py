@@ -14,10 +14,11 @@ supervisor's events and the command column):
   detectability amount for at least one FD window (N_eval = 10 consecutive samples):
   ``J_i^th / g_stuck,i`` [deg], the command offset whose steady residual reaches the
   threshold of test (5) (:func:`ftmpc.fault_detection.stuck_residual_gain`; 0.53 deg
-  inner, 0.48 deg outer with the shipped thresholds). A fault that never engages is
+  inner, 0.48 deg outer with the shipped thresholds); a detected fault has shown itself
+  and counts as engaged whatever its request (detection often comes within a window,
+  and the probe then stops the request). A fault that never engages is
   ``not_engaged``: test (5) cannot see it; it is reported, counted and listed, never
-  silently dropped, and does not count against detection or diagnosis (the redundancy
-  check may still catch it: a detection of a not-engaged fault is reported as such).
+  silently dropped, and does not count against detection or diagnosis.
   ``engage_excess_deg`` is the largest request into the jammed side; ``engaged_any``
   uses the loose :data:`ENGAGE_MARGIN_DEG` instead (reported alongside).
 * **detection**: the first ``detected`` event on the surface at or after the onset.
@@ -156,6 +157,7 @@ def score_surfaces(result: RunResult, margins_deg: Any = None) -> list[dict[str,
         is_eng, excess = engaged(result, s, t0, t_end, margins_deg[k], ENGAGE_WINDOW_STEPS)
         eng_any, _ = engaged(result, s, t0, t_end, ENGAGE_MARGIN_DEG)
         dets = [e for e in mine if e.kind == "detected"]
+        is_eng = is_eng or bool(dets)  # a detection shows the fault engaged
         diags = [e for e in mine if e.kind in _DIAG]
         ends = [e for e in mine if e.kind == "stall_load_ended"]
         first_end = ends[0].t if ends else None
@@ -208,7 +210,6 @@ SCORE_FIELDS: Final[dict[str, str]] = {
     "not_engaged": "Int64",
     "not_engaged_surfaces": "string",
     "not_engaged_any": "Int64",
-    "not_engaged_detected": "Int64",
     "relapses": "Int64",
     "relapse_final_stuck": "Int64",
     "stall_end_delay_max_s": "float64",
@@ -242,7 +243,6 @@ def case_scores(result: RunResult, margins_deg: Any = None) -> dict[str, Any]:
     out["not_engaged"] = len(rows) - len(eng)
     out["not_engaged_surfaces"] = "+".join(r["surface"] for r in rows if not r["engaged"])
     out["not_engaged_any"] = sum(1 for r in rows if not r["engaged_any"])
-    out["not_engaged_detected"] = sum(1 for r in rows if not r["engaged"] and r["detected"])
     out["relapses"] = sum(r["relapses"] for r in rows)
     out["relapse_final_stuck"] = sum(1 for r in rows
                                      if r["relapse_final_stuck"] and r["kind"] == "stall_load")
@@ -309,7 +309,6 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
         "not_engaged": total("not_engaged"),
         "not_engaged_cases": listed,
         "not_engaged_any": total("not_engaged_any"),
-        "not_engaged_detected": total("not_engaged_detected"),
         "false_alarms_per_hour": n_false / flown_h if flown_h > 0 else None,
         "stall_end_delay_p95_s": sd.get("p95"),
         "per_surface": {

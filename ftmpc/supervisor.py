@@ -143,7 +143,8 @@ class SupervisorEvent:
     """Something the supervisor decided: at time ``t`` [s], on ``surface`` (li/ri/lo/ro).
 
     ``detail``: ``key=value`` pairs separated by spaces (not compared). ``detected``:
-    ``reason`` (``threshold`` | ``redundancy``), ``statistic_deg`` (the J that fired) and
+    ``reason`` (``threshold`` | ``redundancy`` | ``partner``; ``_relapse`` appended after
+    a declared stall-load end), ``statistic_deg`` (the J that fired) and
     ``threshold_deg`` (``J_i^th``, or the redundancy bar ``max(floor, ratio max_j J_j)``),
     plus ``delta_f_deg`` and ``side``. ``diagnosed_*``: ``statistic_deg`` (J at ``t_f + τ``)
     and ``threshold_deg``. ``stall_load_ended``: ``check`` (1: during an active check).
@@ -708,8 +709,11 @@ def _detection_detail(fd: FDOutput, i: int, delta_f: float, sign: int,
     j_i = float(fd.residual_rms[i])
     if reason is None:
         reason = str(r.value) if r is not None else "threshold"
-    bars = fd.redundancy_bar_deg if r is FlagReason.REDUNDANCY else fd.thresholds_deg
+    bars = (fd.redundancy_bar_deg if r in (FlagReason.REDUNDANCY, FlagReason.PARTNER)
+            else fd.thresholds_deg)
     thr = float(bars[i])
+    if r is FlagReason.PARTNER:
+        j_i = float(fd.partner_statistic_deg[i])
     return _fmt(reason=reason, statistic_deg=j_i, threshold_deg=thr, delta_f_deg=delta_f,
                 side="lower" if sign > 0 else "upper")
 

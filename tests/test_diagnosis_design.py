@@ -1,0 +1,290 @@
+"""Issue 8: detection honest about noise, the designed probe, the active stall-end check.
+
+Fast tier: the FD full-window rule, the noise and stuck-residual gains against a direct
+simulation of the observer, the false-alarm-budget thresholds, and property tests of the
+new supervisor transitions (probe command bounds, one-sided active stall-end check,
+relapse, stuck on top of a stall load).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, SURFACES
+from ftmpc.controller import ROBUST_SUPERVISOR, SEPARATION, diagnosis_design
+from ftmpc.estimation import ElevatorObserver
+from ftmpc.fault_detection import (
+    FaultDetectionConfig,
+    FaultDetector,
+    FDOutput,
+    FlagReason,
+    noise_level_floor_deg,
+    ratio_noise_exceedance,
+    residual_noise_gain,
+    shipped_thresholds,
+    stuck_residual_gain,
+    thresholds_from_budget,
+)
+from ftmpc.supervisor import EventKind, Mode, Supervisor, SupervisorConfig
+
+LI, RI, LO, RO = range(4)
+TH = 0.3
+
+
+# ---------------------------------------------------------------- FD: full window only
+def test_no_decision_until_the_window_is_full_at_start_and_after_clear() -> None:
+    fd = FaultDetector(FaultDetectionConfig(n_eval=5, thresholds_deg=(0.1,) * 4))
+    big = [1.0, 0.0, 0.0, 0.0]
+    outs = [fd.update(big) for _ in range(5)]
+    assert [bool(o.flagged[LI]) for o in outs] == [False] * 4 + [True]
+    fd.clear(LI)
+    outs = [fd.update(big) for _ in range(5)]
+    assert [bool(o.flagged[LI]) for o in outs] == [False] * 4 + [True]
+
+
+def test_a_not_yet_full_window_is_no_redundancy_comparator() -> None:
+    cfg = FaultDetectionConfig(n_eval=4, thresholds_deg=(10.0,) * 4, redundancy_floor_deg=0.01)
+    fd = FaultDetector(cfg)
+    for _ in range(4):
+        fd.update([0.05, 0.05, 0.05, 0.05])
+    fd.clear(LO)
+    fd.clear(RO)  # the outer windows read ~0 now: not comparators until full again
+    out = fd.update([0.05, 0.05, 0.0, 0.0])
+    assert not out.flagged.any()
+
+
+def test_redundancy_detection_reports_its_bar() -> None:
+    cfg = FaultDetectionConfig(n_eval=2, thresholds_deg=(10.0,) * 4, redundancy_floor_deg=0.01)
+    fd = FaultDetector(cfg)
+    fd.update([0.5, 0.01, 0.01, 0.01])
+    out = fd.update([0.5, 0.01, 0.01, 0.01])
+    assert out.flagged[LI] and out.reasons[LI] is FlagReason.REDUNDANCY
+    assert out.redundancy_bar_deg[LI] == pytest.approx(max(0.01, 4 * 0.01))
+
+
+# ---------------------------------------------------------------- gains vs simulation
+def _observer(s: str) -> ElevatorObserver:
+    return ElevatorObserver.design(s, MODEL_ACTUATORS[s], CONTROL_PERIOD_S, 1.5)
+
+
+@pytest.mark.parametrize("surface", ["li", "lo"])
+def test_noise_gain_matches_a_simulated_observer(surface: str) -> None:
+    obs = _observer(surface)
+    rng = np.random.default_rng(7)
+    sigma, n = 0.02, 40_000
+    x = np.zeros(3)
+    r = np.empty(n)
+    for k in range(n):  # model exact, surface at rest, white position noise
+        x_prior = obs.predict(x, 0.0)
+        x, r[k] = obs.correct(x_prior, sigma * rng.standard_normal())
+    ratio = float(np.std(r[100:])) / sigma
+    assert ratio == pytest.approx(residual_noise_gain(obs.Phi, obs.L), rel=0.03)
+    assert ratio > 1.0  # the prediction carries past corrections' noise
+
+
+@pytest.mark.parametrize(("surface", "expected"), [("li", 0.585), ("lo", 0.502)])
+def test_stuck_residual_gain_matches_a_simulated_stuck_surface(surface: str,
+                                                                expected: float) -> None:
+    obs = _observer(surface)
+    x = np.zeros(3)
+    offset = 1.0  # command held 1 deg away from a surface stuck at 0
+    for _ in range(400):
+        x, r = obs.correct(obs.predict(x, offset), 0.0)
+    g = stuck_residual_gain(obs.Phi, obs.L, obs.Gamma)
+    assert abs(r) == pytest.approx(g, rel=1e-6)
+    assert g == pytest.approx(expected, abs=0.002)  # NOTES-diagnosis.md figures
+
+
+def test_noise_floor_exceedance_matches_its_budget() -> None:
+    rng = np.random.default_rng(3)
+    n_eval, p = 10, 1e-2
+    floor = noise_level_floor_deg(1.0, n_eval, p)
+    J = np.sqrt(np.mean(rng.standard_normal((200_000, n_eval)) ** 2, axis=1))
+    assert float(np.mean(J > floor)) == pytest.approx(p, rel=0.1)
+    assert 0 < ratio_noise_exceedance(4.0, 10) < 1e-3
+
+
+def test_design_separates_stuck_from_threshold_by_the_separation() -> None:
+    th = shipped_thresholds()
+    for row in diagnosis_design(th, noise_std_deg=0.02):
+        assert row.gamma_deg * row.g_stuck / row.threshold_deg == pytest.approx(SEPARATION,
+                                                                                rel=2e-3)
+        assert row.alpha_deg == pytest.approx(3 * row.gamma_deg)
+        assert row.travel_deg == (MODEL_ACTUATORS[row.surface].min_deg,
+                                  MODEL_ACTUATORS[row.surface].max_deg)
+        assert 0.03 < row.floor_deg < row.threshold_deg
+    noiseless = diagnosis_design(th, noise_std_deg=0.0)
+    assert noiseless[0].floor_deg < diagnosis_design(th)[0].floor_deg
+
+
+def test_budget_thresholds_follow_the_budget_on_gumbel_peaks() -> None:
+    rng = np.random.default_rng(11)
+    peaks = rng.gumbel(0.15, 0.01, size=(400, 4))
+    th_loose, _ = thresholds_from_budget(peaks, 60.0, budget_per_hour=1.0)
+    th_tight, rep = thresholds_from_budget(peaks, 60.0, budget_per_hour=0.01)
+    assert all(a < b for a, b in zip(th_loose, th_tight, strict=True))
+    p_run = rep["p_run_per_surface"]
+    # exact Gumbel quantile of the true law, within the fit's error
+    exact = 0.15 - 0.01 * np.log(-np.log(1 - p_run))
+    assert th_tight[0] == pytest.approx(exact, rel=0.05)
+
+
+# ---------------------------------------------------------------- supervisor transitions
+GAMMA = 1.0
+ROBUST = SupervisorConfig(gamma_deg=GAMMA, rearm_holdoff_steps=0, **ROBUST_SUPERVISOR)  # type: ignore[arg-type]
+P = ROBUST.stall_check_period_steps
+K = ROBUST.stall_check_steps
+
+
+def fdo(flag_i: int | None = None, J: float = 0.0, sign: int = 1,
+        residual: Sequence[float] = (0.0,) * 4) -> FDOutput:
+    flags = np.array([i == flag_i for i in range(4)])
+    Js = np.array([J if i == flag_i else 0.0 for i in range(4)])
+    return FDOutput(residual_rms=Js, thresholds_deg=np.full(4, TH), flagged=flags,
+                    reasons=tuple(FlagReason.THRESHOLD if f else None for f in flags),  # type: ignore[arg-type]
+                    residual_sign=np.full(4, sign), residual_deg=np.array(residual, dtype=float))
+
+
+class Run:
+    def __init__(self, cfg: SupervisorConfig = ROBUST) -> None:
+        self.sup, self.k, self.log = Supervisor(cfg), 0, []
+
+    def step(self, out: FDOutput, li: float = 0.0):
+        self.k += 1
+        d = self.sup.step(self.k * 0.04, out, np.array([li, 0.0, 0.0, 0.0]))
+        self.log.append(d)
+        return d
+
+
+def _to_stall(run: Run, delta_f: float = 2.0, sign: int = 1) -> None:
+    d = run.step(fdo(LI, 2 * TH, sign, residual=(0.5 * sign, 0, 0, 0)), li=delta_f)
+    assert d.modes[LI] is Mode.DIAGNOSIS
+    c = delta_f + sign * GAMMA
+    assert d.command_bounds[LI].tolist() == [c, c]  # the probe: a designed command step
+    for _ in range(ROBUST.n_probe_steps - 1):
+        d = run.step(fdo(), li=c)
+    d = run.step(fdo(), li=c)  # J = 0 < threshold: stall load
+    assert d.modes[LI] is Mode.STALL_LOAD
+
+
+def test_probe_pins_commands_and_stuck_keeps_them_at_delta_f() -> None:
+    run = Run()
+    run.step(fdo(LI, 2 * TH, -1, residual=(-0.5, 0, 0, 0)), li=-3.0)
+    for _ in range(ROBUST.n_probe_steps - 1):
+        run.step(fdo(None), li=-3.0)
+    out = fdo(None)
+    object.__setattr__(out, "residual_rms", np.array([2.5 * TH, 0, 0, 0]))
+    d = run.step(out, li=-3.0)
+    assert d.modes[LI] is Mode.STUCK
+    assert d.command_bounds[LI].tolist() == [-3.0, -3.0]
+    assert d.reference_bounds[LI].tolist() == [-3.0, -3.0]
+    ev = [e for e in d.events if e.kind is EventKind.DIAGNOSED_STUCK][0]
+    assert "ratio=2.5" in ev.detail
+
+
+def test_detection_event_carries_reason_statistic_and_threshold() -> None:
+    run = Run()
+    d = run.step(fdo(LI, 0.42, 1, residual=(0.4, 0, 0, 0)), li=1.0)
+    det = [e for e in d.events if e.kind is EventKind.DETECTED][0]
+    kv = dict(p.split("=") for p in det.detail.split())
+    assert kv["reason"] == "threshold"
+    assert float(kv["statistic_deg"]) == pytest.approx(0.42)
+    assert float(kv["threshold_deg"]) == pytest.approx(TH)
+
+
+def test_jam_plateau_ignores_pre_onset_positions() -> None:
+    """A surface moving up from -1 to 1.2, stuck there and then commanded lower: δf is the
+    stuck position (large residual samples), not the window's minimum."""
+    run = Run()
+    for p in np.linspace(-1.0, 1.2, 6):
+        run.step(fdo(), li=float(p))
+    for _ in range(3):
+        run.step(fdo(residual=(0.3, 0, 0, 0)), li=1.2)
+    d = run.step(fdo(LI, 2 * TH, 1, residual=(0.4, 0, 0, 0)), li=1.2)
+    assert run.sup.state.surfaces[LI].delta_f_deg == pytest.approx(1.2)
+    assert d.command_bounds[LI, 0] == pytest.approx(1.2 + GAMMA)
+
+
+@settings(derandomize=True, max_examples=60, deadline=None)
+@given(free=st.lists(st.floats(0.0, 8.0), min_size=3 * P, max_size=3 * P),
+       sign=st.sampled_from([1, -1]))
+def test_free_side_motion_never_ends_a_stall_load(free: list[float], sign: int) -> None:
+    """One-sided end test: any motion on the free side, however large, is no end; the check
+    asks into the jammed side every P steps for K steps; command bounds stay in travel."""
+    run = Run()
+    delta_f = 2.0
+    _to_stall(run, delta_f, sign)
+    for k, x in enumerate(free):
+        d = run.step(fdo(), li=delta_f + sign * x)
+        assert d.modes[LI] is Mode.STALL_LOAD
+        lo, hi = d.command_bounds[LI]
+        if (k + 1) % P < K:  # check: commands >= 1 deg into the jammed side
+            assert (hi <= delta_f - ROBUST.stall_check_deg) if sign > 0 else (
+                lo >= delta_f + ROBUST.stall_check_deg)
+        else:  # the jammed side is closed at δf
+            assert (lo == delta_f) if sign > 0 else (hi == delta_f)
+
+
+@settings(derandomize=True, max_examples=40, deadline=None)
+@given(release=st.integers(0, 3 * P), sign=st.sampled_from([1, -1]))
+def test_active_check_ends_a_released_stall_within_one_period(release: int, sign: int) -> None:
+    """The surface follows its command once released: the end comes at the next check,
+    within P steps; a relapse afterwards is detected and probed again."""
+    run = Run()
+    delta_f = 2.0
+    _to_stall(run, delta_f, sign)
+    d = run.log[-1]
+    ended_at = None
+    for k in range(4 * P):
+        lo, hi = d.command_bounds[LI]
+        cmd = hi if sign > 0 else lo  # the command as far into the jammed side as allowed
+        pos = delta_f if k < release else cmd  # jammed until the release
+        d = run.step(fdo(), li=pos)
+        if any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events):
+            ended_at = k
+            break
+    assert ended_at is not None and release <= ended_at <= release + P
+    assert d.modes[LI] is Mode.MONITORING
+    assert d.command_bounds[LI].tolist() == list(ROBUST.travel_deg[LI])
+    # relapse: jams again -> probed again, reported as a relapse
+    d = run.step(fdo(LI, 2 * TH, sign, residual=(0.5 * sign, 0, 0, 0)), li=delta_f)
+    assert d.modes[LI] is Mode.DIAGNOSIS
+    det = [e for e in d.events if e.kind is EventKind.DETECTED][0]
+    assert "relapse" in det.detail
+
+
+def test_stuck_on_top_of_a_stall_load_is_probed_again() -> None:
+    run = Run()
+    _to_stall(run)
+    # a flag during the check or right after it is ignored ...
+    for _ in range(K + ROBUST.stall_check_clear_steps):
+        d = run.step(fdo(LI, 2 * TH, 1), li=2.0)
+        assert d.modes[LI] is Mode.STALL_LOAD
+    d = run.step(fdo(), li=2.0)
+    # ... once the window was cleared after the check, a flag is a new jam
+    d = run.step(fdo(LI, 2 * TH, 1, residual=(0.5, 0, 0, 0)), li=2.0)
+    assert d.modes[LI] is Mode.DIAGNOSIS
+    det = [e for e in d.events if e.kind is EventKind.DETECTED][0]
+    assert "reason=stuck_on_stall" in det.detail
+
+
+def test_robust_options_are_validated() -> None:
+    from ftmpc.errors import ConfigError
+
+    with pytest.raises(ConfigError):
+        SupervisorConfig(stall_check_period_steps=24)  # needs probe_command_bound
+    with pytest.raises(ConfigError):
+        dataclasses.replace(ROBUST, stall_end_two_sided=True)
+    with pytest.raises(ConfigError):
+        dataclasses.replace(ROBUST, stall_check_steps=30)
+    with pytest.raises(ConfigError):
+        dataclasses.replace(ROBUST, gamma_per_surface_deg=(1.0, 1.0, 1.0))
+    assert dataclasses.replace(ROBUST, gamma_per_surface_deg=(1, 2, 3, 1.5)).gammas == (
+        1.0, 2.0, 3.0, 1.5)
+    assert SURFACES == ("li", "ri", "lo", "ro")

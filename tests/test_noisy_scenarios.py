@@ -1,0 +1,91 @@
+"""Issue 8: the assembled controller with sensor noise (campaign_200's) and, on JSBSim,
+light turbulence: detection, final diagnosis and the stall-load end, per surface.
+
+Fast tier: the linear plant with noise, a stuck and a stall-loaded inner pair.
+Slow tier: JSBSim, light turbulence, several seeds; faults during the first doublet
+(2.65 s) and in level flight (22 s, between the doublets), on a pair and on one surface.
+Every faulted surface the manoeuvre engaged (:mod:`ftmpc.scoring`) must be detected,
+finally diagnosed with its true kind, and a stall load's end declared within 1 s of the
+release; no false alarm anywhere. (The thresholds were calibrated on other seeds and a
+scaled manoeuvre: examples/campaign_calibration.toml.)
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import pytest
+
+from aircraft.faults import Fault, FaultSchedule
+from aircraft.sensors import SensorConfig
+from ftmpc.closed_loop import run_scenario
+from ftmpc.results import RunResult
+from ftmpc.scenarios import Doublet, Reference, Scenario
+from ftmpc.scoring import false_alarms, score_surfaces
+
+NOISE = {"nz": 0.002, "q": 0.0002, "delta": 0.02}
+"""campaign_200's sensor noise (g, rad/s, deg)."""
+REF = Reference((Doublet(0.04, 10.0, 0.3),))
+
+
+def _scenario(name: str, surfaces: tuple[str, ...], kind: str, t0: float, seed: int,
+              turbulence: str, duration: float, stall_s: float = 3.0) -> Scenario:
+    end = t0 + stall_s if kind == "stall_load" else None
+    faults = FaultSchedule(tuple(Fault(s, kind, t0, t_end_s=end) for s in surfaces))  # type: ignore[arg-type]
+    sensors = SensorConfig(delays_frames={c: 4 for c in ("q", "V", "alpha", "theta", "h", "nz",
+                                                         "delta")},
+                           noise_std=NOISE, seed=1000 + seed)
+    return Scenario(name, duration_s=duration, reference=REF, faults=faults, sensors=sensors,
+                    turbulence=turbulence, seed=seed)
+
+
+@cache
+def _run(plant: str, surfaces: tuple[str, ...], kind: str, t0: float, seed: int) -> RunResult:
+    turb = "light" if plant == "jsbsim" else "none"
+    duration = 30.0 if plant == "jsbsim" else 14.0
+    s = _scenario(f"{kind}-{'+'.join(surfaces)}-{t0}-{seed}", surfaces, kind, t0, seed, turb,
+                  duration)
+    return run_scenario(s, plant=plant)
+
+
+def _check(r: RunResult) -> int:
+    assert false_alarms(r) == []
+    engaged = 0
+    for row in score_surfaces(r):
+        if not row["engaged"]:
+            continue
+        engaged += 1
+        assert row["detected"], row
+        assert row["final_kind"] == row["kind"], row
+        assert not row["relapse_final_stuck"], row
+        if row["kind"] == "stall_load":
+            assert row["stall_end_delay_s"] is not None and row["stall_end_delay_s"] <= 1.0, row
+    return engaged
+
+
+@pytest.mark.parametrize("kind", ["stuck", "stall_load"])
+def test_linear_plant_with_noise_detects_and_diagnoses_the_inner_pair(kind: str) -> None:
+    r = _run("linear", ("li", "ri"), kind, 2.65, 0)
+    assert _check(r) == 2
+    for row in score_surfaces(r):
+        assert row["detection_delay_s"] <= 1.0
+        assert row["first_kind"] == kind  # right at the first diagnosis
+
+
+CASES = [
+    (("li", "ri"), "stuck", 2.65), (("li", "ri"), "stall_load", 2.65),
+    (("lo", "ro"), "stuck", 2.65), (("lo", "ro"), "stall_load", 2.65),
+    (("ri",), "stuck", 2.65), (("lo",), "stall_load", 2.65),
+    (("li", "ri"), "stuck", 22.0), (("ro",), "stall_load", 22.0),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("surfaces", "kind", "t0"), CASES)
+@pytest.mark.parametrize("seed", [3, 4])
+def test_jsbsim_noise_and_light_turbulence(surfaces: tuple[str, ...], kind: str, t0: float,
+                                           seed: int) -> None:
+    r = _run("jsbsim", surfaces, kind, t0, seed)
+    _check(r)
+    if t0 < 10.0:  # during the doublet every surface is asked to move: all engaged
+        assert all(row["engaged"] for row in score_surfaces(r))
