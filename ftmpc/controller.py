@@ -82,7 +82,7 @@ ROBUST_SUPERVISOR = {
     "delta_f_from_window": True,
     "stall_end_two_sided": False,
     "stall_end_threshold_deg": 0.5,
-    "stall_check_period_steps": 24,
+    "stall_check_period_steps": 22,
     "stall_check_steps": 4,
     "stall_check_deg": 1.0,
     "stall_check_clear_steps": 3,
@@ -90,10 +90,13 @@ ROBUST_SUPERVISOR = {
 }
 """The issue-8 supervisor options the default controller uses (see
 :class:`ftmpc.supervisor.SupervisorConfig`): commands bounded during the probe and the
-stall load, δf from the jam plateau, an active one-sided stall-end check every 24 steps
-(0.96 s) of 4 steps (0.16 s) asking 1 deg into the jammed side, the end at 0.5 deg
-(25 σ of the position noise) past δf: worst-case end delay (24 - 4) x 0.04 s + the
-surface's response (~0.1 s) < 1 s."""
+stall load, δf from the jam plateau, an active one-sided stall-end check every 22 steps
+(0.88 s) of 4 steps (0.16 s), the first at the diagnosis, asking 1 deg into the jammed
+side, the end at 0.5 deg (25 σ of the position noise) past δf: worst-case end delay
+(22 - 4) x 0.04 s + the surface's response and the 0.04-s sensor delay (~0.12 s) =
+0.84 s < 1 s (with 24 steps the measured worst case was 0.95 s). Between checks the FD
+window is cleared 3 steps after the check and is full again 10 steps later: 4 steps per
+cycle watch for a stuck fault on top of the stall load."""
 
 
 @dataclass(frozen=True)
@@ -169,6 +172,11 @@ def diagnosis_design(
     return tuple(dataclasses.replace(r, floor_deg=floor) for r in rows)
 
 DISTURBANCE_POLICIES = ("keep", "reset", "reset_freeze")
+"""Measured (paper scenarios, JSBSim, calm): with the probe's commands pinned the decision
+statistics are identical under ``keep`` and ``reset_freeze`` (J/J^th 2.4994 stuck,
+2e-5 stall); nz: stuck inner 0.0175 g (keep) vs 0.0217 g, stuck outer 0.0038 g vs 0.
+No gain to the diagnosis, mixed on nz: the default is ``keep`` (the supervisor's
+``reset_disturbance`` output is not applied), the others stay selectable."""
 
 _SUPERVISOR_MODE = {"none": SupervisionMode.ACTIVE,
                     "no-reconfiguration": SupervisionMode.NO_RECONFIGURATION,
