@@ -33,6 +33,7 @@ from ftmpc.fault_detection import (
     FaultDetectionConfig,
     FaultDetector,
     noise_level_floor_deg,
+    residual_autocorrelation,
     residual_noise_gain,
     shipped_thresholds,
     stuck_residual_gain,
@@ -64,12 +65,16 @@ now also refuses a not-yet-full window as comparator; the hold-off is kept.)"""
 POSITION_NOISE_STD_DEG = 0.02
 """Design std of the surface-position sensor noise [deg] (campaign_200's sensor)."""
 
-NOISE_FLOOR_P_STEP = 1e-6
-"""False-alarm budget of the redundancy floor per surface and step: white noise alone
-passes the floor with this probability (:func:`ftmpc.fault_detection.noise_level_floor_deg`).
-1e-6 x 4 surfaces x 25 steps/s x 3600 s = 0.36 noise-only floor crossings per flight hour,
-each of which must *also* pass the ratio test (P(F(10, 10) >= 16) = 7e-5 per comparator):
-< 1e-4 expected noise-only alarms per hour."""
+NOISE_FLOOR_P_STEP = 1e-8
+"""False-alarm budget of the noise floor per pair (or surface) and step: the noise alone
+passes the floor with this probability (:func:`ftmpc.fault_detection.noise_level_floor_deg`,
+with the observer's residual autocorrelation: ρ_1 = -0.44, Satterthwaite ν = 7.4 of
+N_eval = 10). The partner check has nothing else guarding it: 2 pairs x 25 steps/s x
+3600 s x 1e-8 = 0.002 expected noise-only alarms per flight hour. Floor 0.0598 deg at
+0.02 deg sensor noise. (A first version took white noise, ν = 10, p = 1e-6: floor
+0.049 deg; measured in fault-free JSBSim runs with noise and light turbulence, the
+per-run maximum of the partner statistic reached 0.037-0.047 deg, and one validation
+run passed 0.049 deg, as the coloured-noise law predicts: 2.5 % per pair and run.)"""
 
 SEPARATION = 2.5
 """Designed separation of the diagnosis: the stuck residual under the probe is sized to
@@ -164,7 +169,8 @@ def diagnosis_design(
         ng = residual_noise_gain(obs.Phi, obs.L)
         floor = REDUNDANCY_FLOOR_DEG
         if noise_std_deg > 0:
-            floor = max(floor, noise_level_floor_deg(ng * noise_std_deg, n_eval, p_step))
+            rho = residual_autocorrelation(obs.Phi, obs.L, n_eval)
+            floor = max(floor, noise_level_floor_deg(ng * noise_std_deg, n_eval, p_step, rho))
         gamma = round(separation * float(th) / g, 3)
         rows.append(SurfaceDesign(s, (p.min_deg, p.max_deg), h, g, ng, float(th), floor,
                                   gamma, 3.0 * gamma))

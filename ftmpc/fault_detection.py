@@ -646,14 +646,50 @@ def stuck_residual_gain(Phi: ArrayLike, L: ArrayLike, Gamma: ArrayLike | None = 
     return dc / (1.0 + h - float(L_[0]))
 
 
-def noise_level_floor_deg(sigma_residual_deg: float, n_eval: int, p_step: float) -> float:
-    """Redundancy floor: the J that white noise alone exceeds with probability ``p_step``.
+def residual_autocorrelation(Phi: ArrayLike, L: ArrayLike, n_lags: int) -> NDArray[np.float64]:
+    """Autocorrelation ρ_0..ρ_{n_lags-1} of the residual under white position noise [-].
 
-    With ``r`` white Gaussian of std σ_r (:func:`residual_noise_gain` times the sensor's
-    std), ``N_eval J² / σ_r²`` is χ² with N_eval degrees of freedom, so
-    ``floor = σ_r sqrt(χ²_{N_eval}(1 - p_step) / N_eval)`` [deg RMS] (scipy). The redundancy
-    ratio then only has to separate a fault from what both pairs see together
-    (manoeuvre, gusts, model mismatch); its own noise-only exceedance is
+    Same model as :func:`residual_noise_gain`: ``r_k = C e_k + n_k``,
+    ``e_{k+1} = A e_k - B n_k`` (``A = Φ (I - L C)``, ``B = Φ L``), so for ``m >= 1``
+    ``cov(r_{k+m}, r_k) = C A^m P Cᵀ - C A^{m-1} B σ²``. The observer colours the noise:
+    the window's samples are not independent (the first version of the floor assumed
+    they were and a fault-free validation run passed it by 2 %).
+    """
+    from scipy.linalg import solve_discrete_lyapunov
+
+    Phi_ = np.asarray(Phi, dtype=float)
+    L_ = np.asarray(L, dtype=float).reshape(-1, 1)
+    n = Phi_.shape[0]
+    C = np.zeros((1, n))
+    C[0, 0] = 1.0
+    A = Phi_ @ (np.eye(n) - L_ @ C)
+    B = Phi_ @ L_
+    P = solve_discrete_lyapunov(A, B @ B.T)
+    g = np.empty(n_lags)
+    g[0] = 1.0 + float((C @ P @ C.T)[0, 0])
+    Am = np.eye(n)
+    for m in range(1, n_lags):
+        prev = Am
+        Am = Am @ A
+        g[m] = float((C @ Am @ P @ C.T)[0, 0] - (C @ prev @ B)[0, 0])
+    return g / g[0]
+
+
+def noise_level_floor_deg(sigma_residual_deg: float, n_eval: int, p_step: float,
+                          rho: ArrayLike | None = None) -> float:
+    """Redundancy floor: the J that the noise alone exceeds with probability ``p_step``.
+
+    With ``r`` Gaussian of std σ_r (:func:`residual_noise_gain` times the sensor's std)
+    and independent samples, ``N_eval J² / σ_r²`` is χ² with N_eval degrees of freedom.
+    The residual is coloured by the observer (autocorrelation ``rho``,
+    :func:`residual_autocorrelation`), so the sum of squares is approximated by a scaled
+    χ² with Satterthwaite's effective degrees of freedom
+    ``ν = N² / Σ_{j,k} ρ_{j-k}²`` (same mean, same variance; ν = N for white noise):
+
+        floor = σ_r sqrt(χ²_ν(1 - p_step) / ν)       [deg RMS] (scipy).
+
+    The redundancy ratio then only has to separate a fault from what both pairs see
+    together (manoeuvre, gusts, model mismatch); its own noise-only exceedance is
     ``P(F(N, N) >= ratio²)`` (:func:`ratio_noise_exceedance`).
     """
     from scipy.stats import chi2
@@ -661,7 +697,13 @@ def noise_level_floor_deg(sigma_residual_deg: float, n_eval: int, p_step: float)
     n = _positive_int("n_eval", n_eval)
     if not 0.0 < p_step < 1.0:
         raise ConfigError(f"p_step must be in (0, 1), got {p_step!r}")
-    return float(sigma_residual_deg * math.sqrt(chi2.ppf(1.0 - p_step, n) / n))
+    nu = float(n)
+    if rho is not None:
+        r = np.asarray(rho, dtype=float)
+        lags = np.abs(np.subtract.outer(np.arange(n), np.arange(n)))
+        full = np.where(lags < r.size, r[np.minimum(lags, r.size - 1)], 0.0)
+        nu = n * n / float(np.sum(full ** 2))
+    return float(sigma_residual_deg * math.sqrt(chi2.ppf(1.0 - p_step, nu) / nu))
 
 
 def ratio_noise_exceedance(ratio: float, n_eval: int) -> float:
