@@ -26,6 +26,7 @@ from ftmpc.fault_detection import (
     FlagReason,
     noise_level_floor_deg,
     ratio_noise_exceedance,
+    residual_autocorrelation,
     residual_noise_gain,
     shipped_thresholds,
     stuck_residual_gain,
@@ -86,6 +87,11 @@ def test_noise_gain_matches_a_simulated_observer(surface: str) -> None:
     ratio = float(np.std(r[100:])) / sigma
     assert ratio == pytest.approx(residual_noise_gain(obs.Phi, obs.L), rel=0.03)
     assert ratio > 1.0  # the prediction carries past corrections' noise
+    rho = residual_autocorrelation(obs.Phi, obs.L, 4)
+    x = r[100:] - r[100:].mean()
+    measured = [float(np.dot(x[:-m or None], x[m:]) / np.dot(x, x)) for m in range(4)]
+    np.testing.assert_allclose(measured, rho, atol=0.02)
+    assert rho[1] < -0.3  # coloured: fewer effective degrees of freedom than N_eval
 
 
 @pytest.mark.parametrize(("surface", "expected"), [("li", 0.585), ("lo", 0.502)])
@@ -107,6 +113,14 @@ def test_noise_floor_exceedance_matches_its_budget() -> None:
     floor = noise_level_floor_deg(1.0, n_eval, p)
     J = np.sqrt(np.mean(rng.standard_normal((200_000, n_eval)) ** 2, axis=1))
     assert float(np.mean(J > floor)) == pytest.approx(p, rel=0.1)
+    # coloured noise (MA(1) with the observer's rho_1): the Satterthwaite floor holds
+    a = -0.5  # e_k = w_k + a w_{k-1}: rho_1 = a / (1 + a^2) = -0.4
+    w = rng.standard_normal((200_000, n_eval + 1))
+    e = (w[:, 1:] + a * w[:, :-1]) / np.sqrt(1 + a * a)
+    Jc = np.sqrt(np.mean(e ** 2, axis=1))
+    floor_c = noise_level_floor_deg(1.0, n_eval, p, rho=[1.0, a / (1 + a * a)])
+    assert floor_c > floor
+    assert float(np.mean(Jc > floor_c)) == pytest.approx(p, rel=0.25)
     assert 0 < ratio_noise_exceedance(4.0, 10) < 1e-3
 
 
