@@ -112,7 +112,7 @@ def test_noise_floor_exceedance_matches_its_budget() -> None:
     n_eval, p = 10, 1e-2
     floor = noise_level_floor_deg(1.0, n_eval, p)
     J = np.sqrt(np.mean(rng.standard_normal((200_000, n_eval)) ** 2, axis=1))
-    assert float(np.mean(J > floor)) == pytest.approx(p, rel=0.1)
+    assert float(np.mean(floor < J)) == pytest.approx(p, rel=0.1)
     # coloured noise (MA(1) with the observer's rho_1): the Satterthwaite floor holds
     a = -0.5  # e_k = w_k + a w_{k-1}: rho_1 = a / (1 + a^2) = -0.4
     w = rng.standard_normal((200_000, n_eval + 1))
@@ -198,14 +198,14 @@ def test_probe_pins_commands_and_stuck_keeps_them_at_delta_f() -> None:
     assert d.modes[LI] is Mode.STUCK
     assert d.command_bounds[LI].tolist() == [-3.0, -3.0]
     assert d.reference_bounds[LI].tolist() == [-3.0, -3.0]
-    ev = [e for e in d.events if e.kind is EventKind.DIAGNOSED_STUCK][0]
+    ev = next(e for e in d.events if e.kind is EventKind.DIAGNOSED_STUCK)
     assert "ratio=2.5" in ev.detail
 
 
 def test_detection_event_carries_reason_statistic_and_threshold() -> None:
     run = Run()
     d = run.step(fdo(LI, 0.42, 1, residual=(0.4, 0, 0, 0)), li=1.0)
-    det = [e for e in d.events if e.kind is EventKind.DETECTED][0]
+    det = next(e for e in d.events if e.kind is EventKind.DETECTED)
     kv = dict(p.split("=") for p in det.detail.split())
     assert kv["reason"] == "threshold"
     assert float(kv["statistic_deg"]) == pytest.approx(0.42)
@@ -269,7 +269,7 @@ def test_active_check_ends_a_released_stall_within_one_period(release: int, sign
     # relapse: jams again -> probed again, reported as a relapse
     d = run.step(fdo(LI, 2 * TH, sign, residual=(0.5 * sign, 0, 0, 0)), li=delta_f)
     assert d.modes[LI] is Mode.DIAGNOSIS
-    det = [e for e in d.events if e.kind is EventKind.DETECTED][0]
+    det = next(e for e in d.events if e.kind is EventKind.DETECTED)
     assert "relapse" in det.detail
 
 
@@ -284,7 +284,7 @@ def test_stuck_on_top_of_a_stall_load_is_probed_again() -> None:
     # ... once the window was cleared after the check, a flag is a new jam
     d = run.step(fdo(LI, 2 * TH, 1, residual=(0.5, 0, 0, 0)), li=2.0)
     assert d.modes[LI] is Mode.DIAGNOSIS
-    det = [e for e in d.events if e.kind is EventKind.DETECTED][0]
+    det = next(e for e in d.events if e.kind is EventKind.DETECTED)
     assert "reason=stuck_on_stall" in det.detail
 
 
