@@ -213,7 +213,9 @@ class FDOutput:
             (``THRESHOLD`` wins when both tests fire).
         residual_sign: sign of ``e_δi`` (-1, 0, +1), shape (4,) int: the sign the supervisor
             reads at the detection instant (Section 4.2); see
-            :attr:`FaultDetectionConfig.sign_from_window_mean`.
+            :attr:`FaultDetectionConfig.sign_from_window_mean` (with the partner check on,
+            a surface flagged alone in its pair takes the sign of the window mean of its
+            residual minus its partner's).
         residual_deg: the residual ``e_δi`` fed in this step, shape (4,) [deg].
         redundancy_bar_deg: per surface the J the redundancy check asked for this step,
             ``max(floor, ratio * max_j J_j)`` over the healthy, ready comparators [deg RMS]
@@ -394,6 +396,8 @@ class FaultDetector:
         if self.config.partner_check:
             self._partner(flagged, reasons_l := list(reasons), J, sup, ready, bars, stats)
             reasons = (reasons_l[0], reasons_l[1], reasons_l[2], reasons_l[3])
+        if any(flagged) and self.config.partner_check and self.config.sign_from_window_mean:
+            self._partner_signs(signs, flagged, sup, ready)
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(J, self._shared_thresholds(), np.array(flagged, dtype=bool),
                                    reasons, signs, e)
@@ -421,6 +425,22 @@ class FaultDetector:
                 reasons[i] = FlagReason.PARTNER
                 bars[i] = floor
                 stats[i] = dist
+
+    def _partner_signs(self, signs: NDArray[np.int_], flagged: list[bool], sup: list[bool],
+                       ready: list[bool]) -> None:
+        """The side of a jam flagged on one surface of a pair, in place: the sign of the
+        window mean of ``e_i - e_partner`` when the partner is healthy (not supervised,
+        ready, not flagged itself). The pair's common mode (turbulent model mismatch
+        under fast commands) cancels; the window mean of ``e_i`` alone was dominated by
+        it once (validation case 2: mean -0.0005 deg over a window whose last sample,
+        the jam, was +0.255; the wrong side put the probe into the jam)."""
+        w = self.state.window
+        for a, b in (_INNER_IDX, _OUTER_IDX):
+            for i, p in ((a, b), (b, a)):
+                if flagged[i] and not flagged[p] and not sup[p] and ready[p]:
+                    m = float(np.add.reduce(w[:, i] - w[:, p]))
+                    if m != 0.0:
+                        signs[i] = 1 if m > 0 else -1
 
     def _signs(self, e: NDArray[np.float64]) -> NDArray[np.int_]:
         """Sign per surface (see FaultDetectionConfig.sign_from_window_mean)."""

@@ -69,6 +69,22 @@ def test_redundancy_detection_reports_its_bar() -> None:
     assert out.redundancy_bar_deg[LI] == pytest.approx(max(0.01, 4 * 0.01))
 
 
+def test_side_of_a_single_surface_jam_comes_from_the_difference_to_its_partner() -> None:
+    """Common-mode mismatch (both surfaces of the pair) swamps the own window mean; the
+    difference to the healthy partner keeps the jam's sign."""
+    cfg = FaultDetectionConfig(n_eval=4, thresholds_deg=(10.0,) * 4, redundancy_floor_deg=0.05,
+                               sign_from_window_mean=True, partner_check=True,
+                               redundancy_check=False)
+    fd = FaultDetector(cfg)
+    common = [-0.3, -0.3, -0.3]
+    for c in common:
+        fd.update([c, c, 0.0, 0.0])
+    out = fd.update([0.6, -0.3, 0.0, 0.0])  # li jams (+), both share -0.3 of mismatch
+    assert out.flagged[LI] and out.reasons[LI] is FlagReason.PARTNER
+    assert float(np.mean([*common, 0.6])) < 0  # the own window mean has the wrong sign
+    assert out.residual_sign[LI] == 1
+
+
 # ---------------------------------------------------------------- gains vs simulation
 def _observer(s: str) -> ElevatorObserver:
     return ElevatorObserver.design(s, MODEL_ACTUATORS[s], CONTROL_PERIOD_S, 1.5)
