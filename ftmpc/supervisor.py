@@ -678,25 +678,35 @@ def _stall_ended(config: SupervisorConfig, s: SurfaceSupervision, measured: floa
 
 def _jam_plateau(config: SupervisorConfig, window: NDArray[np.float64] | None, i: int,
                  measured: float, sign: int) -> float:
-    """δf (``delta_f_from_window``, else the measurement at detection): the median of the
-    window's measured positions at the samples that show the jam, i.e. whose residual
-    points to the jammed side with at least half the window's largest such residual (and
-    3 σ_r of noise, σ_r = 1.13 σ, :func:`ftmpc.fault_detection.residual_noise_gain`). A
-    surface shows the jam only while commanded into it, and then it sits at δf; the
-    samples before the onset (moving, small residual) and after a stall-loaded surface
-    left the jam (residual decaying) are left out. (Taking the window's jammed-side
-    extreme instead picked the pre-onset position of a surface that had moved toward the
-    free side before it stuck: δf 1.8 deg off, first diagnosis wrong.)"""
+    """δf (``delta_f_from_window``, else the measurement at detection): the jam plateau.
+
+    The samples that show the jam are those whose residual points to the jammed side with
+    at least half the window's largest such residual (and 3 σ_r of noise, σ_r = 1.13 σ,
+    :func:`ftmpc.fault_detection.residual_noise_gain`): a surface shows the jam only while
+    commanded into it, and then it sits at δf. From the newest such sample, the plateau
+    runs back over the jam-showing samples within ``3 sqrt(2) σ`` of it (the surface does
+    not move while jammed); δf is their median. Pre-onset samples with a large mismatch
+    residual under fast commands are not on the plateau (validation case 50: taking the
+    median of all jam-showing samples gave δf 0.9 deg off and a first stall diagnosis of
+    a stuck surface; the window's jammed-side extreme failed the same way), and a stall-
+    loaded surface that already left the jam keeps its last jam samples."""
     if window is None or not config.delta_f_from_window:
         return measured
     n = window.shape[1] // 2
     pos, res = window[:, i], sign * window[:, n + i]
     peak = float(res.max())
     bar = max(0.5 * peak, 3.0 * 1.13 * config.position_noise_std_deg)
-    sel = pos[res >= bar]
-    if sel.size == 0:
+    show = np.flatnonzero(res >= bar)
+    if show.size == 0:
         return measured
-    return float(np.median(sel))
+    newest = float(pos[show[-1]])
+    band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
+    plateau = [newest]
+    for k in show[-2::-1].tolist():
+        if abs(float(pos[k]) - newest) > band:
+            break
+        plateau.append(float(pos[k]))
+    return float(np.median(plateau))
 
 
 def _fmt(**kv: object) -> str:
