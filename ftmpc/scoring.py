@@ -336,4 +336,79 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
 
 __all__ = ["ENGAGE_MARGIN_DEG", "ENGAGE_WINDOW_STEPS", "SCORE_FIELDS", "campaign_scores",
            "case_scores", "detectability_margins_deg", "engaged", "false_alarms",
-           "score_surfaces"]
+           "score_surfaces", "scoring_markdown", "write_scoring_report"]
+
+
+def scoring_markdown(campaign_dir: str, plant: str = "jsbsim") -> str:
+    """Markdown of the per-surface scoring of a campaign directory (its case records):
+    the issue-8 figures, next to ``ftmpc report``'s. ``python -c "from ftmpc.scoring
+    import write_scoring_report as w; w('DIR', 'OUT/scoring.md')"``."""
+    from ftmpc.campaign import CampaignStore, results_table
+    from ftmpc.campaign_stats import campaign_statistics
+
+    store = CampaignStore(campaign_dir)
+    table = results_table(store.records())
+    table = table[table["plant"] == plant]
+    stats = campaign_statistics(table)
+    sc = stats["scoring"]
+    ps = sc["per_surface"]
+
+    def prop(d: dict[str, Any]) -> str:
+        if not d or d.get("n", 0) == 0:
+            return "n/a"
+        lo, hi = d["clopper_pearson"]
+        return f"{d['value']:.4f} ({d['k']}/{d['n']}; Clopper-Pearson 95 % {lo:.4f}-{hi:.4f})"
+
+    def dist(d: dict[str, Any], unit: str) -> str:
+        if not d or d.get("n", 0) == 0:
+            return "n/a"
+        return (f"n {d['n']}, median {d['p50']:.3f} {unit}, p95 {d['p95']:.3f} {unit}, "
+                f"max {d['max']:.3f} {unit}")
+
+    m = sc["decision_margins"]
+    lines = [
+        f"# Per-surface scoring (issue 8): `{store.spec()['name']}`",
+        "",
+        f"{len(table)} runs on the {plant} plant ({stats['faulted_runs']} faulted, "
+        f"{stats['fault_free_runs']} fault-free), {ps['faulted']} faulted surfaces, "
+        f"{ps['engaged']} engaged (`ftmpc.scoring`), {sc['not_engaged']} not engaged.",
+        "",
+        "| figure | value |",
+        "|---|---|",
+        f"| detection of engaged faulted surfaces | {prop(ps['detection_rate_engaged'])} |",
+        f"| detection delay (engaged surfaces) | {dist(ps['detection_delay_s'], 's')} |",
+        f"| final diagnosis accuracy (detected engaged surfaces) | "
+        f"{prop(ps['diagnosis_accuracy_final'])} |",
+        f"| first diagnosis correct | {ps['first_correct']}/{ps['engaged_detected']} |",
+        f"| stall-load end within 1.0 s of the release | {prop(ps['stall_end_within_1s'])} |",
+        f"| stall-load end delay | {dist(ps['stall_end_delay_s'], 's')} |",
+        f"| stall loads whose end was never declared | {ps['stall_ends_missing']} |",
+        f"| ends declared while the stall load was active | {ps['early_stall_ends']} |",
+        f"| relapses (detections after a declared end) | {ps['relapses']} |",
+        f"| relapses ending stuck (true stall loads) | {ps['relapse_final_stuck']} |",
+        f"| false alarms (all runs, start-up included) | {stats['false_alarms']} in "
+        f"{float(table['duration_s'].sum()) / 3600:.2f} flight hours = "
+        f"{sc['false_alarms_per_hour']:.3f} per hour |",
+        f"| runs with a false alarm | {prop(stats['false_alarm_rate'])} |",
+        f"| stuck J/J^th at the diagnosis: min, p5 | {m['stuck_ratio_min']}, "
+        f"{m['stuck_ratio_p5']} |",
+        f"| stall-load J/J^th at the diagnosis: max, p95 | {m['stall_ratio_max']}, "
+        f"{m['stall_ratio_p95']} |",
+        f"| not engaged (loose 0.2-deg criterion) | {sc['not_engaged_any']} |",
+        "",
+        "Not-engaged faulted surfaces (case, surfaces, kind):",
+        "",
+    ]
+    lines += [f"- case {x['case']}: {x['surfaces']} ({x['kind']})"
+              for x in sc["not_engaged_cases"]] or ["- none"]
+    return "\n".join(lines) + "\n"
+
+
+def write_scoring_report(campaign_dir: str, out_path: str, plant: str = "jsbsim") -> str:
+    """Write :func:`scoring_markdown` to ``out_path``; returns the path."""
+    from pathlib import Path
+
+    p = Path(out_path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(scoring_markdown(campaign_dir, plant))
+    return str(p)
