@@ -21,6 +21,14 @@ Modes and transitions of surface i (Ts = 0.04 s; ``t`` passed in, in s)::
         re-armed (after an optional hold-off)
     STUCK: terminal.
 
+Issue-8 extensions (:class:`SupervisorConfig`, all off by default; the controller's
+default turns them on, :data:`ftmpc.controller.ROBUST_SUPERVISOR`): the probe's *commands*
+pinned at δf ± γ (γ sized from the stuck-residual gain, :func:`ftmpc.controller.
+diagnosis_design`), δf from the jam plateau of a position window, a one-sided *active*
+stall-end check (commands pushed into the jammed side for K of every P steps, the jammed
+side closed at δf in between), a stuck fault on top of a stall load probed again, relapses
+reported. Returned as :attr:`SupervisorDecision.command_bounds` next to ``g_θ``.
+
 The sign rule (Section 4.2, Fig. 1, 2.2), derived
 --------------------------------------------------
 ``e_δi = δ^m - δ^p``. ``e > 0`` means the surface stays *above* where the nominal model
