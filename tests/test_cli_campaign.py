@@ -214,7 +214,10 @@ def test_case_refuses_a_campaign_directory_and_paths_are_checked_first(tmp_path:
 
 def test_run_interrupted_exits_130_and_writes_no_result(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    proc = _start("run", "stall-load", "--plant", "linear", "--out", str(out), "--no-progress")
+    # a 600-s scenario (~10-20 s of compute): the SIGINT lands mid-run, during a solve,
+    # whatever the machine's load (the 60-s scenarios can finish before it)
+    proc = _start("run", "long-regulation", "--plant", "jsbsim", "--out", str(out),
+                  "--no-progress")
     time.sleep(float(os.environ.get("FTMPC_TEST_SIGINT_DELAY_S", "6")))  # imports, then solving
     assert proc.poll() is None, "the run finished before it could be interrupted"
     proc.send_signal(signal.SIGINT)
