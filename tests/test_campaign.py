@@ -399,6 +399,10 @@ def _synthetic(events: list[Event], faults: list[dict[str, Any]]) -> RunResult:
     cols["nz_true"][100:110] = 1.25  # 0.05 g above the limit for 0.4 s
     for s in ("li", "ri", "lo", "ro"):
         cols[f"J_{s}"] = np.zeros(n)
+        cols[f"cmd_{s}"] = np.zeros(n)
+        cols[f"pos_{s}"] = np.zeros(n)
+    cols["phi_deg"] = np.zeros(n)
+    cols["cas_kt"] = np.full(n, 335.0)
     series = pd.DataFrame(cols, index=pd.Index(t, name="t"))
     return RunResult(series, events, {"nz_limits_g": [0.8, 1.2], "ts": 0.04, "duration_s": 10.0,
                                       "faults": faults})
@@ -418,6 +422,8 @@ def test_case_statistics_on_a_synthetic_run() -> None:
     assert st["detected"] and st["all_surfaces_detected"]
     assert st["detection_delay_s"] == pytest.approx(0.3)
     assert st["detection_delay_max_s"] == pytest.approx(0.5)
+    assert st["nz_outside_fraction"] == pytest.approx(10 / 250)
+    assert st["rate_limited_step_fraction"] == 0.0 and st["bank_max_deg"] == 0.0
     assert st["diagnosed_kind"] == "mixed" and st["diagnosis_correct"] is False
     assert st["diagnosis_delay_s"] == pytest.approx(1.1)
     assert st["stall_end_detection_delay_s"] == pytest.approx(-0.2)
@@ -635,3 +641,17 @@ def test_campaign_solver_key_selects_the_mpc_backend_and_is_part_of_the_identity
     assert campaign_identity(spec)["spec_hash"] != campaign_identity(other)["spec_hash"]
     with pytest.raises(ConfigError, match="solver: unknown MPC backend 'qpoases'"):
         parse_campaign({**base, "controller": {"solver": "qpoases"}})
+
+
+def test_headline_has_the_absolute_tracking_smoothness_and_bank_keys(
+        reference_run: tuple[Path, pd.DataFrame, float]) -> None:
+    from ftmpc.campaign.stats import campaign_statistics, headline
+
+    _, table, _ = reference_run
+    h = headline(campaign_statistics(table))
+    for key in ("tracking_rmse_abs_p50_g", "plateau_error_p95_g", "nz_violation_p95_g",
+                "nz_time_outside_fraction", "rate_limited_step_fraction", "bank_max_deg_p95"):
+        assert h[key] is not None and np.isfinite(h[key]), key
+    ok = table[table["status"] == "ok"]
+    assert h["tracking_rmse_abs_p50_g"] == pytest.approx(np.percentile(ok["tracking_rmse_g"], 50))
+    assert 0.0 <= h["nz_time_outside_fraction"] <= 1.0

@@ -90,6 +90,13 @@ CASE_FIELDS: dict[str, str] = {
     "nz_violated": "boolean",
     "tracking_rmse_g": "float64",
     "tracking_rmse_vs_fault_free_g": "float64",
+    # issues 9 and 12: absolute tracking, command smoothness, lateral axes, speed
+    "plateau_error_max_g": "float64",
+    "nz_outside_fraction": "float64",
+    "rate_limited_step_fraction": "float64",
+    "inner_rate_rms_dps": "float64",
+    "bank_max_deg": "float64",
+    "cas_drift_kt": "float64",
     "eps_nl_max": "float64",
     "eps_nl_mean": "float64",
     "eps_nl_p95": "float64",
@@ -274,6 +281,12 @@ def case_statistics(
         out["tracking_rmse_vs_fault_free_g"] = 0.0 if not faulted else None
     else:
         out["tracking_rmse_vs_fault_free_g"] = metrics.tracking_rmse_against(result, fault_free)
+    out["plateau_error_max_g"] = metrics.plateau_error_max_g(result)
+    out["nz_outside_fraction"] = metrics.nz_outside_fraction(result)
+    out["rate_limited_step_fraction"] = metrics.rate_limited_step_fraction(result)
+    out["inner_rate_rms_dps"] = max(metrics.surface_rate_rms_dps(result, x) for x in ("li", "ri"))
+    out["bank_max_deg"] = metrics.bank_max_deg(result)
+    out["cas_drift_kt"] = metrics.cas_drift_kt(result)
 
     # eps_nl, solver, residual peaks.
     s = result.series
@@ -488,6 +501,12 @@ def campaign_statistics(table: pd.DataFrame, *, confidence: float = 0.95) -> dic
         "tracking_rmse_vs_fault_free_g": distribution(faulted["tracking_rmse_vs_fault_free_g"],
                                                       confidence),
         "tracking_rmse_g": distribution(ok["tracking_rmse_g"], confidence),
+        "plateau_error_max_g": distribution(ok["plateau_error_max_g"], confidence),
+        "nz_outside_fraction": distribution(ok["nz_outside_fraction"], confidence),
+        "rate_limited_step_fraction": distribution(ok["rate_limited_step_fraction"], confidence),
+        "inner_rate_rms_dps": distribution(ok["inner_rate_rms_dps"], confidence),
+        "bank_max_deg": distribution(ok["bank_max_deg"], confidence),
+        "cas_drift_kt": distribution(ok["cas_drift_kt"], confidence),
         "eps_nl_max": distribution(ok["eps_nl_max"], confidence),
         "iterations_max": distribution(ok["iterations_max"], confidence),
         "fallbacks": int(ok["fallbacks"].fillna(0).sum()),
@@ -515,6 +534,14 @@ def headline(stats: Mapping[str, Any]) -> dict[str, Any]:
         "not_engaged": stats.get("scoring", {}).get("not_engaged"),
         "false_alarms_per_hour": stats.get("false_alarms_per_hour"),
         "stall_end_delay_p95_s": stats.get("scoring", {}).get("stall_end_delay_p95_s"),
+        # issues 9 and 12: absolute tracking (vs the limit-clipped reference), violation,
+        # command smoothness, bank angle
+        "tracking_rmse_abs_p50_g": stats["tracking_rmse_g"].get("p50"),
+        "plateau_error_p95_g": stats["plateau_error_max_g"].get("p95"),
+        "nz_violation_p95_g": stats["nz_violation_max_g"].get("p95"),
+        "nz_time_outside_fraction": stats["nz_outside_fraction"].get("mean"),
+        "rate_limited_step_fraction": stats["rate_limited_step_fraction"].get("mean"),
+        "bank_max_deg_p95": stats["bank_max_deg"].get("p95"),
     }
 
 
