@@ -340,7 +340,6 @@ def cmd_calibrate_campaign(args: argparse.Namespace) -> int:
     d["written"] = str(Path(args.out) / "thresholds.json")
     if args.install:  # issue 8: ship it as the FD layer's data
         from ftmpc.calibration import shipped_calibration_path
-
         from ftmpc.campaign.store import atomic_write_text
 
         atomic_write_text(shipped_calibration_path(), json.dumps(d, indent=1) + "\n")

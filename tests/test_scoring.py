@@ -117,7 +117,8 @@ def test_campaign_scores_aggregate_per_surface() -> None:
         st = case_statistics(r.__class__(r.series.assign(
             nz_ref=1.0, nz_true=1.0, eps_nl=0.0, eps_nl_g=0.0, iterations=10, status="solved",
             phi_deg=0.0, cas_kt=335.0,
-            **{f"J_{s}": 0.0 for s in SURFACES}, **{f"pos_{s}": 0.0 for s in SURFACES}), r.events, {**r.meta, "nz_limits_g": [0.8, 1.2]}))
+            **{f"J_{s}": 0.0 for s in SURFACES}, **{f"pos_{s}": 0.0 for s in SURFACES}),
+            r.events, {**r.meta, "nz_limits_g": [0.8, 1.2]}))
         rows.append({"case": k, "status": "ok", **st})
     out = campaign_scores(pd.DataFrame(rows))
     assert out["diagnosis_accuracy_final"] == 1.0
