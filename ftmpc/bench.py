@@ -219,6 +219,11 @@ def replay(
     step_vecs: list[tuple[np.ndarray, ...]] = []
     for x, nu, eps, ref, cmd in inputs:
         first: dict[str, np.ndarray | None] = {}
+        # command memory (issue 9): u_-1 is a QP parameter; every backend gets the OSQP
+        # chain's (the recorded run's), so that all solve the same QP as Clarabel
+        u_prev = any_mpc.state.last_u0.copy()
+        for mpc in mpcs.values():
+            mpc.state.last_u0 = u_prev.copy()
         for s, mpc in mpcs.items():
             _set_bounds(mpc, ref, cmd)
             tic = perf()

@@ -112,11 +112,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ftmpc.closed_loop import run_scenario
+    from ftmpc.environments import apply_run_options  # issue 9: turbulence, noise, seed
     from ftmpc.metrics import summary
     from ftmpc.plots import save_figures
     from ftmpc.scenarios import get_scenario
 
-    scenario = get_scenario(args.scenario)
+    scenario = apply_run_options(get_scenario(args.scenario), args)
     model = _linear_model(scenario)
     cfg = solver_config(args)
     if args.export_qp:
@@ -129,8 +130,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                               config=cfg)
     fault_free = None
     if scenario.faults.faults and args.out and not args.no_reference_run:
-        fault_free = run_scenario(get_scenario("fault-free"), plant=args.plant, model=model,
-                                  config=cfg)
+        fault_free = run_scenario(apply_run_options(get_scenario("fault-free"), args),
+                                  plant=args.plant, model=model, config=cfg)
     out = summary(result)
     if args.out:
         d = Path(args.out)
@@ -190,6 +191,9 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-reference-run", action="store_true",
                    help="skip the fault-free run drawn for comparison in the figures")
     add_solver_option(p)
+    from ftmpc.environments import add_run_options  # issue 9: --turbulence/--sensor-noise/--seed
+
+    add_run_options(p)
     p.add_argument("--export-qp", metavar="FILE",
                    help="write the run's QP sequence (.npz, format in ftmpc.qp_export)")
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")

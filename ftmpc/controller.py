@@ -140,7 +140,9 @@ class FaultTolerantController:
                 self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]),
                                               float(bounds[j, 1]))
             self._bounds = bounds.copy()
-        step = self.mpc.solve(est.x_init, nu_g, est.eps_nl)
+        # (7e) tightening input, MPCConfig.tightening_signal (issue 9): eps_nl or eps_nl_g [g]
+        eps = est.eps_nl_g if self.config.mpc.tightening_signal == "eps_nl_g" else est.eps_nl
+        step = self.mpc.solve(est.x_init, nu_g, eps)
         self.last_step = step
         self.command_deg = np.asarray(step.u0_deg, dtype=float).copy()
 

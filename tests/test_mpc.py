@@ -130,6 +130,7 @@ def test_unconstrained_first_move_is_the_kkt_optimum_and_the_lqr_law() -> None:
     for _ in range(5):
         x = random_x_init(model, rng)
         nu = NZ0 + rng.uniform(-0.3, 0.3)
+        u_prev = mpcs["tight"].state.last_u0 - TRIM_U  # u_-1 of the command memory
         steps = {k: m.solve(x, nu) for k, m in mpcs.items()}
         m = mpcs["tight"]
         qp = m.export_qp()
@@ -148,10 +149,12 @@ def test_unconstrained_first_move_is_the_kkt_optimum_and_the_lqr_law() -> None:
             assert st.nz_slack_max_g < 1e-6 and st.rate_slack_dps < 1e-6
             tol = 1e-4 if k == "tight" else 0.05  # deg; default OSQP: ~0.1 % of travel
             np.testing.assert_allclose(st.u0_deg, u_kkt, atol=tol)
-        # LQR: u0 = u_s - K (x0 - x_s) with the optimiser's θ.
+        # LQR: u0 = u_s - K (x0 - x_s) - K_prev (u_-1 - u_s) with the optimiser's θ (the
+        # default Δu cost folded into the augmented LQR).
         st = steps["tight"]
         x0 = x[lay.dynamic]
-        u_lqr = (st.reference.u_s_deg - TRIM_U) - m.K @ (x0 - st.reference.x_s)
+        us = st.reference.u_s_deg - TRIM_U
+        u_lqr = us - m.K @ (x0 - st.reference.x_s) - m.K_prev @ (u_prev - us)
         np.testing.assert_allclose(st.u0_deg - TRIM_U, u_lqr, atol=1e-4)
 
 
@@ -206,9 +209,15 @@ def test_nz_slack_is_zero_when_the_limits_can_be_met(model, mpc) -> None:  # typ
 
 
 # --- cross-check with an independent solver ----------------------------------------------------
-def test_exported_qp_resolved_by_clarabel_matches_osqp(model) -> None:  # type: ignore[no-untyped-def]
+@pytest.mark.parametrize("memory", [False, True], ids=["no-command-memory", "default"])
+def test_exported_qp_resolved_by_clarabel_matches_osqp(model, memory: bool) -> None:  # type: ignore[no-untyped-def]
     pytest.importorskip("clarabel")
-    mpc = TrackingMPC(model, FIXTURE_TRIM)
+    cfg = MPCConfig() if memory else MPCConfig(input_rate_weight=0.0, command_rate_limit=False)
+    mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
+    # With the hard command-rate rows active OSQP's default tolerance leaves them violated by
+    # up to ~4e-4 scaled units (0.004 deg) and its objective up to 0.7 % below the exact
+    # optimum (measured on these 12 trials); without them 0.5 % holds.
+    f_tol = 1e-2 if memory else 5e-3
     rng = np.random.default_rng(4)
     for trial in range(12):
         x = random_x_init(model, rng, d_scale=0.3)
@@ -224,7 +233,7 @@ def test_exported_qp_resolved_by_clarabel_matches_osqp(model) -> None:  # type: 
         f, f_ref = objective(qp, z), objective(qp, z_ref)
         # OSQP may sit slightly outside the feasible set (within its tolerance), so its
         # objective can be a little below the exact optimum, too.
-        assert abs(f - f_ref) <= 5e-3 * max(1.0, abs(f_ref))
+        assert abs(f - f_ref) <= f_tol * max(1.0, abs(f_ref))
         Az = qp.A @ z
         assert np.all(Az >= qp.l - 2e-3) and np.all(Az <= qp.u + 2e-3)
 
@@ -292,13 +301,16 @@ def test_reconfiguration_changes_vectors_only(model, solver) -> None:  # type: i
 def test_plan_and_reference_of_a_solve_behave_as_plain_dataclasses(model, mpc) -> None:  # type: ignore[no-untyped-def]
     # solve() computes the plan's and reference's arrays when first read: the values are
     # those of the solution, and copies/pickles are ordinary instances.
+    u_prev = mpc.state.last_u0.copy()
     st = mpc.solve(random_x_init(model, np.random.default_rng(11)), NZ0 + 0.1)
     z = mpc.last_solution()
     assert z is not None
     lay, scale = mpc.layout, mpc.export_qp().variable_scale
     u = (scale * z)[lay["u"]].reshape(mpc.N, 4) + TRIM_U
     np.testing.assert_array_equal(st.plan.inputs_deg, u)
-    np.testing.assert_array_equal(st.u0_deg, np.clip(u[0], -30.0, 17.0))
+    # applied: the first move within the command-rate step of u_-1 (exactly), then the travel
+    r = mpc.qp.problem.rate_step
+    np.testing.assert_array_equal(st.u0_deg, np.clip(np.clip(u[0], u_prev - r, u_prev + r), -30.0, 17.0))
     np.testing.assert_array_equal(st.reference.theta, z[lay["theta"]])
     assert st.plan.states.shape == (mpc.N + 1, len(mpc.dynamic_state_names))
     for obj, cls in ((st.plan, MPCPlan), (st.reference, ArtificialReference)):

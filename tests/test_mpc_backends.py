@@ -50,10 +50,12 @@ def test_daqp_unconstrained_first_move_is_the_lqr_law() -> None:
     for _ in range(5):
         x = random_x_init(model, rng)
         nu = NZ0 + rng.uniform(-0.3, 0.3)
+        u_prev = daqp.state.last_u0 - TRIM_U  # u_-1 of the default command memory
         st, ref = daqp.solve(x, nu), tight.solve(x, nu)
         assert st.status is MPCStatus.SOLVED
         np.testing.assert_allclose(st.u0_deg, ref.u0_deg, atol=EXACT_DEG)
-        u_lqr = (st.reference.u_s_deg - TRIM_U) - daqp.K @ (x[model.layout.dynamic] - st.reference.x_s)
+        us = st.reference.u_s_deg - TRIM_U
+        u_lqr = us - daqp.K @ (x[model.layout.dynamic] - st.reference.x_s) - daqp.K_prev @ (u_prev - us)
         np.testing.assert_allclose(st.u0_deg - TRIM_U, u_lqr, atol=EXACT_DEG)
 
 

@@ -15,6 +15,7 @@ builder                    residual, weight                                     
 :func:`input_tracking`     ``u_k - u_s`` (``R``)                                 (8)
 :func:`offset_cost`        ``(nz_s - ν)/σ`` (``ρ1``)                             (8)
 :func:`allocation_cost`    ``Π δ_eff,s`` (``w_a``), module docstring of mpc      added
+:func:`input_rate_cost`    ``u_k - u_{k-1}``, ``u_{-1} = u_prev`` (``S``)        added
 :func:`slack_penalties`    linear and quadratic slack penalties, ``ρ1e t``       (7f), add.
 =========================  ====================================================  =========
 
@@ -28,6 +29,7 @@ builder                            rows                                         
 :func:`effective_positions`        "position": travel on ``pos_k + d_δ``, hard      (7d)
 :func:`commands`                   "command": travel (or command bounds) on u_k     (7d)
 :func:`rates`                      "rate_upper/lower": soft, one shared slack       (7d)
+:func:`command_rates`              "command_rate": ``|u_k - u_{k-1}| <= r Ts``, hard  (7d)+
 :func:`load_factor`                "nz_upper/lower": soft, slack per stage          (7d)
 :func:`slacks_nonnegative`         "slack": ``s >= 0``, ``t >= 0``                  (7f)
 :func:`reference_positions`        "reference_position": ``g_θ`` on δ_eff,s         (7e)
@@ -124,11 +126,14 @@ class ParameterLayout:
     """The named parameter vector ``p`` the QP vectors are affine in (deviations, scaled
     as stated): ``x_init`` (dynamic states, physical units), ``w`` (parametric states,
     physical), ``g_lo``, ``g_hi`` (``g_θ`` of (7e) per surface [deg]), ``nz_s_lo``,
-    ``nz_s_hi`` (tightened steady nz interval of (7e) [g]), ``nu`` (ν [g], saturated)."""
+    ``nz_s_hi`` (tightened steady nz interval of (7e) [g]), ``nu`` (ν [g], saturated) and,
+    with command memory (``n_memory = n_surfaces``), ``u_prev`` (the previously applied
+    command ``u_{-1}`` [deg], deviation from trim)."""
 
     nx: int
     nd: int
     n_surfaces: int = 4
+    n_memory: int = 0
 
     @property
     def x_init(self) -> slice:
@@ -166,12 +171,20 @@ class ParameterLayout:
         return self.nz_s_lo + 2
 
     @property
+    def u_prev(self) -> slice:
+        """``u_{-1}`` (empty without command memory)."""
+        o = self.nz_s_lo + 3
+        return slice(o, o + self.n_memory)
+
+    @property
     def n(self) -> int:
-        return self.nz_s_lo + 3
+        return self.nz_s_lo + 3 + self.n_memory
 
     def names(self) -> dict[str, slice]:
         """Name -> slice of ``p`` (documented in exported QP files)."""
+        extra = {"u_prev": self.u_prev} if self.n_memory else {}
         return {
+            **extra,
             "x_init": self.x_init,
             "w": self.w,
             "g_lo": self.g_lo,
@@ -185,19 +198,34 @@ class ParameterLayout:
 # --- cost (7a), (8) ------------------------------------------------------------------------
 @dataclass(frozen=True)
 class CostTerm:
-    """Residual rows ``r = E z - F w - g ν`` with weight ``W`` (cost ``rᵀ W r``)."""
+    """Residual rows ``r = E z - F w - g ν - H u_prev`` with weight ``W`` (cost ``rᵀ W r``;
+    ``H`` empty: no ``u_prev`` term)."""
 
     E: list[sp.spmatrix]
     F: list[Array]
     g: list[Array]
     W: list[Array]
+    H: list[Array] = field(default_factory=list)
 
 
 def state_tracking(pr: TrackingProblem, vl: VariableLayout) -> CostTerm:
     """(8): ``||x_k - x_s||²_Q`` for ``k < N`` and the terminal ``||x_N - x_s||²_P``
-    (``x_s = M_x θ + L_x w``, (7c))."""
+    (``x_s = M_x θ + L_x w``, (7c)). With the Δu cost the terminal term is the augmented
+    ``||[x_N - x_s; u_{N-1} - u_s]||²_{P_a}`` (:mod:`.problem`)."""
     t = CostTerm([], [], [], [])
     for k in range(pr.N + 1):
+        if k == pr.N and pr.Pa is not None:
+            nx, nu = pr.nx, pr.nu
+            Ek = sp.lil_matrix((nx + nu, vl.n))
+            Ek[:nx, vl.x(k)] = sp.eye(nx)
+            Ek[:nx, vl.theta] = -pr.Mx
+            Ek[nx:, vl.u(k - 1)] = sp.eye(nu)
+            Ek[nx:, vl.theta] = -pr.Mu
+            t.E.append(Ek)
+            t.F.append(np.vstack([pr.Lx, pr.Lu]))
+            t.g.append(np.zeros(nx + nu))
+            t.W.append(pr.Pa)
+            continue
         Ek = sp.lil_matrix((pr.nx, vl.n))
         Ek[:, vl.x(k)] = sp.eye(pr.nx)
         Ek[:, vl.theta] = -pr.Mx
@@ -219,6 +247,26 @@ def input_tracking(pr: TrackingProblem, vl: VariableLayout) -> CostTerm:
         t.F.append(pr.Lu)
         t.g.append(np.zeros(pr.nu))
         t.W.append(pr.Rt)
+    return t
+
+
+def input_rate_cost(pr: TrackingProblem, vl: VariableLayout) -> CostTerm:
+    """Command-change penalty added to (8): ``||ũ_k - ũ_{k-1}||²_S``, ``k = 0..N-1``, with
+    ``ũ_{-1} = u_prev / s_u`` (a parameter). No rows without ``input_rate_weight``."""
+    t = CostTerm([], [], [], [], [])
+    if pr.St is None:
+        return t
+    nu = pr.nu
+    for k in range(pr.N):
+        Ek = sp.lil_matrix((nu, vl.n))
+        Ek[:, vl.u(k)] = sp.eye(nu)
+        if k > 0:
+            Ek[:, vl.u(k - 1)] = -sp.eye(nu)
+        t.E.append(Ek)
+        t.F.append(np.zeros((nu, pr.nd)))
+        t.g.append(np.zeros(nu))
+        t.H.append(np.diag(1.0 / pr.su) if k == 0 else np.zeros((nu, nu)))
+        t.W.append(pr.St)
     return t
 
 
@@ -387,6 +435,27 @@ def rates(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[
     return out
 
 
+def command_rates(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
+    """(7d), hard, added: ``|u_k - u_{k-1}| <= rate_limit Ts``, ``k = 0..N-1``, with
+    ``u_{-1} = u_prev`` (the applied command, a parameter): no command step asks for more
+    than the actuator can follow in one period. Feasible whenever ``u_prev`` is within the
+    command bounds (the step clips it there: holding it is then a feasible plan). None
+    with ``command_rate_limit=False``."""
+    if not pr.config.command_rate_limit:
+        return []
+    N, nu = pr.N, pr.nu
+    Ab = sp.lil_matrix((N * nu, vl.n))
+    G = _zeros_g(N * nu, pl)
+    for k in range(N):
+        r = slice(k * nu, (k + 1) * nu)
+        Ab[r, vl.u(k)] = sp.eye(nu)
+        if k > 0:
+            Ab[r, vl.u(k - 1)] = -sp.eye(nu)
+    G[:nu, pl.u_prev] = np.diag(1.0 / pr.su)
+    lim = np.tile(pr.rate_step / pr.su, N)
+    return [RowBlock("command_rate", Ab, -lim, lim, G, G.copy(), nu, N)]
+
+
 def load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
     """(7d), soft: ``nz_min - s_k <= nz_k <= nz_max + s_k``, ``k = 1..N``."""
     N, sig = pr.N, pr.sig
@@ -496,6 +565,7 @@ CONSTRAINT_BUILDERS = (
     effective_positions,
     commands,
     rates,
+    command_rates,
     load_factor,
     slacks_nonnegative,
     reference_positions,
@@ -505,5 +575,5 @@ CONSTRAINT_BUILDERS = (
 )
 """The constraint builders in row order."""
 
-COST_BUILDERS = (state_tracking, input_tracking, offset_cost, allocation_cost)
+COST_BUILDERS = (state_tracking, input_tracking, offset_cost, allocation_cost, input_rate_cost)
 """The cost terms in residual order (then :func:`slack_penalties`)."""

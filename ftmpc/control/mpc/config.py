@@ -192,6 +192,11 @@ class MPCConfig:
         k_eps_g: tightening gain [g per unit of the ``eps_nl`` passed to
             :meth:`~ftmpc.control.mpc.TrackingMPC.solve`]. 1 g per unit, chosen on the JSBSim plant: the
             fault-free nz violation fell from 0.0065 g (off) to 0.003 g.
+        tightening_signal: which mismatch the controller passes as ``eps_nl`` (issue 9,
+            item 1): ``"eps_nl"`` (as shipped: the dimensionless scaled ``[q, V, α]``
+            one-step error, 1 g per unit) or ``"eps_nl_g"`` (the one-step nz prediction
+            error ``|C_nz Δx̄|`` in g, :mod:`ftmpc.estimation`: the unit of what (7e)
+            tightens, so ``k_eps_g`` is then g per g).
         tightening_max_g: cap on the tightening [g]; none by default (the paper). In light
             turbulence eps_nl reaches ~1.9 (gusts are plant-model mismatch too) and the
             steady nz interval collapses to its midpoint: the artificial reference stops
@@ -199,6 +204,28 @@ class MPCConfig:
             light-turbulence campaign: with a 0.05-g cap the peak nz violation rose from a
             median 0.048 g to 0.151 g and the time outside from 0.24 s to 5.0 s per run.
         steady_command_in_reference_bounds: bound steady commands by ``g_θ`` too.
+        input_rate_weight: weight ``S = w_Δ I`` of the command-change penalty
+            ``Σ_{k<N} ||u_k - u_{k-1}||²_S`` added to (8) (per input_scale_deg²), with
+            ``u_{-1}`` the previously applied command (a parameter of the QP). The terminal
+            cost and the LQR gain are then those of the system augmented with ``u_{k-1}``
+            (:mod:`ftmpc.control.mpc.problem`), so the unconstrained MPC is still the
+            infinite-horizon LQR. 0 (today's cost) drops the term and the augmentation.
+            Default 1: measured on JSBSim (light turbulence, campaign_200 noise, 5 seeds,
+            ``examples/smooth_commands.md``) it lowers the inner rate RMS 5.7 -> 5.0 deg/s
+            and the fault-free FD residual J p99 0.084 -> 0.077 deg at unchanged nz sigma
+            and tracking, and keeps the paper's detections within one period; 10 halved
+            the residuals but missed the inner stall load on the linear plant and detected
+            the inner faults on JSBSim 0.28 s later (the commands excite the residual less).
+        command_rate_limit: hard command-rate rows ``|u_k - u_{k-1}| <= r_i Ts``,
+            ``k = 0..N-1`` (``r_i`` the rate limit of the controller's actuator model, equal
+            to the hardware's :data:`aircraft.parameters.PLANT_ACTUATORS`), so that no
+            command step asks for more than the actuator can give in one period. ``False``
+            (today) drops them. Both at their "off" value (``input_rate_weight=0``,
+            ``command_rate_limit=False``) restore today's QP exactly. Hard, not soft:
+            holding the (clipped) previous command always meets them, so they cannot make
+            the QP infeasible; the applied first move is clipped to them exactly (the
+            solver meets them to its tolerance, ~0.004 deg with OSQP). On: 18.9 % -> 0 % of
+            steps beyond the rate limit in turbulence, no change in nz sigma or tracking.
         solver: the backend, ``"osqp"`` (sparse, default) or ``"daqp"`` (condensed,
             exact); :data:`SOLVERS`. Both solve the same QP (:mod:`ftmpc.control.mpc.qp`).
         osqp: :class:`OSQPSettings` (used when ``solver == "osqp"``).
@@ -236,8 +263,11 @@ class MPCConfig:
     steady_nz_margin_g: float = 0.005
     tightening: bool = True
     k_eps_g: float = 1.0
+    tightening_signal: str = "eps_nl"
     tightening_max_g: float = math.inf
     steady_command_in_reference_bounds: bool = False
+    input_rate_weight: float = 1.0
+    command_rate_limit: bool = True
     solver: str = "osqp"
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     osqp_warm_start: str = "shifted"
@@ -261,6 +291,7 @@ class MPCConfig:
             "rate_slack_quadratic",
             "k_eps_g",
             "steady_nz_margin_g",
+            "input_rate_weight",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -315,6 +346,12 @@ class MPCConfig:
             raise ConfigError(
                 f"MPCConfig.osqp_warm_start must be 'shifted' or 'previous', got {self.osqp_warm_start!r}"
             )
+        if self.tightening_signal not in ("eps_nl", "eps_nl_g"):
+            raise ConfigError(
+                f"MPCConfig.tightening_signal must be 'eps_nl' or 'eps_nl_g', got {self.tightening_signal!r}"
+            )
+        if not isinstance(self.command_rate_limit, bool):
+            raise ConfigError(f"MPCConfig.command_rate_limit must be a bool, got {self.command_rate_limit!r}")
         if self.solver not in SOLVERS:
             raise ConfigError(
                 f"MPCConfig.solver: unknown solver {self.solver!r}; expected one of {', '.join(SOLVERS)}"

@@ -9,6 +9,17 @@ Everything the QP blocks (:mod:`.blocks`) need, computed once, validated, read-o
 ``x`` are the *dynamic* states (:attr:`StateLayout.dynamic`), ``w`` the *parametric* ones
 (held aircraft states and ``d``), constant over the horizon. Scaling: ``x = s_x x̃``,
 ``u = s_u ũ`` (NOTES-qp.md: unscaled, OSQP returned wrong "solved" answers).
+
+**Command memory** (issue 9, item 4). With ``MPCConfig.input_rate_weight = w_Δ > 0`` the
+cost has ``Σ_{k<N} ||ũ_k - ũ_{k-1}||²_S`` (``S = w_Δ I``, ``u_{-1}`` the applied command).
+The terminal cost then belongs to the augmented state ``x_a = [x̃; ũ_{k-1}]``::
+
+    x_a+ = [[A, 0], [0, 0]] x_a + [[B], [I]] ũ,
+    l(x_a, ũ) = x̃ᵀQx̃ + ũᵀ(R + S)ũ + ũ_{k-1}ᵀ S ũ_{k-1} - 2 ũ_{k-1}ᵀ S ũ
+
+(deviations from the steady state, where ``Δu = 0``): ``P_a`` solves its Riccati equation
+(cross term ``-S``) and weighs ``[x̃_N - x̃_s; ũ_{N-1} - ũ_s]``, so the unconstrained MPC
+is the infinite-horizon LQR ``u - u_s = -K (x - x_s) - K_prev (u_{-1} - u_s)``.
 """
 
 from __future__ import annotations
@@ -58,6 +69,12 @@ class TrackingProblem:
         travel_abs: travel, absolute [deg] (4, 2).
         rate: rate limits [deg/s] (4,).
         nz_dev_bounds: nz limits, deviations from trim [g].
+        ts: controller period [s]; rate_step: ``rate * ts``, the largest command change per
+            period the actuator can follow [deg] (4,).
+        memory: the QP has the previous command as a parameter (Δu cost or rate rows).
+        St: scaled Δu weight (``None`` without the Δu cost); Pa: augmented terminal cost
+            over ``[x̃_N - x̃_s; ũ_{N-1} - ũ_s]`` (``None`` without it).
+        K_prev: physical LQR gain on ``u_{-1} - u_s`` (zeros without the Δu cost).
         dynamic_state_names, parametric_state_names: names of ``x`` and ``w``.
     """
 
@@ -102,6 +119,12 @@ class TrackingProblem:
     travel_abs: Array
     rate: Array
     nz_dev_bounds: tuple[float, float]
+    ts: float
+    rate_step: Array
+    memory: bool
+    St: Array | None
+    Pa: Array | None
+    K_prev: Array
     dynamic_state_names: tuple[str, ...]
     parametric_state_names: tuple[str, ...]
 
@@ -164,7 +187,27 @@ def build_problem(
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise SolverError(f"TrackingMPC: the Riccati equation has no solution: {exc}") from exc
     Kt = np.linalg.solve(Rt + Bt.T @ Pt @ Bt, Bt.T @ Pt @ At)
-    K = su[:, None] * Kt / sx[None, :]  # physical: u - u_s = -K (x - x_s)
+    St: Array | None = None
+    Pa: Array | None = None
+    K_prev = np.zeros((nu, nu))
+    if cfg.input_rate_weight > 0:
+        St = cfg.input_rate_weight * np.eye(nu)
+        Aa = np.zeros((nx + nu, nx + nu))
+        Aa[:nx, :nx] = At
+        Ba = np.vstack([Bt, np.eye(nu)])
+        Qa = np.zeros((nx + nu, nx + nu))
+        Qa[:nx, :nx] = Qt
+        Qa[nx:, nx:] = St
+        Sa = np.vstack([np.zeros((nx, nu)), -St])
+        try:
+            Pa = solve_discrete_are(Aa, Ba, Qa, Rt + St, s=Sa)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise SolverError(f"TrackingMPC: the augmented Riccati equation has no solution: {exc}") from exc
+        Ka = np.linalg.solve(Rt + St + Ba.T @ Pa @ Ba, Ba.T @ Pa @ Aa + Sa.T)
+        Kt = Ka[:, :nx]
+        K_prev = Ka[:, nx:]  # scaled per scaled = physical (same input scale on every surface)
+        K_prev = su[:, None] * K_prev / su[None, :]
+    K = su[:, None] * Kt / sx[None, :]  # physical: u - u_s = -K (x - x_s) [- K_prev (u_-1 - u_s)]
 
     # --- steady-state manifold (7c), (7g) ----------------------------------------------
     Ess = np.hstack([At - np.eye(nx), Bt])
@@ -189,6 +232,7 @@ def build_problem(
     travel_lo = np.array([model.actuators[s].min_deg for s in SURFACES]) - trim.delta_deg
     travel_hi = np.array([model.actuators[s].max_deg for s in SURFACES]) - trim.delta_deg
     rate = np.array([model.actuators[s].rate_limit_dps for s in SURFACES])
+    ts = float(model.ts)
     nz_dev = (cfg.nz_min_g - trim.nz_g, cfg.nz_max_g - trim.nz_g)
     travel_abs = np.column_stack([travel_lo, travel_hi]) + trim.delta_deg[:, None]
 
@@ -234,6 +278,12 @@ def build_problem(
         travel_abs=travel_abs,
         rate=rate,
         nz_dev_bounds=nz_dev,
+        ts=ts,
+        rate_step=rate * ts,
+        memory=bool(cfg.input_rate_weight > 0 or cfg.command_rate_limit),
+        St=St,
+        Pa=Pa,
+        K_prev=K_prev,
         dynamic_state_names=tuple(model.state_names[i] for i in dy),
         parametric_state_names=tuple(model.state_names[i] for i in pa),
     )

@@ -3,7 +3,7 @@
 ``min ½ zᵀPz + qᵀz  s.t.  l <= A z <= u`` with constant ``P``, ``A`` and vectors affine in
 the named parameter vector ``p`` (:class:`~ftmpc.control.mpc.blocks.ParameterLayout`)::
 
-    q = q_0 + G_q [w; ν],    l = l_0 + G_l p,    u = u_0 + G_u p
+    q = q_0 + G_q [w; ν (; u_prev)],    l = l_0 + G_l p,    u = u_0 + G_u p
 
 (the command rows of ``l_0``/``u_0`` are replaced per step by the command bounds). Built
 by :func:`build_qp`; per step :meth:`TrackingQP.vectors` evaluates the maps (one dense
@@ -65,7 +65,7 @@ class TrackingQP:
         problem: the :class:`~ftmpc.control.mpc.problem.TrackingProblem`.
         variables, parameters: the layouts of ``z`` and ``p``.
         P: upper triangle of the Hessian (CSC); A: constraint matrix (CSC).
-        q0, Gq: ``q = q0 + Gq [w; ν]``.
+        q0, Gq: ``q = q0 + Gq [w; ν]`` (``[w; ν; u_prev]`` with command memory).
         l0, u0, Gl, Gu: ``l = l0 + Gl p``, ``u = u0 + Gu p`` (travel as command bounds).
         rows_l, rows_u, G_lu: the rows of ``Gl``/``Gu`` with nonzeros and their stacked
             dense map (what the per-step product evaluates).
@@ -133,7 +133,7 @@ def build_qp(pr: TrackingProblem) -> TrackingQP:
     cfg = pr.config
     N, nx, nu, nd = pr.N, pr.nx, pr.nu, pr.nd
     vl = VariableLayout(N, nx, nu, pr.n_theta)
-    pl = ParameterLayout(nx, nd, nu)
+    pl = ParameterLayout(nx, nd, nu, nu if pr.memory else 0)
     sig = pr.sig
 
     # --- variable scale -----------------------------------------------------------------
@@ -170,12 +170,14 @@ def build_qp(pr: TrackingProblem) -> TrackingQP:
     F_rows: list[Array] = []
     g_rows: list[Array] = []
     W_blocks: list[Array] = []
+    H_rows: list[Array] = []
     for build in blocks.COST_BUILDERS:
         term = build(pr, vl)
         E_rows += term.E
         F_rows += term.F
         g_rows += term.g
         W_blocks += term.W
+        H_rows += term.H or [np.zeros((len(gi), pl.n_memory)) for gi in term.g]
     E = sp.vstack(E_rows).tocsc()
     Fm = np.vstack(F_rows)
     gv = np.concatenate(g_rows)
@@ -186,6 +188,8 @@ def build_qp(pr: TrackingProblem) -> TrackingQP:
     Pq = (Pq + sp.diags(2.0 * slack_quad)).tocsc()
     P = _drop_negligible(sp.triu(Pq, format="csc"), symmetric=True)
     Gq = np.hstack([-2.0 * np.asarray(EW @ Fm), -2.0 * np.asarray(EW @ gv)[:, None]])
+    if pl.n_memory:
+        Gq = np.hstack([Gq, -2.0 * np.asarray(EW @ np.vstack(H_rows))])
 
     # --- constraints (7b)-(7h) ------------------------------------------------------------
     rows: list[blocks.RowBlock] = []

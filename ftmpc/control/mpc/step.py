@@ -104,20 +104,39 @@ def sync_bounds(qp: TrackingQP, state: StepState, bounds: SurfaceBounds) -> None
     state.bounds_version = bounds.version
 
 
+def previous_command(qp: TrackingQP, state: StepState, bounds: SurfaceBounds) -> Array:
+    """``u_{-1}`` of the command memory [deg, absolute]: the last applied command clipped to
+    the step's command bounds (a surface the supervisor has just pinned jumps to its
+    bound once; holding ``u_{-1}`` is then always a plan that meets the rate rows)."""
+    cmd_b = bounds.command_view()
+    return np.minimum(np.maximum(state.last_u0, cmd_b[:, 0]), cmd_b[:, 1])
+
+
 def parameters(
-    qp: TrackingQP, state: StepState, x: Array, nzs_lo: float, nzs_hi: float, nu_dev: float
+    qp: TrackingQP,
+    state: StepState,
+    x: Array,
+    nzs_lo: float,
+    nzs_hi: float,
+    nu_dev: float,
+    u_prev: Array | None = None,
 ) -> StepParameters:
-    """The step's :class:`StepParameters` (``p`` in the named layout)."""
+    """The step's :class:`StepParameters` (``p`` in the named layout; ``u_prev`` [deg,
+    absolute], default the last applied command, used with command memory only)."""
     pr, pl = qp.problem, qp.parameters
     p = np.empty(pl.n)
     d = x[pr.pa]
     p[pl.x_init] = x[pr.dy]
     p[pl.w] = d
     p[pl.g] = state.g_dev
-    p[pl.nz_s_lo :] = (nzs_lo, nzs_hi, nu_dev)
-    pq = np.empty(pr.nd + 1)
+    p[pl.nz_s_lo : pl.nz_s_lo + 3] = (nzs_lo, nzs_hi, nu_dev)
+    pq = np.empty(pr.nd + 1 + pl.n_memory)
     pq[: pr.nd] = d
     pq[pr.nd] = nu_dev
+    if pl.n_memory:
+        um = (state.last_u0 if u_prev is None else u_prev) - pr.trim.delta_deg
+        p[pl.u_prev] = um
+        pq[pr.nd + 1 :] = um
     return StepParameters(p, pq, state.l_base, state.u_base, state.bounds_version)
 
 
@@ -153,7 +172,8 @@ def mpc_step(
     # ν saturated to the steady nz interval widened by nz_scale/2 (package docstring).
     band = 0.5 * pr.sig
     nu_dev = min(max(float(nu_nz_abs_g) - nz_trim, nzs_lo - band), nzs_hi + band)
-    params = parameters(qp, state, x, nzs_lo, nzs_hi, nu_dev)
+    u_prev = previous_command(qp, state, bounds) if pr.memory else None
+    params = parameters(qp, state, x, nzs_lo, nzs_hi, nu_dev, u_prev)
     backend.update(params)
     res = backend.solve()
     if not res.status.ok or res.tail is None or res.full is None:
@@ -170,6 +190,9 @@ def mpc_step(
     ref = _SolvedReference._deferred_from(lambda: maps.reference_arrays(full(), d), nz_s_g=nz_s)
     cmd_b = bounds.command_view()
     u_first = v[: pr.nu] * pr.su + pr.trim.delta_deg  # = plan.inputs_deg[0]
+    if u_prev is not None and pr.config.command_rate_limit:
+        # the rows hold to the solver's tolerance (~1e-3 deg); the applied step holds exactly
+        u_first = np.minimum(np.maximum(u_first, u_prev - pr.rate_step), u_prev + pr.rate_step)
     u0 = np.minimum(np.maximum(u_first, cmd_b[:, 0]), cmd_b[:, 1])
     state.good_plan = plan
     state.steps_since_good = 0

@@ -62,6 +62,7 @@ class TrackingMPC:
         self.M_theta, self.L_d = pr.M_theta, pr.L_d
         self.N_theta, self.N_d = pr.N_theta, pr.N_d
         self.K, self.P_terminal = pr.K, pr.Pt
+        self.K_prev = pr.K_prev  # LQR gain on u_{-1} - u_s (zeros without the Δu cost)
         self.dynamic_state_names = pr.dynamic_state_names
         self.parametric_state_names = pr.parametric_state_names
         self.qp = qp = build_qp(pr)

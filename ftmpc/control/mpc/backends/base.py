@@ -22,7 +22,8 @@ class StepParameters:
 
     Attributes:
         p: the parameter vector (:class:`~ftmpc.control.mpc.blocks.ParameterLayout`).
-        pq: ``[w; ν]`` (the part of ``p`` the cost vector depends on).
+        pq: ``[w; ν]`` (the part of ``p`` the cost vector depends on; ``[w; ν; u_prev]``
+            with command memory).
         l_base, u_base: ``l0``/``u0`` with the command rows set to the command bounds.
         bounds_version: :attr:`SurfaceBounds.version` they were built from.
     """

@@ -83,8 +83,10 @@ class DAQPBackend:
         rl = qp.row_layout
         eq_rows = np.r_[rl["initial"], rl["dynamics"]]
         Gq_p = np.zeros((n, pl.n))
-        Gq_p[:, pl.w] = qp.Gq[:, :-1]
-        Gq_p[:, pl.nu] = qp.Gq[:, -1]
+        nd = pl.w.stop - pl.w.start
+        Gq_p[:, pl.w] = qp.Gq[:, :nd]
+        Gq_p[:, pl.nu] = qp.Gq[:, nd]
+        Gq_p[:, pl.u_prev] = qp.Gq[:, nd + 1 :]  # command memory (empty without)
         # z_x = Φ v + Ψ p + ψ from the equality rows (7h), (7b)
         Aeq = A[eq_rows].toarray()
         A_x, A_v = Aeq[:, :ou], Aeq[:, ou:]
@@ -196,12 +198,12 @@ class DAQPBackend:
 
     def solve(self) -> SolveResult:
         """Hot-started solve (cold retry on failure, module docstring)."""
-        x, fval, flag, info = self.model.solve()
+        x, _fval, flag, info = self.model.solve()
         iters = int(info["iterations"])
         status = DAQP_STATUS_MAP.get(int(flag), MPCStatus.SOLVER_ERROR)
         if not status.ok and self.settings.cold_retry:
             self.reset()
-            x, fval, flag, info = self.model.solve()
+            x, _fval, flag, info = self.model.solve()
             iters += int(info["iterations"])
             status = DAQP_STATUS_MAP.get(int(flag), MPCStatus.SOLVER_ERROR)
         v = np.asarray(x, dtype=float)
@@ -211,7 +213,10 @@ class DAQPBackend:
             self.reset()  # do not hot-start from a failed working set
             return SolveResult(status, iters, math.nan, None, None)
         p = self._p
-        obj = float(fval) + float(p @ (self._Cpp @ p)) + float(self._cp @ p) + self._c0
+        # primal objective at the returned v (DAQP's fval differed from it by up to ~1e-6 once
+        # the command-rate rows were active: its tolerance, not the QP's value)
+        fv = 0.5 * float(v @ (self.H @ v)) + float(self._f @ v)
+        obj = fv + float(p @ (self._Cpp @ p)) + float(self._cp @ p) + self._c0
         return SolveResult(status, iters, obj, v, lambda: self._full(v, p))
 
     def _full(self, v: Array, p: Array) -> Array:
