@@ -31,10 +31,11 @@ from ftmpc.scenarios import Reference, Scenario
 FLOOR_G = 0.066
 """Elevator-only nz sigma floor with the loop's timing (docs/gust_floor.md)."""
 
+OFF = {"input_rate_weight": 0.0, "command_rate_limit": False}
 SETTINGS: dict[str, dict[str, Any]] = {
-    "shipped (off)": {},
-    "rate rows only": {"command_rate_limit": True},
-    "dU 1 + rate rows": {"input_rate_weight": 1.0, "command_rate_limit": True},
+    "off (today)": OFF,
+    "rate rows only": {"input_rate_weight": 0.0, "command_rate_limit": True},
+    "dU 1 + rate rows (default)": {"input_rate_weight": 1.0, "command_rate_limit": True},
     "dU 10 + rate rows": {"input_rate_weight": 10.0, "command_rate_limit": True},
     "dU 100 + rate rows": {"input_rate_weight": 100.0, "command_rate_limit": True},
 }
@@ -61,7 +62,7 @@ def one(args: tuple[str, str, int]) -> dict[str, Any]:
         "outside": metrics.nz_outside_fraction(r),
         "J_p50": float(np.nanmedian(J[k5:])),
         "J_p99": float(np.nanpercentile(J[k5:], 99)),
-        "events": [e.kind for e in r.events],
+        "false_alarm": any(e.kind == "detected" for e in r.events),
     }
 
 
@@ -78,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         "| setting | rate-limited steps (doublets / regulation) | inner rate RMS [deg/s] (regulation) "
         "| regulation nz sigma [g] (floor 0.066) | abs. tracking RMSE [g] | peak violation [g] "
-        "| fault-free J p50 / p99 [deg] | events |",
+        "| fault-free J p50 / p99 [deg] | runs with a (false) detection |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for n in a.settings:
@@ -88,13 +89,13 @@ def main(argv: list[str] | None = None) -> int:
         def m(rs: list[dict[str, Any]], k: str) -> float:
             return float(np.mean([r[k] for r in rs]))
 
-        ev = sorted({e for r in reg + dbl for e in r["events"]})
+        fa = sum(r["false_alarm"] for r in reg + dbl)
         lines.append(
             f"| {n} | {100 * m(dbl, 'rate_limited'):.1f} % / {100 * m(reg, 'rate_limited'):.1f} % "
             f"| {m(reg, 'inner_rate_rms'):.1f} | {m(reg, 'nz_sigma'):.4f} "
             f"({100 * (m(reg, 'nz_sigma') / FLOOR_G - 1):+.0f} %) | {m(dbl, 'tracking_abs'):.3f} "
             f"| {m(dbl, 'violation'):.3f} | {m(reg + dbl, 'J_p50'):.4f} / {m(reg + dbl, 'J_p99'):.4f} "
-            f"| {', '.join(ev) or '-'} |"
+            f"| {fa} / {len(reg + dbl)} |"
         )
     text = (
         f"Light turbulence, campaign_200 sensor noise, seeds {a.seeds} (means over seeds), 60-s "

@@ -134,6 +134,7 @@ class ParameterLayout:
     nd: int
     n_surfaces: int = 4
     n_memory: int = 0
+    n_backoff: int = 0
 
     @property
     def x_init(self) -> slice:
@@ -177,12 +178,20 @@ class ParameterLayout:
         return slice(o, o + self.n_memory)
 
     @property
+    def nz_backoff(self) -> slice:
+        """``b_1..b_N`` (empty without the chance constraint)."""
+        o = self.nz_s_lo + 3 + self.n_memory
+        return slice(o, o + self.n_backoff)
+
+    @property
     def n(self) -> int:
-        return self.nz_s_lo + 3 + self.n_memory
+        return self.nz_s_lo + 3 + self.n_memory + self.n_backoff
 
     def names(self) -> dict[str, slice]:
         """Name -> slice of ``p`` (documented in exported QP files)."""
         extra = {"u_prev": self.u_prev} if self.n_memory else {}
+        if self.n_backoff:
+            extra["nz_backoff"] = self.nz_backoff
         return {
             **extra,
             "x_init": self.x_init,
@@ -457,7 +466,8 @@ def command_rates(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) 
 
 
 def load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
-    """(7d), soft: ``nz_min - s_k <= nz_k <= nz_max + s_k``, ``k = 1..N``."""
+    """(7d), soft: ``nz_min + b_k - s_k <= nz_k <= nz_max - b_k + s_k``, ``k = 1..N``
+    (``b_k`` the chance-constraint back-off, a parameter; none without it)."""
     N, sig = pr.N, pr.sig
     k_nz = slack_unit(pr.config.nz_slack_linear)
     nzmin, nzmax = pr.nz_dev_bounds
@@ -469,6 +479,8 @@ def load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) ->
             Ab[k, vl.x(k + 1)] = pr.ct
             Ab[k, vl.osn + k] = sign * k_nz
             G[k, pl.w] = -pr.c_d / sig
+            if pl.n_backoff:
+                G[k, pl.nz_backoff.start + k] = sign / sig
         if sign < 0:
             out.append(
                 RowBlock(name, Ab, np.full(N, -np.inf), np.full(N, nzmax / sig), _zeros_g(N, pl), G, 1, N)

@@ -226,6 +226,15 @@ class MPCConfig:
             the QP infeasible; the applied first move is clipped to them exactly (the
             solver meets them to its tolerance, ~0.004 deg with OSQP). On: 18.9 % -> 0 % of
             steps beyond the rate limit in turbulence, no change in nz sigma or tracking.
+        nz_violation_probability: ``p``, the stated probability per sample of nz beyond
+            a limit while the backed-off bound is active (issue 9, item 3; a chance
+            constraint, :mod:`ftmpc.control.mpc.backoff`): the trajectory nz rows (7d) are
+            tightened by ``b_k = z_{1-p} σ_k`` and the steady interval (7e) by ``b_N``.
+            With a probability set, the ε_nl tightening of (7e) is not applied (the
+            back-off replaces it, :func:`ftmpc.control.mpc.step.steady_nz_bounds`).
+            ``None`` (default): no back-off, today's QP.
+        nz_spread_prior_g: the initial ``σ_k`` of the online spread estimate [g].
+        nz_spread_window_s: its averaging time constant [s].
         solver: the backend, ``"osqp"`` (sparse, default) or ``"daqp"`` (condensed,
             exact); :data:`SOLVERS`. Both solve the same QP (:mod:`ftmpc.control.mpc.qp`).
         osqp: :class:`OSQPSettings` (used when ``solver == "osqp"``).
@@ -268,6 +277,9 @@ class MPCConfig:
     steady_command_in_reference_bounds: bool = False
     input_rate_weight: float = 1.0
     command_rate_limit: bool = True
+    nz_violation_probability: float | None = None
+    nz_spread_prior_g: float = 0.02
+    nz_spread_window_s: float = 10.0
     solver: str = "osqp"
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     osqp_warm_start: str = "shifted"
@@ -345,6 +357,19 @@ class MPCConfig:
         if self.osqp_warm_start not in ("shifted", "previous"):
             raise ConfigError(
                 f"MPCConfig.osqp_warm_start must be 'shifted' or 'previous', got {self.osqp_warm_start!r}"
+            )
+        p = self.nz_violation_probability
+        if p is not None and not (isinstance(p, (int, float)) and 0.0 < p < 0.5):
+            raise ConfigError(
+                f"MPCConfig.nz_violation_probability must be None or within (0, 0.5), got {p!r}"
+            )
+        if not (math.isfinite(self.nz_spread_prior_g) and self.nz_spread_prior_g >= 0):
+            raise ConfigError(
+                f"MPCConfig.nz_spread_prior_g must be finite and >= 0, got {self.nz_spread_prior_g!r}"
+            )
+        if not (math.isfinite(self.nz_spread_window_s) and self.nz_spread_window_s > 0):
+            raise ConfigError(
+                f"MPCConfig.nz_spread_window_s must be finite and > 0, got {self.nz_spread_window_s!r}"
             )
         if self.tightening_signal not in ("eps_nl", "eps_nl_g"):
             raise ConfigError(

@@ -133,7 +133,9 @@ def build_qp(pr: TrackingProblem) -> TrackingQP:
     cfg = pr.config
     N, nx, nu, nd = pr.N, pr.nx, pr.nu, pr.nd
     vl = VariableLayout(N, nx, nu, pr.n_theta)
-    pl = ParameterLayout(nx, nd, nu, nu if pr.memory else 0)
+    pl = ParameterLayout(
+        nx, nd, nu, nu if pr.memory else 0, N if cfg.nz_violation_probability is not None else 0
+    )
     sig = pr.sig
 
     # --- variable scale -----------------------------------------------------------------

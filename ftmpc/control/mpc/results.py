@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from enum import Enum
 from pathlib import Path
 from typing import Any, ClassVar
@@ -198,6 +198,9 @@ class MPCStep:
         steady_nz_bounds_g: the steady nz interval used, absolute [g].
         nu_used_g: the reference in the offset cost, ν saturated to that interval [g].
         objective: QP objective value (NaN on a fallback).
+        nz_backoff_g: the chance-constraint back-off ``b_1..b_N`` used [g] (empty when
+            off, :mod:`ftmpc.control.mpc.backoff`).
+        steady_nz_backoff_g: the back-off of the steady interval (7e), ``z_{1-p} σ_N`` [g].
     """
 
     u0_deg: NDArray[np.float64]
@@ -215,6 +218,8 @@ class MPCStep:
     steady_nz_bounds_g: tuple[float, float]
     nu_used_g: float
     objective: float
+    nz_backoff_g: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    steady_nz_backoff_g: float = 0.0
 
     @property
     def slack_max_g(self) -> float:

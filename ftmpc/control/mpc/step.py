@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftmpc.control.mpc.backends.base import Backend, StepParameters
+from ftmpc.control.mpc.backoff import NzSpread, z_quantile
 from ftmpc.control.mpc.bounds import SurfaceBounds
 from ftmpc.control.mpc.qp import TrackingQP
 from ftmpc.control.mpc.results import (
@@ -53,6 +54,7 @@ class StepState:
         bounds_version: the :attr:`SurfaceBounds.version` the cached vectors below are for.
         g_dev: ``[g_lo; g_hi]`` deviations from trim [deg].
         l_base, u_base: ``l0``/``u0`` of the QP with the command bounds in.
+        spread: the online nz spread of the chance constraint (``None`` when off).
     """
 
     last_u0: Array
@@ -63,21 +65,30 @@ class StepState:
     g_dev: Array = field(default_factory=lambda: np.zeros(0))
     l_base: Array = field(default_factory=lambda: np.zeros(0))
     u_base: Array = field(default_factory=lambda: np.zeros(0))
+    spread: NzSpread | None = None
 
 
 def new_state(qp: TrackingQP) -> StepState:
-    """The state of a new run (no plan, last command = trim)."""
-    return StepState(last_u0=qp.problem.trim.delta_deg.copy())
+    """The state of a new run (no plan, last command = trim, spread at its prior)."""
+    pr = qp.problem
+    cfg = pr.config
+    spread = None
+    if cfg.nz_violation_probability is not None:
+        spread = NzSpread.new(pr.N, cfg.nz_spread_prior_g, pr.ts, cfg.nz_spread_window_s)
+    return StepState(last_u0=pr.trim.delta_deg.copy(), spread=spread)
 
 
-def steady_nz_bounds(qp: TrackingQP, eps_nl: float) -> tuple[float, float, bool]:
-    """(7e): the steady nz interval (deviations [g]) tightened by the margin and
-    ``k_ε ε_nl`` (capped); clamped to its midpoint when empty (third value ``True``)."""
+def steady_nz_bounds(qp: TrackingQP, eps_nl: float, backoff_g: float = 0.0) -> tuple[float, float, bool]:
+    """(7e): the steady nz interval (deviations [g]) tightened by the margin and either the
+    chance-constraint back-off ``b_N`` or, without it, ``k_ε ε_nl`` (capped); clamped to its
+    midpoint when empty (third value ``True``). The back-off replaces the ε_nl tightening:
+    its σ already contains the one-step mismatch ε_nl measures, and adding an uncalibrated
+    term on top would move the plateau off the designed ``limit - b``."""
     cfg = qp.problem.config
     lo, hi = qp.problem.nz_dev_bounds
-    m = cfg.steady_nz_margin_g
+    m = cfg.steady_nz_margin_g + backoff_g
     lo, hi = lo + m, hi - m
-    if cfg.tightening:
+    if cfg.tightening and cfg.nz_violation_probability is None:  # the back-off replaces it
         t = min(cfg.k_eps_g * max(eps_nl, 0.0), cfg.tightening_max_g)
         lo, hi = lo + t, hi - t
     clamped = lo > hi
@@ -120,6 +131,7 @@ def parameters(
     nzs_hi: float,
     nu_dev: float,
     u_prev: Array | None = None,
+    backoff: Array | None = None,
 ) -> StepParameters:
     """The step's :class:`StepParameters` (``p`` in the named layout; ``u_prev`` [deg,
     absolute], default the last applied command, used with command memory only)."""
@@ -133,6 +145,8 @@ def parameters(
     pq = np.empty(pr.nd + 1 + pl.n_memory)
     pq[: pr.nd] = d
     pq[pr.nd] = nu_dev
+    if pl.n_backoff:
+        p[pl.nz_backoff] = 0.0 if backoff is None else backoff
     if pl.n_memory:
         um = (state.last_u0 if u_prev is None else u_prev) - pr.trim.delta_deg
         p[pl.u_prev] = um
@@ -163,21 +177,23 @@ def mpc_step(
     if x.shape != (n,):
         raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
     eps_ok = math.isfinite(eps_nl)
-    nzs_lo, nzs_hi, clamped = steady_nz_bounds(qp, float(eps_nl) if eps_ok else 0.0)
+    backoff = _backoff(qp, state, x, nu_nz_abs_g)
+    b_s = _steady_backoff(qp, state)
+    nzs_lo, nzs_hi, clamped = steady_nz_bounds(qp, float(eps_nl) if eps_ok else 0.0, b_s)
     nz_trim = pr.trim.nz_g
     bounds_abs = (nzs_lo + nz_trim, nzs_hi + nz_trim)
     if not (eps_ok and math.isfinite(nu_nz_abs_g) and np.isfinite(x).all()):
-        return fallback(qp, state, MPCStatus.INVALID_INPUT, 0, t0, clamped, bounds_abs)
+        return fallback(qp, state, MPCStatus.INVALID_INPUT, 0, t0, clamped, bounds_abs, backoff)
     sync_bounds(qp, state, bounds)
     # ν saturated to the steady nz interval widened by nz_scale/2 (package docstring).
     band = 0.5 * pr.sig
     nu_dev = min(max(float(nu_nz_abs_g) - nz_trim, nzs_lo - band), nzs_hi + band)
     u_prev = previous_command(qp, state, bounds) if pr.memory else None
-    params = parameters(qp, state, x, nzs_lo, nzs_hi, nu_dev, u_prev)
+    params = parameters(qp, state, x, nzs_lo, nzs_hi, nu_dev, u_prev, backoff)
     backend.update(params)
     res = backend.solve()
     if not res.status.ok or res.tail is None or res.full is None:
-        return fallback(qp, state, res.status, res.iterations, t0, clamped, bounds_abs)
+        return fallback(qp, state, res.status, res.iterations, t0, clamped, bounds_abs, backoff)
 
     vl = qp.variables
     v = res.tail  # z[ou:]
@@ -195,6 +211,8 @@ def mpc_step(
         u_first = np.minimum(np.maximum(u_first, u_prev - pr.rate_step), u_prev + pr.rate_step)
     u0 = np.minimum(np.maximum(u_first, cmd_b[:, 0]), cmd_b[:, 1])
     state.good_plan = plan
+    if state.spread is not None:
+        state.spread.push(float(nu_nz_abs_g), plan.nz_g, nz_s)
     state.steps_since_good = 0
     state.last_u0 = u0.copy()
     state.last_solution = full
@@ -216,7 +234,31 @@ def mpc_step(
         steady_nz_bounds_g=bounds_abs,
         nu_used_g=nu_dev + nz_trim,
         objective=res.objective,
+        nz_backoff_g=backoff,
+        steady_nz_backoff_g=b_s,
     )
+
+
+def _steady_backoff(qp: TrackingQP, state: StepState) -> float:
+    """``b_N = z_{1-p} σ_N`` [g] for (7e) (:mod:`.backoff`); 0 when off."""
+    p = qp.problem.config.nz_violation_probability
+    if state.spread is None or p is None:
+        return 0.0
+    return z_quantile(p) * float(state.spread.sigma[-1])
+
+
+def _backoff(qp: TrackingQP, state: StepState, x: Array, nu_abs_g: float) -> Array:
+    """The chance-constraint back-off ``b_k = z_{1-p} σ_k`` [g] after updating the spread
+    with the current nz estimate (:mod:`.backoff`); empty when off or ``x`` is not finite."""
+    sp_ = state.spread
+    p = qp.problem.config.nz_violation_probability
+    if sp_ is None or p is None:
+        return np.zeros(0)
+    pr = qp.problem
+    if np.isfinite(x).all() and math.isfinite(nu_abs_g):
+        nz_now = float(pr.c_phys @ x[pr.dy] + pr.c_d @ x[pr.pa]) + pr.trim.nz_g
+        sp_.observe(nz_now, float(nu_abs_g))
+    return z_quantile(p) * sp_.sigma
 
 
 class _Once:
@@ -242,6 +284,7 @@ def fallback(
     t0: float,
     clamped: bool,
     bounds_abs: tuple[float, float],
+    backoff: Array | None = None,
 ) -> MPCStep:
     """The documented fallback (module docstring); updates ``state``."""
     pr = qp.problem
@@ -277,6 +320,8 @@ def fallback(
             effective_position_deg=np.full((N + 1, nu), np.nan),
         )
     state.last_u0 = u0.copy()
+    if state.spread is not None:
+        state.spread.push(math.nan, plan.nz_g)
     return MPCStep(
         u0_deg=u0,
         status=status,
@@ -293,4 +338,5 @@ def fallback(
         steady_nz_bounds_g=bounds_abs,
         nu_used_g=math.nan,
         objective=math.nan,
+        nz_backoff_g=np.zeros(0) if backoff is None else backoff,
     )

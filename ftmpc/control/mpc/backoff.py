@@ -1,0 +1,110 @@
+"""Chance-constrained back-off of the nz constraints (7d), (7e) (issue 9, item 3).
+
+With a stated violation probability ``p`` per sample (:attr:`MPCConfig.nz_violation_probability`)
+the predicted nz at stage ``k`` is kept ``b_k = z_{1-p} σ_k`` inside the limits, and the
+steady nz interval of (7e) by ``b_N``, so that the artificial reference (what the plateau is
+flown at) sits where the true nz leaves the band with probability ``p``:
+
+    nz_min + b_k <= nz_{k|t} <= nz_max - b_k   (soft),   k = 1..N
+    nz_min + m + b_N (+ k_ε ε_nl) <= nz_s <= nz_max - m - b_N (- k_ε ε_nl)
+
+``σ_k`` is the spread of the true nz around what the loop predicted ``k`` periods earlier:
+the closed loop's ``k``-step nz prediction error, which in turbulence is the gust response
+no elevator can remove (docs/gust_floor.md: ~0.07 g in light turbulence, the floor being
+0.066 g) and in calm air the model mismatch. It is estimated online, per stage, from the
+MPC's own plans: ``e_k(t) = nz_hat(t) - nz_{t|t-k}`` with ``nz_hat`` the estimator's nz of
+``x_init`` (delay-compensated, with the nz disturbance ``d``), an exponentially weighted mean
+of ``e_k²`` over :attr:`MPCConfig.nz_spread_window_s`. Samples whose plan was made under a
+different reference ν (a doublet step) or by the fallback are skipped: those errors are the
+pilot's, not the uncertainty. The estimate starts at :attr:`MPCConfig.nz_spread_prior_g`.
+Why online, not from the gust model: the controller does not know the turbulence level, and
+the same estimate covers calm-air mismatch; ``trim/gust.py``'s propagated closed-loop value
+(0.0705 g regulating in light turbulence) is the check (``examples/backoff_calibration.md``).
+For (7e) the plateau is held for longer than the horizon: its back-off is ``b_N = z σ_N``
+(0.8 s ahead, the stage closest to the stationary spread). Measured alternative, kept as a
+diagnostic only (:attr:`NzSpread.sigma_steady`): the RMS of ``nz_hat(t) - nz_s(t-1)`` on
+settled samples, ~0.049 g against σ_N ~0.061 g and the true closed-loop spread ~0.072 g (the
+artificial reference follows the disturbance estimate, so it hides part of the spread);
+with it the outside fractions were 1.5-3x the designed ``p`` (10 runs per setting),
+with σ_N 1.2-2.4x (``examples/backoff_calibration.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.stats import norm
+
+Array = NDArray[np.float64]
+
+
+def z_quantile(p: float) -> float:
+    """``z_{1-p}``: the standard normal quantile a one-sided probability ``p`` needs."""
+    return float(norm.ppf(1.0 - p))
+
+
+@dataclass
+class NzSpread:
+    """Online per-stage spread of the closed-loop nz prediction error (module docstring).
+
+    Attributes:
+        var: ``E[e_k²]`` per stage ``k = 1..N`` [g²].
+        alpha: EWMA weight per sample (``Ts / window``).
+        history: the last ``N`` plans' predicted nz (absolute [g], ``N + 1`` each, newest
+            last) and the ν they were planned for (``nan``: fallback, skipped).
+        samples: updates per stage so far.
+        var_s: ``E[(nz_hat - nz_s)²]`` on settled samples [g²] (diagnostic, not used).
+        nz_s_history: the artificial reference's nz of the same plans [g].
+    """
+
+    var: Array
+    alpha: float
+    history: list[tuple[float, Array]] = field(default_factory=list)
+    samples: Array = field(default_factory=lambda: np.zeros(0))
+    var_s: float = 0.0
+    nz_s_history: list[float] = field(default_factory=list)
+
+    @classmethod
+    def new(cls, horizon: int, prior_g: float, ts: float, window_s: float) -> NzSpread:
+        return cls(
+            var=np.full(horizon, prior_g**2),
+            alpha=min(1.0, ts / window_s),
+            samples=np.zeros(horizon),
+            var_s=prior_g**2,
+        )
+
+    @property
+    def sigma(self) -> Array:
+        """``σ_k`` [g], ``k = 1..N``."""
+        return np.sqrt(self.var)
+
+    @property
+    def sigma_steady(self) -> float:
+        """``sqrt(var_s)`` [g] (diagnostic: it under-covers, module docstring)."""
+        return float(np.sqrt(self.var_s))
+
+    def observe(self, nz_now_g: float, nu_g: float) -> None:
+        """Update with the current nz estimate against the plans made ``k`` steps ago."""
+        N = len(self.var)
+        h = self.history
+        for j in range(1, min(len(h), N) + 1):  # plan made j steps ago predicted stage j
+            nu_plan, nz_plan = h[-j]
+            if not (np.isfinite(nu_plan) and nu_plan == nu_g):
+                continue
+            e = nz_now_g - float(nz_plan[j])
+            self.var[j - 1] += self.alpha * (e * e - self.var[j - 1])
+            self.samples[j - 1] += 1
+        if len(h) == N and all(nu == nu_g for nu, _ in h):  # settled on this reference
+            e = nz_now_g - self.nz_s_history[-1]
+            if np.isfinite(e):
+                self.var_s += self.alpha * (e * e - self.var_s)
+
+    def push(self, nu_g: float, nz_plan_g: Array, nz_s_g: float = float("nan")) -> None:
+        """Remember this step's plan and its steady nz (``nu_g = nan`` for a fallback)."""
+        self.history.append((float(nu_g), np.asarray(nz_plan_g, dtype=float)))
+        self.nz_s_history.append(float(nz_s_g))
+        if len(self.history) > len(self.var):
+            del self.history[0]
+            del self.nz_s_history[0]

@@ -1,0 +1,71 @@
+"""Chance-constrained nz back-off of the MPC (issue 9, item 3) on the fixture."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from aircraft.parameters import MODEL_ACTUATORS
+from ftmpc.control.mpc import MPCConfig, MPCStatus, TrackingMPC
+from ftmpc.control.mpc.backoff import NzSpread
+from ftmpc.errors import ConfigError
+from ftmpc.prediction import build_prediction_model
+from tests.linear_fixtures import FIXTURE_TRIM, fixture_aircraft
+
+NZ0 = FIXTURE_TRIM.nz_g
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_backoff_tightens_trajectory_and_steady_nz_by_z_sigma(solver: str) -> None:
+    model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
+    p = 0.03
+    m = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(nz_violation_probability=p, solver=solver))
+    assert m.state.spread is not None
+    sigma = np.linspace(0.02, 0.06, m.N)
+    m.state.spread.var[:] = sigma**2
+    x = np.zeros(model.layout.n)
+    nz_max = m.config.nz_max_g
+    A, B = np.asarray(model.A), np.asarray(model.B)
+    for _ in range(150):  # fly toward a reference beyond the upper limit, on the model itself
+        st = m.solve(x, nz_max + 0.3)
+        assert st.status is MPCStatus.SOLVED
+        m.state.spread.var[:] = sigma**2  # hold σ (the update sees the plan's own nz here)
+        m.state.spread.var_s = 0.07**2
+        x = A @ x + B @ (st.u0_deg - FIXTURE_TRIM.delta_deg)
+    b = norm.ppf(1 - p) * sigma
+    np.testing.assert_allclose(st.nz_backoff_g, b, rtol=1e-2)  # one observe() update (Ts/10 s) off
+    hi_s = st.steady_nz_bounds_g[1]
+    assert st.steady_nz_backoff_g == pytest.approx(st.nz_backoff_g[-1], abs=1e-12)  # b_N
+    assert hi_s == pytest.approx(nz_max - m.config.steady_nz_margin_g - st.steady_nz_backoff_g, abs=1e-12)
+    assert st.reference.nz_s_g <= hi_s + 1e-3  # the plateau it designs for
+    assert st.reference.nz_s_g >= hi_s - 5e-3  # ... and flies at that bound, not below
+    assert np.all(st.plan.nz_g[1:] <= nz_max - st.nz_backoff_g + 2e-3)  # every stage backed off
+    assert st.plan.nz_g[0] == pytest.approx(hi_s, abs=5e-3)  # at the designed plateau
+
+
+def test_spread_is_the_rms_k_step_prediction_error() -> None:
+    sp = NzSpread.new(3, prior_g=0.0, ts=0.04, window_s=0.04)  # alpha = 1: last sample
+    for k in range(3):
+        sp.push(1.0, np.array([1.0, 1.1, 1.2, 1.3]) + 0.01 * k)
+    sp.observe(1.25, 1.0)
+    # plan j steps ago predicted stage j: j=1 -> 1.12, j=2 -> 1.21, j=3 -> 1.30
+    np.testing.assert_allclose(sp.sigma, [0.13, 0.04, 0.05], atol=1e-12)
+    assert sp.var_s == 0.0  # the plans carried no nz_s (nan): nothing to compare with
+    sp.push(1.0, np.zeros(4), 1.2)
+    sp.observe(1.25, 1.0)  # settled: e = nz_now - nz_s of the last plan
+    assert sp.sigma_steady == pytest.approx(0.05, abs=1e-12)
+    sp.push(2.0, np.zeros(4))  # another reference: skipped
+    before = sp.var.copy()
+    sp.observe(0.0, 1.0)
+    assert sp.var[0] == before[0]
+
+
+def test_probability_is_validated_and_off_by_default() -> None:
+    with pytest.raises(ConfigError, match="nz_violation_probability"):
+        MPCConfig(nz_violation_probability=0.7)
+    model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
+    m = TrackingMPC(model, FIXTURE_TRIM)
+    assert m.state.spread is None and m.qp.parameters.n_backoff == 0
+    st = m.solve(np.zeros(model.layout.n), NZ0)
+    assert st.nz_backoff_g.size == 0
