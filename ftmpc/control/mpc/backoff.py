@@ -26,7 +26,7 @@ diagnostic only (:attr:`NzSpread.sigma_steady`): the RMS of ``nz_hat(t) - nz_s(t
 settled samples, ~0.049 g against σ_N ~0.061 g and the true closed-loop spread ~0.072 g (the
 artificial reference follows the disturbance estimate, so it hides part of the spread);
 with it the outside fractions were 1.5-3x the designed ``p`` (10 runs per setting),
-with σ_N 1.2-2.4x (``examples/backoff_calibration.md``).
+with σ_N 1.3-2.6x over 50 runs (``examples/backoff_calibration.md``).
 """
 
 from __future__ import annotations
