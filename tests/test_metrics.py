@@ -77,11 +77,15 @@ def test_calm_air_paper_scenario_flies_its_plateaus() -> None:
     assert len(ps) == 4
     # the second doublet lies inside the limits: flown to the target
     assert max(abs(p["error_g"]) for p in ps[2:]) < 0.02
-    # The MPC has no command-rate constraint yet (issue 9): in calm air the steps that ask
-    # for more than the rate limit are the first three after each reference step (0.04 s,
-    # 10.04, 20.04, 30.04, 40.04, 50.04 s), 10 of 1,499 measured; none anywhere else.
-    frac = metrics.rate_limited_step_fraction(r)
-    assert 0.0 < frac <= 18 / 1499
+    # With the command-rate rows (issue 9, MPCConfig.command_rate_limit) no step asks for
+    # more than the rate limit (before: 10 of 1,499, the first after each reference step).
+    assert metrics.rate_limited_step_fraction(r) == 0.0
+    from ftmpc.control.mpc import MPCConfig
+    from ftmpc.controller import ControllerConfig
+
+    off = ControllerConfig(mpc=MPCConfig(input_rate_weight=0.0, command_rate_limit=False))
+    r0 = run_scenario("fault-free", plant="linear", config=off)  # the switch back to today
+    assert 0.0 < metrics.rate_limited_step_fraction(r0) <= 18 / 1499
     s = metrics.summary(r)
     for key in ("tracking_rmse_abs_g", "plateau_error_max_g", "nz_time_outside_s",
                 "rate_limited_step_fraction"):
