@@ -218,11 +218,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run one scenario; write series, events and figures; print the outcome."""
     out_dir = check_out_dir(args.out) if args.out else None
     from ftmpc.closed_loop import run_scenario
+    from ftmpc.environments import apply_run_options  # issue 9: turbulence, noise, seed
     from ftmpc.metrics import summary
     from ftmpc.results import SAVED_FILES
     from ftmpc.scenarios import get_scenario
 
-    scenario = get_scenario(args.scenario)
+    scenario = apply_run_options(get_scenario(args.scenario), args)
     model = _linear_model(scenario)
     cfg = solver_config(args)
     with progress_bar(progress_enabled(args), scenario.name, "step") as progress:
@@ -237,8 +238,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     fault_free = None
     if scenario.faults.faults and out_dir is not None and not args.no_reference_run:
         with progress_bar(progress_enabled(args), "fault-free", "step") as progress:
-            fault_free = run_scenario(get_scenario("fault-free"), plant=args.plant, model=model,
-                                      config=cfg, progress=progress)
+            fault_free = run_scenario(apply_run_options(get_scenario("fault-free"), args),
+                                      plant=args.plant, model=model, config=cfg,
+                                      progress=progress)
     out = summary(result)
     if out_dir is not None:
         from ftmpc.plots import save_figures
@@ -289,6 +291,19 @@ def _print_summary(out: dict[str, Any]) -> None:
         print(f"  wrote {f}")
 
 
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    """``ftmpc run`` options ``--turbulence``, ``--sensor-noise``, ``--seed`` (issue 9,
+    item 7): one scenario in the realistic world is one command
+    (:func:`ftmpc.environments.apply_run_options` applies them)."""
+    p.add_argument("--turbulence", choices=TURBULENCE_NAMES, default=None,
+                   help="turbulence level (default: the scenario's own, 'none' for the paper's)")
+    p.add_argument("--sensor-noise", action="store_true",
+                   help="campaign_200's sensor noise: nz 0.002 g, q 0.0002 rad/s, positions "
+                        "0.02 deg (default: the scenario's, none for the paper's)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="turbulence and sensor-noise seed (default: the scenario's, 0)")
+
+
 def _add_run(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run one closed-loop scenario",
                        description="Run one of the paper's scenarios closed loop.")
@@ -302,6 +317,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-reference-run", action="store_true",
                    help="skip the fault-free run drawn for comparison in the figures")
     add_solver_option(p)
+    add_run_options(p)
     p.add_argument("--export-qp", metavar="FILE",
                    help="write the run's QP sequence (.npz, format in ftmpc.qp_export) to FILE")
     _add_no_progress(p)

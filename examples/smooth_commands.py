@@ -1,0 +1,113 @@
+"""Smooth commands on JSBSim (issue 9, item 4): command-change penalty and command-rate rows.
+
+Fault-free runs in light turbulence with campaign_200's sensor noise, several seeds, one
+row per MPC setting: the fraction of steps whose command change exceeds the hardware rate
+limit (``ftmpc.metrics.rate_limited_step_fraction``), the inner elevators' rate RMS, nz
+sigma while regulating 1 g (no doublets, after 5 s) against the elevator-only floor
+(docs/gust_floor.md: 0.066 g with the loop's timing), and on the paper's doublets the
+absolute tracking RMSE and the nz violation.
+
+    python examples/smooth_commands.py --seeds 1 3 5 --out examples/smooth_commands.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aircraft.parameters import CONTROL_PERIOD_S
+from ftmpc import metrics
+from ftmpc.closed_loop import run_scenario
+from ftmpc.control.mpc import MPCConfig
+from ftmpc.controller import ControllerConfig
+from ftmpc.environments import in_environment
+from ftmpc.scenarios import Reference, Scenario
+
+FLOOR_G = 0.066
+"""Elevator-only nz sigma floor with the loop's timing (docs/gust_floor.md)."""
+
+OFF = {"input_rate_weight": 0.0, "command_rate_limit": False}
+SETTINGS: dict[str, dict[str, Any]] = {
+    "off (today)": OFF,
+    "rate rows only": {"input_rate_weight": 0.0, "command_rate_limit": True},
+    "dU 1 + rate rows (default)": {"input_rate_weight": 1.0, "command_rate_limit": True},
+    "dU 10 + rate rows": {"input_rate_weight": 10.0, "command_rate_limit": True},
+    "dU 100 + rate rows": {"input_rate_weight": 100.0, "command_rate_limit": True},
+}
+
+
+def one(args: tuple[str, str, int]) -> dict[str, Any]:
+    name, kind, seed = args
+    base = Scenario(kind, reference=Reference(()) if kind == "regulation" else Scenario("x").reference)
+    sc = in_environment(base, turbulence="light", sensor_noise=True, seed=seed)
+    cfg = ControllerConfig(mpc=MPCConfig(**SETTINGS[name]))
+    r = run_scenario(sc, plant="jsbsim", config=cfg)
+    nz = r.series["nz_true"].to_numpy()
+    k5 = round(5.0 / CONTROL_PERIOD_S)
+    J = np.column_stack([r.series[f"J_{s}"].to_numpy() for s in ("li", "ri", "lo", "ro")])
+    return {
+        "setting": name,
+        "kind": kind,
+        "seed": seed,
+        "rate_limited": metrics.rate_limited_step_fraction(r),
+        "inner_rate_rms": max(metrics.surface_rate_rms_dps(r, s) for s in ("li", "ri")),
+        "nz_sigma": float(np.std(nz[k5:])),
+        "tracking_abs": metrics.tracking_rmse_g(r),
+        "violation": metrics.nz_violation_max_g(r),
+        "outside": metrics.nz_outside_fraction(r),
+        "J_p50": float(np.nanmedian(J[k5:])),
+        "J_p99": float(np.nanpercentile(J[k5:], 99)),
+        "false_alarm": any(e.kind == "detected" for e in r.events),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 3, 5])
+    ap.add_argument("--settings", nargs="+", default=list(SETTINGS))
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", type=Path)
+    a = ap.parse_args(argv)
+    jobs = [(n, k, s) for n in a.settings for k in ("regulation", "doublets") for s in a.seeds]
+    with ProcessPoolExecutor(a.workers) as ex:
+        rows = list(ex.map(one, jobs))
+    lines = [
+        "| setting | rate-limited steps (doublets / regulation) | inner rate RMS [deg/s] (regulation) "
+        "| regulation nz sigma [g] (floor 0.066) | abs. tracking RMSE [g] | peak violation [g] "
+        "| fault-free J p50 / p99 [deg] | runs with a (false) detection |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for n in a.settings:
+        reg = [r for r in rows if r["setting"] == n and r["kind"] == "regulation"]
+        dbl = [r for r in rows if r["setting"] == n and r["kind"] == "doublets"]
+
+        def m(rs: list[dict[str, Any]], k: str) -> float:
+            return float(np.mean([r[k] for r in rs]))
+
+        fa = sum(r["false_alarm"] for r in reg + dbl)
+        lines.append(
+            f"| {n} | {100 * m(dbl, 'rate_limited'):.1f} % / {100 * m(reg, 'rate_limited'):.1f} % "
+            f"| {m(reg, 'inner_rate_rms'):.1f} | {m(reg, 'nz_sigma'):.4f} "
+            f"({100 * (m(reg, 'nz_sigma') / FLOOR_G - 1):+.0f} %) | {m(dbl, 'tracking_abs'):.3f} "
+            f"| {m(dbl, 'violation'):.3f} | {m(reg + dbl, 'J_p50'):.4f} / {m(reg + dbl, 'J_p99'):.4f} "
+            f"| {fa} / {len(reg + dbl)} |"
+        )
+    text = (
+        f"Light turbulence, campaign_200 sensor noise, seeds {a.seeds} (means over seeds), 60-s "
+        "JSBSim runs, fault-free.\n\n" + "\n".join(lines) + "\n"
+    )
+    print(text)
+    if a.out:
+        a.out.write_text(
+            "# Smooth commands on JSBSim\n\nGenerated by `python examples/smooth_commands.py`.\n\n" + text
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
