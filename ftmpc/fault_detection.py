@@ -616,6 +616,22 @@ def calibrate_thresholds(
 
 
 # --- design from the observer and the noise (issue 8) -------------------------------------
+def _observer_error_model(Phi: ArrayLike, L: ArrayLike) -> tuple[NDArray[np.float64], ...]:
+    """``(C, A, B, P)`` of the observer's prediction error under unit white position noise:
+    ``e_{k+1} = A e_k - B n_k`` with ``A = Φ (I - L C)``, ``B = Φ L``, ``C = [1, 0, 0]`` and
+    ``P`` the stationary covariance, ``P = A P Aᵀ + B Bᵀ`` (scipy)."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    Phi_ = np.asarray(Phi, dtype=float)
+    L_ = np.asarray(L, dtype=float).reshape(-1, 1)
+    n = Phi_.shape[0]
+    C = np.zeros((1, n))
+    C[0, 0] = 1.0
+    A = Phi_ @ (np.eye(n) - L_ @ C)
+    B = Phi_ @ L_
+    return C, A, B, np.asarray(solve_discrete_lyapunov(A, B @ B.T))
+
+
 def residual_noise_gain(Phi: ArrayLike, L: ArrayLike) -> float:
     """Std of the residual per unit std of white position-sensor noise [-].
 
@@ -628,16 +644,7 @@ def residual_noise_gain(Phi: ArrayLike, L: ArrayLike) -> float:
     seen by the window is *larger* than the sensor's: the prediction carries the noise of
     the past corrections.
     """
-    from scipy.linalg import solve_discrete_lyapunov
-
-    Phi_ = np.asarray(Phi, dtype=float)
-    L_ = np.asarray(L, dtype=float).reshape(-1, 1)
-    n = Phi_.shape[0]
-    C = np.zeros((1, n))
-    C[0, 0] = 1.0
-    A = Phi_ @ (np.eye(n) - L_ @ C)
-    B = Phi_ @ L_
-    P = solve_discrete_lyapunov(A, B @ B.T)
+    C, _, _, P = _observer_error_model(Phi, L)
     return float(math.sqrt(1.0 + (C @ P @ C.T)[0, 0]))
 
 
@@ -675,19 +682,10 @@ def residual_autocorrelation(Phi: ArrayLike, L: ArrayLike, n_lags: int) -> NDArr
     the window's samples are not independent (the first version of the floor assumed
     they were and a fault-free validation run passed it by 2 %).
     """
-    from scipy.linalg import solve_discrete_lyapunov
-
-    Phi_ = np.asarray(Phi, dtype=float)
-    L_ = np.asarray(L, dtype=float).reshape(-1, 1)
-    n = Phi_.shape[0]
-    C = np.zeros((1, n))
-    C[0, 0] = 1.0
-    A = Phi_ @ (np.eye(n) - L_ @ C)
-    B = Phi_ @ L_
-    P = solve_discrete_lyapunov(A, B @ B.T)
+    C, A, B, P = _observer_error_model(Phi, L)
     g = np.empty(n_lags)
     g[0] = 1.0 + float((C @ P @ C.T)[0, 0])
-    Am = np.eye(n)
+    Am = np.eye(A.shape[0])
     for m in range(1, n_lags):
         prev = Am
         Am = Am @ A
