@@ -132,6 +132,24 @@ def _active(enable: str) -> ET.Element:
     return _op("product", _p(enable), _op("gt", _p("simulation/channel-dt"), _v(0.0)))
 
 
+def _gated_integral(base: str, rate: list[ET.Element], lo: ET.Element, hi: ET.Element) -> ET.Element:
+    """``base/integral += product(rate) * dt``, clipped to ``[lo, hi]`` (anti-windup) and
+    held at 0 while ``base/active`` is 0: the integrator of every PI law here."""
+    return _fn(
+        f"{base}/integral",
+        _op(
+            "product",
+            _p(f"{base}/active"),
+            _clip(
+                _op("sum", _p(f"{base}/integral"),
+                    _op("product", *rate, _p("simulation/channel-dt"))),
+                lo,
+                hi,
+            ),
+        ),
+    )
+
+
 def defaults() -> list[ET.Element]:
     """Interface properties with their defaults (``<property value=...>`` in the FCS)."""
     on = FcsConfig()
@@ -153,24 +171,7 @@ def roll_hold_channel(p: RollHoldParams) -> ET.Element:
     ch.append(_fn(f"{base}/phi-err-rad", _op("difference", _p("attitude/phi-rad"), _p(ROLL_PHI_REF))))
     i_max = p.authority_norm / k_i
     # integral of the bank error [rad s]: frozen while inactive, clipped (anti-windup)
-    ch.append(
-        _fn(
-            f"{base}/integral",
-            _op(
-                "product",
-                _p(f"{base}/active"),
-                _clip(
-                    _op(
-                        "sum",
-                        _p(f"{base}/integral"),
-                        _op("product", _p(f"{base}/phi-err-rad"), _p("simulation/channel-dt")),
-                    ),
-                    _v(-i_max),
-                    _v(i_max),
-                ),
-            ),
-        )
-    )
+    ch.append(_gated_integral(base, [_p(f"{base}/phi-err-rad")], _v(-i_max), _v(i_max)))
     law = _op(
         "sum",
         _op("product", _v(-k_phi), _p(f"{base}/phi-err-rad")),
@@ -236,24 +237,8 @@ def autothrust_channel(p: AutothrustParams) -> ET.Element:
     )
     ch.append(_fn(f"{base}/prop", _op("product", _v(k_v), _p(f"{base}/cas-err-kt"))))
     # integral term [throttle], clipped to the throttle's range around the command
-    ch.append(
-        _fn(
-            f"{base}/integral",
-            _op(
-                "product",
-                _p(f"{base}/active"),
-                _clip(
-                    _op(
-                        "sum",
-                        _p(f"{base}/integral"),
-                        _op("product", _v(k_i), _p(f"{base}/cas-err-kt"), _p("simulation/channel-dt")),
-                    ),
-                    _op("product", _v(-1.0), _p(cmd)),
-                    _op("difference", _v(1.0), _p(cmd)),
-                ),
-            ),
-        )
-    )
+    ch.append(_gated_integral(base, [_v(k_i), _p(f"{base}/cas-err-kt")],
+                              _op("product", _v(-1.0), _p(cmd)), _op("difference", _v(1.0), _p(cmd))))
     ch.append(
         _fn(
             f"{base}/delta",
