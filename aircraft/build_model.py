@@ -195,11 +195,9 @@ def _collective_channel(spec: AircraftSpec) -> ET.Element:
     """Share-weighted collective deflection, published as the stock ``fcs/elevator-pos-rad``."""
     ch = _el("channel", name="Elevator collective")
     terms = [
-        _op("product", _val(spec.geometry[s].share), _prop(f"fcs/elevator-{s}/pos-rad"))
-        for s in SURFACES
+        _op("product", _val(spec.geometry[s].share), _prop(f"fcs/elevator-{s}/pos-rad")) for s in SURFACES
     ]
-    ch.append(_fcs_function("fcs/elevator-collective-rad", _op("sum", *terms),
-                            output="fcs/elevator-pos-rad"))
+    ch.append(_fcs_function("fcs/elevator-collective-rad", _op("sum", *terms), output="fcs/elevator-pos-rad"))
     return ch
 
 
@@ -278,13 +276,22 @@ def build(spec: AircraftSpec | None = None) -> ET.Element:
         g = spec.geometry[s]
         rad = f"fcs/elevator-{s}/pos-rad"
         axes["LIFT"].append(
-            _aero_function(f"aero/coefficient/CLDe-{s}", f"Lift due to elevator {s}",
-                           [*_qs(rad), _val(STOCK_CL_DE * g.share)]))
+            _aero_function(
+                f"aero/coefficient/CLDe-{s}",
+                f"Lift due to elevator {s}",
+                [*_qs(rad), _val(STOCK_CL_DE * g.share)],
+            )
+        )
         axes["PITCH"].append(
-            _aero_function(f"aero/coefficient/CmDe-{s}", f"Pitching moment due to elevator {s}",
-                           [*_qs("metrics/cbarw-ft", rad), _val(STOCK_CM_DE * g.share)]))
-        drag = _aero_function(f"aero/coefficient/CDde-{s}", f"Drag due to |elevator {s}|",
-                              [*_qs(), _val(STOCK_CD_DE * g.share)])
+            _aero_function(
+                f"aero/coefficient/CmDe-{s}",
+                f"Pitching moment due to elevator {s}",
+                [*_qs("metrics/cbarw-ft", rad), _val(STOCK_CM_DE * g.share)],
+            )
+        )
+        drag = _aero_function(
+            f"aero/coefficient/CDde-{s}", f"Drag due to |elevator {s}|", [*_qs(), _val(STOCK_CD_DE * g.share)]
+        )
         product = drag.find("product")
         assert product is not None
         product.insert(2, _op("abs", _prop(rad)))
@@ -292,8 +299,12 @@ def build(spec: AircraftSpec | None = None) -> ET.Element:
         # Rolling moment [lbf ft] of the surface's lift at station y (positive right):
         # an upward force on the right tail plane rolls the aircraft left (negative).
         axes["ROLL"].append(
-            _aero_function(f"aero/coefficient/Clde-{s}", f"Rolling moment due to elevator {s}",
-                           [*_qs(rad), _val(-STOCK_CL_DE * g.share * g.y_ft)]))
+            _aero_function(
+                f"aero/coefficient/Clde-{s}",
+                f"Rolling moment due to elevator {s}",
+                [*_qs(rad), _val(-STOCK_CL_DE * g.share * g.y_ft)],
+            )
+        )
     ET.indent(tree, space="  ")
     return root
 
@@ -319,4 +330,3 @@ if __name__ == "__main__":
 
 
 __all__ = ["TRIM_SCALE_DEG", "build", "main", "render"]
-

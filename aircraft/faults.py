@@ -84,12 +84,8 @@ class Fault:
                 raise PlantError("Fault.t_end_s: a stuck fault is permanent; t_end_s must be None")
             if self.side != "auto":
                 raise PlantError("Fault.side applies to stall loads only")
-        elif self.t_end_s is not None and not (
-            math.isfinite(self.t_end_s) and self.t_end_s > self.t_start_s
-        ):
-            raise PlantError(
-                f"Fault.t_end_s must be after t_start_s={self.t_start_s}, got {self.t_end_s!r}"
-            )
+        elif self.t_end_s is not None and not (math.isfinite(self.t_end_s) and self.t_end_s > self.t_start_s):
+            raise PlantError(f"Fault.t_end_s must be after t_start_s={self.t_start_s}, got {self.t_end_s!r}")
 
 
 @dataclass(frozen=True)
@@ -201,8 +197,10 @@ class FaultInjector:
                     self.lower[i] = self.upper[i] = df
                     self.events.append(FaultEvent(t, f.surface, "stuck_start", df))
                 else:
-                    side = f.side if f.side != "auto" else _moving_side(
-                        float(rate_dps[i]), float(command_deg[i]) - df
+                    side = (
+                        f.side
+                        if f.side != "auto"
+                        else _moving_side(float(rate_dps[i]), float(command_deg[i]) - df)
                     )
                     if side == "positive":
                         self.upper[i] = df

@@ -141,8 +141,7 @@ def _gated_integral(base: str, rate: list[ET.Element], lo: ET.Element, hi: ET.El
             "product",
             _p(f"{base}/active"),
             _clip(
-                _op("sum", _p(f"{base}/integral"),
-                    _op("product", *rate, _p("simulation/channel-dt"))),
+                _op("sum", _p(f"{base}/integral"), _op("product", *rate, _p("simulation/channel-dt"))),
                 lo,
                 hi,
             ),
@@ -237,8 +236,14 @@ def autothrust_channel(p: AutothrustParams) -> ET.Element:
     )
     ch.append(_fn(f"{base}/prop", _op("product", _v(k_v), _p(f"{base}/cas-err-kt"))))
     # integral term [throttle], clipped to the throttle's range around the command
-    ch.append(_gated_integral(base, [_v(k_i), _p(f"{base}/cas-err-kt")],
-                              _op("product", _v(-1.0), _p(cmd)), _op("difference", _v(1.0), _p(cmd))))
+    ch.append(
+        _gated_integral(
+            base,
+            [_v(k_i), _p(f"{base}/cas-err-kt")],
+            _op("product", _v(-1.0), _p(cmd)),
+            _op("difference", _v(1.0), _p(cmd)),
+        )
+    )
     ch.append(
         _fn(
             f"{base}/delta",

@@ -78,6 +78,7 @@ class OperatingPoint:
     @classmethod
     def from_dict(cls, d: dict[str, object]) -> OperatingPoint:
         """Inverse of :meth:`as_dict`."""
+
         def f(key: str) -> float:
             return float(d[key])  # type: ignore[arg-type]
 

@@ -38,19 +38,39 @@ _TRIM_RESIDUAL_LIMITS = {"udot": 1e-2, "wdot": 1e-2, "qdot": 1e-3}
 """Largest residual accelerations [ft/s^2, ft/s^2, rad/s^2] accepted from a trim."""
 
 _READ = (
-    "velocities/q-rad_sec", "velocities/vt-fps", "aero/alpha-rad", "attitude/theta-rad",
-    "position/h-sl-ft", "accelerations/Nz",
+    "velocities/q-rad_sec",
+    "velocities/vt-fps",
+    "aero/alpha-rad",
+    "attitude/theta-rad",
+    "position/h-sl-ft",
+    "accelerations/Nz",
     *(f"fcs/elevator-{s}/pos-deg" for s in SURFACES),
 )
 _WRITTEN = (
     *(f"fcs/elevator-{s}/{leaf}" for s in SURFACES for leaf in ("cmd-deg", "lower-deg", "upper-deg")),
-    "fcs/pitch-trim-cmd-norm", "fcs/elevator-cmd-norm", "fcs/throttle-cmd-norm[0]",
-    "fcs/throttle-cmd-norm[1]", "propulsion/engine[0]/set-running",
-    "propulsion/engine[1]/set-running", "ic/h-sl-ft", "ic/vc-kts", "ic/gamma-deg",
-    "ic/phi-deg", "ic/beta-deg", "ic/psi-true-deg", "ic/vt-fps", "ic/alpha-rad", "ic/theta-rad",
-    "ic/q-rad_sec", "ic/p-rad_sec", "ic/r-rad_sec", "atmosphere/turb-type",
+    "fcs/pitch-trim-cmd-norm",
+    "fcs/elevator-cmd-norm",
+    "fcs/throttle-cmd-norm[0]",
+    "fcs/throttle-cmd-norm[1]",
+    "propulsion/engine[0]/set-running",
+    "propulsion/engine[1]/set-running",
+    "ic/h-sl-ft",
+    "ic/vc-kts",
+    "ic/gamma-deg",
+    "ic/phi-deg",
+    "ic/beta-deg",
+    "ic/psi-true-deg",
+    "ic/vt-fps",
+    "ic/alpha-rad",
+    "ic/theta-rad",
+    "ic/q-rad_sec",
+    "ic/p-rad_sec",
+    "ic/r-rad_sec",
+    "atmosphere/turb-type",
     "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps",
-    "atmosphere/turbulence/milspec/severity", "simulation/randomseed", *fcs.WRITTEN,
+    "atmosphere/turbulence/milspec/severity",
+    "simulation/randomseed",
+    *fcs.WRITTEN,
 )
 
 
@@ -157,8 +177,11 @@ class JSBSimAircraft:
             TrimError: naming the flight point, if JSBSim fails or the residuals are large.
         """
         for name, value in (
-            ("ic/h-sl-ft", point.altitude_ft), ("ic/vc-kts", point.cas_kt),
-            ("ic/gamma-deg", 0.0), ("ic/phi-deg", 0.0), ("ic/beta-deg", 0.0),
+            ("ic/h-sl-ft", point.altitude_ft),
+            ("ic/vc-kts", point.cas_kt),
+            ("ic/gamma-deg", 0.0),
+            ("ic/phi-deg", 0.0),
+            ("ic/beta-deg", 0.0),
             ("ic/psi-true-deg", 0.0),
         ):
             self.set(name, value)
@@ -182,8 +205,7 @@ class JSBSimAircraft:
         throttle = self.get("fcs/throttle-cmd-norm[0]")
         if bad or not 0.0 <= throttle <= 1.0:
             raise TrimError(
-                f"trim failed at {point}: residual accelerations {bad or residuals}, "
-                f"throttle {throttle:.3f}"
+                f"trim failed at {point}: residual accelerations {bad or residuals}, throttle {throttle:.3f}"
             )
         trim_norm = self.get("fcs/pitch-trim-cmd-norm")
         delta = trim_norm * TRIM_SCALE_DEG
@@ -208,9 +230,7 @@ class JSBSimAircraft:
         return self.operating_point
 
     # --- what trim/ needs to linearize ---------------------------------------------------
-    def derivatives_at(
-        self, x: NDArray[np.float64], delta_deg: NDArray[np.float64]
-    ) -> Derivatives:
+    def derivatives_at(self, x: NDArray[np.float64], delta_deg: NDArray[np.float64]) -> Derivatives:
         """Derivatives at longitudinal state ``x = [q, V, alpha, theta, h]`` and positions.
 
         The state is set through ``ic/...`` and evaluated by ``run_ic()`` (integration
@@ -222,9 +242,15 @@ class JSBSimAircraft:
             raise PlantError("derivatives_at needs a trimmed aircraft (call trim first)")
         q, vt, alpha, theta, h = (float(v) for v in x)
         for name, value in (
-            ("ic/h-sl-ft", h), ("ic/vt-fps", vt), ("ic/alpha-rad", alpha), ("ic/theta-rad", theta),
-            ("ic/q-rad_sec", q), ("ic/p-rad_sec", 0.0), ("ic/r-rad_sec", 0.0),
-            ("ic/beta-deg", 0.0), ("ic/phi-deg", 0.0),
+            ("ic/h-sl-ft", h),
+            ("ic/vt-fps", vt),
+            ("ic/alpha-rad", alpha),
+            ("ic/theta-rad", theta),
+            ("ic/q-rad_sec", q),
+            ("ic/p-rad_sec", 0.0),
+            ("ic/r-rad_sec", 0.0),
+            ("ic/beta-deg", 0.0),
+            ("ic/phi-deg", 0.0),
         ):
             self.set(name, value)
         for node, d in zip(self._cmd_nodes, delta_deg, strict=True):
@@ -253,10 +279,14 @@ class JSBSimAircraft:
         """
         lin = jsbsim.FGLinearization(self.fdm)
         return {
-            "A": np.array(lin.system_matrix), "B": np.array(lin.input_matrix),
-            "C": np.array(lin.output_matrix), "D": np.array(lin.feedforward_matrix),
-            "states": tuple(lin.x_names), "inputs": tuple(lin.u_names),
-            "outputs": tuple(lin.y_names), "elevator_deg_per_unit": TRIM_SCALE_DEG,
+            "A": np.array(lin.system_matrix),
+            "B": np.array(lin.input_matrix),
+            "C": np.array(lin.output_matrix),
+            "D": np.array(lin.feedforward_matrix),
+            "states": tuple(lin.x_names),
+            "inputs": tuple(lin.u_names),
+            "outputs": tuple(lin.y_names),
+            "elevator_deg_per_unit": TRIM_SCALE_DEG,
         }
 
 

@@ -62,14 +62,17 @@ class LinearPlant(Plant):
         self._c_nz = np.asarray(aircraft.C)[0]
         self._d_nz = np.asarray(aircraft.D)[0]
         self._x0 = np.array(
-            [0.0, operating_point.vt_fps, operating_point.alpha_rad, operating_point.theta_rad,
-             operating_point.h_ft]
+            [
+                0.0,
+                operating_point.vt_fps,
+                operating_point.alpha_rad,
+                operating_point.theta_rad,
+                operating_point.h_ft,
+            ]
         )
         self._delta_trim = np.array([operating_point.elevator_deg[s] for s in SURFACES])
         self._cas_trim = operating_point.flight_point.cas_kt
-        self._cas_per_fps = math.sqrt(
-            _density_ratio(operating_point)
-        ) * _KT_PER_FPS
+        self._cas_per_fps = math.sqrt(_density_ratio(operating_point)) * _KT_PER_FPS
         self.x = np.zeros(5)
         self.actuators = ActuatorBank(PLANT_ACTUATORS)
         self.actuators.reset(self._delta_trim)

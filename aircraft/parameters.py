@@ -129,8 +129,12 @@ PLANT_ACTUATORS: Final[dict[str, ActuatorParams]] = {
 # fault-free residual is exactly zero and the "peak fault-free J" threshold is zero).
 MODEL_ACTUATORS: Final[dict[str, ActuatorParams]] = {
     s: ActuatorParams(
-        wn=0.9 * p.wn, zeta=p.zeta, k=0.9 * p.k, rate_limit_dps=p.rate_limit_dps,
-        min_deg=p.min_deg, max_deg=p.max_deg,
+        wn=0.9 * p.wn,
+        zeta=p.zeta,
+        k=0.9 * p.k,
+        rate_limit_dps=p.rate_limit_dps,
+        min_deg=p.min_deg,
+        max_deg=p.max_deg,
     )
     for s, p in PLANT_ACTUATORS.items()
 }
@@ -180,8 +184,7 @@ class AircraftSpec:
         for name, table in (("actuators", self.actuators), ("geometry", self.geometry)):
             if set(table) != set(SURFACES):
                 raise ValueError(
-                    f"AircraftSpec.{name} must have exactly the surfaces {SURFACES}, "
-                    f"got {tuple(table)}"
+                    f"AircraftSpec.{name} must have exactly the surfaces {SURFACES}, got {tuple(table)}"
                 )
         total = sum(g.share for g in self.geometry.values())
         if abs(total - 1.0) > 1e-12:
@@ -248,8 +251,14 @@ class RollHoldParams:
     l_da: float = STOCK_ROLL_LDA_PER_S2
 
     def __post_init__(self) -> None:
-        for name in ("omega_rad_s", "zeta", "integral_ratio", "authority_norm",
-                     "rate_limit_norm_per_s", "l_da"):
+        for name in (
+            "omega_rad_s",
+            "zeta",
+            "integral_ratio",
+            "authority_norm",
+            "rate_limit_norm_per_s",
+            "l_da",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"RollHoldParams.{name} must be finite and > 0, got {v!r}")
@@ -263,8 +272,10 @@ class RollHoldParams:
         c2, c1, c0 = 2 * z * w + a, w * w + 2 * z * w * a, a * w * w
         k_p = (c2 + self.l_p) / self.l_da
         if k_p < 0:
-            raise ValueError(f"RollHoldParams: the roll mode is already faster than asked "
-                             f"(K_p = {k_p:.3f} < 0); raise omega_rad_s")
+            raise ValueError(
+                f"RollHoldParams: the roll mode is already faster than asked "
+                f"(K_p = {k_p:.3f} < 0); raise omega_rad_s"
+            )
         return c1 / self.l_da, k_p, c0 / self.l_da
 
 

@@ -79,10 +79,14 @@ class PlantConfig:
                 f"{', '.join(TURBULENCE_LEVELS)}"
             )
         ts = self.turbulence_seed
-        if isinstance(ts, bool) or not isinstance(ts, int | np.integer) or not (
-                0 <= ts <= MAX_TURBULENCE_SEED):
-            raise PlantError(f"PlantConfig.turbulence_seed must be an integer in "
-                             f"[0, {MAX_TURBULENCE_SEED}], got {ts!r}")
+        if (
+            isinstance(ts, bool)
+            or not isinstance(ts, int | np.integer)
+            or not (0 <= ts <= MAX_TURBULENCE_SEED)
+        ):
+            raise PlantError(
+                f"PlantConfig.turbulence_seed must be an integer in [0, {MAX_TURBULENCE_SEED}], got {ts!r}"
+            )
         self.faults.validate_for(self.duration_s)
 
 
@@ -212,10 +216,24 @@ class Plant(ABC):
         cas, phi = self._extra_truth()
         beta, aileron, rudder, throttle = self._fcs_truth()
         return TrueState(
-            t=self.t, q=r[0], V=r[1], alpha=r[2], theta=r[3], h=r[4], nz=r[5],
-            delta=pos, delta_rate=rate, command=self.command_deg.copy(), cas_kt=cas, phi=phi,
-            lower_deg=self.injector.lower.copy(), upper_deg=self.injector.upper.copy(),
-            beta=beta, aileron_deg=aileron, rudder_deg=rudder, throttle=throttle,
+            t=self.t,
+            q=r[0],
+            V=r[1],
+            alpha=r[2],
+            theta=r[3],
+            h=r[4],
+            nz=r[5],
+            delta=pos,
+            delta_rate=rate,
+            command=self.command_deg.copy(),
+            cas_kt=cas,
+            phi=phi,
+            lower_deg=self.injector.lower.copy(),
+            upper_deg=self.injector.upper.copy(),
+            beta=beta,
+            aileron_deg=aileron,
+            rudder_deg=rudder,
+            throttle=throttle,
         )
 
     def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
@@ -226,9 +244,7 @@ class Plant(ABC):
                 f"command must be 4 finite deflections [deg] in order {SURFACES}, got {command!r}"
             )
         if self.frame + FRAMES_PER_STEP > self._n_frames:
-            raise PlantError(
-                f"step past the end of the run ({self.config.duration_s} s) at t={self.t:.2f} s"
-            )
+            raise PlantError(f"step past the end of the run ({self.config.duration_s} s) at t={self.t:.2f} s")
         self.command_deg = command.copy()
         self._set_command(command)
         # (due() is monotone in the frame: nothing due by the last frame, nothing before)

@@ -49,8 +49,7 @@ class SensorConfig:
             unknown = sorted(set(table) - set(SENSOR_CHANNELS))
             if unknown:
                 raise PlantError(
-                    f"SensorConfig.{name}: unknown channel(s) {unknown}; "
-                    f"expected among {SENSOR_CHANNELS}"
+                    f"SensorConfig.{name}: unknown channel(s) {unknown}; expected among {SENSOR_CHANNELS}"
                 )
         for c, d in self.delays_frames.items():
             if isinstance(d, bool) or not isinstance(d, int | np.integer) or d < 0:

@@ -74,7 +74,7 @@ def augmented(model: LinearModel, gust: GustModel) -> dict[str, np.ndarray]:
     Cz = np.zeros(n)
     rate_rows = np.zeros((len(SURFACES), n))
     Az[:n_x, :n_x] = A
-    Az[:n_x, n_x + n_a:] = gust.E
+    Az[:n_x, n_x + n_a :] = gust.E
     for i, s in enumerate(SURFACES):
         Aa, Ba = PLANT_ACTUATORS[s].continuous()
         sl = slice(n_x + 3 * i, n_x + 3 * i + 3)
@@ -83,10 +83,10 @@ def augmented(model: LinearModel, gust: GustModel) -> dict[str, np.ndarray]:
         Az[:n_x, n_x + 3 * i] = B[:, i]  # position drives the aircraft
         Cz[n_x + 3 * i] = d_nz[i]
         rate_rows[i, n_x + 3 * i + 1] = 1.0
-    Az[n_x + n_a:, n_x + n_a:] = gust.F
-    Gz[n_x + n_a:] = gust.G
+    Az[n_x + n_a :, n_x + n_a :] = gust.F
+    Gz[n_x + n_a :] = gust.G
     Cz[:n_x] = c_nz
-    Cz[n_x + n_a:] = gust.H
+    Cz[n_x + n_a :] = gust.H
     return {"A": Az, "B": Bz, "G": Gz, "C": Cz, "rate_rows": rate_rows}
 
 
@@ -108,9 +108,9 @@ def full_information_floor(aug: dict[str, np.ndarray], rho: float) -> tuple[floa
     return float(math.sqrt(C @ S @ C)), float(math.sqrt(rate @ S @ rate))
 
 
-def delayed_sampled_floor(aug: dict[str, np.ndarray], rho: float,
-                          ts: float = CONTROL_PERIOD_S, delay_steps: int = 1
-                          ) -> tuple[float, float]:
+def delayed_sampled_floor(
+    aug: dict[str, np.ndarray], rho: float, ts: float = CONTROL_PERIOD_S, delay_steps: int = 1
+) -> tuple[float, float]:
     """(nz sigma [g] at the samples, inner rate RMS [deg/s]) with ZOH at ``ts`` and the
     state known ``delay_steps`` periods late (predicted forward exactly with the known
     commands): the loop's real timing with perfect information otherwise."""
@@ -161,17 +161,21 @@ def delayed_sampled_floor(aug: dict[str, np.ndarray], rho: float,
     return float(math.sqrt(C @ Sx @ C)), float(math.sqrt(rate @ Sx @ rate))
 
 
-def jsbsim_open_loop_sigma(model: LinearModel, seeds: range, duration_s: float = 120.0
-                           ) -> list[float]:
+def jsbsim_open_loop_sigma(model: LinearModel, seeds: range, duration_s: float = 120.0) -> list[float]:
     """nz standard deviation [g] on JSBSim in light turbulence, elevators held at trim."""
     from aircraft.jsbsim_plant import JSBSimPlant
     from aircraft.plant import PlantConfig
 
     out = []
     for seed in seeds:
-        plant = JSBSimPlant(PlantConfig(flight_point=model.operating_point.flight_point,
-                                        duration_s=duration_s, turbulence="light",
-                                        turbulence_seed=seed))
+        plant = JSBSimPlant(
+            PlantConfig(
+                flight_point=model.operating_point.flight_point,
+                duration_s=duration_s,
+                turbulence="light",
+                turbulence_seed=seed,
+            )
+        )
         cmd = np.array([plant.operating_point.elevator_deg[s] for s in SURFACES])
         nz = [plant.step(cmd).truth.nz for _ in range(round(duration_s / CONTROL_PERIOD_S) - 1)]
         out.append(float(np.std(nz)))
@@ -185,11 +189,12 @@ def closed_loop_regulation_sigma(seeds: range, duration_s: float = 60.0) -> list
 
     out = []
     for seed in seeds:
-        sc = Scenario("regulation", duration_s=duration_s, reference=Reference(()),
-                      turbulence="light", seed=seed)
+        sc = Scenario(
+            "regulation", duration_s=duration_s, reference=Reference(()), turbulence="light", seed=seed
+        )
         r = run_scenario(sc, plant="jsbsim")
         nz = r.series["nz_true"].to_numpy()
-        out.append(float(np.std(nz[round(5.0 / CONTROL_PERIOD_S):])))
+        out.append(float(np.std(nz[round(5.0 / CONTROL_PERIOD_S) :])))
     return out
 
 
@@ -203,11 +208,14 @@ def analyse(seeds: int = 6) -> dict[str, Any]:
     dl = {rho: delayed_sampled_floor(aug, rho) for rho in RHO_SWEEP}
     return {
         "operating_point": model.operating_point.as_dict(),
-        "sigma_w_fps": gust.sigma_fps, "tau_w_s": gust.tau_w_s, "tau_q_s": gust.tau_q_s,
+        "sigma_w_fps": gust.sigma_fps,
+        "tau_w_s": gust.tau_w_s,
+        "tau_q_s": gust.tau_q_s,
         "rhp_zeros_rad_s": rhp,
         "open_loop_sigma_g": open_loop_sigma_g(aug),
         "jsbsim_open_loop_sigma_g": jsbsim_open_loop_sigma(model, range(1, 2 * seeds, 2)),
-        "full_information": fi, "delayed_sampled": dl,
+        "full_information": fi,
+        "delayed_sampled": dl,
         "closed_loop_sigma_g": closed_loop_regulation_sigma(range(1, 2 * seeds, 2)),
     }
 

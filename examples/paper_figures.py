@@ -39,10 +39,13 @@ def main() -> None:
             fig.savefig(path, dpi=100)
             plt.close(fig)
             print(f"wrote {path}")
-        events = ", ".join(f"{e.t:.2f} s {e.surface} {e.kind}" for e in r.events
-                           if not e.kind.startswith("bounds"))
-        print(f"{name} ({args.plant}): nz violation {nz_violation_max_g(r):.4f} g, tracking RMSE "
-              f"{tracking_rmse_g(r):.4f} g (fault-free {tracking_rmse_g(ff):.4f} g); {events}")
+        events = ", ".join(
+            f"{e.t:.2f} s {e.surface} {e.kind}" for e in r.events if not e.kind.startswith("bounds")
+        )
+        print(
+            f"{name} ({args.plant}): nz violation {nz_violation_max_g(r):.4f} g, tracking RMSE "
+            f"{tracking_rmse_g(r):.4f} g (fault-free {tracking_rmse_g(ff):.4f} g); {events}"
+        )
 
 
 if __name__ == "__main__":

@@ -41,9 +41,7 @@ when the manoeuvres were milder than the faulted runs; the redundancy check carr
 detection of isolated faults)."""
 
 
-def calibration_manoeuvres(
-    turbulence: Sequence[str] = ("none", "light"), seed: int = 0
-) -> list[Scenario]:
+def calibration_manoeuvres(turbulence: Sequence[str] = ("none", "light"), seed: int = 0) -> list[Scenario]:
     """Fault-free dynamic manoeuvres: the paper's doublets and faster, larger ones.
 
     Doublets of 0.15-0.4 g with half periods of 1-5 s, all up first (down-first doublets
@@ -56,10 +54,16 @@ def calibration_manoeuvres(
         tag = "" if level == "none" else f"-{level}"
         out.append(Scenario(f"calib-paper{tag}", turbulence=level, seed=seed))
         for amp, half in ((0.15, 2.0), (0.3, 2.0), (0.3, 5.0), (0.4, 5.0), (0.2, 1.0)):
-            ref = Reference((Doublet(0.04, half, amp),
-                             Doublet(0.04 + 2 * half + 5.0, half, amp / 2)))
-            out.append(Scenario(f"calib-{amp:g}g-{half:g}s{tag}", duration_s=30.0, reference=ref,
-                                turbulence=level, seed=seed))
+            ref = Reference((Doublet(0.04, half, amp), Doublet(0.04 + 2 * half + 5.0, half, amp / 2)))
+            out.append(
+                Scenario(
+                    f"calib-{amp:g}g-{half:g}s{tag}",
+                    duration_s=30.0,
+                    reference=ref,
+                    turbulence=level,
+                    seed=seed,
+                )
+            )
     return out
 
 
@@ -74,8 +78,13 @@ class Calibration:
     plant: str
 
     def as_dict(self) -> dict[str, Any]:
-        return {"thresholds_deg": list(self.thresholds_deg), "margin": self.margin,
-                "peaks_deg": self.peaks_deg, "plant": self.plant, "surfaces": list(SURFACES)}
+        return {
+            "thresholds_deg": list(self.thresholds_deg),
+            "margin": self.margin,
+            "peaks_deg": self.peaks_deg,
+            "plant": self.plant,
+            "surfaces": list(SURFACES),
+        }
 
     def save(self, path: str | Path) -> Path:
         p = Path(path)
@@ -121,6 +130,10 @@ def shipped_calibration_path() -> Path:
     return Path(__file__).resolve().parent / SHIPPED_CALIBRATION
 
 
-
-__all__ = ["Calibration", "calibrate", "calibration_manoeuvres", "shipped_calibration_path",
-           "shipped_thresholds"]
+__all__ = [
+    "Calibration",
+    "calibrate",
+    "calibration_manoeuvres",
+    "shipped_calibration_path",
+    "shipped_thresholds",
+]

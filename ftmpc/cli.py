@@ -31,8 +31,15 @@ EXIT_ERROR = 2
 EXIT_FAILED_CASES = 3
 EXIT_INTERRUPTED = 130
 
-SCENARIO_NAMES = ("fault-free", "stall-load", "stuck", "stall-load-outer", "stuck-outer",
-                  "long-regulation", "long-regulation-fixed")
+SCENARIO_NAMES = (
+    "fault-free",
+    "stall-load",
+    "stuck",
+    "stall-load-outer",
+    "stuck-outer",
+    "long-regulation",
+    "long-regulation-fixed",
+)
 """``ftmpc.scenarios.SCENARIOS``."""
 BASELINE_NAMES = ("none", "no-reconfiguration", "passive")
 """``ftmpc.controller.BASELINES``."""
@@ -86,8 +93,12 @@ SOLVER_CHOICES = ("osqp", "daqp")
 
 def add_solver_option(p: argparse.ArgumentParser) -> None:
     """``--solver osqp|daqp``: the MPC backend (:attr:`MPCConfig.solver`)."""
-    p.add_argument("--solver", choices=SOLVER_CHOICES, default="osqp",
-                   help="MPC QP backend: osqp (sparse) or daqp (condensed, exact) (default: osqp)")
+    p.add_argument(
+        "--solver",
+        choices=SOLVER_CHOICES,
+        default="osqp",
+        help="MPC QP backend: osqp (sparse) or daqp (condensed, exact) (default: osqp)",
+    )
 
 
 def solver_config(args: argparse.Namespace) -> Any:
@@ -157,8 +168,11 @@ def progress_bar(enabled: bool, desc: str, unit: str) -> Iterator[Callable[[int,
 
 
 def _add_no_progress(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--no-progress", action="store_true",
-                   help="no progress bar on stderr (off anyway when stderr is not a terminal)")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar on stderr (off anyway when stderr is not a terminal)",
+    )
 
 
 def _add_json(p: argparse.ArgumentParser) -> None:
@@ -199,12 +213,16 @@ def cmd_trim(args: argparse.Namespace) -> int:
 
 
 def _add_trim(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("trim", help="trim and linearize at a flight point",
-                       description="Trim the JSBSim A320 and linearize it (longitudinal model).")
+    p = sub.add_parser(
+        "trim",
+        help="trim and linearize at a flight point",
+        description="Trim the JSBSim A320 and linearize it (longitudinal model).",
+    )
     p.add_argument("--altitude-ft", type=float, default=12_500.0, help="altitude [ft]")
     p.add_argument("--cas-kt", type=float, default=335.0, help="calibrated airspeed [kt]")
-    p.add_argument("--save", metavar="FILE",
-                   help="write the linear model (.npz) to FILE (its directory must exist)")
+    p.add_argument(
+        "--save", metavar="FILE", help="write the linear model (.npz) to FILE (its directory must exist)"
+    )
     _add_json(p)
     p.set_defaults(func=cmd_trim)
 
@@ -230,17 +248,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.export_qp:
             from ftmpc.qp_export import run_and_export
 
-            result = run_and_export(scenario, args.export_qp, plant=args.plant,
-                                    baseline=args.baseline, config=cfg, model=model)
+            result = run_and_export(
+                scenario, args.export_qp, plant=args.plant, baseline=args.baseline, config=cfg, model=model
+            )
         else:
-            result = run_scenario(scenario, plant=args.plant, baseline=args.baseline,
-                                  model=model, config=cfg, progress=progress)
+            result = run_scenario(
+                scenario, plant=args.plant, baseline=args.baseline, model=model, config=cfg, progress=progress
+            )
     fault_free = None
     if scenario.faults.faults and out_dir is not None and not args.no_reference_run:
         with progress_bar(progress_enabled(args), "fault-free", "step") as progress:
-            fault_free = run_scenario(apply_run_options(get_scenario("fault-free"), args),
-                                      plant=args.plant, model=model, config=cfg,
-                                      progress=progress)
+            fault_free = run_scenario(
+                apply_run_options(get_scenario("fault-free"), args),
+                plant=args.plant,
+                model=model,
+                config=cfg,
+                progress=progress,
+            )
     out = summary(result)
     if out_dir is not None:
         from ftmpc.plots import save_figures
@@ -273,17 +297,23 @@ def _linear_model(scenario: Any) -> Any:
 def _print_summary(out: dict[str, Any]) -> None:
     print(f"scenario {out['scenario']} on the {out['plant']} plant, baseline {out['baseline']}")
     lo, hi = out["nz_limits_g"]
-    print(f"  nz limits [{lo:.3f}, {hi:.3f}] g: largest violation {out['nz_violation_max_g']:.4f} g, "
-          f"{out['nz_time_outside_s']:.2f} s beyond +/-0.01 g")
+    print(
+        f"  nz limits [{lo:.3f}, {hi:.3f}] g: largest violation {out['nz_violation_max_g']:.4f} g, "
+        f"{out['nz_time_outside_s']:.2f} s beyond +/-0.01 g"
+    )
     print(f"  tracking RMSE (vs limit-clipped reference) {out['tracking_rmse_g']:.4f} g")
     print(f"  eps_nl max {out['eps_nl_max']:.3f}, mean {out['eps_nl_mean']:.3f}")
-    print(f"  CAS {out['cas_kt_range'][0]:.1f}-{out['cas_kt_range'][1]:.1f} kt, altitude "
-          f"{out['altitude_ft_range'][0]:.0f}-{out['altitude_ft_range'][1]:.0f} ft, "
-          f"theta max {out['theta_deg_max']:.1f} deg")
+    print(
+        f"  CAS {out['cas_kt_range'][0]:.1f}-{out['cas_kt_range'][1]:.1f} kt, altitude "
+        f"{out['altitude_ft_range'][0]:.0f}-{out['altitude_ft_range'][1]:.0f} ft, "
+        f"theta max {out['theta_deg_max']:.1f} deg"
+    )
     sol = out["solver"]
-    print(f"  MPC step p50 {sol['p50_ms']:.2f} ms, p99 {sol['p99_ms']:.2f} ms, "
-          f"OSQP iterations p50 {sol['iterations_p50']:.0f}, fallbacks {sol['fallbacks']}; "
-          f"real-time factor {out['real_time_factor']:.0f}")
+    print(
+        f"  MPC step p50 {sol['p50_ms']:.2f} ms, p99 {sol['p99_ms']:.2f} ms, "
+        f"OSQP iterations p50 {sol['iterations_p50']:.0f}, fallbacks {sol['fallbacks']}; "
+        f"real-time factor {out['real_time_factor']:.0f}"
+    )
     print("  events:")
     for e in out["events"]:
         print(f"    {e['t']:7.2f} s  {e['surface'] or '-':3s} {e['kind']} {e['detail']}")
@@ -295,31 +325,55 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
     """``ftmpc run`` options ``--turbulence``, ``--sensor-noise``, ``--seed`` (issue 9,
     item 7): one scenario in the realistic world is one command
     (:func:`ftmpc.environments.apply_run_options` applies them)."""
-    p.add_argument("--turbulence", choices=TURBULENCE_NAMES, default=None,
-                   help="turbulence level (default: the scenario's own, 'none' for the paper's)")
-    p.add_argument("--sensor-noise", action="store_true",
-                   help="campaign_200's sensor noise: nz 0.002 g, q 0.0002 rad/s, positions "
-                        "0.02 deg (default: the scenario's, none for the paper's)")
-    p.add_argument("--seed", type=int, default=None,
-                   help="turbulence and sensor-noise seed (default: the scenario's, 0)")
+    p.add_argument(
+        "--turbulence",
+        choices=TURBULENCE_NAMES,
+        default=None,
+        help="turbulence level (default: the scenario's own, 'none' for the paper's)",
+    )
+    p.add_argument(
+        "--sensor-noise",
+        action="store_true",
+        help="campaign_200's sensor noise: nz 0.002 g, q 0.0002 rad/s, positions "
+        "0.02 deg (default: the scenario's, none for the paper's)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=None, help="turbulence and sensor-noise seed (default: the scenario's, 0)"
+    )
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("run", help="run one closed-loop scenario",
-                       description="Run one of the paper's scenarios closed loop.")
-    p.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, choices=SCENARIO_NAMES,
-                   help="built-in scenario (stall-load: the paper's)")
+    p = sub.add_parser(
+        "run",
+        help="run one closed-loop scenario",
+        description="Run one of the paper's scenarios closed loop.",
+    )
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        default=DEFAULT_SCENARIO,
+        choices=SCENARIO_NAMES,
+        help="built-in scenario (stall-load: the paper's)",
+    )
     p.add_argument("--plant", choices=PLANT_NAMES, default="jsbsim", help="plant to fly")
-    p.add_argument("--baseline", choices=BASELINE_NAMES, default="none",
-                   help="none = the active FD-MPC scheme")
-    p.add_argument("--out", metavar="DIR",
-                   help="write series, events, meta, figures and summary.json into DIR (created)")
-    p.add_argument("--no-reference-run", action="store_true",
-                   help="skip the fault-free run drawn for comparison in the figures")
+    p.add_argument(
+        "--baseline", choices=BASELINE_NAMES, default="none", help="none = the active FD-MPC scheme"
+    )
+    p.add_argument(
+        "--out", metavar="DIR", help="write series, events, meta, figures and summary.json into DIR (created)"
+    )
+    p.add_argument(
+        "--no-reference-run",
+        action="store_true",
+        help="skip the fault-free run drawn for comparison in the figures",
+    )
     add_solver_option(p)
     add_run_options(p)
-    p.add_argument("--export-qp", metavar="FILE",
-                   help="write the run's QP sequence (.npz, format in ftmpc.qp_export) to FILE")
+    p.add_argument(
+        "--export-qp",
+        metavar="FILE",
+        help="write the run's QP sequence (.npz, format in ftmpc.qp_export) to FILE",
+    )
     _add_no_progress(p)
     _add_json(p)
     p.set_defaults(func=cmd_run)
@@ -335,8 +389,13 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     path = shipped_calibration_path() if args.install else (Path(args.out) if args.out else None)
     levels = ("none",) if args.plant == "linear" else tuple(args.turbulence)
     with progress_bar(progress_enabled(args), "calibrate", "run") as progress:
-        cal = calibrate(calibration_manoeuvres(levels), margin=args.margin, plant=args.plant,
-                        config=solver_config(args), progress=progress)
+        cal = calibrate(
+            calibration_manoeuvres(levels),
+            margin=args.margin,
+            plant=args.plant,
+            config=solver_config(args),
+            progress=progress,
+        )
     if path:
         from ftmpc.campaign.store import atomic_write_text
 
@@ -355,20 +414,28 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _add_calibrate(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("calibrate", help="calibrate FD thresholds on fault-free manoeuvres",
-                       description="FD thresholds = margin x peak fault-free J over dynamic "
-                                   "manoeuvres (paper, Section 3.3).")
-    p.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
-                   help="multiplier on the peak fault-free J")
+    p = sub.add_parser(
+        "calibrate",
+        help="calibrate FD thresholds on fault-free manoeuvres",
+        description="FD thresholds = margin x peak fault-free J over dynamic "
+        "manoeuvres (paper, Section 3.3).",
+    )
+    p.add_argument("--margin", type=float, default=DEFAULT_MARGIN, help="multiplier on the peak fault-free J")
     p.add_argument("--plant", choices=PLANT_NAMES, default="jsbsim", help="plant to fly")
-    p.add_argument("--turbulence", choices=TURBULENCE_NAMES, nargs="+",
-                   default=["none", "light"],
-                   help="turbulence levels of the manoeuvres (JSBSim only; linear: none)")
+    p.add_argument(
+        "--turbulence",
+        choices=TURBULENCE_NAMES,
+        nargs="+",
+        default=["none", "light"],
+        help="turbulence levels of the manoeuvres (JSBSim only; linear: none)",
+    )
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--out", metavar="FILE",
-                       help="write the calibration (JSON) to FILE (its directory must exist)")
-    where.add_argument("--install", action="store_true",
-                       help="overwrite the shipped defaults (ftmpc/data/thresholds.json)")
+    where.add_argument(
+        "--out", metavar="FILE", help="write the calibration (JSON) to FILE (its directory must exist)"
+    )
+    where.add_argument(
+        "--install", action="store_true", help="overwrite the shipped defaults (ftmpc/data/thresholds.json)"
+    )
     add_solver_option(p)
     _add_no_progress(p)
     _add_json(p)
@@ -383,8 +450,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.qp:
         b = bench_qp_file(args.qp, exact=not args.no_exact)
     else:
-        b = run_benchmark(exact=not args.no_exact, cvxpy=not args.no_cvxpy, solver=args.solver,
-                          horizons=tuple(args.horizon or ()))
+        b = run_benchmark(
+            exact=not args.no_exact,
+            cvxpy=not args.no_cvxpy,
+            solver=args.solver,
+            horizons=tuple(args.horizon or ()),
+        )
     if args.json:
         _emit(b)
     else:
@@ -393,21 +464,35 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="benchmark the MPC step and the closed loop",
-                       description="MPC step time, closed-loop real-time factor, solver checks.")
+    p = sub.add_parser(
+        "bench",
+        help="benchmark the MPC step and the closed loop",
+        description="MPC step time, closed-loop real-time factor, solver checks.",
+    )
     p.add_argument("--no-exact", action="store_true", help="skip the Clarabel re-solve")
     p.add_argument("--no-cvxpy", action="store_true", help="skip the cvxpy comparison")
     add_solver_option(p)
-    p.add_argument("--horizon", type=int, nargs="+", metavar="N",
-                   help="also replay at these horizons (scaling table), e.g. 10 20 40 (default: none)")
-    p.add_argument("--qp", metavar="FILE",
-                   help="re-solve a QP sequence written by 'ftmpc run --export-qp' (default: none)")
+    p.add_argument(
+        "--horizon",
+        type=int,
+        nargs="+",
+        metavar="N",
+        help="also replay at these horizons (scaling table), e.g. 10 20 40 (default: none)",
+    )
+    p.add_argument(
+        "--qp",
+        metavar="FILE",
+        help="re-solve a QP sequence written by 'ftmpc run --export-qp' (default: none)",
+    )
     _add_json(p)
     p.set_defaults(func=cmd_bench)
 
 
 _REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
-    _add_trim, _add_run, _add_calibrate, _add_bench,
+    _add_trim,
+    _add_run,
+    _add_calibrate,
+    _add_bench,
     *__import__("ftmpc.cli_campaign", fromlist=["REGISTRARS"]).REGISTRARS,
 ]
 
@@ -416,12 +501,14 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     from ftmpc import __version__
 
-    parser = _Parser(prog="ftmpc", description=__doc__.split("\n\n")[0].replace("\n", " "),
-                     epilog="Exit status: 0 ok, 2 error, 3 campaign with failed cases, "
-                            "130 interrupted. 'ftmpc COMMAND --help' for a command's options.")
+    parser = _Parser(
+        prog="ftmpc",
+        description=__doc__.split("\n\n")[0].replace("\n", " "),
+        epilog="Exit status: 0 ok, 2 error, 3 campaign with failed cases, "
+        "130 interrupted. 'ftmpc COMMAND --help' for a command's options.",
+    )
     parser.add_argument("--version", action="version", version=f"ftmpc {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands",
-                                parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands", parser_class=_Parser)
     for register in _REGISTRARS:
         register(sub)
     return parser

@@ -30,8 +30,15 @@ EXIT_FAILED_CASES = 3
 """Exit status of a campaign that finished with failed cases (``ftmpc.cli`` documents it)."""
 DEFAULT_MARGIN = 2.0
 """``ftmpc.calibration.DEFAULT_MARGIN`` (a copy: the parser imports nothing heavy)."""
-SCENARIO_NAMES = ("fault-free", "stall-load", "stuck", "stall-load-outer", "stuck-outer",
-                  "long-regulation", "long-regulation-fixed")
+SCENARIO_NAMES = (
+    "fault-free",
+    "stall-load",
+    "stuck",
+    "stall-load-outer",
+    "stuck-outer",
+    "long-regulation",
+    "long-regulation-fixed",
+)
 """``ftmpc.scenarios.SCENARIOS`` (a copy, checked by the tests)."""
 SOLVER_NAMES = ("osqp", "daqp")
 """``ftmpc.control.mpc.SOLVERS`` (a copy, checked by the tests)."""
@@ -115,21 +122,26 @@ def _fmt_rate(stats: dict[str, Any], key: str) -> str:
 
 def print_summary(summary: dict[str, Any]) -> None:
     """Human-readable campaign summary."""
-    print(f"campaign {summary['campaign']} in {summary['out']}: {summary['cases']} cases in scope "
-          f"({summary['campaign_cases']} in the campaign), {summary['completed']} completed, "
-          f"{summary['failed']} failed")
+    print(
+        f"campaign {summary['campaign']} in {summary['out']}: {summary['cases']} cases in scope "
+        f"({summary['campaign_cases']} in the campaign), {summary['completed']} completed, "
+        f"{summary['failed']} failed"
+    )
     if summary.get("ran") is not None:
         tput = summary.get("throughput_cases_per_min")
-        print(f"  ran {summary['ran']} now ({summary['already_done']} done before) in "
-              f"{summary['wall_time_s']:.1f} s" + (f", {tput:.1f} cases/min" if tput else ""))
+        print(
+            f"  ran {summary['ran']} now ({summary['already_done']} done before) in "
+            f"{summary['wall_time_s']:.1f} s" + (f", {tput:.1f} cases/min" if tput else "")
+        )
     for plant, st in summary.get("by_plant", {}).items():
         print(f"  {plant} plant ({st['completed']} runs):")
         for key in ("detection_rate", "false_alarm_rate", "diagnosis_accuracy", "nz_violation_rate"):
             print(f"    {key:20s} {_fmt_rate(st, key)}")
         d = st["detection_delay_s"]
         if d.get("n"):
-            print(f"    detection delay      p50 {d['p50']:.3f} s, p95 {d['p95']:.3f} s, "
-                  f"max {d['max']:.3f} s")
+            print(
+                f"    detection delay      p50 {d['p50']:.3f} s, p95 {d['p95']:.3f} s, max {d['max']:.3f} s"
+            )
     for f in summary.get("failures", [])[:10]:
         msg = "; ".join(f"{k}: {v}" for k, v in f.items() if k != "case")
         print(f"  case {f['case']} failed: {' '.join(msg.split())[:200]}")
@@ -142,22 +154,30 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     spec = load_campaign(args.config)
     if args.case is not None:
         if args.resume or args.retry_failed or args.limit is not None:
-            raise ConfigError("--case runs one case alone; it takes no --resume, --retry-failed "
-                              "or --limit")
+            raise ConfigError("--case runs one case alone; it takes no --resume, --retry-failed or --limit")
         rec = run_single_case(spec, args.case, args.out)
         if args.json:
             _emit(rec)
         else:
             for plant, run in rec["runs"].items():
                 err = run["error"]
-                print(f"case {rec['case']} on {plant}: {run['status']}"
-                      + (f" ({err['type']}: {err['message']})" if err else ""))
+                print(
+                    f"case {rec['case']} on {plant}: {run['status']}"
+                    + (f" ({err['type']}: {err['message']})" if err else "")
+                )
             print(f"wrote {args.out}")
         return 0
     with _executor(args.scheduler) as ex:
-        run_campaign(spec, args.out, workers=args.workers, resume=args.resume or args.retry_failed,
-                     retry_failed=args.retry_failed, limit=args.limit, executor=ex,
-                     progress=_progress(args))
+        run_campaign(
+            spec,
+            args.out,
+            workers=args.workers,
+            resume=args.resume or args.retry_failed,
+            retry_failed=args.retry_failed,
+            limit=args.limit,
+            executor=ex,
+            progress=_progress(args),
+        )
     summary = json.loads((Path(args.out) / "summary.json").read_text())
     if args.json:
         _emit(summary)
@@ -165,8 +185,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         print_summary(summary)
         d = Path(args.out)
         n = len(list((d / "cases").glob("case-*.json")))
-        for name in ("manifest.json", "campaign.json", f"cases/ ({n} records)", "results.parquet",
-                     "comparison.parquet", "baselines/", "summary.json"):
+        for name in (
+            "manifest.json",
+            "campaign.json",
+            f"cases/ ({n} records)",
+            "results.parquet",
+            "comparison.parquet",
+            "baselines/",
+            "summary.json",
+        ):
             if (d / name.split(" ")[0]).exists():
                 print(f"wrote {d / name}")
     return _failed_cases_status(summary, args.out)
@@ -186,42 +213,64 @@ def _failed_cases_status(summary: dict[str, Any], out: str) -> int:
         return 0
     ids = [str(f["case"]) for f in summary.get("failures", [])]
     more = summary["failed"] - len(ids)
-    print(f"ftmpc: {summary['failed']} case(s) failed: {', '.join(ids)}"
-          + (f" and {more} more" if more > 0 else "") + f" (records in {out}/cases); rerun them "
-          f"with --resume --retry-failed", file=sys.stderr)
+    print(
+        f"ftmpc: {summary['failed']} case(s) failed: {', '.join(ids)}"
+        + (f" and {more} more" if more > 0 else "")
+        + f" (records in {out}/cases); rerun them "
+        f"with --resume --retry-failed",
+        file=sys.stderr,
+    )
     return EXIT_FAILED_CASES
 
 
 def add_campaign(sub: argparse._SubParsersAction) -> None:
     """Register ``ftmpc campaign``."""
-    p = sub.add_parser("campaign", help="run a campaign of closed-loop cases (TOML spec)",
-                       allow_abbrev=False)
-    p.add_argument("config", metavar="CONFIG.toml",
-                   help="campaign spec (format: docs/campaign-format.md)")
-    p.add_argument("--out", metavar="DIR", required=True,
-                   help="campaign directory (created; locked while a run owns it)")
-    p.add_argument("--workers", type=_count, default=1,
-                   help="worker processes (0: in this process, for debugging)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the campaign in DIR (corrupt records are set aside and rerun)")
-    p.add_argument("--retry-failed", action="store_true",
-                   help="with --resume (implied): also rerun the cases recorded as failed")
-    p.add_argument("--limit", type=_positive_int, metavar="K",
-                   help="run only the first K cases (with their full-campaign seeds; "
-                        "default: all)")
-    p.add_argument("--case", type=int, metavar="I",
-                   help="run case I alone and save its full time series into DIR (not a "
-                        "campaign directory)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on a dask.distributed scheduler (extra 'dask') instead of --workers")
+    p = sub.add_parser("campaign", help="run a campaign of closed-loop cases (TOML spec)", allow_abbrev=False)
+    p.add_argument("config", metavar="CONFIG.toml", help="campaign spec (format: docs/campaign-format.md)")
+    p.add_argument(
+        "--out", metavar="DIR", required=True, help="campaign directory (created; locked while a run owns it)"
+    )
+    p.add_argument(
+        "--workers", type=_count, default=1, help="worker processes (0: in this process, for debugging)"
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the campaign in DIR (corrupt records are set aside and rerun)",
+    )
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="with --resume (implied): also rerun the cases recorded as failed",
+    )
+    p.add_argument(
+        "--limit",
+        type=_positive_int,
+        metavar="K",
+        help="run only the first K cases (with their full-campaign seeds; default: all)",
+    )
+    p.add_argument(
+        "--case",
+        type=int,
+        metavar="I",
+        help="run case I alone and save its full time series into DIR (not a campaign directory)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on a dask.distributed scheduler (extra 'dask') instead of --workers",
+    )
     _no_progress(p)
     _json(p)
     p.set_defaults(func=cmd_campaign)
 
 
 def _no_progress(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--no-progress", action="store_true",
-                   help="no progress bar on stderr (off anyway when stderr is not a terminal)")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar on stderr (off anyway when stderr is not a terminal)",
+    )
 
 
 def _json(p: argparse.ArgumentParser) -> None:
@@ -237,8 +286,14 @@ def cmd_report(args: argparse.Namespace) -> int:
         _check_out_dir(args.out)
     rep = write_report(args.dir, args.out)
     if args.json:
-        _emit({"markdown": str(rep.markdown), "figures": [str(f) for f in rep.figures],
-               "provenance": rep.provenance, **rep.headline})
+        _emit(
+            {
+                "markdown": str(rep.markdown),
+                "figures": [str(f) for f in rep.figures],
+                "provenance": rep.provenance,
+                **rep.headline,
+            }
+        )
     else:
         for line in rep.provenance_lines():
             print(line)
@@ -256,12 +311,15 @@ def _check_out_dir(path: str) -> None:
 
 def add_report(sub: argparse._SubParsersAction) -> None:
     """Register ``ftmpc report``."""
-    p = sub.add_parser("report", help="Markdown summary and figures of a campaign directory",
-                       allow_abbrev=False)
+    p = sub.add_parser(
+        "report", help="Markdown summary and figures of a campaign directory", allow_abbrev=False
+    )
     p.add_argument("dir", metavar="DIR", help="campaign directory (finished or partial)")
-    p.add_argument("--out", metavar="OUT",
-                   help="directory to write report.md and the figures into (created; "
-                        "default: DIR/report)")
+    p.add_argument(
+        "--out",
+        metavar="OUT",
+        help="directory to write report.md and the figures into (created; default: DIR/report)",
+    )
     _json(p)
     p.set_defaults(func=cmd_report)
 
@@ -308,16 +366,28 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def add_compare(sub: argparse._SubParsersAction) -> None:
     """Register ``ftmpc compare``."""
-    p = sub.add_parser("compare", help="run one scenario on both plants and compare",
-                       allow_abbrev=False)
-    p.add_argument("scenario", metavar="SCENARIO", choices=SCENARIO_NAMES,
-                   help=f"built-in scenario: {', '.join(SCENARIO_NAMES)}")
-    p.add_argument("--duration-s", type=float, metavar="T",
-                   help="shorten the run to T seconds (default: the scenario's, 60 s)")
-    p.add_argument("--out", metavar="DIR",
-                   help="save both runs, comparison.json and compare.png into DIR (created)")
-    p.add_argument("--solver", choices=SOLVER_NAMES, default="osqp",
-                   help="MPC QP backend: osqp (sparse) or daqp (condensed, exact) (default: osqp)")
+    p = sub.add_parser("compare", help="run one scenario on both plants and compare", allow_abbrev=False)
+    p.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        choices=SCENARIO_NAMES,
+        help=f"built-in scenario: {', '.join(SCENARIO_NAMES)}",
+    )
+    p.add_argument(
+        "--duration-s",
+        type=float,
+        metavar="T",
+        help="shorten the run to T seconds (default: the scenario's, 60 s)",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", help="save both runs, comparison.json and compare.png into DIR (created)"
+    )
+    p.add_argument(
+        "--solver",
+        choices=SOLVER_NAMES,
+        default="osqp",
+        help="MPC QP backend: osqp (sparse) or daqp (condensed, exact) (default: osqp)",
+    )
     _json(p)
     p.set_defaults(func=cmd_compare)
 
@@ -331,11 +401,19 @@ def cmd_calibrate_campaign(args: argparse.Namespace) -> int:
     _check_out_dir(args.out)
     spec = load_campaign(args.config)
     with _executor(args.scheduler) as ex:
-        cal = calibrate_campaign(spec, args.out, margin=args.margin, holdout_fraction=args.holdout,
-                                 rerun_holdout=not args.no_rerun, workers=args.workers,
-                                 resume=args.resume, limit=args.limit, executor=ex,
-                                 progress=_progress(args),
-                                 budget_per_hour=args.budget_per_hour)
+        cal = calibrate_campaign(
+            spec,
+            args.out,
+            margin=args.margin,
+            holdout_fraction=args.holdout,
+            rerun_holdout=not args.no_rerun,
+            workers=args.workers,
+            resume=args.resume,
+            limit=args.limit,
+            executor=ex,
+            progress=_progress(args),
+            budget_per_hour=args.budget_per_hour,
+        )
     d = cal.as_dict()
     d["written"] = str(Path(args.out) / "thresholds.json")
     if args.install:  # issue 8: ship it as the FD layer's data
@@ -347,55 +425,71 @@ def cmd_calibrate_campaign(args: argparse.Namespace) -> int:
     if args.json:
         _emit(d)
         return 0
-    print(f"thresholds [deg RMS] = max({cal.margin:g} x peak fault-free J, floor) over "
-          f"{len(cal.calibration_cases)} cases on the {cal.plant} plant:")
+    print(
+        f"thresholds [deg RMS] = max({cal.margin:g} x peak fault-free J, floor) over "
+        f"{len(cal.calibration_cases)} cases on the {cal.plant} plant:"
+    )
     print("  " + "  ".join(f"{s} {v:.4f}" for s, v in zip(SURFACES, cal.thresholds_deg, strict=True)))
     print("  peak J " + "  ".join(f"{s} {v:.4f}" for s, v in zip(SURFACES, cal.peaks_deg, strict=True)))
     ex_ = cal.holdout_threshold_exceedances
-    print(f"held-out cases: {len(cal.holdout_cases)}; peak J reaching a threshold in "
-          f"{ex_['k']}/{ex_['n']}")
+    print(f"held-out cases: {len(cal.holdout_cases)}; peak J reaching a threshold in {ex_['k']}/{ex_['n']}")
     fa = cal.holdout_false_alarm_rate
     if fa is not None and fa["n"]:
         lo, hi = fa["wilson"]
-        print(f"held-out false-alarm rate (rerun, active scheme, new thresholds): "
-              f"{fa['value']:.3f} ({fa['k']}/{fa['n']}; 95% CI {lo:.3f}-{hi:.3f})")
+        print(
+            f"held-out false-alarm rate (rerun, active scheme, new thresholds): "
+            f"{fa['value']:.3f} ({fa['k']}/{fa['n']}; 95% CI {lo:.3f}-{hi:.3f})"
+        )
     print(f"wrote {d['written']}")
     return 0
 
 
 def add_calibrate_campaign(sub: argparse._SubParsersAction) -> None:
     """Register ``ftmpc calibrate-campaign``."""
-    p = sub.add_parser("calibrate-campaign",
-                       help="FD thresholds from a fault-free campaign, held-out false-alarm rate",
-                       allow_abbrev=False)
+    p = sub.add_parser(
+        "calibrate-campaign",
+        help="FD thresholds from a fault-free campaign, held-out false-alarm rate",
+        allow_abbrev=False,
+    )
     p.add_argument("config", metavar="CONFIG.toml", help="a fault-free campaign spec")
-    p.add_argument("--out", metavar="DIR", required=True,
-                   help="directory for the runs and thresholds.json")
-    p.add_argument("--margin", type=float, default=DEFAULT_MARGIN,
-                   help="multiplier on the peak fault-free J")
-    p.add_argument("--holdout", type=float, default=0.3, metavar="F",
-                   help="fraction of cases held out")
-    p.add_argument("--no-rerun", action="store_true",
-                   help="skip rerunning the held-out cases with the new thresholds")
-    p.add_argument("--budget-per-hour", type=float, default=None, metavar="B",
-                   help="thresholds from this false-alarm budget [1/h] (Gumbel fit of the "
-                        "peaks) instead of margin x peak (default: margin x peak)")
-    p.add_argument("--install", action="store_true",
-                   help="also overwrite the shipped calibration (ftmpc/data/thresholds.json)")
-    p.add_argument("--workers", type=_count, default=1,
-                   help="worker processes (0: in this process)")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the calibration campaign in DIR")
-    p.add_argument("--limit", type=_positive_int, metavar="K",
-                   help="use only the first K cases (default: all)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on a dask.distributed scheduler (extra 'dask') instead of --workers")
+    p.add_argument("--out", metavar="DIR", required=True, help="directory for the runs and thresholds.json")
+    p.add_argument("--margin", type=float, default=DEFAULT_MARGIN, help="multiplier on the peak fault-free J")
+    p.add_argument("--holdout", type=float, default=0.3, metavar="F", help="fraction of cases held out")
+    p.add_argument(
+        "--no-rerun", action="store_true", help="skip rerunning the held-out cases with the new thresholds"
+    )
+    p.add_argument(
+        "--budget-per-hour",
+        type=float,
+        default=None,
+        metavar="B",
+        help="thresholds from this false-alarm budget [1/h] (Gumbel fit of the "
+        "peaks) instead of margin x peak (default: margin x peak)",
+    )
+    p.add_argument(
+        "--install",
+        action="store_true",
+        help="also overwrite the shipped calibration (ftmpc/data/thresholds.json)",
+    )
+    p.add_argument("--workers", type=_count, default=1, help="worker processes (0: in this process)")
+    p.add_argument("--resume", action="store_true", help="continue the calibration campaign in DIR")
+    p.add_argument(
+        "--limit", type=_positive_int, metavar="K", help="use only the first K cases (default: all)"
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on a dask.distributed scheduler (extra 'dask') instead of --workers",
+    )
     _no_progress(p)
     _json(p)
     p.set_defaults(func=cmd_calibrate_campaign)
 
 
 REGISTRARS: list[Callable[[argparse._SubParsersAction], None]] = [
-    add_campaign, add_report, add_compare, add_calibrate_campaign,
+    add_campaign,
+    add_report,
+    add_compare,
+    add_calibrate_campaign,
 ]
 """What :mod:`ftmpc.cli` appends to its ``_REGISTRARS``."""

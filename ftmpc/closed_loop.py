@@ -74,9 +74,17 @@ def simulate(
     """
     n_steps = round(scenario.duration_s / CONTROL_PERIOD_S)
     nz_trim = plant.operating_point.nz_g
-    autopilot = (AltitudeHold(AltitudeHoldConfig(), h_ref_ft=plant.operating_point.h_ft,
-                              nz_trim_g=nz_trim, nz_limits_g=scenario.nz_limits_g,
-                              ts_s=CONTROL_PERIOD_S) if scenario.altitude_hold else None)
+    autopilot = (
+        AltitudeHold(
+            AltitudeHoldConfig(),
+            h_ref_ft=plant.operating_point.h_ft,
+            nz_trim_g=nz_trim,
+            nz_limits_g=scenario.nz_limits_g,
+            ts_s=CONTROL_PERIOD_S,
+        )
+        if scenario.altitude_hold
+        else None
+    )
     log = _SeriesLog()
     telemetry: list[dict[str, Any]] = []
     events: list[Event] = []
@@ -102,34 +110,70 @@ def simulate(
             progress(k + 1, n_steps)
     wall = perf_counter() - wall0
     for fe in plant.fault_events:
-        events.append(Event(fe.t, fe.surface, f"fault_{fe.kind}",
-                            f"delta_f_deg={fe.delta_f_deg:.4f}" + (f" side={fe.side}" if fe.side else "")))
+        events.append(
+            Event(
+                fe.t,
+                fe.surface,
+                f"fault_{fe.kind}",
+                f"delta_f_deg={fe.delta_f_deg:.4f}" + (f" side={fe.side}" if fe.side else ""),
+            )
+        )
     events.sort(key=lambda e: e.t)  # stable: same-time events keep their causal order
     series = log.frame(telemetry)
     info = {
-        "scenario": scenario.name, "plant": plant.kind, "ts": CONTROL_PERIOD_S,
-        "frames_per_step": FRAMES_PER_STEP, "duration_s": scenario.duration_s,
-        "nz_limits_g": list(scenario.nz_limits_g), "nz_trim_g": nz_trim,
-        "operating_point": plant.operating_point.as_dict(), "turbulence": scenario.turbulence,
-        "seed": scenario.seed, "wall_time_s": wall,
+        "scenario": scenario.name,
+        "plant": plant.kind,
+        "ts": CONTROL_PERIOD_S,
+        "frames_per_step": FRAMES_PER_STEP,
+        "duration_s": scenario.duration_s,
+        "nz_limits_g": list(scenario.nz_limits_g),
+        "nz_trim_g": nz_trim,
+        "operating_point": plant.operating_point.as_dict(),
+        "turbulence": scenario.turbulence,
+        "seed": scenario.seed,
+        "wall_time_s": wall,
         "real_time_factor": scenario.duration_s / wall if wall > 0 else math.inf,
         "faults": [
-            {"surface": f.surface, "kind": f.kind.value, "t_start_s": f.t_start_s,
-             "t_end_s": f.t_end_s, "side": f.side}
+            {
+                "surface": f.surface,
+                "kind": f.kind.value,
+                "t_start_s": f.t_start_s,
+                "t_end_s": f.t_end_s,
+                "side": f.side,
+            }
             for f in scenario.faults.faults
         ],
         "sensor_delays_frames": dict(scenario.sensors.delays_frames),
-        "fcs": {"lateral_hold": scenario.lateral_hold, "yaw_damper": scenario.yaw_damper,
-                "autothrust": scenario.autothrust, "altitude_hold": scenario.altitude_hold,
-                "plant_side_acts": plant.kind == "jsbsim"},
+        "fcs": {
+            "lateral_hold": scenario.lateral_hold,
+            "yaw_damper": scenario.yaw_damper,
+            "autothrust": scenario.autothrust,
+            "altitude_hold": scenario.altitude_hold,
+            "plant_side_acts": plant.kind == "jsbsim",
+        },
         **(meta or {}),
     }
     return RunResult(series, events, info)
 
 
-_SCALARS = ("t", "nz_ref", "nz_true", "nz_meas", "cas_kt", "h_ft", "alpha_deg", "theta_deg",
-            "q_dps", "phi_deg", "vt_fps", "step_ms", "beta_deg", "aileron_deg", "rudder_deg",
-            "throttle")
+_SCALARS = (
+    "t",
+    "nz_ref",
+    "nz_true",
+    "nz_meas",
+    "cas_kt",
+    "h_ft",
+    "alpha_deg",
+    "theta_deg",
+    "q_dps",
+    "phi_deg",
+    "vt_fps",
+    "step_ms",
+    "beta_deg",
+    "aileron_deg",
+    "rudder_deg",
+    "throttle",
+)
 _PER_SURFACE = ("cmd", "pos", "pos_meas", "travel_lower", "travel_upper")
 _DEGREES = ("alpha_deg", "theta_deg", "q_dps", "phi_deg", "beta_deg")
 
@@ -152,19 +196,34 @@ class _SeriesLog:
     def record(self, t: float, nu: float, out: Any, command: np.ndarray, step_ms: float) -> None:
         tr, m = out.truth, out.measurement
         # angles in rad here, converted to deg (math.degrees, bit for bit) in frame()
-        self.scalars.append((round(t, 6), nu, tr.nz, m.nz, tr.cas_kt, tr.h, tr.alpha,
-                             tr.theta, tr.q, tr.phi, tr.V, step_ms, tr.beta, tr.aileron_deg,
-                             tr.rudder_deg, tr.throttle))
+        self.scalars.append(
+            (
+                round(t, 6),
+                nu,
+                tr.nz,
+                m.nz,
+                tr.cas_kt,
+                tr.h,
+                tr.alpha,
+                tr.theta,
+                tr.q,
+                tr.phi,
+                tr.V,
+                step_ms,
+                tr.beta,
+                tr.aileron_deg,
+                tr.rudder_deg,
+                tr.throttle,
+            )
+        )
         # The plant's arrays are its own per step (Plant.truth, SensorBank.measure); the
         # command is copied (a controller may reuse its array).
-        self.arrays.append((np.array(command, dtype=float), tr.delta, m.delta, tr.lower_deg,
-                            tr.upper_deg))
+        self.arrays.append((np.array(command, dtype=float), tr.delta, m.delta, tr.lower_deg, tr.upper_deg))
 
     def frame(self, telemetry: list[dict[str, Any]]) -> pd.DataFrame:
         n = len(self.scalars)
         scalars = np.array(self.scalars, dtype=float).reshape(n, len(_SCALARS))
-        surfaces = np.array(self.arrays, dtype=float).reshape(n, len(_PER_SURFACE),
-                                                             len(SURFACES))
+        surfaces = np.array(self.arrays, dtype=float).reshape(n, len(_PER_SURFACE), len(SURFACES))
         data: dict[str, Any] = {}
         for j, name in enumerate(_SCALARS):
             col = scalars[:, j]
@@ -179,14 +238,14 @@ class _SeriesLog:
             frame = pd.DataFrame(data)
         else:  # telemetry keys differ between steps: per-row dicts, as pandas aligns them
             plant_cols = pd.DataFrame(data)
-            rows = [{**r, **d} for r, d in zip(plant_cols.to_dict("records"), telemetry,
-                                               strict=True)]
+            rows = [{**r, **d} for r, d in zip(plant_cols.to_dict("records"), telemetry, strict=True)]
             frame = pd.DataFrame(rows)
         return frame.set_index("t")
 
 
-def controller_config_for(scenario: Scenario, config: ControllerConfig | None = None,
-                          baseline: str | None = None) -> ControllerConfig:
+def controller_config_for(
+    scenario: Scenario, config: ControllerConfig | None = None, baseline: str | None = None
+) -> ControllerConfig:
     """``config`` with the scenario's nz limits and (known) sensor delays and position
     noise std filled in (the noise only where the config leaves it None)."""
     cfg = config or ControllerConfig()
@@ -198,8 +257,7 @@ def controller_config_for(scenario: Scenario, config: ControllerConfig | None = 
         cfg,
         position_noise_std_deg=noise,
         mpc=dataclasses.replace(cfg.mpc, nz_min_g=lo, nz_max_g=hi),
-        estimator=dataclasses.replace(cfg.estimator,
-                                      delays_frames=dict(scenario.sensors.delays_frames)),
+        estimator=dataclasses.replace(cfg.estimator, delays_frames=dict(scenario.sensors.delays_frames)),
         baseline=cfg.baseline if baseline is None else baseline,
     )
 
@@ -232,5 +290,4 @@ def run_scenario(
         "gamma_deg": cfg.supervisor.gamma_deg,
         "tightening": cfg.mpc.tightening,
     }
-    return simulate(scenario=scenario, plant=the_plant, controller=controller, meta=meta,
-                    progress=progress)
+    return simulate(scenario=scenario, plant=the_plant, controller=controller, meta=meta, progress=progress)

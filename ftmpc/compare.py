@@ -53,8 +53,14 @@ class EventPair:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly form, with ``dt_s``."""
-        return {"surface": self.surface, "kind": self.kind, "occurrence": self.occurrence,
-                "t_jsbsim": self.t_jsbsim, "t_linear": self.t_linear, "dt_s": self.dt_s}
+        return {
+            "surface": self.surface,
+            "kind": self.kind,
+            "occurrence": self.occurrence,
+            "t_jsbsim": self.t_jsbsim,
+            "t_linear": self.t_linear,
+            "dt_s": self.dt_s,
+        }
 
 
 @dataclass(frozen=True)
@@ -94,7 +100,8 @@ class Comparison:
     def flat(self) -> dict[str, Any]:
         """One-level dict of the scalar differences (a row of a campaign's comparison table)."""
         row: dict[str, Any] = {
-            "nz_max_abs_diff_g": self.nz_max_abs_diff_g, "nz_rms_diff_g": self.nz_rms_diff_g,
+            "nz_max_abs_diff_g": self.nz_max_abs_diff_g,
+            "nz_rms_diff_g": self.nz_rms_diff_g,
             "events_matched": sum(1 for p in self.events if p.dt_s is not None),
             "events_unmatched": self.unmatched_events,
             "event_dt_max_abs_s": self.event_dt_max_abs_s,
@@ -130,6 +137,7 @@ class Comparison:
 
 def pair_events(a: list[Event], b: list[Event]) -> tuple[EventPair, ...]:
     """Pair the k-th event of each (surface, kind) of ``a`` (JSBSim) and ``b`` (linear)."""
+
     def group(evs: list[Event]) -> dict[tuple[str, str], list[float]]:
         g: dict[tuple[str, str], list[float]] = defaultdict(list)
         for e in sorted(evs, key=lambda e: e.t):
@@ -141,8 +149,9 @@ def pair_events(a: list[Event], b: list[Event]) -> tuple[EventPair, ...]:
     for key in set(ga) | set(gb):
         ta, tb = ga.get(key, []), gb.get(key, [])
         for k in range(max(len(ta), len(tb))):
-            pairs.append(EventPair(key[0], key[1], k, ta[k] if k < len(ta) else None,
-                                   tb[k] if k < len(tb) else None))
+            pairs.append(
+                EventPair(key[0], key[1], k, ta[k] if k < len(ta) else None, tb[k] if k < len(tb) else None)
+            )
 
     def order(p: EventPair) -> tuple[float, str, str, int]:
         t = min(x for x in (p.t_jsbsim, p.t_linear) if x is not None)
@@ -153,13 +162,17 @@ def pair_events(a: list[Event], b: list[Event]) -> tuple[EventPair, ...]:
 
 def _eps_stats(r: RunResult, k_eps_g: float) -> dict[str, float]:
     eps = r.series["eps_nl"].to_numpy(dtype=float)
-    return {"max": float(np.nanmax(eps)), "mean": float(np.nanmean(eps)),
-            "p95": float(np.nanpercentile(eps, 95)),
-            "tightening_max_g": float(k_eps_g * np.nanmax(eps))}
+    return {
+        "max": float(np.nanmax(eps)),
+        "mean": float(np.nanmean(eps)),
+        "p95": float(np.nanpercentile(eps, 95)),
+        "tightening_max_g": float(k_eps_g * np.nanmax(eps)),
+    }
 
 
-def compare_results(jsbsim: RunResult, linear: RunResult, *, k_eps_g: float | None = None,
-                    scenario: str | None = None) -> Comparison:
+def compare_results(
+    jsbsim: RunResult, linear: RunResult, *, k_eps_g: float | None = None, scenario: str | None = None
+) -> Comparison:
     """The differences between a JSBSim and a linear run of one scenario (module docstring).
 
     Args:
@@ -191,8 +204,7 @@ def compare_results(jsbsim: RunResult, linear: RunResult, *, k_eps_g: float | No
         position_rms_diff_deg=prms,
         events=pair_events(jsbsim.events, linear.events),
         eps_nl={"jsbsim": _eps_stats(jsbsim, k_eps_g), "linear": _eps_stats(linear, k_eps_g)},
-        nz_violation_max_g={"jsbsim": nz_violation_max_g(jsbsim),
-                            "linear": nz_violation_max_g(linear)},
+        nz_violation_max_g={"jsbsim": nz_violation_max_g(jsbsim), "linear": nz_violation_max_g(linear)},
     )
 
 
@@ -216,32 +228,45 @@ def compare_scenario(
     cfg = config or ControllerConfig()
     nonlinear = run_scenario(scenario, plant="jsbsim", config=cfg, model=model)
     lin = run_scenario(scenario, plant="linear", config=cfg, model=model)
-    return compare_results(nonlinear, lin, k_eps_g=cfg.mpc.k_eps_g,
-                           scenario=scenario.name), nonlinear, lin
+    return compare_results(nonlinear, lin, k_eps_g=cfg.mpc.k_eps_g, scenario=scenario.name), nonlinear, lin
 
 
 def format_comparison(c: Comparison) -> str:
     """Human-readable report of a comparison (``ftmpc compare``)."""
-    lines = [f"scenario {c.scenario}: JSBSim vs linear plant",
-             f"  nz (true): max |diff| {c.nz_max_abs_diff_g:.4f} g, RMS {c.nz_rms_diff_g:.4f} g",
-             "  surface position diff [deg]: " + "  ".join(
-                 f"{s} max {c.position_max_abs_diff_deg[s]:.3f} rms {c.position_rms_diff_deg[s]:.3f}"
-                 for s in SURFACES)]
+    lines = [
+        f"scenario {c.scenario}: JSBSim vs linear plant",
+        f"  nz (true): max |diff| {c.nz_max_abs_diff_g:.4f} g, RMS {c.nz_rms_diff_g:.4f} g",
+        "  surface position diff [deg]: "
+        + "  ".join(
+            f"{s} max {c.position_max_abs_diff_deg[s]:.3f} rms {c.position_rms_diff_deg[s]:.3f}"
+            for s in SURFACES
+        ),
+    ]
     for plant, d in c.eps_nl.items():
-        lines.append(f"  eps_nl on {plant:6s}: max {d['max']:.3f}, mean {d['mean']:.3f}, "
-                     f"p95 {d['p95']:.3f}; tightening up to {d['tightening_max_g']:.4f} g")
-    lines.append("  nz violation max: " + ", ".join(
-        f"{k} {v:.4f} g" for k, v in c.nz_violation_max_g.items()))
+        lines.append(
+            f"  eps_nl on {plant:6s}: max {d['max']:.3f}, mean {d['mean']:.3f}, "
+            f"p95 {d['p95']:.3f}; tightening up to {d['tightening_max_g']:.4f} g"
+        )
+    lines.append(
+        "  nz violation max: " + ", ".join(f"{k} {v:.4f} g" for k, v in c.nz_violation_max_g.items())
+    )
     lines.append("  events            jsbsim [s]  linear [s]   dt [s]")
 
     def fmt(x: float | None, w: int = 10) -> str:
         return f"{x:{w}.2f}" if x is not None else " " * (w - 1) + "-"
 
     for p in c.events:
-        lines.append(f"    {p.surface or '-':3s} {p.kind:22s} {fmt(p.t_jsbsim)}  {fmt(p.t_linear)} "
-                     f"{fmt(p.dt_s, 8)}")
+        lines.append(
+            f"    {p.surface or '-':3s} {p.kind:22s} {fmt(p.t_jsbsim)}  {fmt(p.t_linear)} {fmt(p.dt_s, 8)}"
+        )
     return "\n".join(lines)
 
 
-__all__ = ["Comparison", "EventPair", "compare_results", "compare_scenario", "format_comparison",
-           "pair_events"]
+__all__ = [
+    "Comparison",
+    "EventPair",
+    "compare_results",
+    "compare_scenario",
+    "format_comparison",
+    "pair_events",
+]

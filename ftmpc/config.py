@@ -39,8 +39,7 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], *, where: str = "") -> T
     label = where or cls.__name__
     if unknown:
         raise ConfigError(
-            f"{label}: unknown key(s) {', '.join(map(repr, unknown))}; "
-            f"allowed: {', '.join(sorted(names))}"
+            f"{label}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(sorted(names))}"
         )
     try:
         return cls(**dict(data))
@@ -55,9 +54,17 @@ def to_mapping(obj: Any) -> dict[str, Any]:
     return dataclasses.asdict(obj)
 
 
-def check_number(value: Any, name: str, *, low: float | None = None, high: float | None = None,
-                 low_open: bool = False, high_open: bool = False, integer: bool = False,
-                 finite: bool = True) -> Any:
+def check_number(
+    value: Any,
+    name: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+    integer: bool = False,
+    finite: bool = True,
+) -> Any:
     """The one number validator: ``value`` as a float (or int), or a ConfigError naming it.
 
     Args:

@@ -172,10 +172,10 @@ def diagnosis_design(
             rho = residual_autocorrelation(obs.Phi, obs.L, n_eval)
             floor = max(floor, noise_level_floor_deg(ng * noise_std_deg, n_eval, p_step, rho))
         gamma = round(separation * float(th) / g, 3)
-        rows.append(SurfaceDesign(s, (p.min_deg, p.max_deg), h, g, ng, float(th), floor,
-                                  gamma, 3.0 * gamma))
+        rows.append(SurfaceDesign(s, (p.min_deg, p.max_deg), h, g, ng, float(th), floor, gamma, 3.0 * gamma))
     floor = max(r.floor_deg for r in rows)
     return tuple(dataclasses.replace(r, floor_deg=floor) for r in rows)
+
 
 DISTURBANCE_POLICIES = ("keep", "reset", "reset_freeze")
 """Measured (paper scenarios, JSBSim, calm): with the probe's commands pinned the decision
@@ -184,9 +184,11 @@ statistics are identical under ``keep`` and ``reset_freeze`` (J/J^th 2.4994 stuc
 No gain to the diagnosis, mixed on nz: the default is ``keep`` (the supervisor's
 ``reset_disturbance`` output is not applied), the others stay selectable."""
 
-_SUPERVISOR_MODE = {"none": SupervisionMode.ACTIVE,
-                    "no-reconfiguration": SupervisionMode.NO_RECONFIGURATION,
-                    "passive": SupervisionMode.PASSIVE}
+_SUPERVISOR_MODE = {
+    "none": SupervisionMode.ACTIVE,
+    "no-reconfiguration": SupervisionMode.NO_RECONFIGURATION,
+    "passive": SupervisionMode.PASSIVE,
+}
 
 
 @dataclass(frozen=True)
@@ -220,12 +222,13 @@ class ControllerConfig:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     fault_detection: FaultDetectionConfig = field(
         default_factory=lambda: FaultDetectionConfig(
-            thresholds_deg=shipped_thresholds(), sign_from_window_mean=True, partner_check=True,
+            thresholds_deg=shipped_thresholds(),
+            sign_from_window_mean=True,
+            partner_check=True,
         )
     )
     supervisor: SupervisorConfig = field(
-        default_factory=lambda: SupervisorConfig(rearm_holdoff_steps=REARM_HOLDOFF_STEPS,
-                                                 **ROBUST_SUPERVISOR)  # type: ignore[arg-type]
+        default_factory=lambda: SupervisorConfig(rearm_holdoff_steps=REARM_HOLDOFF_STEPS, **ROBUST_SUPERVISOR)  # type: ignore[arg-type]
     )
     baseline: str = "none"
     actuators: Mapping[str, ActuatorParams] = field(default_factory=lambda: dict(MODEL_ACTUATORS))
@@ -242,11 +245,15 @@ class ControllerConfig:
         if self.disturbance_policy not in DISTURBANCE_POLICIES:
             raise ConfigError(
                 f"ControllerConfig.disturbance_policy: unknown {self.disturbance_policy!r}; "
-                f"expected one of {', '.join(DISTURBANCE_POLICIES)}")
+                f"expected one of {', '.join(DISTURBANCE_POLICIES)}"
+            )
         if self.position_noise_std_deg is not None and not (
-                math.isfinite(self.position_noise_std_deg) and self.position_noise_std_deg >= 0):
-            raise ConfigError("ControllerConfig.position_noise_std_deg must be finite and >= 0, "
-                              f"got {self.position_noise_std_deg!r}")
+            math.isfinite(self.position_noise_std_deg) and self.position_noise_std_deg >= 0
+        ):
+            raise ConfigError(
+                "ControllerConfig.position_noise_std_deg must be finite and >= 0, "
+                f"got {self.position_noise_std_deg!r}"
+            )
         if not isinstance(self.designed, bool):
             raise ConfigError(f"ControllerConfig.designed must be a bool, got {self.designed!r}")
         mode = _SUPERVISOR_MODE[self.baseline]
@@ -299,8 +306,7 @@ class FaultTolerantController:
         bounds = np.asarray(decision.reference_bounds)
         if (bounds != self._bounds).any():
             for j in np.flatnonzero(np.any(bounds != self._bounds, axis=1)).tolist():
-                self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]),
-                                              float(bounds[j, 1]))
+                self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]), float(bounds[j, 1]))
             self._bounds = bounds.copy()
         cmd = np.asarray(decision.command_bounds)
         if (cmd != self._cmd_bounds).any():
@@ -323,42 +329,86 @@ class FaultTolerantController:
 
         events = [Event(e.t, e.surface, str(e.kind.value), e.detail) for e in decision.events]
         if step.fallback_used:
-            events.append(Event(t, "", "solver_fallback",
-                                f"status={step.status.value} source={step.fallback_source.value}"))
+            events.append(
+                Event(
+                    t,
+                    "",
+                    "solver_fallback",
+                    f"status={step.status.value} source={step.fallback_source.value}",
+                )
+            )
         dist = est.disturbance.tolist()
         tel: dict[str, Any] = _TELEMETRY_TEMPLATE.copy()  # (fixes the column order)
-        tel.update(zip(_TELEMETRY_KEYS, (
-            step.reference.nz_s_g, est.eps_nl, est.eps_nl_g, step.status.value,
-            step.iterations, 1e3 * step.solve_time_s, step.slack_max_g, step.fallback_used,
-            dist[0], *est.residual_deg.tolist(), *fd.residual_rms.tolist(),
-            *[m.name for m in decision.modes], *bounds[:, 0].tolist(), *bounds[:, 1].tolist(),
-            *dist[1:1 + len(SURFACES)]), strict=True))
+        tel.update(
+            zip(
+                _TELEMETRY_KEYS,
+                (
+                    step.reference.nz_s_g,
+                    est.eps_nl,
+                    est.eps_nl_g,
+                    step.status.value,
+                    step.iterations,
+                    1e3 * step.solve_time_s,
+                    step.slack_max_g,
+                    step.fallback_used,
+                    dist[0],
+                    *est.residual_deg.tolist(),
+                    *fd.residual_rms.tolist(),
+                    *[m.name for m in decision.modes],
+                    *bounds[:, 0].tolist(),
+                    *bounds[:, 1].tolist(),
+                    *dist[1 : 1 + len(SURFACES)],
+                ),
+                strict=True,
+            )
+        )
         return ControllerOutput(self.command_deg.copy(), tel, events)
 
 
 def _apply_design(cfg: ControllerConfig) -> ControllerConfig:
     """γ per surface and the redundancy floor from :func:`diagnosis_design`."""
     fd = cfg.fault_detection
-    noise = (POSITION_NOISE_STD_DEG if cfg.position_noise_std_deg is None
-             else cfg.position_noise_std_deg)
-    table = diagnosis_design(fd.thresholds_deg, actuators=cfg.actuators,
-                             pole_factor=cfg.estimator.observer_pole_factor, n_eval=fd.n_eval,
-                             noise_std_deg=noise)
-    sup = dataclasses.replace(cfg.supervisor,
-                              gamma_per_surface_deg=(table[0].gamma_deg, table[1].gamma_deg,
-                                                     table[2].gamma_deg, table[3].gamma_deg),
-                              position_noise_std_deg=noise)
+    noise = POSITION_NOISE_STD_DEG if cfg.position_noise_std_deg is None else cfg.position_noise_std_deg
+    table = diagnosis_design(
+        fd.thresholds_deg,
+        actuators=cfg.actuators,
+        pole_factor=cfg.estimator.observer_pole_factor,
+        n_eval=fd.n_eval,
+        noise_std_deg=noise,
+    )
+    sup = dataclasses.replace(
+        cfg.supervisor,
+        gamma_per_surface_deg=(
+            table[0].gamma_deg,
+            table[1].gamma_deg,
+            table[2].gamma_deg,
+            table[3].gamma_deg,
+        ),
+        position_noise_std_deg=noise,
+    )
     fd = dataclasses.replace(fd, redundancy_floor_deg=table[0].floor_deg)
     return dataclasses.replace(cfg, supervisor=sup, fault_detection=fd, designed=False)
 
 
-_SCALAR_KEYS = ("nz_hat", "eps_nl", "eps_nl_g", "status", "iterations", "solve_ms",
-                "slack_max", "fallback", "d_nz")
+_SCALAR_KEYS = (
+    "nz_hat",
+    "eps_nl",
+    "eps_nl_g",
+    "status",
+    "iterations",
+    "solve_ms",
+    "slack_max",
+    "fallback",
+    "d_nz",
+)
 _PER_SURFACE_KEYS = ("residual", "J", "mode", "ref_lower", "ref_upper", "d_delta")
 _TELEMETRY_TEMPLATE: dict[str, Any] = dict.fromkeys(
-    [*_SCALAR_KEYS, *(f"{name}_{s}" for s in SURFACES for name in _PER_SURFACE_KEYS)])
+    [*_SCALAR_KEYS, *(f"{name}_{s}" for s in SURFACES for name in _PER_SURFACE_KEYS)]
+)
 """Telemetry keys in column order: the scalars, then per surface residual_, J_, mode_,
 ref_lower_, ref_upper_, d_delta_."""
 _TELEMETRY_KEYS: tuple[str, ...] = (
-    *_SCALAR_KEYS, *(f"{name}_{s}" for name in _PER_SURFACE_KEYS for s in SURFACES))
+    *_SCALAR_KEYS,
+    *(f"{name}_{s}" for name in _PER_SURFACE_KEYS for s in SURFACES),
+)
 """The same keys in the order the values are gathered (per quantity, then surface)."""

@@ -13,8 +13,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-PROVENANCE_PACKAGES = ("jsbsim", "osqp", "numpy", "scipy", "control", "pandas", "daqp",
-                       "clarabel")
+PROVENANCE_PACKAGES = ("jsbsim", "osqp", "numpy", "scipy", "control", "pandas", "daqp", "clarabel")
 """Distributions whose versions :func:`environment` records (None if not installed)."""
 AIRCRAFT_XML = Path(__file__).resolve().parent.parent / "aircraft" / "A320-split" / "A320-split.xml"
 """The JSBSim aircraft definition the nonlinear plant loads."""
@@ -39,13 +38,19 @@ def environment() -> dict[str, Any]:
         xml: str | None = hashlib.sha256(AIRCRAFT_XML.read_bytes()).hexdigest()[:16]
     except OSError:
         xml = None
-    return {"packages": packages, "aircraft_xml_sha256": xml,
-            "python": sys.version.split()[0], "platform": platform.platform(),
-            "machine": platform.machine()}
+    return {
+        "packages": packages,
+        "aircraft_xml_sha256": xml,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+    }
 
 
 def format_environment(env: dict[str, Any]) -> str:
     """One line: ``jsbsim 1.3.3, osqp 0.6.7, ...; aircraft XML <hash>; Python 3.11.7 on ...``."""
     pk = ", ".join(f"{k} {v}" for k, v in (env.get("packages") or {}).items() if v)
-    return (f"{pk}; aircraft XML {env.get('aircraft_xml_sha256')}; Python {env.get('python')} "
-            f"on {env.get('platform')}")
+    return (
+        f"{pk}; aircraft XML {env.get('aircraft_xml_sha256')}; Python {env.get('python')} "
+        f"on {env.get('platform')}"
+    )

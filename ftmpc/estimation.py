@@ -196,25 +196,19 @@ class EstimatorConfig:
         for c in SENSOR_CHANNELS:
             d = self.delays_frames.get(c, 0)
             if isinstance(d, bool) or not isinstance(d, int | np.integer) or d < 0:
-                raise ConfigError(
-                    f"EstimatorConfig.delays_frames[{c!r}] must be an integer >= 0, got {d!r}"
-                )
+                raise ConfigError(f"EstimatorConfig.delays_frames[{c!r}] must be an integer >= 0, got {d!r}")
             delays[c] = int(d)
         object.__setattr__(self, "delays_frames", delays)
         f = self.observer_pole_factor
         if not (math.isfinite(f) and 1.0 <= f <= 10.0):
-            raise ConfigError(
-                f"EstimatorConfig.observer_pole_factor must be within [1, 10], got {f!r}"
-            )
+            raise ConfigError(f"EstimatorConfig.observer_pole_factor must be within [1, 10], got {f!r}")
         for name in ("disturbance_gain_nz", "disturbance_gain_delta"):
             k = getattr(self, name)
             if not (math.isfinite(k) and 0.0 <= k < 2.0):
                 raise ConfigError(f"EstimatorConfig.{name} must be within [0, 2), got {k!r}")
         tol = self.saturation_tolerance_deg
         if not (math.isfinite(tol) and tol >= 0):
-            raise ConfigError(
-                f"EstimatorConfig.saturation_tolerance_deg must be >= 0, got {tol!r}"
-            )
+            raise ConfigError(f"EstimatorConfig.saturation_tolerance_deg must be >= 0, got {tol!r}")
         if self.travel_limits_deg is not None:
             missing = sorted(set(SURFACES) - set(self.travel_limits_deg))
             extra = sorted(set(self.travel_limits_deg) - set(SURFACES))
@@ -235,8 +229,7 @@ class EstimatorConfig:
         unknown = sorted(set(self.eps_scale) - set(LONGITUDINAL_STATES))
         if unknown:
             raise ConfigError(
-                f"EstimatorConfig.eps_scale: unknown state(s) {unknown}; "
-                f"expected among {LONGITUDINAL_STATES}"
+                f"EstimatorConfig.eps_scale: unknown state(s) {unknown}; expected among {LONGITUDINAL_STATES}"
             )
         scales = {**DEFAULT_EPS_SCALE, **{k: float(v) for k, v in self.eps_scale.items()}}
         for k, v in scales.items():
@@ -249,8 +242,7 @@ class EstimatorConfig:
             )
         if self.frame_model not in FRAME_MODELS:
             raise ConfigError(
-                f"EstimatorConfig.frame_model must be one of {FRAME_MODELS}, "
-                f"got {self.frame_model!r}"
+                f"EstimatorConfig.frame_model must be one of {FRAME_MODELS}, got {self.frame_model!r}"
             )
 
 
@@ -276,9 +268,7 @@ class ElevatorObserver:
     continuous_poles: NDArray[np.complex128]
 
     @classmethod
-    def design(
-        cls, surface: str, params: ActuatorParams, ts: float, pole_factor: float
-    ) -> ElevatorObserver:
+    def design(cls, surface: str, params: ActuatorParams, ts: float, pole_factor: float) -> ElevatorObserver:
         """Place the observer poles at ``pole_factor`` x the actuator's continuous poles."""
         Phi, Gam = params.discrete(ts)
         A, _ = params.continuous()
@@ -295,9 +285,7 @@ class ElevatorObserver:
         """One period of the nominal model with command ``u`` [deg] held."""
         return self.Phi @ x + self.Gamma * u
 
-    def correct(
-        self, x_prior: NDArray[np.float64], y: float
-    ) -> tuple[NDArray[np.float64], float]:
+    def correct(self, x_prior: NDArray[np.float64], y: float) -> tuple[NDArray[np.float64], float]:
         """``(x⁺, r)``: corrected estimate and innovation ``r = y - pos(x_prior)`` [deg]."""
         r = float(y - x_prior[0])
         return x_prior + self.L * r, r
@@ -390,8 +378,7 @@ class StateEstimator:
         fps = model.ts / FRAME_DT_S
         if abs(fps - round(fps)) > 1e-9 or round(fps) < 1:
             raise ConfigError(
-                f"StateEstimator: model.ts={model.ts} s is not a whole number of "
-                f"{FRAME_DT_S}-s frames"
+                f"StateEstimator: model.ts={model.ts} s is not a whole number of {FRAME_DT_S}-s frames"
             )
         self.frames_per_step = F = round(fps)
         self.delays_frames: dict[str, int] = dict(cfg.delays_frames)
@@ -455,9 +442,9 @@ class StateEstimator:
         self._hist_len = dmax + F + 1
         Phi_inv = np.linalg.inv(Phi_aa)
 
-        def window_maps(w: NDArray[np.float64], D: int) -> tuple[
-            NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]
-        ]:
+        def window_maps(
+            w: NDArray[np.float64], D: int
+        ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
             # Row maps of w · F over the last D frames (oldest first) and of d_δ.
             h_el = np.zeros((D, 3 * N_SURFACES))
             h_u = np.zeros((D, N_SURFACES))
@@ -491,8 +478,7 @@ class StateEstimator:
         self._B_ts = np.asarray(model.B)
         self._precompute_step_maps()
 
-        u0 = (np.zeros(N_SURFACES) if initial_command_deg is None
-              else self._command_dev(initial_command_deg))
+        u0 = np.zeros(N_SURFACES) if initial_command_deg is None else self._command_dev(initial_command_deg)
         self._initial_u = u0
         self._state = self.initial_state()
 
@@ -524,9 +510,9 @@ class StateEstimator:
             psi = np.zeros((n * ne, ne))
             theta = np.zeros((n * ne, n * nu))
             for i in range(n):
-                psi[i * ne:(i + 1) * ne] = powers[i + 1]
+                psi[i * ne : (i + 1) * ne] = powers[i + 1]
                 for j in range(i + 1):
-                    theta[i * ne:(i + 1) * ne, j * nu:(j + 1) * nu] = powers[i - j] @ Gam
+                    theta[i * ne : (i + 1) * ne, j * nu : (j + 1) * nu] = powers[i - j] @ Gam
             return psi, theta
 
         obs_psi, obs_theta = frame_maps(F)
@@ -540,15 +526,15 @@ class StateEstimator:
         n_in = ne + (Dd + F) * nu + nu
         obs = np.zeros((F * ne, n_in))
         obs[:, :ne] = obs_psi
-        obs[:, ne:ne + F * nu] = obs_theta
-        prior = obs[(F - 1) * ne:]
+        obs[:, ne : ne + F * nu] = obs_theta
+        prior = obs[(F - 1) * ne :]
         post = (np.eye(ne) - self._L @ C) @ prior
-        post[:, ne + (Dd + F) * nu:] = self._L
+        post[:, ne + (Dd + F) * nu :] = self._L
         fw = np.zeros((Dd * ne, n_in))
         if Dd:
             fw[:] = self._fw_psi @ post
-            fw[:, ne + F * nu:ne + (F + Dd) * nu] += self._fw_theta
-        self._el_map = np.vstack([obs[:(F - 1) * ne], post, fw, prior])
+            fw[:, ne + F * nu : ne + (F + Dd) * nu] += self._fw_theta
+        self._el_map = np.vstack([obs[: (F - 1) * ne], post, fw, prior])
         self._el_u = slice(H - (Dd + F), H)  # u_hist rows: observer, then forward frames
         self._fw_u = slice(H - Dd, H)
         self._el_rows = slice(H + 1 - (Dd + F), H + 1)  # el_hist rows written each step
@@ -589,7 +575,7 @@ class StateEstimator:
             k_nz[u_cols(Dn, Dn)] = -h_u_n.ravel()
             k_nz[o_d:o_x] = -h_d_n
         row_n = el_cols(Dn, 1).start  # el_hist row H-Dn = -(Dn+1): positions at 0::3
-        k_nz[row_n: row_n + ne: 3] += self.model.D_nz
+        k_nz[row_n : row_n + ne : 3] += self.model.D_nz
         k_nz[o_d:o_x] += self.model.D_nz
         # eps_nl ("full"): frames t-F .. t-1 from x_ac,prev with el_hist rows [H-F, H),
         # u_hist rows [H-F, H) and d_δ.
@@ -657,9 +643,7 @@ class StateEstimator:
         self._state = replace(self._state, d=d)
 
     # --- the step ----------------------------------------------------------------------
-    def update(
-        self, measurement: Measurement, last_command_deg: ArrayLike
-    ) -> EstimatorOutput:
+    def update(self, measurement: Measurement, last_command_deg: ArrayLike) -> EstimatorOutput:
         """:meth:`step` on the held state, keeping the new state."""
         self._state, out = self.step(self._state, measurement, last_command_deg)
         return out
@@ -689,26 +673,28 @@ class StateEstimator:
         # --- elevators (Section 3.1): observer frames t_δ - F .. t_δ (t_δ = t - D_δ),
         # correction at t_δ, forward frames to t with the commands already sent ----------
         y_delta = delta_m - trim.delta_deg
-        frames = self._el_map @ np.concatenate(
-            (state.x_el_post, u_hist[self._el_u].ravel(), y_delta))
+        frames = self._el_map @ np.concatenate((state.x_el_post, u_hist[self._el_u].ravel(), y_delta))
         n_rows = self._el_rows.stop - self._el_rows.start  # F + D_δ
         post = slice((F - 1) * ne, F * ne)
         x_post = frames[post]
-        prior_pos = frames[n_rows * ne::3]
+        prior_pos = frames[n_rows * ne :: 3]
         residual = y_delta - prior_pos
         tol = self._tol_sat
-        at = [abs(m - lo) <= tol or abs(m - hi) <= tol
-              for m, lo, hi in zip(delta_m.tolist(), self._lower_l, self._upper_l, strict=True)]
+        at = [
+            abs(m - lo) <= tol or abs(m - hi) <= tol
+            for m, lo, hi in zip(delta_m.tolist(), self._lower_l, self._upper_l, strict=True)
+        ]
         at_limit = np.array(at, dtype=bool)
         if any(at):  # saturation rule, then the forward frames from the reset estimate
             x_post = x_post.copy()
             for js in np.flatnonzero(at_limit).tolist():
-                x_post[3 * js: 3 * js + 3] = (y_delta[js], 0.0, 0.0)
+                x_post[3 * js : 3 * js + 3] = (y_delta[js], 0.0, 0.0)
             frames[post] = x_post
             if self._fw_psi.size:
-                frames[F * ne:n_rows * ne] = (self._fw_psi @ x_post
-                                              + self._fw_theta @ u_hist[self._fw_u].ravel())
-        el_hist[self._el_rows] = frames[:n_rows * ne].reshape(n_rows, ne)
+                frames[F * ne : n_rows * ne] = (
+                    self._fw_psi @ x_post + self._fw_theta @ u_hist[self._fw_u].ravel()
+                )
+        el_hist[self._el_rows] = frames[: n_rows * ne].reshape(n_rows, ne)
         d = state.d.copy()
         e_delta = y_delta - (x_post[0::3] + d[1:])
         upd = ~state.d_frozen
@@ -725,8 +711,8 @@ class StateEstimator:
         if x_ac_prev is None:  # first step: no prediction to compare with (eps_nl = 0)
             x_ac_prev = self._zeros_ac
         out = self._ac_map @ np.concatenate(
-            (y_dev, el_hist[self._ac_el].ravel(), u_hist[self._ac_u].ravel(), d_delta,
-             x_ac_prev))
+            (y_dev, el_hist[self._ac_el].ravel(), u_hist[self._ac_u].ravel(), d_delta, x_ac_prev)
+        )
         nf = self._nf
         x_ac = out[:nf]
         nz_model = float(out[nf])
@@ -742,7 +728,7 @@ class StateEstimator:
             eps, eps_g = 0.0, 0.0
         else:
             if self.config.eps_model == "full":
-                diff = (x_ac - out[nf + 1:])[kept]
+                diff = (x_ac - out[nf + 1 :])[kept]
             else:
                 x_pred = self._A_ts @ x_init_prev + self._B_ts @ u_dev
                 lay = self._lay
@@ -752,24 +738,35 @@ class StateEstimator:
             eps_g = abs(float(self.model.C_nz @ diff))
 
         new_state = EstimatorState(
-            step=state.step + 1, x_el_post=x_post, d=d, d_frozen=state.d_frozen.copy(),
-            el_hist=el_hist, u_hist=u_hist, x_init_prev=x_init, x_ac_prev=x_ac,
+            step=state.step + 1,
+            x_el_post=x_post,
+            d=d,
+            d_frozen=state.d_frozen.copy(),
+            el_hist=el_hist,
+            u_hist=u_hist,
+            x_init_prev=x_init,
+            x_ac_prev=x_ac,
         )
         out_ = EstimatorOutput(
-            t=float(measurement.t), x_init=x_init.copy(), residual_deg=residual,
-            e_nz=e_nz, e_delta_deg=e_delta, eps_nl=eps, eps_nl_g=eps_g,
+            t=float(measurement.t),
+            x_init=x_init.copy(),
+            residual_deg=residual,
+            e_nz=e_nz,
+            e_delta_deg=e_delta,
+            eps_nl=eps,
+            eps_nl_g=eps_g,
             predicted_position_deg=prior_pos + trim.delta_deg,
             effective_position_deg=x_el[0::3] + d_delta + trim.delta_deg,
-            disturbance=d.copy(), aircraft_state=x_ac, saturation_reset=at_limit,
+            disturbance=d.copy(),
+            aircraft_state=x_ac,
+            saturation_reset=at_limit,
         )
         return new_state, out_
 
     def _command_dev(self, command_deg: ArrayLike) -> NDArray[np.float64]:
         u = np.asarray(command_deg, dtype=float)
         if u.shape != (N_SURFACES,):
-            raise EstimatorInputError(
-                f"command must have shape (4,) ({SURFACES}) [deg], got {u.shape}"
-            )
+            raise EstimatorInputError(f"command must have shape (4,) ({SURFACES}) [deg], got {u.shape}")
         return u - self.trim.delta_deg
 
 

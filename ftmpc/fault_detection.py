@@ -172,9 +172,7 @@ class FaultDetectionConfig:
         object.__setattr__(self, "thresholds_deg", values)
         for name in ("redundancy_check", "sign_from_window_mean", "partner_check"):
             if not isinstance(getattr(self, name), bool):
-                raise ConfigError(
-                    f"FaultDetectionConfig.{name} must be a bool, got {getattr(self, name)!r}"
-                )
+                raise ConfigError(f"FaultDetectionConfig.{name} must be a bool, got {getattr(self, name)!r}")
         ratio = _finite_float("FaultDetectionConfig.redundancy_ratio", self.redundancy_ratio)
         if ratio <= 1.0:
             raise ConfigError(
@@ -182,9 +180,7 @@ class FaultDetectionConfig:
                 f"residual always passes), got {ratio}"
             )
         object.__setattr__(self, "redundancy_ratio", ratio)
-        floor = _finite_float(
-            "FaultDetectionConfig.redundancy_floor_deg", self.redundancy_floor_deg
-        )
+        floor = _finite_float("FaultDetectionConfig.redundancy_floor_deg", self.redundancy_floor_deg)
         if floor <= 0.0:
             raise ConfigError(f"FaultDetectionConfig.redundancy_floor_deg must be > 0, got {floor}")
         object.__setattr__(self, "redundancy_floor_deg", floor)
@@ -257,9 +253,13 @@ class FDOutput:
         """For :class:`FaultDetector`: arrays of shape (4,) that nothing else holds (or that
         are read-only already) are frozen in place instead of copied."""
         out = object.__new__(cls)
-        for name, arr in (("residual_rms", residual_rms), ("thresholds_deg", thresholds_deg),
-                          ("flagged", flagged), ("residual_sign", residual_sign),
-                          ("residual_deg", residual_deg)):
+        for name, arr in (
+            ("residual_rms", residual_rms),
+            ("thresholds_deg", thresholds_deg),
+            ("flagged", flagged),
+            ("residual_sign", residual_sign),
+            ("residual_deg", residual_deg),
+        ):
             arr.setflags(write=False)
             object.__setattr__(out, name, arr)
         object.__setattr__(out, "reasons", reasons)
@@ -399,16 +399,24 @@ class FaultDetector:
         if any(flagged) and self.config.partner_check and self.config.sign_from_window_mean:
             self._partner_signs(signs, flagged, sup, ready)
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
-        out = FDOutput._from_owned(J, self._shared_thresholds(), np.array(flagged, dtype=bool),
-                                   reasons, signs, e)
+        out = FDOutput._from_owned(
+            J, self._shared_thresholds(), np.array(flagged, dtype=bool), reasons, signs, e
+        )
         if any(flagged):
             object.__setattr__(out, "redundancy_bar_deg", tuple(bars))
             object.__setattr__(out, "partner_statistic_deg", tuple(stats))
         return out
 
-    def _partner(self, flagged: list[bool], reasons: list[FlagReason | None],
-                 J: NDArray[np.float64], sup: list[bool], ready: list[bool],
-                 bars: list[float], stats: list[float]) -> None:
+    def _partner(
+        self,
+        flagged: list[bool],
+        reasons: list[FlagReason | None],
+        J: NDArray[np.float64],
+        sup: list[bool],
+        ready: list[bool],
+        bars: list[float],
+        stats: list[float],
+    ) -> None:
         """The partner check (FaultDetectionConfig.partner_check), in place."""
         w = self.state.window
         floor = self.config.redundancy_floor_deg
@@ -426,8 +434,9 @@ class FaultDetector:
                 bars[i] = floor
                 stats[i] = dist
 
-    def _partner_signs(self, signs: NDArray[np.int_], flagged: list[bool], sup: list[bool],
-                       ready: list[bool]) -> None:
+    def _partner_signs(
+        self, signs: NDArray[np.int_], flagged: list[bool], sup: list[bool], ready: list[bool]
+    ) -> None:
         """The side of a jam flagged on one surface of a pair, in place: the sign of the
         window mean of ``e_i - e_partner`` when the partner is healthy (not supervised,
         ready, not flagged itself). The pair's common mode (turbulent model mismatch
@@ -504,10 +513,12 @@ def evaluate(
 
 
 def _decide(
-    config: FaultDetectionConfig, J: list[float], supervised: list[bool],
-    ready: list[bool] | None = None, bars: list[float] | None = None,
-) -> tuple[list[bool],
-           tuple[FlagReason | None, FlagReason | None, FlagReason | None, FlagReason | None]]:
+    config: FaultDetectionConfig,
+    J: list[float],
+    supervised: list[bool],
+    ready: list[bool] | None = None,
+    bars: list[float] | None = None,
+) -> tuple[list[bool], tuple[FlagReason | None, FlagReason | None, FlagReason | None, FlagReason | None]]:
     """Test (5) and the redundancy check on J (4 floats): flags and reasons (see evaluate).
 
     ``ready`` (default all): surfaces whose window is full; only they decide or serve as
@@ -525,9 +536,7 @@ def _decide(
                 continue
             comparators = [j for j in OTHER_PAIR[i] if not supervised[j] and rd[j]]
             redundant[i] = (
-                bool(comparators)
-                and J[i] >= floor
-                and all(J[i] >= ratio * J[j] for j in comparators)
+                bool(comparators) and J[i] >= floor and all(J[i] >= ratio * J[j] for j in comparators)
             )
             if comparators:
                 bars[i] = max(floor, ratio * max(J[j] for j in comparators))
@@ -693,8 +702,9 @@ def residual_autocorrelation(Phi: ArrayLike, L: ArrayLike, n_lags: int) -> NDArr
     return g / g[0]
 
 
-def noise_level_floor_deg(sigma_residual_deg: float, n_eval: int, p_step: float,
-                          rho: ArrayLike | None = None) -> float:
+def noise_level_floor_deg(
+    sigma_residual_deg: float, n_eval: int, p_step: float, rho: ArrayLike | None = None
+) -> float:
     """Redundancy floor: the J that the noise alone exceeds with probability ``p_step``.
 
     With ``r`` Gaussian of std σ_r (:func:`residual_noise_gain` times the sensor's std)
@@ -720,7 +730,7 @@ def noise_level_floor_deg(sigma_residual_deg: float, n_eval: int, p_step: float,
         r = np.asarray(rho, dtype=float)
         lags = np.abs(np.subtract.outer(np.arange(n), np.arange(n)))
         full = np.where(lags < r.size, r[np.minimum(lags, r.size - 1)], 0.0)
-        nu = n * n / float(np.sum(full ** 2))
+        nu = n * n / float(np.sum(full**2))
     return float(sigma_residual_deg * math.sqrt(chi2.ppf(1.0 - p_step, nu) / nu))
 
 
@@ -747,8 +757,7 @@ def shipped_calibration() -> dict[str, object]:
     data = json.loads(text)
     values = data.get("thresholds_deg")
     if not isinstance(values, list) or len(values) != N_SURFACES:
-        raise ConfigError(f"ftmpc/{SHIPPED_CALIBRATION}: expected {N_SURFACES} thresholds, "
-                          f"got {values!r}")
+        raise ConfigError(f"ftmpc/{SHIPPED_CALIBRATION}: expected {N_SURFACES} thresholds, got {values!r}")
     return dict(data)
 
 
@@ -809,8 +818,7 @@ def thresholds_from_budget(
     if not (budget_per_hour > 0 and run_duration_s > 0):
         raise ConfigError("budget_per_hour and run_duration_s must be > 0")
     p_run = budget_per_hour * (run_duration_s / 3600.0) / N_SURFACES
-    groups = ([list(_INNER_IDX), list(_OUTER_IDX)] if pool_pairs
-              else [[i] for i in range(N_SURFACES)])
+    groups = [list(_INNER_IDX), list(_OUTER_IDX)] if pool_pairs else [[i] for i in range(N_SURFACES)]
     th = np.zeros(N_SURFACES)
     fits: dict[str, object] = {}
     for g in groups:
@@ -819,10 +827,18 @@ def thresholds_from_budget(
         value = max(float(gumbel_r.ppf(1.0 - p_run, loc, scale)), min_threshold_deg)
         th[g] = value
         fits["+".join(SURFACES[i] for i in g)] = {
-            "loc_deg": float(loc), "scale_deg": float(scale), "threshold_deg": value,
-            "sample_max_deg": float(sample.max()), "sample_median_deg": float(np.median(sample)),
+            "loc_deg": float(loc),
+            "scale_deg": float(scale),
+            "threshold_deg": value,
+            "sample_max_deg": float(sample.max()),
+            "sample_median_deg": float(np.median(sample)),
             "threshold_over_sample_max": value / float(sample.max()),
         }
-    report = {"budget_per_hour": budget_per_hour, "p_run_per_surface": p_run,
-              "runs": int(P.shape[0]), "run_duration_s": run_duration_s, "fits": fits}
+    report = {
+        "budget_per_hour": budget_per_hour,
+        "p_run_per_surface": p_run,
+        "runs": int(P.shape[0]),
+        "run_duration_s": run_duration_s,
+        "fits": fits,
+    }
     return (float(th[0]), float(th[1]), float(th[2]), float(th[3])), report

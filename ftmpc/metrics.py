@@ -67,12 +67,14 @@ def steady_error_g(result: RunResult, t_from: float, t_to: float) -> float:
     """Mean |nz_true - achievable reference| over a window (e.g. a doublet's plateau) [g]."""
     t = result.series.index.to_numpy()
     mask = (t >= t_from) & (t <= t_to)
-    return float(np.mean(np.abs(result.series["nz_true"].to_numpy()[mask]
-                                - achievable_reference(result)[mask])))
+    return float(
+        np.mean(np.abs(result.series["nz_true"].to_numpy()[mask] - achievable_reference(result)[mask]))
+    )
 
 
-def nz_outside_fraction(result: RunResult, *, tolerance_g: float = 0.0,
-                        mask: np.ndarray | None = None) -> float:
+def nz_outside_fraction(
+    result: RunResult, *, tolerance_g: float = 0.0, mask: np.ndarray | None = None
+) -> float:
     """Fraction of samples whose true nz lies more than ``tolerance_g`` beyond its limits
     (the per-sample exceedance probability a campaign estimates) [-]; over ``mask`` if given."""
     lo, hi = nz_limits(result)
@@ -83,8 +85,9 @@ def nz_outside_fraction(result: RunResult, *, tolerance_g: float = 0.0,
     return float(np.mean(outside)) if outside.size else 0.0
 
 
-def plateaus(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S,
-             backoff_g: float = 0.0) -> list[dict[str, float]]:
+def plateaus(
+    result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S, backoff_g: float = 0.0
+) -> list[dict[str, float]]:
     """The reference's plateaus and the nz the aircraft achieved on each (absolute metric).
 
     A plateau is a maximal run of samples with the same pilot reference ν away from the trim
@@ -116,9 +119,18 @@ def plateaus(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S,
         clipped = float(np.clip(target, lo, hi))
         design = float(np.clip(clipped, lo + backoff_g, hi - backoff_g))
         achieved = float(np.mean(nz[sel][window]))
-        out.append({"t_start_s": t0, "t_end_s": t1, "target_g": target, "clipped_g": clipped,
-                    "design_g": design, "achieved_g": achieved, "error_g": achieved - clipped,
-                    "error_vs_design_g": achieved - design})
+        out.append(
+            {
+                "t_start_s": t0,
+                "t_end_s": t1,
+                "target_g": target,
+                "clipped_g": clipped,
+                "design_g": design,
+                "achieved_g": achieved,
+                "error_g": achieved - clipped,
+                "error_vs_design_g": achieved - design,
+            }
+        )
     return out
 
 

@@ -48,16 +48,20 @@ def plot_nz(result: RunResult, fault_free: RunResult | None = None) -> Figure:
     ax.axhline(lo, color="r", lw=0.8, ls=":", label="nz limits")
     ax.axhline(hi, color="r", lw=0.8, ls=":")
     if fault_free is not None:
-        ax.plot(_t(fault_free), fault_free.series["nz_true"], "-.", color="tab:green", lw=1.2,
-                label="fault-free")
-    ax.plot(t, result.series["nz_true"], color="tab:blue", lw=1.2,
-            label=f"{result.scenario} ({result.plant})")
+        ax.plot(
+            _t(fault_free), fault_free.series["nz_true"], "-.", color="tab:green", lw=1.2, label="fault-free"
+        )
+    ax.plot(
+        t, result.series["nz_true"], color="tab:blue", lw=1.2, label=f"{result.scenario} ({result.plant})"
+    )
     shaded = _shade_modes(ax, result)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("nz [g]")
     _legend(ax, shaded, fontsize=8)
-    ax.set_title(f"Vertical load factor: {result.scenario}, {result.plant} plant, "
-                 f"baseline {result.meta.get('baseline', 'none')}")
+    ax.set_title(
+        f"Vertical load factor: {result.scenario}, {result.plant} plant, "
+        f"baseline {result.meta.get('baseline', 'none')}"
+    )
     return fig
 
 
@@ -89,12 +93,14 @@ def _shade_modes(ax: plt.Axes, r: RunResult, surfaces: tuple[str, ...] = SURFACE
     return shaded
 
 
-_MODE_LABELS = {"DIAGNOSIS": "shaded: diagnosis", "STALL_LOAD": "shaded: stall load",
-                "STUCK": "shaded: stuck"}
+_MODE_LABELS = {
+    "DIAGNOSIS": "shaded: diagnosis",
+    "STALL_LOAD": "shaded: stall load",
+    "STUCK": "shaded: stuck",
+}
 
 
-def _legend(ax: plt.Axes, shaded: set[str], extra: list[Line2D] | None = None,
-            **kwargs: object) -> None:
+def _legend(ax: plt.Axes, shaded: set[str], extra: list[Line2D] | None = None, **kwargs: object) -> None:
     """The axes' legend plus one entry per shaded mode (and ``extra`` handles)."""
     handles, labels = ax.get_legend_handles_labels()
     for mode, colour in _MODE_COLOURS.items():
@@ -139,15 +145,28 @@ def _mark_detections(ax: plt.Axes, r: RunResult, colours: dict[str, Any]) -> lis
         y = _number(f.get("statistic_deg"))
         if y is not None:
             ax.plot([e.t], [y], marker=markers.get(reason, "o"), color=colour, ms=6)
-        ax.annotate(f"{e.surface} {reason}", (e.t, 1.0), xycoords=("data", "axes fraction"),
-                    xytext=(2, -10), textcoords="offset points", fontsize=7, color=colour,
-                    rotation=90, va="top")
+        ax.annotate(
+            f"{e.surface} {reason}",
+            (e.t, 1.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(2, -10),
+            textcoords="offset points",
+            fontsize=7,
+            color=colour,
+            rotation=90,
+            va="top",
+        )
         if reason not in seen:
-            seen[reason] = Line2D([], [], color="0.3", lw=0.8, ls="-.",
-                                  marker=markers.get(reason, "o"),
-                                  label=f"detected: {reason}" + (
-                                      " test (5)" if reason == "threshold" else
-                                      " check" if reason == "redundancy" else ""))
+            seen[reason] = Line2D(
+                [],
+                [],
+                color="0.3",
+                lw=0.8,
+                ls="-.",
+                marker=markers.get(reason, "o"),
+                label=f"detected: {reason}"
+                + (" test (5)" if reason == "threshold" else " check" if reason == "redundancy" else ""),
+            )
     # (records written before the detected event carried its reason: "test not recorded")
     return list(seen.values())
 
@@ -158,13 +177,18 @@ def plot_elevators(result: RunResult, fault_free: RunResult | None = None) -> Fi
     t = _t(result)
     for ax, pair, name in ((axes[0], ("li", "ri"), "inner"), (axes[1], ("lo", "ro"), "outer")):
         if fault_free is not None:
-            ax.plot(_t(fault_free), _pair_mean(fault_free, "pos", pair), "-.", color="tab:green",
-                    lw=1.2, label="fault-free")
+            ax.plot(
+                _t(fault_free),
+                _pair_mean(fault_free, "pos", pair),
+                "-.",
+                color="tab:green",
+                lw=1.2,
+                label="fault-free",
+            )
         for s in pair:
             ax.plot(t, result.series[f"pos_{s}"], lw=1.1, label=f"δ_{s}")
         if f"ref_lower_{pair[0]}" in result.series:
-            ax.plot(t, result.series[f"ref_lower_{pair[0]}"], color="k", lw=0.7, ls=":",
-                    label="g_θ bounds")
+            ax.plot(t, result.series[f"ref_lower_{pair[0]}"], color="k", lw=0.7, ls=":", label="g_θ bounds")
             ax.plot(t, result.series[f"ref_upper_{pair[0]}"], color="k", lw=0.7, ls=":")
         lo = _pair_mean(result, "pos", pair).min()
         hi = _pair_mean(result, "pos", pair).max()
@@ -188,26 +212,33 @@ def plot_elevators(result: RunResult, fault_free: RunResult | None = None) -> Fi
             colours[s] = line.get_color()
             if thresholds is not None:
                 ax.axhline(thresholds[i], color=line.get_color(), lw=0.7, ls="--")
-    extra = [Line2D([], [], color="0.3", lw=0.7, ls="--", label="threshold J_th")] \
-        if thresholds is not None else []
+    extra = (
+        [Line2D([], [], color="0.3", lw=0.7, ls="--", label="threshold J_th")]
+        if thresholds is not None
+        else []
+    )
     extra += _mark_detections(ax, result, colours)
     shaded = _shade_modes(ax, result)
     ax.set_ylabel("J [deg RMS]")
     ax.set_xlabel("time [s]")
     _legend(ax, shaded, extra, fontsize=7, ncol=4)
-    axes[0].set_title(f"Elevators and residuals: {result.scenario}, {result.plant} plant\n"
-                      "shaded: orange diagnosis, grey stall load, red stuck", fontsize=10)
+    axes[0].set_title(
+        f"Elevators and residuals: {result.scenario}, {result.plant} plant\n"
+        "shaded: orange diagnosis, grey stall load, red stuck",
+        fontsize=10,
+    )
     return fig
 
 
-def save_figures(result: RunResult, directory: str | Path,
-                 fault_free: RunResult | None = None) -> list[Path]:
+def save_figures(result: RunResult, directory: str | Path, fault_free: RunResult | None = None) -> list[Path]:
     """Write ``nz.png`` and ``elevators.png`` into ``directory``."""
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, fig in (("nz.png", plot_nz(result, fault_free)),
-                      ("elevators.png", plot_elevators(result, fault_free))):
+    for name, fig in (
+        ("nz.png", plot_nz(result, fault_free)),
+        ("elevators.png", plot_elevators(result, fault_free)),
+    ):
         fig.savefig(d / name, dpi=110)
         plt.close(fig)
         paths.append(d / name)

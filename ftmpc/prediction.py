@@ -132,7 +132,11 @@ class TrimValues:
         """From :class:`aircraft.flight_point.OperatingPoint` (what :mod:`trim` returns)."""
         return cls(
             delta_deg=np.array([op.elevator_deg[s] for s in SURFACES]),
-            nz_g=op.nz_g, V=op.vt_fps, alpha=op.alpha_rad, q=0.0, theta=op.theta_rad,
+            nz_g=op.nz_g,
+            V=op.vt_fps,
+            alpha=op.alpha_rad,
+            q=0.0,
+            theta=op.theta_rad,
             h=op.h_ft,
         )
 
@@ -195,8 +199,7 @@ class StateLayout:
             s(self, name, idx)
         held = sorted(set(self.held))
         s(self, "held", tuple(held))
-        dyn = np.array([i for i in range(na) if i not in held]
-                       + list(range(na, na + ne)), dtype=np.intp)
+        dyn = np.array([i for i in range(na) if i not in held] + list(range(na, na + ne)), dtype=np.intp)
         par = np.array(held + list(range(na + ne, na + ne + 1 + N_SURFACES)), dtype=np.intp)
         for name, idx in (("dynamic", dyn), ("parametric", par)):
             idx.setflags(write=False)
@@ -234,8 +237,9 @@ class DiscreteModel:
     dt: float
 
 
-def zoh(Ac: NDArray[np.float64], Bc: NDArray[np.float64], dt: float
-        ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def zoh(
+    Ac: NDArray[np.float64], Bc: NDArray[np.float64], dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Exact zero-order-hold discretization ``(expm(Ac dt), ∫_0^dt expm(Ac s) ds Bc)``."""
     n, m = Bc.shape
     M = np.zeros((n + m, n + m))
@@ -313,8 +317,16 @@ class PredictionModel:
     def to_statespace(self, dt: float | None = None) -> control.StateSpace:
         """The model as a named ``control.StateSpace`` (discrete at ``dt``, default ``ts``)."""
         d = self.discretize(self.ts if dt is None else dt)
-        return control.ss(d.A, d.B, d.C, d.D, d.dt, states=list(self.state_names),
-                          inputs=[f"cmd_{s}" for s in SURFACES], outputs=list(self.output_names))
+        return control.ss(
+            d.A,
+            d.B,
+            d.C,
+            d.D,
+            d.dt,
+            states=list(self.state_names),
+            inputs=[f"cmd_{s}" for s in SURFACES],
+            outputs=list(self.output_names),
+        )
 
     def steady_state_equations(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``([A_xx - I, B_x], A_xw)`` at ``ts``: steady states satisfy
@@ -365,9 +377,7 @@ def build_prediction_model(
     xs, us, ys = _labels(aircraft, "state"), _labels(aircraft, "input"), _labels(aircraft, "output")
     for name in INPUT_NAMES:
         if name not in us:
-            raise ConfigError(
-                f"build_prediction_model: aircraft input {name!r} not found; inputs are {us}"
-            )
+            raise ConfigError(f"build_prediction_model: aircraft input {name!r} not found; inputs are {us}")
     if "nz" not in ys:
         raise ConfigError(f"build_prediction_model: aircraft output 'nz' not found; outputs {ys}")
     states = tuple(states)
@@ -388,9 +398,7 @@ def build_prediction_model(
     held_states = tuple(held_states)
     for s in held_states:
         if s not in states:
-            raise ConfigError(
-                f"build_prediction_model: held state {s!r} is not among the kept {states}"
-            )
+            raise ConfigError(f"build_prediction_model: held state {s!r} is not among the kept {states}")
     held = tuple(states.index(s) for s in held_states)
     if len(held) == len(states):
         raise ConfigError("build_prediction_model: at least one kept state must be dynamic")
@@ -408,8 +416,8 @@ def build_prediction_model(
         blk = slice(lay.n_aircraft + 3 * i, lay.n_aircraft + 3 * i + 3)
         Ac[blk, blk] = Ael
         Bc[blk, i] = Bel[:, 0]
-        Ac[ac, lay.position[i]] = B_r[:, i]          # aircraft driven by pos_i ...
-        Ac[ac, lay.d_delta.start + i] = B_r[:, i]    # ... + d_δi (effective position)
+        Ac[ac, lay.position[i]] = B_r[:, i]  # aircraft driven by pos_i ...
+        Ac[ac, lay.d_delta.start + i] = B_r[:, i]  # ... + d_δi (effective position)
     for j in held:  # held: x' = 0 over the horizon (it still drives the others)
         Ac[j, :] = 0.0
     C_nz = C_nz_full[list(kept)]
@@ -431,14 +439,28 @@ def build_prediction_model(
         *(f"d_delta_{s}" for s in SURFACES),
     )
     return PredictionModel(
-        aircraft_states=states, held_states=tuple(states[j] for j in held),
-        state_names=names, layout=lay, ts=float(ts),
-        Ac=_frozen(Ac), Bc=_frozen(Bc), Cc=_frozen(Cc), Dc=_frozen(Dc),
-        A=_frozen(A), B=_frozen(B), C=_frozen(Cc), D=_frozen(Dc),
-        C_nz=_frozen(C_nz), D_nz=_frozen(D_nz_full),
+        aircraft_states=states,
+        held_states=tuple(states[j] for j in held),
+        state_names=names,
+        layout=lay,
+        ts=float(ts),
+        Ac=_frozen(Ac),
+        Bc=_frozen(Bc),
+        Cc=_frozen(Cc),
+        Dc=_frozen(Dc),
+        A=_frozen(A),
+        B=_frozen(B),
+        C=_frozen(Cc),
+        D=_frozen(Dc),
+        C_nz=_frozen(C_nz),
+        D_nz=_frozen(D_nz_full),
         actuators={s: actuators[s] for s in SURFACES},
-        full_states=tuple(xs), A_full=_frozen(A_full), B_full=_frozen(B_full),
-        C_nz_full=_frozen(C_nz_full), D_nz_full=_frozen(D_nz_full), kept=kept,
+        full_states=tuple(xs),
+        A_full=_frozen(A_full),
+        B_full=_frozen(B_full),
+        C_nz_full=_frozen(C_nz_full),
+        D_nz_full=_frozen(D_nz_full),
+        kept=kept,
     )
 
 

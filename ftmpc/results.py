@@ -26,7 +26,11 @@ from typing import Any
 import pandas as pd
 
 EVENT_KINDS_SUPERVISOR = (
-    "detected", "diagnosed_stuck", "diagnosed_stall_load", "stall_load_ended", "bounds_restored",
+    "detected",
+    "diagnosed_stuck",
+    "diagnosed_stall_load",
+    "stall_load_ended",
+    "bounds_restored",
 )
 EVENT_KINDS_PLANT = ("fault_stuck_start", "fault_stall_load_start", "fault_stall_load_end")
 EVENT_KINDS_SOLVER = ("solver_fallback",)

@@ -127,16 +127,21 @@ class Scenario:
     def plant_config(self) -> PlantConfig:
         """The plant's part of the scenario."""
         return PlantConfig(
-            flight_point=self.flight_point, duration_s=self.duration_s, faults=self.faults,
-            sensors=self.sensors, turbulence=self.turbulence, turbulence_seed=self.seed,
+            flight_point=self.flight_point,
+            duration_s=self.duration_s,
+            faults=self.faults,
+            sensors=self.sensors,
+            turbulence=self.turbulence,
+            turbulence_seed=self.seed,
             fcs=self.fcs_config(),
         )
 
     def fcs_config(self) -> FcsConfig:
         """The plant-side FCS switches of the scenario."""
         try:
-            return FcsConfig(lateral_hold=self.lateral_hold, yaw_damper=self.yaw_damper,
-                             autothrust=self.autothrust)
+            return FcsConfig(
+                lateral_hold=self.lateral_hold, yaw_damper=self.yaw_damper, autothrust=self.autothrust
+            )
         except ValueError as exc:
             raise ConfigError(f"Scenario: {exc}") from None
 
@@ -175,12 +180,23 @@ SCENARIOS: dict[str, Callable[[], Scenario]] = {
     "stall-load-outer": lambda: Scenario("stall-load-outer", faults=_pair_faults(OUTER, "stall_load")),
     "stuck-outer": lambda: Scenario("stuck-outer", faults=_pair_faults(OUTER, "stuck")),
     "long-regulation": lambda: Scenario(
-        "long-regulation", duration_s=LONG_RUN_S, reference=Reference(),
-        nz_limits_g=LONG_NZ_LIMITS_G, turbulence="light", seed=1, autothrust=True,
-        altitude_hold=True),
+        "long-regulation",
+        duration_s=LONG_RUN_S,
+        reference=Reference(),
+        nz_limits_g=LONG_NZ_LIMITS_G,
+        turbulence="light",
+        seed=1,
+        autothrust=True,
+        altitude_hold=True,
+    ),
     "long-regulation-fixed": lambda: Scenario(
-        "long-regulation-fixed", duration_s=LONG_RUN_S, reference=Reference(),
-        nz_limits_g=LONG_NZ_LIMITS_G, turbulence="light", seed=1),
+        "long-regulation-fixed",
+        duration_s=LONG_RUN_S,
+        reference=Reference(),
+        nz_limits_g=LONG_NZ_LIMITS_G,
+        turbulence="light",
+        seed=1,
+    ),
 }
 """Built-in scenarios by name: the paper's fault-free, stall-load and stuck runs (inner
 pair), the same faults on the outer pair, and 600 s of regulation at trim nz in light
@@ -193,6 +209,4 @@ def get_scenario(name: str) -> Scenario:
     try:
         return SCENARIOS[name]()
     except KeyError:
-        raise ConfigError(
-            f"unknown scenario {name!r}; built-in scenarios: {', '.join(SCENARIOS)}"
-        ) from None
+        raise ConfigError(f"unknown scenario {name!r}; built-in scenarios: {', '.join(SCENARIOS)}") from None

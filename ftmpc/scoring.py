@@ -62,13 +62,18 @@ def _fault_windows(result: RunResult) -> dict[str, dict[str, Any]]:
         s = str(f["surface"])
         if s in out:
             continue
-        started = [e.t for e in result.events
-                   if e.surface == s and e.kind in ("fault_stuck_start", "fault_stall_load_start")]
+        started = [
+            e.t
+            for e in result.events
+            if e.surface == s and e.kind in ("fault_stuck_start", "fault_stall_load_start")
+        ]
         ended = [e.t for e in result.events if e.surface == s and e.kind == "fault_stall_load_end"]
-        end = float(ended[0]) if ended else (None if f.get("t_end_s") is None
-                                             else float(f["t_end_s"]))
-        out[s] = {"kind": str(f["kind"]), "onset_s": float(started[0]) if started
-                  else float(f["t_start_s"]), "end_s": end}
+        end = float(ended[0]) if ended else (None if f.get("t_end_s") is None else float(f["t_end_s"]))
+        out[s] = {
+            "kind": str(f["kind"]),
+            "onset_s": float(started[0]) if started else float(f["t_start_s"]),
+            "end_s": end,
+        }
     return out
 
 
@@ -89,15 +94,20 @@ def detectability_margins_deg(thresholds_deg: Any) -> tuple[float, ...]:
     return tuple(out)
 
 
-def engaged(result: RunResult, surface: str, onset_s: float, end_s: float | None,
-            margin_deg: float = ENGAGE_MARGIN_DEG, min_steps: int = 1) -> tuple[bool, float]:
+def engaged(
+    result: RunResult,
+    surface: str,
+    onset_s: float,
+    end_s: float | None,
+    margin_deg: float = ENGAGE_MARGIN_DEG,
+    min_steps: int = 1,
+) -> tuple[bool, float]:
     """Whether the fault on ``surface`` engaged, and the largest request into its jammed
     side while active [deg] (module docstring). A run without the command and travel
     columns cannot tell: it counts as engaged (against detection, never dropped), with
     an excess of nan."""
     s = result.series
-    if not {f"cmd_{surface}", f"travel_lower_{surface}", f"travel_upper_{surface}"} <= set(
-            s.columns):
+    if not {f"cmd_{surface}", f"travel_lower_{surface}", f"travel_upper_{surface}"} <= set(s.columns):
         return True, math.nan
     t = s.index.to_numpy(dtype=float)
     active = t >= onset_s - _EPS
@@ -176,19 +186,30 @@ def score_surfaces(result: RunResult, margins_deg: Any = None) -> list[dict[str,
             after = [e.t for e in ends if e.t >= t_end - _EPS]
             if after:
                 stall_delay = after[0] - t_end
-        out.append({
-            "surface": s, "kind": kind, "onset_s": t0, "end_s": t_end,
-            "engaged": is_eng, "engaged_any": eng_any, "engage_excess_deg": excess,
-            "detected": bool(dets),
-            "detection_delay_s": dets[0].t - t0 if dets else None,
-            "detection_reason": _detail_value(dets[0].detail, "reason") if dets else None,
-            "first_kind": first_kind, "final_kind": final_kind,
-            "first_correct": first_kind == kind, "final_correct": final_kind == kind,
-            "diagnoses": len(diags), "relapses": len(relapses),
-            "relapse_final_stuck": bool(relapses) and final_kind == "stuck",
-            "stall_end_delay_s": stall_delay, "early_ends": early,
-            "decision_ratios": ratios,
-        })
+        out.append(
+            {
+                "surface": s,
+                "kind": kind,
+                "onset_s": t0,
+                "end_s": t_end,
+                "engaged": is_eng,
+                "engaged_any": eng_any,
+                "engage_excess_deg": excess,
+                "detected": bool(dets),
+                "detection_delay_s": dets[0].t - t0 if dets else None,
+                "detection_reason": _detail_value(dets[0].detail, "reason") if dets else None,
+                "first_kind": first_kind,
+                "final_kind": final_kind,
+                "first_correct": first_kind == kind,
+                "final_correct": final_kind == kind,
+                "diagnoses": len(diags),
+                "relapses": len(relapses),
+                "relapse_final_stuck": bool(relapses) and final_kind == "stuck",
+                "stall_end_delay_s": stall_delay,
+                "early_ends": early,
+                "decision_ratios": ratios,
+            }
+        )
     return out
 
 
@@ -196,9 +217,11 @@ def false_alarms(result: RunResult) -> list[dict[str, Any]]:
     """``detected`` events on a surface without a fault, or before its onset (start-up
     included): ``t``, ``surface``, ``detail``."""
     windows = _fault_windows(result)
-    return [{"t": e.t, "surface": e.surface, "detail": e.detail} for e in result.events
-            if e.kind == "detected"
-            and (e.surface not in windows or e.t < windows[e.surface]["onset_s"] - _EPS)]
+    return [
+        {"t": e.t, "surface": e.surface, "detail": e.detail}
+        for e in result.events
+        if e.kind == "detected" and (e.surface not in windows or e.t < windows[e.surface]["onset_s"] - _EPS)
+    ]
 
 
 SCORE_FIELDS: Final[dict[str, str]] = {
@@ -218,9 +241,16 @@ SCORE_FIELDS: Final[dict[str, str]] = {
     "engaged_detection_delay_max_s": "float64",
     "stuck_ratio_min": "float64",
     "stall_ratio_max": "float64",
-    **{f"sc_{s}_{k}": t for s in SURFACES for k, t in (
-        ("engaged", "boolean"), ("detection_delay_s", "float64"), ("final_kind", "string"),
-        ("stall_end_delay_s", "float64"))},
+    **{
+        f"sc_{s}_{k}": t
+        for s in SURFACES
+        for k, t in (
+            ("engaged", "boolean"),
+            ("detection_delay_s", "float64"),
+            ("final_kind", "string"),
+            ("stall_end_delay_s", "float64"),
+        )
+    },
 }
 """Per-case columns :func:`case_scores` adds to the campaign's results table."""
 
@@ -244,14 +274,18 @@ def case_scores(result: RunResult, margins_deg: Any = None) -> dict[str, Any]:
     out["not_engaged_surfaces"] = "+".join(r["surface"] for r in rows if not r["engaged"])
     out["not_engaged_any"] = sum(1 for r in rows if not r["engaged_any"])
     out["relapses"] = sum(r["relapses"] for r in rows)
-    out["relapse_final_stuck"] = sum(1 for r in rows
-                                     if r["relapse_final_stuck"] and r["kind"] == "stall_load")
+    out["relapse_final_stuck"] = sum(
+        1 for r in rows if r["relapse_final_stuck"] and r["kind"] == "stall_load"
+    )
     stall = [r for r in eng_det if r["kind"] == "stall_load" and r["end_s"] is not None]
     delays = [r["stall_end_delay_s"] for r in stall if r["stall_end_delay_s"] is not None]
     out["stall_end_delay_max_s"] = max(delays) if delays else None
-    out["stall_ends_missing"] = sum(1 for r in stall if r["stall_end_delay_s"] is None
-                                    and r["end_s"] < float(result.meta.get("duration_s",
-                                                                            math.inf)) - 1.0)
+    out["stall_ends_missing"] = sum(
+        1
+        for r in stall
+        if r["stall_end_delay_s"] is None
+        and r["end_s"] < float(result.meta.get("duration_s", math.inf)) - 1.0
+    )
     out["early_stall_ends"] = sum(r["early_ends"] for r in rows)
     dd = [r["detection_delay_s"] for r in eng_det]
     out["engaged_detection_delay_max_s"] = max(dd) if dd else None
@@ -297,9 +331,10 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
     n_false = int(ok["false_alarms"].fillna(0).sum())
     stall_in_1s = sum(1 for d in stall_delays if d <= 1.0)
     ne = ok[pd.to_numeric(ok["not_engaged"], errors="coerce").fillna(0) > 0]
-    listed = [{"case": int(c), "surfaces": str(x), "kind": str(k)}
-              for c, x, k in zip(ne["case"], ne["not_engaged_surfaces"], ne["true_kind"],
-                                 strict=True)]
+    listed = [
+        {"case": int(c), "surfaces": str(x), "kind": str(k)}
+        for c, x, k in zip(ne["case"], ne["not_engaged_surfaces"], ne["true_kind"], strict=True)
+    ]
     sd = distribution(stall_delays, confidence)
     st_r = pd.to_numeric(ok["stuck_ratio_min"], errors="coerce").dropna()
     sl_r = pd.to_numeric(ok["stall_ratio_max"], errors="coerce").dropna()
@@ -312,14 +347,16 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
         "false_alarms_per_hour": n_false / flown_h if flown_h > 0 else None,
         "stall_end_delay_p95_s": sd.get("p95"),
         "per_surface": {
-            "faulted": total("surfaces_faulted"), "engaged": eng,
-            "engaged_detected": eng_det, "final_correct": final_ok, "first_correct": first_ok,
+            "faulted": total("surfaces_faulted"),
+            "engaged": eng,
+            "engaged_detected": eng_det,
+            "final_correct": final_ok,
+            "first_correct": first_ok,
             "detection_rate_engaged": Proportion(eng_det, eng, confidence).as_dict(),
             "diagnosis_accuracy_final": Proportion(final_ok, eng_det, confidence).as_dict(),
             "detection_delay_s": distribution(det_delays, confidence),
             "stall_end_delay_s": sd,
-            "stall_end_within_1s": Proportion(stall_in_1s, len(stall_delays),
-                                              confidence).as_dict(),
+            "stall_end_within_1s": Proportion(stall_in_1s, len(stall_delays), confidence).as_dict(),
             "stall_ends_missing": total("stall_ends_missing"),
             "early_stall_ends": total("early_stall_ends"),
             "relapses": total("relapses"),
@@ -334,9 +371,19 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
     }
 
 
-__all__ = ["ENGAGE_MARGIN_DEG", "ENGAGE_WINDOW_STEPS", "SCORE_FIELDS", "campaign_scores",
-           "case_scores", "detectability_margins_deg", "engaged", "false_alarms",
-           "score_surfaces", "scoring_markdown", "write_scoring_report"]
+__all__ = [
+    "ENGAGE_MARGIN_DEG",
+    "ENGAGE_WINDOW_STEPS",
+    "SCORE_FIELDS",
+    "campaign_scores",
+    "case_scores",
+    "detectability_margins_deg",
+    "engaged",
+    "false_alarms",
+    "score_surfaces",
+    "scoring_markdown",
+    "write_scoring_report",
+]
 
 
 def scoring_markdown(campaign_dir: str, plant: str = "jsbsim") -> str:
@@ -362,8 +409,9 @@ def scoring_markdown(campaign_dir: str, plant: str = "jsbsim") -> str:
     def dist(d: dict[str, Any], unit: str) -> str:
         if not d or d.get("n", 0) == 0:
             return "n/a"
-        return (f"n {d['n']}, median {d['p50']:.3f} {unit}, p95 {d['p95']:.3f} {unit}, "
-                f"max {d['max']:.3f} {unit}")
+        return (
+            f"n {d['n']}, median {d['p50']:.3f} {unit}, p95 {d['p95']:.3f} {unit}, max {d['max']:.3f} {unit}"
+        )
 
     m = sc["decision_margins"]
     lines = [
@@ -377,8 +425,7 @@ def scoring_markdown(campaign_dir: str, plant: str = "jsbsim") -> str:
         "|---|---|",
         f"| detection of engaged faulted surfaces | {prop(ps['detection_rate_engaged'])} |",
         f"| detection delay (engaged surfaces) | {dist(ps['detection_delay_s'], 's')} |",
-        f"| final diagnosis accuracy (detected engaged surfaces) | "
-        f"{prop(ps['diagnosis_accuracy_final'])} |",
+        f"| final diagnosis accuracy (detected engaged surfaces) | {prop(ps['diagnosis_accuracy_final'])} |",
         f"| first diagnosis correct | {ps['first_correct']}/{ps['engaged_detected']} |",
         f"| stall-load end within 1.0 s of the release | {prop(ps['stall_end_within_1s'])} |",
         f"| stall-load end delay | {dist(ps['stall_end_delay_s'], 's')} |",
@@ -390,17 +437,16 @@ def scoring_markdown(campaign_dir: str, plant: str = "jsbsim") -> str:
         f"{float(table['duration_s'].sum()) / 3600:.2f} flight hours = "
         f"{sc['false_alarms_per_hour']:.3f} per hour |",
         f"| runs with a false alarm | {prop(stats['false_alarm_rate'])} |",
-        f"| stuck J/J^th at the diagnosis: min, p5 | {m['stuck_ratio_min']}, "
-        f"{m['stuck_ratio_p5']} |",
-        f"| stall-load J/J^th at the diagnosis: max, p95 | {m['stall_ratio_max']}, "
-        f"{m['stall_ratio_p95']} |",
+        f"| stuck J/J^th at the diagnosis: min, p5 | {m['stuck_ratio_min']}, {m['stuck_ratio_p5']} |",
+        f"| stall-load J/J^th at the diagnosis: max, p95 | {m['stall_ratio_max']}, {m['stall_ratio_p95']} |",
         f"| not engaged (loose 0.2-deg criterion) | {sc['not_engaged_any']} |",
         "",
         "Not-engaged faulted surfaces (case, surfaces, kind):",
         "",
     ]
-    lines += [f"- case {x['case']}: {x['surfaces']} ({x['kind']})"
-              for x in sc["not_engaged_cases"]] or ["- none"]
+    lines += [f"- case {x['case']}: {x['surfaces']} ({x['kind']})" for x in sc["not_engaged_cases"]] or [
+        "- none"
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -310,8 +310,7 @@ class SupervisorConfig:
         )
         if not isinstance(self.stall_end_two_sided, bool):
             raise ConfigError(
-                f"SupervisorConfig.stall_end_two_sided must be a bool, "
-                f"got {self.stall_end_two_sided!r}"
+                f"SupervisorConfig.stall_end_two_sided must be a bool, got {self.stall_end_two_sided!r}"
             )
         self._validate_extensions(min_range)
         if self.stall_end_threshold_deg is not None:
@@ -321,8 +320,7 @@ class SupervisorConfig:
             low = max(self.gammas) if self.stall_end_two_sided else 0.0
             if not low < thr <= min(self.alpha_of(i) for i in range(N_SURFACES)):
                 raise ConfigError(
-                    f"SupervisorConfig.stall_end_threshold_deg must be in ({low}, alpha], "
-                    f"got {thr}"
+                    f"SupervisorConfig.stall_end_threshold_deg must be in ({low}, alpha], got {thr}"
                 )
             object.__setattr__(self, "stall_end_threshold_deg", thr)
         object.__setattr__(
@@ -335,25 +333,32 @@ class SupervisorConfig:
         g = self.gamma_per_surface_deg
         if g is not None:
             if isinstance(g, (str, bytes)) or not isinstance(g, Sequence) or len(g) != N_SURFACES:
-                raise ConfigError(f"SupervisorConfig.gamma_per_surface_deg must be {N_SURFACES} "
-                                  f"numbers ({', '.join(SURFACES)}), got {g!r}")
-            vals = tuple(_number(f"SupervisorConfig.gamma_per_surface_deg[{s}]", v)
-                         for s, v in zip(SURFACES, g, strict=True))
+                raise ConfigError(
+                    f"SupervisorConfig.gamma_per_surface_deg must be {N_SURFACES} "
+                    f"numbers ({', '.join(SURFACES)}), got {g!r}"
+                )
+            vals = tuple(
+                _number(f"SupervisorConfig.gamma_per_surface_deg[{s}]", v)
+                for s, v in zip(SURFACES, g, strict=True)
+            )
             for s, v in zip(SURFACES, vals, strict=True):
                 if not 0.0 < v < min_range:
-                    raise ConfigError(f"SupervisorConfig.gamma_per_surface_deg[{s}] must be in "
-                                      f"(0, {min_range}), got {v}")
+                    raise ConfigError(
+                        f"SupervisorConfig.gamma_per_surface_deg[{s}] must be in (0, {min_range}), got {v}"
+                    )
                 if self.alpha_deg is not None and self.alpha_deg <= v:
                     raise ConfigError(f"SupervisorConfig.alpha_deg must be > gamma of {s} = {v}")
             object.__setattr__(self, "gamma_per_surface_deg", vals)
         for name in ("probe_command_bound", "delta_f_from_window", "stall_redetect"):
             if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"SupervisorConfig.{name} must be a bool, "
-                                  f"got {getattr(self, name)!r}")
-        for name, minimum in (("n_position_window", 1), ("stall_check_period_steps", 0),
-                              ("stall_check_steps", 1), ("stall_check_clear_steps", 0)):
-            object.__setattr__(self, name, _integer(f"SupervisorConfig.{name}",
-                                                    getattr(self, name), minimum))
+                raise ConfigError(f"SupervisorConfig.{name} must be a bool, got {getattr(self, name)!r}")
+        for name, minimum in (
+            ("n_position_window", 1),
+            ("stall_check_period_steps", 0),
+            ("stall_check_steps", 1),
+            ("stall_check_clear_steps", 0),
+        ):
+            object.__setattr__(self, name, _integer(f"SupervisorConfig.{name}", getattr(self, name), minimum))
         for name in ("position_noise_std_deg", "stall_check_deg"):
             v = _number(f"SupervisorConfig.{name}", getattr(self, name))
             if v < 0.0 or (name == "stall_check_deg" and v == 0.0):
@@ -362,16 +367,21 @@ class SupervisorConfig:
         p = self.stall_check_period_steps
         if p:
             if not self.probe_command_bound:
-                raise ConfigError("SupervisorConfig.stall_check_period_steps > 0 needs "
-                                  "probe_command_bound (the check bounds the commands)")
+                raise ConfigError(
+                    "SupervisorConfig.stall_check_period_steps > 0 needs "
+                    "probe_command_bound (the check bounds the commands)"
+                )
             if not self.stall_check_steps + self.stall_check_clear_steps < p:
                 raise ConfigError(
                     f"SupervisorConfig: stall_check_steps + stall_check_clear_steps "
                     f"({self.stall_check_steps} + {self.stall_check_clear_steps}) must be < "
-                    f"stall_check_period_steps ({p})")
+                    f"stall_check_period_steps ({p})"
+                )
             if self.stall_end_two_sided:
-                raise ConfigError("SupervisorConfig: the active stall-end check is one-sided; "
-                                  "set stall_end_two_sided = False")
+                raise ConfigError(
+                    "SupervisorConfig: the active stall-end check is one-sided; "
+                    "set stall_end_two_sided = False"
+                )
 
     @property
     def gammas(self) -> tuple[float, ...]:
@@ -386,11 +396,7 @@ class SupervisorConfig:
 
     def _validate_travel(self) -> None:
         travel = self.travel_deg
-        if (
-            isinstance(travel, (str, bytes))
-            or not isinstance(travel, Sequence)
-            or len(travel) != N_SURFACES
-        ):
+        if isinstance(travel, (str, bytes)) or not isinstance(travel, Sequence) or len(travel) != N_SURFACES:
             raise ConfigError(
                 f"SupervisorConfig.travel_deg must be {N_SURFACES} (lower, upper) pairs "
                 f"({', '.join(SURFACES)}), got {travel!r}"
@@ -488,9 +494,7 @@ class SurfaceSupervision:
     stall_ended_once: bool = False
 
 
-_SURFACE_FIELDS: Final[frozenset[str]] = frozenset(
-    f.name for f in dataclasses.fields(SurfaceSupervision)
-)
+_SURFACE_FIELDS: Final[frozenset[str]] = frozenset(f.name for f in dataclasses.fields(SurfaceSupervision))
 
 
 def _evolve(s: SurfaceSupervision, **changes: object) -> SurfaceSupervision:
@@ -523,8 +527,9 @@ def initial_state(config: SupervisorConfig) -> SupervisorState:
     """Every surface monitoring, with its original bounds."""
     return SupervisorState(
         surfaces=tuple(
-            SurfaceSupervision(mode=Mode.MONITORING, lower_deg=lo, upper_deg=hi,
-                               cmd_lower_deg=lo, cmd_upper_deg=hi)
+            SurfaceSupervision(
+                mode=Mode.MONITORING, lower_deg=lo, upper_deg=hi, cmd_lower_deg=lo, cmd_upper_deg=hi
+            )
             for lo, hi in config.travel_deg
         )
     )
@@ -567,8 +572,13 @@ class SupervisorDecision:
     def __post_init__(self) -> None:
         if self.command_bounds is None:
             object.__setattr__(self, "command_bounds", np.array(self.reference_bounds))
-        arrays = ("reference_bounds", "under_supervision", "clear_fd_window", "reset_disturbance",
-                  "command_bounds")
+        arrays = (
+            "reference_bounds",
+            "under_supervision",
+            "clear_fd_window",
+            "reset_disturbance",
+            "command_bounds",
+        )
         for name in arrays:
             arr: NDArray[np.generic] = np.array(getattr(self, name))
             arr.setflags(write=False)
@@ -592,11 +602,13 @@ class SupervisorDecision:
         object.__setattr__(out, "t", t)
         object.__setattr__(out, "modes", modes)
         object.__setattr__(out, "events", events)
-        for name, arr in (("reference_bounds", reference_bounds),
-                          ("under_supervision", under_supervision),
-                          ("clear_fd_window", clear_fd_window),
-                          ("reset_disturbance", reset_disturbance),
-                          ("command_bounds", command_bounds)):
+        for name, arr in (
+            ("reference_bounds", reference_bounds),
+            ("under_supervision", under_supervision),
+            ("clear_fd_window", clear_fd_window),
+            ("reset_disturbance", reset_disturbance),
+            ("command_bounds", command_bounds),
+        ):
             arr.setflags(write=False)
             object.__setattr__(out, name, arr)
         return out
@@ -615,9 +627,7 @@ class SupervisorDecision:
 def _vector(name: str, value: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (N_SURFACES,):
-        raise SupervisorInputError(
-            f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}"
-        )
+        raise SupervisorInputError(f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}")
     if not np.isfinite(arr).all():
         raise SupervisorInputError(f"{name} must be finite, got {arr}")
     return arr
@@ -632,9 +642,7 @@ class _Step:
     reset_disturbance: bool = False
 
 
-def _probe_bounds(
-    config: SupervisorConfig, i: int, delta_f: float, sign: int
-) -> tuple[float, float]:
+def _probe_bounds(config: SupervisorConfig, i: int, delta_f: float, sign: int) -> tuple[float, float]:
     """Reconfiguration for diagnosis (Section 4.2): the jammed-side bound moves γ into the
     free side of δf (see the module docstring for the sign rule)."""
     lo0, hi0 = config.travel_deg[i]
@@ -644,9 +652,7 @@ def _probe_bounds(
     return lo0, max(delta_f - gamma, lo0)  # upper side jammed -> δ <= δf - γ
 
 
-def _stall_bounds(
-    config: SupervisorConfig, i: int, delta_f: float, sign: int
-) -> tuple[float, float]:
+def _stall_bounds(config: SupervisorConfig, i: int, delta_f: float, sign: int) -> tuple[float, float]:
     """Reconfiguration for stall-load start (Section 4.5): the jammed-side bound moves α
     beyond δf into the jammed side; the other bound stays original."""
     lo0, hi0 = config.travel_deg[i]
@@ -656,16 +662,14 @@ def _stall_bounds(
     return lo0, min(delta_f + alpha, hi0)
 
 
-def _closed_side(config: SupervisorConfig, i: int, bound: float, sign: int
-                 ) -> tuple[float, float]:
+def _closed_side(config: SupervisorConfig, i: int, bound: float, sign: int) -> tuple[float, float]:
     """Command bounds with the jammed side closed at ``bound`` (the free side open)."""
     lo0, hi0 = config.travel_deg[i]
     b = min(max(bound, lo0), hi0)
     return (b, hi0) if sign > 0 else (lo0, b)
 
 
-def _check_bounds(config: SupervisorConfig, i: int, delta_f: float, sign: int
-                  ) -> tuple[float, float]:
+def _check_bounds(config: SupervisorConfig, i: int, delta_f: float, sign: int) -> tuple[float, float]:
     """Active stall-end check: commands at least ``stall_check_deg`` into the jammed side."""
     lo0, hi0 = config.travel_deg[i]
     if sign > 0:
@@ -684,8 +688,9 @@ def _stall_ended(config: SupervisorConfig, s: SurfaceSupervision, measured: floa
     return dev < -thr if s.jam_sign > 0 else dev > thr
 
 
-def _jam_plateau(config: SupervisorConfig, window: NDArray[np.float64] | None, i: int,
-                 measured: float, sign: int) -> float:
+def _jam_plateau(
+    config: SupervisorConfig, window: NDArray[np.float64] | None, i: int, measured: float, sign: int
+) -> float:
     """δf (``delta_f_from_window``, else the measurement at detection): the jam plateau.
 
     The samples that show the jam are those whose residual points to the jammed side with
@@ -721,24 +726,35 @@ def _fmt(**kv: object) -> str:
     return " ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in kv.items())
 
 
-def _detection_detail(fd: FDOutput, i: int, delta_f: float, sign: int,
-                      reason: str | None = None) -> str:
+def _detection_detail(fd: FDOutput, i: int, delta_f: float, sign: int, reason: str | None = None) -> str:
     r = fd.reasons[i]
     j_i = float(fd.residual_rms[i])
     if reason is None:
         reason = str(r.value) if r is not None else "threshold"
-    bars = (fd.redundancy_bar_deg if r in (FlagReason.REDUNDANCY, FlagReason.PARTNER)
-            else fd.thresholds_deg)
+    bars = fd.redundancy_bar_deg if r in (FlagReason.REDUNDANCY, FlagReason.PARTNER) else fd.thresholds_deg
     thr = float(bars[i])
     if r is FlagReason.PARTNER:
         j_i = float(fd.partner_statistic_deg[i])
-    return _fmt(reason=reason, statistic_deg=j_i, threshold_deg=thr, delta_f_deg=delta_f,
-                side="lower" if sign > 0 else "upper")
+    return _fmt(
+        reason=reason,
+        statistic_deg=j_i,
+        threshold_deg=thr,
+        delta_f_deg=delta_f,
+        side="lower" if sign > 0 else "upper",
+    )
 
 
-def _enter_diagnosis(config: SupervisorConfig, i: int, s: SurfaceSupervision, t: float,
-                     fd: FDOutput, measured: float, window: NDArray[np.float64] | None,
-                     out: _Step, reason: str | None = None) -> SurfaceSupervision:
+def _enter_diagnosis(
+    config: SupervisorConfig,
+    i: int,
+    s: SurfaceSupervision,
+    t: float,
+    fd: FDOutput,
+    measured: float,
+    window: NDArray[np.float64] | None,
+    out: _Step,
+    reason: str | None = None,
+) -> SurfaceSupervision:
     """Detection at ``t_f``: δf, side, probe bounds (Section 4.2)."""
     lo0, hi0 = config.travel_deg[i]
     sign = int(fd.residual_sign[i]) or 1  # 0 cannot come from FaultDetector; see module doc
@@ -747,15 +763,25 @@ def _enter_diagnosis(config: SupervisorConfig, i: int, s: SurfaceSupervision, t:
     out.clear_window = True
     out.reset_disturbance = True
     common: dict[str, object] = {
-        "delta_f_deg": delta_f, "jam_sign": sign, "t_detected": t, "steps_in_mode": 0,
+        "delta_f_deg": delta_f,
+        "jam_sign": sign,
+        "t_detected": t,
+        "steps_in_mode": 0,
         "flag_latched": True,
     }
     if config.mode is SupervisionMode.PASSIVE:
         # Cannot tell stuck from stall: assume the conservative case, stuck.
         out.events.append((EventKind.DIAGNOSED_STUCK, ""))
         c_lo, c_hi = (delta_f, delta_f) if config.probe_command_bound else (lo0, hi0)
-        return _evolve(s, mode=Mode.STUCK, lower_deg=delta_f, upper_deg=delta_f,
-                       cmd_lower_deg=c_lo, cmd_upper_deg=c_hi, **common)
+        return _evolve(
+            s,
+            mode=Mode.STUCK,
+            lower_deg=delta_f,
+            upper_deg=delta_f,
+            cmd_lower_deg=c_lo,
+            cmd_upper_deg=c_hi,
+            **common,
+        )
     lo, hi = _probe_bounds(config, i, delta_f, sign)
     if config.probe_command_bound:
         # The probe's command: pinned γ into the free side (a designed step, see
@@ -764,8 +790,9 @@ def _enter_diagnosis(config: SupervisorConfig, i: int, s: SurfaceSupervision, t:
         c_lo, c_hi = c, c
     else:
         c_lo, c_hi = lo0, hi0
-    return _evolve(s, mode=Mode.DIAGNOSIS, lower_deg=lo, upper_deg=hi,
-                   cmd_lower_deg=c_lo, cmd_upper_deg=c_hi, **common)
+    return _evolve(
+        s, mode=Mode.DIAGNOSIS, lower_deg=lo, upper_deg=hi, cmd_lower_deg=c_lo, cmd_upper_deg=c_hi, **common
+    )
 
 
 def _advance_surface(
@@ -789,8 +816,7 @@ def _advance_surface(
             sign = int(fd.residual_sign[i]) or 1
             delta_f = min(max(_jam_plateau(config, window, i, measured, sign), lo0), hi0)
             out.events.append((EventKind.DETECTED, _detection_detail(fd, i, delta_f, sign)))
-            return replace(s, flag_latched=True, t_detected=t, delta_f_deg=delta_f,
-                           jam_sign=sign)
+            return replace(s, flag_latched=True, t_detected=t, delta_f_deg=delta_f, jam_sign=sign)
         return replace(s, flag_latched=flagged)
 
     if s.mode is Mode.MONITORING:
@@ -816,8 +842,7 @@ def _advance_surface(
         if j_i >= thr:
             out.events.append((EventKind.DIAGNOSED_STUCK, detail))
             lo0, hi0 = config.travel_deg[i]
-            c_lo, c_hi = ((s.delta_f_deg, s.delta_f_deg) if config.probe_command_bound
-                          else (lo0, hi0))
+            c_lo, c_hi = (s.delta_f_deg, s.delta_f_deg) if config.probe_command_bound else (lo0, hi0)
             return replace(
                 s,
                 mode=Mode.STUCK,
@@ -882,24 +907,25 @@ def _advance_surface(
             # The FD window was cleared after the check and is full again (else no flag):
             # the surface does not follow commands on its free side either: a stuck
             # fault on top of the stall load. Probe again from here.
-            return _enter_diagnosis(config, i, s, t, fd, measured, window, out,
-                                    "stuck_on_stall")
+            return _enter_diagnosis(config, i, s, t, fd, measured, window, out, "stuck_on_stall")
         if c < K:
             c_lo, c_hi = _check_bounds(config, i, s.delta_f_deg, s.jam_sign)
         else:
             c_lo, c_hi = _closed_side(config, i, s.delta_f_deg, s.jam_sign)
         if c == quiet_from:
             out.clear_window = True
-        return replace(s, steps_in_mode=steps, flag_latched=flagged,
-                       cmd_lower_deg=c_lo, cmd_upper_deg=c_hi)
+        return replace(s, steps_in_mode=steps, flag_latched=flagged, cmd_lower_deg=c_lo, cmd_upper_deg=c_hi)
 
     # STUCK: terminal (Section 4.4: "the last reconfiguration for the stuck elevator").
     return replace(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=flagged)
 
 
-def _push_positions(config: SupervisorConfig, state: SupervisorState,
-                    measured: NDArray[np.float64],
-                    residual: NDArray[np.float64]) -> NDArray[np.float64] | None:
+def _push_positions(
+    config: SupervisorConfig,
+    state: SupervisorState,
+    measured: NDArray[np.float64],
+    residual: NDArray[np.float64],
+) -> NDArray[np.float64] | None:
     if not config.delta_f_from_window:
         return None
     row = np.concatenate((measured, residual))
@@ -955,22 +981,22 @@ def supervise(
         # Nearly every step: all surfaces monitoring, nothing flagged. Each surface only
         # counts the step (what _advance_surface does in that case); no events, no masks.
         quiet = tuple(
-            _evolve(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False)
-            for s in state.surfaces
+            _evolve(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False) for s in state.surfaces
         )
         bounds = np.array([[s.lower_deg, s.upper_deg] for s in quiet])
-        return (SupervisorState(surfaces=quiet, t_last=t, positions=positions),
-                SupervisorDecision._from_owned(
-                    t=t,
-                    reference_bounds=bounds,
-                    modes=(Mode.MONITORING,) * N_SURFACES,
-                    events=(),
-                    under_supervision=np.zeros(N_SURFACES, dtype=bool),
-                    clear_fd_window=np.zeros(N_SURFACES, dtype=bool),
-                    reset_disturbance=np.zeros(N_SURFACES, dtype=bool),
-                    command_bounds=np.array([[s.cmd_lower_deg, s.cmd_upper_deg]
-                                             for s in quiet]),
-                ))
+        return (
+            SupervisorState(surfaces=quiet, t_last=t, positions=positions),
+            SupervisorDecision._from_owned(
+                t=t,
+                reference_bounds=bounds,
+                modes=(Mode.MONITORING,) * N_SURFACES,
+                events=(),
+                under_supervision=np.zeros(N_SURFACES, dtype=bool),
+                clear_fd_window=np.zeros(N_SURFACES, dtype=bool),
+                reset_disturbance=np.zeros(N_SURFACES, dtype=bool),
+                command_bounds=np.array([[s.cmd_lower_deg, s.cmd_upper_deg] for s in quiet]),
+            ),
+        )
 
     surfaces: list[SurfaceSupervision] = []
     events: list[SupervisorEvent] = []
@@ -988,8 +1014,7 @@ def supervise(
         assert lo0 <= new.cmd_lower_deg <= new.cmd_upper_deg <= hi0, (i, new)
         surfaces.append(new)
         if out.events:
-            events.extend(SupervisorEvent(t=t, surface=SURFACES[i], kind=k, detail=d)
-                          for k, d in out.events)
+            events.extend(SupervisorEvent(t=t, surface=SURFACES[i], kind=k, detail=d) for k, d in out.events)
         clear[i] = out.clear_window
         reset[i] = out.reset_disturbance
 
@@ -999,9 +1024,7 @@ def supervise(
         reference_bounds=np.array([[s.lower_deg, s.upper_deg] for s in surfaces]),
         modes=tuple(s.mode for s in surfaces),
         events=tuple(events),
-        under_supervision=np.array(
-            [s.mode is not Mode.MONITORING or s.holdoff_steps > 0 for s in surfaces]
-        ),
+        under_supervision=np.array([s.mode is not Mode.MONITORING or s.holdoff_steps > 0 for s in surfaces]),
         clear_fd_window=clear,
         reset_disturbance=reset,
         command_bounds=np.array([[s.cmd_lower_deg, s.cmd_upper_deg] for s in surfaces]),
@@ -1047,11 +1070,7 @@ class Supervisor:
         """Back to :func:`initial_state`."""
         self._state = initial_state(self.config)
 
-    def step(
-        self, t: float, fd_output: FDOutput, measured_delta_deg: ArrayLike
-    ) -> SupervisorDecision:
+    def step(self, t: float, fd_output: FDOutput, measured_delta_deg: ArrayLike) -> SupervisorDecision:
         """Advance one step; see :func:`supervise`."""
-        self._state, decision = supervise(
-            self.config, self._state, t, fd_output, measured_delta_deg
-        )
+        self._state, decision = supervise(self.config, self._state, t, fd_output, measured_delta_deg)
         return decision

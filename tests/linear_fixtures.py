@@ -78,8 +78,7 @@ FIXTURE_TRIM = TrimValues(
 """Trim of the fixture: elevators -1 deg, nz 0.996 g (NOTES-jsbsim.md), alpha = theta."""
 
 
-def fixture_aircraft(theta_coupling: bool = True, m_delta_scale: float = 1.0
-                     ) -> control.StateSpace:
+def fixture_aircraft(theta_coupling: bool = True, m_delta_scale: float = 1.0) -> control.StateSpace:
     """The continuous fixture aircraft (module docstring).
 
     Args:
@@ -89,22 +88,31 @@ def fixture_aircraft(theta_coupling: bool = True, m_delta_scale: float = 1.0
         m_delta_scale: multiply the elevator pitch effectiveness (plant-model mismatch).
     """
     g = G_FTPS2
-    A = np.array([
-        [M_Q, 0.0, M_ALPHA, 0.0, 0.0],
-        [0.0, X_V, X_ALPHA, -g if theta_coupling else 0.0, 0.0],
-        [1.0, Z_V, Z_ALPHA, 0.0, 0.0],
-        [1.0, 0.0, 0.0, 0.0, 0.0],
-        [0.0, 0.0, -V0_FPS, V0_FPS, 0.0],
-    ])
+    A = np.array(
+        [
+            [M_Q, 0.0, M_ALPHA, 0.0, 0.0],
+            [0.0, X_V, X_ALPHA, -g if theta_coupling else 0.0, 0.0],
+            [1.0, Z_V, Z_ALPHA, 0.0, 0.0],
+            [1.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, -V0_FPS, V0_FPS, 0.0],
+        ]
+    )
     b = np.array([M_DELTA * m_delta_scale, 0.0, Z_DELTA, 0.0, 0.0])
     B = np.outer(b, SHARES)
     k = V0_FPS / g
     c_nz = np.array([0.0, -k * Z_V, -k * Z_ALPHA, 0.0, 0.0])
     C = np.vstack([c_nz, np.eye(5)])
     D = np.vstack([-k * Z_DELTA * SHARES, np.zeros((5, 4))])
-    return control.ss(A, B, C, D, states=list(LONGITUDINAL_STATES),
-                      inputs=[f"delta_{s}" for s in SURFACES],
-                      outputs=["nz", *LONGITUDINAL_STATES], name="fixture-A320")
+    return control.ss(
+        A,
+        B,
+        C,
+        D,
+        states=list(LONGITUDINAL_STATES),
+        inputs=[f"delta_{s}" for s in SURFACES],
+        outputs=["nz", *LONGITUDINAL_STATES],
+        name="fixture-A320",
+    )
 
 
 def fixture_model(
@@ -117,8 +125,7 @@ def fixture_model(
 def wide_actuators(travel: float = 1e3, rate: float = 1e5) -> dict[str, ActuatorParams]:
     """The nominal actuators with practically unlimited travel and rate (oracle tests)."""
     return {
-        s: ActuatorParams(wn=p.wn, zeta=p.zeta, k=p.k, rate_limit_dps=rate,
-                          min_deg=-travel, max_deg=travel)
+        s: ActuatorParams(wn=p.wn, zeta=p.zeta, k=p.k, rate_limit_dps=rate, min_deg=-travel, max_deg=travel)
         for s, p in MODEL_ACTUATORS.items()
     }
 
@@ -144,8 +151,7 @@ class FramePlant:
     clip_travel: bool = True
 
     def __post_init__(self) -> None:
-        self._phi, self._gam = zoh(np.asarray(self.aircraft.A), np.asarray(self.aircraft.B),
-                                   FRAME_DT_S)
+        self._phi, self._gam = zoh(np.asarray(self.aircraft.A), np.asarray(self.aircraft.B), FRAME_DT_S)
         self._c = np.asarray(self.aircraft.C)[0]
         self._dnz = np.asarray(self.aircraft.D)[0]
         mats = [self.actuators[s].discrete(FRAME_DT_S) for s in SURFACES]
@@ -164,11 +170,11 @@ class FramePlant:
     def _reading(self) -> NDArray[np.float64]:
         pos = self.el[:, 0]
         nz = self.trim.nz_g + self._c @ self.x_ac + self._dnz @ pos + self.nz_bias_g
-        r = np.concatenate([self.trim.longitudinal() + self.x_ac, [nz],
-                            pos + self.trim.delta_deg])
-        std = np.array([self.noise_std.get(c, 0.0) for c in
-                        ("q", "V", "alpha", "theta", "h", "nz")] +
-                       [self.noise_std.get("delta", 0.0)] * 4)
+        r = np.concatenate([self.trim.longitudinal() + self.x_ac, [nz], pos + self.trim.delta_deg])
+        std = np.array(
+            [self.noise_std.get(c, 0.0) for c in ("q", "V", "alpha", "theta", "h", "nz")]
+            + [self.noise_std.get("delta", 0.0)] * 4
+        )
         if std.any():
             r = r + std * self._rng.standard_normal(r.size)
         return r
@@ -184,8 +190,13 @@ class FramePlant:
         cols = {c: self._readings[max(j - self.delays[c], 0)] for c in SENSOR_CHANNELS}
         return Measurement(
             t=j * FRAME_DT_S if t is None else t,
-            q=cols["q"][0], V=cols["V"][1], alpha=cols["alpha"][2], theta=cols["theta"][3],
-            h=cols["h"][4], nz=cols["nz"][5], delta=cols["delta"][6:10].copy(),
+            q=cols["q"][0],
+            V=cols["V"][1],
+            alpha=cols["alpha"][2],
+            theta=cols["theta"][3],
+            h=cols["h"][4],
+            nz=cols["nz"][5],
+            delta=cols["delta"][6:10].copy(),
         )
 
     def step(self, command_deg: ArrayLike) -> Measurement:

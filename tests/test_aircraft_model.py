@@ -46,8 +46,7 @@ def test_equal_deflection_reproduces_stock_totals(deflection_deg: float) -> None
     drag = sum(ac.get(f"aero/coefficient/CDde-{s}") for s in SURFACES)
     roll = sum(ac.get(f"aero/coefficient/Clde-{s}") for s in SURFACES)
     assert lift == pytest.approx(qs * STOCK_CL_DE * rad, rel=1e-12, abs=1e-9)
-    assert pitch == pytest.approx(qs * ac.get("metrics/cbarw-ft") * STOCK_CM_DE * rad, rel=1e-12,
-                                  abs=1e-9)
+    assert pitch == pytest.approx(qs * ac.get("metrics/cbarw-ft") * STOCK_CM_DE * rad, rel=1e-12, abs=1e-9)
     assert drag == pytest.approx(qs * STOCK_CD_DE * abs(rad), rel=1e-12, abs=1e-9)
     assert roll == pytest.approx(0.0, abs=1e-6)
 

@@ -97,15 +97,18 @@ def reference_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, pd.Da
 def test_case_seeds_are_spawn_children_of_the_campaign_seed() -> None:
     children = np.random.SeedSequence(20240611).spawn(10)
     for i, child in enumerate(children):
-        assert np.array_equal(case_seed_sequence(20240611, i).generate_state(4),
-                              child.generate_state(4))
+        assert np.array_equal(case_seed_sequence(20240611, i).generate_state(4), child.generate_state(4))
 
 
 def test_derived_seeds_are_stable_and_independent_of_the_number_of_cases() -> None:
     full = generate_cases(_spec())
     # Pinned: a change of the derivation scheme would silently change every campaign.
     assert [(c.fault_kind, c.surfaces_label, c.realization) for c in full[:4]] == [
-        ("stall_load", "li", 1), ("stuck", "ro", 1), ("stuck", "ro", 1), ("stuck", "inner", 0)]
+        ("stall_load", "li", 1),
+        ("stuck", "ro", 1),
+        ("stuck", "ro", 1),
+        ("stuck", "inner", 0),
+    ]
     assert (full[0].turbulence_seed, full[0].noise_seed) == (598836625, 89193107)
     assert full[0].fault_time_s == pytest.approx(2.469, abs=5e-4)
     bigger = _spec(campaign__cases=1000)
@@ -128,14 +131,18 @@ def test_changing_one_dimension_leaves_the_draws_of_the_others() -> None:
 
 def test_grid_spans_the_product_and_sets_the_number_of_cases() -> None:
     data = tomllib.loads(TINY.replace("cases = 10\n", ""))
-    data["fault"].update(kind={"grid": ["stuck", "stall_load"]},
-                         surfaces={"grid": ["inner", "outer", "li"]})
+    data["fault"].update(kind={"grid": ["stuck", "stall_load"]}, surfaces={"grid": ["inner", "outer", "li"]})
     spec = parse_campaign(data)
     cases = generate_cases(spec)
     assert len(cases) == 6
     assert [(c.fault_kind, c.surfaces_label) for c in cases] == [
-        ("stuck", "inner"), ("stuck", "outer"), ("stuck", "li"),
-        ("stall_load", "inner"), ("stall_load", "outer"), ("stall_load", "li")]
+        ("stuck", "inner"),
+        ("stuck", "outer"),
+        ("stuck", "li"),
+        ("stall_load", "inner"),
+        ("stall_load", "outer"),
+        ("stall_load", "li"),
+    ]
 
 
 # --- bad campaign files -----------------------------------------------------------------
@@ -150,24 +157,28 @@ BAD = [
     (_c(faults={}), "unknown table(s) [faults]"),
     (_c(fault={"kind": {"choice": []}}), "[fault] kind: empty distribution"),
     (_c(fault={"kind": {"choise": ["stuck"]}}), "unknown key(s) 'choise'"),
-    (_c({"duration_s": 10.0}, fault={**STUCK, "time_s": {"uniform": [1.0, 12.0]}}),
-     "[fault] time_s: fault time 12 s is at or after the end of the run"),
+    (
+        _c({"duration_s": 10.0}, fault={**STUCK, "time_s": {"uniform": [1.0, 12.0]}}),
+        "[fault] time_s: fault time 12 s is at or after the end of the run",
+    ),
     (_c({"duration_s": 10.0}, fault={**STUCK, "time_s": 10.0}), "at or after the end of the run"),
-    (_c(fault={**STUCK, "surfaces": {"choice": ["inner", "lx"]}}),
-     "[fault] surfaces: unknown surface 'lx'"),
+    (_c(fault={**STUCK, "surfaces": {"choice": ["inner", "lx"]}}), "[fault] surfaces: unknown surface 'lx'"),
     (_c(fault={"surfaces": "li+ra"}), "unknown surface 'ra'"),
     (_c(fault={"kind": "jammed"}), "unknown fault kind 'jammed'"),
-    (_c({"plant": "both"}, environment={"turbulence": "light"}),
-     "the linear plant has no turbulence model"),
+    (_c({"plant": "both"}, environment={"turbulence": "light"}), "the linear plant has no turbulence model"),
     (_c({"plant": "flightgear"}), "unknown plant 'flightgear'"),
-    (_c({"duration_s": 10.0}, fault={"kind": "stall_load", "time_s": 8.0, "stall_duration_s": 5.0}),
-     "ends at 13 s, after the end"),
+    (
+        _c({"duration_s": 10.0}, fault={"kind": "stall_load", "time_s": 8.0, "stall_duration_s": 5.0}),
+        "ends at 13 s, after the end",
+    ),
     (_c(fault={"kind": {"choice": ["stuck"], "weights": [1, 2]}}), "2 weights for 1 choices"),
     ({"campaign": {"cases": 2}}, "[campaign] seed is required"),
     ({"campaign": {"seed": 1}}, "cases is required"),
     (_c({"cases": 0}), "cases must be an integer"),
-    (_c(sensors={"delay_frames": {"uniform": [1, 4]}}),
-     "[sensors] delay_frames: a uniform distribution needs a continuous dimension"),
+    (
+        _c(sensors={"delay_frames": {"uniform": [1, 4]}}),
+        "[sensors] delay_frames: a uniform distribution needs a continuous dimension",
+    ),
     (_c(fault={"kind": ["stuck", "none"]}), "a list is ambiguous"),
     (_c(sensors={"noise_std": {"gyro": 0.1}}), "unknown channel 'gyro'"),
     (_c(controller={"thresholds_deg": [0.1, 0.1]}), "[controller] thresholds_deg must be 4 numbers"),
@@ -184,13 +195,18 @@ def test_bad_campaigns_are_rejected_naming_the_problem(data: dict[str, Any], nee
     assert needle in str(exc.value)
 
 
-def test_cli_rejects_a_bad_file_in_one_line_before_anything_runs(tmp_path: Path,
-                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_rejects_a_bad_file_in_one_line_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from ftmpc.cli import main
 
     bad = tmp_path / "bad.toml"
-    bad.write_text(TINY.replace('surfaces = { choice = ["inner", "outer", "li", "ro"] }',
-                                'surfaces = { choice = ["inner", "rear"] }'))
+    bad.write_text(
+        TINY.replace(
+            'surfaces = { choice = ["inner", "outer", "li", "ro"] }',
+            'surfaces = { choice = ["inner", "rear"] }',
+        )
+    )
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as exc:
         main(["campaign", str(bad), "--out", str(out)])
@@ -213,8 +229,15 @@ def test_records_table_and_summary(reference_run: tuple[Path, pd.DataFrame, floa
     records = CampaignStore(out).records()
     assert sorted(records) == list(range(10))
     summary = json.loads((out / "summary.json").read_text())
-    for key in ("cases", "completed", "failed", "detection_rate", "false_alarm_rate",
-                "diagnosis_accuracy", "nz_violation_rate"):
+    for key in (
+        "cases",
+        "completed",
+        "failed",
+        "detection_rate",
+        "false_alarm_rate",
+        "diagnosis_accuracy",
+        "nz_violation_rate",
+    ):
         assert key in summary
     assert summary["cases"] == summary["completed"] == 10
     ff = table[table["fault_kind"] == "none"]
@@ -238,7 +261,8 @@ def test_a_case_reruns_alone_bit_for_bit(reference_run: tuple[Path, pd.DataFrame
 
 
 def test_one_and_two_workers_give_identical_results(
-        reference_run: tuple[Path, pd.DataFrame, float], tmp_path: Path) -> None:
+    reference_run: tuple[Path, pd.DataFrame, float], tmp_path: Path
+) -> None:
     _, one, t1 = reference_run
     run = run_campaign(_spec(), tmp_path / "two", workers=2, progress=False)
     two = pd.read_parquet(tmp_path / "two" / "results.parquet")
@@ -248,13 +272,27 @@ def test_one_and_two_workers_give_identical_results(
 
 
 def test_sigkill_mid_run_then_resume_loses_and_repeats_nothing(
-        reference_run: tuple[Path, pd.DataFrame, float], tiny_file: Path, tmp_path: Path) -> None:
+    reference_run: tuple[Path, pd.DataFrame, float], tiny_file: Path, tmp_path: Path
+) -> None:
     _, uninterrupted, _ = reference_run
     out = tmp_path / "killed"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ftmpc.cli", "campaign", str(tiny_file), "--out", str(out),
-         "--workers", "1", "--no-progress"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        [
+            sys.executable,
+            "-m",
+            "ftmpc.cli",
+            "campaign",
+            str(tiny_file),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline and proc.poll() is None:
@@ -279,14 +317,14 @@ def test_sigkill_mid_run_then_resume_loses_and_repeats_nothing(
 
 
 def test_limit_runs_the_first_cases_and_resume_completes(
-        reference_run: tuple[Path, pd.DataFrame, float], tmp_path: Path) -> None:
+    reference_run: tuple[Path, pd.DataFrame, float], tmp_path: Path
+) -> None:
     _, uninterrupted, _ = reference_run
     out = tmp_path / "limited"
     run = run_campaign(_spec(), out, workers=0, limit=2, progress=False)
     assert (run.cases, run.ran) == (2, 2)
     part = pd.read_parquet(out / "results.parquet")
-    pd.testing.assert_frame_equal(deterministic_view(part),
-                                  deterministic_view(uninterrupted.iloc[:2]))
+    pd.testing.assert_frame_equal(deterministic_view(part), deterministic_view(uninterrupted.iloc[:2]))
     from ftmpc.campaign.report import write_report
 
     rep = write_report(out)  # a partial campaign reports too
@@ -294,22 +332,30 @@ def test_limit_runs_the_first_cases_and_resume_completes(
 
 
 def test_a_directory_is_not_overwritten_or_resumed_with_another_spec(
-        reference_run: tuple[Path, pd.DataFrame, float]) -> None:
+    reference_run: tuple[Path, pd.DataFrame, float],
+) -> None:
     out, _, _ = reference_run
     with pytest.raises(ConfigError, match="pass --resume"):
         run_campaign(_spec(), out, workers=0, progress=False)
     with pytest.raises(ConfigError, match="another spec or other FD thresholds"):
         run_campaign(_spec(campaign__seed=3), out, workers=0, resume=True, progress=False)
     with pytest.raises(ConfigError, match="another spec"):
-        run_campaign(_spec().with_controller(thresholds_deg=(1.0, 1.0, 1.0, 1.0)), out,
-                     workers=0, resume=True, progress=False)
+        run_campaign(
+            _spec().with_controller(thresholds_deg=(1.0, 1.0, 1.0, 1.0)),
+            out,
+            workers=0,
+            resume=True,
+            progress=False,
+        )
 
 
 def test_a_case_that_raises_is_recorded_and_the_others_run(tmp_path: Path) -> None:
     # 80 kt does not trim: aircraft.errors.TrimError in every other case of the grid.
-    spec = _spec(campaign__cases=4, flight__point={"grid": [
-        {"altitude_ft": 12500, "cas_kt": 335}, {"altitude_ft": 12500, "cas_kt": 80}]},
-        fault__kind="stuck")
+    spec = _spec(
+        campaign__cases=4,
+        flight__point={"grid": [{"altitude_ft": 12500, "cas_kt": 335}, {"altitude_ft": 12500, "cas_kt": 80}]},
+        fault__kind="stuck",
+    )
     run = run_campaign(spec, tmp_path / "c", workers=0, progress=False)
     assert (run.completed, run.failed) == (2, 2)
     recs = CampaignStore(tmp_path / "c").records()
@@ -325,40 +371,68 @@ def test_a_case_that_raises_is_recorded_and_the_others_run(tmp_path: Path) -> No
     assert summary["failed"] == 2 and len(summary["failures"]) == 2
 
 
-def test_dask_executor_on_a_local_cluster(reference_run: tuple[Path, pd.DataFrame, float],
-                                          tiny_file: Path, tmp_path: Path,
-                                          capsys: pytest.CaptureFixture[str]) -> None:
+def test_dask_executor_on_a_local_cluster(
+    reference_run: tuple[Path, pd.DataFrame, float],
+    tiny_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     distributed = pytest.importorskip("distributed")
     from ftmpc.cli import main
 
     _, uninterrupted, _ = reference_run
-    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=1,
-                                  dashboard_address=None) as cluster:
-        assert main(["campaign", str(tiny_file), "--out", str(tmp_path / "d"), "--limit", "3",
-                     "--scheduler", cluster.scheduler_address, "--no-progress", "--json"]) == 0
+    with distributed.LocalCluster(
+        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None
+    ) as cluster:
+        assert (
+            main(
+                [
+                    "campaign",
+                    str(tiny_file),
+                    "--out",
+                    str(tmp_path / "d"),
+                    "--limit",
+                    "3",
+                    "--scheduler",
+                    cluster.scheduler_address,
+                    "--no-progress",
+                    "--json",
+                ]
+            )
+            == 0
+        )
     summary = json.loads(capsys.readouterr().out)
     assert (summary["cases"], summary["completed"], summary["workers"]) == (3, 3, None)
     table = pd.read_parquet(tmp_path / "d" / "results.parquet")
-    pd.testing.assert_frame_equal(deterministic_view(table),
-                                  deterministic_view(uninterrupted.iloc[:3]))
+    pd.testing.assert_frame_equal(deterministic_view(table), deterministic_view(uninterrupted.iloc[:3]))
 
 
-def test_scheduler_without_a_cluster_fails_in_one_line(tiny_file: Path, tmp_path: Path,
-                                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_scheduler_without_a_cluster_fails_in_one_line(
+    tiny_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     dask = pytest.importorskip("dask")
     pytest.importorskip("distributed")
     from ftmpc.cli import main
 
-    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}), \
-            pytest.raises(SystemExit) as exc:
-        main(["campaign", str(tiny_file), "--out", str(tmp_path / "x"),
-              "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}), pytest.raises(SystemExit) as exc:
+        main(
+            [
+                "campaign",
+                str(tiny_file),
+                "--out",
+                str(tmp_path / "x"),
+                "--scheduler",
+                "tcp://127.0.0.1:9",
+                "--no-progress",
+            ]
+        )
     assert exc.value.code == 2
     assert "cannot connect to the Dask scheduler" in capsys.readouterr().err
 
 
-def test_campaign_cli_json_and_report(reference_run: tuple[Path, pd.DataFrame, float],
-                                      tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_campaign_cli_json_and_report(
+    reference_run: tuple[Path, pd.DataFrame, float], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from ftmpc.cli import main
 
     out, _, _ = reference_run
@@ -379,8 +453,8 @@ def test_campaign_cli_json_and_report(reference_run: tuple[Path, pd.DataFrame, f
 def test_binomial_intervals_match_known_values() -> None:
     assert wilson_interval(0, 10) == pytest.approx([0.0, 0.2775], abs=1e-4)
     assert wilson_interval(5, 10) == pytest.approx([0.2366, 0.7634], abs=1e-4)
-    assert clopper_pearson_interval(0, 10) == pytest.approx([0.0, 1 - 0.025 ** 0.1], abs=1e-9)
-    assert clopper_pearson_interval(10, 10) == pytest.approx([0.025 ** 0.1, 1.0], abs=1e-9)
+    assert clopper_pearson_interval(0, 10) == pytest.approx([0.0, 1 - 0.025**0.1], abs=1e-9)
+    assert clopper_pearson_interval(10, 10) == pytest.approx([0.025**0.1, 1.0], abs=1e-9)
     assert wilson_interval(0, 0) is None and clopper_pearson_interval(0, 0) is None
 
 
@@ -393,9 +467,16 @@ def test_median_interval_from_order_statistics() -> None:
 def _synthetic(events: list[Event], faults: list[dict[str, Any]]) -> RunResult:
     t = np.round(np.arange(0, 10, 0.04), 6)
     n = len(t)
-    cols: dict[str, Any] = {"nz_ref": np.ones(n), "nz_true": np.ones(n), "eps_nl": np.zeros(n),
-                            "eps_nl_g": np.zeros(n), "iterations": np.full(n, 10),
-                            "status": ["solved"] * n, "step_ms": np.ones(n), "solve_ms": np.ones(n)}
+    cols: dict[str, Any] = {
+        "nz_ref": np.ones(n),
+        "nz_true": np.ones(n),
+        "eps_nl": np.zeros(n),
+        "eps_nl_g": np.zeros(n),
+        "iterations": np.full(n, 10),
+        "status": ["solved"] * n,
+        "step_ms": np.ones(n),
+        "solve_ms": np.ones(n),
+    }
     cols["nz_true"][100:110] = 1.25  # 0.05 g above the limit for 0.4 s
     for s in ("li", "ri", "lo", "ro"):
         cols[f"J_{s}"] = np.zeros(n)
@@ -404,19 +485,28 @@ def _synthetic(events: list[Event], faults: list[dict[str, Any]]) -> RunResult:
     cols["phi_deg"] = np.zeros(n)
     cols["cas_kt"] = np.full(n, 335.0)
     series = pd.DataFrame(cols, index=pd.Index(t, name="t"))
-    return RunResult(series, events, {"nz_limits_g": [0.8, 1.2], "ts": 0.04, "duration_s": 10.0,
-                                      "faults": faults})
+    return RunResult(
+        series, events, {"nz_limits_g": [0.8, 1.2], "ts": 0.04, "duration_s": 10.0, "faults": faults}
+    )
 
 
 def test_case_statistics_on_a_synthetic_run() -> None:
-    faults = [{"surface": s, "kind": "stall_load", "t_start_s": 2.0, "t_end_s": 5.0, "side": "auto"}
-              for s in ("li", "ri")]
-    ev = [Event(1.0, "lo", "detected"),  # before the fault, on a healthy surface
-          Event(2.0, "li", "fault_stall_load_start"), Event(2.0, "ri", "fault_stall_load_start"),
-          Event(2.3, "li", "detected"), Event(2.5, "ri", "detected"),
-          Event(3.1, "li", "diagnosed_stall_load"), Event(3.3, "ri", "diagnosed_stuck"),
-          Event(4.8, "li", "stall_load_ended"), Event(5.0, "li", "fault_stall_load_end"),
-          Event(5.0, "ri", "fault_stall_load_end")]
+    faults = [
+        {"surface": s, "kind": "stall_load", "t_start_s": 2.0, "t_end_s": 5.0, "side": "auto"}
+        for s in ("li", "ri")
+    ]
+    ev = [
+        Event(1.0, "lo", "detected"),  # before the fault, on a healthy surface
+        Event(2.0, "li", "fault_stall_load_start"),
+        Event(2.0, "ri", "fault_stall_load_start"),
+        Event(2.3, "li", "detected"),
+        Event(2.5, "ri", "detected"),
+        Event(3.1, "li", "diagnosed_stall_load"),
+        Event(3.3, "ri", "diagnosed_stuck"),
+        Event(4.8, "li", "stall_load_ended"),
+        Event(5.0, "li", "fault_stall_load_end"),
+        Event(5.0, "ri", "fault_stall_load_end"),
+    ]
     st = case_statistics(_synthetic(ev, faults), fault_free=_synthetic([], []))
     assert st["true_kind"] == "stall_load" and st["fault_surfaces"] == "li+ri"
     assert st["detected"] and st["all_surfaces_detected"]
@@ -439,16 +529,35 @@ def test_case_statistics_on_a_synthetic_run() -> None:
 
 # --- calibration at scale ---------------------------------------------------------------
 def test_calibration_campaign_with_held_out_false_alarm_rate(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from ftmpc.cli import main
 
     text = TINY.replace("cases = 10", "cases = 6").replace("realizations = 2", "realizations = 0")
     text = text.replace("duration_s = 8.0", "duration_s = 6.0").replace(
-        'kind = { choice = ["none", "stuck", "stall_load"], weights = [1, 2, 2] }', 'kind = "none"')
+        'kind = { choice = ["none", "stuck", "stall_load"], weights = [1, 2, 2] }', 'kind = "none"'
+    )
     cfg = tmp_path / "ff.toml"
     cfg.write_text(text)
-    assert main(["calibrate-campaign", str(cfg), "--out", str(tmp_path / "cal"), "--margin", "1.5",
-                 "--holdout", "0.34", "--workers", "0", "--no-progress", "--json"]) == 0
+    assert (
+        main(
+            [
+                "calibrate-campaign",
+                str(cfg),
+                "--out",
+                str(tmp_path / "cal"),
+                "--margin",
+                "1.5",
+                "--holdout",
+                "0.34",
+                "--workers",
+                "0",
+                "--no-progress",
+                "--json",
+            ]
+        )
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
     _, hold_idx = holdout_split(load_campaign(cfg), 6, 0.34)
     assert (d["calibration_cases"], d["holdout_cases"]) == (4, 2) and len(hold_idx) == 2
@@ -465,13 +574,15 @@ def test_calibration_campaign_with_held_out_false_alarm_rate(
 
 
 def test_one_case_alone_from_the_cli_keeps_its_time_series(
-        reference_run: tuple[Path, pd.DataFrame, float], tiny_file: Path, tmp_path: Path,
-        capsys: pytest.CaptureFixture[str]) -> None:
+    reference_run: tuple[Path, pd.DataFrame, float],
+    tiny_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     from ftmpc.cli import main
 
     out, _, _ = reference_run
-    assert main(["campaign", str(tiny_file), "--out", str(tmp_path / "c3"), "--case", "3",
-                 "--json"]) == 0
+    assert main(["campaign", str(tiny_file), "--out", str(tmp_path / "c3"), "--case", "3", "--json"]) == 0
     rec = json.loads(capsys.readouterr().out)
     assert rec["runs"]["linear"]["stats"] == CampaignStore(out).records()[3]["runs"]["linear"]["stats"]
     series = RunResult.load(tmp_path / "c3" / "linear").series
@@ -514,14 +625,21 @@ def test_turbulent_jsbsim_case_in_a_worker_equals_the_case_alone(tmp_path: Path)
 
 @pytest.mark.jsbsim
 def test_campaign_on_both_plants_compares_every_case(tmp_path: Path) -> None:
-    text = JSBSIM_TURBULENT.replace('plant = "jsbsim"', 'plant = "both"').replace(
-        'turbulence = "light"', 'turbulence = "none"').replace("cases = 1", "cases = 2").replace(
-        'kind = "stuck"', 'kind = { grid = ["stuck", "none"] }')
+    text = (
+        JSBSIM_TURBULENT.replace('plant = "jsbsim"', 'plant = "both"')
+        .replace('turbulence = "light"', 'turbulence = "none"')
+        .replace("cases = 1", "cases = 2")
+        .replace('kind = "stuck"', 'kind = { grid = ["stuck", "none"] }')
+    )
     spec = parse_campaign(tomllib.loads(text))
     run_campaign(spec, tmp_path / "b", workers=0, progress=False)
     table = pd.read_parquet(tmp_path / "b" / "results.parquet")
     assert sorted(zip(table["case"], table["plant"], strict=True)) == [
-        (0, "jsbsim"), (0, "linear"), (1, "jsbsim"), (1, "linear")]
+        (0, "jsbsim"),
+        (0, "linear"),
+        (1, "jsbsim"),
+        (1, "linear"),
+    ]
     cmp = pd.read_parquet(tmp_path / "b" / "comparison.parquet")
     assert list(cmp["case"]) == [0, 1]
     assert (cmp["nz_max_abs_diff_g"] > 0).all()
@@ -564,8 +682,10 @@ def test_each_fault_free_twin_runs_once_whatever_the_worker_count(tmp_path: Path
     two = run_campaign(spec, tmp_path / "two", workers=2, progress=False)
     here = run_campaign(spec, tmp_path / "here", workers=0, progress=False)
     assert two.twin_runs == here.twin_runs == expected
-    pd.testing.assert_frame_equal(deterministic_view(CampaignStore(tmp_path / "two").table()),
-                                  deterministic_view(CampaignStore(tmp_path / "here").table()))
+    pd.testing.assert_frame_equal(
+        deterministic_view(CampaignStore(tmp_path / "two").table()),
+        deterministic_view(CampaignStore(tmp_path / "here").table()),
+    )
 
 
 @pytest.mark.jsbsim
@@ -614,11 +734,13 @@ def test_the_number_validator_names_the_value_and_the_rule() -> None:
 
     assert check_number(3, "x", low=0) == 3.0 and check_number(3, "n", integer=True) == 3
     assert check_number(float("inf"), "t", low=0, low_open=True, finite=False) == float("inf")
-    for value, kw, needle in ((True, {}, "a finite number, got True"),
-                              (float("nan"), {"finite": False}, "got nan"),
-                              (0, {"low": 0, "low_open": True}, "> 0, got 0"),
-                              (1.5, {"integer": True}, "an integer, got 1.5"),
-                              (2, {"high": 1}, "<= 1, got 2")):
+    for value, kw, needle in (
+        (True, {}, "a finite number, got True"),
+        (float("nan"), {"finite": False}, "got nan"),
+        (0, {"low": 0, "low_open": True}, "> 0, got 0"),
+        (1.5, {"integer": True}, "an integer, got 1.5"),
+        (2, {"high": 1}, "<= 1, got 2"),
+    ):
         with pytest.raises(ConfigError, match=needle):
             check_number(value, "[t] v", **kw)
 
@@ -628,8 +750,10 @@ def test_campaign_solver_key_selects_the_mpc_backend_and_is_part_of_the_identity
     from ftmpc.control.mpc import MPCConfig
     from ftmpc.errors import ConfigError
 
-    base = {"campaign": {"seed": 1, "cases": 2, "plant": "linear", "duration_s": 5.0},
-            "fault": {"kind": "none"}}
+    base = {
+        "campaign": {"seed": 1, "cases": 2, "plant": "linear", "duration_s": 5.0},
+        "fault": {"kind": "none"},
+    }
     spec = parse_campaign({**base, "controller": {"solver": "daqp"}})
     assert spec.controller.config().mpc.solver == "daqp"
     # unset: the package default, filled in when the campaign starts
@@ -644,13 +768,20 @@ def test_campaign_solver_key_selects_the_mpc_backend_and_is_part_of_the_identity
 
 
 def test_headline_has_the_absolute_tracking_smoothness_and_bank_keys(
-        reference_run: tuple[Path, pd.DataFrame, float]) -> None:
+    reference_run: tuple[Path, pd.DataFrame, float],
+) -> None:
     from ftmpc.campaign.stats import campaign_statistics, headline
 
     _, table, _ = reference_run
     h = headline(campaign_statistics(table))
-    for key in ("tracking_rmse_abs_p50_g", "plateau_error_p95_g", "nz_violation_p95_g",
-                "nz_time_outside_fraction", "rate_limited_step_fraction", "bank_max_deg_p95"):
+    for key in (
+        "tracking_rmse_abs_p50_g",
+        "plateau_error_p95_g",
+        "nz_violation_p95_g",
+        "nz_time_outside_fraction",
+        "rate_limited_step_fraction",
+        "bank_max_deg_p95",
+    ):
         assert h[key] is not None and np.isfinite(h[key]), key
     ok = table[table["status"] == "ok"]
     assert h["tracking_rmse_abs_p50_g"] == pytest.approx(np.percentile(ok["tracking_rmse_g"], 50))

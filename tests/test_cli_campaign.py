@@ -44,8 +44,7 @@ time_s = 1.5
 """
 GOOD_POINT = "{ altitude_ft = 12500, cas_kt = 335 }"
 # 80 kt does not trim: every other case of the grid fails with a TrimError.
-GRID_POINT = ("{ grid = [{ altitude_ft = 12500, cas_kt = 335 }, "
-              "{ altitude_ft = 12500, cas_kt = 80 }] }")
+GRID_POINT = "{ grid = [{ altitude_ft = 12500, cas_kt = 335 }, { altitude_ft = 12500, cas_kt = 80 }] }"
 
 
 def _spec_file(tmp_path: Path, cases: int, point: str = GOOD_POINT) -> Path:
@@ -55,17 +54,21 @@ def _spec_file(tmp_path: Path, cases: int, point: str = GOOD_POINT) -> Path:
 
 
 def _ftmpc(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ftmpc.cli", *args], capture_output=True,
-                          text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "ftmpc.cli", *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def _start(*args: str) -> subprocess.Popen[str]:
     """An ``ftmpc`` process that takes SIGINT as a terminal's Ctrl-C would (default action
     restored: a shell's background job would inherit SIGINT ignored)."""
     return subprocess.Popen(
-        [sys.executable, "-m", "ftmpc.cli", *args], stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        [sys.executable, "-m", "ftmpc.cli", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
 
 
 def _children(pid: int) -> list[int]:
@@ -87,8 +90,11 @@ def _all_gone(pids: list[int], timeout: float = 10) -> list[int]:
     alive = pids
     while alive and time.monotonic() < deadline:
         time.sleep(0.1)
-        alive = [p for p in alive if Path(f"/proc/{p}").exists()
-                 and "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]]
+        alive = [
+            p
+            for p in alive
+            if Path(f"/proc/{p}").exists() and "Z" not in Path(f"/proc/{p}/stat").read_text().split()[2]
+        ]
     return alive
 
 
@@ -111,8 +117,19 @@ def test_ctrl_c_keeps_finished_cases_discards_in_flight_and_exits_130(tmp_path: 
     assert sorted(pd.read_parquet(out / "results.parquet")["case"]) == sorted(recs)
     assert not list(out.rglob(".*.tmp"))
     # the finished cases are kept: a resume (of the first 8) runs only the others
-    r = _ftmpc("campaign", str(spec), "--out", str(out), "--resume", "--workers", "0",
-               "--limit", "8", "--no-progress", "--json")
+    r = _ftmpc(
+        "campaign",
+        str(spec),
+        "--out",
+        str(out),
+        "--resume",
+        "--workers",
+        "0",
+        "--limit",
+        "8",
+        "--no-progress",
+        "--json",
+    )
     assert r.returncode == 0, r.stderr
     done = json.loads(r.stdout)
     assert done["already_done"] == len([i for i in recs if i < 8])
@@ -129,8 +146,18 @@ def test_killing_the_parent_alone_leaves_nothing_running(tmp_path: Path) -> None
     proc.wait(timeout=30)
     assert _all_gone(kids) == []
     # the lock died with the process: a resume is not refused
-    r = _ftmpc("campaign", str(spec), "--out", str(out), "--resume", "--workers", "0",
-               "--limit", "1", "--no-progress")
+    r = _ftmpc(
+        "campaign",
+        str(spec),
+        "--out",
+        str(out),
+        "--resume",
+        "--workers",
+        "0",
+        "--limit",
+        "1",
+        "--no-progress",
+    )
     assert r.returncode == 0, r.stderr
 
 
@@ -154,11 +181,21 @@ def test_failed_cases_exit_3_listed_and_retry_failed_reruns_exactly_those(tmp_pa
     assert r.returncode == 3, r.stderr
     assert "2 case(s) failed: 1, 3" in r.stderr and "--retry-failed" in r.stderr
     before = {p.name: p.stat().st_mtime_ns for p in (out / "cases").glob("case-*.json")}
-    r = _ftmpc("campaign", str(spec), "--out", str(out), "--resume", "--no-progress",
-               "--workers", "0", "--json")
+    r = _ftmpc(
+        "campaign", str(spec), "--out", str(out), "--resume", "--no-progress", "--workers", "0", "--json"
+    )
     assert r.returncode == 3 and json.loads(r.stdout)["ran"] == 0  # --resume alone: not rerun
-    r = _ftmpc("campaign", str(spec), "--out", str(out), "--retry-failed", "--no-progress",
-               "--workers", "0", "--json")
+    r = _ftmpc(
+        "campaign",
+        str(spec),
+        "--out",
+        str(out),
+        "--retry-failed",
+        "--no-progress",
+        "--workers",
+        "0",
+        "--json",
+    )
     assert r.returncode == 3  # they fail again (80 kt never trims)
     assert json.loads(r.stdout)["ran"] == 2
     after = {p.name: p.stat().st_mtime_ns for p in (out / "cases").glob("case-*.json")}
@@ -168,41 +205,39 @@ def test_failed_cases_exit_3_listed_and_retry_failed_reruns_exactly_those(tmp_pa
 
 def test_a_corrupt_record_is_named_set_aside_and_rerun(tmp_path: Path) -> None:
     spec, out = _spec_file(tmp_path, 3), tmp_path / "c"
-    assert _ftmpc("campaign", str(spec), "--out", str(out), "--workers", "0",
-                  "--no-progress").returncode == 0
+    assert _ftmpc("campaign", str(spec), "--out", str(out), "--workers", "0", "--no-progress").returncode == 0
     reference = deterministic_view(pd.read_parquet(out / "results.parquet"))
     bad = out / "cases" / "case-000001.json"
     bad.write_text("")  # e.g. a full disk
     rep = _ftmpc("report", str(out))
     assert rep.returncode == 0, rep.stderr
     assert f"{bad}: corrupt case record" in rep.stderr
-    r = _ftmpc("campaign", str(spec), "--out", str(out), "--resume", "--workers", "0",
-               "--no-progress", "--json")
+    r = _ftmpc(
+        "campaign", str(spec), "--out", str(out), "--resume", "--workers", "0", "--no-progress", "--json"
+    )
     assert r.returncode == 0, r.stderr
     assert f"{bad}: corrupt case record" in r.stderr and "will be rerun" in r.stderr
     assert json.loads(r.stdout)["ran"] == 1
     assert len(list((out / "cases" / "corrupt").iterdir())) == 1
-    pd.testing.assert_frame_equal(deterministic_view(pd.read_parquet(out / "results.parquet")),
-                                  reference)
+    pd.testing.assert_frame_equal(deterministic_view(pd.read_parquet(out / "results.parquet")), reference)
 
 
 def test_case_refuses_a_campaign_directory_and_paths_are_checked_first(tmp_path: Path) -> None:
     spec, out = _spec_file(tmp_path, 2), tmp_path / "c"
-    assert _ftmpc("campaign", str(spec), "--out", str(out), "--workers", "0",
-                  "--no-progress").returncode == 0
+    assert _ftmpc("campaign", str(spec), "--out", str(out), "--workers", "0", "--no-progress").returncode == 0
     r = _ftmpc("campaign", str(spec), "--out", str(out), "--case", "0")
     assert r.returncode == 2 and "is a campaign directory" in r.stderr
     a_file = tmp_path / "file"
     a_file.write_text("x")
     for args, needle in (
-            (("campaign", str(spec), "--out", str(a_file)), "is not a directory"),
-            (("campaign", str(spec), "--out", str(a_file / "sub")), "is not a directory"),
-            (("run", "fault-free", "--plant", "linear", "--out", str(a_file)), "is not a directory"),
-            (("calibrate", "--plant", "linear", "--out", str(a_file / "x.json")), "not a directory"),
-            (("calibrate", "--plant", "linear", "--out", str(tmp_path / "no" / "x.json")),
-             "does not exist"),
-            (("calibrate", "--install", "--out", str(tmp_path / "x.json")), "not allowed with"),
-            (("report", str(out), "--out", str(a_file)), "is not a directory")):
+        (("campaign", str(spec), "--out", str(a_file)), "is not a directory"),
+        (("campaign", str(spec), "--out", str(a_file / "sub")), "is not a directory"),
+        (("run", "fault-free", "--plant", "linear", "--out", str(a_file)), "is not a directory"),
+        (("calibrate", "--plant", "linear", "--out", str(a_file / "x.json")), "not a directory"),
+        (("calibrate", "--plant", "linear", "--out", str(tmp_path / "no" / "x.json")), "does not exist"),
+        (("calibrate", "--install", "--out", str(tmp_path / "x.json")), "not allowed with"),
+        (("report", str(out), "--out", str(a_file)), "is not a directory"),
+    ):
         t0 = time.monotonic()
         r = _ftmpc(*args)
         assert r.returncode == 2, (args, r.stderr)
@@ -216,16 +251,17 @@ def test_run_interrupted_exits_130_and_writes_no_result(tmp_path: Path) -> None:
     out = tmp_path / "run"
     # a 600-s scenario (~10-20 s of compute): the SIGINT lands mid-run, during a solve,
     # whatever the machine's load (the 60-s scenarios can finish before it)
-    proc = _start("run", "long-regulation", "--plant", "jsbsim", "--out", str(out),
-                  "--no-progress")
+    proc = _start("run", "long-regulation", "--plant", "jsbsim", "--out", str(out), "--no-progress")
     time.sleep(float(os.environ.get("FTMPC_TEST_SIGINT_DELAY_S", "6")))  # imports, then solving
     assert proc.poll() is None, "the run finished before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     if proc.returncode == 0:
-        pytest.skip("OSQP swallowed SIGINT during a solve (recorded as solver_fallback "
-                    "status=interrupted); the MPC maps it to KeyboardInterrupt in the issue-10 "
-                    "change, which this branch does not have yet")
+        pytest.skip(
+            "OSQP swallowed SIGINT during a solve (recorded as solver_fallback "
+            "status=interrupted); the MPC maps it to KeyboardInterrupt in the issue-10 "
+            "change, which this branch does not have yet"
+        )
     assert proc.returncode == 130
     assert err.strip().splitlines() == ["ftmpc: interrupted"]
     assert not out.exists() or not any(out.iterdir())

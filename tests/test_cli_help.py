@@ -11,8 +11,9 @@ from ftmpc import cli, cli_campaign
 
 
 def _ftmpc(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ftmpc.cli", *args], capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "ftmpc.cli", *args], capture_output=True, text=True, timeout=120
+    )
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -47,15 +48,18 @@ def test_every_option_has_help_text_and_shows_its_default() -> None:
             assert action.help, f"ftmpc {name} {action.dest}: no help text"
             if action.option_strings:
                 assert "(default:" in argparse.ArgumentDefaultsHelpFormatter(name)._get_help_string(
-                    action) % {"default": action.default}, f"ftmpc {name} {action.dest}"
+                    action
+                ) % {"default": action.default}, f"ftmpc {name} {action.dest}"
         assert "usage: ftmpc" in text
 
 
 def test_the_parser_imports_nothing_heavy() -> None:
     """--help stays fast (measured ~0.15 s): building the parser imports no numerical stack."""
-    code = ("import sys, ftmpc.cli; ftmpc.cli.build_parser(); "
-            "print(sorted({m.split('.')[0] for m in sys.modules} & {'numpy', 'pandas', 'scipy', "
-            "'jsbsim', 'osqp', 'matplotlib', 'trim', 'aircraft'}))")
+    code = (
+        "import sys, ftmpc.cli; ftmpc.cli.build_parser(); "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'numpy', 'pandas', 'scipy', "
+        "'jsbsim', 'osqp', 'matplotlib', 'trim', 'aircraft'}))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"

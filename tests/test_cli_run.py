@@ -15,17 +15,28 @@ pytestmark = pytest.mark.slow
 
 
 def _ftmpc(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ftmpc.cli", *args], capture_output=True,
-                          text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "ftmpc.cli", *args], capture_output=True, text=True, timeout=600
+    )
 
 
 def test_run_stall_load_json_and_files(tmp_path: Path) -> None:
-    r = _ftmpc("run", "stall-load", "--plant", "linear", "--out", str(tmp_path), "--json",
-               "--no-reference-run")
+    r = _ftmpc(
+        "run", "stall-load", "--plant", "linear", "--out", str(tmp_path), "--json", "--no-reference-run"
+    )
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    for key in ("scenario", "plant", "nz_violation_max_g", "tracking_rmse_g", "eps_nl_max",
-                "events", "solver", "bank_max_deg", "cas_drift_kt"):
+    for key in (
+        "scenario",
+        "plant",
+        "nz_violation_max_g",
+        "tracking_rmse_g",
+        "eps_nl_max",
+        "events",
+        "solver",
+        "bank_max_deg",
+        "cas_drift_kt",
+    ):
         assert key in d
     assert d["bank_max_deg"] == 0.0 and d["cas_drift_kt"] > 0.0  # linear: no lateral axes
     assert d["scenario"] == "stall-load" and d["plant"] == "linear"
@@ -56,9 +67,11 @@ def test_result_roundtrips_identically(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("args", "needle"),
-    [(("run", "stal-load"), "invalid choice: 'stal-load'"),
-     (("run", "fault-free", "--plant", "nonlinear"), "invalid choice: 'nonlinear'"),
-     (("run", "fault-free", "--baseline", "off"), "invalid choice: 'off'")],
+    [
+        (("run", "stal-load"), "invalid choice: 'stal-load'"),
+        (("run", "fault-free", "--plant", "nonlinear"), "invalid choice: 'nonlinear'"),
+        (("run", "fault-free", "--baseline", "off"), "invalid choice: 'off'"),
+    ],
 )
 def test_bad_run_arguments_exit_nonzero_with_one_line(args: tuple[str, ...], needle: str) -> None:
     r = _ftmpc(*args)
@@ -78,9 +91,14 @@ def test_the_j_panel_marks_which_test_fired() -> None:
 
     t = np.arange(0, 2, 0.04)
     cols = {f"{k}_{s}": np.zeros_like(t) for k in ("pos", "J") for s in ("li", "ri", "lo", "ro")}
-    r = RunResult(pd.DataFrame(cols, index=t), [
-        Event(1.0, "lo", "detected", "reason=redundancy statistic_deg=0.05 threshold_deg=0.1"),
-        Event(1.5, "li", "detected", "")], {"thresholds_deg": [0.3, 0.3, 0.2, 0.2]})
+    r = RunResult(
+        pd.DataFrame(cols, index=t),
+        [
+            Event(1.0, "lo", "detected", "reason=redundancy statistic_deg=0.05 threshold_deg=0.1"),
+            Event(1.5, "li", "detected", ""),
+        ],
+        {"thresholds_deg": [0.3, 0.3, 0.2, 0.2]},
+    )
     assert detail_fields(r.events[0])["reason"] == "redundancy"
     fig = plot_elevators(r)
     labels = [x.get_text() for x in fig.axes[3].get_legend().get_texts()]

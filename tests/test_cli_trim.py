@@ -10,8 +10,9 @@ import pytest
 
 
 def _ftmpc(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ftmpc.cli", *args], capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "ftmpc.cli", *args], capture_output=True, text=True, timeout=120
+    )
 
 
 def test_trim_json_has_the_documented_keys() -> None:
@@ -27,10 +28,12 @@ def test_trim_json_has_the_documented_keys() -> None:
 
 @pytest.mark.parametrize(
     ("args", "needle"),
-    [(("trim", "--cas-kt", "90"), "trim failed at 12500 ft / 90 kt CAS"),
-     (("trim", "--cas-kt", "fast"), "invalid float value"),
-     (("trim", "--altitude", "1"), "unrecognized arguments"),
-     (("trim", "--cas-kt", "-3"), "cas_kt")],
+    [
+        (("trim", "--cas-kt", "90"), "trim failed at 12500 ft / 90 kt CAS"),
+        (("trim", "--cas-kt", "fast"), "invalid float value"),
+        (("trim", "--altitude", "1"), "unrecognized arguments"),
+        (("trim", "--cas-kt", "-3"), "cas_kt"),
+    ],
 )
 def test_bad_input_exits_nonzero_with_one_line(args: tuple[str, ...], needle: str) -> None:
     r = _ftmpc(*args)

@@ -14,8 +14,12 @@ from ftmpc.results import Event, RunResult
 
 
 def test_events_are_paired_by_surface_kind_and_occurrence() -> None:
-    a = [Event(2.0, "li", "detected"), Event(2.8, "li", "diagnosed_stuck"),
-         Event(5.0, "li", "detected"), Event(0.5, "", "solver_fallback")]
+    a = [
+        Event(2.0, "li", "detected"),
+        Event(2.8, "li", "diagnosed_stuck"),
+        Event(5.0, "li", "detected"),
+        Event(0.5, "", "solver_fallback"),
+    ]
     b = [Event(2.1, "li", "detected"), Event(3.0, "li", "diagnosed_stall_load")]
     pairs = {(p.surface, p.kind, p.occurrence): p for p in pair_events(a, b)}
     assert pairs[("li", "detected", 0)].dt_s == pytest.approx(-0.1)
@@ -48,8 +52,9 @@ def test_a_run_compared_with_itself_differs_by_nothing(linear_stuck: RunResult) 
 
 
 def _ftmpc(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ftmpc.cli", *args], capture_output=True,
-                          text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "ftmpc.cli", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 @pytest.mark.jsbsim
@@ -57,8 +62,14 @@ def test_compare_cli_on_both_plants(tmp_path: Path) -> None:
     r = _ftmpc("compare", "stuck", "--duration-s", "8", "--out", str(tmp_path), "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
-    for key in ("nz_max_abs_diff_g", "nz_rms_diff_g", "position_max_abs_diff_deg",
-                "position_rms_diff_deg", "events", "eps_nl"):
+    for key in (
+        "nz_max_abs_diff_g",
+        "nz_rms_diff_g",
+        "position_max_abs_diff_deg",
+        "position_rms_diff_deg",
+        "events",
+        "eps_nl",
+    ):
         assert key in d
     assert 0 < d["nz_rms_diff_g"] <= d["nz_max_abs_diff_g"] < 0.2
     assert set(d["position_max_abs_diff_deg"]) == {"li", "ri", "lo", "ro"}

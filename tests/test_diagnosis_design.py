@@ -72,9 +72,14 @@ def test_redundancy_detection_reports_its_bar() -> None:
 def test_side_of_a_single_surface_jam_comes_from_the_difference_to_its_partner() -> None:
     """Common-mode mismatch (both surfaces of the pair) swamps the own window mean; the
     difference to the healthy partner keeps the jam's sign."""
-    cfg = FaultDetectionConfig(n_eval=4, thresholds_deg=(10.0,) * 4, redundancy_floor_deg=0.05,
-                               sign_from_window_mean=True, partner_check=True,
-                               redundancy_check=False)
+    cfg = FaultDetectionConfig(
+        n_eval=4,
+        thresholds_deg=(10.0,) * 4,
+        redundancy_floor_deg=0.05,
+        sign_from_window_mean=True,
+        partner_check=True,
+        redundancy_check=False,
+    )
     fd = FaultDetector(cfg)
     common = [-0.3, -0.3, -0.3]
     for c in common:
@@ -105,14 +110,13 @@ def test_noise_gain_matches_a_simulated_observer(surface: str) -> None:
     assert ratio > 1.0  # the prediction carries past corrections' noise
     rho = residual_autocorrelation(obs.Phi, obs.L, 4)
     x = r[100:] - r[100:].mean()
-    measured = [float(np.dot(x[:-m or None], x[m:]) / np.dot(x, x)) for m in range(4)]
+    measured = [float(np.dot(x[: -m or None], x[m:]) / np.dot(x, x)) for m in range(4)]
     np.testing.assert_allclose(measured, rho, atol=0.02)
     assert rho[1] < -0.3  # coloured: fewer effective degrees of freedom than N_eval
 
 
 @pytest.mark.parametrize(("surface", "expected"), [("li", 0.585), ("lo", 0.502)])
-def test_stuck_residual_gain_matches_a_simulated_stuck_surface(surface: str,
-                                                                expected: float) -> None:
+def test_stuck_residual_gain_matches_a_simulated_stuck_surface(surface: str, expected: float) -> None:
     obs = _observer(surface)
     x = np.zeros(3)
     offset = 1.0  # command held 1 deg away from a surface stuck at 0
@@ -133,7 +137,7 @@ def test_noise_floor_exceedance_matches_its_budget() -> None:
     a = -0.5  # e_k = w_k + a w_{k-1}: rho_1 = a / (1 + a^2) = -0.4
     w = rng.standard_normal((200_000, n_eval + 1))
     e = (w[:, 1:] + a * w[:, :-1]) / np.sqrt(1 + a * a)
-    Jc = np.sqrt(np.mean(e ** 2, axis=1))
+    Jc = np.sqrt(np.mean(e**2, axis=1))
     floor_c = noise_level_floor_deg(1.0, n_eval, p, rho=[1.0, a / (1 + a * a)])
     assert floor_c > floor
     assert float(np.mean(Jc > floor_c)) == pytest.approx(p, rel=0.25)
@@ -143,11 +147,9 @@ def test_noise_floor_exceedance_matches_its_budget() -> None:
 def test_design_separates_stuck_from_threshold_by_the_separation() -> None:
     th = shipped_thresholds()
     for row in diagnosis_design(th, noise_std_deg=0.02):
-        assert row.gamma_deg * row.g_stuck / row.threshold_deg == pytest.approx(SEPARATION,
-                                                                                rel=2e-3)
+        assert row.gamma_deg * row.g_stuck / row.threshold_deg == pytest.approx(SEPARATION, rel=2e-3)
         assert row.alpha_deg == pytest.approx(3 * row.gamma_deg)
-        assert row.travel_deg == (MODEL_ACTUATORS[row.surface].min_deg,
-                                  MODEL_ACTUATORS[row.surface].max_deg)
+        assert row.travel_deg == (MODEL_ACTUATORS[row.surface].min_deg, MODEL_ACTUATORS[row.surface].max_deg)
         assert 0.03 < row.floor_deg < row.threshold_deg
     noiseless = diagnosis_design(th, noise_std_deg=0.0)
     assert noiseless[0].floor_deg < diagnosis_design(th)[0].floor_deg
@@ -172,13 +174,19 @@ P = ROBUST.stall_check_period_steps
 K = ROBUST.stall_check_steps
 
 
-def fdo(flag_i: int | None = None, J: float = 0.0, sign: int = 1,
-        residual: Sequence[float] = (0.0,) * 4) -> FDOutput:
+def fdo(
+    flag_i: int | None = None, J: float = 0.0, sign: int = 1, residual: Sequence[float] = (0.0,) * 4
+) -> FDOutput:
     flags = np.array([i == flag_i for i in range(4)])
     Js = np.array([J if i == flag_i else 0.0 for i in range(4)])
-    return FDOutput(residual_rms=Js, thresholds_deg=np.full(4, TH), flagged=flags,
-                    reasons=tuple(FlagReason.THRESHOLD if f else None for f in flags),  # type: ignore[arg-type]
-                    residual_sign=np.full(4, sign), residual_deg=np.array(residual, dtype=float))
+    return FDOutput(
+        residual_rms=Js,
+        thresholds_deg=np.full(4, TH),
+        flagged=flags,
+        reasons=tuple(FlagReason.THRESHOLD if f else None for f in flags),  # type: ignore[arg-type]
+        residual_sign=np.full(4, sign),
+        residual_deg=np.array(residual, dtype=float),
+    )
 
 
 class Run:
@@ -242,8 +250,7 @@ def test_jam_plateau_ignores_pre_onset_positions() -> None:
 
 
 @settings(derandomize=True, max_examples=60, deadline=None)
-@given(free=st.lists(st.floats(0.0, 8.0), min_size=3 * P, max_size=3 * P),
-       sign=st.sampled_from([1, -1]))
+@given(free=st.lists(st.floats(0.0, 8.0), min_size=3 * P, max_size=3 * P), sign=st.sampled_from([1, -1]))
 def test_free_side_motion_never_ends_a_stall_load(free: list[float], sign: int) -> None:
     """One-sided end test: any motion on the free side, however large, is no end; the check
     asks into the jammed side every P steps for K steps; command bounds stay in travel."""
@@ -255,8 +262,11 @@ def test_free_side_motion_never_ends_a_stall_load(free: list[float], sign: int) 
         assert d.modes[LI] is Mode.STALL_LOAD
         lo, hi = d.command_bounds[LI]
         if (k + 1) % P < K:  # check: commands >= 1 deg into the jammed side
-            assert (hi <= delta_f - ROBUST.stall_check_deg) if sign > 0 else (
-                lo >= delta_f + ROBUST.stall_check_deg)
+            assert (
+                (hi <= delta_f - ROBUST.stall_check_deg)
+                if sign > 0
+                else (lo >= delta_f + ROBUST.stall_check_deg)
+            )
         else:  # the jammed side is closed at δf
             assert (lo == delta_f) if sign > 0 else (hi == delta_f)
 
@@ -315,6 +325,5 @@ def test_robust_options_are_validated() -> None:
         dataclasses.replace(ROBUST, stall_check_steps=30)
     with pytest.raises(ConfigError):
         dataclasses.replace(ROBUST, gamma_per_surface_deg=(1.0, 1.0, 1.0))
-    assert dataclasses.replace(ROBUST, gamma_per_surface_deg=(1, 2, 3, 1.5)).gammas == (
-        1.0, 2.0, 3.0, 1.5)
+    assert dataclasses.replace(ROBUST, gamma_per_surface_deg=(1, 2, 3, 1.5)).gammas == (1.0, 2.0, 3.0, 1.5)
     assert SURFACES == ("li", "ri", "lo", "ro")

@@ -59,8 +59,7 @@ def test_observer_poles_faster_than_actuator_not_deadbeat() -> None:
         assert np.all(np.abs(obs.poles) < 1.0)
         assert np.abs(obs.poles).max() < np.abs(z_act).min()  # faster than the actuator
         assert np.abs(obs.poles).min() > 0.1  # not deadbeat
-        np.testing.assert_allclose(sorted(obs.continuous_poles.real), sorted(1.5 * act.real),
-                                   rtol=1e-6)
+        np.testing.assert_allclose(sorted(obs.continuous_poles.real), sorted(1.5 * act.real), rtol=1e-6)
 
 
 def test_observer_converges_from_a_wrong_estimate() -> None:
@@ -127,10 +126,13 @@ def test_delay_compensation_is_exact_on_the_linear_model(delay: int) -> None:
     worst = 0.0
     for cmd in random_commands(60, seed=delay):
         out = est.update(meas, u)
-        worst = max(worst,
-                    np.abs(out.x_init[:15] - plant.true_x_init_physical(model)).max(),
-                    np.abs(out.aircraft_state - plant.x_ac).max(),
-                    np.abs(out.residual_deg).max(), abs(out.e_nz))
+        worst = max(
+            worst,
+            np.abs(out.x_init[:15] - plant.true_x_init_physical(model)).max(),
+            np.abs(out.aircraft_state - plant.x_ac).max(),
+            np.abs(out.residual_deg).max(),
+            abs(out.e_nz),
+        )
         u = cmd
         meas = plant.step(u)
     assert worst < 1e-9
@@ -144,8 +146,7 @@ def test_delay_compensation_mixed_delays() -> None:
     u, meas = TRIM_U, plant.measure()
     for cmd in random_commands(60, seed=11):
         out = est.update(meas, u)
-        np.testing.assert_allclose(out.x_init[:15], plant.true_x_init_physical(model),
-                                   atol=1e-9)
+        np.testing.assert_allclose(out.x_init[:15], plant.true_x_init_physical(model), atol=1e-9)
         u = cmd
         meas = plant.step(u)
 
@@ -192,8 +193,7 @@ def test_residual_is_measured_minus_predicted() -> None:
     u, meas = TRIM_U, plant.measure()
     for cmd in random_commands(12, seed=9):
         out = est.update(meas, u)
-        np.testing.assert_allclose(out.residual_deg, meas.delta - out.predicted_position_deg,
-                                   atol=1e-12)
+        np.testing.assert_allclose(out.residual_deg, meas.delta - out.predicted_position_deg, atol=1e-12)
         # with K_d = 1 the effective position handed to the MPC is the measured one (D = 0)
         np.testing.assert_allclose(out.effective_position_deg, meas.delta, atol=1e-12)
         u = cmd
@@ -269,8 +269,9 @@ def test_eps_nl_zero_at_rest_and_grows_with_mismatch() -> None:
         plant.step(TRIM_U)
         assert out.eps_nl == 0.0
     nominal = run(matched_plant())
-    mismatched = run(FramePlant(fixture_aircraft(m_delta_scale=0.6),
-                                actuators=dict(MODEL_ACTUATORS), clip_travel=False))
+    mismatched = run(
+        FramePlant(fixture_aircraft(m_delta_scale=0.6), actuators=dict(MODEL_ACTUATORS), clip_travel=False)
+    )
     assert mismatched > 2.0 * nominal > 0.0
 
 
@@ -297,22 +298,32 @@ def test_exact_on_the_project_linear_plant() -> None:
     from ftmpc.prediction import build_prediction_model
 
     op = OperatingPoint(
-        flight_point=FlightPoint(), vt_fps=FIXTURE_TRIM.V, alpha_rad=FIXTURE_TRIM.alpha,
-        theta_rad=FIXTURE_TRIM.theta, h_ft=FIXTURE_TRIM.h, throttle=0.95,
+        flight_point=FlightPoint(),
+        vt_fps=FIXTURE_TRIM.V,
+        alpha_rad=FIXTURE_TRIM.alpha,
+        theta_rad=FIXTURE_TRIM.theta,
+        h_ft=FIXTURE_TRIM.h,
+        throttle=0.95,
         elevator_deg={"li": -1.0, "ri": -1.0, "lo": -1.0, "ro": -1.0},
-        nz_g=FIXTURE_TRIM.nz_g, mach=0.6,
+        nz_g=FIXTURE_TRIM.nz_g,
+        mach=0.6,
     )
     delays = {"q": 3, "V": 4, "alpha": 3, "theta": 4, "h": 4, "nz": 5, "delta": 4}
-    plant = lp.LinearPlant(PlantConfig(duration_s=5.0, sensors=SensorConfig(delays_frames=delays)),
-                           fixture_aircraft(), op)
+    plant = lp.LinearPlant(
+        PlantConfig(duration_s=5.0, sensors=SensorConfig(delays_frames=delays)), fixture_aircraft(), op
+    )
     model = build_prediction_model(fixture_aircraft(), PLANT_ACTUATORS)  # the plant's own
     est = StateEstimator(model, op, EstimatorConfig(delays_frames=delays))
     u = TRIM_U.copy()
     meas = plant.output().measurement
     for cmd in random_commands(60, seed=1, std=0.3):  # small: no rate limiting
         out = est.update(meas, u)
-        truth = np.concatenate([plant.x[list(model.kept)], plant.actuators.x.reshape(-1)
-                                - np.repeat(TRIM_U, 3) * np.tile([1.0, 0.0, 0.0], 4)])
+        truth = np.concatenate(
+            [
+                plant.x[list(model.kept)],
+                plant.actuators.x.reshape(-1) - np.repeat(TRIM_U, 3) * np.tile([1.0, 0.0, 0.0], 4),
+            ]
+        )
         np.testing.assert_allclose(out.x_init[:15], truth, atol=1e-8)
         u = cmd
         meas = plant.step(u).measurement

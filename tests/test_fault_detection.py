@@ -266,9 +266,7 @@ def test_defaults() -> None:
 
 
 def test_from_mapping_round_trip_and_lists() -> None:
-    cfg = from_mapping(
-        FaultDetectionConfig, {"n_eval": 8, "thresholds_deg": [0.4, 0.4, 0.65, 0.65]}
-    )
+    cfg = from_mapping(FaultDetectionConfig, {"n_eval": 8, "thresholds_deg": [0.4, 0.4, 0.65, 0.65]})
     assert cfg.thresholds_deg == (0.4, 0.4, 0.65, 0.65)
     assert from_mapping(FaultDetectionConfig, to_mapping(cfg)) == cfg
     hash(cfg)  # frozen and hashable after list -> tuple normalisation

@@ -34,9 +34,7 @@ def test_stuck_surface_holds_its_position_whatever_it_is_commanded(kind, linear_
 
 @pytest.mark.parametrize("kind", PLANT_KINDS)
 def test_stall_load_blocks_one_side_follows_inside_and_recovers(kind, linear_model) -> None:  # type: ignore[no-untyped-def]
-    cfg = PlantConfig(
-        duration_s=8.0, faults=FaultSchedule((Fault("li", "stall_load", 0.1, t_end_s=4.0),))
-    )
+    cfg = PlantConfig(duration_s=8.0, faults=FaultSchedule((Fault("li", "stall_load", 0.1, t_end_s=4.0),)))
     plant = make(kind, cfg, linear_model, log_frames=True)
     trim = plant.command_deg.copy()
     up = trim + np.array([-6.0, 0, 0, 0])  # trailing edge up: moving negative at onset
@@ -69,8 +67,7 @@ def test_bad_fault_inputs_raise_naming_them() -> None:
     with pytest.raises(PlantError, match="after the end of the run"):
         PlantConfig(duration_s=10.0, faults=FaultSchedule((Fault("li", "stuck", 12.0),)))
     with pytest.raises(PlantError, match="ends at 11"):
-        PlantConfig(duration_s=10.0,
-                    faults=FaultSchedule((Fault("li", "stall_load", 2.0, t_end_s=11.0),)))
+        PlantConfig(duration_s=10.0, faults=FaultSchedule((Fault("li", "stall_load", 2.0, t_end_s=11.0),)))
     with pytest.raises(PlantError, match="overlap"):
         FaultSchedule((Fault("li", "stuck", 1.0), Fault("li", "stall_load", 2.0)))
     with pytest.raises(PlantError, match="t_end_s"):

@@ -87,6 +87,10 @@ def test_calm_air_paper_scenario_flies_its_plateaus() -> None:
     r0 = run_scenario("fault-free", plant="linear", config=off)  # the switch back to today
     assert 0.0 < metrics.rate_limited_step_fraction(r0) <= 18 / 1499
     s = metrics.summary(r)
-    for key in ("tracking_rmse_abs_g", "plateau_error_max_g", "nz_time_outside_s",
-                "rate_limited_step_fraction"):
+    for key in (
+        "tracking_rmse_abs_g",
+        "plateau_error_max_g",
+        "nz_time_outside_s",
+        "rate_limited_step_fraction",
+    ):
         assert np.isfinite(s[key])

@@ -108,7 +108,7 @@ def test_M_theta_gives_steady_states_and_N_theta_their_outputs(model, mpc) -> No
         theta = rng.normal(size=4)
         w = rng.normal(size=len(pa)) * np.array([10.0, 0.05, 0.5, 0.5, 0.5, 0.5])
         xu = mpc.M_theta @ theta + mpc.L_d @ w
-        x_s, u_s = xu[: len(dy)], xu[len(dy):]
+        x_s, u_s = xu[: len(dy)], xu[len(dy) :]
         full = np.zeros(model.n)
         full[dy], full[pa] = x_s, w
         residual = A @ full + B @ u_s - full  # a steady state of the whole augmented model
@@ -121,10 +121,11 @@ def test_M_theta_gives_steady_states_and_N_theta_their_outputs(model, mpc) -> No
 # --- unconstrained oracle: KKT and LQR ---------------------------------------------------------
 def test_unconstrained_first_move_is_the_kkt_optimum_and_the_lqr_law() -> None:
     model = build_prediction_model(fixture_aircraft(), wide_actuators())
-    wide = dict(nz_min_g=-50.0, nz_max_g=50.0, rate_constraints=False, rho1_exact=0.0,
-                tightening=False)
-    mpcs = {"tight": TrackingMPC(model, FIXTURE_TRIM, MPCConfig(osqp=TIGHT, **wide)),
-            "default": TrackingMPC(model, FIXTURE_TRIM, MPCConfig(**wide))}
+    wide = dict(nz_min_g=-50.0, nz_max_g=50.0, rate_constraints=False, rho1_exact=0.0, tightening=False)
+    mpcs = {
+        "tight": TrackingMPC(model, FIXTURE_TRIM, MPCConfig(osqp=TIGHT, **wide)),
+        "default": TrackingMPC(model, FIXTURE_TRIM, MPCConfig(**wide)),
+    }
     rng = np.random.default_rng(1)
     lay = model.layout
     for _ in range(5):
@@ -184,11 +185,11 @@ def test_every_plan_meets_its_hard_constraints(model, mpc) -> None:  # type: ign
         assert np.all(ref.delta_eff_s_deg <= g[:, 1] + TOL_DEG)
         assert np.all(ref.u_s_deg >= lo - TOL_DEG) and np.all(ref.u_s_deg <= hi + TOL_DEG)
         # the plan is a trajectory of the model (7b) from x_init (7h)
-        np.testing.assert_allclose(st.plan.states[0], x[model.layout.dynamic], rtol=1e-4,
-                                   atol=1e-4)
+        np.testing.assert_allclose(st.plan.states[0], x[model.layout.dynamic], rtol=1e-4, atol=1e-4)
         # soft nz: the reported slack covers every violation of the plan
-        viol = np.maximum(st.plan.nz_g[1:] - mpc.config.nz_max_g,
-                          mpc.config.nz_min_g - st.plan.nz_g[1:]).max()
+        viol = np.maximum(
+            st.plan.nz_g[1:] - mpc.config.nz_max_g, mpc.config.nz_min_g - st.plan.nz_g[1:]
+        ).max()
         assert viol <= st.nz_slack_max_g + 1e-3
         if pinned:
             assert ref.delta_eff_s_deg[0] == pytest.approx(-3.0, abs=TOL_DEG)
@@ -337,8 +338,7 @@ def test_command_bounds_option_pins_the_planned_commands(model) -> None:  # type
     assert mpc.solver is solver and mpc.setup_count == 1
     assert mpc.command_bounds["li"] == (-2.5, -2.5)
     mpc.reset_command_bounds()
-    assert mpc.command_bounds["li"] == (MODEL_ACTUATORS["li"].min_deg,
-                                        MODEL_ACTUATORS["li"].max_deg)
+    assert mpc.command_bounds["li"] == (MODEL_ACTUATORS["li"].min_deg, MODEL_ACTUATORS["li"].max_deg)
     with pytest.raises(MPCInputError, match="inside the travel"):
         mpc.set_command_bounds("ro", -40.0, 0.0)
 
@@ -364,8 +364,11 @@ def test_osqp_settings_are_passed_explicitly_and_read_back(mpc) -> None:  # type
         assert float(got[name]) == pytest.approx(float(value)), name
     assert got["eps_abs"] == 1e-4 and got["check_termination"] == 5
     assert got["polishing"] == 0 and got["adaptive_rho"] == 1 and got["check_dualgap"] == 0
-    custom = TrackingMPC(mpc.model, FIXTURE_TRIM, MPCConfig(osqp=OSQPSettings(
-        eps_abs=3e-5, max_iter=777, time_limit=0.005, rho=0.2)))
+    custom = TrackingMPC(
+        mpc.model,
+        FIXTURE_TRIM,
+        MPCConfig(osqp=OSQPSettings(eps_abs=3e-5, max_iter=777, time_limit=0.005, rho=0.2)),
+    )
     s = custom.solver_settings()
     assert (s["eps_abs"], s["max_iter"], s["time_limit"], s["rho"]) == (3e-5, 777, 0.005, 0.2)
 
@@ -378,8 +381,7 @@ def test_status_mapping_uses_osqp_values_not_strings() -> None:
     assert map_status(int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)) is MPCStatus.MAX_ITER_REACHED
     inacc = OSQP_STATUS_MAP[int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE)]
     assert inacc is MPCStatus.SOLVED_INACCURATE and not inacc.ok
-    assert OSQP_STATUS_MAP[int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)] is \
-        MPCStatus.MAX_ITER_REACHED
+    assert OSQP_STATUS_MAP[int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)] is MPCStatus.MAX_ITER_REACHED
     assert len(OSQP_STATUS_MAP) == len(osqp.SolverStatus)
 
 
@@ -436,8 +438,9 @@ def test_tightening_by_eps_nl_and_clamp(model) -> None:  # type: ignore[no-untyp
     assert st.tightening_clamped and st.steady_nz_bounds_g == pytest.approx((1.0, 1.0))
     off = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(tightening=False, steady_nz_margin_g=0.0))
     assert off.solve(x, 2.0, eps_nl=3.0).steady_nz_bounds_g == pytest.approx((0.8, 1.2))
-    capped = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0,
-                                                        tightening_max_g=0.05))
+    capped = TrackingMPC(
+        model, FIXTURE_TRIM, MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0, tightening_max_g=0.05)
+    )
     st = capped.solve(x, 2.0, eps_nl=3.0)  # 0.3 g asked, capped at 0.05 g
     assert not st.tightening_clamped and st.steady_nz_bounds_g == pytest.approx((0.85, 1.15))
 
@@ -463,22 +466,34 @@ def test_config_validation_names_the_field(model) -> None:  # type: ignore[no-un
     assert cfg.osqp.eps_abs == 1e-5 and cfg.horizon == 10
     with pytest.raises(ConfigError, match=r"MPCConfig\.osqp.*'eps'"):
         from_mapping(MPCConfig, {"osqp": {"eps": 1e-5}})
-    theta_model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS,
-                                         states=("q", "alpha", "theta"), held_states=())
+    theta_model = build_prediction_model(
+        fixture_aircraft(), MODEL_ACTUATORS, states=("q", "alpha", "theta"), held_states=()
+    )
     with pytest.raises(ConfigError, match="no steady state has nz"):
         TrackingMPC(theta_model, FIXTURE_TRIM)
 
 
 # --- closed loop on the fixture ------------------------------------------------------------
-def closed_loop(reference, steps: int, *, coupling: bool = False, nz_bias: float = 0.0,  # type: ignore[no-untyped-def]
-                delays: int = 0, config: MPCConfig | None = None,
-                estimator: EstimatorConfig | None = None):
+def closed_loop(
+    reference,
+    steps: int,
+    *,
+    coupling: bool = False,
+    nz_bias: float = 0.0,  # type: ignore[no-untyped-def]
+    delays: int = 0,
+    config: MPCConfig | None = None,
+    estimator: EstimatorConfig | None = None,
+):
     model = fixture_model(theta_coupling=coupling)
     mpc = TrackingMPC(model, FIXTURE_TRIM, config)
     d = {c: delays for c in ("q", "V", "alpha", "theta", "h", "nz", "delta")}
     est = StateEstimator(model, FIXTURE_TRIM, estimator or EstimatorConfig(delays_frames=d))
-    plant = FramePlant(fixture_aircraft(theta_coupling=coupling), actuators=dict(PLANT_ACTUATORS),
-                       nz_bias_g=nz_bias, delays_frames=d)
+    plant = FramePlant(
+        fixture_aircraft(theta_coupling=coupling),
+        actuators=dict(PLANT_ACTUATORS),
+        nz_bias_g=nz_bias,
+        delays_frames=d,
+    )
     u, meas = TRIM_U.copy(), plant.measure()
     log = []
     for k in range(steps):
@@ -506,10 +521,16 @@ def test_closed_loop_tracks_a_step_without_offset_despite_an_nz_bias() -> None:
     assert np.abs(true_nz - (ref - 0.03)).max() < 1e-3
     assert log[:, 0].max() < ref + 0.01  # no overshoot worth the name
     # without eq. (3)'s nz disturbance the bias shows up as a steady offset
-    no_d = closed_loop(nu, 200, nz_bias=0.03, delays=4,
-                       estimator=EstimatorConfig(delays_frames={c: 4 for c in (
-                           "q", "V", "alpha", "theta", "h", "nz", "delta")},
-                           disturbance_gain_nz=0.0))
+    no_d = closed_loop(
+        nu,
+        200,
+        nz_bias=0.03,
+        delays=4,
+        estimator=EstimatorConfig(
+            delays_frames={c: 4 for c in ("q", "V", "alpha", "theta", "h", "nz", "delta")},
+            disturbance_gain_nz=0.0,
+        ),
+    )
     assert abs(no_d[-1, 1] - ref) > 0.02
 
 

@@ -28,23 +28,39 @@ NOISE = {"nz": 0.002, "q": 0.0002, "delta": 0.02}
 REF = Reference((Doublet(0.04, 10.0, 0.3),))
 
 
-def _scenario(name: str, surfaces: tuple[str, ...], kind: str, t0: float, seed: int,
-              turbulence: str, duration: float, stall_s: float = 3.0) -> Scenario:
+def _scenario(
+    name: str,
+    surfaces: tuple[str, ...],
+    kind: str,
+    t0: float,
+    seed: int,
+    turbulence: str,
+    duration: float,
+    stall_s: float = 3.0,
+) -> Scenario:
     end = t0 + stall_s if kind == "stall_load" else None
     faults = FaultSchedule(tuple(Fault(s, kind, t0, t_end_s=end) for s in surfaces))  # type: ignore[arg-type]
-    sensors = SensorConfig(delays_frames={c: 4 for c in ("q", "V", "alpha", "theta", "h", "nz",
-                                                         "delta")},
-                           noise_std=NOISE, seed=1000 + seed)
-    return Scenario(name, duration_s=duration, reference=REF, faults=faults, sensors=sensors,
-                    turbulence=turbulence, seed=seed)
+    sensors = SensorConfig(
+        delays_frames={c: 4 for c in ("q", "V", "alpha", "theta", "h", "nz", "delta")},
+        noise_std=NOISE,
+        seed=1000 + seed,
+    )
+    return Scenario(
+        name,
+        duration_s=duration,
+        reference=REF,
+        faults=faults,
+        sensors=sensors,
+        turbulence=turbulence,
+        seed=seed,
+    )
 
 
 @cache
 def _run(plant: str, surfaces: tuple[str, ...], kind: str, t0: float, seed: int) -> RunResult:
     turb = "light" if plant == "jsbsim" else "none"
     duration = 30.0 if plant == "jsbsim" else 14.0
-    s = _scenario(f"{kind}-{'+'.join(surfaces)}-{t0}-{seed}", surfaces, kind, t0, seed, turb,
-                  duration)
+    s = _scenario(f"{kind}-{'+'.join(surfaces)}-{t0}-{seed}", surfaces, kind, t0, seed, turb, duration)
     return run_scenario(s, plant=plant)
 
 
@@ -73,18 +89,23 @@ def test_linear_plant_with_noise_detects_and_diagnoses_the_inner_pair(kind: str)
 
 
 CASES = [
-    (("li", "ri"), "stuck", 2.65), (("li", "ri"), "stall_load", 2.65),
-    (("lo", "ro"), "stuck", 2.65), (("lo", "ro"), "stall_load", 2.65),
-    (("ri",), "stuck", 2.65), (("lo",), "stall_load", 2.65),
-    (("li", "ri"), "stuck", 22.0), (("ro",), "stall_load", 22.0),
+    (("li", "ri"), "stuck", 2.65),
+    (("li", "ri"), "stall_load", 2.65),
+    (("lo", "ro"), "stuck", 2.65),
+    (("lo", "ro"), "stall_load", 2.65),
+    (("ri",), "stuck", 2.65),
+    (("lo",), "stall_load", 2.65),
+    (("li", "ri"), "stuck", 22.0),
+    (("ro",), "stall_load", 22.0),
 ]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("surfaces", "kind", "t0"), CASES)
 @pytest.mark.parametrize("seed", [3, 4])
-def test_jsbsim_noise_and_light_turbulence(surfaces: tuple[str, ...], kind: str, t0: float,
-                                           seed: int) -> None:
+def test_jsbsim_noise_and_light_turbulence(
+    surfaces: tuple[str, ...], kind: str, t0: float, seed: int
+) -> None:
     r = _run("jsbsim", surfaces, kind, t0, seed)
     _check(r)
     if t0 < 10.0:  # during the doublet every surface is asked to move: all engaged

@@ -81,8 +81,9 @@ def test_structure_effective_position_disturbance_and_outputs() -> None:
     # The aircraft sees pos_i + d_δi: identical columns; V is held (zero row).
     for i in range(4):
         np.testing.assert_allclose(m.Ac[[0, 2], lay.position[i]], B_full[[0, 2], i])
-        np.testing.assert_allclose(m.Ac[lay.aircraft, lay.d_delta.start + i],
-                                   m.Ac[lay.aircraft, lay.position[i]])
+        np.testing.assert_allclose(
+            m.Ac[lay.aircraft, lay.d_delta.start + i], m.Ac[lay.aircraft, lay.position[i]]
+        )
         assert not np.any(m.Ac[lay.elevator, lay.d_delta.start + i])
     assert not np.any(m.Ac[1])
     assert np.any(m.Ac[[0, 2], 1])  # V still drives alpha (Z_V) and q
@@ -117,8 +118,7 @@ def test_fully_dynamic_and_other_subsets() -> None:
     m = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS, held_states=())
     assert m.held_states == () and list(m.layout.parametric) == list(range(15, 20))
     assert np.any(m.Ac[1, [0, 2]])
-    m2 = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS, states=("q", "alpha"),
-                                held_states=())
+    m2 = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS, states=("q", "alpha"), held_states=())
     assert m2.n == 19 and m2.layout.d_nz == 14
     lhs, rhs = m2.steady_state_equations()
     assert lhs.shape == (14, 18) and rhs.shape == (14, 5)
@@ -153,10 +153,15 @@ def test_trim_values_from_operating_point() -> None:
     from aircraft.flight_point import FlightPoint, OperatingPoint
 
     op = OperatingPoint(
-        flight_point=FlightPoint(), vt_fps=680.0, alpha_rad=0.007, theta_rad=0.007,
-        h_ft=12_500.0, throttle=0.95, elevator_deg=dict(zip(SURFACES, (-1.0, -1.1, -1.2, -1.3),
-                                                            strict=True)),
-        nz_g=0.996, mach=0.6,
+        flight_point=FlightPoint(),
+        vt_fps=680.0,
+        alpha_rad=0.007,
+        theta_rad=0.007,
+        h_ft=12_500.0,
+        throttle=0.95,
+        elevator_deg=dict(zip(SURFACES, (-1.0, -1.1, -1.2, -1.3), strict=True)),
+        nz_g=0.996,
+        mach=0.6,
     )
     t = TrimValues.from_operating_point(op)
     np.testing.assert_allclose(t.delta_deg, [-1.0, -1.1, -1.2, -1.3])

@@ -38,13 +38,19 @@ NZ_TOL_FAULT = 0.03
 detected (0.35-0.5 s), a transient no controller acting on the residual can prevent."""
 DETECTION_DELAY_MAX_S = 0.5
 TAU_S = 20 * 0.04
-SUPERVISOR_KINDS = ("detected", "diagnosed_stuck", "diagnosed_stall_load", "stall_load_ended",
-                    "bounds_restored")
+SUPERVISOR_KINDS = (
+    "detected",
+    "diagnosed_stuck",
+    "diagnosed_stall_load",
+    "stall_load_ended",
+    "bounds_restored",
+)
 
 
 @cache
-def _run(scenario: str, plant: str, baseline: str = "none", turbulence: str = "none",
-         tightening: bool = True) -> RunResult:
+def _run(
+    scenario: str, plant: str, baseline: str = "none", turbulence: str = "none", tightening: bool = True
+) -> RunResult:
     import dataclasses
 
     from ftmpc.controller import ControllerConfig
@@ -137,8 +143,8 @@ def test_stuck_inner_detected_diagnosed_pinned_and_reallocated(plant: str) -> No
         assert t_det - FAULT_TIME_S <= DETECTION_DELAY_MAX_S
         diag = r.events_of("diagnosed_stuck", s)
         assert diag and diag[0].t == pytest.approx(t_det + TAU_S, abs=0.041)
-        after = r.series.loc[diag[0].t + 0.04:]
-        jam = r.series.loc[FAULT_TIME_S + 0.05:, f"pos_{s}"].iloc[0]
+        after = r.series.loc[diag[0].t + 0.04 :]
+        jam = r.series.loc[FAULT_TIME_S + 0.05 :, f"pos_{s}"].iloc[0]
         np.testing.assert_allclose(after[f"ref_lower_{s}"], after[f"ref_upper_{s}"])
         assert after[f"ref_lower_{s}"].iloc[0] == pytest.approx(jam, abs=0.05)
     assert not [e for e in _supervisor_events(r) if e[1] in ("lo", "ro")]

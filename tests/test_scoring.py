@@ -22,8 +22,11 @@ SURFACES = ("li", "ri", "lo", "ro")
 TH = (0.3, 0.3, 0.23, 0.23)
 
 
-def _run(events: list[Event], faults: list[dict[str, Any]],
-         request: dict[str, tuple[float, float, float]] | None = None) -> RunResult:
+def _run(
+    events: list[Event],
+    faults: list[dict[str, Any]],
+    request: dict[str, tuple[float, float, float]] | None = None,
+) -> RunResult:
     """10-s run at 0.04 s. ``request[s] = (t0, t1, excess)``: between t0 and t1 the command
     of s exceeds the plant's (faulted) lower travel by ``excess`` deg."""
     t = np.round(np.arange(0, 10, 0.04), 6)
@@ -42,8 +45,7 @@ def _run(events: list[Event], faults: list[dict[str, Any]],
     for s, (t0, t1, excess) in (request or {}).items():
         cols[f"cmd_{s}"][(t >= t0) & (t < t1)] = -excess
     series = pd.DataFrame(cols, index=pd.Index(t, name="t"))
-    return RunResult(series, events, {"duration_s": 10.0, "faults": faults,
-                                      "thresholds_deg": list(TH)})
+    return RunResult(series, events, {"duration_s": 10.0, "faults": faults, "thresholds_deg": list(TH)})
 
 
 def _stall(s: str, t0: float = 2.0, t1: float | None = 5.0) -> dict[str, Any]:
@@ -51,12 +53,16 @@ def _stall(s: str, t0: float = 2.0, t1: float | None = 5.0) -> dict[str, Any]:
 
 
 def test_relapse_final_diagnosis_and_stall_end_per_surface() -> None:
-    ev = [Event(2.0, "li", "fault_stall_load_start"), Event(2.3, "li", "detected", "reason=partner"),
-          Event(3.1, "li", "diagnosed_stuck", "ratio=2.5"),  # wrong first ...
-          Event(3.5, "li", "stall_load_ended"),  # ... early end (before the 5.0 release)
-          Event(3.9, "li", "detected", "reason=threshold_relapse"),
-          Event(4.7, "li", "diagnosed_stall_load", "ratio=0.1"),  # ... right at the end
-          Event(5.0, "li", "fault_stall_load_end"), Event(5.4, "li", "stall_load_ended")]
+    ev = [
+        Event(2.0, "li", "fault_stall_load_start"),
+        Event(2.3, "li", "detected", "reason=partner"),
+        Event(3.1, "li", "diagnosed_stuck", "ratio=2.5"),  # wrong first ...
+        Event(3.5, "li", "stall_load_ended"),  # ... early end (before the 5.0 release)
+        Event(3.9, "li", "detected", "reason=threshold_relapse"),
+        Event(4.7, "li", "diagnosed_stall_load", "ratio=0.1"),  # ... right at the end
+        Event(5.0, "li", "fault_stall_load_end"),
+        Event(5.4, "li", "stall_load_ended"),
+    ]
     r = _run(ev, [_stall("li")], {"li": (2.0, 3.0, 1.0)})
     (row,) = score_surfaces(r)
     assert row["engaged"] and row["detected"]
@@ -69,8 +75,11 @@ def test_relapse_final_diagnosis_and_stall_end_per_surface() -> None:
     assert row["stall_end_delay_s"] == pytest.approx(0.4)
     assert row["decision_ratios"] == [2.5, 0.1]
     sc = case_scores(r)
-    assert (sc["surfaces_engaged_detected"], sc["surfaces_final_correct"],
-            sc["surfaces_first_correct"]) == (1, 1, 0)
+    assert (sc["surfaces_engaged_detected"], sc["surfaces_final_correct"], sc["surfaces_first_correct"]) == (
+        1,
+        1,
+        0,
+    )
 
 
 def test_not_engaged_needs_a_request_beyond_the_detectability_amount_for_a_window() -> None:
@@ -78,9 +87,14 @@ def test_not_engaged_needs_a_request_beyond_the_detectability_amount_for_a_windo
     assert margin[0] == pytest.approx(0.3 / 0.5848, rel=1e-3)
     short = ENGAGE_WINDOW_STEPS - 2
     faults = [_stall("li"), _stall("lo")]
-    r = _run([Event(2.0, "li", "fault_stall_load_start"), Event(2.0, "lo", "fault_stall_load_start")],
-             faults, {"li": (2.0, 2.0 + 0.04 * short, 2.0),  # large but too short
-                      "lo": (2.0, 3.0, margin[2] + 0.05)})  # just over, for 1 s
+    r = _run(
+        [Event(2.0, "li", "fault_stall_load_start"), Event(2.0, "lo", "fault_stall_load_start")],
+        faults,
+        {
+            "li": (2.0, 2.0 + 0.04 * short, 2.0),  # large but too short
+            "lo": (2.0, 3.0, margin[2] + 0.05),
+        },
+    )  # just over, for 1 s
     rows = {x["surface"]: x for x in score_surfaces(r)}
     assert not rows["li"]["engaged"] and rows["li"]["engaged_any"]
     assert rows["lo"]["engaged"] and not rows["lo"]["detected"]
@@ -90,16 +104,21 @@ def test_not_engaged_needs_a_request_beyond_the_detectability_amount_for_a_windo
 
 
 def test_a_detected_fault_counts_as_engaged() -> None:
-    r = _run([Event(2.0, "ri", "fault_stuck_start"), Event(2.2, "ri", "detected")],
-             [{"surface": "ri", "kind": "stuck", "t_start_s": 2.0, "t_end_s": None,
-               "side": "auto"}])
+    r = _run(
+        [Event(2.0, "ri", "fault_stuck_start"), Event(2.2, "ri", "detected")],
+        [{"surface": "ri", "kind": "stuck", "t_start_s": 2.0, "t_end_s": None, "side": "auto"}],
+    )
     (row,) = score_surfaces(r)
     assert row["engaged"] and row["final_kind"] == "none" and not row["final_correct"]
 
 
 def test_false_alarms_include_start_up_and_pre_onset() -> None:
-    ev = [Event(0.0, "lo", "detected"), Event(1.0, "li", "detected"),
-          Event(2.0, "li", "fault_stall_load_start"), Event(2.2, "li", "detected")]
+    ev = [
+        Event(0.0, "lo", "detected"),
+        Event(1.0, "li", "detected"),
+        Event(2.0, "li", "fault_stall_load_start"),
+        Event(2.2, "li", "detected"),
+    ]
     fa = false_alarms(_run(ev, [_stall("li")]))
     assert [(x["t"], x["surface"]) for x in fa] == [(0.0, "lo"), (1.0, "li")]
 
@@ -107,18 +126,38 @@ def test_false_alarms_include_start_up_and_pre_onset() -> None:
 def test_campaign_scores_aggregate_per_surface() -> None:
     from ftmpc.campaign.stats import case_statistics
 
-    ok = _run([Event(2.0, "li", "fault_stall_load_start"), Event(2.3, "li", "detected"),
-               Event(3.1, "li", "diagnosed_stall_load", "ratio=0.1"),
-               Event(5.0, "li", "fault_stall_load_end"), Event(5.3, "li", "stall_load_ended")],
-              [_stall("li")], {"li": (2.0, 3.0, 1.0)})
+    ok = _run(
+        [
+            Event(2.0, "li", "fault_stall_load_start"),
+            Event(2.3, "li", "detected"),
+            Event(3.1, "li", "diagnosed_stall_load", "ratio=0.1"),
+            Event(5.0, "li", "fault_stall_load_end"),
+            Event(5.3, "li", "stall_load_ended"),
+        ],
+        [_stall("li")],
+        {"li": (2.0, 3.0, 1.0)},
+    )
     ff = _run([Event(4.0, "ro", "detected")], [])
     rows = []
     for k, r in enumerate((ok, ff)):
-        st = case_statistics(r.__class__(r.series.assign(
-            nz_ref=1.0, nz_true=1.0, eps_nl=0.0, eps_nl_g=0.0, iterations=10, status="solved",
-            phi_deg=0.0, cas_kt=335.0,
-            **{f"J_{s}": 0.0 for s in SURFACES}, **{f"pos_{s}": 0.0 for s in SURFACES}),
-            r.events, {**r.meta, "nz_limits_g": [0.8, 1.2]}))
+        st = case_statistics(
+            r.__class__(
+                r.series.assign(
+                    nz_ref=1.0,
+                    nz_true=1.0,
+                    eps_nl=0.0,
+                    eps_nl_g=0.0,
+                    iterations=10,
+                    status="solved",
+                    phi_deg=0.0,
+                    cas_kt=335.0,
+                    **{f"J_{s}": 0.0 for s in SURFACES},
+                    **{f"pos_{s}": 0.0 for s in SURFACES},
+                ),
+                r.events,
+                {**r.meta, "nz_limits_g": [0.8, 1.2]},
+            )
+        )
         rows.append({"case": k, "status": "ok", **st})
     out = campaign_scores(pd.DataFrame(rows))
     assert out["diagnosis_accuracy_final"] == 1.0

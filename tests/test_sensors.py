@@ -40,7 +40,8 @@ def test_each_channel_is_delayed_by_exactly_its_frames(kind, linear_model) -> No
 @pytest.mark.parametrize("kind", PLANT_KINDS)
 @pytest.mark.parametrize("delays", [{}, DELAYS, {"q": 2, "V": 6, "nz": 1, "delta": 0}])
 def test_frames_no_measurement_reads_are_not_read_and_nothing_changes(  # type: ignore[no-untyped-def]
-        kind, delays, linear_model) -> None:
+    kind, delays, linear_model
+) -> None:
     # Without log_frames the plant reads only the frames a measurement will use; the noise
     # of the others is still drawn. Same measurements and truth as reading every frame.
     sensors = SensorConfig(delays_frames=delays, noise_std={"q": 1e-3, "nz": 0.01}, seed=3)
@@ -59,13 +60,18 @@ def test_frames_no_measurement_reads_are_not_read_and_nothing_changes(  # type: 
 
 def test_noise_is_seeded_and_has_the_requested_size(linear_model) -> None:  # type: ignore[no-untyped-def]
     def run(seed: int) -> np.ndarray:
-        cfg = PlantConfig(duration_s=8.0,
-                          sensors=SensorConfig(noise_std={"nz": 0.01, "delta": 0.05}, seed=seed))
+        cfg = PlantConfig(
+            duration_s=8.0, sensors=SensorConfig(noise_std={"nz": 0.01, "delta": 0.05}, seed=seed)
+        )
         plant = make("linear", cfg, linear_model)
         clean = make("linear", PlantConfig(duration_s=8.0), linear_model)
-        return np.array([_measurement_row(plant.step(plant.command_deg).measurement)
-                         - _measurement_row(clean.step(clean.command_deg).measurement)
-                         for _ in range(200)])
+        return np.array(
+            [
+                _measurement_row(plant.step(plant.command_deg).measurement)
+                - _measurement_row(clean.step(clean.command_deg).measurement)
+                for _ in range(200)
+            ]
+        )
 
     a, b, c = run(1), run(1), run(2)
     np.testing.assert_array_equal(a, b)

@@ -89,9 +89,7 @@ class Driver:
 
 
 def detect(drv: Driver, i: int, delta_f: float, sign: int) -> SupervisorDecision:
-    return drv.step(
-        fd(flagged=only(i, True, False), sign=only(i, sign, 1)), measured=only(i, delta_f, 0.0)
-    )
+    return drv.step(fd(flagged=only(i, True, False), sign=only(i, sign, 1)), measured=only(i, delta_f, 0.0))
 
 
 def original(i: int) -> tuple[float, float]:
@@ -284,9 +282,7 @@ def test_rearm_holdoff() -> None:
 def test_surfaces_are_handled_independently() -> None:
     drv = Driver()
     # Both inner surfaces at once (the paper's symmetric fault), opposite signs for the test.
-    d = drv.step(
-        fd(flagged=[True, True, False, False], sign=[1, -1, 1, 1]), measured=[-4.0, -3.0, 0, 0]
-    )
+    d = drv.step(fd(flagged=[True, True, False, False], sign=[1, -1, 1, 1]), measured=[-4.0, -3.0, 0, 0])
     assert [e.surface for e in d.events] == ["li", "ri"]
     assert d.reference_bounds[LI].tolist() == pytest.approx([-4.0 + GAMMA, HI0])
     assert d.reference_bounds[RI].tolist() == pytest.approx([LO0, -3.0 - GAMMA])
@@ -570,9 +566,7 @@ def test_invariants_under_random_inputs(config: SupervisorConfig, steps: list) -
 
 @settings(derandomize=True, max_examples=60, deadline=None)
 @given(
-    residuals=st.lists(
-        st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4), min_size=10, max_size=150
-    ),
+    residuals=st.lists(st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4), min_size=10, max_size=150),
     measured=st.lists(st.floats(-35.0, 20.0), min_size=4, max_size=4),
     mode=st.sampled_from(list(SupervisionMode)),
 )

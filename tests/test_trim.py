@@ -92,7 +92,7 @@ def test_linear_model_follows_nonlinear_step_per_surface(surface: str, linear_mo
     b = np.array([[s.q, s.alpha, s.nz] for s in (lin.step(c).truth for _ in range(100))])
     peak = np.abs(a - a[0]).max(axis=0)
     err = np.abs(a - b).max(axis=0)
-    assert np.all(err <= 0.05 * peak), (err / peak)
+    assert np.all(err <= 0.05 * peak), err / peak
 
 
 def test_discrete_model_is_zoh_at_ts(linear_model) -> None:  # type: ignore[no-untyped-def]

@@ -51,8 +51,20 @@ SCALE_LENGTH_FT = 1750.0
 WINGSPAN_FT = 111.3
 """The A320's span in the JSBSim model (``<wingspan>``), JSBSim's ``b_w`` [ft]."""
 
-_POE_ALTITUDES_FT = (500.0, 1750.0, 3750.0, 7500.0, 15000.0, 25000.0, 35000.0, 45000.0,
-                     55000.0, 65000.0, 75000.0, 80000.0)
+_POE_ALTITUDES_FT = (
+    500.0,
+    1750.0,
+    3750.0,
+    7500.0,
+    15000.0,
+    25000.0,
+    35000.0,
+    45000.0,
+    55000.0,
+    65000.0,
+    75000.0,
+    80000.0,
+)
 _POE_SIGMA_FPS = {  # MIL-F-8785C Fig. 7, as tabulated in JSBSim's FGWinds [ft/s]
     1: (3.2, 2.2, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
     2: (4.2, 3.6, 3.3, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
@@ -69,8 +81,9 @@ def milspec_sigma_fps(severity: int, altitude_ft: float) -> float:
     if severity not in _POE_SIGMA_FPS:
         raise ValueError(f"severity index must be 1-7, got {severity!r}")
     if altitude_ft <= 2000.0:
-        raise ValueError(f"the linear gust model covers the high-altitude model only (> 2,000 ft), "
-                         f"got {altitude_ft} ft")
+        raise ValueError(
+            f"the linear gust model covers the high-altitude model only (> 2,000 ft), got {altitude_ft} ft"
+        )
     return float(np.interp(altitude_ft, _POE_ALTITUDES_FT, _POE_SIGMA_FPS[severity]))
 
 
@@ -117,13 +130,9 @@ def gust_model(model: LinearModel, *, severity: int = 3) -> GustModel:
     tau_w = SCALE_LENGTH_FT / (2.0 * V)
     tau_q = 4.0 * WINGSPAN_FT / (math.pi * V)
     k_q = math.pi / (4.0 * WINGSPAN_FT)
-    F = np.array([[-1.0 / tau_u, 0.0, 0.0],
-                  [0.0, -1.0 / tau_w, 0.0],
-                  [0.0, -k_q / tau_w, -1.0 / tau_q]])
+    F = np.array([[-1.0 / tau_u, 0.0, 0.0], [0.0, -1.0 / tau_w, 0.0], [0.0, -k_q / tau_w, -1.0 / tau_q]])
     b_w = sigma * math.sqrt(2.0 / tau_w)
-    G = np.array([[sigma * math.sqrt(2.0 / tau_u), 0.0],
-                  [0.0, b_w],
-                  [0.0, k_q * b_w]])
+    G = np.array([[sigma * math.sqrt(2.0 / tau_u), 0.0], [0.0, b_w], [0.0, k_q * b_w]])
     sys = model.continuous
     A = np.asarray(sys.A)
     C_nz = np.asarray(sys.C)[0]
@@ -146,9 +155,9 @@ def gust_model(model: LinearModel, *, severity: int = 3) -> GustModel:
     return GustModel(sigma, tau_u, tau_w, tau_q, F, G, E, H)
 
 
-def discrete_noise_covariance(A: NDArray[np.float64], Bw: NDArray[np.float64],
-                              ts: float = CONTROL_PERIOD_S) -> tuple[NDArray[np.float64],
-                                                                     NDArray[np.float64]]:
+def discrete_noise_covariance(
+    A: NDArray[np.float64], Bw: NDArray[np.float64], ts: float = CONTROL_PERIOD_S
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(Phi, Qd)`` of ``dx/dt = A x + Bw xi`` sampled at ``ts`` (Van Loan's method)."""
     from scipy.linalg import expm
 

@@ -31,7 +31,12 @@ INPUTS: tuple[str, ...] = tuple(f"delta_{s}" for s in SURFACES)
 OUTPUTS: tuple[str, ...] = ("nz", *LONGITUDINAL_STATES)
 
 FD_STEPS: dict[str, float] = {
-    "q": 1e-3, "V": 0.5, "alpha": 1e-4, "theta": 1e-4, "h": 10.0, "delta": 0.05,
+    "q": 1e-3,
+    "V": 0.5,
+    "alpha": 1e-4,
+    "theta": 1e-4,
+    "h": 10.0,
+    "delta": 0.05,
 }
 """Central-difference half steps: rad/s, ft/s, rad, rad, ft, deg (small enough to stay
 linear, large enough to sit well above JSBSim's double-precision noise)."""
@@ -70,13 +75,21 @@ class LinearModel:
         path = Path(path)
         sys = self.continuous
         np.savez(
-            path, A=sys.A, B=sys.B, C=sys.C, D=sys.D, ts=self.ts,
-            meta=json.dumps({
-                "states": list(sys.state_labels), "inputs": list(sys.input_labels),
-                "outputs": list(sys.output_labels),
-                "operating_point": self.operating_point.as_dict(),
-                "format": "ftmpc-linear-model-1",
-            }),
+            path,
+            A=sys.A,
+            B=sys.B,
+            C=sys.C,
+            D=sys.D,
+            ts=self.ts,
+            meta=json.dumps(
+                {
+                    "states": list(sys.state_labels),
+                    "inputs": list(sys.input_labels),
+                    "outputs": list(sys.output_labels),
+                    "operating_point": self.operating_point.as_dict(),
+                    "format": "ftmpc-linear-model-1",
+                }
+            ),
         )
         return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
 
@@ -87,8 +100,16 @@ class LinearModel:
             meta = json.loads(str(f["meta"]))
             if meta.get("format") != "ftmpc-linear-model-1":
                 raise ValueError(f"{path}: not an ftmpc linear model file")
-            sys = control.ss(f["A"], f["B"], f["C"], f["D"], states=meta["states"],
-                             inputs=meta["inputs"], outputs=meta["outputs"], name="A320-split")
+            sys = control.ss(
+                f["A"],
+                f["B"],
+                f["C"],
+                f["D"],
+                states=meta["states"],
+                inputs=meta["inputs"],
+                outputs=meta["outputs"],
+                name="A320-split",
+            )
             return cls(OperatingPoint.from_dict(meta["operating_point"]), sys, float(f["ts"]))
 
 
@@ -97,9 +118,16 @@ def actuator_models(params: dict[str, ActuatorParams]) -> dict[str, control.Stat
     out = {}
     for s in SURFACES:
         A, B = params[s].continuous()
-        out[s] = control.ss(A, B, [[1.0, 0.0, 0.0]], [[0.0]],
-                            states=[f"{s}_pos", f"{s}_vel", f"{s}_acc"],
-                            inputs=[f"{s}_cmd"], outputs=[f"{s}_pos"], name=f"actuator_{s}")
+        out[s] = control.ss(
+            A,
+            B,
+            [[1.0, 0.0, 0.0]],
+            [[0.0]],
+            states=[f"{s}_pos", f"{s}_vel", f"{s}_acc"],
+            inputs=[f"{s}_cmd"],
+            outputs=[f"{s}_pos"],
+            name=f"actuator_{s}",
+        )
     return out
 
 
@@ -134,6 +162,14 @@ def linearize(point: FlightPoint | None = None) -> LinearModel:
     A, B = jac_x[:5], jac_u[:5]
     C = np.vstack([jac_x[5:], np.eye(n)])
     D = np.vstack([jac_u[5:], np.zeros((n, m))])
-    sys = control.ss(A, B, C, D, states=list(LONGITUDINAL_STATES), inputs=list(INPUTS),
-                     outputs=list(OUTPUTS), name="A320-split")
+    sys = control.ss(
+        A,
+        B,
+        C,
+        D,
+        states=list(LONGITUDINAL_STATES),
+        inputs=list(INPUTS),
+        outputs=list(OUTPUTS),
+        name="A320-split",
+    )
     return LinearModel(op, sys)

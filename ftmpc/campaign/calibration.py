@@ -52,16 +52,21 @@ class CampaignCalibration:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON form; ``thresholds_deg`` as in ``ftmpc/data/thresholds.json``."""
-        return jsonable({
-            "thresholds_deg": list(self.thresholds_deg), "margin": self.margin,
-            "method": "budget" if self.budget is not None else "peak_x_margin",
-            "budget": self.budget,
-            "peaks_deg": list(self.peaks_deg), "surfaces": list(SURFACES), "plant": self.plant,
-            "calibration_cases": len(self.calibration_cases),
-            "holdout_cases": len(self.holdout_cases),
-            "holdout_threshold_exceedances": self.holdout_threshold_exceedances,
-            "holdout_false_alarm_rate": self.holdout_false_alarm_rate,
-        })
+        return jsonable(
+            {
+                "thresholds_deg": list(self.thresholds_deg),
+                "margin": self.margin,
+                "method": "budget" if self.budget is not None else "peak_x_margin",
+                "budget": self.budget,
+                "peaks_deg": list(self.peaks_deg),
+                "surfaces": list(SURFACES),
+                "plant": self.plant,
+                "calibration_cases": len(self.calibration_cases),
+                "holdout_cases": len(self.holdout_cases),
+                "holdout_threshold_exceedances": self.holdout_threshold_exceedances,
+                "holdout_false_alarm_rate": self.holdout_false_alarm_rate,
+            }
+        )
 
 
 def holdout_split(spec: CampaignSpec, n: int, fraction: float) -> tuple[list[int], list[int]]:
@@ -112,23 +117,31 @@ def calibrate_campaign(
         ConfigError: the campaign has faults or runs on both plants, or a bad argument.
     """
     if spec.fault_kind.values != ("none",):
-        raise ConfigError(f"[fault] kind: a calibration campaign must be fault-free (kind = "
-                          f"\"none\"), got {list(spec.fault_kind.values)}")
+        raise ConfigError(
+            f"[fault] kind: a calibration campaign must be fault-free (kind = "
+            f'"none"), got {list(spec.fault_kind.values)}'
+        )
     if spec.plant == "both":
         raise ConfigError("[campaign] plant: calibrate on one plant (jsbsim or linear), not both")
     root = Path(out_dir)
     cal_spec = spec.with_controller(baseline="no-reconfiguration")
     n = min(spec.n_cases, limit) if limit is not None else spec.n_cases
-    run_campaign(cal_spec, root / "calibration", workers=workers, resume=resume, limit=n,
-                 executor=executor, progress=progress)
+    run_campaign(
+        cal_spec,
+        root / "calibration",
+        workers=workers,
+        resume=resume,
+        limit=n,
+        executor=executor,
+        progress=progress,
+    )
     table = CampaignStore(root / "calibration").table()
     table = table[(table["status"] == "ok") & (table["case"] < n)]
     cal_idx, hold_idx = holdout_split(spec, n, holdout_fraction)
     cols = [f"J_peak_{s}" for s in SURFACES]
     cal = table[table["case"].isin(cal_idx)]
     if cal.empty:
-        raise FtmpcError("no calibration case finished; see the records in "
-                         f"{root / 'calibration' / 'cases'}")
+        raise FtmpcError(f"no calibration case finished; see the records in {root / 'calibration' / 'cases'}")
     peaks = cal[cols].to_numpy(dtype=float)
     budget = None
     if budget_per_hour is None:
@@ -136,27 +149,37 @@ def calibrate_campaign(
     else:  # issue 8: from a stated false-alarm budget
         from ftmpc.fault_detection import thresholds_from_budget
 
-        thresholds, budget = thresholds_from_budget(peaks, spec.duration_s,
-                                                    budget_per_hour=budget_per_hour)
+        thresholds, budget = thresholds_from_budget(peaks, spec.duration_s, budget_per_hour=budget_per_hour)
     hold = table[table["case"].isin(hold_idx)]
     exceed = (hold[cols].to_numpy(dtype=float) >= np.asarray(thresholds)).any(axis=1)
     exceedances = Proportion(int(exceed.sum()), len(hold), spec.confidence).as_dict()
     fa: dict[str, Any] | None = None
     if rerun_holdout and hold_idx:
         h_spec = spec.with_controller(baseline="none", thresholds_deg=tuple(thresholds))
-        run_campaign(h_spec, root / "holdout", workers=workers, resume=resume, indices=hold_idx,
-                     executor=executor, progress=progress)
+        run_campaign(
+            h_spec,
+            root / "holdout",
+            workers=workers,
+            resume=resume,
+            indices=hold_idx,
+            executor=executor,
+            progress=progress,
+        )
         ht = CampaignStore(root / "holdout").table()
         ht = ht[ht["status"] == "ok"]
-        fa = Proportion(int(ht["false_alarm"].fillna(False).astype(bool).sum()), len(ht),
-                        spec.confidence).as_dict()
+        fa = Proportion(
+            int(ht["false_alarm"].fillna(False).astype(bool).sum()), len(ht), spec.confidence
+        ).as_dict()
     result = CampaignCalibration(
-        thresholds_deg=thresholds, margin=float(margin),
+        thresholds_deg=thresholds,
+        margin=float(margin),
         peaks_deg=tuple(float(v) for v in peaks.max(axis=0)),  # type: ignore[arg-type]
         calibration_cases=tuple(int(i) for i in cal["case"]),
         holdout_cases=tuple(int(i) for i in hold["case"]),
-        holdout_threshold_exceedances=exceedances, holdout_false_alarm_rate=fa,
-        plant=spec.plant, budget=budget,
+        holdout_threshold_exceedances=exceedances,
+        holdout_false_alarm_rate=fa,
+        plant=spec.plant,
+        budget=budget,
     )
     atomic_write_text(root / "thresholds.json", json.dumps(result.as_dict(), indent=1) + "\n")
     return result

@@ -159,14 +159,25 @@ class CaseSpec:
     # --- derived cases and identities ----------------------------------------------------
     def fault_free(self) -> CaseSpec:
         """The same case without its fault (same seeds, turbulence, flight point, controller)."""
-        return dataclasses.replace(self, scenario=self.scenario.with_(faults=FaultSchedule()),
-                                   surfaces_label=None, stall_duration_s=None)
+        return dataclasses.replace(
+            self,
+            scenario=self.scenario.with_(faults=FaultSchedule()),
+            surfaces_label=None,
+            stall_duration_s=None,
+        )
 
     def baseline_key(self, plant: str) -> str:
         """Identity of the fault-free run of this case on ``plant`` (hex digest)."""
         d = self.fault_free().as_dict()
-        for k in ("index", "campaign", "plants", "nz_tolerance_g", "amplitude_scale",
-                  "noise_scale", "realization"):
+        for k in (
+            "index",
+            "campaign",
+            "plants",
+            "nz_tolerance_g",
+            "amplitude_scale",
+            "noise_scale",
+            "realization",
+        ):
             d.pop(k, None)
         d["plant"] = plant
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:24]
@@ -174,21 +185,34 @@ class CaseSpec:
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly flat form (the ``case_spec`` of a record; format unchanged)."""
         sc = self.scenario
-        return jsonable({
-            "index": self.index, "campaign": self.campaign, "plants": self.plants,
-            "duration_s": sc.duration_s, "altitude_ft": sc.flight_point.altitude_ft,
-            "cas_kt": sc.flight_point.cas_kt,
-            "doublets": [(d.start_s, d.half_s, d.amplitude_g) for d in sc.reference.doublets],
-            "amplitude_scale": self.amplitude_scale, "nz_limits_g": sc.nz_limits_g,
-            "fault_kind": self.fault_kind, "surfaces": self.surfaces,
-            "surfaces_label": self.surfaces_label, "fault_time_s": self.fault_time_s,
-            "stall_duration_s": self.stall_duration_s, "side": self.side,
-            "turbulence": sc.turbulence, "delay_frames": self.delay_frames,
-            "noise_std": dict(sc.sensors.noise_std), "noise_scale": self.noise_scale,
-            "turbulence_seed": self.turbulence_seed, "noise_seed": self.noise_seed,
-            "realization": self.realization, "controller": dataclasses.asdict(self.controller),
-            "nz_tolerance_g": self.nz_tolerance_g,
-        })
+        return jsonable(
+            {
+                "index": self.index,
+                "campaign": self.campaign,
+                "plants": self.plants,
+                "duration_s": sc.duration_s,
+                "altitude_ft": sc.flight_point.altitude_ft,
+                "cas_kt": sc.flight_point.cas_kt,
+                "doublets": [(d.start_s, d.half_s, d.amplitude_g) for d in sc.reference.doublets],
+                "amplitude_scale": self.amplitude_scale,
+                "nz_limits_g": sc.nz_limits_g,
+                "fault_kind": self.fault_kind,
+                "surfaces": self.surfaces,
+                "surfaces_label": self.surfaces_label,
+                "fault_time_s": self.fault_time_s,
+                "stall_duration_s": self.stall_duration_s,
+                "side": self.side,
+                "turbulence": sc.turbulence,
+                "delay_frames": self.delay_frames,
+                "noise_std": dict(sc.sensors.noise_std),
+                "noise_scale": self.noise_scale,
+                "turbulence_seed": self.turbulence_seed,
+                "noise_seed": self.noise_seed,
+                "realization": self.realization,
+                "controller": dataclasses.asdict(self.controller),
+                "nz_tolerance_g": self.nz_tolerance_g,
+            }
+        )
 
 
 def case_at(spec: CampaignSpec, index: int, *, controller: ControllerSpec | None = None) -> CaseSpec:
@@ -239,35 +263,52 @@ def case_at(spec: CampaignSpec, index: int, *, controller: ControllerSpec | None
             if kind == "stall_load":
                 assert stall_duration is not None
                 end = t0 + stall_duration if math.isfinite(stall_duration) else None
-                faults = tuple(Fault(s, "stall_load", t0, t_end_s=end, side=str(v["side"]))  # type: ignore[arg-type]
-                               for s in surfaces)
+                faults = tuple(
+                    Fault(s, "stall_load", t0, t_end_s=end, side=str(v["side"]))  # type: ignore[arg-type]
+                    for s in surfaces
+                )
             else:
                 faults = tuple(Fault(s, "stuck", t0) for s in surfaces)  # type: ignore[arg-type]
         delay = int(v["delay_frames"])
-        sensors = SensorConfig(delays_frames=dict.fromkeys(SENSOR_CHANNELS, delay),
-                               noise_std={c: s * noise_scale for c, s in spec.noise_std},
-                               seed=_seed31(_child(source, STREAM_NOISE)))
+        sensors = SensorConfig(
+            delays_frames=dict.fromkeys(SENSOR_CHANNELS, delay),
+            noise_std={c: s * noise_scale for c, s in spec.noise_std},
+            seed=_seed31(_child(source, STREAM_NOISE)),
+        )
         fp: FlightPoint = v["flight_point"]
         scenario = Scenario(
-            name=f"{spec.name}-{index:06d}", duration_s=spec.duration_s, flight_point=fp,
-            reference=Reference(tuple(Doublet(d.start_s, d.half_s, d.amplitude_g * scale)
-                                      for d in spec.reference.doublets)),
-            nz_limits_g=spec.nz_limits_g, faults=FaultSchedule(faults), sensors=sensors,
-            turbulence=v["turbulence"], seed=_seed31(_child(source, STREAM_TURBULENCE)),
+            name=f"{spec.name}-{index:06d}",
+            duration_s=spec.duration_s,
+            flight_point=fp,
+            reference=Reference(
+                tuple(Doublet(d.start_s, d.half_s, d.amplitude_g * scale) for d in spec.reference.doublets)
+            ),
+            nz_limits_g=spec.nz_limits_g,
+            faults=FaultSchedule(faults),
+            sensors=sensors,
+            turbulence=v["turbulence"],
+            seed=_seed31(_child(source, STREAM_TURBULENCE)),
         )
     except (PlantError, ConfigError) as exc:
         raise ConfigError(f"case {index}: {exc}") from None
     return CaseSpec(
-        index=index, campaign=spec.name, plants=spec.plants, scenario=scenario,
+        index=index,
+        campaign=spec.name,
+        plants=spec.plants,
+        scenario=scenario,
         surfaces_label=v["surfaces"] if kind != "none" else None,
-        stall_duration_s=stall_duration, amplitude_scale=scale, noise_scale=noise_scale,
-        realization=realization, controller=controller or spec.controller.resolved(),
+        stall_duration_s=stall_duration,
+        amplitude_scale=scale,
+        noise_scale=noise_scale,
+        realization=realization,
+        controller=controller or spec.controller.resolved(),
         nz_tolerance_g=spec.nz_tolerance_g,
     )
 
 
-def generate_cases(spec: CampaignSpec, *, limit: int | None = None,
-                   indices: Sequence[int] | None = None) -> list[CaseSpec]:
+def generate_cases(
+    spec: CampaignSpec, *, limit: int | None = None, indices: Sequence[int] | None = None
+) -> list[CaseSpec]:
     """The campaign's cases (the first ``limit``, or the given ``indices``), all validated.
 
     Building each case's :class:`~ftmpc.scenarios.Scenario` validates every fault schedule
@@ -300,18 +341,30 @@ def check_distinct_turbulence(cases: Sequence[CaseSpec]) -> None:
         if c.turbulence == "none":
             continue
         other = owner.setdefault(c.turbulence_seed, c)
-        same_source = (other.realization is not None and other.realization == c.realization)
+        same_source = other.realization is not None and other.realization == c.realization
         if other is not c and not same_source:
-            raise ConfigError(f"cases {other.index} and {c.index} would share a turbulence "
-                              f"realization (seed {c.turbulence_seed}); choose another "
-                              f"[campaign] seed")
+            raise ConfigError(
+                f"cases {other.index} and {c.index} would share a turbulence "
+                f"realization (seed {c.turbulence_seed}); choose another "
+                f"[campaign] seed"
+            )
 
 
 PARAM_COLUMNS: dict[str, str] = {
-    "altitude_ft": "float64", "cas_kt": "float64", "amplitude_scale": "float64",
-    "fault_kind": "string", "surfaces": "string", "fault_time_s": "float64",
-    "stall_duration_s": "float64", "stall_end_s": "float64", "side": "string",
-    "turbulence": "string", "delay_frames": "Int64", "noise_scale": "float64",
-    "realization": "Int64", "turbulence_seed": "Int64", "noise_seed": "Int64",
+    "altitude_ft": "float64",
+    "cas_kt": "float64",
+    "amplitude_scale": "float64",
+    "fault_kind": "string",
+    "surfaces": "string",
+    "fault_time_s": "float64",
+    "stall_duration_s": "float64",
+    "stall_end_s": "float64",
+    "side": "string",
+    "turbulence": "string",
+    "delay_frames": "Int64",
+    "noise_scale": "float64",
+    "realization": "Int64",
+    "turbulence_seed": "Int64",
+    "noise_seed": "Int64",
 }
 """The case parameters as columns of the results table (read from a record's ``case_spec``)."""

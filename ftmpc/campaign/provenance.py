@@ -24,8 +24,13 @@ def campaign_identity(spec: CampaignSpec) -> dict[str, Any]:
     d = spec.as_dict()
     d["controller"] = jsonable(dataclasses.asdict(spec.controller.resolved()))
     digest = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
-    return {"format": MANIFEST_FORMAT, "name": spec.name, "cases": spec.n_cases,
-            "spec_hash": digest, "thresholds_deg": d["controller"]["thresholds_deg"]}
+    return {
+        "format": MANIFEST_FORMAT,
+        "name": spec.name,
+        "cases": spec.n_cases,
+        "spec_hash": digest,
+        "thresholds_deg": d["controller"]["thresholds_deg"],
+    }
 
 
 def ftmpc_version() -> str:
@@ -51,15 +56,23 @@ def code_version() -> dict[str, Any]:
                 digest.update(f.read_bytes())
     source = digest.hexdigest()[:16]
     try:
-        head = subprocess.run(["git", "-C", str(_ROOT), "rev-parse", "HEAD"], capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(_ROOT), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        head = subprocess.run(
+            ["git", "-C", str(_ROOT), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(_ROOT), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return {"git_commit": None, "uncommitted_changes": None, "source_sha256": source}
     return {"git_commit": head, "uncommitted_changes": bool(dirty), "source_sha256": source}
 
 
-
-__all__ = ["campaign_identity", "code_version", "environment", "format_environment",
-           "ftmpc_version"]
+__all__ = ["campaign_identity", "code_version", "environment", "format_environment", "ftmpc_version"]

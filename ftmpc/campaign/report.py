@@ -65,9 +65,12 @@ class Report:
         code = self.provenance.get("code") or {}
         env = self.provenance.get("environment") or {}
         dirty = " (uncommitted changes)" if code.get("uncommitted_changes") else ""
-        return [f"code: git {code.get('git_commit')}{dirty}, sources {code.get('source_sha256')}",
-                f"environment: {format_environment(env)}" if env else
-                "environment: not recorded in this campaign's manifest"]
+        return [
+            f"code: git {code.get('git_commit')}{dirty}, sources {code.get('source_sha256')}",
+            f"environment: {format_environment(env)}"
+            if env
+            else "environment: not recorded in this campaign's manifest",
+        ]
 
 
 # --- figures ----------------------------------------------------------------------------
@@ -82,8 +85,14 @@ def plot_confusion(stats_by_plant: Mapping[str, Mapping[str, Any]]) -> Figure:
         ax.imshow(m, cmap="Blues")
         for i in range(m.shape[0]):
             for j in range(m.shape[1]):
-                ax.text(j, i, f"{int(m[i, j])}", ha="center", va="center",
-                        color="white" if m[i, j] > 0.6 * max(m.max(), 1) else "black")
+                ax.text(
+                    j,
+                    i,
+                    f"{int(m[i, j])}",
+                    ha="center",
+                    va="center",
+                    color="white" if m[i, j] > 0.6 * max(m.max(), 1) else "black",
+                )
         ax.set_xticks(range(len(DIAGNOSED_KINDS)), DIAGNOSED_KINDS)
         ax.set_yticks(range(len(rows)), rows)
         ax.set_xlabel("diagnosed")
@@ -95,10 +104,15 @@ def plot_confusion(stats_by_plant: Mapping[str, Mapping[str, Any]]) -> Figure:
 def plot_delays(table: pd.DataFrame) -> Figure:
     """Histograms of the detection, diagnosis and stall-load end delays [s], by true kind."""
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), constrained_layout=True)
-    for ax, (col, title) in zip(axes, (
+    for ax, (col, title) in zip(
+        axes,
+        (
             ("detection_delay_s", "detection delay (onset -> detected)"),
             ("diagnosis_delay_s", "diagnosis delay (onset -> diagnosed)"),
-            ("stall_end_detection_delay_s", "stall-load end: declared - physical")), strict=True):
+            ("stall_end_detection_delay_s", "stall-load end: declared - physical"),
+        ),
+        strict=True,
+    ):
         data, labels, colours = [], [], []
         for kind in ("stuck", "stall_load"):
             x = table.loc[table["true_kind"] == kind, col].dropna().to_numpy(dtype=float)
@@ -121,13 +135,13 @@ def plot_nz_violation(table: pd.DataFrame, tolerance_g: float) -> Figure:
     """Distribution of the peak nz violation beyond the limits [g], by true kind."""
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.6), constrained_layout=True)
     for kind in ("none", "stuck", "stall_load"):
-        x = np.sort(table.loc[table["true_kind"] == kind, "nz_violation_max_g"].dropna()
-                    .to_numpy(dtype=float))
+        x = np.sort(
+            table.loc[table["true_kind"] == kind, "nz_violation_max_g"].dropna().to_numpy(dtype=float)
+        )
         if len(x) == 0:
             continue
         ax.hist(x, bins=25, alpha=0.5, color=_KIND_COLOURS[kind], label=f"{kind} (n={len(x)})")
-        ax2.step(x, np.arange(1, len(x) + 1) / len(x), where="post", color=_KIND_COLOURS[kind],
-                 label=kind)
+        ax2.step(x, np.arange(1, len(x) + 1) / len(x), where="post", color=_KIND_COLOURS[kind], label=kind)
     for a in (ax, ax2):
         a.axvline(tolerance_g, color="k", ls=":", lw=1, label=f"tolerance {tolerance_g:g} g")
         a.set_xlabel("peak nz beyond the limits [g]")
@@ -146,8 +160,13 @@ def plot_tracking(table: pd.DataFrame) -> Figure:
     faulted = table[(table["true_kind"] != "none") & table["tracking_rmse_vs_fault_free_g"].notna()]
     groups = []
     for (kind, surf), sub in faulted.groupby(["true_kind", "surfaces"], sort=True):
-        groups.append((f"{kind}\n{surf}", sub["tracking_rmse_vs_fault_free_g"].to_numpy(dtype=float),
-                       _KIND_COLOURS.get(str(kind), "0.5")))
+        groups.append(
+            (
+                f"{kind}\n{surf}",
+                sub["tracking_rmse_vs_fault_free_g"].to_numpy(dtype=float),
+                _KIND_COLOURS.get(str(kind), "0.5"),
+            )
+        )
     if groups:
         bp = ax.boxplot([g[1] for g in groups], patch_artist=True)
         ax.set_xticks(range(1, len(groups) + 1), [g[0] for g in groups], fontsize=8)
@@ -198,7 +217,7 @@ def plot_comparison(nonlinear: RunResult, linear: RunResult) -> Figure:
     axes[1].plot(t, a["nz_true"] - b["nz_true"], color="tab:purple")
     axes[1].set_ylabel("nz JSBSim - linear [g]")
     for s in SURFACES:
-        line, = axes[2].plot(t, a[f"pos_{s}"], lw=1, label=f"{s} JSBSim")
+        (line,) = axes[2].plot(t, a[f"pos_{s}"], lw=1, label=f"{s} JSBSim")
         axes[2].plot(t, b[f"pos_{s}"], lw=1, ls="--", color=line.get_color(), label=f"{s} linear")
     axes[2].set_ylabel("surface position [deg]")
     axes[2].set_xlabel("time [s]")
@@ -212,8 +231,10 @@ def _rate_row(name: str, p: Mapping[str, Any]) -> str:
     if not p.get("n"):
         return f"| {name} | n/a | 0/0 | | |"
     w, cp = p["wilson"], p["clopper_pearson"]
-    return (f"| {name} | {p['value']:.3f} | {p['k']}/{p['n']} | {w[0]:.3f} to {w[1]:.3f} | "
-            f"{cp[0]:.3f} to {cp[1]:.3f} |")
+    return (
+        f"| {name} | {p['value']:.3f} | {p['k']}/{p['n']} | {w[0]:.3f} to {w[1]:.3f} | "
+        f"{cp[0]:.3f} to {cp[1]:.3f} |"
+    )
 
 
 def _num(x: Any, fmt: str | None = None) -> str:
@@ -227,8 +248,10 @@ def _dist_row(name: str, d: Mapping[str, Any], unit: str) -> str:
         return f"| {name} [{unit}] | 0 | | | | | | |"
     ci = d.get("median_interval") or [None, None]
     ci_text = "n/a" if ci[0] is None and ci[1] is None else f"{_num(ci[0])} to {_num(ci[1])}"
-    return (f"| {name} [{unit}] | {d['n']} | {_num(d['p50'])} | {ci_text} | "
-            f"{_num(d['p90'])} | {_num(d['p95'])} | {_num(d['max'])} | {_num(d['mean'])} |")
+    return (
+        f"| {name} [{unit}] | {d['n']} | {_num(d['p50'])} | {ci_text} | "
+        f"{_num(d['p90'])} | {_num(d['p95'])} | {_num(d['max'])} | {_num(d['mean'])} |"
+    )
 
 
 def _spec_lines(spec: Mapping[str, Any]) -> list[str]:
@@ -243,104 +266,155 @@ def _spec_lines(spec: Mapping[str, Any]) -> list[str]:
 
     th = spec["controller"].get("thresholds_deg")
     th_text = ", ".join(f"{v:.4f}" for v in th) if th else "shipped"
-    out = [f"- seed {spec['seed']}, {spec['cases']} cases of {spec['duration_s']:g} s, plant "
-           f"`{spec['plant']}`, realizations {spec['realizations'] or 'per case'}",
-           f"- FD thresholds li, ri, lo, ro [deg RMS]: {th_text}; "
-           f"baseline `{spec['controller']['baseline']}`; OSQP time limit "
-           f"{spec['controller']['osqp_time_limit_s']:g} s (0 = off)"]
-    for key in ("flight_point", "amplitude_scale", "fault_kind", "surfaces", "fault_time_s",
-                "stall_duration_s", "side", "turbulence", "delay_frames", "noise_scale"):
+    out = [
+        f"- seed {spec['seed']}, {spec['cases']} cases of {spec['duration_s']:g} s, plant "
+        f"`{spec['plant']}`, realizations {spec['realizations'] or 'per case'}",
+        f"- FD thresholds li, ri, lo, ro [deg RMS]: {th_text}; "
+        f"baseline `{spec['controller']['baseline']}`; OSQP time limit "
+        f"{spec['controller']['osqp_time_limit_s']:g} s (0 = off)",
+    ]
+    for key in (
+        "flight_point",
+        "amplitude_scale",
+        "fault_kind",
+        "surfaces",
+        "fault_time_s",
+        "stall_duration_s",
+        "side",
+        "turbulence",
+        "delay_frames",
+        "noise_scale",
+    ):
         out.append(f"- `{key}`: {dist(spec[key])}")
     return out
 
 
-def render_markdown(summary: Mapping[str, Any], spec: Mapping[str, Any], figures: list[str],
-                    manifest: Mapping[str, Any]) -> str:
+def render_markdown(
+    summary: Mapping[str, Any], spec: Mapping[str, Any], figures: list[str], manifest: Mapping[str, Any]
+) -> str:
     """The Markdown report of a campaign summary (:func:`ftmpc.campaign.summarize`)."""
     lines = [f"# Campaign `{summary['campaign']}`", ""]
-    lines += [f"{summary['finished']} of {summary['campaign_cases']} cases finished: "
-              f"{summary['completed']} completed, {summary['failed']} failed"
-              + ("" if summary["finished"] == summary["campaign_cases"] else " (partial campaign)")
-              + f". Spec hash `{manifest.get('spec_hash')}`, created {manifest.get('created_utc')}, "
-              f"ftmpc {manifest.get('ftmpc_version')}.", ""]
+    lines += [
+        f"{summary['finished']} of {summary['campaign_cases']} cases finished: "
+        f"{summary['completed']} completed, {summary['failed']} failed"
+        + ("" if summary["finished"] == summary["campaign_cases"] else " (partial campaign)")
+        + f". Spec hash `{manifest.get('spec_hash')}`, created {manifest.get('created_utc')}, "
+        f"ftmpc {manifest.get('ftmpc_version')}.",
+        "",
+    ]
     code = manifest.get("code") or {}
     if code:
         dirty = " with uncommitted changes" if code.get("uncommitted_changes") else ""
         src = f", sources `{code['source_sha256']}`" if code.get("source_sha256") else ""
         lines += [f"Code: git `{str(code.get('git_commit'))[:10]}`{dirty}{src}.", ""]
     env = manifest.get("environment")
-    lines += [f"Environment: {format_environment(env)}." if env else
-              "Environment: not recorded (campaign started before provenance was recorded).", ""]
+    lines += [
+        f"Environment: {format_environment(env)}."
+        if env
+        else "Environment: not recorded (campaign started before provenance was recorded).",
+        "",
+    ]
     last = summary.get("last_run")
     if last and last.get("wall_time_s") is not None:
         tput = last.get("throughput_cases_per_min")
         workers = last.get("workers")
-        lines += [f"Last run: {last['ran']} cases in {last['wall_time_s']:.0f} s "
-                  f"({'an external executor' if workers is None else f'{workers} worker(s)'}"
-                  + (f", {tput:.1f} cases/min" if tput else "") + ").", ""]
+        lines += [
+            f"Last run: {last['ran']} cases in {last['wall_time_s']:.0f} s "
+            f"({'an external executor' if workers is None else f'{workers} worker(s)'}"
+            + (f", {tput:.1f} cases/min" if tput else "")
+            + ").",
+            "",
+        ]
     lines += ["## Campaign definition", "", *_spec_lines(spec), ""]
     conf = round(100 * float(spec.get("confidence", 0.95)))
     for plant, st in summary["by_plant"].items():
-        lines += [f"## {plant} plant ({st['completed']} runs, {st['faulted_runs']} faulted, "
-                  f"{st['fault_free_runs']} fault-free, {st['failed']} failed)", ""]
-        lines += [f"| rate | value | k/n | Wilson {conf}% | Clopper-Pearson {conf}% |",
-                  "|---|---|---|---|---|",
-                  _rate_row("detection rate (faulted runs)", st["detection_rate"]),
-                  _rate_row("missed detection rate", st["missed_detection_rate"]),
-                  _rate_row("false-alarm rate (all runs)", st["false_alarm_rate"]),
-                  _rate_row("false-alarm rate (fault-free runs)", st["false_alarm_rate_fault_free"]),
-                  _rate_row("diagnosis accuracy (detected faults)", st["diagnosis_accuracy"]),
-                  _rate_row("nz violation rate", st["nz_violation_rate"])]
+        lines += [
+            f"## {plant} plant ({st['completed']} runs, {st['faulted_runs']} faulted, "
+            f"{st['fault_free_runs']} fault-free, {st['failed']} failed)",
+            "",
+        ]
+        lines += [
+            f"| rate | value | k/n | Wilson {conf}% | Clopper-Pearson {conf}% |",
+            "|---|---|---|---|---|",
+            _rate_row("detection rate (faulted runs)", st["detection_rate"]),
+            _rate_row("missed detection rate", st["missed_detection_rate"]),
+            _rate_row("false-alarm rate (all runs)", st["false_alarm_rate"]),
+            _rate_row("false-alarm rate (fault-free runs)", st["false_alarm_rate_fault_free"]),
+            _rate_row("diagnosis accuracy (detected faults)", st["diagnosis_accuracy"]),
+            _rate_row("nz violation rate", st["nz_violation_rate"]),
+        ]
         for kind in ("stuck", "stall_load"):
             k = st["by_kind"][kind]
-            lines += [_rate_row(f"{kind}: detection rate", k["detection_rate"]),
-                      _rate_row(f"{kind}: diagnosis accuracy", k["diagnosis_accuracy"]),
-                      _rate_row(f"{kind}: nz violation rate", k["nz_violation_rate"])]
+            lines += [
+                _rate_row(f"{kind}: detection rate", k["detection_rate"]),
+                _rate_row(f"{kind}: diagnosis accuracy", k["diagnosis_accuracy"]),
+                _rate_row(f"{kind}: nz violation rate", k["nz_violation_rate"]),
+            ]
         by_tol = st.get("nz_violation_rate_by_tolerance_g", {})
         if by_tol:
-            lines += ["", f"nz-violation rate at other tolerances (from each run's peak violation; "
-                      f"the campaign's tolerance is {spec['nz_tolerance_g']:g} g):", "",
-                      f"| tolerance [g] | value | k/n | Wilson {conf}% | Clopper-Pearson {conf}% |",
-                      "|---|---|---|---|---|"]
+            lines += [
+                "",
+                f"nz-violation rate at other tolerances (from each run's peak violation; "
+                f"the campaign's tolerance is {spec['nz_tolerance_g']:g} g):",
+                "",
+                f"| tolerance [g] | value | k/n | Wilson {conf}% | Clopper-Pearson {conf}% |",
+                "|---|---|---|---|---|",
+            ]
             lines += [_rate_row(tol, p) for tol, p in by_tol.items()]
         fph = st.get("false_alarms_per_hour")
-        lines += ["", f"False alarms: {st['false_alarms']} in all "
-                  f"({_num(fph, '.1f')} per flight hour). Solver fallbacks: {st['fallbacks']} "
-                  f"in {st['runs_with_fallback']} runs.", ""]
-        lines += [f"| distribution | n | median | median {conf}% CI | p90 | p95 | max | mean |",
-                  "|---|---|---|---|---|---|---|---|",
-                  _dist_row("detection delay", st["detection_delay_s"], "s"),
-                  _dist_row("diagnosis delay", st["diagnosis_delay_s"], "s"),
-                  _dist_row("stall-load end: declared - physical", st["stall_end_detection_delay_s"], "s"),
-                  _dist_row("peak nz violation", st["nz_violation_max_g"], "g"),
-                  _dist_row("time outside nz limits", st["nz_time_outside_s"], "s"),
-                  _dist_row("tracking RMS vs fault-free (faulted)", st["tracking_rmse_vs_fault_free_g"], "g"),
-                  _dist_row("eps_nl max", st["eps_nl_max"], "-"),
-                  _dist_row("OSQP iterations max", st["iterations_max"], "-")]
+        lines += [
+            "",
+            f"False alarms: {st['false_alarms']} in all "
+            f"({_num(fph, '.1f')} per flight hour). Solver fallbacks: {st['fallbacks']} "
+            f"in {st['runs_with_fallback']} runs.",
+            "",
+        ]
+        lines += [
+            f"| distribution | n | median | median {conf}% CI | p90 | p95 | max | mean |",
+            "|---|---|---|---|---|---|---|---|",
+            _dist_row("detection delay", st["detection_delay_s"], "s"),
+            _dist_row("diagnosis delay", st["diagnosis_delay_s"], "s"),
+            _dist_row("stall-load end: declared - physical", st["stall_end_detection_delay_s"], "s"),
+            _dist_row("peak nz violation", st["nz_violation_max_g"], "g"),
+            _dist_row("time outside nz limits", st["nz_time_outside_s"], "s"),
+            _dist_row("tracking RMS vs fault-free (faulted)", st["tracking_rmse_vs_fault_free_g"], "g"),
+            _dist_row("eps_nl max", st["eps_nl_max"], "-"),
+            _dist_row("OSQP iterations max", st["iterations_max"], "-"),
+        ]
         for kind in ("stuck", "stall_load"):
             k = st["by_kind"][kind]
-            lines += [_dist_row(f"{kind}: detection delay", k["detection_delay_s"], "s"),
-                      _dist_row(f"{kind}: diagnosis delay", k["diagnosis_delay_s"], "s"),
-                      _dist_row(f"{kind}: tracking RMS vs fault-free",
-                                k["tracking_rmse_vs_fault_free_g"], "g")]
-        lines += ["", "Confusion matrix (rows: true kind, columns: diagnosed kind):", "",
-                  "| true \\ diagnosed | " + " | ".join(DIAGNOSED_KINDS) + " |",
-                  "|---|" + "---|" * len(DIAGNOSED_KINDS)]
+            lines += [
+                _dist_row(f"{kind}: detection delay", k["detection_delay_s"], "s"),
+                _dist_row(f"{kind}: diagnosis delay", k["diagnosis_delay_s"], "s"),
+                _dist_row(f"{kind}: tracking RMS vs fault-free", k["tracking_rmse_vs_fault_free_g"], "g"),
+            ]
+        lines += [
+            "",
+            "Confusion matrix (rows: true kind, columns: diagnosed kind):",
+            "",
+            "| true \\ diagnosed | " + " | ".join(DIAGNOSED_KINDS) + " |",
+            "|---|" + "---|" * len(DIAGNOSED_KINDS),
+        ]
         for t, row in st["confusion_matrix"].items():
             lines.append(f"| {t} | " + " | ".join(str(row[d]) for d in DIAGNOSED_KINDS) + " |")
         lines.append("")
     if summary.get("comparison"):
         c = summary["comparison"]
-        lines += ["## JSBSim vs linear plant", "",
-                  f"{c['cases']} cases ran on both plants.", "",
-                  "| distribution | n | median | median CI | p90 | p95 | max | mean |",
-                  "|---|---|---|---|---|---|---|---|",
-                  _dist_row("max nz diff", c["nz_max_abs_diff_g"], "g"),
-                  _dist_row("RMS nz diff", c["nz_rms_diff_g"], "g"),
-                  _dist_row("eps_nl max, JSBSim", c["eps_nl_max_jsbsim"], "-"),
-                  _dist_row("eps_nl max, linear", c["eps_nl_max_linear"], "-"),
-                  _dist_row("tightening max, JSBSim", c["tightening_max_g_jsbsim"], "g"),
-                  _dist_row("first detection dt (JSBSim - linear)", c["detection_dt_s"], "s"), ""]
+        lines += [
+            "## JSBSim vs linear plant",
+            "",
+            f"{c['cases']} cases ran on both plants.",
+            "",
+            "| distribution | n | median | median CI | p90 | p95 | max | mean |",
+            "|---|---|---|---|---|---|---|---|",
+            _dist_row("max nz diff", c["nz_max_abs_diff_g"], "g"),
+            _dist_row("RMS nz diff", c["nz_rms_diff_g"], "g"),
+            _dist_row("eps_nl max, JSBSim", c["eps_nl_max_jsbsim"], "-"),
+            _dist_row("eps_nl max, linear", c["eps_nl_max_linear"], "-"),
+            _dist_row("tightening max, JSBSim", c["tightening_max_g_jsbsim"], "g"),
+            _dist_row("first detection dt (JSBSim - linear)", c["detection_dt_s"], "s"),
+            "",
+        ]
     if summary.get("failures"):
         lines += ["## Failed cases", ""]
         for f in summary["failures"]:
@@ -348,19 +422,23 @@ def render_markdown(summary: Mapping[str, Any], spec: Mapping[str, Any], figures
             lines.append(f"- case {f['case']}: {' '.join(msg.split())[:300]}")
         lines.append("")
     lines += ["## Figures", ""] + [f"![{Path(f).stem}]({Path(f).name})" for f in figures] + [""]
-    lines += ["## Definitions", "",
-              "- *Detected*: a `detected` event on a faulted surface at or after its physical "
-              "onset; delays are from the physical onset (first 0.01-s frame at or after the "
-              "scheduled time).",
-              "- *False alarm*: a `detected` event on a surface without a fault, or on a faulted "
-              "surface before its onset. The false-alarm rate counts runs with at least one.",
-              "- *Diagnosis accuracy*: detected faulted runs whose every faulted surface got the "
-              "true kind as its first diagnosis; `mixed` = the surfaces disagree.",
-              "- *Stall-load end*: first `stall_load_ended` minus the physical end; negative when "
-              "the supervisor declares the end while the surface is commanded back out of the jam.",
-              f"- *nz violation*: peak nz beyond the limits above {spec['nz_tolerance_g']:g} g.",
-              "- Intervals: Wilson and Clopper-Pearson for rates; distribution-free "
-              "(order-statistic) interval for medians.", ""]
+    lines += [
+        "## Definitions",
+        "",
+        "- *Detected*: a `detected` event on a faulted surface at or after its physical "
+        "onset; delays are from the physical onset (first 0.01-s frame at or after the "
+        "scheduled time).",
+        "- *False alarm*: a `detected` event on a surface without a fault, or on a faulted "
+        "surface before its onset. The false-alarm rate counts runs with at least one.",
+        "- *Diagnosis accuracy*: detected faulted runs whose every faulted surface got the "
+        "true kind as its first diagnosis; `mixed` = the surfaces disagree.",
+        "- *Stall-load end*: first `stall_load_ended` minus the physical end; negative when "
+        "the supervisor declares the end while the surface is commanded back out of the jam.",
+        f"- *nz violation*: peak nz beyond the limits above {spec['nz_tolerance_g']:g} g.",
+        "- Intervals: Wilson and Clopper-Pearson for rates; distribution-free "
+        "(order-statistic) interval for medians.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -378,8 +456,9 @@ def write_report(campaign_dir: str | Path, out_dir: str | Path | None = None) ->
     summary = summarize(store)
     if store.summary_path.exists():  # the wall time of the run that wrote it
         prev = json.loads(store.summary_path.read_text())
-        summary["last_run"] = {k: prev.get(k) for k in ("ran", "wall_time_s", "workers",
-                                                        "throughput_cases_per_min")}
+        summary["last_run"] = {
+            k: prev.get(k) for k in ("ran", "wall_time_s", "workers", "throughput_cases_per_min")
+        }
     spec = store.spec()
     table = store.table()
     ok = table[table["status"] == "ok"]
@@ -392,8 +471,10 @@ def write_report(campaign_dir: str | Path, out_dir: str | Path | None = None) ->
         plt.close(fig)
         figures.append(p)
 
-    by_plant = {p: campaign_statistics(ok[ok["plant"] == p], confidence=float(spec["confidence"]))
-                for p in summary["by_plant"]}
+    by_plant = {
+        p: campaign_statistics(ok[ok["plant"] == p], confidence=float(spec["confidence"]))
+        for p in summary["by_plant"]
+    }
     if by_plant:
         save(plot_confusion(by_plant), "confusion_matrix.png")
     main = ok[ok["plant"] == primary] if primary else ok
@@ -406,13 +487,34 @@ def write_report(campaign_dir: str | Path, out_dir: str | Path | None = None) ->
     md = render_markdown(summary, spec, [str(f) for f in figures], store.manifest())
     path = out / "report.md"
     path.write_text(md)
-    head = {k: summary[k] for k in ("campaign", "cases", "campaign_cases", "finished", "completed",
-                                    "failed", "detection_rate", "false_alarm_rate",
-                                    "diagnosis_accuracy", "nz_violation_rate")}
+    head = {
+        k: summary[k]
+        for k in (
+            "campaign",
+            "cases",
+            "campaign_cases",
+            "finished",
+            "completed",
+            "failed",
+            "detection_rate",
+            "false_alarm_rate",
+            "diagnosis_accuracy",
+            "nz_violation_rate",
+        )
+    }
     manifest = store.manifest()
     prov = {"code": manifest.get("code") or {}, "environment": manifest.get("environment") or {}}
     return Report(path, tuple(figures), head, summary["by_plant"], prov)
 
 
-__all__ = ["Report", "plot_campaign_comparison", "plot_comparison", "plot_confusion",
-           "plot_delays", "plot_nz_violation", "plot_tracking", "render_markdown", "write_report"]
+__all__ = [
+    "Report",
+    "plot_campaign_comparison",
+    "plot_comparison",
+    "plot_confusion",
+    "plot_delays",
+    "plot_nz_violation",
+    "plot_tracking",
+    "render_markdown",
+    "write_report",
+]

@@ -108,8 +108,9 @@ class CaseRunner:
         """One closed-loop run of the case on ``plant``."""
         from ftmpc.closed_loop import run_scenario
 
-        return run_scenario(case.scenario, plant=plant, config=case.controller.config(),
-                            model=self.model(case))
+        return run_scenario(
+            case.scenario, plant=plant, config=case.controller.config(), model=self.model(case)
+        )
 
     def remember(self, key: str, result: RunResult) -> RunResult:
         """Keep a fault-free run's ``nz_true`` in memory and on disk; return the slim copy."""
@@ -165,12 +166,19 @@ def make_runner(cache_dir: str | Path | None = None) -> CaseRunner:
 
 
 def _error(exc: BaseException) -> dict[str, str]:
-    return {"type": type(exc).__name__, "message": str(exc),
-            "traceback": "".join(traceback.format_exception(exc))}
+    return {
+        "type": type(exc).__name__,
+        "message": str(exc),
+        "traceback": "".join(traceback.format_exception(exc)),
+    }
 
 
-def build_case_record(case: CaseSpec, runs: Mapping[str, RunResult | BaseException],
-                      twins: Mapping[str, RunResult | None], wall_s: float) -> dict[str, Any]:
+def build_case_record(
+    case: CaseSpec,
+    runs: Mapping[str, RunResult | BaseException],
+    twins: Mapping[str, RunResult | None],
+    wall_s: float,
+) -> dict[str, Any]:
     """The record of one finished case: the one place where a record is assembled.
 
     Args:
@@ -191,36 +199,58 @@ def build_case_record(case: CaseSpec, runs: Mapping[str, RunResult | BaseExcepti
     ok: dict[str, RunResult] = {}
     for plant, r in runs.items():
         if isinstance(r, BaseException):
-            out[plant] = {"status": "failed", "stats": None, "timing": None, "events": [],
-                          "error": _error(r)}
+            out[plant] = {"status": "failed", "stats": None, "timing": None, "events": [], "error": _error(r)}
             continue
         try:
-            stats = case_statistics(r, fault_free=twins.get(plant),
-                                    nz_tolerance_g=case.nz_tolerance_g)
-            out[plant] = {"status": "ok", "stats": stats, "timing": timing_statistics(r),
-                          "events": [e.as_dict() for e in r.events], "error": None}
+            stats = case_statistics(r, fault_free=twins.get(plant), nz_tolerance_g=case.nz_tolerance_g)
+            out[plant] = {
+                "status": "ok",
+                "stats": stats,
+                "timing": timing_statistics(r),
+                "events": [e.as_dict() for e in r.events],
+                "error": None,
+            }
             ok[plant] = r
         except Exception as exc:  # a failing case is data, not the end of the campaign
-            out[plant] = {"status": "failed", "stats": None, "timing": None, "events": [],
-                          "error": _error(exc)}
+            out[plant] = {
+                "status": "failed",
+                "stats": None,
+                "timing": None,
+                "events": [],
+                "error": _error(exc),
+            }
     comparison = flat = None
     if len(ok) == 2:
         try:
-            c = compare_results(ok["jsbsim"], ok["linear"],
-                                k_eps_g=case.controller.config().mpc.k_eps_g, scenario=case.name)
+            c = compare_results(
+                ok["jsbsim"], ok["linear"], k_eps_g=case.controller.config().mpc.k_eps_g, scenario=case.name
+            )
             comparison, flat = c.as_dict(), c.flat()
         except Exception as exc:
             comparison = {"error": _error(exc)}
     status = "ok" if all(r["status"] == "ok" for r in out.values()) else "failed"
-    return jsonable({
-        "format": RECORD_FORMAT, "case": case.index, "campaign": case.campaign, "status": status,
-        "case_spec": case.as_dict(), "runs": out, "comparison": comparison,
-        "comparison_flat": flat, "timing_wall_s": wall_s,
-    })
+    return jsonable(
+        {
+            "format": RECORD_FORMAT,
+            "case": case.index,
+            "campaign": case.campaign,
+            "status": status,
+            "case_spec": case.as_dict(),
+            "runs": out,
+            "comparison": comparison,
+            "comparison_flat": flat,
+            "timing_wall_s": wall_s,
+        }
+    )
 
 
-def execute_case(case: CaseSpec, cache_dir: str | None = None, save_dir: str | None = None,
-                 *, runner: CaseRunner | None = None) -> dict[str, Any]:
+def execute_case(
+    case: CaseSpec,
+    cache_dir: str | None = None,
+    save_dir: str | None = None,
+    *,
+    runner: CaseRunner | None = None,
+) -> dict[str, Any]:
     """Run one case on each of its plants and return its record (never raises for the case).
 
     Args:
@@ -269,8 +299,9 @@ def run_single_case(spec: CampaignSpec, index: int, out_dir: str | Path) -> dict
     d = Path(out_dir)
     check_output_dir(d)
     if CampaignStore(d).manifest_path.exists() or (d / "cases").is_dir():
-        raise ConfigError(f"--out {d} is a campaign directory; --case writes one case's full "
-                          f"series: choose another --out")
+        raise ConfigError(
+            f"--out {d} is a campaign directory; --case writes one case's full series: choose another --out"
+        )
     d.mkdir(parents=True, exist_ok=True)
     rec = execute_case(case, None, str(d))
     atomic_write_text(d / "record.json", json.dumps(rec, indent=1, allow_nan=False) + "\n")
@@ -309,8 +340,9 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watchdog, name="ftmpc-parent-watchdog", daemon=True).start()
 
 
-def _init_worker(cache_dir: str | None, flight_points: Sequence[Any] = (),
-                 parent_pid: int | None = None) -> None:
+def _init_worker(
+    cache_dir: str | None, flight_points: Sequence[Any] = (), parent_pid: int | None = None
+) -> None:
     """Pool initializer: tie the worker to its parent, then import and build once.
 
     With ``parent_pid`` (our own pool), the worker dies with its parent
@@ -428,8 +460,13 @@ def _iterate_here(todo: Sequence[CaseSpec], runner: CaseRunner) -> Iterator[Outc
         yield c, execute_case(c, runner=runner), None
 
 
-def _iterate_executor(todo: Sequence[CaseSpec], executor: cf.Executor, cache_dir: str,
-                      max_in_flight: int | None, twin_runs: list[int]) -> Iterator[Outcome]:
+def _iterate_executor(
+    todo: Sequence[CaseSpec],
+    executor: cf.Executor,
+    cache_dir: str,
+    max_in_flight: int | None,
+    twin_runs: list[int],
+) -> Iterator[Outcome]:
     """On an executor, with every fault-free twin computed once whatever the worker count.
 
     A faulted case is submitted only once each of its twins is on disk: computed by a
@@ -475,8 +512,7 @@ def _iterate_executor(todo: Sequence[CaseSpec], executor: cf.Executor, cache_dir
                             ready.popleft()
                         else:
                             key, (c, plant) = next(iter(twins.items()))
-                            out[executor.submit(_twin_in_worker, c, plant, cache_dir)] = \
-                                ("twin", key)
+                            out[executor.submit(_twin_in_worker, c, plant, cache_dir)] = ("twin", key)
                             twins.pop(key)
             except cf.BrokenExecutor as broken:  # e.g. a worker killed: the rest is lost
                 for c in [*ready, *waiting]:
@@ -567,22 +603,40 @@ def run_campaign(
     store = CampaignStore(out_dir)
     store.open(spec, resume=resume)
     try:
-        return _run_locked(spec, spec_hash, cases, store, workers=workers,
-                           retry_failed=retry_failed, executor=executor, progress=progress)
+        return _run_locked(
+            spec,
+            spec_hash,
+            cases,
+            store,
+            workers=workers,
+            retry_failed=retry_failed,
+            executor=executor,
+            progress=progress,
+        )
     finally:
         store.close()
 
 
-def _run_locked(spec: CampaignSpec, spec_hash: str, cases: list[CaseSpec], store: CampaignStore,
-                *, workers: int, retry_failed: bool, executor: cf.Executor | None,
-                progress: bool) -> CampaignRun:
+def _run_locked(
+    spec: CampaignSpec,
+    spec_hash: str,
+    cases: list[CaseSpec],
+    store: CampaignStore,
+    *,
+    workers: int,
+    retry_failed: bool,
+    executor: cf.Executor | None,
+    progress: bool,
+) -> CampaignRun:
     records = store.records(set_aside=True)
     scope = {c.index for c in cases}
     retry = {i for i in scope & set(records) if records[i]["status"] != "ok"} if retry_failed else set()
     done_before = (scope & set(records)) - retry
     # Fault-free cases first: they are the baselines of the faulted ones (cache hits).
-    todo = sorted((c for c in cases if c.index not in records or c.index in retry),
-                  key=lambda c: (c.fault_kind != "none", c.index))
+    todo = sorted(
+        (c for c in cases if c.index not in records or c.index in retry),
+        key=lambda c: (c.fault_kind != "none", c.index),
+    )
     store.write_tables(records)
     wall0 = time.perf_counter()
     lost: list[int] = []
@@ -591,21 +645,36 @@ def _run_locked(spec: CampaignSpec, spec_hash: str, cases: list[CaseSpec], store
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(cases), initial=len(done_before), desc=spec.name, unit="case",
-                   file=sys.stderr, smoothing=0.05, dynamic_ncols=True, mininterval=0.5)
+        bar = tqdm(
+            total=len(cases),
+            initial=len(done_before),
+            desc=spec.name,
+            unit="case",
+            file=sys.stderr,
+            smoothing=0.05,
+            dynamic_ncols=True,
+            mininterval=0.5,
+        )
     own_pool: cf.ProcessPoolExecutor | None = None
     cache_dir = str(store.baselines_dir)
     if executor is None and workers > 0 and todo:
         points = sorted({c.flight_point for c in todo}, key=lambda f: (f.altitude_ft, f.cas_kt))
         own_pool = cf.ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker, initargs=(cache_dir, points, os.getpid()))
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(cache_dir, points, os.getpid()),
+        )
     failed_now = sum(1 for i in done_before if records[i]["status"] != "ok")
     pool = executor or own_pool
     twin_runs = [0]
-    outcomes = (_iterate_here(todo, make_runner(cache_dir)) if pool is None else
-                _iterate_executor(todo, pool, cache_dir,
-                                  2 * workers if own_pool is not None else None, twin_runs))
+    outcomes = (
+        _iterate_here(todo, make_runner(cache_dir))
+        if pool is None
+        else _iterate_executor(
+            todo, pool, cache_dir, 2 * workers if own_pool is not None else None, twin_runs
+        )
+    )
     last_tables = time.monotonic()
     interrupted = True
     try:
@@ -613,8 +682,10 @@ def _run_locked(spec: CampaignSpec, spec_hash: str, cases: list[CaseSpec], store
             if rec is None:
                 lost.append(case.index)
                 if len(lost) <= 3:  # the first few; the count comes at the end
-                    print(f"ftmpc: case {case.index} lost by the executor: "
-                          f"{type(exc).__name__}: {exc}", file=sys.stderr)
+                    print(
+                        f"ftmpc: case {case.index} lost by the executor: {type(exc).__name__}: {exc}",
+                        file=sys.stderr,
+                    )
                 continue
             rec["spec_hash"] = spec_hash
             twin_runs[0] += int(rec.pop("twins_run", 0))
@@ -644,15 +715,22 @@ def _run_locked(spec: CampaignSpec, spec_hash: str, cases: list[CaseSpec], store
     wall = time.perf_counter() - wall0
     in_scope = [records[i] for i in sorted(scope) if i in records]
     run = CampaignRun(
-        out_dir=store.root, cases=len(cases), already_done=len(done_before), ran=ran,
+        out_dir=store.root,
+        cases=len(cases),
+        already_done=len(done_before),
+        ran=ran,
         completed=sum(1 for r in in_scope if r["status"] == "ok"),
-        failed=sum(1 for r in in_scope if r["status"] != "ok"), lost=tuple(sorted(lost)),
-        wall_time_s=wall, workers=None if executor is not None else workers,
+        failed=sum(1 for r in in_scope if r["status"] != "ok"),
+        lost=tuple(sorted(lost)),
+        wall_time_s=wall,
+        workers=None if executor is not None else workers,
         twin_runs=twin_runs[0],
     )
     summary = summarize(store, run)
     atomic_write_text(store.summary_path, json.dumps(summary, indent=1, allow_nan=False) + "\n")
     if lost:
-        raise FtmpcError(f"{len(lost)} case(s) lost by the executor ({lost[:10]}...); the others "
-                         f"are recorded: rerun with --resume")
+        raise FtmpcError(
+            f"{len(lost)} case(s) lost by the executor ({lost[:10]}...); the others "
+            f"are recorded: rerun with --resume"
+        )
     return run

@@ -130,8 +130,9 @@ class Dist:
             if len(self.values) != 2:
                 raise ConfigError(f"uniform needs [low, high], got {list(self.values)}")
             lo, hi = self.values
-            if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (lo, hi)) \
-                    or not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in (lo, hi)) or not (
+                math.isfinite(lo) and math.isfinite(hi) and lo <= hi
+            ):
                 raise ConfigError(f"uniform needs finite low <= high, got {list(self.values)}")
         if self.weights is not None:
             if self.kind != "choice":
@@ -166,8 +167,10 @@ class Dist:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly form."""
-        vals = [dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v  # type: ignore[arg-type]
-                for v in self.values]
+        vals = [
+            dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v  # type: ignore[arg-type]
+            for v in self.values
+        ]
         d: dict[str, Any] = {"kind": self.kind, "values": vals}
         if self.weights is not None:
             d["weights"] = list(self.weights)
@@ -219,22 +222,28 @@ class ControllerSpec:
 
     def __post_init__(self) -> None:
         if self.baseline not in BASELINES:
-            raise ConfigError(f"baseline: unknown baseline {self.baseline!r}; expected one of "
-                              f"{', '.join(BASELINES)}")
-        object.__setattr__(self, "osqp_time_limit_s",
-                           check_number(self.osqp_time_limit_s, "osqp_time_limit_s [s]", low=0))
+            raise ConfigError(
+                f"baseline: unknown baseline {self.baseline!r}; expected one of {', '.join(BASELINES)}"
+            )
+        object.__setattr__(
+            self, "osqp_time_limit_s", check_number(self.osqp_time_limit_s, "osqp_time_limit_s [s]", low=0)
+        )
         if not isinstance(self.tightening, bool):
             raise ConfigError(f"tightening must be true or false, got {self.tightening!r}")
         if self.solver is not None and self.solver not in SOLVERS:
-            raise ConfigError(f"solver: unknown MPC backend {self.solver!r}; expected one of "
-                              f"{', '.join(SOLVERS)}")
+            raise ConfigError(
+                f"solver: unknown MPC backend {self.solver!r}; expected one of {', '.join(SOLVERS)}"
+            )
         if self.thresholds_deg is not None:
             th = tuple(self.thresholds_deg)
             if len(th) != len(SURFACES) or not all(
-                    isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                    and v > 0 for v in th):
-                raise ConfigError(f"thresholds_deg must be {len(SURFACES)} numbers > 0 "
-                                  f"({', '.join(SURFACES)}), got {self.thresholds_deg!r}")
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+                for v in th
+            ):
+                raise ConfigError(
+                    f"thresholds_deg must be {len(SURFACES)} numbers > 0 "
+                    f"({', '.join(SURFACES)}), got {self.thresholds_deg!r}"
+                )
             object.__setattr__(self, "thresholds_deg", tuple(float(v) for v in th))
 
     def resolved(self) -> ControllerSpec:
@@ -244,8 +253,7 @@ class ControllerSpec:
             return self
         return dataclasses.replace(
             self,
-            thresholds_deg=self.thresholds_deg if self.thresholds_deg is not None
-            else shipped_thresholds(),
+            thresholds_deg=self.thresholds_deg if self.thresholds_deg is not None else shipped_thresholds(),
             solver=self.solver if self.solver is not None else MPCConfig().solver,
         )
 
@@ -279,8 +287,9 @@ def _check_point(v: Any, spec: CampaignSpec) -> FlightPoint:
     names = [f.name for f in dataclasses.fields(FlightPoint)]
     unknown = sorted(set(v) - set(names))
     if unknown:
-        raise ConfigError(f"unknown key(s) {', '.join(map(repr, unknown))} in a flight point; "
-                          f"allowed: {', '.join(names)}")
+        raise ConfigError(
+            f"unknown key(s) {', '.join(map(repr, unknown))} in a flight point; allowed: {', '.join(names)}"
+        )
     try:
         return FlightPoint(**v)
     except (PlantError, TypeError) as exc:
@@ -305,14 +314,17 @@ def _check_surfaces(v: Any, spec: CampaignSpec) -> str:
 def _check_time(v: Any, spec: CampaignSpec) -> float:
     x = float(check_number(v, "a fault time [s]", low=0))
     if x >= spec.duration_s:
-        raise ConfigError(f"fault time {x:g} s is at or after the end of the run "
-                          f"([campaign] duration_s = {spec.duration_s:g} s)")
+        raise ConfigError(
+            f"fault time {x:g} s is at or after the end of the run "
+            f"([campaign] duration_s = {spec.duration_s:g} s)"
+        )
     return x
 
 
 def _check_stall(v: Any, spec: CampaignSpec) -> float:
-    return float(check_number(v, "a stall-load duration [s] (inf: lasts the run)", low=0,
-                              low_open=True, finite=False))
+    return float(
+        check_number(v, "a stall-load duration [s] (inf: lasts the run)", low=0, low_open=True, finite=False)
+    )
 
 
 def _check_side(v: Any, spec: CampaignSpec) -> str:
@@ -323,11 +335,12 @@ def _check_side(v: Any, spec: CampaignSpec) -> str:
 
 def _check_turbulence(v: Any, spec: CampaignSpec) -> str:
     if v not in TURBULENCE_LEVELS:
-        raise ConfigError(f"unknown turbulence level {v!r}; expected one of "
-                          f"{', '.join(TURBULENCE_LEVELS)}")
+        raise ConfigError(f"unknown turbulence level {v!r}; expected one of {', '.join(TURBULENCE_LEVELS)}")
     if v != "none" and spec.plant != "jsbsim":
-        raise ConfigError(f"turbulence {v!r} needs plant = \"jsbsim\": the linear plant has no "
-                          f"turbulence model ([campaign] plant = {spec.plant!r})")
+        raise ConfigError(
+            f'turbulence {v!r} needs plant = "jsbsim": the linear plant has no '
+            f"turbulence model ([campaign] plant = {spec.plant!r})"
+        )
     return str(v)
 
 
@@ -402,19 +415,26 @@ class CampaignSpec:
             raise ConfigError(f"[campaign] name must be a non-empty string without '/', got {self.name!r}")
         check_number(self.seed, "[campaign] seed", low=0, integer=True)
         if self.plant not in PLANT_CHOICES:
-            raise ConfigError(f"[campaign] plant: unknown plant {self.plant!r}; expected one of "
-                              f"{', '.join(PLANT_CHOICES)}")
-        object.__setattr__(self, "duration_s", check_number(
-            self.duration_s, "[campaign] duration_s [s]", low=0, low_open=True))
-        check_number(self.realizations, "[campaign] realizations", low=0, high=2**31,
-                     high_open=True, integer=True)
+            raise ConfigError(
+                f"[campaign] plant: unknown plant {self.plant!r}; expected one of {', '.join(PLANT_CHOICES)}"
+            )
+        object.__setattr__(
+            self,
+            "duration_s",
+            check_number(self.duration_s, "[campaign] duration_s [s]", low=0, low_open=True),
+        )
+        check_number(
+            self.realizations, "[campaign] realizations", low=0, high=2**31, high_open=True, integer=True
+        )
         for dim in DIMENSIONS:
             dist = getattr(self, dim.field)
             if not isinstance(dist, Dist):
                 raise ConfigError(f"{dim.location}: expected a Dist, got {dist!r}")
             if dist.kind == "uniform" and not dim.continuous:
-                raise ConfigError(f"{dim.location}: a uniform distribution needs a continuous "
-                                  f"dimension; use {{ choice = [...] }} or {{ grid = [...] }}")
+                raise ConfigError(
+                    f"{dim.location}: a uniform distribution needs a continuous "
+                    f"dimension; use {{ choice = [...] }} or {{ grid = [...] }}"
+                )
             try:
                 values = tuple(dim.check(v, self) for v in dist.support())
             except ConfigError as exc:
@@ -427,21 +447,25 @@ class CampaignSpec:
         else:
             check_number(n, "[campaign] cases", low=1, high=MAX_CASES, integer=True)
         lo_hi = tuple(self.nz_limits_g)
-        if len(lo_hi) != 2 or not all(isinstance(v, int | float) and not isinstance(v, bool)
-                                      for v in lo_hi) or not lo_hi[0] < lo_hi[1]:
-            raise ConfigError(f"[reference] nz_limits_g must be [min, max] with min < max, "
-                              f"got {self.nz_limits_g!r}")
+        if (
+            len(lo_hi) != 2
+            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in lo_hi)
+            or not lo_hi[0] < lo_hi[1]
+        ):
+            raise ConfigError(
+                f"[reference] nz_limits_g must be [min, max] with min < max, got {self.nz_limits_g!r}"
+            )
         object.__setattr__(self, "nz_limits_g", (float(lo_hi[0]), float(lo_hi[1])))
         noise = tuple((str(c), s) for c, s in self.noise_std)
         for c, s in noise:
             if c not in SENSOR_CHANNELS:
-                raise ConfigError(f"[sensors] noise_std: unknown channel {c!r}; expected among "
-                                  f"{', '.join(SENSOR_CHANNELS)}")
+                raise ConfigError(
+                    f"[sensors] noise_std: unknown channel {c!r}; expected among {', '.join(SENSOR_CHANNELS)}"
+                )
             check_number(s, f"[sensors] noise_std.{c}", low=0)
         object.__setattr__(self, "noise_std", tuple((c, float(s)) for c, s in noise))
         check_number(self.nz_tolerance_g, "[statistics] nz_tolerance_g [g]", low=0)
-        check_number(self.confidence, "[statistics] confidence", low=0, high=1, low_open=True,
-                     high_open=True)
+        check_number(self.confidence, "[statistics] confidence", low=0, high=1, low_open=True, high_open=True)
         self._check_stall_end()
 
     def _check_stall_end(self) -> None:
@@ -482,18 +506,22 @@ class CampaignSpec:
     def as_dict(self) -> dict[str, Any]:
         """Normalized JSON-friendly form (what ``campaign.json`` holds)."""
         out: dict[str, Any] = {
-            "name": self.name, "seed": self.seed, "cases": self.n_cases,
-            "duration_s": self.duration_s, "plant": self.plant, "realizations": self.realizations,
+            "name": self.name,
+            "seed": self.seed,
+            "cases": self.n_cases,
+            "duration_s": self.duration_s,
+            "plant": self.plant,
+            "realizations": self.realizations,
             "reference": [dataclasses.asdict(d) for d in self.reference.doublets],
-            "nz_limits_g": list(self.nz_limits_g), "noise_std": dict(self.noise_std),
+            "nz_limits_g": list(self.nz_limits_g),
+            "noise_std": dict(self.noise_std),
             "controller": jsonable(dataclasses.asdict(self.controller)),
-            "nz_tolerance_g": self.nz_tolerance_g, "confidence": self.confidence,
+            "nz_tolerance_g": self.nz_tolerance_g,
+            "confidence": self.confidence,
         }
         for d in DIMENSIONS:
             out[d.field] = getattr(self, d.field).as_dict()
         return jsonable(out)
-
-
 
 
 # --- parsing ----------------------------------------------------------------------------
@@ -515,12 +543,16 @@ def _parse_dist(value: Any, location: str, *, table_values: bool = False) -> Dis
     if isinstance(value, Mapping) and (not table_values or set(value) & set(_DIST_TABLE_KEYS)):
         unknown = sorted(set(value) - set(_DIST_TABLE_KEYS))
         if unknown:
-            raise ConfigError(f"{location}: unknown key(s) {', '.join(map(repr, unknown))} in a "
-                              f"distribution; allowed: choice (+ weights), uniform, grid")
+            raise ConfigError(
+                f"{location}: unknown key(s) {', '.join(map(repr, unknown))} in a "
+                f"distribution; allowed: choice (+ weights), uniform, grid"
+            )
         kinds = [k for k in ("choice", "uniform", "grid") if k in value]
         if len(kinds) != 1:
-            raise ConfigError(f"{location}: a distribution has exactly one of choice, uniform, "
-                              f"grid; got {', '.join(sorted(value)) or 'none'}")
+            raise ConfigError(
+                f"{location}: a distribution has exactly one of choice, uniform, "
+                f"grid; got {', '.join(sorted(value)) or 'none'}"
+            )
         kind = kinds[0]
         vals = value[kind]
         if not isinstance(vals, list):
@@ -534,8 +566,9 @@ def _parse_dist(value: Any, location: str, *, table_values: bool = False) -> Dis
         except ConfigError as exc:
             raise ConfigError(f"{location}: {exc}") from None
     if isinstance(value, list):
-        raise ConfigError(f"{location}: a list is ambiguous here; write {{ choice = [...] }} or "
-                          f"{{ grid = [...] }}")
+        raise ConfigError(
+            f"{location}: a list is ambiguous here; write {{ choice = [...] }} or {{ grid = [...] }}"
+        )
     return Dist.fixed(value)
 
 
@@ -547,8 +580,10 @@ def parse_campaign(data: Mapping[str, Any], *, default_name: str = "campaign") -
     """
     unknown = sorted(set(data) - set(_TABLES))
     if unknown:
-        raise ConfigError(f"unknown table(s) {', '.join(f'[{k}]' for k in unknown)}; allowed: "
-                          f"{', '.join(f'[{k}]' for k in _TABLES)}")
+        raise ConfigError(
+            f"unknown table(s) {', '.join(f'[{k}]' for k in unknown)}; allowed: "
+            f"{', '.join(f'[{k}]' for k in _TABLES)}"
+        )
     t: dict[str, Mapping[str, Any]] = {}
     for name, keys in _TABLES.items():
         table = data.get(name, {})
@@ -556,11 +591,18 @@ def parse_campaign(data: Mapping[str, Any], *, default_name: str = "campaign") -
             raise ConfigError(f"[{name}] must be a table, got {table!r}")
         bad = sorted(set(table) - set(keys))
         if bad:
-            raise ConfigError(f"[{name}]: unknown key(s) {', '.join(map(repr, bad))}; allowed: "
-                              f"{', '.join(keys)}")
+            raise ConfigError(
+                f"[{name}]: unknown key(s) {', '.join(map(repr, bad))}; allowed: {', '.join(keys)}"
+            )
         t[name] = table
-    camp, ref, fault, sens, ctl, st = (t["campaign"], t["reference"], t["fault"], t["sensors"],
-                                       t["controller"], t["statistics"])
+    camp, ref, fault, sens, ctl, st = (
+        t["campaign"],
+        t["reference"],
+        t["fault"],
+        t["sensors"],
+        t["controller"],
+        t["statistics"],
+    )
     if "seed" not in camp:
         raise ConfigError("[campaign] seed is required (the root of every case's seed)")
     kw: dict[str, Any] = {"name": camp.get("name", default_name), "seed": camp["seed"]}
@@ -572,19 +614,25 @@ def parse_campaign(data: Mapping[str, Any], *, default_name: str = "campaign") -
         raise ConfigError("[reference]: give preset or doublets, not both")
     if "preset" in ref:
         if ref["preset"] not in REFERENCE_PRESETS:
-            raise ConfigError(f"[reference] preset: unknown preset {ref['preset']!r}; expected one "
-                              f"of {', '.join(REFERENCE_PRESETS)}")
+            raise ConfigError(
+                f"[reference] preset: unknown preset {ref['preset']!r}; expected one "
+                f"of {', '.join(REFERENCE_PRESETS)}"
+            )
         kw["reference"] = REFERENCE_PRESETS[ref["preset"]]
     if "doublets" in ref:
         ds = ref["doublets"]
         if not isinstance(ds, list) or not all(isinstance(x, Mapping) for x in ds):
-            raise ConfigError("[reference] doublets must be a list of tables "
-                              "{ start_s = ..., half_s = ..., amplitude_g = ... }")
-        kw["reference"] = Reference(tuple(from_mapping(Doublet, x, where=f"[reference] doublets[{i}]")
-                                          for i, x in enumerate(ds)))
+            raise ConfigError(
+                "[reference] doublets must be a list of tables "
+                "{ start_s = ..., half_s = ..., amplitude_g = ... }"
+            )
+        kw["reference"] = Reference(
+            tuple(from_mapping(Doublet, x, where=f"[reference] doublets[{i}]") for i, x in enumerate(ds))
+        )
     if "nz_limits_g" in ref:
-        kw["nz_limits_g"] = tuple(ref["nz_limits_g"]) if isinstance(ref["nz_limits_g"], list) \
-            else ref["nz_limits_g"]
+        kw["nz_limits_g"] = (
+            tuple(ref["nz_limits_g"]) if isinstance(ref["nz_limits_g"], list) else ref["nz_limits_g"]
+        )
     if "noise_std" in sens:
         ns = sens["noise_std"]
         if not isinstance(ns, Mapping):
@@ -595,16 +643,22 @@ def parse_campaign(data: Mapping[str, Any], *, default_name: str = "campaign") -
     if "confidence" in st:
         kw["confidence"] = st["confidence"]
 
-    sources = {"flight_point": (t["flight"], "point"), "amplitude_scale": (ref, "amplitude_scale"),
-               "fault_kind": (fault, "kind"), "surfaces": (fault, "surfaces"),
-               "fault_time_s": (fault, "time_s"), "stall_duration_s": (fault, "stall_duration_s"),
-               "side": (fault, "side"), "turbulence": (t["environment"], "turbulence"),
-               "delay_frames": (sens, "delay_frames"), "noise_scale": (sens, "noise_scale")}
+    sources = {
+        "flight_point": (t["flight"], "point"),
+        "amplitude_scale": (ref, "amplitude_scale"),
+        "fault_kind": (fault, "kind"),
+        "surfaces": (fault, "surfaces"),
+        "fault_time_s": (fault, "time_s"),
+        "stall_duration_s": (fault, "stall_duration_s"),
+        "side": (fault, "side"),
+        "turbulence": (t["environment"], "turbulence"),
+        "delay_frames": (sens, "delay_frames"),
+        "noise_scale": (sens, "noise_scale"),
+    }
     for dim in DIMENSIONS:
         table, key = sources[dim.field]
         if key in table:
-            kw[dim.field] = _parse_dist(table[key], dim.location,
-                                        table_values=dim.field == "flight_point")
+            kw[dim.field] = _parse_dist(table[key], dim.location, table_values=dim.field == "flight_point")
     ckw = dict(ctl)
     if "thresholds_deg" in ckw and isinstance(ckw["thresholds_deg"], list):
         ckw["thresholds_deg"] = tuple(ckw["thresholds_deg"])

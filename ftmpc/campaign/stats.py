@@ -164,8 +164,11 @@ def fault_truth(result: RunResult) -> FaultTruth:
         s = str(f["surface"])
         if s in onset:
             continue
-        started = [e.t for e in result.events
-                   if e.surface == s and e.kind in ("fault_stuck_start", "fault_stall_load_start")]
+        started = [
+            e.t
+            for e in result.events
+            if e.surface == s and e.kind in ("fault_stuck_start", "fault_stall_load_start")
+        ]
         onset[s] = float(started[0]) if started else float(f["t_start_s"])
         ended = [e.t for e in result.events if e.surface == s and e.kind == "fault_stall_load_end"]
         if ended:
@@ -176,8 +179,7 @@ def fault_truth(result: RunResult) -> FaultTruth:
 
 
 # --- per case ---------------------------------------------------------------------------
-def _first(events: Iterable[Event], *, kinds: Iterable[str], surface: str,
-           t_from: float) -> Event | None:
+def _first(events: Iterable[Event], *, kinds: Iterable[str], surface: str, t_from: float) -> Event | None:
     ks = set(kinds)
     for e in events:
         if e.surface == surface and e.kind in ks and e.t >= t_from - _EPS:
@@ -239,8 +241,9 @@ def case_statistics(
                 out["detection_delay_max_s"] = max(delays)
         kinds = {k for _, k in diag.values()}
         out["diagnosed_kind"] = "none" if not kinds else (kinds.pop() if len(kinds) == 1 else "mixed")
-        out["diagnosis_correct"] = (len(diag) == len(faulted)
-                                    and all(k == truth.kind for _, k in diag.values()))
+        out["diagnosis_correct"] = len(diag) == len(faulted) and all(
+            k == truth.kind for _, k in diag.values()
+        )
         if diag:
             first_s = min(diag, key=lambda s: diag[s][0])
             out["diagnosis_time_s"] = diag[first_s][0]
@@ -265,8 +268,11 @@ def case_statistics(
             out["stall_end_detection_delay_s"] = min(declared.values())
 
     # False alarms.
-    false = [e for e in ev if e.kind == "detected"
-             and (e.surface not in truth.onset_s or e.t < truth.onset_s[e.surface] - _EPS)]
+    false = [
+        e
+        for e in ev
+        if e.kind == "detected" and (e.surface not in truth.onset_s or e.t < truth.onset_s[e.surface] - _EPS)
+    ]
     out["false_alarms"] = len(false)
     out["false_alarm"] = bool(false)
     out["first_false_alarm_s"] = false[0].t if false else None
@@ -346,9 +352,14 @@ class Proportion:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly form with both intervals."""
-        return {"value": self.value, "k": self.k, "n": self.n, "confidence": self.confidence,
-                "wilson": wilson_interval(self.k, self.n, self.confidence),
-                "clopper_pearson": clopper_pearson_interval(self.k, self.n, self.confidence)}
+        return {
+            "value": self.value,
+            "k": self.k,
+            "n": self.n,
+            "confidence": self.confidence,
+            "wilson": wilson_interval(self.k, self.n, self.confidence),
+            "clopper_pearson": clopper_pearson_interval(self.k, self.n, self.confidence),
+        }
 
 
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> list[float] | None:
@@ -370,8 +381,9 @@ def _proportion_ci(k: int, n: int, confidence: float, method: str) -> list[float
     return [max(0.0, float(ci.low)), min(1.0, float(ci.high))]
 
 
-def quantile_interval(values: Sequence[float], q: float,
-                      confidence: float = 0.95) -> list[float | None] | None:
+def quantile_interval(
+    values: Sequence[float], q: float, confidence: float = 0.95
+) -> list[float | None] | None:
     """Distribution-free interval for the ``q`` quantile from order statistics.
 
     The ranks ``l < u`` are the binomial ``B(n, q)`` quantiles at ``(1 - c)/2`` and
@@ -394,11 +406,18 @@ def distribution(values: Iterable[float | None], confidence: float = 0.95) -> di
     x = np.asarray([v for v in values if v is not None and not pd.isna(v)], dtype=float)
     if len(x) == 0:
         return {"n": 0}
-    pct = {f"p{p}": v for p, v in zip((5, 50, 90, 95, 99),
-                                      metrics.percentiles(x, (5, 50, 90, 95, 99)), strict=True)}
-    return {"n": len(x), "mean": float(np.mean(x)), "min": float(np.min(x)),
-            "max": float(np.max(x)), **pct,
-            "median_interval": quantile_interval(x.tolist(), 0.5, confidence)}
+    pct = {
+        f"p{p}": v
+        for p, v in zip((5, 50, 90, 95, 99), metrics.percentiles(x, (5, 50, 90, 95, 99)), strict=True)
+    }
+    return {
+        "n": len(x),
+        "mean": float(np.mean(x)),
+        "min": float(np.min(x)),
+        "max": float(np.max(x)),
+        **pct,
+        "median_interval": quantile_interval(x.tolist(), 0.5, confidence),
+    }
 
 
 # --- per campaign -----------------------------------------------------------------------
@@ -465,8 +484,7 @@ def campaign_statistics(table: pd.DataFrame, *, confidence: float = 0.95) -> dic
             "detection_delay_s": distribution(sub["detection_delay_s"], confidence),
             "diagnosis_delay_s": distribution(sub["diagnosis_delay_s"], confidence),
             "nz_violation_rate": prop(sub["nz_violated"]),
-            "tracking_rmse_vs_fault_free_g": distribution(sub["tracking_rmse_vs_fault_free_g"],
-                                                          confidence),
+            "tracking_rmse_vs_fault_free_g": distribution(sub["tracking_rmse_vs_fault_free_g"], confidence),
         }
     by_kind["none"] = {
         "runs": len(fault_free),
@@ -489,17 +507,19 @@ def campaign_statistics(table: pd.DataFrame, *, confidence: float = 0.95) -> dic
         "confusion_matrix": confusion_matrix(table),
         "nz_violation_rate": prop(ok["nz_violated"]),
         "nz_violation_rate_by_tolerance_g": {
-            f"{tol:g}": Proportion(int((ok["nz_violation_max_g"] > tol).sum()),
-                                   int(ok["nz_violation_max_g"].notna().sum()), confidence).as_dict()
-            for tol in NZ_REPORT_TOLERANCES_G},
+            f"{tol:g}": Proportion(
+                int((ok["nz_violation_max_g"] > tol).sum()),
+                int(ok["nz_violation_max_g"].notna().sum()),
+                confidence,
+            ).as_dict()
+            for tol in NZ_REPORT_TOLERANCES_G
+        },
         "detection_delay_s": distribution(faulted["detection_delay_s"], confidence),
         "diagnosis_delay_s": distribution(faulted["diagnosis_delay_s"], confidence),
-        "stall_end_detection_delay_s": distribution(faulted["stall_end_detection_delay_s"],
-                                                    confidence),
+        "stall_end_detection_delay_s": distribution(faulted["stall_end_detection_delay_s"], confidence),
         "nz_violation_max_g": distribution(ok["nz_violation_max_g"], confidence),
         "nz_time_outside_s": distribution(ok["nz_time_outside_s"], confidence),
-        "tracking_rmse_vs_fault_free_g": distribution(faulted["tracking_rmse_vs_fault_free_g"],
-                                                      confidence),
+        "tracking_rmse_vs_fault_free_g": distribution(faulted["tracking_rmse_vs_fault_free_g"], confidence),
         "tracking_rmse_g": distribution(ok["tracking_rmse_g"], confidence),
         "plateau_error_max_g": distribution(ok["plateau_error_max_g"], confidence),
         "nz_outside_fraction": distribution(ok["nz_outside_fraction"], confidence),
@@ -546,9 +566,21 @@ def headline(stats: Mapping[str, Any]) -> dict[str, Any]:
 
 
 __all__ = [
-    "CASE_FIELDS", "DIAGNOSED_KINDS", "FAULT_KINDS", "NZ_REPORT_TOLERANCES_G", "TIMING_FIELDS",
-    "FaultTruth", "Proportion",
-    "campaign_statistics", "case_statistics", "clopper_pearson_interval", "confusion_matrix",
-    "distribution", "fault_truth", "headline", "quantile_interval", "timing_statistics",
+    "CASE_FIELDS",
+    "DIAGNOSED_KINDS",
+    "FAULT_KINDS",
+    "NZ_REPORT_TOLERANCES_G",
+    "TIMING_FIELDS",
+    "FaultTruth",
+    "Proportion",
+    "campaign_statistics",
+    "case_statistics",
+    "clopper_pearson_interval",
+    "confusion_matrix",
+    "distribution",
+    "fault_truth",
+    "headline",
+    "quantile_interval",
+    "timing_statistics",
     "wilson_interval",
 ]

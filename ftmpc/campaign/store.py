@@ -79,8 +79,13 @@ def _atomic_parquet(df: pd.DataFrame, path: Path) -> None:
     os.replace(tmp, path)
 
 
-ID_COLUMNS: dict[str, str] = {"case": "Int64", "plant": "string", "status": "string",
-                              "error_type": "string", "error_message": "string"}
+ID_COLUMNS: dict[str, str] = {
+    "case": "Int64",
+    "plant": "string",
+    "status": "string",
+    "error_type": "string",
+    "error_message": "string",
+}
 
 
 def results_table(records: Mapping[int, Mapping[str, Any]] | Sequence[Mapping[str, Any]]) -> pd.DataFrame:
@@ -101,8 +106,14 @@ def results_table(records: Mapping[int, Mapping[str, Any]] | Sequence[Mapping[st
         params["stall_end_s"] = end
         for plant, run in rec["runs"].items():
             err = run.get("error") or {}
-            row = {"case": rec["case"], "plant": plant, "status": run["status"],
-                   "error_type": err.get("type"), "error_message": err.get("message"), **params}
+            row = {
+                "case": rec["case"],
+                "plant": plant,
+                "status": run["status"],
+                "error_type": err.get("type"),
+                "error_message": err.get("message"),
+                **params,
+            }
             row.update(run.get("stats") or {})
             row.update(run.get("timing") or {})
             rows.append(row)
@@ -116,8 +127,11 @@ def results_table(records: Mapping[int, Mapping[str, Any]] | Sequence[Mapping[st
 def comparison_table(records: Mapping[int, Mapping[str, Any]] | Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     """One row per case run on both plants: the scalar differences of :mod:`ftmpc.compare`."""
     recs = list(records.values()) if isinstance(records, Mapping) else list(records)
-    rows = [{"case": r["case"], "fault_kind": r["case_spec"]["fault_kind"], **r["comparison_flat"]}
-            for r in recs if r.get("comparison_flat")]
+    rows = [
+        {"case": r["case"], "fault_kind": r["case_spec"]["fault_kind"], **r["comparison_flat"]}
+        for r in recs
+        if r.get("comparison_flat")
+    ]
     if not rows:
         return pd.DataFrame({"case": pd.Series([], dtype="Int64")})
     df = pd.DataFrame(rows)
@@ -160,23 +174,38 @@ class CampaignStore:
             raise ConfigError(f"{self.root} is not empty and is not a campaign directory")
         if not fresh and not resume:
             old = self._read_json(self.manifest_path)
-            raise ConfigError(f"{self.root} already holds campaign {old.get('name')!r}; pass "
-                              f"--resume to continue it, or choose another --out")
+            raise ConfigError(
+                f"{self.root} already holds campaign {old.get('name')!r}; pass "
+                f"--resume to continue it, or choose another --out"
+            )
         self.root.mkdir(parents=True, exist_ok=True)
         self.lock()
         try:
             if fresh:
                 atomic_write_text(self.root / "campaign.json", json.dumps(spec.as_dict(), indent=1) + "\n")
-                atomic_write_text(self.manifest_path, json.dumps(
-                    {**ident, "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                     "ftmpc_version": ftmpc_version(), "code": code_version(),
-                     "environment": environment()}, indent=1) + "\n")
+                atomic_write_text(
+                    self.manifest_path,
+                    json.dumps(
+                        {
+                            **ident,
+                            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                            "ftmpc_version": ftmpc_version(),
+                            "code": code_version(),
+                            "environment": environment(),
+                        },
+                        indent=1,
+                    )
+                    + "\n",
+                )
             else:
                 old = self._read_json(self.manifest_path)
                 old_src = (old.get("code") or {}).get("source_sha256")
                 if old_src and old_src != code_version()["source_sha256"]:
-                    print(f"ftmpc: warning: {self.root} was started with other source code "
-                          f"({old_src}); resumed cases will run the current code", file=sys.stderr)
+                    print(
+                        f"ftmpc: warning: {self.root} was started with other source code "
+                        f"({old_src}); resumed cases will run the current code",
+                        file=sys.stderr,
+                    )
                 if old.get("spec_hash") != ident["spec_hash"]:
                     raise ConfigError(
                         f"{self.root} holds campaign {old.get('name')!r} with another spec or other FD "
@@ -219,8 +248,9 @@ class CampaignStore:
             owner = os.pread(fd, 200, 0).decode(errors="replace").split()
             os.close(fd)
             who = f"pid {owner[0]}" if owner else "another process"
-            raise ConfigError(f"{self.root} is in use by another ftmpc run ({who}); wait for it "
-                              f"to finish or stop it") from None
+            raise ConfigError(
+                f"{self.root} is in use by another ftmpc run ({who}); wait for it to finish or stop it"
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()} {socket.gethostname()}\n".encode(), 0)
         self._lock_fd = fd

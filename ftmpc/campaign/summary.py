@@ -29,7 +29,8 @@ def summarize(store: CampaignStore, run: CampaignRun | None = None) -> dict[str,
     records = store.records()
     n_total = int(spec["cases"])
     out: dict[str, Any] = {
-        "campaign": spec["name"], "out": str(store.root),
+        "campaign": spec["name"],
+        "out": str(store.root),
         "cases": run.cases if run is not None else n_total,
         "campaign_cases": n_total,
         "finished": len(records),
@@ -37,19 +38,32 @@ def summarize(store: CampaignStore, run: CampaignRun | None = None) -> dict[str,
         "failed": run.failed if run is not None else sum(r["status"] != "ok" for r in records.values()),
     }
     primary = "jsbsim" if "jsbsim" in by_plant else ("linear" if "linear" in by_plant else None)
-    empty = dict.fromkeys(("detection_rate", "false_alarm_rate", "diagnosis_accuracy",
-                           "nz_violation_rate"))
+    empty = dict.fromkeys(("detection_rate", "false_alarm_rate", "diagnosis_accuracy", "nz_violation_rate"))
     out.update(headline(by_plant[primary]) if primary else empty)
     out["plant"] = primary
     if run is not None:
-        out.update({"ran": run.ran, "already_done": run.already_done, "lost": list(run.lost),
-                    "wall_time_s": run.wall_time_s, "workers": run.workers,
-                    "throughput_cases_per_min": run.throughput_cases_per_min,
-                    "twin_runs": run.twin_runs})
+        out.update(
+            {
+                "ran": run.ran,
+                "already_done": run.already_done,
+                "lost": list(run.lost),
+                "wall_time_s": run.wall_time_s,
+                "workers": run.workers,
+                "throughput_cases_per_min": run.throughput_cases_per_min,
+                "twin_runs": run.twin_runs,
+            }
+        )
     out["failures"] = [
-        {"case": r["case"], **{p: (x["error"] or {}).get("type", "") + ": " + (x["error"] or {}).get(
-            "message", "") for p, x in r["runs"].items() if x["status"] != "ok"}}
-        for r in records.values() if r["status"] != "ok"
+        {
+            "case": r["case"],
+            **{
+                p: (x["error"] or {}).get("type", "") + ": " + (x["error"] or {}).get("message", "")
+                for p, x in r["runs"].items()
+                if x["status"] != "ok"
+            },
+        }
+        for r in records.values()
+        if r["status"] != "ok"
     ][:50]
     cmp = comparison_table(records)
     if len(cmp) and "nz_max_abs_diff_g" in cmp:
