@@ -289,5 +289,6 @@ def run_scenario(
         "thresholds_deg": list(cfg.fault_detection.thresholds_deg),
         "gamma_deg": cfg.supervisor.gamma_deg,
         "tightening": cfg.mpc.tightening,
+        "nz_violation_probability": cfg.mpc.nz_violation_probability,
     }
     return simulate(scenario=scenario, plant=the_plant, controller=controller, meta=meta, progress=progress)

@@ -352,6 +352,8 @@ class FaultTolerantController:
                     step.slack_max_g,
                     step.fallback_used,
                     dist[0],
+                    *step.steady_nz_bounds_g,
+                    step.steady_nz_backoff_g,
                     *est.residual_deg.tolist(),
                     *fd.residual_rms.tolist(),
                     *[m.name for m in decision.modes],
@@ -400,6 +402,9 @@ _SCALAR_KEYS = (
     "slack_max",
     "fallback",
     "d_nz",
+    "nz_s_lo",
+    "nz_s_hi",
+    "nz_backoff_s",
 )
 _PER_SURFACE_KEYS = ("residual", "J", "mode", "ref_lower", "ref_upper", "d_delta")
 _TELEMETRY_TEMPLATE: dict[str, Any] = dict.fromkeys(

@@ -140,6 +140,85 @@ def plateau_error_max_g(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S
     return float(max(errs)) if errs else 0.0
 
 
+def settled_mask(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S) -> np.ndarray:
+    """Samples at least ``settle_s`` after the pilot reference last changed (bool array)."""
+    t = result.series.index.to_numpy(dtype=float)
+    ref = result.series["nz_ref"].to_numpy()
+    if t.size == 0:
+        return np.zeros(0, dtype=bool)
+    change = np.r_[True, np.diff(ref) != 0.0]
+    last = np.maximum.accumulate(np.where(change, np.arange(t.size), 0))
+    return np.asarray(t - t[last] >= settle_s - 1e-9)
+
+
+def backoff_active_mask(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S) -> np.ndarray | None:
+    """Samples on which the controller's steady nz bound (7e) is *active* (bool array):
+    settled (:func:`settled_mask`) and the limit-clipped reference beyond the steady nz
+    interval the MPC used (telemetry ``nz_s_lo`` / ``nz_s_hi``, absolute [g]: the limits
+    pulled in by the margin and the back-off or tightening). There the controller flies at
+    its backed-off bound and the designed violation probability applies. ``None`` when the
+    run has no such telemetry (a baseline controller)."""
+    s = result.series
+    if "nz_s_lo" not in s or "nz_s_hi" not in s:
+        return None
+    clipped = achievable_reference(result)
+    lo = s["nz_s_lo"].to_numpy(dtype=float)
+    hi = s["nz_s_hi"].to_numpy(dtype=float)
+    with np.errstate(invalid="ignore"):
+        beyond = (clipped > hi + 1e-9) | (clipped < lo - 1e-9)
+    return np.asarray(settled_mask(result, settle_s=settle_s) & beyond)
+
+
+def nz_outside_counts_when_active(result: RunResult) -> tuple[int, int] | None:
+    """``(samples outside the nz limits while the bound is active, active samples)``
+    (:func:`backoff_active_mask`); ``None`` without the MPC telemetry. Counts, so that a
+    campaign pools them over runs before dividing."""
+    active = backoff_active_mask(result)
+    if active is None:
+        return None
+    lo, hi = nz_limits(result)
+    nz = result.series["nz_true"].to_numpy()
+    outside = (nz > hi) | (nz < lo)
+    return int(np.count_nonzero(outside & active)), int(np.count_nonzero(active))
+
+
+def nz_outside_fraction_when_active(result: RunResult) -> float | None:
+    """Fraction of the active samples (:func:`backoff_active_mask`) whose true nz is beyond
+    a limit [-]: what ``MPCConfig.nz_violation_probability`` designs. ``None`` without the
+    MPC telemetry or without active samples."""
+    c = nz_outside_counts_when_active(result)
+    if c is None or c[1] == 0:
+        return None
+    return c[0] / c[1]
+
+
+def plateaus_vs_design(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S) -> list[dict[str, float]]:
+    """:func:`plateaus` with each plateau's design nz from the run's own back-off: ``b`` the
+    mean steady back-off (telemetry ``nz_backoff_s`` [g], ``z_{1-p} σ_N``; 0 when off or
+    absent) over the plateau's settled window, design ``min(target, limit - b)`` (mirrored at
+    the lower limit), ``backoff_g`` and ``error_vs_design_g`` = achieved - design [g]."""
+    s = result.series
+    if "nz_backoff_s" not in s:
+        return plateaus(result, settle_s=settle_s)
+    lo, hi = nz_limits(result)
+    t = s.index.to_numpy(dtype=float)
+    b_all = np.nan_to_num(s["nz_backoff_s"].to_numpy(dtype=float))
+    out = []
+    for pl in plateaus(result, settle_s=settle_s):
+        win = (t >= pl["t_start_s"] + settle_s) & (t <= pl["t_end_s"])
+        b = float(np.mean(b_all[win])) if win.any() else 0.0
+        design = float(np.clip(pl["clipped_g"], lo + b, hi - b))
+        out.append({**pl, "backoff_g": b, "design_g": design, "error_vs_design_g": pl["achieved_g"] - design})
+    return out
+
+
+def plateau_error_vs_design_max_g(result: RunResult, *, settle_s: float = PLATEAU_SETTLE_S) -> float:
+    """Largest |achieved - design| over the plateaus [g] (:func:`plateaus_vs_design`; 0 if
+    none): does the controller fly what it says it flies."""
+    errs = [abs(p["error_vs_design_g"]) for p in plateaus_vs_design(result, settle_s=settle_s)]
+    return float(max(errs)) if errs else 0.0
+
+
 def rate_limited_step_fraction(result: RunResult) -> float:
     """Fraction of controller steps [-] whose command change on any surface asks for more
     than that surface's hardware rate limit can give in one period (|Δcmd| > rate·Ts):
@@ -208,7 +287,10 @@ def summary(result: RunResult) -> dict[str, Any]:
         "tracking_rmse_g": tracking_rmse_g(result),
         "tracking_rmse_abs_g": tracking_rmse_g(result),
         "plateau_error_max_g": plateau_error_max_g(result),
-        "plateaus": plateaus(result),
+        "plateau_error_vs_design_max_g": plateau_error_vs_design_max_g(result),
+        "plateaus": plateaus_vs_design(result),
+        "nz_outside_fraction_when_active": nz_outside_fraction_when_active(result),
+        "design_violation_probability": result.meta.get("nz_violation_probability"),
         "nz_outside_fraction": nz_outside_fraction(result),
         "rate_limited_step_fraction": rate_limited_step_fraction(result),
         "inner_rate_rms_dps": max(surface_rate_rms_dps(result, s) for s in ("li", "ri")),

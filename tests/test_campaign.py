@@ -786,3 +786,38 @@ def test_headline_has_the_absolute_tracking_smoothness_and_bank_keys(
     ok = table[table["status"] == "ok"]
     assert h["tracking_rmse_abs_p50_g"] == pytest.approx(np.percentile(ok["tracking_rmse_g"], 50))
     assert 0.0 <= h["nz_time_outside_fraction"] <= 1.0
+
+
+def test_campaign_violation_probability_key_reaches_the_mpc_and_the_identity() -> None:
+    from ftmpc.campaign.provenance import campaign_identity
+    from ftmpc.campaign.spec import parse_campaign
+    from ftmpc.errors import ConfigError
+
+    base = {
+        "campaign": {"seed": 1, "cases": 2, "plant": "linear", "duration_s": 5.0},
+        "fault": {"kind": "none"},
+    }
+    spec = parse_campaign({**base, "controller": {"nz_violation_probability": 0.03}})
+    assert spec.controller.config().mpc.nz_violation_probability == 0.03
+    default = parse_campaign(base)
+    # unset: the spec's dictionary (and so the identity of older campaigns) is unchanged
+    assert "nz_violation_probability" not in default.as_dict()["controller"]
+    assert campaign_identity(spec)["spec_hash"] != campaign_identity(default)["spec_hash"]
+    for bad in (0.0, 0.5, True, "3 %"):
+        with pytest.raises(ConfigError, match="nz_violation_probability must be a number in"):
+            parse_campaign({**base, "controller": {"nz_violation_probability": bad}})
+
+
+def test_headline_has_the_design_plateau_and_calibration_keys(
+    reference_run: tuple[Path, pd.DataFrame, float],
+) -> None:
+    from ftmpc.campaign.stats import campaign_statistics, headline
+
+    _, table, _ = reference_run
+    h = headline(campaign_statistics(table))
+    assert h["design_violation_probability"] is None  # the reference campaign: no back-off
+    assert h["plateau_error_vs_design_p95_g"] is not None and h["plateau_error_vs_design_p95_g"] >= 0.0
+    ok = table[(table["status"] == "ok") & (table["true_kind"] == "none")]
+    k, n = int(ok["nz_outside_active_samples"].sum()), int(ok["nz_active_samples"].sum())
+    expected = k / n if n else None
+    assert h["nz_outside_fraction_when_active"] == expected

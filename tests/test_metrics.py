@@ -94,3 +94,50 @@ def test_calm_air_paper_scenario_flies_its_plateaus() -> None:
         "rate_limited_step_fraction",
     ):
         assert np.isfinite(s[key])
+
+
+def _with_bounds(r: RunResult, lo: np.ndarray, hi: np.ndarray, b: np.ndarray) -> RunResult:
+    s = r.series.copy()
+    s["nz_s_lo"], s["nz_s_hi"], s["nz_backoff_s"] = lo, hi, b
+    return RunResult(s, [], r.meta)
+
+
+def test_outside_fraction_when_active_counts_only_settled_samples_at_the_backed_off_bound() -> None:
+    n = round(60.0 / TS)
+    r0 = _result(np.full(n, 1.0))
+    t = r0.series.index.to_numpy()
+    ref = r0.series["nz_ref"].to_numpy()
+    b = 0.1
+    hi, lo = np.full(n, 1.2 - b), np.full(n, 0.8 + b)
+    flown = np.clip(np.clip(ref, 0.8, 1.2), lo, hi)  # at the design plateau everywhere
+    flown[125:135] = 1.25  # 10 samples outside on the first plateau (t = 5 s), settled
+    flown[15:25] = 1.25  # 10 more within the settle time (t = 0.6 s): not counted
+    assert t[125] > 2.04 + metrics.PLATEAU_SETTLE_S
+    r = _with_bounds(_result(flown), lo, hi, np.full(n, b))
+    active = metrics.backoff_active_mask(r)
+    assert active is not None
+    # active: the settled parts of the +-0.3 g plateaus (clipped 1.2 / 0.8 beyond 1.1 / 0.9);
+    # the +-0.1 g plateaus (1.1, 0.9) sit on the bound, not beyond it
+    settled = metrics.settled_mask(r)
+    plateau1 = (ref > 1.2) | (ref < 0.8)
+    assert np.array_equal(active, settled & plateau1)
+    k, m = metrics.nz_outside_counts_when_active(r) or (0, 0)
+    assert (k, m) == (10, int(np.count_nonzero(settled & plateau1)))
+    assert metrics.nz_outside_fraction_when_active(r) == pytest.approx(10 / m)
+    # without the MPC telemetry (a baseline controller): no number, not a zero
+    assert metrics.nz_outside_fraction_when_active(_result(flown)) is None
+
+
+def test_plateau_error_vs_design_uses_the_runs_own_back_off() -> None:
+    n = round(60.0 / TS)
+    r0 = _result(np.full(n, 1.0))
+    ref = r0.series["nz_ref"].to_numpy()
+    b = np.full(n, 0.12)
+    design = np.clip(np.clip(ref, 0.8, 1.2), 0.8 + b, 1.2 - b)
+    r = _with_bounds(_result(design + 0.01), 0.8 + b, 1.2 - b, b)
+    ps = metrics.plateaus_vs_design(r)
+    assert [round(p["design_g"], 6) for p in ps] == [1.08, 0.92, 1.08, 0.92]
+    assert all(p["error_vs_design_g"] == pytest.approx(0.01, abs=1e-12) for p in ps)
+    assert metrics.plateau_error_vs_design_max_g(r) == pytest.approx(0.01, abs=1e-12)
+    # against the clipped target the same run is 0.11 g short at 1.2 g, 0.13 g at 0.8 g
+    assert metrics.plateau_error_max_g(r) == pytest.approx(0.13, abs=1e-12)

@@ -212,6 +212,10 @@ class ControllerSpec:
         solver: the MPC's QP backend (``osqp`` or ``daqp``); None: the package default
             (:attr:`ftmpc.control.mpc.MPCConfig.solver`), resolved when the campaign starts
             and part of its identity like the thresholds.
+        nz_violation_probability: the chance-constrained nz back-off's designed violation
+            probability per sample (:attr:`ftmpc.control.mpc.MPCConfig.nz_violation_probability`,
+            issue 9), in (0, 0.5); None: the package default. Left out of the spec's
+            dictionary when None, so campaigns written before it keep their identity.
     """
 
     baseline: str = "none"
@@ -219,6 +223,7 @@ class ControllerSpec:
     thresholds_deg: tuple[float, float, float, float] | None = None
     tightening: bool = True
     solver: str | None = None
+    nz_violation_probability: float | None = None
 
     def __post_init__(self) -> None:
         if self.baseline not in BASELINES:
@@ -230,6 +235,9 @@ class ControllerSpec:
         )
         if not isinstance(self.tightening, bool):
             raise ConfigError(f"tightening must be true or false, got {self.tightening!r}")
+        p = self.nz_violation_probability
+        if p is not None and (isinstance(p, bool) or not isinstance(p, int | float) or not 0.0 < p < 0.5):
+            raise ConfigError(f"nz_violation_probability must be a number in (0, 0.5), got {p!r}")
         if self.solver is not None and self.solver not in SOLVERS:
             raise ConfigError(
                 f"solver: unknown MPC backend {self.solver!r}; expected one of {', '.join(SOLVERS)}"
@@ -264,6 +272,8 @@ class ControllerSpec:
         mpc = dataclasses.replace(cfg.mpc, osqp=osqp, tightening=self.tightening)
         if self.solver is not None:
             mpc = dataclasses.replace(mpc, solver=self.solver)
+        if self.nz_violation_probability is not None:
+            mpc = dataclasses.replace(mpc, nz_violation_probability=float(self.nz_violation_probability))
         fd = cfg.fault_detection
         if self.thresholds_deg is not None:
             fd = dataclasses.replace(fd, thresholds_deg=self.thresholds_deg)
@@ -515,7 +525,13 @@ class CampaignSpec:
             "reference": [dataclasses.asdict(d) for d in self.reference.doublets],
             "nz_limits_g": list(self.nz_limits_g),
             "noise_std": dict(self.noise_std),
-            "controller": jsonable(dataclasses.asdict(self.controller)),
+            "controller": jsonable(
+                {
+                    k: v
+                    for k, v in dataclasses.asdict(self.controller).items()
+                    if not (k == "nz_violation_probability" and v is None)
+                }
+            ),
             "nz_tolerance_g": self.nz_tolerance_g,
             "confidence": self.confidence,
         }
@@ -532,7 +548,14 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "fault": ("kind", "surfaces", "time_s", "stall_duration_s", "side"),
     "environment": ("turbulence",),
     "sensors": ("delay_frames", "noise_std", "noise_scale"),
-    "controller": ("baseline", "osqp_time_limit_s", "thresholds_deg", "tightening", "solver"),
+    "controller": (
+        "baseline",
+        "osqp_time_limit_s",
+        "thresholds_deg",
+        "tightening",
+        "solver",
+        "nz_violation_probability",
+    ),
     "statistics": ("nz_tolerance_g", "confidence"),
 }
 _DIST_TABLE_KEYS = ("choice", "weights", "uniform", "grid")

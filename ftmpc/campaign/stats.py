@@ -92,7 +92,11 @@ CASE_FIELDS: dict[str, str] = {
     "tracking_rmse_vs_fault_free_g": "float64",
     # issues 9 and 12: absolute tracking, command smoothness, lateral axes, speed
     "plateau_error_max_g": "float64",
+    "plateau_error_vs_design_max_g": "float64",
     "nz_outside_fraction": "float64",
+    "nz_outside_active_samples": "Int64",
+    "nz_active_samples": "Int64",
+    "design_violation_probability": "float64",
     "rate_limited_step_fraction": "float64",
     "inner_rate_rms_dps": "float64",
     "bank_max_deg": "float64",
@@ -288,7 +292,11 @@ def case_statistics(
     else:
         out["tracking_rmse_vs_fault_free_g"] = metrics.tracking_rmse_against(result, fault_free)
     out["plateau_error_max_g"] = metrics.plateau_error_max_g(result)
+    out["plateau_error_vs_design_max_g"] = metrics.plateau_error_vs_design_max_g(result)
     out["nz_outside_fraction"] = metrics.nz_outside_fraction(result)
+    counts = metrics.nz_outside_counts_when_active(result)
+    out["nz_outside_active_samples"], out["nz_active_samples"] = counts if counts else (None, None)
+    out["design_violation_probability"] = result.meta.get("nz_violation_probability")
     out["rate_limited_step_fraction"] = metrics.rate_limited_step_fraction(result)
     out["inner_rate_rms_dps"] = max(metrics.surface_rate_rms_dps(result, x) for x in ("li", "ri"))
     out["bank_max_deg"] = metrics.bank_max_deg(result)
@@ -440,6 +448,24 @@ def confusion_matrix(table: pd.DataFrame) -> dict[str, dict[str, int]]:
     return out
 
 
+def _pooled_fraction(rows: pd.DataFrame, k_col: str, n_col: str, confidence: float) -> dict[str, Any]:
+    """``sum(k) / sum(n)`` over ``rows`` as a :class:`Proportion` dict (samples pooled over
+    runs: each sample weighs the same, as the designed per-sample probability does)."""
+    if k_col not in rows or n_col not in rows:
+        return Proportion(0, 0, confidence).as_dict()
+    k = int(pd.to_numeric(rows[k_col], errors="coerce").fillna(0).sum())
+    n = int(pd.to_numeric(rows[n_col], errors="coerce").fillna(0).sum())
+    return Proportion(k, n, confidence).as_dict()
+
+
+def _setting(col: pd.Series) -> float | None:
+    """The one value of a controller setting over the runs (None: off / absent)."""
+    vals = pd.to_numeric(col, errors="coerce").dropna().unique()
+    if len(vals) > 1:
+        raise ValueError(f"runs with different settings {sorted(vals)} in one statistics table")
+    return float(vals[0]) if len(vals) else None
+
+
 def campaign_statistics(table: pd.DataFrame, *, confidence: float = 0.95) -> dict[str, Any]:
     """Campaign statistics of one plant's rows of the results table (module docstring).
 
@@ -522,6 +548,11 @@ def campaign_statistics(table: pd.DataFrame, *, confidence: float = 0.95) -> dic
         "tracking_rmse_vs_fault_free_g": distribution(faulted["tracking_rmse_vs_fault_free_g"], confidence),
         "tracking_rmse_g": distribution(ok["tracking_rmse_g"], confidence),
         "plateau_error_max_g": distribution(ok["plateau_error_max_g"], confidence),
+        "plateau_error_vs_design_max_g": distribution(ok["plateau_error_vs_design_max_g"], confidence),
+        "nz_outside_fraction_when_active": _pooled_fraction(
+            fault_free, "nz_outside_active_samples", "nz_active_samples", confidence
+        ),
+        "design_violation_probability": _setting(ok["design_violation_probability"]),
         "nz_outside_fraction": distribution(ok["nz_outside_fraction"], confidence),
         "rate_limited_step_fraction": distribution(ok["rate_limited_step_fraction"], confidence),
         "inner_rate_rms_dps": distribution(ok["inner_rate_rms_dps"], confidence),
@@ -560,6 +591,9 @@ def headline(stats: Mapping[str, Any]) -> dict[str, Any]:
         "plateau_error_p95_g": stats["plateau_error_max_g"].get("p95"),
         "nz_violation_p95_g": stats["nz_violation_max_g"].get("p95"),
         "nz_time_outside_fraction": stats["nz_outside_fraction"].get("mean"),
+        "plateau_error_vs_design_p95_g": stats["plateau_error_vs_design_max_g"].get("p95"),
+        "nz_outside_fraction_when_active": stats["nz_outside_fraction_when_active"]["value"],
+        "design_violation_probability": stats["design_violation_probability"],
         "rate_limited_step_fraction": stats["rate_limited_step_fraction"].get("mean"),
         "bank_max_deg_p95": stats["bank_max_deg"].get("p95"),
     }

@@ -339,4 +339,5 @@ def fallback(
         nu_used_g=math.nan,
         objective=math.nan,
         nz_backoff_g=np.zeros(0) if backoff is None else backoff,
+        steady_nz_backoff_g=_steady_backoff(qp, state),
     )
