@@ -8,7 +8,7 @@ from scipy.stats import norm
 
 from aircraft.parameters import MODEL_ACTUATORS
 from ftmpc.control.mpc import MPCConfig, MPCStatus, TrackingMPC
-from ftmpc.control.mpc.backoff import NzSpread
+from ftmpc.control.mpc.backoff import NzSpread, stationary_factor
 from ftmpc.errors import ConfigError
 from ftmpc.prediction import build_prediction_model
 from tests.linear_fixtures import FIXTURE_TRIM, fixture_aircraft
@@ -36,7 +36,9 @@ def test_backoff_tightens_trajectory_and_steady_nz_by_z_sigma(solver: str) -> No
     b = norm.ppf(1 - p) * sigma
     np.testing.assert_allclose(st.nz_backoff_g, b, rtol=1e-2)  # one observe() update (Ts/10 s) off
     hi_s = st.steady_nz_bounds_g[1]
-    assert st.steady_nz_backoff_g == pytest.approx(st.nz_backoff_g[-1], abs=1e-12)  # b_N
+    f = stationary_factor(m.N * m.qp.problem.ts, m.config.nz_spread_correlation_s)
+    assert f > 1.0
+    assert st.steady_nz_backoff_g == pytest.approx(f * st.nz_backoff_g[-1], abs=1e-12)  # z σ_∞
     assert hi_s == pytest.approx(nz_max - m.config.steady_nz_margin_g - st.steady_nz_backoff_g, abs=1e-12)
     assert st.reference.nz_s_g <= hi_s + 1e-3  # the plateau it designs for
     assert st.reference.nz_s_g >= hi_s - 5e-3  # ... and flies at that bound, not below
@@ -69,3 +71,31 @@ def test_probability_is_validated_and_off_by_default() -> None:
     assert m.state.spread is None and m.qp.parameters.n_backoff == 0
     st = m.solve(np.zeros(model.layout.n), NZ0)
     assert st.nz_backoff_g.size == 0
+
+
+def test_stationary_factor_is_the_markov_k_step_prediction_error_ratio() -> None:
+    """σ_∞ / σ_N for a first-order Markov disturbance, against a simulated one: the best
+    N-step prediction of an AR(1) is its decayed value, its error variance σ_∞²(1 - ρ^2N)."""
+    ts, tau, n = 0.04, 1.3, 20
+    rho = np.exp(-ts / tau)
+    rng = np.random.default_rng(9)
+    w = np.zeros(400_000)
+    e = rng.standard_normal(w.size) * np.sqrt(1 - rho**2)
+    for k in range(1, w.size):
+        w[k] = rho * w[k - 1] + e[k]
+    err_n = w[n:] - rho**n * w[:-n]
+    measured = np.std(w) / np.std(err_n)
+    assert stationary_factor(n * ts, tau) == pytest.approx(measured, rel=0.02)
+    assert stationary_factor(n * ts, None) == 1.0
+    assert stationary_factor(100.0, tau) == pytest.approx(1.0, abs=1e-12)  # long horizon: σ_N = σ_∞
+
+
+def test_default_correlation_time_is_the_gust_time_constant_at_the_design_point() -> None:
+    from ftmpc.scenarios import get_scenario
+    from trim import linearize
+    from trim.gust import gust_model
+
+    tau_w = gust_model(linearize(get_scenario("fault-free").flight_point)).tau_w_s
+    assert MPCConfig().nz_spread_correlation_s == pytest.approx(tau_w, rel=0.01)
+    with pytest.raises(ConfigError, match="nz_spread_correlation_s"):
+        MPCConfig(nz_spread_correlation_s=0.0)

@@ -2,11 +2,11 @@
 
 With a stated violation probability ``p`` per sample (:attr:`MPCConfig.nz_violation_probability`)
 the predicted nz at stage ``k`` is kept ``b_k = z_{1-p} σ_k`` inside the limits, and the
-steady nz interval of (7e) by ``b_N``, so that the artificial reference (what the plateau is
+steady nz interval of (7e) by ``b_s = z_{1-p} σ_∞`` (below), so that the artificial reference (what the plateau is
 flown at) sits where the true nz leaves the band with probability ``p``:
 
     nz_min + b_k <= nz_{k|t} <= nz_max - b_k   (soft),   k = 1..N
-    nz_min + m + b_N (+ k_ε ε_nl) <= nz_s <= nz_max - m - b_N (- k_ε ε_nl)
+    nz_min + m + b_s <= nz_s <= nz_max - m - b_s
 
 ``σ_k`` is the spread of the true nz around what the loop predicted ``k`` periods earlier:
 the closed loop's ``k``-step nz prediction error, which in turbulence is the gust response
@@ -20,13 +20,25 @@ pilot's, not the uncertainty. The estimate starts at :attr:`MPCConfig.nz_spread_
 Why online, not from the gust model: the controller does not know the turbulence level, and
 the same estimate covers calm-air mismatch; ``trim/gust.py``'s propagated closed-loop value
 (0.0705 g regulating in light turbulence) is the check (``examples/backoff_calibration.md``).
-For (7e) the plateau is held for longer than the horizon: its back-off is ``b_N = z σ_N``
-(0.8 s ahead, the stage closest to the stationary spread). Measured alternative, kept as a
-diagnostic only (:attr:`NzSpread.sigma_steady`): the RMS of ``nz_hat(t) - nz_s(t-1)`` on
-settled samples, ~0.049 g against σ_N ~0.061 g and the true closed-loop spread ~0.072 g (the
-artificial reference follows the disturbance estimate, so it hides part of the spread);
-with it the outside fractions were 1.5-3x the designed ``p`` (10 runs per setting),
-with σ_N 1.3-2.6x over 50 runs (``examples/backoff_calibration.md``).
+For (7e) the plateau is held for longer than the horizon, so its back-off needs the
+*stationary* spread ``σ_∞`` of nz around the plateau, not the spread ``σ_N`` of an error made
+``N Ts = 0.8 s`` ahead. Derivation (issue 9, item 3): when the prediction error is driven by
+a first-order Markov disturbance with correlation time ``τ`` (JSBSim's Milspec vertical gust,
+``τ_w = L_w/(2V)`` = 1.30 s here, :mod:`trim.gust`), what the loop knows at ``t - k`` about
+the disturbance at ``t`` is its decayed value, and the unpredictable part has variance
+``σ_k² = σ_∞² (1 - exp(-2 k Ts / τ))``; hence
+``σ_∞ = σ_N / sqrt(1 - exp(-2 N Ts / τ))`` (:func:`stationary_factor`, 1.19 for N Ts = 0.8 s,
+τ = 1.3 s) and ``b_s = z σ_∞``. Measured (``examples/tradeoff.md``): with ``b_s = z σ_N`` the
+active samples' spread around the design plateau was 0.068 g against σ_N 0.057 g (ratio
+1.20, tails Gaussian: excess kurtosis 0.1-0.2), which put the outside fraction at 2.6x the
+design at p = 1 % (a fixed under-estimate of σ costs more at a deeper quantile); the
+factor predicts 0.0677 g. The trajectory rows (7d) keep ``b_k = z σ_k``: stage ``k`` *is*
+``k`` steps ahead. Measured alternative, kept as a diagnostic only
+(:attr:`NzSpread.sigma_steady`): the RMS of ``nz_hat(t) - nz_s(t-1)`` on settled samples,
+~0.049 g against σ_N ~0.061 g and the true closed-loop spread ~0.072 g (the artificial
+reference follows the disturbance estimate, so it hides part of the spread); with it the
+outside fractions were 1.5-3x the designed ``p`` (10 runs per setting), with σ_N 1.3-2.6x
+over 50 runs (``examples/backoff_calibration.md``).
 """
 
 from __future__ import annotations
@@ -38,6 +50,17 @@ from numpy.typing import NDArray
 from scipy.stats import norm
 
 Array = NDArray[np.float64]
+
+
+def stationary_factor(horizon_s: float, correlation_s: float | None) -> float:
+    """``σ_∞ / σ_N = 1 / sqrt(1 - exp(-2 H / τ))`` for a first-order Markov prediction error
+    (module docstring) with correlation time ``τ = correlation_s`` [s], ``H = N Ts`` [s]
+    the horizon; 1 when ``correlation_s`` is None (no extrapolation)."""
+    if correlation_s is None:
+        return 1.0
+    if not (horizon_s > 0 and correlation_s > 0):
+        raise ValueError(f"horizon_s and correlation_s must be > 0, got {horizon_s!r}, {correlation_s!r}")
+    return float(1.0 / np.sqrt(-np.expm1(-2.0 * horizon_s / correlation_s)))
 
 
 def z_quantile(p: float) -> float:

@@ -229,12 +229,21 @@ class MPCConfig:
         nz_violation_probability: ``p``, the stated probability per sample of nz beyond
             a limit while the backed-off bound is active (issue 9, item 3; a chance
             constraint, :mod:`ftmpc.control.mpc.backoff`): the trajectory nz rows (7d) are
-            tightened by ``b_k = z_{1-p} σ_k`` and the steady interval (7e) by ``b_N``.
+            tightened by ``b_k = z_{1-p} σ_k`` and the steady interval (7e) by ``z_{1-p} σ_∞``.
             With a probability set, the ε_nl tightening of (7e) is not applied (the
             back-off replaces it, :func:`ftmpc.control.mpc.step.steady_nz_bounds`).
             ``None`` (default): no back-off, today's QP.
         nz_spread_prior_g: the initial ``σ_k`` of the online spread estimate [g].
         nz_spread_window_s: its averaging time constant [s].
+        nz_spread_correlation_s: correlation time ``τ`` [s] of the nz prediction error,
+            used to extrapolate the measured ``σ_N`` (``N Ts`` ahead) to the stationary
+            spread ``σ_∞ = σ_N / sqrt(1 - exp(-2 N Ts / τ))`` that a plateau held for longer
+            than the horizon sees; the steady back-off of (7e) is ``z_{1-p} σ_∞``
+            (:func:`ftmpc.control.mpc.backoff.stationary_factor`, derivation there).
+            Default 1.30 s: the Milspec vertical gust's ``τ_w = L_w / (2V)`` at the design
+            point (12,500 ft, 335 kt CAS, :func:`trim.gust.gust_model`), the error JSBSim's
+            turbulence makes. ``None``: ``b_N = z σ_N`` (before issue 9's item-3 fix:
+            2.6x the designed ``p`` at 1 %).
         solver: the backend, ``"osqp"`` (sparse, default) or ``"daqp"`` (condensed,
             exact); :data:`SOLVERS`. Both solve the same QP (:mod:`ftmpc.control.mpc.qp`).
         osqp: :class:`OSQPSettings` (used when ``solver == "osqp"``).
@@ -280,6 +289,7 @@ class MPCConfig:
     nz_violation_probability: float | None = None
     nz_spread_prior_g: float = 0.02
     nz_spread_window_s: float = 10.0
+    nz_spread_correlation_s: float | None = 1.30
     solver: str = "osqp"
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     osqp_warm_start: str = "shifted"
@@ -370,6 +380,13 @@ class MPCConfig:
         if not (math.isfinite(self.nz_spread_window_s) and self.nz_spread_window_s > 0):
             raise ConfigError(
                 f"MPCConfig.nz_spread_window_s must be finite and > 0, got {self.nz_spread_window_s!r}"
+            )
+        tau = self.nz_spread_correlation_s
+        if tau is not None and (
+            isinstance(tau, bool) or not isinstance(tau, int | float) or not (0 < tau < math.inf)
+        ):
+            raise ConfigError(
+                f"MPCConfig.nz_spread_correlation_s must be None or finite and > 0, got {tau!r}"
             )
         if self.tightening_signal not in ("eps_nl", "eps_nl_g"):
             raise ConfigError(

@@ -200,7 +200,7 @@ class MPCStep:
         objective: QP objective value (NaN on a fallback).
         nz_backoff_g: the chance-constraint back-off ``b_1..b_N`` used [g] (empty when
             off, :mod:`ftmpc.control.mpc.backoff`).
-        steady_nz_backoff_g: the back-off of the steady interval (7e), ``z_{1-p} σ_N`` [g].
+        steady_nz_backoff_g: the back-off of the steady interval (7e), ``z_{1-p} σ_∞`` [g].
     """
 
     u0_deg: NDArray[np.float64]

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ftmpc.control.mpc.backends.base import Backend, StepParameters
-from ftmpc.control.mpc.backoff import NzSpread, z_quantile
+from ftmpc.control.mpc.backoff import NzSpread, stationary_factor, z_quantile
 from ftmpc.control.mpc.bounds import SurfaceBounds
 from ftmpc.control.mpc.qp import TrackingQP
 from ftmpc.control.mpc.results import (
@@ -80,7 +80,7 @@ def new_state(qp: TrackingQP) -> StepState:
 
 def steady_nz_bounds(qp: TrackingQP, eps_nl: float, backoff_g: float = 0.0) -> tuple[float, float, bool]:
     """(7e): the steady nz interval (deviations [g]) tightened by the margin and either the
-    chance-constraint back-off ``b_N`` or, without it, ``k_ε ε_nl`` (capped); clamped to its
+    chance-constraint back-off ``b_s = z σ_∞`` or, without it, ``k_ε ε_nl`` (capped); clamped to its
     midpoint when empty (third value ``True``). The back-off replaces the ε_nl tightening:
     its σ already contains the one-step mismatch ε_nl measures, and adding an uncalibrated
     term on top would move the plateau off the designed ``limit - b``."""
@@ -240,11 +240,14 @@ def mpc_step(
 
 
 def _steady_backoff(qp: TrackingQP, state: StepState) -> float:
-    """``b_N = z_{1-p} σ_N`` [g] for (7e) (:mod:`.backoff`); 0 when off."""
-    p = qp.problem.config.nz_violation_probability
+    """``b_s = z_{1-p} σ_∞`` [g] for (7e), ``σ_∞ = σ_N`` times :func:`.backoff.stationary_factor`
+    (``MPCConfig.nz_spread_correlation_s``; 1 when None); 0 when off."""
+    cfg = qp.problem.config
+    p = cfg.nz_violation_probability
     if state.spread is None or p is None:
         return 0.0
-    return z_quantile(p) * float(state.spread.sigma[-1])
+    f = stationary_factor(qp.problem.N * qp.problem.ts, cfg.nz_spread_correlation_s)
+    return z_quantile(p) * f * float(state.spread.sigma[-1])
 
 
 def _backoff(qp: TrackingQP, state: StepState, x: Array, nu_abs_g: float) -> Array:
