@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.stats import binomtest, bootstrap, norm
+from scipy.stats import binomtest, bootstrap, kurtosis, norm
 
 from aircraft.parameters import CONTROL_PERIOD_S
 from ftmpc import metrics
@@ -140,6 +140,9 @@ def summarize(rows: list[dict[str, Any]], settings: tuple[str, ...]) -> list[dic
         p = None if st in ("none", "paper") else float(st)
         errs = [e for r in rs for e in r["plateau_errs"]]
         trk = _median_ci([r["tracking_abs"] for r in rs])
+        dev = np.concatenate([np.asarray(r["dev_active"], dtype=float) for r in rs])
+        b_act = np.concatenate([np.asarray(r["bN_active"], dtype=float) for r in rs])
+        sigma_used = float(np.mean(b_act)) / norm.ppf(1 - p) if p and b_act.size else math.nan
         all_out = [r["outside_all"] for r in rs]
         out.append(
             {
@@ -151,6 +154,11 @@ def summarize(rows: list[dict[str, Any]], settings: tuple[str, ...]) -> list[dic
                 "outside_when_active": frac,
                 "outside_when_active_ci": [ci.low, ci.high] if ci else None,
                 "ratio_to_design": frac / p if p else None,
+                # item 3: the sigma the steady back-off used (b_s / z) against the measured
+                # spread of nz around the designed plateau on the active samples
+                "sigma_used_g": sigma_used,
+                "spread_active_g": float(np.std(dev)) if dev.size else math.nan,
+                "excess_kurtosis_active": float(kurtosis(dev)) if dev.size > 3 else math.nan,
                 "calibrated": None if p is None else bool(0.5 * p <= frac <= 2 * p),
                 "plateau_err_vs_design_p95_g": float(np.percentile(errs, 95)) if errs else math.nan,
                 "tracking_abs_p50_g": trk[0],
@@ -178,22 +186,28 @@ def _mean_ci(x: list[float]) -> tuple[float, float]:
 def table(summary: list[dict[str, Any]]) -> str:
     lines = [
         "| setting | z | steady back-off mean [g] | samples active | outside while active [95 % CI] "
-        "| / p | in [0.5p, 2p] | plateau err vs design p95 [g] | abs. tracking RMSE p50 [95 % CI] [g] "
+        "| / p | in [0.5p, 2p] | sigma used / spread while active [g] (excess kurtosis) "
+        "| plateau err vs design p95 [g] | abs. tracking RMSE p50 [95 % CI] [g] "
         "| peak violation p95 [g] | time outside mean [s] | outside, all samples | rate-limited steps "
         "| inner rate RMS p50 [deg/s] | runs with a detection |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         p = s["p"]
         ci = s["outside_when_active_ci"]
         lo, hi = s["tracking_abs_p50_ci_g"]
         ratio = "-" if p is None else f"{s['ratio_to_design']:.2f}"
+        spread = (
+            f"- / {s['spread_active_g']:.4f} ({s['excess_kurtosis_active']:.2f})"
+            if p is None
+            else f"{s['sigma_used_g']:.4f} / {s['spread_active_g']:.4f} ({s['excess_kurtosis_active']:.2f})"
+        )
         lines.append(
             f"| {s['setting']} | {'-' if p is None else f'{norm.ppf(1 - p):.2f}'} "
             f"| {s['backoff_mean_g']:.3f} | {s['active_samples']} "
             f"| {s['outside_when_active']:.4f} [{ci[0]:.4f}, {ci[1]:.4f}] "
             f"| {ratio} "
-            f"| {'-' if p is None else ('yes' if s['calibrated'] else 'no')} "
+            f"| {'-' if p is None else ('yes' if s['calibrated'] else 'no')} | {spread} "
             f"| {s['plateau_err_vs_design_p95_g']:.3f} | {s['tracking_abs_p50_g']:.3f} [{lo:.3f}, {hi:.3f}] "
             f"| {s['violation_p95_g']:.3f} | {s['time_outside_mean_s']:.2f} | {s['outside_all_mean']:.4f} "
             f"| {100 * s['rate_limited_mean']:.1f} % | {s['inner_rate_rms_p50_dps']:.1f} "

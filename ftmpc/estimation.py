@@ -160,6 +160,16 @@ class EstimatorConfig:
             continuous poles, mapped by ``z = exp(s Ts)``; >= 1 (not slower than the
             actuator) and <= 10 (10 is close to deadbeat).
         disturbance_gain_nz: ``K_d`` of eq. (3) for ``d_nz``, in [0, 2) (paper: 1).
+            Default 0.3 (the nz disturbance gain, issue 9): ``d_nz`` is a first-order
+            low-pass of the nz output error, ``d ← 0.7 d + 0.3 e`` per period, time
+            constant ``-Ts / ln 0.7`` = 0.11 s; a constant nz offset is absorbed as
+            ``1 - 0.7^k`` (offset-free tracking is kept, tests/test_estimation.py), while
+            each sample's nz sensor noise (0.002 g in campaign_200) and the fast part of
+            the gust's nz reach the prediction at 0.3 per g instead of 1. The MPC holds
+            ``d_nz`` constant over its horizon (eq. (6)): the gust's nz enters the
+            prediction only through this filtered offset; the back-off
+            (:mod:`ftmpc.control.mpc.backoff`) covers the rest. A gust state estimated
+            here with its own dynamics (issue 9, item 2) is not implemented.
         disturbance_gain_delta: ``K_d`` of eq. (3) for each ``d_δi``, in [0, 2) (paper: 1).
         saturation_tolerance_deg: the saturation rule fires when the measured position is
             within this distance of a travel limit [deg], >= 0.
