@@ -222,7 +222,7 @@ def figure(summary: list[dict[str, Any]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 5.2))
     for s in summary:
         x = s["tracking_abs_p50_g"]
         xe = [[x - s["tracking_abs_p50_ci_g"][0]], [s["tracking_abs_p50_ci_g"][1] - x]]
@@ -249,9 +249,10 @@ def figure(summary: list[dict[str, Any]], path: Path) -> None:
     ax2.set_ylabel("peak nz violation, p95 over runs [g]")
     ax1.set_title("time outside vs tracking")
     ax2.set_title("peak violation vs tracking")
-    ax2.legend(fontsize=7, loc="upper right")
+    handles, labels = ax2.get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=4)
     fig.suptitle("Light turbulence, campaign_200 sensor noise, fault-free JSBSim, 60 s doublets (95 % CIs)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
