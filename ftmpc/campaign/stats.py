@@ -485,6 +485,14 @@ def campaign_statistics(table: pd.DataFrame, *, confidence: float = 0.95) -> dic
     matrix, and distributions of the detection, diagnosis and stall-end delays [s], the nz
     peak violation [g] and time outside [s], the tracking error to the fault-free run [g],
     eps_nl and OSQP iterations, overall and by fault kind.
+
+    Issue 9: ``nz_outside_fraction_when_active``, samples outside the nz limits while the
+    MPC's backed-off steady bound is active (:func:`ftmpc.metrics.backoff_active_mask`)
+    over active samples, pooled over the *fault-free* runs (the calibration of
+    ``design_violation_probability`` is a fault-free property: a faulted run flies with
+    less authority); ``plateau_error_vs_design_max_g`` (achieved plateau vs
+    ``min(target, limit - b)``) over all completed runs; ``design_violation_probability``,
+    the setting the runs used (None: off).
     """
     ok = table[table["status"] == "ok"]
     faulted = ok[ok["true_kind"] != "none"]
