@@ -2,8 +2,9 @@
 
 With a stated violation probability ``p`` per sample (:attr:`MPCConfig.nz_violation_probability`)
 the predicted nz at stage ``k`` is kept ``b_k = z_{1-p} σ_k`` inside the limits, and the
-steady nz interval of (7e) by ``b_s = z_{1-p} σ_∞`` (below), so that the artificial reference (what the plateau is
-flown at) sits where the true nz leaves the band with probability ``p``:
+steady nz interval of (7e) by ``b_s = z_{1-p} σ_∞`` (below), so that the artificial
+reference (what the plateau is flown at) sits where the true nz leaves the band with
+probability ``p``:
 
     nz_min + b_k <= nz_{k|t} <= nz_max - b_k   (soft),   k = 1..N
     nz_min + m + b_s <= nz_s <= nz_max - m - b_s
