@@ -284,10 +284,14 @@ def run_scenario(
     cfg = controller_config_for(scenario, config, baseline)
     the_plant = make_plant(plant, scenario, model)
     controller = FaultTolerantController(model, cfg)
+    used = controller.config  # after scheduling and the diagnosis design (ftmpc.scheduling)
     meta = {
         "baseline": cfg.baseline,
-        "thresholds_deg": list(cfg.fault_detection.thresholds_deg),
+        "thresholds_deg": list(used.fault_detection.thresholds_deg),
         "gamma_deg": cfg.supervisor.gamma_deg,
+        "gamma_per_surface_deg": list(used.supervisor.gammas),
+        "alpha_per_surface_deg": [used.supervisor.alpha_of(i) for i in range(len(used.supervisor.gammas))],
+        "schedule": None if controller.schedule is None else controller.schedule.as_dict(),
         "tightening": cfg.mpc.tightening,
     }
     return simulate(scenario=scenario, plant=the_plant, controller=controller, meta=meta, progress=progress)

@@ -41,6 +41,7 @@ from ftmpc.fault_detection import (
 )
 from ftmpc.prediction import build_prediction_model
 from ftmpc.results import Event
+from ftmpc.scheduling import Schedule, schedule_for
 from ftmpc.supervisor import SupervisionMode, Supervisor, SupervisorConfig
 from trim import LinearModel
 
@@ -212,6 +213,11 @@ class ControllerConfig:
             assumes (a known sensor characteristic, like the delays:
             :func:`ftmpc.closed_loop.controller_config_for` fills it in from the
             scenario's sensors); None: :data:`POSITION_NOISE_STD_DEG`.
+        scheduled: True (default): when ``fault_detection.thresholds_deg`` are the shipped
+            ones (calibrated at 12,500 ft / 335 kt), replace them by the thresholds
+            scheduled at the model's flight point (:mod:`ftmpc.scheduling`), before γ and
+            α are designed from them; explicit thresholds are used as given. False: the
+            shipped thresholds everywhere.
         disturbance_policy: what the controller does with the supervisor's
             ``reset_disturbance`` / ``under_supervision`` outputs for ``d_δ`` (eq. (3)):
             ``keep`` (ignore them), ``reset`` (reset ``d_δi`` to 0 at each transition),
@@ -235,6 +241,7 @@ class ControllerConfig:
     designed: bool = True
     disturbance_policy: str = "reset_freeze"
     position_noise_std_deg: float | None = None
+    scheduled: bool = True
 
     def __post_init__(self) -> None:
         if self.baseline not in BASELINES:
@@ -254,6 +261,8 @@ class ControllerConfig:
                 "ControllerConfig.position_noise_std_deg must be finite and >= 0, "
                 f"got {self.position_noise_std_deg!r}"
             )
+        if not isinstance(self.scheduled, bool):
+            raise ConfigError(f"ControllerConfig.scheduled must be a bool, got {self.scheduled!r}")
         if not isinstance(self.designed, bool):
             raise ConfigError(f"ControllerConfig.designed must be a bool, got {self.designed!r}")
         mode = _SUPERVISOR_MODE[self.baseline]
@@ -276,6 +285,12 @@ class FaultTolerantController:
 
     def __init__(self, model: LinearModel, config: ControllerConfig | None = None) -> None:
         cfg = config or ControllerConfig()
+        self.schedule: Schedule | None = None
+        """The thresholds scheduled at the model's flight point (None: not scheduled)."""
+        if cfg.scheduled and cfg.fault_detection.thresholds_deg == shipped_thresholds():
+            self.schedule = schedule_for(model, cfg.fault_detection.thresholds_deg)
+            fd = dataclasses.replace(cfg.fault_detection, thresholds_deg=self.schedule.thresholds_deg)
+            cfg = dataclasses.replace(cfg, fault_detection=fd)
         if cfg.designed:
             cfg = _apply_design(cfg)
         self.config = cfg

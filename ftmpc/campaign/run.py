@@ -209,6 +209,7 @@ def build_case_record(
                 "timing": timing_statistics(r),
                 "events": [e.as_dict() for e in r.events],
                 "error": None,
+                "schedule": r.meta.get("schedule"),  # FD thresholds at the point (ftmpc.scheduling)
             }
             ok[plant] = r
         except Exception as exc:  # a failing case is data, not the end of the campaign
