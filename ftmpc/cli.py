@@ -192,9 +192,13 @@ def cmd_trim(args: argparse.Namespace) -> int:
     poles = sorted(model.poles, key=lambda p: (p.real, p.imag))
     if args.save:
         model.save(args.save)
+    from ftmpc.scheduling import fd_design_at
+
+    fd = fd_design_at(model)  # the FD thresholds, gamma, alpha scheduled here (issue 12)
     if args.json:
         d = op.as_dict()
         d["poles"] = [[float(p.real), float(p.imag)] for p in poles]
+        d["fd_schedule"] = fd
         _emit(d)
         return 0
     print(f"trim at {op.flight_point}: Mach {op.mach:.3f}, TAS {op.vt_fps:.1f} ft/s")
@@ -207,6 +211,16 @@ def cmd_trim(args: argparse.Namespace) -> int:
     print("poles of the longitudinal model [1/s]:")
     for p in poles:
         print(f"  {p.real:+.5f} {p.imag:+.5f}j")
+    print(
+        f"scheduled FD (ftmpc.scheduling; ratio inner {fd['ratio']['inner']:.3f}, outer "
+        f"{fd['ratio']['outer']:.3f}; deflection {fd['deflection_per_g']:.2f} deg/g):"
+    )
+    for name, key in (("J_th ", "thresholds_deg"), ("gamma", "gamma_deg"), ("alpha", "alpha_deg")):
+        print(
+            f"  {name}    "
+            + "  ".join(f"{s} {v:.4f}" for s, v in zip(op.elevator_deg, fd[key], strict=True))
+            + " deg"
+        )
     if args.save:
         print(f"wrote {args.save}")
     return 0

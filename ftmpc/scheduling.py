@@ -238,6 +238,21 @@ def schedule_for(
     return Schedule(fp, deflection_per_g(model), ratio, th)  # type: ignore[arg-type]
 
 
+def fd_design_at(model: Any) -> dict[str, Any]:
+    """The scheduled FD values at ``model``'s flight point with the default controller's
+    design (what ``ftmpc trim`` prints): :meth:`Schedule.as_dict` plus per surface
+    ``gamma_deg`` and ``alpha_deg`` (:func:`ftmpc.controller.diagnosis_design`)."""
+    from ftmpc.controller import diagnosis_design
+    from ftmpc.fault_detection import shipped_thresholds
+
+    sch = schedule_for(model, shipped_thresholds())
+    rows = diagnosis_design(sch.thresholds_deg)
+    return sch.as_dict() | {
+        "gamma_deg": [r.gamma_deg for r in rows],
+        "alpha_deg": [r.alpha_deg for r in rows],
+    }
+
+
 def calibrate_grid(
     table: Any, design_point: FlightPoint | None = None, source: str = ""
 ) -> ScheduleParameters:

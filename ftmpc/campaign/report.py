@@ -10,7 +10,11 @@ computes :func:`ftmpc.campaign.stats.campaign_statistics` per plant and writes
 * ``tracking_error.png``: box plots of the RMS nz difference to the fault-free run [g],
   by fault kind and surfaces;
 * ``comparison.png`` (campaigns on both plants): nz difference JSBSim - linear and the
-  eps_nl tightening, per case.
+  eps_nl tightening, per case;
+* ``envelope_heatmap.png`` (campaigns over several flight points, issue 12): flight point
+  x detection rate, final diagnosis accuracy, false alarms, nz violation rate and plateau
+  error, with the per-point table (:func:`flight_point_table`) in ``report.md`` and the
+  points that miss a target (:data:`ENVELOPE_TARGETS`) named.
 
 Matplotlib runs on the Agg backend (no screen needed).
 """
@@ -180,6 +184,171 @@ def plot_tracking(table: pd.DataFrame) -> Figure:
     return fig
 
 
+ENVELOPE_TARGETS = {"false_alarm_runs": 0, "diagnosis_accuracy_final": 0.98}
+"""Issue 12's targets at every flight point that trims: no run with a false alarm, and
+final diagnosis accuracy (finally correct / detected engaged faulted surfaces) >= 0.98."""
+
+
+def flight_point_table(table: pd.DataFrame, confidence: float = 0.95) -> pd.DataFrame:
+    """One row per flight point (``altitude_ft``, ``cas_kt``) of one plant's results table.
+
+    Columns: ``cases``, ``completed``, ``failed``, ``error`` (the first failure's type and
+    message, e.g. a trim failure), ``faulted``, ``fault_free``, ``detection_rate``,
+    ``diagnosis_accuracy`` (first diagnosis, per run, as :func:`campaign_statistics`),
+    ``diagnosis_accuracy_final`` (per surface, :func:`ftmpc.scoring.campaign_scores`),
+    ``false_alarm_runs``, ``nz_violation_rate``, ``plateau_error_max_g`` (max over the runs),
+    ``J_peak_fault_free_max_deg`` (the largest fault-free peak J), ``bank_max_deg``,
+    ``cas_drift_max_kt`` (max over the runs), ``meets_targets`` (None where nothing
+    completed) and ``misses`` (which target, with the value).
+    """
+    rows = []
+    for (h, v), g in table.groupby(["altitude_ft", "cas_kt"], sort=True):
+        ok = g[g["status"] == "ok"]
+        bad = g[g["status"] != "ok"]
+        err = None
+        if len(bad):
+            b = bad.iloc[0]
+            err = f"{b.get('error_type')}: {' '.join(str(b.get('error_message')).split())[:160]}"
+        row: dict[str, Any] = {
+            "altitude_ft": float(h),
+            "cas_kt": float(v),
+            "cases": len(g),
+            "completed": len(ok),
+            "failed": len(bad),
+            "error": err,
+        }
+        if len(ok):
+            st = campaign_statistics(ok, confidence=confidence)
+            jcols = [f"J_peak_{s}" for s in SURFACES]
+            ff = ok[ok["true_kind"] == "none"]
+            row |= {
+                "faulted": st["faulted_runs"],
+                "fault_free": st["fault_free_runs"],
+                "detection_rate": st["detection_rate"]["value"],
+                "diagnosis_accuracy": st["diagnosis_accuracy"]["value"],
+                "diagnosis_accuracy_final": st["scoring"].get("diagnosis_accuracy_final"),
+                "false_alarm_runs": int(ok["false_alarm"].fillna(False).astype(bool).sum()),
+                "nz_violation_rate": st["nz_violation_rate"]["value"],
+                "plateau_error_max_g": _max(ok["plateau_error_max_g"]),
+                "J_peak_fault_free_max_deg": _max(ff[jcols].stack()) if len(ff) else None,
+                "bank_max_deg": _max(ok["bank_max_deg"]),
+                "cas_drift_max_kt": _max(ok["cas_drift_kt"].abs()),
+            }
+            misses = []
+            if row["false_alarm_runs"] > ENVELOPE_TARGETS["false_alarm_runs"]:
+                misses.append(f"{row['false_alarm_runs']} run(s) with a false alarm")
+            acc = row["diagnosis_accuracy_final"]
+            if acc is not None and acc < ENVELOPE_TARGETS["diagnosis_accuracy_final"]:
+                misses.append(f"final diagnosis accuracy {acc:.3f}")
+            row["meets_targets"] = not misses
+            row["misses"] = "; ".join(misses) or None
+        else:
+            row["meets_targets"] = None
+            row["misses"] = None
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _max(col: pd.Series) -> float | None:
+    x = pd.to_numeric(col, errors="coerce").dropna()
+    return float(x.max()) if len(x) else None
+
+
+_HEATMAP_COLUMNS = (  # column, label, the value coloured green, the value coloured red
+    ("detection_rate", "detection", 1.0, 0.9),
+    ("diagnosis_accuracy_final", "final diag.\naccuracy", 1.0, 0.9),
+    ("false_alarm_runs", "false-alarm\nruns", 0.0, 1.0),
+    ("nz_violation_rate", "nz violation\nrate", 0.0, 1.0),
+    ("plateau_error_max_g", "plateau error\nmax [g]", 0.0, 0.3),
+)
+
+
+def plot_envelope_heatmap(points: pd.DataFrame) -> Figure:
+    """Flight point x metric, each column on a fixed scale (green at the column's good value,
+    red at its bad one: detection and accuracy 1 -> 0.9, false-alarm runs 0 -> 1, nz
+    violation rate 0 -> 1, plateau error 0 -> 0.3 g); values written in the cells, points
+    that did not run (e.g. trim failed) in grey."""
+    n = len(points)
+    fig, ax = plt.subplots(figsize=(8.5, 0.42 * n + 1.6), constrained_layout=True)
+    data = np.full((n, len(_HEATMAP_COLUMNS)), np.nan)
+    for j, (col, _, _, _) in enumerate(_HEATMAP_COLUMNS):
+        if col in points:
+            data[:, j] = pd.to_numeric(points[col], errors="coerce").to_numpy(dtype=float)
+    score = np.full_like(data, np.nan)
+    for j, (_, _, good, bad) in enumerate(_HEATMAP_COLUMNS):
+        score[:, j] = np.clip((data[:, j] - bad) / (good - bad), 0, 1)
+    cmap = plt.get_cmap("RdYlGn").with_extremes(bad="0.8")
+    ax.imshow(np.ma.masked_invalid(score), cmap=cmap, vmin=0, vmax=1, aspect="auto")
+    for i in range(n):
+        for j in range(len(_HEATMAP_COLUMNS)):
+            x = data[i, j]
+            if np.isnan(x):
+                row = points.iloc[i]
+                txt = "-"
+                if j == 0 and row["completed"] == 0:
+                    txt = "trim failed" if "TrimError" in str(row["error"]) else "failed"
+            else:
+                txt = f"{int(x)}" if _HEATMAP_COLUMNS[j][0] == "false_alarm_runs" else f"{x:.3g}"
+            ax.text(j, i, txt, ha="center", va="center", fontsize=8)
+    ax.set_xticks(range(len(_HEATMAP_COLUMNS)), [c[1] for c in _HEATMAP_COLUMNS], fontsize=8)
+    labels = [
+        f"{r.altitude_ft:,.0f} ft / {r.cas_kt:.0f} kt ({int(r.completed)}/{int(r.cases)})"
+        for r in points.itertuples()
+    ]
+    ax.set_yticks(range(n), labels, fontsize=8)
+    ax.set_title("By flight point (completed/cases); each column on its own fixed scale")
+    return fig
+
+
+def _point_lines(points: pd.DataFrame) -> list[str]:
+    def f(x: Any, fmt: str) -> str:
+        return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else format(x, fmt)
+
+    lines = [
+        "## By flight point",
+        "",
+        f"Targets at every point that trims: {ENVELOPE_TARGETS['false_alarm_runs']} runs with a "
+        f"false alarm, final diagnosis accuracy >= {ENVELOPE_TARGETS['diagnosis_accuracy_final']:g}.",
+        "",
+        "| point | cases (ok/failed) | faulted / fault-free | detection | diag. acc. first / final "
+        "| false-alarm runs | nz viol. rate | plateau err. max [g] | fault-free J peak max [deg] "
+        "| bank max [deg] | CAS drift max [kt] | targets |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in points.to_dict("records"):
+        pt = f"{r['altitude_ft']:,.0f} ft / {r['cas_kt']:.0f} kt"
+        if not r["completed"]:
+            lines.append(
+                f"| {pt} | 0/{int(r['failed'])} | - | - | - | - | - | - | - | - | - "
+                f"| did not run: {r['error']} |"
+            )
+            continue
+        tgt = "met" if r["meets_targets"] else f"**missed**: {r['misses']}"
+        lines.append(
+            f"| {pt} | {int(r['completed'])}/{int(r['failed'])} "
+            f"| {int(r['faulted'])} / {int(r['fault_free'])} "
+            f"| {f(r['detection_rate'], '.3f')} | {f(r['diagnosis_accuracy'], '.3f')} / "
+            f"{f(r['diagnosis_accuracy_final'], '.3f')} | {int(r['false_alarm_runs'])} "
+            f"| {f(r['nz_violation_rate'], '.3f')} | {f(r['plateau_error_max_g'], '.3f')} "
+            f"| {f(r['J_peak_fault_free_max_deg'], '.3f')} | {f(r['bank_max_deg'], '.2f')} "
+            f"| {f(r['cas_drift_max_kt'], '.1f')} | {tgt} |"
+        )
+    missed = points[points["meets_targets"] == False]  # noqa: E712  (None: did not run)
+    lines.append("")
+    if len(missed):
+        lines.append(
+            "Points that miss a target: "
+            + "; ".join(
+                f"{r.altitude_ft:,.0f} ft / {r.cas_kt:.0f} kt ({r.misses})" for r in missed.itertuples()
+            )
+            + "."
+        )
+    else:
+        lines.append("Every point that ran meets the targets.")
+    lines.append("")
+    return lines
+
+
 def plot_campaign_comparison(cmp: pd.DataFrame) -> Figure:
     """Per case on both plants: nz difference and eps_nl tightening [g]."""
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.6), constrained_layout=True)
@@ -290,9 +459,14 @@ def _spec_lines(spec: Mapping[str, Any]) -> list[str]:
 
 
 def render_markdown(
-    summary: Mapping[str, Any], spec: Mapping[str, Any], figures: list[str], manifest: Mapping[str, Any]
+    summary: Mapping[str, Any],
+    spec: Mapping[str, Any],
+    figures: list[str],
+    manifest: Mapping[str, Any],
+    points: pd.DataFrame | None = None,
 ) -> str:
-    """The Markdown report of a campaign summary (:func:`ftmpc.campaign.summarize`)."""
+    """The Markdown report of a campaign summary (:func:`ftmpc.campaign.summarize`);
+    ``points``: the per-flight-point table (:func:`flight_point_table`), when several."""
     lines = [f"# Campaign `{summary['campaign']}`", ""]
     lines += [
         f"{summary['finished']} of {summary['campaign_cases']} cases finished: "
@@ -415,6 +589,8 @@ def render_markdown(
             _dist_row("first detection dt (JSBSim - linear)", c["detection_dt_s"], "s"),
             "",
         ]
+    if points is not None and len(points) > 1:
+        lines += _point_lines(points)
     if summary.get("failures"):
         lines += ["## Failed cases", ""]
         for f in summary["failures"]:
@@ -484,7 +660,13 @@ def write_report(campaign_dir: str | Path, out_dir: str | Path | None = None) ->
     cmp = comparison_table(store.records())
     if len(cmp) and "nz_max_abs_diff_g" in cmp:
         save(plot_campaign_comparison(cmp), "comparison.png")
-    md = render_markdown(summary, spec, [str(f) for f in figures], store.manifest())
+    points = None
+    if len(table) and table[["altitude_ft", "cas_kt"]].drop_duplicates().shape[0] > 1:
+        rows = table[table["plant"] == primary] if primary else table
+        points = flight_point_table(rows, float(spec["confidence"]))
+        save(plot_envelope_heatmap(points), "envelope_heatmap.png")
+        points.to_csv(out / "flight_points.csv", index=False)
+    md = render_markdown(summary, spec, [str(f) for f in figures], store.manifest(), points)
     path = out / "report.md"
     path.write_text(md)
     head = {
@@ -508,11 +690,14 @@ def write_report(campaign_dir: str | Path, out_dir: str | Path | None = None) ->
 
 
 __all__ = [
+    "ENVELOPE_TARGETS",
     "Report",
+    "flight_point_table",
     "plot_campaign_comparison",
     "plot_comparison",
     "plot_confusion",
     "plot_delays",
+    "plot_envelope_heatmap",
     "plot_nz_violation",
     "plot_tracking",
     "render_markdown",
