@@ -25,7 +25,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ftmpc.errors import FtmpcError
+from ftmpc.errors import ConfigError, FtmpcError
 
 EXIT_ERROR = 2
 EXIT_FAILED_CASES = 3
@@ -255,7 +255,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ftmpc.results import SAVED_FILES
     from ftmpc.scenarios import get_scenario
 
-    scenario = apply_run_options(get_scenario(args.scenario), args)
+    scenario = _at_point(apply_run_options(get_scenario(args.scenario), args), args)
     model = _linear_model(scenario)
     cfg = solver_config(args)
     with progress_bar(progress_enabled(args), scenario.name, "step") as progress:
@@ -273,7 +273,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if scenario.faults.faults and out_dir is not None and not args.no_reference_run:
         with progress_bar(progress_enabled(args), "fault-free", "step") as progress:
             fault_free = run_scenario(
-                apply_run_options(get_scenario("fault-free"), args),
+                _at_point(apply_run_options(get_scenario("fault-free"), args), args),
                 plant=args.plant,
                 model=model,
                 config=cfg,
@@ -300,6 +300,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0
     _print_summary(out)
     return 0
+
+
+def _at_point(scenario: Any, args: argparse.Namespace) -> Any:
+    """The scenario at ``--altitude-ft`` / ``--cas-kt`` (each defaults to the scenario's);
+    the FD values are then the ones scheduled there (:mod:`ftmpc.scheduling`)."""
+    alt, cas = getattr(args, "altitude_ft", None), getattr(args, "cas_kt", None)
+    if alt is None and cas is None:
+        return scenario
+    import dataclasses
+
+    from aircraft.errors import PlantError
+    from aircraft.flight_point import FlightPoint
+
+    fp = scenario.flight_point
+    try:
+        point = FlightPoint(fp.altitude_ft if alt is None else alt, fp.cas_kt if cas is None else cas)
+    except PlantError as exc:
+        raise ConfigError(str(exc)) from None
+    return dataclasses.replace(scenario, flight_point=point)
 
 
 def _linear_model(scenario: Any) -> Any:
@@ -383,6 +402,18 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     )
     add_solver_option(p)
     add_run_options(p)
+    p.add_argument(
+        "--altitude-ft",
+        type=float,
+        default=None,
+        help="trim altitude [ft] (default: the scenario's, 12,500); FD values scheduled there",
+    )
+    p.add_argument(
+        "--cas-kt",
+        type=float,
+        default=None,
+        help="trim calibrated airspeed [kt] (default: the scenario's, 335)",
+    )
     p.add_argument(
         "--export-qp",
         metavar="FILE",

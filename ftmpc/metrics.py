@@ -219,6 +219,11 @@ def summary(result: RunResult) -> dict[str, Any]:
         "theta_deg_max": float(s["theta_deg"].max()),
         "bank_max_deg": bank_max_deg(result),
         "cas_drift_kt": cas_drift_kt(result),
+        # issue 12: the FD values in force at the run's flight point (ftmpc.scheduling)
+        "fd_schedule": {
+            k: result.meta.get(k)
+            for k in ("thresholds_deg", "gamma_per_surface_deg", "alpha_per_surface_deg", "schedule")
+        },
         "events": [e.as_dict() for e in result.events],
         "solver": solver_stats(result),
         "wall_time_s": float(result.meta.get("wall_time_s", float("nan"))),

@@ -128,3 +128,25 @@ def test_explicit_thresholds_and_switch_off_are_not_scheduled(slow_point) -> Non
     assert c.config.fault_detection.thresholds_deg == (0.3, 0.3, 0.25, 0.25)
     with pytest.raises(ConfigError, match="scheduled"):
         ControllerConfig(scheduled="yes")  # type: ignore[arg-type]
+
+
+def test_run_at_another_point_uses_and_reports_the_scheduled_values() -> None:
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run(
+        [
+            *(sys.executable, "-m", "ftmpc.cli", "run", "fault-free", "--plant", "linear"),
+            *("--altitude-ft", "5000", "--cas-kt", "300", "--json", "--no-progress"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    fd = json.loads(r.stdout)["fd_schedule"]
+    want = schedule_for(linearize(FlightPoint(5_000, 300)), shipped_thresholds())
+    assert fd["thresholds_deg"] == pytest.approx(list(want.thresholds_deg))
+    assert fd["schedule"]["altitude_ft"] == 5000 and fd["schedule"]["cas_kt"] == 300
+    assert len(fd["gamma_per_surface_deg"]) == 4
