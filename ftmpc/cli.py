@@ -25,7 +25,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ftmpc.errors import FtmpcError
+from ftmpc.errors import ConfigError, FtmpcError
 
 EXIT_ERROR = 2
 EXIT_FAILED_CASES = 3
@@ -192,9 +192,13 @@ def cmd_trim(args: argparse.Namespace) -> int:
     poles = sorted(model.poles, key=lambda p: (p.real, p.imag))
     if args.save:
         model.save(args.save)
+    from ftmpc.scheduling import fd_design_at
+
+    fd = fd_design_at(model)  # the FD thresholds, gamma, alpha scheduled here (issue 12)
     if args.json:
         d = op.as_dict()
         d["poles"] = [[float(p.real), float(p.imag)] for p in poles]
+        d["fd_schedule"] = fd
         _emit(d)
         return 0
     print(f"trim at {op.flight_point}: Mach {op.mach:.3f}, TAS {op.vt_fps:.1f} ft/s")
@@ -207,6 +211,16 @@ def cmd_trim(args: argparse.Namespace) -> int:
     print("poles of the longitudinal model [1/s]:")
     for p in poles:
         print(f"  {p.real:+.5f} {p.imag:+.5f}j")
+    print(
+        f"scheduled FD (ftmpc.scheduling; ratio inner {fd['ratio']['inner']:.3f}, outer "
+        f"{fd['ratio']['outer']:.3f}; deflection {fd['deflection_per_g']:.2f} deg/g):"
+    )
+    for name, key in (("J_th ", "thresholds_deg"), ("gamma", "gamma_deg"), ("alpha", "alpha_deg")):
+        print(
+            f"  {name}    "
+            + "  ".join(f"{s} {v:.4f}" for s, v in zip(op.elevator_deg, fd[key], strict=True))
+            + " deg"
+        )
     if args.save:
         print(f"wrote {args.save}")
     return 0
@@ -241,7 +255,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ftmpc.results import SAVED_FILES
     from ftmpc.scenarios import get_scenario
 
-    scenario = apply_run_options(get_scenario(args.scenario), args)
+    scenario = _at_point(apply_run_options(get_scenario(args.scenario), args), args)
     model = _linear_model(scenario)
     cfg = solver_config(args)
     with progress_bar(progress_enabled(args), scenario.name, "step") as progress:
@@ -259,7 +273,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if scenario.faults.faults and out_dir is not None and not args.no_reference_run:
         with progress_bar(progress_enabled(args), "fault-free", "step") as progress:
             fault_free = run_scenario(
-                apply_run_options(get_scenario("fault-free"), args),
+                _at_point(apply_run_options(get_scenario("fault-free"), args), args),
                 plant=args.plant,
                 model=model,
                 config=cfg,
@@ -286,6 +300,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 0
     _print_summary(out)
     return 0
+
+
+def _at_point(scenario: Any, args: argparse.Namespace) -> Any:
+    """The scenario at ``--altitude-ft`` / ``--cas-kt`` (each defaults to the scenario's);
+    the FD values are then the ones scheduled there (:mod:`ftmpc.scheduling`)."""
+    alt, cas = getattr(args, "altitude_ft", None), getattr(args, "cas_kt", None)
+    if alt is None and cas is None:
+        return scenario
+    import dataclasses
+
+    from aircraft.errors import PlantError
+    from aircraft.flight_point import FlightPoint
+
+    fp = scenario.flight_point
+    try:
+        point = FlightPoint(fp.altitude_ft if alt is None else alt, fp.cas_kt if cas is None else cas)
+    except PlantError as exc:
+        raise ConfigError(str(exc)) from None
+    return dataclasses.replace(scenario, flight_point=point)
 
 
 def _linear_model(scenario: Any) -> Any:
@@ -369,6 +402,18 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     )
     add_solver_option(p)
     add_run_options(p)
+    p.add_argument(
+        "--altitude-ft",
+        type=float,
+        default=None,
+        help="trim altitude [ft] (default: the scenario's, 12,500); FD values scheduled there",
+    )
+    p.add_argument(
+        "--cas-kt",
+        type=float,
+        default=None,
+        help="trim calibrated airspeed [kt] (default: the scenario's, 335)",
+    )
     p.add_argument(
         "--export-qp",
         metavar="FILE",
