@@ -106,6 +106,49 @@ def test_daqp_command_bounds_and_setup_once(model) -> None:  # type: ignore[no-u
     assert mpc.solver is solver and mpc.setup_count == 1
 
 
+_BITS_SCRIPT = textwrap.dedent(
+    """
+    import hashlib, numpy as np
+    from ftmpc.control.mpc import MPCConfig, TrackingMPC
+    from tests.linear_fixtures import FIXTURE_TRIM, fixture_model
+    from tests.test_mpc import random_x_init
+    model = fixture_model()
+    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver="daqp"))
+    h = hashlib.sha256()
+    b = mpc.backend
+    for a in (b.H, b.C):
+        h.update(np.ascontiguousarray(a).tobytes())
+    rng = np.random.default_rng(11)
+    for k in range(40):
+        st = mpc.solve(random_x_init(model, rng, d_scale=0.3), rng.uniform(0.8, 1.2), eps_nl=0.05)
+        h.update(st.plan.inputs_deg.tobytes())
+        h.update(np.float64(st.objective).tobytes())
+        h.update(mpc.last_solution().tobytes())
+    print(h.hexdigest())
+    """
+)
+
+
+def test_daqp_results_do_not_depend_on_the_blas_thread_count() -> None:
+    """Campaign workers run with one BLAS thread, a user's process with one per core: the
+    condensed set-up and the step's products must give the same bits either way (they are
+    sparse products and numpy sums, never BLAS; they differed by ~1e-13 with BLAS)."""
+    root = Path(__file__).resolve().parents[1]
+    digests = []
+    for threads in ("1", "2"):
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}
+        out = subprocess.run(
+            [sys.executable, "-c", _BITS_SCRIPT],
+            cwd=root,
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        digests.append(out.stdout.strip())
+    assert len(digests[0]) == 64 and digests[0] == digests[1]
+
+
 def test_daqp_failed_solve_gives_the_same_fallback_as_osqp(model) -> None:  # type: ignore[no-untyped-def]
     """An iteration limit of 1 (no cold retry) fails every solve that needs more: the
     fallback applies the previous plan, then holds; non-finite input is flagged."""

@@ -22,6 +22,15 @@ variables and penalties as the sparse QP, so both backends solve the same proble
 step: two dense products, ``Model.update(f=, bupper=, blower=)`` (the working set of the
 previous solve is kept: a hot start), ``Model.solve()``.
 
+Reproducible bit for bit. Every product of the condensing and of the step is a
+:mod:`scipy.sparse` product or numpy's own summation, never BLAS/LAPACK: OpenBLAS splits
+large products (``gemv``/``gemm`` above ~10⁴ entries, ``getrf``) over its threads, and the
+summation order, hence the last bits (~1e-13), changed with the thread count (one thread
+in campaign workers, :data:`ftmpc.campaign.run.THREAD_VARIABLES`, the core count in a
+user's process), so a case did not rerun alone bit for bit. DAQP itself is plain C
+(no BLAS). Nothing global is set: the backend is reproducible whatever the process's BLAS
+settings.
+
 Statuses (DAQP's exit flags, :data:`DAQP_STATUS_MAP`): 1 -> solved; anything else is a
 failed solve. With :attr:`DAQPSettings.cold_retry` a failed hot-started solve is repeated
 once from an empty working set; if that fails too the step applies the same fallback as with
@@ -65,6 +74,41 @@ DAQP_STATUS_MAP: Final[dict[int, MPCStatus]] = {
 _EQUALITY: Final[int] = 5  # DAQP sense flag: equality constraint (immutable + active)
 
 
+def _csr(M: Array) -> sp.csr_array:
+    """``M`` as a CSR matrix: its products (:mod:`scipy.sparse`, sequential C loops in a
+    fixed order) give the same bits whatever the BLAS thread count (module docstring)."""
+    return sp.csr_array(M)
+
+
+def _fixed_dot(a: Array, b: Array) -> float:
+    """``aᵀb`` by numpy's own (pairwise, fixed-order) summation, not BLAS."""
+    return float(np.multiply(a, b).sum())
+
+
+def _block_forward_substitution(L: sp.csr_array | sp.csr_matrix, R: Array, nx: int) -> Array:
+    """``X = L⁻¹ R`` for the state rows of (7h), (7b): ``L`` is block lower-triangular with
+    ``nx x nx`` identity blocks on its diagonal (``x_0 = ...``, ``x_{k+1} - A x_k - ... = ...``),
+    so block ``k`` of ``X`` is ``R_k - L_{k,<k} X_{<k}`` (eq. (6) unrolled), each product a
+    sparse one (no LAPACK: its blocked, threaded kernels are not reproducible bit for bit).
+
+    Raises:
+        ValueError: ``L`` does not have that structure.
+    """
+    L = sp.csr_array(L)
+    n = L.shape[0]
+    if n % nx or L.shape[1] != n:
+        raise ValueError(f"state rows: {L.shape} is not a square block matrix of {nx} x {nx} blocks")
+    X = np.zeros_like(R)
+    eye = np.eye(nx)
+    for k in range(n // nx):
+        rows = slice(k * nx, (k + 1) * nx)
+        blk = L[rows]
+        if not np.array_equal(blk[:, rows].toarray(), eye) or blk[:, (k + 1) * nx :].nnz:
+            raise ValueError(f"state rows: block row {k} is not [L_(k,<k), I, 0]")
+        X[rows] = R[rows] - blk[:, : k * nx] @ X[: k * nx] if k else R[rows]
+    return X
+
+
 class DAQPBackend:
     """DAQP on the condensed QP (module docstring). Inspectable: :attr:`H`, :attr:`C`
     (dense constraint rows), :attr:`n_simple` (simple bounds), :attr:`setup_count`."""
@@ -78,7 +122,7 @@ class DAQPBackend:
         ou, n = vl.ou, vl.n
         nv = n - ou
         Pu = qp.P.tocsc()
-        Pf = (Pu + sp.triu(Pu, 1).T).toarray()
+        Pf = (Pu + sp.triu(Pu, 1).T).tocsr()  # the full symmetric P (sparse)
         A = qp.A.tocsr()
         rl = qp.row_layout
         eq_rows = np.r_[rl["initial"], rl["dynamics"]]
@@ -87,29 +131,33 @@ class DAQPBackend:
         Gq_p[:, pl.w] = qp.Gq[:, :nd]
         Gq_p[:, pl.nu] = qp.Gq[:, nd]
         Gq_p[:, pl.u_prev] = qp.Gq[:, nd + 1 :]  # command memory (empty without)
+        Gq_s = _csr(Gq_p)
         # z_x = Φ v + Ψ p + ψ from the equality rows (7h), (7b)
-        Aeq = A[eq_rows].toarray()
+        Aeq = A[eq_rows]
         A_x, A_v = Aeq[:, :ou], Aeq[:, ou:]
-        rhs = np.hstack([-A_v, qp.Gl[eq_rows], qp.l0[eq_rows][:, None]])
-        sol = np.linalg.solve(A_x, rhs)
+        rhs = np.hstack([-A_v.toarray(), qp.Gl[eq_rows], qp.l0[eq_rows][:, None]])
+        sol = _block_forward_substitution(A_x, rhs, vl.nx)
         Phi, Psi, psi = sol[:, :nv], sol[:, nv : nv + pl.n], sol[:, -1]
         T = np.vstack([Phi, np.eye(nv)])
         S = np.vstack([Psi, np.zeros((nv, pl.n))])
         s0 = np.concatenate([psi, np.zeros(nv)])
-        self._Phi, self._Psi, self._psi = Phi, Psi, psi
-        H = T.T @ Pf @ T
+        Tt, St = _csr(T.T), _csr(S.T)
+        self._Phi_s, self._Psi_s, self._psi = _csr(Phi), _csr(Psi), psi
+        H = Tt @ (Pf @ T)
         H = 0.5 * (H + H.T)
         d = np.diag(H).copy()
         small = d < st.regularization
         H[np.flatnonzero(small), np.flatnonzero(small)] = st.regularization
-        self.H = H
+        self.H = np.ascontiguousarray(H)
+        self._H_s = _csr(self.H)
         PfS = Pf @ S + Gq_p
-        self._f0 = T.T @ (Pf @ s0 + qp.q0)
-        self._F = T.T @ PfS
+        Pfs0 = Pf @ s0
+        self._f0 = Tt @ (Pfs0 + qp.q0)
+        self._F = Tt @ PfS
         # objective constant: ½ wᵀ Pf w + q(p)ᵀ w with w = S p + s0
-        self._Cpp = 0.5 * S.T @ Pf @ S + Gq_p.T @ S
-        self._cp = S.T @ (Pf @ s0) + S.T @ qp.q0 + Gq_p.T @ s0
-        self._c0 = float(0.5 * s0 @ Pf @ s0 + qp.q0 @ s0)
+        self._Cpp_s = _csr(0.5 * (St @ (Pf @ S)) + Gq_s.T @ S)
+        self._cp = St @ Pfs0 + St @ qp.q0 + Gq_s.T @ s0
+        self._c0 = float(0.5 * _fixed_dot(s0, Pfs0) + _fixed_dot(qp.q0, s0))
         # simple bounds on v: command rows (7d) -> u, slack rows (7f) -> s, t; θ free
         cmd, slk = rl["command"], rl["slack"]
         self._cmd_rows = np.arange(cmd.start, cmd.stop)
@@ -122,7 +170,7 @@ class DAQPBackend:
         for name in ("initial", "dynamics", "command", "slack"):
             skip[rl[name]] = True
         ineq = np.flatnonzero(~skip)
-        AI = A[ineq].toarray()
+        AI = A[ineq]
         self.C = np.ascontiguousarray(AI @ T)
         Cp = AI @ S
         c0 = AI @ s0
@@ -134,7 +182,7 @@ class DAQPBackend:
         self._Gbl = np.ascontiguousarray((qp.Gl[ineq] - Cp)[self._fin_l])
         self._Gbu = np.ascontiguousarray((qp.Gu[ineq] - Cp)[self._fin_u])
         # one dense product per step: [f; finite lower bounds; finite upper bounds]
-        self._G_all = np.ascontiguousarray(np.vstack([self._F, self._Gbl, self._Gbu]))
+        self._G_all = _csr(np.vstack([self._F, self._Gbl, self._Gbu]))
         self._b_all = np.concatenate([self._f0, self._bl0, self._bu0])
         n_l = len(self._fin_l)
         self._cuts = (nv, nv + n_l)
@@ -215,12 +263,12 @@ class DAQPBackend:
         p = self._p
         # primal objective at the returned v (DAQP's fval differed from it by up to ~1e-6 once
         # the command-rate rows were active: its tolerance, not the QP's value)
-        fv = 0.5 * float(v @ (self.H @ v)) + float(self._f @ v)
-        obj = fv + float(p @ (self._Cpp @ p)) + float(self._cp @ p) + self._c0
+        fv = 0.5 * _fixed_dot(v, self._H_s @ v) + _fixed_dot(self._f, v)
+        obj = fv + _fixed_dot(p, self._Cpp_s @ p) + _fixed_dot(self._cp, p) + self._c0
         return SolveResult(status, iters, obj, v, lambda: self._full(v, p))
 
     def _full(self, v: Array, p: Array) -> Array:
-        return np.concatenate([self._Phi @ v + self._Psi @ p + self._psi, v])
+        return np.concatenate([self._Phi_s @ v + self._Psi_s @ p + self._psi, v])
 
     def reset(self) -> None:
         """Empty working set for the next solve (equalities kept)."""
