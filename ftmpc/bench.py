@@ -199,7 +199,7 @@ def replay(
     for name, changes in (variants or {}).items():
         mpcs[name] = TrackingMPC(pm, op, dataclasses.replace(cfg, **changes))
     names = list(mpcs)
-    any_mpc = mpcs["osqp"]
+    any_mpc = mpcs[cfg.solver]  # the recorded run's backend
     times: dict[str, list[float]] = {s: [] for s in names}
     iters: dict[str, list[int]] = {s: [] for s in names}
     fallbacks = dict.fromkeys(names, 0)
@@ -219,8 +219,8 @@ def replay(
     step_vecs: list[tuple[np.ndarray, ...]] = []
     for x, nu, eps, ref, cmd in inputs:
         first: dict[str, np.ndarray | None] = {}
-        # command memory (issue 9): u_-1 is a QP parameter; every backend gets the OSQP
-        # chain's (the recorded run's), so that all solve the same QP as Clarabel
+        # command memory (issue 9): u_-1 is a QP parameter; every backend gets the chain of
+        # the recorded run's backend, so that all solve the same QP as Clarabel
         u_prev = any_mpc.state.last_u0.copy()
         for mpc in mpcs.values():
             mpc.state.last_u0 = u_prev.copy()

@@ -89,6 +89,8 @@ def _json_default(o: object) -> object:
 
 SOLVER_CHOICES = ("osqp", "daqp")
 """= :data:`ftmpc.control.mpc.SOLVERS` (not imported here: ``--help`` stays light)."""
+DEFAULT_SOLVER = "daqp"
+"""= the default of :attr:`ftmpc.control.mpc.MPCConfig.solver` (a test checks)."""
 
 
 def add_solver_option(p: argparse.ArgumentParser) -> None:
@@ -96,8 +98,8 @@ def add_solver_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--solver",
         choices=SOLVER_CHOICES,
-        default="osqp",
-        help="MPC QP backend: osqp (sparse) or daqp (condensed, exact) (default: osqp)",
+        default=DEFAULT_SOLVER,
+        help="MPC QP backend: osqp (sparse) or daqp (condensed, exact)",
     )
 
 

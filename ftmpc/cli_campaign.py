@@ -385,8 +385,8 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--solver",
         choices=SOLVER_NAMES,
-        default="osqp",
-        help="MPC QP backend: osqp (sparse) or daqp (condensed, exact) (default: osqp)",
+        default="daqp",  # = ftmpc.cli.DEFAULT_SOLVER (a test checks)
+        help="MPC QP backend: osqp (sparse) or daqp (condensed, exact) (default: daqp)",
     )
     _json(p)
     p.set_defaults(func=cmd_compare)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import pickle
+from typing import Any
 
 import numpy as np
 import osqp
@@ -47,6 +48,12 @@ TOL_DEG = 0.02
 TIGHT = OSQPSettings(eps_abs=1e-9, eps_rel=1e-9, max_iter=200_000, time_limit=0.0)
 
 
+def osqp_config(**changes: Any) -> MPCConfig:
+    """The MPC config of these tests: OSQP (the default is DAQP; its own tests are in
+    tests/test_mpc_backends.py) with ``changes``."""
+    return MPCConfig(solver="osqp", **changes)
+
+
 @pytest.fixture(scope="module")
 def model():  # type: ignore[no-untyped-def]
     return fixture_model()
@@ -54,7 +61,7 @@ def model():  # type: ignore[no-untyped-def]
 
 @pytest.fixture(scope="module")
 def mpc(model):  # type: ignore[no-untyped-def]
-    return TrackingMPC(model, FIXTURE_TRIM)
+    return TrackingMPC(model, FIXTURE_TRIM, osqp_config())
 
 
 def random_x_init(model, rng: np.random.Generator, d_scale: float = 1.0) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -123,8 +130,8 @@ def test_unconstrained_first_move_is_the_kkt_optimum_and_the_lqr_law() -> None:
     model = build_prediction_model(fixture_aircraft(), wide_actuators())
     wide = dict(nz_min_g=-50.0, nz_max_g=50.0, rate_constraints=False, rho1_exact=0.0, tightening=False)
     mpcs = {
-        "tight": TrackingMPC(model, FIXTURE_TRIM, MPCConfig(osqp=TIGHT, **wide)),
-        "default": TrackingMPC(model, FIXTURE_TRIM, MPCConfig(**wide)),
+        "tight": TrackingMPC(model, FIXTURE_TRIM, osqp_config(osqp=TIGHT, **wide)),
+        "default": TrackingMPC(model, FIXTURE_TRIM, osqp_config(**wide)),
     }
     rng = np.random.default_rng(1)
     lay = model.layout
@@ -213,7 +220,7 @@ def test_nz_slack_is_zero_when_the_limits_can_be_met(model, mpc) -> None:  # typ
 @pytest.mark.parametrize("memory", [False, True], ids=["no-command-memory", "default"])
 def test_exported_qp_resolved_by_clarabel_matches_osqp(model, memory: bool) -> None:  # type: ignore[no-untyped-def]
     pytest.importorskip("clarabel")
-    cfg = MPCConfig() if memory else MPCConfig(input_rate_weight=0.0, command_rate_limit=False)
+    cfg = osqp_config() if memory else osqp_config(input_rate_weight=0.0, command_rate_limit=False)
     mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
     # With the hard command-rate rows active OSQP's default tolerance leaves them violated by
     # up to ~4e-4 scaled units (0.004 deg) and its objective up to 0.7 % below the exact
@@ -327,7 +334,7 @@ def test_plan_and_reference_of_a_solve_behave_as_plain_dataclasses(model, mpc) -
 
 
 def test_command_bounds_option_pins_the_planned_commands(model) -> None:  # type: ignore[no-untyped-def]
-    mpc = TrackingMPC(model, FIXTURE_TRIM)
+    mpc = TrackingMPC(model, FIXTURE_TRIM, osqp_config())
     solver = mpc.solver
     mpc.set_reference_bounds("li", -2.5, -2.5)
     mpc.set_command_bounds("li", -2.5, -2.5)
@@ -367,7 +374,7 @@ def test_osqp_settings_are_passed_explicitly_and_read_back(mpc) -> None:  # type
     custom = TrackingMPC(
         mpc.model,
         FIXTURE_TRIM,
-        MPCConfig(osqp=OSQPSettings(eps_abs=3e-5, max_iter=777, time_limit=0.005, rho=0.2)),
+        osqp_config(osqp=OSQPSettings(eps_abs=3e-5, max_iter=777, time_limit=0.005, rho=0.2)),
     )
     s = custom.solver_settings()
     assert (s["eps_abs"], s["max_iter"], s["time_limit"], s["rho"]) == (3e-5, 777, 0.005, 0.2)
@@ -386,7 +393,7 @@ def test_status_mapping_uses_osqp_values_not_strings() -> None:
 
 
 def test_fallback_previous_plan_then_hold(model) -> None:  # type: ignore[no-untyped-def]
-    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(horizon=5))
+    mpc = TrackingMPC(model, FIXTURE_TRIM, osqp_config(horizon=5))
     x = np.zeros(model.n)
     good = mpc.solve(x, NZ0 + 0.1)
     assert good.status is MPCStatus.SOLVED and good.fallback_source is FallbackSource.NONE
@@ -410,7 +417,7 @@ def test_fallback_previous_plan_then_hold(model) -> None:  # type: ignore[no-unt
     st = mpc.solve(bad, NZ0)
     assert st.status is MPCStatus.INVALID_INPUT and st.fallback_used
     # no plan at all: hold the last command (trim at start)
-    fresh = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(osqp=OSQPSettings(max_iter=1)))
+    fresh = TrackingMPC(model, FIXTURE_TRIM, osqp_config(osqp=OSQPSettings(max_iter=1)))
     st = fresh.solve(random_x_init(model, np.random.default_rng(5)), NZ0 + 0.2)
     assert st.fallback_source is FallbackSource.HOLD_LAST
     np.testing.assert_array_equal(st.u0_deg, TRIM_U)
@@ -426,7 +433,7 @@ def model_loop(mpc: TrackingMPC, x: np.ndarray, nu: float, eps_nl: float, steps:
 
 
 def test_tightening_by_eps_nl_and_clamp(model) -> None:  # type: ignore[no-untyped-def]
-    cfg = MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0)
+    cfg = osqp_config(k_eps_g=0.1, steady_nz_margin_g=0.0)
     mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
     x = np.zeros(model.n)
     st = model_loop(mpc, x, 2.0, eps_nl=0.5, steps=150)  # reference far above the limit
@@ -436,10 +443,10 @@ def test_tightening_by_eps_nl_and_clamp(model) -> None:  # type: ignore[no-untyp
     assert st.plan.nz_g[0] == pytest.approx(1.15, abs=2e-3)
     st = mpc.solve(x, 2.0, eps_nl=3.0)  # 0.3 g each side: empty -> midpoint
     assert st.tightening_clamped and st.steady_nz_bounds_g == pytest.approx((1.0, 1.0))
-    off = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(tightening=False, steady_nz_margin_g=0.0))
+    off = TrackingMPC(model, FIXTURE_TRIM, osqp_config(tightening=False, steady_nz_margin_g=0.0))
     assert off.solve(x, 2.0, eps_nl=3.0).steady_nz_bounds_g == pytest.approx((0.8, 1.2))
     capped = TrackingMPC(
-        model, FIXTURE_TRIM, MPCConfig(k_eps_g=0.1, steady_nz_margin_g=0.0, tightening_max_g=0.05)
+        model, FIXTURE_TRIM, osqp_config(k_eps_g=0.1, steady_nz_margin_g=0.0, tightening_max_g=0.05)
     )
     st = capped.solve(x, 2.0, eps_nl=3.0)  # 0.3 g asked, capped at 0.05 g
     assert not st.tightening_clamped and st.steady_nz_bounds_g == pytest.approx((0.85, 1.15))
@@ -457,7 +464,7 @@ def test_config_validation_names_the_field(model) -> None:  # type: ignore[no-un
     with pytest.raises(ConfigError, match=r"aircraft_weights\['q'\]"):
         MPCConfig(aircraft_weights={"q": -1.0, "alpha": 1.0})
     with pytest.raises(ConfigError, match="alpha"):
-        TrackingMPC(model, FIXTURE_TRIM, MPCConfig(aircraft_weights={"q": 1.0}))
+        TrackingMPC(model, FIXTURE_TRIM, osqp_config(aircraft_weights={"q": 1.0}))
     with pytest.raises(ConfigError, match="unknown state"):
         MPCConfig(aircraft_weights={"alpah": 1.0})
     from ftmpc.config import from_mapping
@@ -470,7 +477,7 @@ def test_config_validation_names_the_field(model) -> None:  # type: ignore[no-un
         fixture_aircraft(), MODEL_ACTUATORS, states=("q", "alpha", "theta"), held_states=()
     )
     with pytest.raises(ConfigError, match="no steady state has nz"):
-        TrackingMPC(theta_model, FIXTURE_TRIM)
+        TrackingMPC(theta_model, FIXTURE_TRIM, osqp_config())
 
 
 # --- closed loop on the fixture ------------------------------------------------------------
@@ -537,7 +544,7 @@ def test_closed_loop_tracks_a_step_without_offset_despite_an_nz_bias() -> None:
 def test_closed_loop_holds_a_reference_beyond_the_limit_at_the_limit() -> None:
     log = closed_loop(lambda t: NZ0 + 0.4 if t >= 0.04 else NZ0, 200)
     nz = log[:, 0]
-    limit = MPCConfig().nz_max_g
+    limit = osqp_config().nz_max_g
     assert nz.max() <= limit + 0.01
     assert np.abs(nz[-50:] - limit).max() < 0.01
 

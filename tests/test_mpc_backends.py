@@ -181,8 +181,8 @@ _INTERRUPT_SCRIPT = textwrap.dedent("""
     from tests.test_mpc import random_x_init
     model = fixture_model()
     # a long horizon and tolerances OSQP cannot meet: each solve runs ~seconds
-    cfg = MPCConfig(horizon=200, osqp=OSQPSettings(eps_abs=1e-15, eps_rel=1e-15,
-                                                   max_iter=10_000_000))
+    cfg = MPCConfig(solver="osqp", horizon=200, osqp=OSQPSettings(eps_abs=1e-15, eps_rel=1e-15,
+                                                                  max_iter=10_000_000))
     mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
     rng = np.random.default_rng(0)
     x = random_x_init(model, rng)
@@ -307,12 +307,14 @@ def test_paper_scenario_events_identical_across_backends_jsbsim(scenario, linear
 
 
 def test_solver_config_and_cli_option() -> None:
-    from ftmpc.cli import SOLVER_CHOICES, build_parser
+    from ftmpc.cli import DEFAULT_SOLVER, SOLVER_CHOICES, build_parser
     from ftmpc.config import from_mapping
     from ftmpc.control.mpc import SOLVERS
     from ftmpc.errors import ConfigError
 
-    assert SOLVER_CHOICES == SOLVERS and MPCConfig().solver == "osqp"
+    # the default backend is the exact one (README "Speed": exact, faster, no fallback over
+    # the diagnosis validation campaign); the CLI's default is the config's
+    assert SOLVER_CHOICES == SOLVERS and MPCConfig().solver == DEFAULT_SOLVER == "daqp"
     with pytest.raises(ConfigError, match=r"solver.*'cplex'"):
         MPCConfig(solver="cplex")
     cfg = from_mapping(MPCConfig, {"solver": "daqp", "daqp": {"iter_limit": 50}})
@@ -322,6 +324,7 @@ def test_solver_config_and_cli_option() -> None:
     parser = build_parser()
     for cmd in (["run"], ["compare", "stuck"], ["bench"], ["calibrate"]):
         assert parser.parse_args([*cmd, "--solver", "daqp"]).solver == "daqp"
-        assert parser.parse_args(cmd).solver == "osqp"
+        assert parser.parse_args(cmd).solver == "daqp"
+        assert parser.parse_args([*cmd, "--solver", "osqp"]).solver == "osqp"
     with pytest.raises(SystemExit):
         parser.parse_args(["run", "--solver", "cplex"])

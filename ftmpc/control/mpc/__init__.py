@@ -82,14 +82,14 @@ Design decisions
 - **Backends** (``MPCConfig.solver``, :mod:`.backends`): both solve the same QP
   (:mod:`.qp`, assembled from one builder per equation block in :mod:`.blocks`), set up
   once, per step vectors only (reconfiguration never rebuilds a solver).
-  ``osqp`` (default): the sparse QP with OSQP (ADMM) through its public API, warm-started
+  ``osqp``: the sparse QP with OSQP (ADMM) through its public API, warm-started
   from the previous solution shifted by one stage (primal and dual); settings
   :class:`OSQPSettings`, all passed explicitly. ``eps_rel`` defaults to 1e-4, not
   NOTES-qp.md's 1e-3: checked against Clarabel on the fixture (60-s doublet scenario,
   first doublet beyond the nz limits), 1e-3 gave first moves off by up to 0.8 deg in the
   constrained transients (1e-4: 0.05 deg). OSQP's "solved" is not an accuracy
   certificate: its first move differs from the exact optimum by up to ~0.1 deg.
-  ``daqp``: the *condensed* QP (states eliminated with the model's affine prediction
+  ``daqp`` (default): the *condensed* QP (states eliminated with the model's affine prediction
   maps, computed at set-up) solved exactly by the dual active-set solver DAQP,
   hot-started from the previous working set (:mod:`.backends.daqp`). Dense condensing
   loses at long horizons (NOTES-qp.md: slower than OSQP beyond N ~ 50), where OSQP stays

@@ -235,8 +235,10 @@ class MPCConfig:
             ``None`` (default): no back-off, today's QP.
         nz_spread_prior_g: the initial ``σ_k`` of the online spread estimate [g].
         nz_spread_window_s: its averaging time constant [s].
-        solver: the backend, ``"osqp"`` (sparse, default) or ``"daqp"`` (condensed,
-            exact); :data:`SOLVERS`. Both solve the same QP (:mod:`ftmpc.control.mpc.qp`).
+        solver: the backend, ``"daqp"`` (condensed, exact; default) or ``"osqp"``
+            (sparse, for long horizons); :data:`SOLVERS`. Both solve the same QP
+            (:mod:`ftmpc.control.mpc.qp`). DAQP is the default because it is exact, faster
+            and had no fallback over the diagnosis validation campaign (README, "Speed").
         osqp: :class:`OSQPSettings` (used when ``solver == "osqp"``).
         osqp_warm_start: ``"shifted"`` (default: the last good primal and dual solution
             shifted by one stage) or ``"previous"`` (unshifted; NOTES-qp.md measured 15
@@ -280,7 +282,7 @@ class MPCConfig:
     nz_violation_probability: float | None = None
     nz_spread_prior_g: float = 0.02
     nz_spread_window_s: float = 10.0
-    solver: str = "osqp"
+    solver: str = "daqp"
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     osqp_warm_start: str = "shifted"
     daqp: DAQPSettings = field(default_factory=DAQPSettings)

@@ -50,6 +50,11 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ftmpc.control.mpc.backends.base import SolveResult, StepParameters
+
+try:  # the CSR kernel behind ``csr_array @ vector`` (see _Matvec)
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - a scipy without it: the public product
+    _csr_matvec = None
 from ftmpc.control.mpc.qp import TrackingQP
 from ftmpc.control.mpc.results import MPCStatus
 
@@ -78,6 +83,28 @@ def _csr(M: Array) -> sp.csr_array:
     """``M`` as a CSR matrix: its products (:mod:`scipy.sparse`, sequential C loops in a
     fixed order) give the same bits whatever the BLAS thread count (module docstring)."""
     return sp.csr_array(M)
+
+
+class _Matvec:
+    """``y = M x`` for a constant ``M`` by scipy's CSR kernel, called directly: the same
+    kernel (same bits) as ``csr_array(M) @ x`` without its per-call dispatch, which cost
+    ~3x the product itself at these sizes (three products a step). Falls back to
+    ``csr_array @`` if a scipy release drops the kernel (``scipy.sparse._sparsetools``)."""
+
+    __slots__ = ("_args", "_m", "_n", "csr")
+
+    def __init__(self, M: Array) -> None:
+        self.csr = _csr(M)
+        self.csr.sort_indices()
+        self._m, self._n = self.csr.shape
+        self._args = (self.csr.indptr, self.csr.indices, np.ascontiguousarray(self.csr.data, dtype=float))
+
+    def __matmul__(self, x: Array) -> Array:
+        if _csr_matvec is None:
+            return np.asarray(self.csr @ x)
+        y = np.zeros(self._m)
+        _csr_matvec(self._m, self._n, *self._args, np.ascontiguousarray(x, dtype=float), y)
+        return y
 
 
 def _fixed_dot(a: Array, b: Array) -> float:
@@ -142,20 +169,20 @@ class DAQPBackend:
         S = np.vstack([Psi, np.zeros((nv, pl.n))])
         s0 = np.concatenate([psi, np.zeros(nv)])
         Tt, St = _csr(T.T), _csr(S.T)
-        self._Phi_s, self._Psi_s, self._psi = _csr(Phi), _csr(Psi), psi
+        self._Phi_s, self._Psi_s, self._psi = _Matvec(Phi), _Matvec(Psi), psi
         H = Tt @ (Pf @ T)
         H = 0.5 * (H + H.T)
         d = np.diag(H).copy()
         small = d < st.regularization
         H[np.flatnonzero(small), np.flatnonzero(small)] = st.regularization
         self.H = np.ascontiguousarray(H)
-        self._H_s = _csr(self.H)
+        self._H_s = _Matvec(self.H)
         PfS = Pf @ S + Gq_p
         Pfs0 = Pf @ s0
         self._f0 = Tt @ (Pfs0 + qp.q0)
         self._F = Tt @ PfS
         # objective constant: ½ wᵀ Pf w + q(p)ᵀ w with w = S p + s0
-        self._Cpp_s = _csr(0.5 * (St @ (Pf @ S)) + Gq_s.T @ S)
+        self._Cpp_s = _Matvec(0.5 * (St @ (Pf @ S)) + Gq_s.T @ S)
         self._cp = St @ Pfs0 + St @ qp.q0 + Gq_s.T @ s0
         self._c0 = float(0.5 * _fixed_dot(s0, Pfs0) + _fixed_dot(qp.q0, s0))
         # simple bounds on v: command rows (7d) -> u, slack rows (7f) -> s, t; θ free
@@ -182,7 +209,7 @@ class DAQPBackend:
         self._Gbl = np.ascontiguousarray((qp.Gl[ineq] - Cp)[self._fin_l])
         self._Gbu = np.ascontiguousarray((qp.Gu[ineq] - Cp)[self._fin_u])
         # one dense product per step: [f; finite lower bounds; finite upper bounds]
-        self._G_all = _csr(np.vstack([self._F, self._Gbl, self._Gbu]))
+        self._G_all = _Matvec(np.vstack([self._F, self._Gbl, self._Gbu]))
         self._b_all = np.concatenate([self._f0, self._bl0, self._bu0])
         n_l = len(self._fin_l)
         self._cuts = (nv, nv + n_l)
