@@ -25,6 +25,7 @@ from aircraft.parameters import CONTROL_PERIOD_S, FRAMES_PER_STEP, SURFACES
 from aircraft.plant import Plant
 from aircraft.signals import Measurement
 from ftmpc.autopilot import AltitudeHold, AltitudeHoldConfig
+from ftmpc.control.mpc import QPCache
 from ftmpc.controller import ControllerConfig, FaultTolerantController
 from ftmpc.errors import ConfigError
 from ftmpc.results import Event, RunResult
@@ -270,11 +271,13 @@ def run_scenario(
     baseline: str | None = None,
     model: LinearModel | None = None,
     progress: Callable[[int, int], None] | None = None,
+    qp_cache: QPCache | None = None,
 ) -> RunResult:
     """Run one scenario closed loop on the JSBSim or the linear plant.
 
     The controller's prediction model is the linearization at the scenario's flight point
-    (``model``, computed if not given), on either plant.
+    (``model``, computed if not given), on either plant. ``qp_cache``: where the MPC takes
+    its QP from (:class:`~ftmpc.control.mpc.QPCache`; campaigns reuse one per process).
     """
     if isinstance(scenario, str):
         scenario = get_scenario(scenario)
@@ -283,7 +286,7 @@ def run_scenario(
     model = model or linearize(scenario.flight_point)
     cfg = controller_config_for(scenario, config, baseline)
     the_plant = make_plant(plant, scenario, model)
-    controller = FaultTolerantController(model, cfg)
+    controller = FaultTolerantController(model, cfg, qp_cache=qp_cache)
     meta = {
         "baseline": cfg.baseline,
         "thresholds_deg": list(cfg.fault_detection.thresholds_deg),

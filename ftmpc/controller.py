@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, SURFACES, ActuatorParams
 from aircraft.signals import Measurement
-from ftmpc.control.mpc import MPCConfig, MPCStep, TrackingMPC
+from ftmpc.control.mpc import MPCConfig, MPCStep, QPCache, TrackingMPC
 from ftmpc.errors import ConfigError
 from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import (
@@ -272,9 +272,13 @@ class ControllerOutput:
 
 class FaultTolerantController:
     """FD-MPC of the paper (Fig. 2). Inspectable parts: :attr:`estimator`, :attr:`detector`,
-    :attr:`supervisor`, :attr:`mpc`; :attr:`last_step` is the last MPC decision."""
+    :attr:`supervisor`, :attr:`mpc`; :attr:`last_step` is the last MPC decision.
+    ``qp_cache``: a :class:`~ftmpc.control.mpc.QPCache` the MPC takes its QP from (campaign
+    workers: built once per process; the same QP as built here)."""
 
-    def __init__(self, model: LinearModel, config: ControllerConfig | None = None) -> None:
+    def __init__(
+        self, model: LinearModel, config: ControllerConfig | None = None, *, qp_cache: QPCache | None = None
+    ) -> None:
         cfg = config or ControllerConfig()
         if cfg.designed:
             cfg = _apply_design(cfg)
@@ -284,7 +288,7 @@ class FaultTolerantController:
         self.estimator = StateEstimator(self.prediction, op, cfg.estimator)
         self.detector = FaultDetector(cfg.fault_detection)
         self.supervisor = Supervisor(cfg.supervisor, fd_config=cfg.fault_detection)
-        self.mpc = TrackingMPC(self.prediction, op, cfg.mpc)
+        self.mpc = TrackingMPC(self.prediction, op, cfg.mpc, cache=qp_cache)
         self.command_deg = np.array([op.elevator_deg[s] for s in SURFACES])
         self._supervised = np.zeros(len(SURFACES), dtype=bool)
         self._bounds = self.supervisor.reference_bounds.copy()

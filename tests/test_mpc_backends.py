@@ -328,3 +328,28 @@ def test_solver_config_and_cli_option() -> None:
         assert parser.parse_args([*cmd, "--solver", "osqp"]).solver == "osqp"
     with pytest.raises(SystemExit):
         parser.parse_args(["run", "--solver", "cplex"])
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_qp_cache_builds_once_and_changes_no_result(model, solver) -> None:  # type: ignore[no-untyped-def]
+    """Campaign workers reuse the QP (ftmpc.control.mpc.cache): an MPC on a cached QP that
+    another MPC already used gives the same bits as one that built its own."""
+    from ftmpc.control.mpc import QPCache
+
+    cfg = MPCConfig(solver=solver)
+    cache = QPCache()
+    rng = np.random.default_rng(21)
+    steps = [(random_x_init(model, rng, d_scale=0.3), rng.uniform(0.8, 1.2)) for _ in range(15)]
+    first = TrackingMPC(model, FIXTURE_TRIM, cfg, cache=cache)
+    for x, nu in steps:
+        first.solve(x, nu, eps_nl=0.05)
+    again = TrackingMPC(model, FIXTURE_TRIM, cfg, cache=cache)
+    fresh = TrackingMPC(model, FIXTURE_TRIM, cfg)
+    assert again.qp is first.qp and fresh.qp is not first.qp and cache.builds == 1
+    assert not first.qp.l0.flags.writeable  # shared: read-only
+    for x, nu in steps:
+        a, b = again.solve(x, nu, eps_nl=0.05), fresh.solve(x, nu, eps_nl=0.05)
+        assert np.array_equal(a.u0_deg, b.u0_deg) and a.objective == b.objective
+        assert np.array_equal(a.plan.inputs_deg, b.plan.inputs_deg)
+    TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver=solver, horizon=10), cache=cache)
+    assert cache.builds == 2 and len(cache) == 2

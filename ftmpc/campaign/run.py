@@ -75,6 +75,14 @@ BASELINE_MEMO = 64
 
 
 # --- one case ---------------------------------------------------------------------------
+def _new_qp_cache() -> Any:
+    """A :class:`~ftmpc.control.mpc.QPCache` (imported here: the parent process of a pool
+    never loads the MPC and its solvers)."""
+    from ftmpc.control.mpc.cache import QPCache
+
+    return QPCache()
+
+
 @dataclass
 class CaseRunner:
     """Runs cases; holds the caches one process reuses between them.
@@ -82,6 +90,7 @@ class CaseRunner:
     Attributes:
         cache_dir: directory of the fault-free twin cache on disk (None: memory only).
         models: linearized models by ``(altitude_ft, cas_kt)``.
+        qp_cache: the MPC problems and QPs its runs share (built once per process).
         baselines: fault-free twins (their ``nz_true`` only) by
             :meth:`~ftmpc.campaign.cases.CaseSpec.baseline_key`, most recent last.
         memo: how many twins ``baselines`` keeps.
@@ -93,6 +102,9 @@ class CaseRunner:
     memo: int = BASELINE_MEMO
     twins_run: int = 0
     """Fault-free twins this runner has run (not found in a cache)."""
+    qp_cache: Any = field(default_factory=_new_qp_cache)
+    """The MPC's QP, built once per process for each (flight point, config) its cases use
+    (:mod:`ftmpc.control.mpc.cache`: the same QP, so the same results)."""
 
     def model(self, case: CaseSpec) -> Any:
         """The linearized model at the case's flight point (built once per runner)."""
@@ -109,7 +121,11 @@ class CaseRunner:
         from ftmpc.closed_loop import run_scenario
 
         return run_scenario(
-            case.scenario, plant=plant, config=case.controller.config(), model=self.model(case)
+            case.scenario,
+            plant=plant,
+            config=case.controller.config(),
+            model=self.model(case),
+            qp_cache=self.qp_cache,
         )
 
     def remember(self, key: str, result: RunResult) -> RunResult:

@@ -11,6 +11,7 @@ The package, one job per module (dependencies point down)::
     step.py        mpc_step(qp, backend, state, bounds, x_init, nu, eps_nl) -> MPCStep
     results.py     MPCStep, MPCPlan, ArtificialReference, MPCStatus, ExportedQP
     tracking.py    TrackingMPC: the parts composed into one object
+    cache.py       QPCache: the problem and QP built once per process, reused by value
 
 Problem (per step, deviations from trim). ``x`` are the *dynamic* states of eq. (6)
 (:attr:`StateLayout.dynamic`: q, alpha and the 12 elevator states by default), ``w`` the
@@ -105,6 +106,7 @@ Design decisions
 """
 
 from ftmpc.control.mpc.bounds import SurfaceBounds
+from ftmpc.control.mpc.cache import QPCache
 from ftmpc.control.mpc.config import SOLVERS, DAQPSettings, MPCConfig, OSQPSettings
 from ftmpc.control.mpc.problem import TrackingProblem, build_problem
 from ftmpc.control.mpc.qp import TrackingQP, build_qp
@@ -132,6 +134,7 @@ __all__ = [
     "MPCStatus",
     "MPCStep",
     "OSQPSettings",
+    "QPCache",
     "StepState",
     "SurfaceBounds",
     "TrackingMPC",

@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 from aircraft.parameters import SURFACES
 from ftmpc.control.mpc.backends import Backend, make_backend
 from ftmpc.control.mpc.bounds import SurfaceBounds
+from ftmpc.control.mpc.cache import QPCache
 from ftmpc.control.mpc.config import MPCConfig
 from ftmpc.control.mpc.problem import build_problem
 from ftmpc.control.mpc.qp import build_qp
@@ -38,6 +39,8 @@ class TrackingMPC:
         model: the prediction model of eq. (6).
         trim: operating point (surface positions [deg], nz [g]).
         config: :class:`MPCConfig` (its ``solver`` picks the backend).
+        cache: a :class:`~ftmpc.control.mpc.cache.QPCache` to take the problem and QP from
+            (built there once for equal model, trim and config; default: built here).
 
     Public matrices (physical units, deviations; ``x`` = the dynamic states
     :attr:`dynamic_state_names`, ``w`` = the parametric ones :attr:`parametric_state_names`):
@@ -51,9 +54,19 @@ class TrackingMPC:
     """
 
     def __init__(
-        self, model: PredictionModel, trim: TrimValues | OperatingPoint, config: MPCConfig | None = None
+        self,
+        model: PredictionModel,
+        trim: TrimValues | OperatingPoint,
+        config: MPCConfig | None = None,
+        *,
+        cache: QPCache | None = None,
     ) -> None:
-        self.problem = pr = build_problem(model, trim, config)
+        if cache is not None:  # the same problem and QP as built here (.cache)
+            pr, qp = cache.get(model, trim, config)
+        else:
+            pr = build_problem(model, trim, config)
+            qp = build_qp(pr)
+        self.problem = pr
         self.model = model
         self.trim = pr.trim
         self.config = pr.config
@@ -65,7 +78,7 @@ class TrackingMPC:
         self.K_prev = pr.K_prev  # LQR gain on u_{-1} - u_s (zeros without the Δu cost)
         self.dynamic_state_names = pr.dynamic_state_names
         self.parametric_state_names = pr.parametric_state_names
-        self.qp = qp = build_qp(pr)
+        self.qp = qp
         self.layout: dict[str, slice] = qp.variables.slices()
         self.row_layout: dict[str, slice] = dict(qp.row_layout)
         self.n_variables = qp.n_variables
