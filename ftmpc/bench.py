@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -342,7 +343,10 @@ def run_benchmark(
     solver: str = "osqp",
     horizons: tuple[int, ...] = (),
 ) -> dict[str, Any]:
-    """Run the benchmark and return its figures (module docstring)."""
+    """Run the benchmark and return its figures (module docstring). ``machine_load``: the
+    1-min load average at the start and the end and the CPU count (absolute times on a
+    loaded machine are inflated; the ratios between interleaved backends much less)."""
+    load0 = _load_average()
     scenario = get_scenario("fault-free")
     model = linearize(scenario.flight_point)
     base = controller_config_for(scenario)
@@ -406,7 +410,20 @@ def run_benchmark(
                 }
             )
         out["horizons"] = table
+    out["machine_load"] = {
+        "load_average_1min_start": load0,
+        "load_average_1min_end": _load_average(),
+        "cpu_count": os.cpu_count(),
+    }
     return out
+
+
+def _load_average() -> float | None:
+    """The 1-min load average (None where the OS has none)."""
+    try:
+        return os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return None
 
 
 def bench_qp_file(path: str | Path, *, exact: bool = True) -> dict[str, Any]:
@@ -460,6 +477,12 @@ def format_report(b: dict[str, Any]) -> str:
             f"  JSBSim raw fdm.run {b['jsbsim_raw_real_time_factor']:.0f}x real time, "
             f"plant wrapper {b['jsbsim_wrapper_real_time_factor']:.0f}x "
             f"({b['wrapper_over_raw']:.2f}x raw)"
+        )
+    ml = b.get("machine_load")
+    if ml and ml.get("load_average_1min_start") is not None:
+        lines.append(
+            f"  machine load    {ml['load_average_1min_start']:.1f} -> {ml['load_average_1min_end']:.1f} "
+            f"(1-min average, {ml['cpu_count']} CPUs): absolute times inflated above ~1 per CPU"
         )
     cv = b.get("cvxpy")
     if cv and "skipped" not in cv:
