@@ -386,7 +386,7 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
         "--solver",
         choices=SOLVER_NAMES,
         default="daqp",  # = ftmpc.cli.DEFAULT_SOLVER (a test checks)
-        help="MPC QP backend: osqp (sparse) or daqp (condensed, exact) (default: daqp)",
+        help="MPC QP backend: osqp (sparse) or daqp (condensed, exact)",
     )
     _json(p)
     p.set_defaults(func=cmd_compare)
