@@ -106,6 +106,49 @@ def test_daqp_command_bounds_and_setup_once(model) -> None:  # type: ignore[no-u
     assert mpc.solver is solver and mpc.setup_count == 1
 
 
+_BITS_SCRIPT = textwrap.dedent(
+    """
+    import hashlib, numpy as np
+    from ftmpc.control.mpc import MPCConfig, TrackingMPC
+    from tests.linear_fixtures import FIXTURE_TRIM, fixture_model
+    from tests.test_mpc import random_x_init
+    model = fixture_model()
+    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver="daqp"))
+    h = hashlib.sha256()
+    b = mpc.backend
+    for a in (b.H, b.C):
+        h.update(np.ascontiguousarray(a).tobytes())
+    rng = np.random.default_rng(11)
+    for k in range(40):
+        st = mpc.solve(random_x_init(model, rng, d_scale=0.3), rng.uniform(0.8, 1.2), eps_nl=0.05)
+        h.update(st.plan.inputs_deg.tobytes())
+        h.update(np.float64(st.objective).tobytes())
+        h.update(mpc.last_solution().tobytes())
+    print(h.hexdigest())
+    """
+)
+
+
+def test_daqp_results_do_not_depend_on_the_blas_thread_count() -> None:
+    """Campaign workers run with one BLAS thread, a user's process with one per core: the
+    condensed set-up and the step's products must give the same bits either way (they are
+    sparse products and numpy sums, never BLAS; they differed by ~1e-13 with BLAS)."""
+    root = Path(__file__).resolve().parents[1]
+    digests = []
+    for threads in ("1", "2"):
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads}
+        out = subprocess.run(
+            [sys.executable, "-c", _BITS_SCRIPT],
+            cwd=root,
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        digests.append(out.stdout.strip())
+    assert len(digests[0]) == 64 and digests[0] == digests[1]
+
+
 def test_daqp_failed_solve_gives_the_same_fallback_as_osqp(model) -> None:  # type: ignore[no-untyped-def]
     """An iteration limit of 1 (no cold retry) fails every solve that needs more: the
     fallback applies the previous plan, then holds; non-finite input is flagged."""
@@ -138,8 +181,8 @@ _INTERRUPT_SCRIPT = textwrap.dedent("""
     from tests.test_mpc import random_x_init
     model = fixture_model()
     # a long horizon and tolerances OSQP cannot meet: each solve runs ~seconds
-    cfg = MPCConfig(horizon=200, osqp=OSQPSettings(eps_abs=1e-15, eps_rel=1e-15,
-                                                   max_iter=10_000_000))
+    cfg = MPCConfig(solver="osqp", horizon=200, osqp=OSQPSettings(eps_abs=1e-15, eps_rel=1e-15,
+                                                                  max_iter=10_000_000))
     mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
     rng = np.random.default_rng(0)
     x = random_x_init(model, rng)
@@ -264,12 +307,14 @@ def test_paper_scenario_events_identical_across_backends_jsbsim(scenario, linear
 
 
 def test_solver_config_and_cli_option() -> None:
-    from ftmpc.cli import SOLVER_CHOICES, build_parser
+    from ftmpc.cli import DEFAULT_SOLVER, SOLVER_CHOICES, build_parser
     from ftmpc.config import from_mapping
     from ftmpc.control.mpc import SOLVERS
     from ftmpc.errors import ConfigError
 
-    assert SOLVER_CHOICES == SOLVERS and MPCConfig().solver == "osqp"
+    # the default backend is the exact one (README "Speed": exact, faster, no fallback over
+    # the diagnosis validation campaign); the CLI's default is the config's
+    assert SOLVER_CHOICES == SOLVERS and MPCConfig().solver == DEFAULT_SOLVER == "daqp"
     with pytest.raises(ConfigError, match=r"solver.*'cplex'"):
         MPCConfig(solver="cplex")
     cfg = from_mapping(MPCConfig, {"solver": "daqp", "daqp": {"iter_limit": 50}})
@@ -279,6 +324,32 @@ def test_solver_config_and_cli_option() -> None:
     parser = build_parser()
     for cmd in (["run"], ["compare", "stuck"], ["bench"], ["calibrate"]):
         assert parser.parse_args([*cmd, "--solver", "daqp"]).solver == "daqp"
-        assert parser.parse_args(cmd).solver == "osqp"
+        assert parser.parse_args(cmd).solver == "daqp"
+        assert parser.parse_args([*cmd, "--solver", "osqp"]).solver == "osqp"
     with pytest.raises(SystemExit):
         parser.parse_args(["run", "--solver", "cplex"])
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_qp_cache_builds_once_and_changes_no_result(model, solver) -> None:  # type: ignore[no-untyped-def]
+    """Campaign workers reuse the QP (ftmpc.control.mpc.cache): an MPC on a cached QP that
+    another MPC already used gives the same bits as one that built its own."""
+    from ftmpc.control.mpc import QPCache
+
+    cfg = MPCConfig(solver=solver)
+    cache = QPCache()
+    rng = np.random.default_rng(21)
+    steps = [(random_x_init(model, rng, d_scale=0.3), rng.uniform(0.8, 1.2)) for _ in range(15)]
+    first = TrackingMPC(model, FIXTURE_TRIM, cfg, cache=cache)
+    for x, nu in steps:
+        first.solve(x, nu, eps_nl=0.05)
+    again = TrackingMPC(model, FIXTURE_TRIM, cfg, cache=cache)
+    fresh = TrackingMPC(model, FIXTURE_TRIM, cfg)
+    assert again.qp is first.qp and fresh.qp is not first.qp and cache.builds == 1
+    assert not first.qp.l0.flags.writeable  # shared: read-only
+    for x, nu in steps:
+        a, b = again.solve(x, nu, eps_nl=0.05), fresh.solve(x, nu, eps_nl=0.05)
+        assert np.array_equal(a.u0_deg, b.u0_deg) and a.objective == b.objective
+        assert np.array_equal(a.plan.inputs_deg, b.plan.inputs_deg)
+    TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver=solver, horizon=10), cache=cache)
+    assert cache.builds == 2 and len(cache) == 2

@@ -244,8 +244,10 @@ class MPCConfig:
             point (12,500 ft, 335 kt CAS, :func:`trim.gust.gust_model`), the error JSBSim's
             turbulence makes. ``None``: ``b_N = z σ_N`` (before issue 9's item-3 fix:
             2.6x the designed ``p`` at 1 %).
-        solver: the backend, ``"osqp"`` (sparse, default) or ``"daqp"`` (condensed,
-            exact); :data:`SOLVERS`. Both solve the same QP (:mod:`ftmpc.control.mpc.qp`).
+        solver: the backend, ``"daqp"`` (condensed, exact; default) or ``"osqp"``
+            (sparse, for long horizons); :data:`SOLVERS`. Both solve the same QP
+            (:mod:`ftmpc.control.mpc.qp`). DAQP is the default because it is exact, faster
+            and had no fallback over the diagnosis validation campaign (README, "Speed").
         osqp: :class:`OSQPSettings` (used when ``solver == "osqp"``).
         osqp_warm_start: ``"shifted"`` (default: the last good primal and dual solution
             shifted by one stage) or ``"previous"`` (unshifted; NOTES-qp.md measured 15
@@ -290,7 +292,7 @@ class MPCConfig:
     nz_spread_prior_g: float = 0.02
     nz_spread_window_s: float = 10.0
     nz_spread_correlation_s: float | None = 1.30
-    solver: str = "osqp"
+    solver: str = "daqp"
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     osqp_warm_start: str = "shifted"
     daqp: DAQPSettings = field(default_factory=DAQPSettings)
