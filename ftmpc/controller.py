@@ -225,6 +225,7 @@ class ControllerConfig:
             thresholds_deg=shipped_thresholds(),
             sign_from_window_mean=True,
             partner_check=True,
+            redundancy_min_comparators=2,
         )
     )
     supervisor: SupervisorConfig = field(
@@ -296,7 +297,12 @@ class FaultTolerantController:
         cfg = self.config
         t = measurement.t
         est = self.estimator.update(measurement, self.command_deg)
-        fd = self.detector.update(est.residual_deg, supervised=self._supervised)
+        # u - δm picks the jammed surface of a pair in the partner check (FaultDetector.update)
+        fd = self.detector.update(
+            est.residual_deg,
+            supervised=self._supervised,
+            tracking_error_deg=self.command_deg - np.asarray(measurement.delta, dtype=float),
+        )
         decision = self.supervisor.step(t, fd, measurement.delta)
         clear = decision.clear_fd_window
         if clear.any():

@@ -80,7 +80,8 @@ class FlagReason(StrEnum):
     """Redundancy check: ``J_i >= ratio * J_j`` for every healthy ``j`` of the other pair."""
     PARTNER = "partner"
     """Partner check (issue 8): the RMS of ``(e_i - e_partner)/sqrt(2)`` over the window
-    passes the noise floor and ``J_i > J_partner`` (see FaultDetectionConfig.partner_check)."""
+    passes the noise floor; of the two, the one that tracks the common command worse (see
+    FaultDetector.update) is flagged."""
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -132,11 +133,21 @@ class FaultDetectionConfig:
             model), so in fault-free flight their residuals differ only by the sensor
             noise, whatever the manoeuvre, gusts or model mismatch: the RMS ``D`` of
             ``(e_i - e_p)/sqrt(2)`` over the window has the noise law of one residual.
-            ``D >= redundancy_floor_deg`` (the noise floor) with ``J_i > J_p`` flags
-            ``i``: a jam of one surface of a pair shows against its partner long before
-            its J clears a threshold sized for turbulent mismatch. Off while either is
-            under supervision or not ready; blind to a symmetric pair fault (the other
-            tests cover it).
+            ``D >= redundancy_floor_deg`` (the noise floor) flags one of the two: a jam of
+            one surface of a pair shows against its partner long before its J clears a
+            threshold sized for turbulent mismatch. Off while either is under supervision
+            or not ready; blind to a symmetric pair fault (the other tests cover it).
+            *Which* of the two is flagged: see :meth:`FaultDetector.update`
+            (``tracking_error_deg``).
+        redundancy_min_comparators: the redundancy check needs at least this many healthy,
+            ready comparators in the other pair (1 or 2; paper: all ``j != i``, i.e. 1 would
+            do). Issue 8 ships 2 (``ftmpc.controller``): with one outer surface pinned the
+            bar ``ratio * J_j`` rests on one noisy J instead of the max of two, and the
+            validation campaign's false alarms included both inner surfaces flagged together
+            against the one remaining outer comparator (the survivor of a pinned pair moves
+            differently from the inner pair, so the scale-free ratio has no fault-free
+            law there). With fewer comparators the check is off; test (5) and the partner
+            check still run.
 
     Note on the redundancy comparators: the paper (Section 5) writes ``J_i >= 4 J_j`` for all
     ``j != i``. Its faults are symmetric (Remark 9: both inner surfaces jam together), and a
@@ -152,6 +163,7 @@ class FaultDetectionConfig:
     redundancy_floor_deg: float = 0.025
     sign_from_window_mean: bool = False
     partner_check: bool = False
+    redundancy_min_comparators: int = 1
 
     def __post_init__(self) -> None:
         n_eval = _positive_int("FaultDetectionConfig.n_eval", self.n_eval)
@@ -184,6 +196,13 @@ class FaultDetectionConfig:
         if floor <= 0.0:
             raise ConfigError(f"FaultDetectionConfig.redundancy_floor_deg must be > 0, got {floor}")
         object.__setattr__(self, "redundancy_floor_deg", floor)
+        m = _positive_int("FaultDetectionConfig.redundancy_min_comparators", self.redundancy_min_comparators)
+        if m > 2:
+            raise ConfigError(
+                f"FaultDetectionConfig.redundancy_min_comparators must be 1 or 2 (the other pair "
+                f"has two surfaces), got {m}"
+            )
+        object.__setattr__(self, "redundancy_min_comparators", m)
 
     @property
     def window_s(self) -> float:
@@ -284,16 +303,26 @@ class FDState:
             full (issue 8: every start-up false alarm of campaign_200 came from a
             zero-filled window; a cleared window reads low and would make the redundancy
             check flag the other pair against it).
+        tracking: ring buffer (same rows as ``window``) of the command tracking errors
+            ``u_i - δ_i^m`` [deg] passed to :meth:`FaultDetector.update`, or None while none
+            was passed; only the partner check's choice of surface reads it.
     """
 
     window: NDArray[np.float64]
     next_row: int = 0
     n_updates: int = 0
     filled: NDArray[np.int_] = field(default_factory=lambda: np.zeros(N_SURFACES, dtype=int))
+    tracking: NDArray[np.float64] | None = None
 
     def copy(self) -> FDState:
         """An independent copy."""
-        return FDState(self.window.copy(), self.next_row, self.n_updates, self.filled.copy())
+        return FDState(
+            self.window.copy(),
+            self.next_row,
+            self.n_updates,
+            self.filled.copy(),
+            None if self.tracking is None else self.tracking.copy(),
+        )
 
     @property
     def ready(self) -> NDArray[np.bool_]:
@@ -346,13 +375,20 @@ class FaultDetector:
             raise FDInputError(f"surface index must be in 0..3, got {surface!r}")
         self.state.window[:, i] = 0.0
         self.state.filled[i] = 0
+        if self.state.tracking is not None:
+            self.state.tracking[:, i] = 0.0
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
         no flagging."""
         return rms_of_window(self.state.window)
 
-    def update(self, residual_deg: ArrayLike, supervised: ArrayLike | None = None) -> FDOutput:
+    def update(
+        self,
+        residual_deg: ArrayLike,
+        supervised: ArrayLike | None = None,
+        tracking_error_deg: ArrayLike | None = None,
+    ) -> FDOutput:
         """Push this step's residuals and evaluate (4)-(5) and the redundancy check.
 
         Args:
@@ -360,6 +396,22 @@ class FaultDetector:
             supervised: surfaces currently under supervision (not in monitoring mode),
                 shape (4,) bool; they are not used as redundancy comparators. Default:
                 none.
+            tracking_error_deg: optional ``u_i - δ_i^m`` per surface [deg]: the command
+                the surface was last given minus its measured position (issue 8). When the
+                partner check fires, it flags the surface of the pair with the larger RMS
+                of this over the window, not the one with the larger J. Why: both surfaces
+                of a pair get the same command ``u``; the healthy one lags it by its
+                actuator response ``L`` (the same law for both), the jammed one sits at
+                δf, so its error is ``L + g`` with ``g`` the healthy surface's travel from
+                δf; while the command drives into the jammed side ``L`` and ``g`` have one
+                sign (a well-damped actuator lags behind the command, it does not pass
+                it), so ``rms(L + g) > rms(L)`` whatever the model mismatch. The residual
+                gives no such guarantee: it is ``c + f`` against ``c`` for a common-mode
+                model mismatch ``c`` (turbulent, fast commands) and the jam's own ``f``,
+                and ``J_jammed < J_healthy`` whenever ``mean(c f) < -mean(f^2)/2``, which
+                early in a jam (small ``f``) flagged the healthy partner a step before the
+                jammed one (validation false alarms). Without it (None) the partner check
+                picks the larger J, as before.
 
         Returns:
             the :class:`FDOutput` of this step.
@@ -380,6 +432,14 @@ class FaultDetector:
                 raise FDInputError(f"supervised must be a bool mask, got dtype {raw.dtype}")
             sup = raw.tolist()
         st = self.state
+        if tracking_error_deg is not None:
+            te = np.asarray(tracking_error_deg, dtype=float)
+            _check_shape("tracking_error_deg", te)
+            if not np.isfinite(te).all():
+                raise FDInputError(f"tracking_error_deg must be finite, got {te}")
+            if st.tracking is None:
+                st.tracking = np.zeros_like(st.window)
+            st.tracking[st.next_row, :] = te
         st.window[st.next_row, :] = e
         st.next_row = (st.next_row + 1) % self.config.n_eval
         st.n_updates += 1
@@ -427,7 +487,12 @@ class FaultDetector:
             dist = math.sqrt(float(d.dot(d)) / (2.0 * d.shape[0]))
             if dist < floor:
                 continue
-            i = a if J[a] > J[b] else b
+            tr = self.state.tracking
+            if tr is not None:
+                ta, tb = tr[:, a], tr[:, b]
+                i = a if float(ta.dot(ta)) > float(tb.dot(tb)) else b
+            else:
+                i = a if J[a] > J[b] else b
             if not flagged[i]:
                 flagged[i] = True
                 reasons[i] = FlagReason.PARTNER
@@ -536,7 +601,9 @@ def _decide(
                 continue
             comparators = [j for j in OTHER_PAIR[i] if not supervised[j] and rd[j]]
             redundant[i] = (
-                bool(comparators) and J[i] >= floor and all(J[i] >= ratio * J[j] for j in comparators)
+                len(comparators) >= config.redundancy_min_comparators
+                and J[i] >= floor
+                and all(J[i] >= ratio * J[j] for j in comparators)
             )
             if comparators:
                 bars[i] = max(floor, ratio * max(J[j] for j in comparators))

@@ -21,7 +21,15 @@ supervisor's events and the command column):
   silently dropped, and does not count against detection or diagnosis.
   ``engage_excess_deg`` is the largest request into the jammed side; ``engaged_any``
   uses the loose :data:`ENGAGE_MARGIN_DEG` instead (reported alongside).
-* **detection**: the first ``detected`` event on the surface at or after the onset.
+* **detection**: the first ``detected`` event on the surface at or after the onset;
+  ``detection_delay_s`` counts from the physical onset (the metric of record).
+  ``engaged_delay_s`` counts from the *engagement* (:func:`engagement_time`: the first
+  instant the command leaves the available travel into the jammed side by more than
+  :data:`ENGAGE_MARGIN_DEG`; the onset if it never does): a jam that sets in while the
+  surface is held still shows in no residual until the manoeuvre asks for the jammed side,
+  and the onset-referenced tail of the validation campaign is made of such cases
+  (symmetric stall loads in the level flight between the doublets). Both are reported;
+  it can be negative when a detection came on a smaller request.
 * **first / final diagnosis**: the first and the last ``diagnosed_*`` event on the surface
   at or after the onset. ``final_kind`` is what the surface is left with.
 * **relapses**: detections on the surface after a declared ``stall_load_ended``;
@@ -130,6 +138,51 @@ def engaged(
     return best >= min_steps, worst
 
 
+def engagement_time(
+    result: RunResult,
+    surface: str,
+    onset_s: float,
+    end_s: float | None,
+    margin_deg: float = ENGAGE_MARGIN_DEG,
+) -> float | None:
+    """When the fault on ``surface`` first engaged [s], the reference of the
+    engagement-referenced detection delay (module docstring); None if it never did (or
+    the run lacks the columns).
+
+    The request into the jammed side, ``x = max(0, excess)`` with ``excess`` the command's
+    distance beyond the travel available now, is measured as test (4) measures a residual:
+    its RMS over an FD window of :data:`ENGAGE_WINDOW_STEPS` samples. The first window (all
+    samples at or after the onset, before the end) whose RMS reaches ``margin_deg``
+    (:data:`ENGAGE_MARGIN_DEG`: below it no residual test can tell the jam from noise)
+    marks the engagement; the time returned is that window's first sample with ``x > 0``,
+    i.e. when the request it holds began. A single-sample excursion (turbulence rejection
+    commands cross δf for 0.04 s many times in level flight) is not an engagement."""
+    s = result.series
+    if not {f"cmd_{surface}", f"travel_lower_{surface}", f"travel_upper_{surface}"} <= set(s.columns):
+        return None
+    t = s.index.to_numpy(dtype=float)
+    active = t >= onset_s - _EPS
+    if end_s is not None:
+        active &= t < end_s - _EPS
+    cmd = s[f"cmd_{surface}"].to_numpy(dtype=float)
+    excess = np.maximum(
+        s[f"travel_lower_{surface}"].to_numpy(dtype=float) - cmd,
+        cmd - s[f"travel_upper_{surface}"].to_numpy(dtype=float),
+    )
+    x = np.where(active, np.maximum(excess, 0.0), 0.0)
+    n = ENGAGE_WINDOW_STEPS
+    if x.size < n:
+        return None
+    ms = np.convolve(x * x, np.ones(n), mode="valid") / n  # window ending at sample k + n - 1
+    full = np.convolve(active.astype(float), np.ones(n), mode="valid") >= n
+    hit = np.flatnonzero(full & (ms >= margin_deg**2))
+    if not hit.size:
+        return None
+    k = int(hit[0])
+    first = k + int(np.flatnonzero(x[k : k + n] > 0.0)[0])
+    return float(t[first])
+
+
 def _detail_value(detail: str, key: str) -> str | None:
     for part in detail.split():
         k, _, v = part.partition("=")
@@ -167,6 +220,7 @@ def score_surfaces(result: RunResult, margins_deg: Any = None) -> list[dict[str,
         is_eng, excess = engaged(result, s, t0, t_end, margins_deg[k], ENGAGE_WINDOW_STEPS)
         eng_any, _ = engaged(result, s, t0, t_end, ENGAGE_MARGIN_DEG)
         dets = [e for e in mine if e.kind == "detected"]
+        t_eng = engagement_time(result, s, t0, t_end)
         is_eng = is_eng or bool(dets)  # a detection shows the fault engaged
         diags = [e for e in mine if e.kind in _DIAG]
         ends = [e for e in mine if e.kind == "stall_load_ended"]
@@ -197,6 +251,8 @@ def score_surfaces(result: RunResult, margins_deg: Any = None) -> list[dict[str,
                 "engage_excess_deg": excess,
                 "detected": bool(dets),
                 "detection_delay_s": dets[0].t - t0 if dets else None,
+                "engagement_s": t_eng,
+                "engaged_delay_s": (dets[0].t - (t0 if t_eng is None else t_eng)) if dets else None,
                 "detection_reason": _detail_value(dets[0].detail, "reason") if dets else None,
                 "first_kind": first_kind,
                 "final_kind": final_kind,
@@ -247,6 +303,7 @@ SCORE_FIELDS: Final[dict[str, str]] = {
         for k, t in (
             ("engaged", "boolean"),
             ("detection_delay_s", "float64"),
+            ("engaged_delay_s", "float64"),
             ("final_kind", "string"),
             ("stall_end_delay_s", "float64"),
         )
@@ -297,6 +354,7 @@ def case_scores(result: RunResult, margins_deg: Any = None) -> dict[str, Any]:
         s = r["surface"]
         out[f"sc_{s}_engaged"] = r["engaged"]
         out[f"sc_{s}_detection_delay_s"] = r["detection_delay_s"]
+        out[f"sc_{s}_engaged_delay_s"] = r["engaged_delay_s"]
         out[f"sc_{s}_final_kind"] = r["final_kind"]
         out[f"sc_{s}_stall_end_delay_s"] = r["stall_end_delay_s"]
     return out
@@ -322,10 +380,13 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
     eng, eng_det = total("surfaces_engaged"), total("surfaces_engaged_detected")
     final_ok, first_ok = total("surfaces_final_correct"), total("surfaces_first_correct")
     det_delays: list[float] = []
+    eng_delays: list[float] = []
     stall_delays: list[float] = []
     for s in SURFACES:
         e = ok[f"sc_{s}_engaged"].fillna(False).astype(bool)
         det_delays += [float(v) for v in ok.loc[e, f"sc_{s}_detection_delay_s"].dropna()]
+        if f"sc_{s}_engaged_delay_s" in ok:
+            eng_delays += [float(v) for v in ok.loc[e, f"sc_{s}_engaged_delay_s"].dropna()]
         stall_delays += [float(v) for v in ok[f"sc_{s}_stall_end_delay_s"].dropna()]
     flown_h = float(ok["duration_s"].sum()) / 3600.0
     n_false = int(ok["false_alarms"].fillna(0).sum())
@@ -355,6 +416,7 @@ def campaign_scores(table: Any, *, confidence: float = 0.95) -> dict[str, Any]:
             "detection_rate_engaged": Proportion(eng_det, eng, confidence).as_dict(),
             "diagnosis_accuracy_final": Proportion(final_ok, eng_det, confidence).as_dict(),
             "detection_delay_s": distribution(det_delays, confidence),
+            "detection_delay_from_engagement_s": distribution(eng_delays, confidence),
             "stall_end_delay_s": sd,
             "stall_end_within_1s": Proportion(stall_in_1s, len(stall_delays), confidence).as_dict(),
             "stall_ends_missing": total("stall_ends_missing"),
@@ -379,6 +441,7 @@ __all__ = [
     "case_scores",
     "detectability_margins_deg",
     "engaged",
+    "engagement_time",
     "false_alarms",
     "score_surfaces",
     "scoring_markdown",
@@ -425,6 +488,8 @@ def scoring_markdown(campaign_dir: str, plant: str = "jsbsim") -> str:
         "|---|---|",
         f"| detection of engaged faulted surfaces | {prop(ps['detection_rate_engaged'])} |",
         f"| detection delay (engaged surfaces) | {dist(ps['detection_delay_s'], 's')} |",
+        f"| detection delay from engagement (engaged surfaces) | "
+        f"{dist(ps.get('detection_delay_from_engagement_s', {}), 's')} |",
         f"| final diagnosis accuracy (detected engaged surfaces) | {prop(ps['diagnosis_accuracy_final'])} |",
         f"| first diagnosis correct | {ps['first_correct']}/{ps['engaged_detected']} |",
         f"| stall-load end within 1.0 s of the release | {prop(ps['stall_end_within_1s'])} |",

@@ -305,3 +305,65 @@ def test_bad_values_name_the_field(field: str, value: object) -> None:
 def test_config_is_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         FaultDetectionConfig().n_eval = 3  # type: ignore[misc]
+
+
+def test_redundancy_needs_two_comparators_when_asked() -> None:
+    """redundancy_min_comparators=2 (shipped by the controller): with one comparator of the
+    other pair supervised the check is off; test (5) still fires."""
+    e = [0.4, 0.0, 0.5, 0.01]
+    sup = np.array([False, False, True, False])
+    fd = detector(
+        n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05, redundancy_min_comparators=2
+    )
+    assert not fd.update(e).flagged.any()  # two comparators, lo too large
+    assert not fd.update(e, supervised=sup).flagged[LI]  # one comparator: off
+    assert fd.update([1.5, 0.0, 0.5, 0.01], supervised=sup).reasons[LI] == FlagReason.THRESHOLD
+    assert fd.update([0.4, 0.0, 0.01, 0.01]).reasons[LI] == FlagReason.REDUNDANCY  # both healthy
+
+
+@pytest.mark.parametrize("bad", [0, 3, 1.5, True])
+def test_redundancy_min_comparators_validated(bad: object) -> None:
+    with pytest.raises(ConfigError, match="redundancy_min_comparators"):
+        FaultDetectionConfig(redundancy_min_comparators=bad)  # type: ignore[arg-type]
+
+
+def test_partner_check_flags_the_surface_that_tracks_the_command_worse() -> None:
+    """A pair shares one command u. li jams at 0 while u ramps up; ri follows with the
+    actuator lag L. A common-mode model mismatch c (plant faster than the model) opposes
+    the jam's residual f early on, so J_ri > J_li when the divergence first passes the
+    floor: the larger-J rule flagged the healthy ri; the tracking error u - δm (jammed:
+    L + g, healthy: L, same sign) flags li."""
+    rng = np.random.default_rng(8)
+    n, lag = 10, 0.3
+    u = 0.1 * np.arange(1, 40)  # [deg], ramp into the jammed (upper) side
+    healthy = u - lag
+    f = -0.3 * (u - lag)  # jam residual of li (negative: it lags the prediction)
+    c = -0.9 * f  # common-mode mismatch, opposite to f: |c + f| < |c|
+    flags: dict[str, list[int]] = {"tracking": [], "J": []}
+    for rule in flags:
+        fd = detector(
+            n_eval=n,
+            thresholds_deg=(5.0,) * 4,
+            redundancy_floor_deg=0.06,
+            partner_check=True,
+            redundancy_check=False,
+        )
+        for k in range(len(u)):
+            noise = rng.normal(0.0, 0.005, 4)
+            e = np.array([c[k] + f[k], c[k], 0.0, 0.0]) + noise
+            te = np.array([u[k] - 0.0, u[k] - healthy[k], 0.0, 0.0]) if rule == "tracking" else None
+            out = fd.update(e, tracking_error_deg=te)
+            if out.flagged.any():
+                flags[rule] = np.flatnonzero(out.flagged).tolist()
+                assert out.reasons[flags[rule][0]] == FlagReason.PARTNER
+                break
+    assert flags["J"] == [RI]  # the failure the tracking error removes
+    assert flags["tracking"] == [LI]
+
+
+def test_tracking_error_input_validated() -> None:
+    fd = detector()
+    with pytest.raises(FDInputError, match="tracking_error_deg"):
+        fd.update([0.0] * 4, tracking_error_deg=[0.0] * 3)
+    with pytest.raises(FDInputError, match="tracking_error_deg"):
+        fd.update([0.0] * 4, tracking_error_deg=[0.0, np.nan, 0.0, 0.0])

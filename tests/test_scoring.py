@@ -164,3 +164,25 @@ def test_campaign_scores_aggregate_per_surface() -> None:
     assert out["not_engaged"] == 0
     assert out["false_alarms_per_hour"] == pytest.approx(1 / (20.0 / 3600.0))
     assert out["stall_end_delay_p95_s"] == pytest.approx(0.3)
+
+
+def test_engagement_time_ignores_single_sample_crossings_and_references_the_delay() -> None:
+    """A jam set in at 2.0 s while the command only crosses δf for single samples (level
+    flight, turbulence rejection) engages when a window of requests reaches the margin:
+    at 3.0 s here. The onset-referenced delay (metric of record) stays 1.3 s; the
+    engagement-referenced one is 0.3 s."""
+    r = _run(
+        [Event(2.0, "li", "fault_stall_load_start"), Event(3.3, "li", "detected", "reason=threshold")],
+        [_stall("li")],
+        {"li": (3.0, 4.0, 0.5)},
+    )
+    series = r.series.copy()
+    t = series.index.to_numpy()
+    for tk in (2.1, 2.5):  # single 0.5-deg requests, 0.4 s apart: RMS over 10 = 0.16 < 0.2
+        series.iloc[int(np.argmin(abs(t - tk))), series.columns.get_loc("cmd_li")] = -0.5
+    r = RunResult(series, r.events, r.meta)
+    (row,) = score_surfaces(r)
+    assert row["engagement_s"] == pytest.approx(3.0)
+    assert row["detection_delay_s"] == pytest.approx(1.3)
+    assert row["engaged_delay_s"] == pytest.approx(0.3)
+    assert case_scores(r)["sc_li_engaged_delay_s"] == pytest.approx(0.3)
