@@ -297,12 +297,7 @@ class FaultTolerantController:
         cfg = self.config
         t = measurement.t
         est = self.estimator.update(measurement, self.command_deg)
-        # u - δm picks the jammed surface of a pair in the partner check (FaultDetector.update)
-        fd = self.detector.update(
-            est.residual_deg,
-            supervised=self._supervised,
-            tracking_error_deg=self.command_deg - np.asarray(measurement.delta, dtype=float),
-        )
+        fd = self.detector.update(est.residual_deg, supervised=self._supervised)
         decision = self.supervisor.step(t, fd, measurement.delta)
         clear = decision.clear_fd_window
         if clear.any():

@@ -80,8 +80,7 @@ class FlagReason(StrEnum):
     """Redundancy check: ``J_i >= ratio * J_j`` for every healthy ``j`` of the other pair."""
     PARTNER = "partner"
     """Partner check (issue 8): the RMS of ``(e_i - e_partner)/sqrt(2)`` over the window
-    passes the noise floor; of the two, the one that tracks the common command worse (see
-    FaultDetector.update) is flagged."""
+    passes the noise floor and ``J_i² - J_partner² >= D²`` (see FaultDetector._partner)."""
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -137,8 +136,8 @@ class FaultDetectionConfig:
             one surface of a pair shows against its partner long before its J clears a
             threshold sized for turbulent mismatch. Off while either is under supervision
             or not ready; blind to a symmetric pair fault (the other tests cover it).
-            *Which* of the two is flagged: see :meth:`FaultDetector.update`
-            (``tracking_error_deg``).
+            Of the two, the one with the larger J, once the divergence is attributable to
+            it (``J_i² - J_p² >= D²``: see :meth:`FaultDetector._partner`).
         redundancy_min_comparators: the redundancy check needs at least this many healthy,
             ready comparators in the other pair (1 or 2; paper: all ``j != i``, i.e. 1 would
             do). Issue 8 ships 2 (``ftmpc.controller``): with one outer surface pinned the
@@ -303,26 +302,16 @@ class FDState:
             full (issue 8: every start-up false alarm of campaign_200 came from a
             zero-filled window; a cleared window reads low and would make the redundancy
             check flag the other pair against it).
-        tracking: ring buffer (same rows as ``window``) of the command tracking errors
-            ``u_i - δ_i^m`` [deg] passed to :meth:`FaultDetector.update`, or None while none
-            was passed; only the partner check's choice of surface reads it.
     """
 
     window: NDArray[np.float64]
     next_row: int = 0
     n_updates: int = 0
     filled: NDArray[np.int_] = field(default_factory=lambda: np.zeros(N_SURFACES, dtype=int))
-    tracking: NDArray[np.float64] | None = None
 
     def copy(self) -> FDState:
         """An independent copy."""
-        return FDState(
-            self.window.copy(),
-            self.next_row,
-            self.n_updates,
-            self.filled.copy(),
-            None if self.tracking is None else self.tracking.copy(),
-        )
+        return FDState(self.window.copy(), self.next_row, self.n_updates, self.filled.copy())
 
     @property
     def ready(self) -> NDArray[np.bool_]:
@@ -375,20 +364,13 @@ class FaultDetector:
             raise FDInputError(f"surface index must be in 0..3, got {surface!r}")
         self.state.window[:, i] = 0.0
         self.state.filled[i] = 0
-        if self.state.tracking is not None:
-            self.state.tracking[:, i] = 0.0
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
         no flagging."""
         return rms_of_window(self.state.window)
 
-    def update(
-        self,
-        residual_deg: ArrayLike,
-        supervised: ArrayLike | None = None,
-        tracking_error_deg: ArrayLike | None = None,
-    ) -> FDOutput:
+    def update(self, residual_deg: ArrayLike, supervised: ArrayLike | None = None) -> FDOutput:
         """Push this step's residuals and evaluate (4)-(5) and the redundancy check.
 
         Args:
@@ -396,22 +378,6 @@ class FaultDetector:
             supervised: surfaces currently under supervision (not in monitoring mode),
                 shape (4,) bool; they are not used as redundancy comparators. Default:
                 none.
-            tracking_error_deg: optional ``u_i - δ_i^m`` per surface [deg]: the command
-                the surface was last given minus its measured position (issue 8). When the
-                partner check fires, it flags the surface of the pair with the larger RMS
-                of this over the window, not the one with the larger J. Why: both surfaces
-                of a pair get the same command ``u``; the healthy one lags it by its
-                actuator response ``L`` (the same law for both), the jammed one sits at
-                δf, so its error is ``L + g`` with ``g`` the healthy surface's travel from
-                δf; while the command drives into the jammed side ``L`` and ``g`` have one
-                sign (a well-damped actuator lags behind the command, it does not pass
-                it), so ``rms(L + g) > rms(L)`` whatever the model mismatch. The residual
-                gives no such guarantee: it is ``c + f`` against ``c`` for a common-mode
-                model mismatch ``c`` (turbulent, fast commands) and the jam's own ``f``,
-                and ``J_jammed < J_healthy`` whenever ``mean(c f) < -mean(f^2)/2``, which
-                early in a jam (small ``f``) flagged the healthy partner a step before the
-                jammed one (validation false alarms). Without it (None) the partner check
-                picks the larger J, as before.
 
         Returns:
             the :class:`FDOutput` of this step.
@@ -432,14 +398,6 @@ class FaultDetector:
                 raise FDInputError(f"supervised must be a bool mask, got dtype {raw.dtype}")
             sup = raw.tolist()
         st = self.state
-        if tracking_error_deg is not None:
-            te = np.asarray(tracking_error_deg, dtype=float)
-            _check_shape("tracking_error_deg", te)
-            if not np.isfinite(te).all():
-                raise FDInputError(f"tracking_error_deg must be finite, got {te}")
-            if st.tracking is None:
-                st.tracking = np.zeros_like(st.window)
-            st.tracking[st.next_row, :] = te
         st.window[st.next_row, :] = e
         st.next_row = (st.next_row + 1) % self.config.n_eval
         st.n_updates += 1
@@ -477,7 +435,24 @@ class FaultDetector:
         bars: list[float],
         stats: list[float],
     ) -> None:
-        """The partner check (FaultDetectionConfig.partner_check), in place."""
+        """The partner check (FaultDetectionConfig.partner_check), in place.
+
+        Which surface of the pair, and when (issue 8). Write the residuals over the window
+        as ``e_i = c + f + n_i`` (jammed) and ``e_p = c + n_p`` (healthy): ``c`` the pair's
+        common mode (model mismatch under the shared command, turbulence), ``f`` the jam's
+        own residual, ``n`` sensor noise of variance ``σ²`` (means over the window below).
+        Then ``2 D² ≈ mean(f²) + 2σ²`` and ``J_i² - J_p² ≈ mean(f²) + 2 mean(c f)``. Picking
+        the larger J alone flags the healthy partner whenever ``mean(c f) < -mean(f²)/2``,
+        possible as soon as ``rms(c) >= rms(f)/2``: early in a jam ``f`` is small, and in the
+        validation campaign the healthy partner was flagged one step before the jammed one
+        (false alarms). The flag therefore also needs the divergence to be *attributable*:
+        ``J_i² - J_p² >= D²``, at least half of the divergence energy ``2 D²`` shows as
+        extra energy of ``i``. The healthy partner can then pass only if
+        ``mean(c f) <= -(3/4) mean(f²) - σ²/2``, i.e. (Cauchy-Schwarz) ``rms(c) >= (3/4)
+        rms(f)`` *and* ``c`` nearly opposite to ``f``; while the command keeps driving into
+        the jam ``f`` grows and the jammed surface passes. Otherwise the check waits (the
+        other tests still run). With ``c = 0`` the jammed surface passes as soon as
+        ``D² >= 2σ²``, i.e. at the floor (``floor >= sqrt(2) σ``), so no delay there."""
         w = self.state.window
         floor = self.config.redundancy_floor_deg
         for a, b in (_INNER_IDX, _OUTER_IDX):
@@ -487,12 +462,9 @@ class FaultDetector:
             dist = math.sqrt(float(d.dot(d)) / (2.0 * d.shape[0]))
             if dist < floor:
                 continue
-            tr = self.state.tracking
-            if tr is not None:
-                ta, tb = tr[:, a], tr[:, b]
-                i = a if float(ta.dot(ta)) > float(tb.dot(tb)) else b
-            else:
-                i = a if J[a] > J[b] else b
+            i, p = (a, b) if J[a] > J[b] else (b, a)
+            if J[i] * J[i] - J[p] * J[p] < dist * dist:
+                continue  # not yet attributable to one surface (docstring): wait
             if not flagged[i]:
                 flagged[i] = True
                 reasons[i] = FlagReason.PARTNER

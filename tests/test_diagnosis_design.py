@@ -73,7 +73,7 @@ def test_side_of_a_single_surface_jam_comes_from_the_difference_to_its_partner()
     """Common-mode mismatch (both surfaces of the pair) swamps the own window mean; the
     difference to the healthy partner keeps the jam's sign."""
     cfg = FaultDetectionConfig(
-        n_eval=4,
+        n_eval=10,
         thresholds_deg=(10.0,) * 4,
         redundancy_floor_deg=0.05,
         sign_from_window_mean=True,
@@ -81,10 +81,10 @@ def test_side_of_a_single_surface_jam_comes_from_the_difference_to_its_partner()
         redundancy_check=False,
     )
     fd = FaultDetector(cfg)
-    common = [-0.3, -0.3, -0.3]
+    common = [-0.1] * 9
     for c in common:
         fd.update([c, c, 0.0, 0.0])
-    out = fd.update([0.6, -0.3, 0.0, 0.0])  # li jams (+), both share -0.3 of mismatch
+    out = fd.update([0.6, -0.1, 0.0, 0.0])  # li jams (+), both share -0.1 of mismatch
     assert out.flagged[LI] and out.reasons[LI] is FlagReason.PARTNER
     assert float(np.mean([*common, 0.6])) < 0  # the own window mean has the wrong sign
     assert out.residual_sign[LI] == 1

@@ -327,43 +327,56 @@ def test_redundancy_min_comparators_validated(bad: object) -> None:
         FaultDetectionConfig(redundancy_min_comparators=bad)  # type: ignore[arg-type]
 
 
-def test_partner_check_flags_the_surface_that_tracks_the_command_worse() -> None:
-    """A pair shares one command u. li jams at 0 while u ramps up; ri follows with the
-    actuator lag L. A common-mode model mismatch c (plant faster than the model) opposes
-    the jam's residual f early on, so J_ri > J_li when the divergence first passes the
-    floor: the larger-J rule flagged the healthy ri; the tracking error u - δm (jammed:
-    L + g, healthy: L, same sign) flags li."""
-    rng = np.random.default_rng(8)
-    n, lag = 10, 0.3
-    u = 0.1 * np.arange(1, 40)  # [deg], ramp into the jammed (upper) side
-    healthy = u - lag
-    f = -0.3 * (u - lag)  # jam residual of li (negative: it lags the prediction)
-    c = -0.9 * f  # common-mode mismatch, opposite to f: |c + f| < |c|
-    flags: dict[str, list[int]] = {"tracking": [], "J": []}
-    for rule in flags:
+def test_partner_check_waits_until_the_divergence_is_attributable() -> None:
+    """li jams while the shared command drives on: its own residual f grows (negative),
+    and a common-mode mismatch c = +0.05 deg (the hardware leads the slower model) sits on
+    both. Early on |c + f| < |c|: when the divergence D first passes the floor, J_ri > J_li
+    and the larger-J rule flagged the healthy ri. The flag waits for J_i^2 - J_p^2 >= D^2
+    and then goes to li."""
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
         fd = detector(
-            n_eval=n,
+            n_eval=10,
             thresholds_deg=(5.0,) * 4,
             redundancy_floor_deg=0.06,
             partner_check=True,
             redundancy_check=False,
         )
-        for k in range(len(u)):
-            noise = rng.normal(0.0, 0.005, 4)
-            e = np.array([c[k] + f[k], c[k], 0.0, 0.0]) + noise
-            te = np.array([u[k] - 0.0, u[k] - healthy[k], 0.0, 0.0]) if rule == "tracking" else None
-            out = fd.update(e, tracking_error_deg=te)
+        larger_j_at_crossing = None
+        for k in range(80):
+            f = -0.012 * max(0, k - 10)
+            out = fd.update(np.array([0.05 + f, 0.05, 0.0, 0.0]) + rng.normal(0.0, 0.0225, 4))
+            w = fd.state.window
+            d = float(np.sqrt(np.mean((w[:, LI] - w[:, RI]) ** 2) / 2))
+            if larger_j_at_crossing is None and d >= 0.06 and fd.state.ready.all():
+                larger_j_at_crossing = LI if out.residual_rms[LI] > out.residual_rms[RI] else RI
             if out.flagged.any():
-                flags[rule] = np.flatnonzero(out.flagged).tolist()
-                assert out.reasons[flags[rule][0]] == FlagReason.PARTNER
                 break
-    assert flags["J"] == [RI]  # the failure the tracking error removes
-    assert flags["tracking"] == [LI]
+        assert larger_j_at_crossing == RI  # the old rule's false alarm
+        assert np.flatnonzero(out.flagged).tolist() == [LI]
+        assert out.reasons[LI] == FlagReason.PARTNER
+        j = out.residual_rms
+        assert j[LI] ** 2 - j[RI] ** 2 >= out.partner_statistic_deg[LI] ** 2
 
 
-def test_tracking_error_input_validated() -> None:
-    fd = detector()
-    with pytest.raises(FDInputError, match="tracking_error_deg"):
-        fd.update([0.0] * 4, tracking_error_deg=[0.0] * 3)
-    with pytest.raises(FDInputError, match="tracking_error_deg"):
-        fd.update([0.0] * 4, tracking_error_deg=[0.0, np.nan, 0.0, 0.0])
+def test_partner_check_without_common_mode_flags_at_the_floor() -> None:
+    """No common mode: the jammed surface passes the attribution test at the first step
+    the divergence passes the floor (floor >= sqrt(2) * residual noise std), no delay."""
+    rng = np.random.default_rng(3)
+    fd = detector(
+        n_eval=10,
+        thresholds_deg=(5.0,) * 4,
+        redundancy_floor_deg=0.06,
+        partner_check=True,
+        redundancy_check=False,
+    )
+    for k in range(80):
+        f = 0.012 * max(0, k - 10)
+        out = fd.update(np.array([0.0, f, 0.0, 0.0]) + rng.normal(0.0, 0.0225, 4))
+        w = fd.state.window
+        d = float(np.sqrt(np.mean((w[:, LI] - w[:, RI]) ** 2) / 2))
+        if d >= 0.06 and fd.state.ready.all():
+            assert np.flatnonzero(out.flagged).tolist() == [RI]
+            break
+    else:
+        pytest.fail("divergence never passed the floor")
