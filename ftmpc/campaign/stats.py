@@ -554,6 +554,10 @@ def headline(stats: Mapping[str, Any]) -> dict[str, Any]:
         "not_engaged": stats.get("scoring", {}).get("not_engaged"),
         "false_alarms_per_hour": stats.get("false_alarms_per_hour"),
         "stall_end_delay_p95_s": stats.get("scoring", {}).get("stall_end_delay_p95_s"),
+        "detection_delay_from_engagement_p95_s": stats.get("scoring", {})
+        .get("per_surface", {})
+        .get("detection_delay_from_engagement_s", {})
+        .get("p95"),
         # issues 9 and 12: absolute tracking (vs the limit-clipped reference), violation,
         # command smoothness, bank angle
         "tracking_rmse_abs_p50_g": stats["tracking_rmse_g"].get("p50"),
