@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,7 @@ RATIO = 4.0
 PAIRS = (("li", "ri"), ("lo", "ro"))
 
 
-def partner_events(r: RunResult) -> list[dict[str, object]]:
+def partner_events(r: RunResult) -> list[dict[str, Any]]:
     s = r.series
     t = s.index.to_numpy()
     faults = {f["surface"]: f for f in r.meta.get("faults", [])}
@@ -104,7 +105,9 @@ def one_comparator_ratios(r: RunResult) -> list[float]:
 
 
 def main(dirs: list[str]) -> None:
-    events, ratios, delays = [], [], []
+    events: list[dict[str, Any]] = []
+    ratios: list[float] = []
+    delays: list[tuple[str, dict[str, Any]]] = []
     for d in dirs:
         try:
             r = RunResult.load(d.rstrip("/") + "/jsbsim")
@@ -170,11 +173,12 @@ def main(dirs: list[str]) -> None:
             "| from engagement [s] | reason |"
         )
         print("|---|---|---|---|---|---|---|---|")
-        for name, r in sorted(delays, key=lambda x: -x[1]["detection_delay_s"]):
-            if r["detection_delay_s"] > 0.8:
+        for name, row in sorted(delays, key=lambda x: -x[1]["detection_delay_s"]):
+            if row["detection_delay_s"] > 0.8:
                 print(
-                    f"| {name} | {r['surface']} | {r['kind']} | {r['onset_s']:.2f} | {r['engagement_s']} | "
-                    f"{r['detection_delay_s']:.2f} | {r['engaged_delay_s']:.2f} | {r['detection_reason']} |"
+                    f"| {name} | {row['surface']} | {row['kind']} | {row['onset_s']:.2f} | "
+                    f"{row['engagement_s']} | {row['detection_delay_s']:.2f} | {row['engaged_delay_s']:.2f} "
+                    f"| {row['detection_reason']} |"
                 )
 
 
