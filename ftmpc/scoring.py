@@ -28,8 +28,10 @@ supervisor's events and the command column):
   :data:`ENGAGE_MARGIN_DEG`; the onset if it never does): a jam that sets in while the
   surface is held still shows in no residual until the manoeuvre asks for the jammed side,
   and the onset-referenced tail of the validation campaign is made of such cases
-  (symmetric stall loads in the level flight between the doublets). Both are reported;
-  it can be negative when a detection came on a smaller request.
+  (symmetric stall loads in the level flight between the doublets). Both are reported.
+  Only requests up to the detection count (afterwards the supervisor's probe and checks
+  ask for the jammed side themselves); a fault detected before any window of requests
+  reached the margin is referenced to its onset (the two delays are then equal).
 * **first / final diagnosis**: the first and the last ``diagnosed_*`` event on the surface
   at or after the onset. ``final_kind`` is what the surface is left with.
 * **relapses**: detections on the surface after a declared ``stall_load_ended``;
@@ -144,6 +146,7 @@ def engagement_time(
     onset_s: float,
     end_s: float | None,
     margin_deg: float = ENGAGE_MARGIN_DEG,
+    until_s: float | None = None,
 ) -> float | None:
     """When the fault on ``surface`` first engaged [s], the reference of the
     engagement-referenced detection delay (module docstring); None if it never did (or
@@ -156,7 +159,9 @@ def engagement_time(
     (:data:`ENGAGE_MARGIN_DEG`: below it no residual test can tell the jam from noise)
     marks the engagement; the time returned is that window's first sample with ``x > 0``,
     i.e. when the request it holds began. A single-sample excursion (turbulence rejection
-    commands cross δf for 0.04 s many times in level flight) is not an engagement."""
+    commands cross δf for 0.04 s many times in level flight) is not an engagement.
+    ``until_s``: only windows ending by then count (the detection time: after it the
+    supervisor's own probe and stall-end checks ask for the jammed side)."""
     s = result.series
     if not {f"cmd_{surface}", f"travel_lower_{surface}", f"travel_upper_{surface}"} <= set(s.columns):
         return None
@@ -164,6 +169,8 @@ def engagement_time(
     active = t >= onset_s - _EPS
     if end_s is not None:
         active &= t < end_s - _EPS
+    if until_s is not None:
+        active &= t <= until_s + _EPS
     cmd = s[f"cmd_{surface}"].to_numpy(dtype=float)
     excess = np.maximum(
         s[f"travel_lower_{surface}"].to_numpy(dtype=float) - cmd,
@@ -220,7 +227,7 @@ def score_surfaces(result: RunResult, margins_deg: Any = None) -> list[dict[str,
         is_eng, excess = engaged(result, s, t0, t_end, margins_deg[k], ENGAGE_WINDOW_STEPS)
         eng_any, _ = engaged(result, s, t0, t_end, ENGAGE_MARGIN_DEG)
         dets = [e for e in mine if e.kind == "detected"]
-        t_eng = engagement_time(result, s, t0, t_end)
+        t_eng = engagement_time(result, s, t0, t_end, until_s=dets[0].t if dets else None)
         is_eng = is_eng or bool(dets)  # a detection shows the fault engaged
         diags = [e for e in mine if e.kind in _DIAG]
         ends = [e for e in mine if e.kind == "stall_load_ended"]

@@ -186,3 +186,16 @@ def test_engagement_time_ignores_single_sample_crossings_and_references_the_dela
     assert row["detection_delay_s"] == pytest.approx(1.3)
     assert row["engaged_delay_s"] == pytest.approx(0.3)
     assert case_scores(r)["sc_li_engaged_delay_s"] == pytest.approx(0.3)
+
+
+def test_requests_after_the_detection_do_not_set_the_engagement() -> None:
+    """Detected at 2.3 s on a small request; the probe asks for the jammed side at 3 s.
+    The engagement reference falls back to the onset: both delays are 0.3 s."""
+    r = _run(
+        [Event(2.0, "li", "fault_stall_load_start"), Event(2.3, "li", "detected", "reason=partner")],
+        [_stall("li")],
+        {"li": (3.0, 4.0, 0.5)},
+    )
+    (row,) = score_surfaces(r)
+    assert row["engagement_s"] is None
+    assert row["engaged_delay_s"] == pytest.approx(row["detection_delay_s"]) == pytest.approx(0.3)
