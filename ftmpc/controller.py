@@ -231,6 +231,7 @@ class ControllerConfig:
             thresholds_deg=shipped_thresholds(),
             sign_from_window_mean=True,
             partner_check=True,
+            redundancy_min_comparators=2,
         )
     )
     supervisor: SupervisorConfig = field(

@@ -80,7 +80,7 @@ class FlagReason(StrEnum):
     """Redundancy check: ``J_i >= ratio * J_j`` for every healthy ``j`` of the other pair."""
     PARTNER = "partner"
     """Partner check (issue 8): the RMS of ``(e_i - e_partner)/sqrt(2)`` over the window
-    passes the noise floor and ``J_i > J_partner`` (see FaultDetectionConfig.partner_check)."""
+    passes the noise floor and ``J_i² - J_partner² >= D²`` (see FaultDetector._partner)."""
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -132,11 +132,21 @@ class FaultDetectionConfig:
             model), so in fault-free flight their residuals differ only by the sensor
             noise, whatever the manoeuvre, gusts or model mismatch: the RMS ``D`` of
             ``(e_i - e_p)/sqrt(2)`` over the window has the noise law of one residual.
-            ``D >= redundancy_floor_deg`` (the noise floor) with ``J_i > J_p`` flags
-            ``i``: a jam of one surface of a pair shows against its partner long before
-            its J clears a threshold sized for turbulent mismatch. Off while either is
-            under supervision or not ready; blind to a symmetric pair fault (the other
-            tests cover it).
+            ``D >= redundancy_floor_deg`` (the noise floor) flags one of the two: a jam of
+            one surface of a pair shows against its partner long before its J clears a
+            threshold sized for turbulent mismatch. Off while either is under supervision
+            or not ready; blind to a symmetric pair fault (the other tests cover it).
+            Of the two, the one with the larger J, once the divergence is attributable to
+            it (``J_i² - J_p² >= D²``: see :meth:`FaultDetector._partner`).
+        redundancy_min_comparators: the redundancy check needs at least this many healthy,
+            ready comparators in the other pair (1 or 2; paper: all ``j != i``, i.e. 1 would
+            do). Issue 8 ships 2 (``ftmpc.controller``): with one outer surface pinned the
+            bar ``ratio * J_j`` rests on one noisy J instead of the max of two, and the
+            validation campaign's false alarms included both inner surfaces flagged together
+            against the one remaining outer comparator (the survivor of a pinned pair moves
+            differently from the inner pair, so the scale-free ratio has no fault-free
+            law there). With fewer comparators the check is off; test (5) and the partner
+            check still run.
 
     Note on the redundancy comparators: the paper (Section 5) writes ``J_i >= 4 J_j`` for all
     ``j != i``. Its faults are symmetric (Remark 9: both inner surfaces jam together), and a
@@ -152,6 +162,7 @@ class FaultDetectionConfig:
     redundancy_floor_deg: float = 0.025
     sign_from_window_mean: bool = False
     partner_check: bool = False
+    redundancy_min_comparators: int = 1
 
     def __post_init__(self) -> None:
         n_eval = _positive_int("FaultDetectionConfig.n_eval", self.n_eval)
@@ -184,6 +195,13 @@ class FaultDetectionConfig:
         if floor <= 0.0:
             raise ConfigError(f"FaultDetectionConfig.redundancy_floor_deg must be > 0, got {floor}")
         object.__setattr__(self, "redundancy_floor_deg", floor)
+        m = _positive_int("FaultDetectionConfig.redundancy_min_comparators", self.redundancy_min_comparators)
+        if m > 2:
+            raise ConfigError(
+                f"FaultDetectionConfig.redundancy_min_comparators must be 1 or 2 (the other pair "
+                f"has two surfaces), got {m}"
+            )
+        object.__setattr__(self, "redundancy_min_comparators", m)
 
     @property
     def window_s(self) -> float:
@@ -417,7 +435,24 @@ class FaultDetector:
         bars: list[float],
         stats: list[float],
     ) -> None:
-        """The partner check (FaultDetectionConfig.partner_check), in place."""
+        """The partner check (FaultDetectionConfig.partner_check), in place.
+
+        Which surface of the pair, and when (issue 8). Write the residuals over the window
+        as ``e_i = c + f + n_i`` (jammed) and ``e_p = c + n_p`` (healthy): ``c`` the pair's
+        common mode (model mismatch under the shared command, turbulence), ``f`` the jam's
+        own residual, ``n`` sensor noise of variance ``σ²`` (means over the window below).
+        Then ``2 D² ≈ mean(f²) + 2σ²`` and ``J_i² - J_p² ≈ mean(f²) + 2 mean(c f)``. Picking
+        the larger J alone flags the healthy partner whenever ``mean(c f) < -mean(f²)/2``,
+        possible as soon as ``rms(c) >= rms(f)/2``: early in a jam ``f`` is small, and in the
+        validation campaign the healthy partner was flagged one step before the jammed one
+        (false alarms). The flag therefore also needs the divergence to be *attributable*:
+        ``J_i² - J_p² >= D²``, at least half of the divergence energy ``2 D²`` shows as
+        extra energy of ``i``. The healthy partner can then pass only if
+        ``mean(c f) <= -(3/4) mean(f²) - σ²/2``, i.e. (Cauchy-Schwarz) ``rms(c) >= (3/4)
+        rms(f)`` *and* ``c`` nearly opposite to ``f``; while the command keeps driving into
+        the jam ``f`` grows and the jammed surface passes. Otherwise the check waits (the
+        other tests still run). With ``c = 0`` the jammed surface passes as soon as
+        ``D² >= 2σ²``, i.e. at the floor (``floor >= sqrt(2) σ``), so no delay there."""
         w = self.state.window
         floor = self.config.redundancy_floor_deg
         for a, b in (_INNER_IDX, _OUTER_IDX):
@@ -427,7 +462,9 @@ class FaultDetector:
             dist = math.sqrt(float(d.dot(d)) / (2.0 * d.shape[0]))
             if dist < floor:
                 continue
-            i = a if J[a] > J[b] else b
+            i, p = (a, b) if J[a] > J[b] else (b, a)
+            if J[i] * J[i] - J[p] * J[p] < dist * dist:
+                continue  # not yet attributable to one surface (docstring): wait
             if not flagged[i]:
                 flagged[i] = True
                 reasons[i] = FlagReason.PARTNER
@@ -536,7 +573,9 @@ def _decide(
                 continue
             comparators = [j for j in OTHER_PAIR[i] if not supervised[j] and rd[j]]
             redundant[i] = (
-                bool(comparators) and J[i] >= floor and all(J[i] >= ratio * J[j] for j in comparators)
+                len(comparators) >= config.redundancy_min_comparators
+                and J[i] >= floor
+                and all(J[i] >= ratio * J[j] for j in comparators)
             )
             if comparators:
                 bars[i] = max(floor, ratio * max(J[j] for j in comparators))

@@ -305,3 +305,78 @@ def test_bad_values_name_the_field(field: str, value: object) -> None:
 def test_config_is_frozen() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         FaultDetectionConfig().n_eval = 3  # type: ignore[misc]
+
+
+def test_redundancy_needs_two_comparators_when_asked() -> None:
+    """redundancy_min_comparators=2 (shipped by the controller): with one comparator of the
+    other pair supervised the check is off; test (5) still fires."""
+    e = [0.4, 0.0, 0.5, 0.01]
+    sup = np.array([False, False, True, False])
+    fd = detector(
+        n_eval=1, thresholds_deg=(1.0,) * 4, redundancy_floor_deg=0.05, redundancy_min_comparators=2
+    )
+    assert not fd.update(e).flagged.any()  # two comparators, lo too large
+    assert not fd.update(e, supervised=sup).flagged[LI]  # one comparator: off
+    assert fd.update([1.5, 0.0, 0.5, 0.01], supervised=sup).reasons[LI] == FlagReason.THRESHOLD
+    assert fd.update([0.4, 0.0, 0.01, 0.01]).reasons[LI] == FlagReason.REDUNDANCY  # both healthy
+
+
+@pytest.mark.parametrize("bad", [0, 3, 1.5, True])
+def test_redundancy_min_comparators_validated(bad: object) -> None:
+    with pytest.raises(ConfigError, match="redundancy_min_comparators"):
+        FaultDetectionConfig(redundancy_min_comparators=bad)  # type: ignore[arg-type]
+
+
+def test_partner_check_waits_until_the_divergence_is_attributable() -> None:
+    """li jams while the shared command drives on: its own residual f grows (negative),
+    and a common-mode mismatch c = +0.05 deg (the hardware leads the slower model) sits on
+    both. Early on |c + f| < |c|: when the divergence D first passes the floor, J_ri > J_li
+    and the larger-J rule flagged the healthy ri. The flag waits for J_i^2 - J_p^2 >= D^2
+    and then goes to li."""
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        fd = detector(
+            n_eval=10,
+            thresholds_deg=(5.0,) * 4,
+            redundancy_floor_deg=0.06,
+            partner_check=True,
+            redundancy_check=False,
+        )
+        larger_j_at_crossing = None
+        for k in range(80):
+            f = -0.012 * max(0, k - 10)
+            out = fd.update(np.array([0.05 + f, 0.05, 0.0, 0.0]) + rng.normal(0.0, 0.0225, 4))
+            w = fd.state.window
+            d = float(np.sqrt(np.mean((w[:, LI] - w[:, RI]) ** 2) / 2))
+            if larger_j_at_crossing is None and d >= 0.06 and fd.state.ready.all():
+                larger_j_at_crossing = LI if out.residual_rms[LI] > out.residual_rms[RI] else RI
+            if out.flagged.any():
+                break
+        assert larger_j_at_crossing == RI  # the old rule's false alarm
+        assert np.flatnonzero(out.flagged).tolist() == [LI]
+        assert out.reasons[LI] == FlagReason.PARTNER
+        j = out.residual_rms
+        assert j[LI] ** 2 - j[RI] ** 2 >= out.partner_statistic_deg[LI] ** 2
+
+
+def test_partner_check_without_common_mode_flags_at_the_floor() -> None:
+    """No common mode: the jammed surface passes the attribution test at the first step
+    the divergence passes the floor (floor >= sqrt(2) * residual noise std), no delay."""
+    rng = np.random.default_rng(3)
+    fd = detector(
+        n_eval=10,
+        thresholds_deg=(5.0,) * 4,
+        redundancy_floor_deg=0.06,
+        partner_check=True,
+        redundancy_check=False,
+    )
+    for k in range(80):
+        f = 0.012 * max(0, k - 10)
+        out = fd.update(np.array([0.0, f, 0.0, 0.0]) + rng.normal(0.0, 0.0225, 4))
+        w = fd.state.window
+        d = float(np.sqrt(np.mean((w[:, LI] - w[:, RI]) ** 2) / 2))
+        if d >= 0.06 and fd.state.ready.all():
+            assert np.flatnonzero(out.flagged).tolist() == [RI]
+            break
+    else:
+        pytest.fail("divergence never passed the floor")
