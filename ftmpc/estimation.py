@@ -641,6 +641,8 @@ class StateEstimator:
         m = np.asarray(mask, dtype=bool)
         if m.shape != (N_SURFACES,):
             raise EstimatorInputError(f"mask must have shape (4,) ({SURFACES}), got {m.shape}")
+        if m.tolist() == self._state.d_frozen.tolist():
+            return  # (the controller calls this every step; the state needs no copy then)
         self._state = replace(self._state, d_frozen=m.copy())
 
     def reset_elevator_disturbance(self, surface: str, value_deg: float = 0.0) -> None:
