@@ -239,7 +239,7 @@ class Plant(ABC):
     def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
         """Hold ``command_deg`` (4,) [deg, absolute] for one controller period (4 frames)."""
         command = np.asarray(command_deg, dtype=float)
-        if command.shape != (len(SURFACES),) or not np.isfinite(command).all():
+        if command.shape != (len(SURFACES),) or not all(map(math.isfinite, command.tolist())):
             raise PlantError(
                 f"command must be 4 finite deflections [deg] in order {SURFACES}, got {command!r}"
             )
@@ -265,6 +265,6 @@ class Plant(ABC):
             self._last_reading_frame = self.frame
             if self.frame_log is not None:
                 self.frame_log.append(reading)
-            if not np.isfinite(self.sensors.last).all():
+            if not all(map(math.isfinite, self.sensors.last.tolist())):  # (= np.isfinite(.).all(), faster)
                 raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
         return self.output()
