@@ -387,7 +387,7 @@ class FaultDetector:
         """
         e = np.array(residual_deg, dtype=float)
         _check_shape("residual_deg", e)
-        if not np.isfinite(e).all():
+        if not all(map(math.isfinite, e.tolist())):  # (= np.isfinite(e).all(), faster on 4)
             raise FDInputError(f"residual_deg must be finite, got {e}")
         if supervised is None:
             sup = [False] * N_SURFACES

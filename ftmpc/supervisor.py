@@ -628,7 +628,7 @@ def _vector(name: str, value: ArrayLike) -> NDArray[np.float64]:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (N_SURFACES,):
         raise SupervisorInputError(f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}")
-    if not np.isfinite(arr).all():
+    if not all(map(math.isfinite, arr.tolist())):  # (= np.isfinite(arr).all(), faster on 4)
         raise SupervisorInputError(f"{name} must be finite, got {arr}")
     return arr
 
