@@ -25,29 +25,27 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
 
+from ftmpc.cli_common import (
+    DEFAULT_MARGIN,
+    DEFAULT_SOLVER,
+    SCENARIO_NAMES,
+    SOLVER_CHOICES,
+)
+from ftmpc.cli_common import add_json as _add_json
+from ftmpc.cli_common import add_no_progress as _add_no_progress
+from ftmpc.cli_common import emit as _emit
+from ftmpc.cli_common import json_default as _json_default
 from ftmpc.errors import ConfigError, FtmpcError
 
 EXIT_ERROR = 2
 EXIT_FAILED_CASES = 3
 EXIT_INTERRUPTED = 130
 
-SCENARIO_NAMES = (
-    "fault-free",
-    "stall-load",
-    "stuck",
-    "stall-load-outer",
-    "stuck-outer",
-    "long-regulation",
-    "long-regulation-fixed",
-)
-"""``ftmpc.scenarios.SCENARIOS``."""
 BASELINE_NAMES = ("none", "no-reconfiguration", "passive")
 """``ftmpc.controller.BASELINES``."""
 TURBULENCE_NAMES = ("none", "light", "moderate", "severe")
 """``aircraft.plant.TURBULENCE_LEVELS``."""
 PLANT_NAMES = ("jsbsim", "linear")
-DEFAULT_MARGIN = 2.0
-"""``ftmpc.calibration.DEFAULT_MARGIN``."""
 
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
@@ -69,28 +67,6 @@ class _Parser(argparse.ArgumentParser):
 def _fail(message: str) -> NoReturn:
     print(f"ftmpc: error: {' '.join(message.split())}", file=sys.stderr)
     raise SystemExit(EXIT_ERROR)
-
-
-def _emit(obj: dict[str, Any]) -> None:
-    print(json.dumps(obj, indent=None, sort_keys=False, default=_json_default))
-
-
-def _json_default(o: object) -> object:
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-SOLVER_CHOICES = ("osqp", "daqp")
-"""= :data:`ftmpc.control.mpc.SOLVERS` (not imported here: ``--help`` stays light)."""
-DEFAULT_SOLVER = "daqp"
-"""= the default of :attr:`ftmpc.control.mpc.MPCConfig.solver` (a test checks)."""
 
 
 def add_solver_option(p: argparse.ArgumentParser) -> None:
@@ -167,18 +143,6 @@ def progress_bar(enabled: bool, desc: str, unit: str) -> Iterator[Callable[[int,
         yield update
     finally:
         bar.close()
-
-
-def _add_no_progress(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--no-progress",
-        action="store_true",
-        help="no progress bar on stderr (off anyway when stderr is not a terminal)",
-    )
-
-
-def _add_json(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
 
 # --- trim --------------------------------------------------------------------------------

@@ -11,7 +11,8 @@ threshold calibration at scale (appended to ``ftmpc.cli._REGISTRARS``).
 Errors are :class:`~ftmpc.errors.FtmpcError` / ``ValueError`` subclasses, which
 :func:`ftmpc.cli.main` prints as one line on stderr with exit status 2; a campaign with
 failed cases exits with status 3 (:data:`EXIT_FAILED_CASES`) after listing them. This module
-does not import :mod:`ftmpc.cli` (which imports it), so it has its own JSON printer.
+does not import :mod:`ftmpc.cli` (which imports it); what both share is in
+:mod:`ftmpc.cli_common`.
 """
 
 from __future__ import annotations
@@ -24,40 +25,16 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from ftmpc.cli_common import DEFAULT_MARGIN, DEFAULT_SOLVER, SCENARIO_NAMES
+from ftmpc.cli_common import SOLVER_CHOICES as SOLVER_NAMES
+from ftmpc.cli_common import add_json as _json
+from ftmpc.cli_common import add_no_progress as _no_progress
+from ftmpc.cli_common import emit as _emit
+from ftmpc.cli_common import json_default as _default
 from ftmpc.errors import ConfigError, FtmpcError
 
 EXIT_FAILED_CASES = 3
 """Exit status of a campaign that finished with failed cases (``ftmpc.cli`` documents it)."""
-DEFAULT_MARGIN = 2.0
-"""``ftmpc.calibration.DEFAULT_MARGIN`` (a copy: the parser imports nothing heavy)."""
-SCENARIO_NAMES = (
-    "fault-free",
-    "stall-load",
-    "stuck",
-    "stall-load-outer",
-    "stuck-outer",
-    "long-regulation",
-    "long-regulation-fixed",
-)
-"""``ftmpc.scenarios.SCENARIOS`` (a copy, checked by the tests)."""
-SOLVER_NAMES = ("osqp", "daqp")
-"""``ftmpc.control.mpc.SOLVERS`` (a copy, checked by the tests)."""
-
-
-def _emit(obj: Any) -> None:
-    print(json.dumps(obj, default=_default))
-
-
-def _default(o: object) -> object:
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def _positive_int(text: str) -> int:
@@ -265,18 +242,6 @@ def add_campaign(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_campaign)
 
 
-def _no_progress(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--no-progress",
-        action="store_true",
-        help="no progress bar on stderr (off anyway when stderr is not a terminal)",
-    )
-
-
-def _json(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
-
-
 # --- report -----------------------------------------------------------------------------
 def cmd_report(args: argparse.Namespace) -> int:
     """Markdown summary and figures of a finished or partial campaign."""
@@ -385,7 +350,7 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--solver",
         choices=SOLVER_NAMES,
-        default="daqp",  # = ftmpc.cli.DEFAULT_SOLVER (a test checks)
+        default=DEFAULT_SOLVER,
         help="MPC QP backend: osqp (sparse) or daqp (condensed, exact)",
     )
     _json(p)
