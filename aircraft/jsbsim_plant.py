@@ -334,8 +334,8 @@ class JSBSimPlant(Plant):
             raise PlantError(f"JSBSim stopped at t={self.t:.2f} s")
 
     def _extra_truth(self) -> tuple[float, float]:
-        return float(self._cas.get_double_value()), float(self._phi.get_double_value())
+        return self._cas.get_double_value(), self._phi.get_double_value()
 
     def _fcs_truth(self) -> tuple[float, float, float, float]:
-        ail, rud, thr, beta = (float(n.get_double_value()) for n in self._fcs_nodes)
+        ail, rud, thr, beta = [n.get_double_value() for n in self._fcs_nodes]
         return beta, ail, rud, thr

@@ -33,7 +33,7 @@ from aircraft.parameters import (
     SURFACES,
 )
 from aircraft.sensors import SensorBank, SensorConfig
-from aircraft.signals import PlantOutput, TrueState
+from aircraft.signals import PlantOutput, TrueState, true_state
 
 TURBULENCE_LEVELS: dict[str, tuple[float, int]] = {
     "none": (0.0, 0),
@@ -215,25 +215,28 @@ class Plant(ABC):
             pos, rate = self._surface_state()
         cas, phi = self._extra_truth()
         beta, aileron, rudder, throttle = self._fcs_truth()
-        return TrueState(
-            t=self.t,
-            q=r[0],
-            V=r[1],
-            alpha=r[2],
-            theta=r[3],
-            h=r[4],
-            nz=r[5],
-            delta=pos,
-            delta_rate=rate,
-            command=self.command_deg.copy(),
-            cas_kt=cas,
-            phi=phi,
-            lower_deg=self.injector.lower.copy(),
-            upper_deg=self.injector.upper.copy(),
-            beta=beta,
-            aileron_deg=aileron,
-            rudder_deg=rudder,
-            throttle=throttle,
+        q, V, alpha, theta, h, nz = r[:6].tolist()
+        inj = self.injector
+        # = TrueState(t, q, V, ..., throttle), without the frozen dataclass's per-field cost
+        return true_state(
+            self.frame * FRAME_DT_S,
+            q,
+            V,
+            alpha,
+            theta,
+            h,
+            nz,
+            pos,
+            rate,
+            self.command_deg.copy(),
+            cas,
+            phi,
+            inj.lower.copy(),
+            inj.upper.copy(),
+            beta,
+            aileron,
+            rudder,
+            throttle,
         )
 
     def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
@@ -248,23 +251,25 @@ class Plant(ABC):
         self.command_deg = command.copy()
         self._set_command(command)
         # (due() is monotone in the frame: nothing due by the last frame, nothing before)
-        faults_due = self.injector.due(self.frame + FRAMES_PER_STEP - 1)
+        injector, sensors, read_frame = self.injector, self.sensors, self._read_frame
+        faults_due = injector.due(self.frame + FRAMES_PER_STEP - 1)
+        run_frame = self._run_frame
         for _ in range(FRAMES_PER_STEP):
-            if faults_due and self.injector.due(self.frame):
+            if faults_due and injector.due(self.frame):
                 pos, rate = self._surface_state()
-                self.injector.update(self.frame, pos, rate, self.command_deg)
-                self._set_travel(self.injector.lower, self.injector.upper)
-            self._run_frame()
-            self.frame += 1
-            if not self._read_frame[self.frame % FRAMES_PER_STEP]:
-                self.sensors.skip(self.frame)  # never measured (see __init__)
+                injector.update(self.frame, pos, rate, self.command_deg)
+                self._set_travel(injector.lower, injector.upper)
+            run_frame()
+            frame = self.frame = self.frame + 1
+            if not read_frame[frame % FRAMES_PER_STEP]:
+                sensors.skip(frame)  # never measured (see __init__)
                 continue
             reading = self._reading()
-            self.sensors.record(self.frame, reading)
+            sensors.record(frame, reading)
             self._last_reading = reading
-            self._last_reading_frame = self.frame
+            self._last_reading_frame = frame
             if self.frame_log is not None:
                 self.frame_log.append(reading)
-            if not all(map(math.isfinite, self.sensors.last.tolist())):  # (= np.isfinite(.).all(), faster)
+            if not all(map(math.isfinite, sensors.last.tolist())):  # (= np.isfinite(.).all(), faster)
                 raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
         return self.output()

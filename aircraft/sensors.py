@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from aircraft.errors import PlantError
-from aircraft.signals import SENSOR_CHANNELS, Measurement
+from aircraft.signals import SENSOR_CHANNELS, Measurement, measurement
 
 # Column layout of a sensor reading: q, V, alpha, theta, h, nz, delta x 4.
 _COLUMNS = ("q", "V", "alpha", "theta", "h", "nz", "delta", "delta", "delta", "delta")
@@ -82,8 +82,10 @@ class SensorBank:
         self.last = self._initial
         self._frame = 0
         self._cols = np.arange(len(_COLUMNS))
-        # Buffer rows read at a frame k >= max delay depend only on k % depth.
+        # Buffer rows read at a frame k >= max delay depend only on k % depth; as flat
+        # indices into the (row-major) buffer: ``buffer.take(flat) == buffer[src, cols]``.
         self._src_steady = [(k - self._delay) % depth for k in range(depth)]
+        self._flat_steady = [src * len(_COLUMNS) + self._cols for src in self._src_steady]
 
     def _noisy(self, reading: NDArray[np.float64]) -> NDArray[np.float64]:
         if not self._noise:
@@ -120,9 +122,9 @@ class SensorBank:
         """The measurement available at the latest recorded frame, at time ``t`` [s]."""
         k = self._frame
         if k >= self._depth - 1:  # no delay reaches before frame 0
-            src = self._src_steady[k % self._depth]
+            flat = self._flat_steady[k % self._depth]
         else:
-            src = np.maximum(k - self._delay, 0) % self._depth
-        v = self._buffer[src, self._cols]
+            flat = (np.maximum(k - self._delay, 0) % self._depth) * len(_COLUMNS) + self._cols
+        v = self._buffer.take(flat)  # = self._buffer[src, self._cols], a new array
         q, V, alpha, theta, h, nz = v[:6].tolist()
-        return Measurement(t=t, q=q, V=V, alpha=alpha, theta=theta, h=h, nz=nz, delta=v[6:10])
+        return measurement(t, q, V, alpha, theta, h, nz, v[6:10])

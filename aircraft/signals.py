@@ -91,3 +91,72 @@ class PlantOutput:
 
     measurement: Measurement
     truth: TrueState
+
+
+_new = object.__new__
+
+
+def measurement(
+    t: float, q: float, V: float, alpha: float, theta: float, h: float, nz: float, delta: NDArray[np.float64]
+) -> Measurement:
+    """``Measurement(t, q, V, alpha, theta, h, nz, delta)``, built for the per-step path of
+    the plants: the same object (same fields, equality, repr), without the frozen
+    dataclass's ``object.__setattr__`` per field (~0.3 us a field; the instance is filled
+    once, here, and stays frozen)."""
+    o = _new(Measurement)
+    d = o.__dict__
+    d["t"] = t
+    d["q"] = q
+    d["V"] = V
+    d["alpha"] = alpha
+    d["theta"] = theta
+    d["h"] = h
+    d["nz"] = nz
+    d["delta"] = delta
+    return o
+
+
+def true_state(
+    t: float,
+    q: float,
+    V: float,
+    alpha: float,
+    theta: float,
+    h: float,
+    nz: float,
+    delta: NDArray[np.float64],
+    delta_rate: NDArray[np.float64],
+    command: NDArray[np.float64],
+    cas_kt: float,
+    phi: float,
+    lower_deg: NDArray[np.float64],
+    upper_deg: NDArray[np.float64],
+    beta: float,
+    aileron_deg: float,
+    rudder_deg: float,
+    throttle: float,
+) -> TrueState:
+    """``TrueState(...)`` with every field given, built like :func:`measurement`: the same
+    object without the per-field ``object.__setattr__``."""
+    o = _new(TrueState)
+    o.__dict__.update(
+        t=t,
+        q=q,
+        V=V,
+        alpha=alpha,
+        theta=theta,
+        h=h,
+        nz=nz,
+        delta=delta,
+        delta_rate=delta_rate,
+        command=command,
+        cas_kt=cas_kt,
+        phi=phi,
+        lower_deg=lower_deg,
+        upper_deg=upper_deg,
+        beta=beta,
+        aileron_deg=aileron_deg,
+        rudder_deg=rudder_deg,
+        throttle=throttle,
+    )
+    return o

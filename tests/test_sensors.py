@@ -89,3 +89,44 @@ def test_bad_sensor_settings_raise_naming_them() -> None:
     with pytest.raises(PlantError, match="frames"):
         SensorConfig(delays_frames={"q": 1.5})  # type: ignore[dict-item]
     assert set(SensorConfig().delays_frames) == set(SENSOR_CHANNELS)
+
+
+def test_fast_signal_constructors_build_the_same_frozen_objects() -> None:
+    """``measurement``/``true_state`` (the plants' per-step path) give objects equal to the
+    dataclass constructors', with every declared field set, and still frozen."""
+    import dataclasses
+
+    from aircraft.signals import Measurement, TrueState, measurement, true_state
+
+    d = np.array([1.0, 2.0, 3.0, 4.0])
+    m_args = (0.04, 0.01, 670.0, 0.05, 0.04, 12500.0, 1.02, d)
+    m = measurement(*m_args)
+    assert m == Measurement(*m_args) and repr(m) == repr(Measurement(*m_args))
+    vals = (
+        0.04,
+        0.01,
+        670.0,
+        0.05,
+        0.04,
+        12500.0,
+        1.02,
+        d,
+        d * 0,
+        d + 1,
+        335.0,
+        0.001,
+        d - 9,
+        d + 9,
+        1e-3,
+        0.2,
+        -0.1,
+        0.95,
+    )
+    s = true_state(*vals)
+    ref = TrueState(*vals)
+    assert set(vars(s)) == {f.name for f in dataclasses.fields(TrueState)}
+    assert all(np.array_equal(getattr(s, k), getattr(ref, k)) for k in vars(ref))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.q = 0.0  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.nz = 0.0  # type: ignore[misc]
