@@ -33,7 +33,7 @@ from aircraft.parameters import (
     SURFACES,
 )
 from aircraft.sensors import SensorBank, SensorConfig
-from aircraft.signals import PlantOutput, TrueState, true_state
+from aircraft.signals import PlantOutput, TrueState, plant_output, true_state
 
 TURBULENCE_LEVELS: dict[str, tuple[float, int]] = {
     "none": (0.0, 0),
@@ -204,7 +204,7 @@ class Plant(ABC):
 
     def output(self) -> PlantOutput:
         """Measurement and true state now."""
-        return PlantOutput(self.sensors.measure(self.t), self.truth())
+        return plant_output(self.sensors.measure(self.frame * FRAME_DT_S), self.truth())
 
     def truth(self) -> TrueState:
         """The true state now."""

@@ -160,3 +160,12 @@ def true_state(
         throttle=throttle,
     )
     return o
+
+
+def plant_output(measurement: Measurement, truth: TrueState) -> PlantOutput:
+    """``PlantOutput(measurement, truth)``, built like :func:`measurement`."""
+    o = _new(PlantOutput)
+    d = o.__dict__
+    d["measurement"] = measurement
+    d["truth"] = truth
+    return o

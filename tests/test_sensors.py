@@ -96,7 +96,7 @@ def test_fast_signal_constructors_build_the_same_frozen_objects() -> None:
     dataclass constructors', with every declared field set, and still frozen."""
     import dataclasses
 
-    from aircraft.signals import Measurement, TrueState, measurement, true_state
+    from aircraft.signals import Measurement, PlantOutput, TrueState, measurement, plant_output, true_state
 
     d = np.array([1.0, 2.0, 3.0, 4.0])
     m_args = (0.04, 0.01, 670.0, 0.05, 0.04, 12500.0, 1.02, d)
@@ -130,3 +130,5 @@ def test_fast_signal_constructors_build_the_same_frozen_objects() -> None:
         s.q = 0.0  # type: ignore[misc]
     with pytest.raises(dataclasses.FrozenInstanceError):
         m.nz = 0.0  # type: ignore[misc]
+    o = plant_output(m, s)
+    assert o == PlantOutput(m, s) and o.measurement is m and o.truth is s
