@@ -227,6 +227,13 @@ class MPCStep:
         return max(self.nz_slack_max_g, self.steady_nz_slack_g)
 
 
+class _SolvedStep(_Deferred, MPCStep):
+    """A solved step: :attr:`MPCStep.objective` computed when first read (the backend's
+    ``objective_of``), the other fields set at once (no per-field frozen ``__setattr__``)."""
+
+    _deferred = ("objective",)
+
+
 @dataclass(frozen=True, eq=False)
 class ExportedQP:
     """The QP ``min ½ zᵀPz + qᵀz  s.t.  l <= A z <= u`` of the last solve (scaled variables).

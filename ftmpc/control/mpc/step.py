@@ -37,6 +37,7 @@ from ftmpc.control.mpc.results import (
     MPCStep,
     _SolvedPlan,
     _SolvedReference,
+    _SolvedStep,
 )
 
 Array = NDArray[np.float64]
@@ -218,7 +219,11 @@ def mpc_step(
     state.last_solution = full
     s_nz, s_rate, s_nzs = qp.slack_scale
     slack = v[vl.osn - vl.ou : vl.oss + 1 - vl.ou].tolist()  # s_nz (N), s_rate, s_nz_steady
-    return MPCStep(
+    objective_of = res.objective_of
+    assert objective_of is not None  # solved
+    # = MPCStep(..., objective=objective_of()), the objective computed when first read
+    return _SolvedStep._deferred_from(
+        lambda: (objective_of(),),
         u0_deg=u0,
         status=res.status,
         iterations=res.iterations,
@@ -233,7 +238,6 @@ def mpc_step(
         tightening_clamped=clamped,
         steady_nz_bounds_g=bounds_abs,
         nu_used_g=nu_dev + nz_trim,
-        objective=res.objective,
         nz_backoff_g=backoff,
         steady_nz_backoff_g=b_s,
     )

@@ -3,6 +3,7 @@ solution. Only the backend modules import a solver package."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -42,7 +43,8 @@ class SolveResult:
     Attributes:
         status: mapped status; only :attr:`MPCStatus.SOLVED` counts as a solution.
         iterations: solver iterations.
-        objective: ``½ zᵀPz + qᵀz`` of the sparse QP at the solution (NaN if not solved).
+        objective_of: returns ``½ zᵀPz + qᵀz`` of the sparse QP at the solution, computed
+            when called (most steps' objectives are never read); ``None`` if not solved.
         tail: ``z[ou:]`` (inputs, θ, slacks, t), scaled; ``None`` if not solved.
         full: returns the whole scaled ``z`` (computed when called: the condensed backend
             reconstructs the states then); ``None`` if not solved.
@@ -50,9 +52,14 @@ class SolveResult:
 
     status: MPCStatus
     iterations: int
-    objective: float
+    objective_of: Callable[[], float] | None
     tail: Array | None
     full: Callable[[], Array] | None
+
+    @property
+    def objective(self) -> float:
+        """The objective (NaN if not solved)."""
+        return math.nan if self.objective_of is None else self.objective_of()
 
 
 class Backend(Protocol):

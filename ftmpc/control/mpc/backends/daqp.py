@@ -298,13 +298,17 @@ class DAQPBackend:
             status = MPCStatus.SOLVER_ERROR
         if not status.ok:
             self.reset()  # do not hot-start from a failed working set
-            return SolveResult(status, iters, math.nan, None, None)
-        p = self._p
+            return SolveResult(status, iters, None, None, None)
+        p, f = self._p, self._f  # this step's (the next update replaces, never mutates, them)
+        return SolveResult(status, iters, lambda: self._objective(v, f, p), v, lambda: self._full(v, p))
+
+    def _objective(self, v: Array, f: Array, p: Array) -> float:
+        """The sparse QP's objective at the condensed solution ``v`` of the step whose cost
+        vector was ``f`` and parameters ``p`` (computed when asked: most steps' never are)."""
         # primal objective at the returned v (DAQP's fval differed from it by up to ~1e-6 once
         # the command-rate rows were active: its tolerance, not the QP's value)
-        fv = 0.5 * _fixed_dot(v, self._H_s @ v) + _fixed_dot(self._f, v)
-        obj = fv + _fixed_dot(p, self._Cpp_s @ p) + _fixed_dot(self._cp, p) + self._c0
-        return SolveResult(status, iters, obj, v, lambda: self._full(v, p))
+        fv = 0.5 * _fixed_dot(v, self._H_s @ v) + _fixed_dot(f, v)
+        return fv + _fixed_dot(p, self._Cpp_s @ p) + _fixed_dot(self._cp, p) + self._c0
 
     def _full(self, v: Array, p: Array) -> Array:
         return np.concatenate([self._Phi_s @ v + self._Psi_s @ p + self._psi, v])

@@ -88,7 +88,7 @@ class OSQPBackend:
     def solve(self) -> SolveResult:
         """Warm-started solve; see the module docstring for the statuses."""
         if self._update_error:
-            return SolveResult(MPCStatus.SOLVER_ERROR, 0, math.nan, None, None)
+            return SolveResult(MPCStatus.SOLVER_ERROR, 0, None, None, None)
         z_last, y_last = self._last_z, self._last_y
         solver = self.solver
         try:
@@ -102,15 +102,16 @@ class OSQPBackend:
             z = np.asarray(res.x, dtype=float)
             y = np.asarray(res.y, dtype=float)
         except (osqp.OSQPException, ValueError, RuntimeError):
-            return SolveResult(MPCStatus.SOLVER_ERROR, 0, math.nan, None, None)
+            return SolveResult(MPCStatus.SOLVER_ERROR, 0, None, None, None)
         status = map_status(status_val)
         # (a sum is finite iff every term is, short of overflowing 1.8e308)
         if status is MPCStatus.SOLVED and not math.isfinite(float(z.sum()) + float(y.sum())):
             status = MPCStatus.SOLVER_ERROR
         if not status.ok:
-            return SolveResult(status, iters, math.nan, None, None)
+            return SolveResult(status, iters, None, None, None)
         self._last_z, self._last_y = z, y  # this solve's own arrays (read-only from here)
-        return SolveResult(status, iters, float(obj), z[self.qp.variables.ou :], lambda: z)
+        obj = float(obj)
+        return SolveResult(status, iters, lambda: obj, z[self.qp.variables.ou :], lambda: z)
 
     def reset(self) -> None:
         self._last_z = None
