@@ -14,7 +14,10 @@ the ratios between backends hold because they are measured interleaved):
    fresh :class:`~ftmpc.control.mpc.TrackingMPC` per backend, in turn on the same step
    (nothing else runs in between: the exact and cvxpy solves come in later passes, so their
    allocations do not evict the backends' data from the caches). Per backend: MPC step
-   p50/p99 [ms] (vector build + solve + bookkeeping), iterations, fallbacks.
+   p50/p99 [ms] (vector build + solve + bookkeeping), iterations, fallbacks; the same in
+   the thread's CPU time (``p50_cpu_ms``, ``p99_cpu_ms``; ``daqp_speedup_*_cpu``): on a
+   shared machine the wall-clock p99 is the scheduler's ~4-ms time slices (a step
+   preempted once), which the CPU time leaves out.
 3. **Exactness**: every step's sparse QP re-solved by Clarabel (interior point, tolerances
    1e-10); the first move of each backend against it [deg].
 4. **cvxpy**: the same QPs through cvxpy with Parameters and OSQP at *the same* OSQP
@@ -202,6 +205,7 @@ def replay(
     names = list(mpcs)
     any_mpc = mpcs[cfg.solver]  # the recorded run's backend
     times: dict[str, list[float]] = {s: [] for s in names}
+    cpu_times: dict[str, list[float]] = {s: [] for s in names}
     iters: dict[str, list[int]] = {s: [] for s in names}
     fallbacks = dict.fromkeys(names, 0)
     errors: dict[str, list[float]] = {s: [] for s in names}
@@ -214,7 +218,7 @@ def replay(
             cvx = None
     not_solved = 0
     mismatch = 0.0
-    perf = time.perf_counter
+    perf, cpu = time.perf_counter, time.thread_time
     # pass 1: the backends (and variants) in turn on each step, nothing else in between
     firsts: list[dict[str, np.ndarray | None]] = []
     step_vecs: list[tuple[np.ndarray, ...]] = []
@@ -227,9 +231,10 @@ def replay(
             mpc.state.last_u0 = u_prev.copy()
         for s, mpc in mpcs.items():
             _set_bounds(mpc, ref, cmd)
-            tic = perf()
+            tic, tic_cpu = perf(), cpu()
             st = mpc.solve(x, nu, eps)
             times[s].append(perf() - tic)
+            cpu_times[s].append(cpu() - tic_cpu)
             iters[s].append(st.iterations)
             if st.fallback_used:
                 fallbacks[s] += 1
@@ -279,10 +284,13 @@ def replay(
     }
     for s in names:
         t = [1e3 * v for v in times[s]]
+        tc = [1e3 * v for v in cpu_times[s]]
         e = errors[s]
         out["backends" if s in SOLVERS else "variants"][s] = {
             "p50_ms": _pct(t, 50),
             "p99_ms": _pct(t, 99),
+            "p50_cpu_ms": _pct(tc, 50),
+            "p99_cpu_ms": _pct(tc, 99),
             "max_ms": max(t) if t else math.nan,
             "iterations_p50": _pct(iters[s], 50),
             "iterations_max": int(max(iters[s])) if iters[s] else 0,
@@ -294,6 +302,8 @@ def replay(
     b = out["backends"]
     out["daqp_speedup_p50"] = b["osqp"]["p50_ms"] / b["daqp"]["p50_ms"]
     out["daqp_speedup_p99"] = b["osqp"]["p99_ms"] / b["daqp"]["p99_ms"]
+    out["daqp_speedup_p50_cpu"] = b["osqp"]["p50_cpu_ms"] / b["daqp"]["p50_cpu_ms"]
+    out["daqp_speedup_p99_cpu"] = b["osqp"]["p99_cpu_ms"] / b["daqp"]["p99_cpu_ms"]
     out["exact"] = (
         {"solver": "clarabel (tol 1e-10)", "not_solved": not_solved}
         if csetup is not None
@@ -318,20 +328,21 @@ def _jsbsim_alone(scenario: Any, model: Any) -> dict[str, float]:
     plant = make_plant("jsbsim", scenario, model)
     trim_cmd = plant.command_deg.copy()
     n_steps = round(scenario.duration_s / 0.04)
-    tic = time.perf_counter()
+    tic, tic_cpu = time.perf_counter(), time.thread_time()
     for _ in range(n_steps - 1):
         plant.step(trim_cmd)
-    wrapper = time.perf_counter() - tic
+    wrapper, wrapper_cpu = time.perf_counter() - tic, time.thread_time() - tic_cpu
     fdm = make_plant("jsbsim", scenario, model).aircraft.fdm  # type: ignore[attr-defined]
-    tic = time.perf_counter()
+    tic, tic_cpu = time.perf_counter(), time.thread_time()
     for _ in range(4 * (n_steps - 1)):
         fdm.run()
-    raw = time.perf_counter() - tic
+    raw, raw_cpu = time.perf_counter() - tic, time.thread_time() - tic_cpu
     sim = (n_steps - 1) * 0.04
     return {
         "jsbsim_raw_real_time_factor": sim / raw,
         "jsbsim_wrapper_real_time_factor": sim / wrapper,
         "wrapper_over_raw": wrapper / raw,
+        "wrapper_over_raw_cpu": wrapper_cpu / raw_cpu,
     }
 
 
@@ -386,6 +397,8 @@ def run_benchmark(
         out["backends"][s]["closed_loop"] = closed[s]
     out["daqp_speedup_p50"] = rep["daqp_speedup_p50"]
     out["daqp_speedup_p99"] = rep["daqp_speedup_p99"]
+    out["daqp_speedup_p50_cpu"] = rep["daqp_speedup_p50_cpu"]
+    out["daqp_speedup_p99_cpu"] = rep["daqp_speedup_p99_cpu"]
     out["exact"] = rep["exact"]
     if "cvxpy" in rep:
         out["cvxpy"] = rep["cvxpy"]
@@ -454,6 +467,9 @@ def format_report(b: dict[str, Any]) -> str:
             f"{r['fallbacks']}  first move vs Clarabel max {r['first_move_error_deg_max']:.2e} "
             f"p99 {r['first_move_error_deg_p99']:.2e} deg"
         )
+        if "p50_cpu_ms" in r:
+            cpu = f"p50 {r['p50_cpu_ms']:.3f} ms p99 {r['p99_cpu_ms']:.3f} ms"
+            lines.append(f"        CPU time per step {cpu}")
         if "closed_loop" in r:
             c = r["closed_loop"]
             lines.append(
@@ -471,12 +487,17 @@ def format_report(b: dict[str, Any]) -> str:
     if "daqp_speedup_p50" in b:
         lines.append(
             f"  DAQP faster than OSQP: {b['daqp_speedup_p50']:.1f}x (p50), {b['daqp_speedup_p99']:.1f}x (p99)"
+            + (
+                f"; in CPU time {b['daqp_speedup_p50_cpu']:.1f}x / {b['daqp_speedup_p99_cpu']:.1f}x"
+                if "daqp_speedup_p50_cpu" in b
+                else ""
+            )
         )
     if "jsbsim_raw_real_time_factor" in b:
         lines.append(
             f"  JSBSim raw fdm.run {b['jsbsim_raw_real_time_factor']:.0f}x real time, "
             f"plant wrapper {b['jsbsim_wrapper_real_time_factor']:.0f}x "
-            f"({b['wrapper_over_raw']:.2f}x raw)"
+            f"({b['wrapper_over_raw']:.2f}x raw; {b.get('wrapper_over_raw_cpu', math.nan):.2f}x in CPU time)"
         )
     ml = b.get("machine_load")
     if ml and ml.get("load_average_1min_start") is not None:

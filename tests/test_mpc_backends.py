@@ -260,6 +260,7 @@ def test_export_qp_file_replays_on_every_backend(short_linear_run, linear_model)
     assert o["fallbacks"] <= 1 and o["compared_steps"] == K - o["fallbacks"]
     assert d["first_move_error_deg_max"] < EXACT_DEG
     assert o["first_move_error_deg_max"] < 0.1
+    assert all(r["p99_cpu_ms"] >= r["p50_cpu_ms"] > 0 for r in (d, o))  # CPU-time figures beside the wall's
 
 
 def _events(scenario: str, plant: str, solver: str, model) -> list[tuple[float, str, str]]:  # type: ignore[no-untyped-def]
