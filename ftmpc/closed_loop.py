@@ -286,7 +286,12 @@ def run_scenario(
     model = model or linearize(scenario.flight_point)
     cfg = controller_config_for(scenario, config, baseline)
     the_plant = make_plant(plant, scenario, model)
-    controller = FaultTolerantController(model, cfg, qp_cache=qp_cache)
+    grid = None
+    if cfg.model_schedule is not None:  # the grid of linearizations (ftmpc.control.model_schedule)
+        from ftmpc.control.model_schedule import build_model_schedule
+
+        grid = build_model_schedule(model, cfg.model_schedule)
+    controller = FaultTolerantController(model, cfg, qp_cache=qp_cache, model_schedule=grid)
     used = controller.config  # after scheduling and the diagnosis design (ftmpc.scheduling)
     meta = {
         "baseline": cfg.baseline,
@@ -297,5 +302,6 @@ def run_scenario(
         "schedule": None if controller.schedule is None else controller.schedule.as_dict(),
         "tightening": cfg.mpc.tightening,
         "nz_violation_probability": cfg.mpc.nz_violation_probability,
+        **({} if grid is None else {"model_schedule": grid.as_dict()}),
     }
     return simulate(scenario=scenario, plant=the_plant, controller=controller, meta=meta, progress=progress)

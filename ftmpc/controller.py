@@ -25,9 +25,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, SURFACES, ActuatorParams
-from aircraft.signals import Measurement
+from aircraft.parameters import CONTROL_PERIOD_S, FRAME_DT_S, MODEL_ACTUATORS, SURFACES, ActuatorParams
+from aircraft.signals import LONGITUDINAL_STATES, Measurement
+from ftmpc.control.model_schedule import (
+    CasScheduler,
+    ModelSchedule,
+    ModelScheduleConfig,
+    cas_from_tas_kt,
+    map_estimator_state,
+)
 from ftmpc.control.mpc import MPCConfig, MPCStep, QPCache, TrackingMPC
+from ftmpc.control.mpc.step import new_state
 from ftmpc.errors import ConfigError
 from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import (
@@ -222,6 +230,12 @@ class ControllerConfig:
             ``reset_disturbance`` / ``under_supervision`` outputs for ``d_δ`` (eq. (3)):
             ``keep`` (ignore them), ``reset`` (reset ``d_δi`` to 0 at each transition),
             ``reset_freeze`` (reset, and hold ``d_δi`` while the surface is supervised).
+        model_schedule: None (default, the paper's fixed linearization at the trim
+            point): the prediction model is fixed. A :class:`ModelScheduleConfig`: the
+            estimator's and the MPC's prediction model is switched on the measured CAS
+            over a grid of linearizations (:mod:`ftmpc.control.model_schedule`; the grid
+            is built by :func:`ftmpc.control.model_schedule.build_model_schedule` and
+            given to the controller).
     """
 
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -243,8 +257,14 @@ class ControllerConfig:
     disturbance_policy: str = "reset_freeze"
     position_noise_std_deg: float | None = None
     scheduled: bool = True
+    model_schedule: ModelScheduleConfig | None = None
 
     def __post_init__(self) -> None:
+        if self.model_schedule is not None and not isinstance(self.model_schedule, ModelScheduleConfig):
+            raise ConfigError(
+                "ControllerConfig.model_schedule must be None or a ModelScheduleConfig, "
+                f"got {self.model_schedule!r}"
+            )
         if self.baseline not in BASELINES:
             raise ConfigError(
                 f"ControllerConfig.baseline: unknown baseline {self.baseline!r}; expected one of "
@@ -284,10 +304,19 @@ class FaultTolerantController:
     """FD-MPC of the paper (Fig. 2). Inspectable parts: :attr:`estimator`, :attr:`detector`,
     :attr:`supervisor`, :attr:`mpc`; :attr:`last_step` is the last MPC decision.
     ``qp_cache``: a :class:`~ftmpc.control.mpc.QPCache` the MPC takes its QP from (campaign
-    workers: built once per process; the same QP as built here)."""
+    workers: built once per process; the same QP as built here). ``model_schedule``: the
+    grid of linearizations (required when ``config.model_schedule`` is set; its point at
+    the run's CAS is ``model``); the active point's estimator, MPC and prediction model
+    are :attr:`estimator`, :attr:`mpc`, :attr:`prediction`, the switching state
+    :attr:`cas_scheduler`."""
 
     def __init__(
-        self, model: LinearModel, config: ControllerConfig | None = None, *, qp_cache: QPCache | None = None
+        self,
+        model: LinearModel,
+        config: ControllerConfig | None = None,
+        *,
+        qp_cache: QPCache | None = None,
+        model_schedule: ModelSchedule | None = None,
     ) -> None:
         cfg = config or ControllerConfig()
         self.schedule: Schedule | None = None
@@ -310,11 +339,63 @@ class FaultTolerantController:
         self._bounds = self.supervisor.reference_bounds.copy()
         self._cmd_bounds = self._bounds.copy()
         self.last_step: MPCStep | None = None
+        self.model_schedule = model_schedule
+        self.cas_scheduler: CasScheduler | None = None
+        if cfg.model_schedule is not None:
+            if model_schedule is None or model_schedule.points[model_schedule.base_index].model is not model:
+                raise ConfigError(
+                    "FaultTolerantController: config.model_schedule is set: give the grid "
+                    "(model_schedule=build_model_schedule(model, config.model_schedule))"
+                )
+            self._bank: list[tuple[Any, StateEstimator, TrackingMPC]] = []
+            for i, gp in enumerate(model_schedule.points):
+                if i == model_schedule.base_index:
+                    self._bank.append((self.prediction, self.estimator, self.mpc))
+                    continue
+                gop = gp.model.operating_point
+                pred = build_prediction_model(gp.model.continuous, cfg.actuators, CONTROL_PERIOD_S)
+                est = StateEstimator(pred, gop, cfg.estimator)
+                est.set_aircraft_drift(
+                    [gp.drift_per_s[LONGITUDINAL_STATES.index(s)] * FRAME_DT_S for s in pred.full_states]
+                )
+                self._bank.append((pred, est, TrackingMPC(pred, gop, cfg.mpc)))
+            self.cas_scheduler = CasScheduler(
+                [p.cas_kt for p in model_schedule.points],
+                model_schedule.base_index,
+                cfg.model_schedule,
+                CONTROL_PERIOD_S,
+            )
+
+    def _switch_model(self, t: float, j: int, cas_kt: float) -> Event:
+        """Make grid point ``j`` active, bumplessly (:mod:`ftmpc.control.model_schedule`)."""
+        assert self.model_schedule is not None
+        old_est, old_mpc = self.estimator, self.mpc
+        i = next(k for k, b in enumerate(self._bank) if b[1] is old_est)
+        pred, est, mpc = self._bank[j]
+        est.reset(map_estimator_state(old_est.state, old_est.trim, est.trim, pred.full_states, pred.kept))
+        old = old_mpc.state
+        mpc.state = dataclasses.replace(new_state(mpc.qp), last_u0=old.last_u0.copy(), spread=old.spread)
+        mpc.backend.reset()
+        mpc.set_all_reference_bounds(self._bounds)
+        for k, s in enumerate(SURFACES):
+            mpc.set_command_bounds(s, float(self._cmd_bounds[k, 0]), float(self._cmd_bounds[k, 1]))
+        self.prediction, self.estimator, self.mpc = pred, est, mpc
+        pts = self.model_schedule.points
+        return Event(
+            t, "", "model_switch", f"from_kt={pts[i].cas_kt:g} to_kt={pts[j].cas_kt:g} cas_kt={cas_kt:.2f}"
+        )
 
     def step(self, measurement: Measurement, nu_g: float) -> ControllerOutput:
         """One controller period: measurement at ``t`` and reference ν [g] -> commands [deg]."""
         cfg = self.config
         t = measurement.t
+        switch: Event | None = None
+        sched = self.cas_scheduler
+        if sched is not None:
+            cas = cas_from_tas_kt(measurement.V, measurement.h)
+            j = sched.update(cas)
+            if self._bank[j][1] is not self.estimator:
+                switch = self._switch_model(t, j, cas)
         est = self.estimator.update(measurement, self.command_deg)
         fd = self.detector.update(est.residual_deg, supervised=self._supervised)
         decision = self.supervisor.step(t, fd, measurement.delta)
@@ -348,6 +429,8 @@ class FaultTolerantController:
         self.command_deg = np.asarray(step.u0_deg, dtype=float).copy()
 
         events = [Event(e.t, e.surface, str(e.kind.value), e.detail) for e in decision.events]
+        if switch is not None:
+            events.insert(0, switch)
         if step.fallback_used:
             events.append(
                 Event(
@@ -384,6 +467,9 @@ class FaultTolerantController:
                 strict=True,
             )
         )
+        if sched is not None:
+            tel["model_cas_kt"] = self.model_schedule.points[sched.active].cas_kt  # type: ignore[union-attr]
+            tel["cas_sched_kt"] = sched.cas_filtered_kt
         return ControllerOutput(self.command_deg.copy(), tel, events)
 
 

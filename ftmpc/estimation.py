@@ -490,7 +490,45 @@ class StateEstimator:
 
         u0 = np.zeros(N_SURFACES) if initial_command_deg is None else self._command_dev(initial_command_deg)
         self._initial_u = u0
+        self._ac_offset: NDArray[np.float64] | None = None
         self._state = self.initial_state()
+
+    def set_aircraft_drift(self, drift_per_frame: ArrayLike | None) -> None:
+        """A known constant input of the aircraft frame model, ``x(j+1) = ... + c`` [state
+        units per 0.01-s frame, ``model.full_states`` order]; None or zeros: none (default).
+
+        For a prediction model linearized at a point other than the one flown, e.g. the
+        scheduled models of :mod:`ftmpc.control.model_schedule`: the throttle in force differs
+        from that point's trim throttle, ``c = B_throttle (throttle - throttle_trim) dt``.
+        It enters the delay compensation (the forced response over each channel's delay),
+        the nz model and the eps_nl prediction as constant offsets of the aircraft map.
+        """
+        if drift_per_frame is None:
+            self._ac_offset = None
+            return
+        c = np.asarray(drift_per_frame, dtype=float)
+        nf, F = self._nf, self.frames_per_step
+        if c.shape != (nf,) or not np.all(np.isfinite(c)):
+            raise EstimatorInputError(f"drift_per_frame must be {nf} finite numbers, got {c!r}")
+        if not c.any():
+            self._ac_offset = None
+            return
+        Phi = self._Phi_aa
+
+        def forced(n: int) -> NDArray[np.float64]:  # sum_{i<n} Phi^i c: n frames of drift
+            acc, v = np.zeros(nf), c.copy()
+            for _ in range(n):
+                acc += v
+                v = Phi @ v
+            return acc
+
+        b = np.array(
+            [np.linalg.matrix_power(np.linalg.inv(Phi), D)[j] @ forced(D) for j, (D, *_) in enumerate(self._ac_maps)]
+        )
+        x_off = self._M_inv @ b
+        Dn, a = self._nz_map[0], self._nz_map[1]
+        nz_off = float(a @ x_off - a @ forced(Dn))
+        self._ac_offset = np.concatenate((x_off, [nz_off], forced(F)))
 
     def _precompute_step_maps(self) -> None:
         """The per-step frame loops of :meth:`step` as two stacked linear maps.
@@ -725,6 +763,8 @@ class StateEstimator:
         out = self._ac_map @ np.concatenate(
             (y_dev, el_hist[self._ac_el].ravel(), u_hist[self._ac_u].ravel(), d_delta, x_ac_prev)
         )
+        if self._ac_offset is not None:  # known constant input (set_aircraft_drift)
+            out = out + self._ac_offset
         nf = self._nf
         x_ac = out[:nf]
         nz_model = float(out[nf])
