@@ -224,6 +224,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario = _at_point(apply_run_options(get_scenario(args.scenario), args), args)
     model = _linear_model(scenario)
     cfg = solver_config(args)
+    if args.model_schedule:  # issue 12, item 3b: the prediction model switched on CAS
+        import dataclasses
+
+        from ftmpc.control.model_schedule import ModelScheduleConfig
+        from ftmpc.controller import ControllerConfig
+
+        cfg = dataclasses.replace(cfg or ControllerConfig(), model_schedule=ModelScheduleConfig())
     with progress_bar(progress_enabled(args), scenario.name, "step") as progress:
         if args.export_qp:
             from ftmpc.qp_export import run_and_export
@@ -379,6 +386,12 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         help="trim calibrated airspeed [kt] (default: the scenario's, 335)",
+    )
+    p.add_argument(
+        "--model-schedule",
+        action="store_true",
+        help="switch the prediction model on the measured CAS over a 10-kt grid of "
+        "linearizations (ftmpc.control.model_schedule; default: the fixed trim-point model)",
     )
     p.add_argument(
         "--export-qp",

@@ -522,8 +522,9 @@ class StateEstimator:
                 v = Phi @ v
             return acc
 
+        Phi_inv = np.linalg.inv(Phi)
         b = np.array(
-            [np.linalg.matrix_power(np.linalg.inv(Phi), D)[j] @ forced(D) for j, (D, *_) in enumerate(self._ac_maps)]
+            [np.linalg.matrix_power(Phi_inv, D)[j] @ forced(D) for j, (D, *_) in enumerate(self._ac_maps)]
         )
         x_off = self._M_inv @ b
         Dn, a = self._nz_map[0], self._nz_map[1]

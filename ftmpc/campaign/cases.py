@@ -209,7 +209,11 @@ class CaseSpec:
                 "turbulence_seed": self.turbulence_seed,
                 "noise_seed": self.noise_seed,
                 "realization": self.realization,
-                "controller": dataclasses.asdict(self.controller),
+                "controller": {  # model_schedule only when on (earlier cases keep their identity)
+                    k: v
+                    for k, v in dataclasses.asdict(self.controller).items()
+                    if not (k == "model_schedule" and v is False)
+                },
                 "nz_tolerance_g": self.nz_tolerance_g,
             }
         )

@@ -216,6 +216,10 @@ class ControllerSpec:
             probability per sample (:attr:`ftmpc.control.mpc.MPCConfig.nz_violation_probability`,
             issue 9), in (0, 0.5); None: the package default. Left out of the spec's
             dictionary when None, so campaigns written before it keep their identity.
+        model_schedule: true: the prediction model switched on the measured CAS
+            (:class:`ftmpc.control.model_schedule.ModelScheduleConfig` defaults, issue 12
+            item 3b); false (default): the fixed trim-point model. Left out of the spec's
+            dictionary when false (identity of earlier campaigns kept).
     """
 
     baseline: str = "none"
@@ -224,8 +228,11 @@ class ControllerSpec:
     tightening: bool = True
     solver: str | None = None
     nz_violation_probability: float | None = None
+    model_schedule: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.model_schedule, bool):
+            raise ConfigError(f"model_schedule must be true or false, got {self.model_schedule!r}")
         if self.baseline not in BASELINES:
             raise ConfigError(
                 f"baseline: unknown baseline {self.baseline!r}; expected one of {', '.join(BASELINES)}"
@@ -277,6 +284,10 @@ class ControllerSpec:
         fd = cfg.fault_detection
         if self.thresholds_deg is not None:
             fd = dataclasses.replace(fd, thresholds_deg=self.thresholds_deg)
+        if self.model_schedule:
+            from ftmpc.control.model_schedule import ModelScheduleConfig
+
+            cfg = dataclasses.replace(cfg, model_schedule=ModelScheduleConfig())
         return dataclasses.replace(cfg, mpc=mpc, fault_detection=fd)
 
 
@@ -530,6 +541,7 @@ class CampaignSpec:
                     k: v
                     for k, v in dataclasses.asdict(self.controller).items()
                     if not (k == "nz_violation_probability" and v is None)
+                    and not (k == "model_schedule" and v is False)
                 }
             ),
             "nz_tolerance_g": self.nz_tolerance_g,
@@ -555,6 +567,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
         "tightening",
         "solver",
         "nz_violation_probability",
+        "model_schedule",
     ),
     "statistics": ("nz_tolerance_g", "confidence"),
 }

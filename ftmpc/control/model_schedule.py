@@ -51,7 +51,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -194,9 +194,11 @@ def build_model_schedule(model: Any, config: ModelScheduleConfig | None = None) 
             lin = ac.jsbsim_linearization()
         except (PlantError, TrimError) as exc:
             raise ConfigError(f"model schedule: grid point {point} does not trim: {exc}") from exc
-        col = np.asarray(lin["B"])[:, list(lin["inputs"]).index("ThtlCmd")]  # type: ignore[call-overload]
+        inputs = list(cast(Sequence[str], lin["inputs"]))
+        states = list(cast(Sequence[str], lin["states"]))
+        col = np.asarray(lin["B"], dtype=float)[:, inputs.index("ThtlCmd")]
         names = {"q": "Q", "V": "Vt", "alpha": "Alpha", "theta": "Theta", "h": "Alt"}
-        rows = [list(lin["states"]).index(names[s]) for s in LONGITUDINAL_STATES]  # type: ignore[call-overload]
+        rows = [states.index(names[s]) for s in LONGITUDINAL_STATES]
         drift = col[rows] * (throttle - float(m.operating_point.throttle))
         points.append(GridModel(cas, m, drift))
     return ModelSchedule(cfg, tuple(points), grid.index(fp.cas_kt))
@@ -208,7 +210,9 @@ class CasScheduler:
     Inspectable: :attr:`active` (index), :attr:`cas_filtered_kt`.
     """
 
-    def __init__(self, grid_kt: Sequence[float], base_index: int, config: ModelScheduleConfig, ts_s: float) -> None:
+    def __init__(
+        self, grid_kt: Sequence[float], base_index: int, config: ModelScheduleConfig, ts_s: float
+    ) -> None:
         self.grid = tuple(float(c) for c in grid_kt)
         self.config = config
         self.active = base_index
