@@ -45,7 +45,7 @@ NOISE = {"nz": 0.002, "q": 0.0002, "delta": 0.02}
 
 def _diagnosis(r: RunResult) -> str:
     diag = [e for e in r.events if e.kind.startswith("diagnosed_")]
-    kinds = [f"{e.surface}:{e.kind.removeprefix('diagnosed_')}" for e in diag]
+    kinds = [f"{e.surface}:{e.kind.removeprefix('diagnosed_')}@{e.t:.2f}s" for e in diag]
     return " ".join(kinds) or "-"
 
 

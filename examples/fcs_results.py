@@ -2,17 +2,25 @@
 
     python examples/fcs_results.py bank     # bank with/without the lateral hold, 60 runs
     python examples/fcs_results.py long     # 600-s regulation with/without AP and autothrust
+    python examples/fcs_results.py cas-floor  # the CAS the gust itself causes (long-regulation)
 
 ``bank``: the paper's reference in light turbulence, sensor noise as campaign_200,
 turbulence seeds 2-6 x {no fault, li stuck at 2.65/31 s, ro stall load at 2.65/12/33 s}, the
 lateral hold on and off (about 3 s of wall time per run on an idle core). ``long``: the
 ``long-regulation`` scenarios over seeds and with a fault at 400 s (about 1 min per run).
+``cas-floor``: ``long-regulation`` (autothrust + altitude hold) seeds 1-4, and the same
+turbulence with the thrust fixed: every controller period the CAS is split into the part
+the gust itself causes, ``CAS(air-relative TAS) - CAS(earth-relative speed)`` (JSBSim's
+``velocities/u-fps, v-fps, w-fps`` against ``velocities/vt-fps``, ISA CAS), and the rest,
+the aircraft's own speed change, which is all a throttle law can act on. The 10-s means
+(250 samples, centred) of each against the initial CAS.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+from typing import Any
 
 from aircraft.faults import Fault, FaultKind, FaultSchedule
 from aircraft.sensors import SensorConfig
@@ -117,8 +125,67 @@ def long() -> None:
             _long_report(f"{name} + {f.surface} {f.kind.value} at 400 s", run_scenario(s))
 
 
+def cas_floor() -> None:
+    import math
+
+    import numpy as np
+
+    from ftmpc.closed_loop import controller_config_for, make_plant, simulate
+    from ftmpc.control.model_schedule import cas_from_tas_kt
+    from ftmpc.controller import FaultTolerantController
+
+    base = get_scenario("long-regulation")
+    model = linearize(base.flight_point)
+    for seed in (1, 2, 3, 4):
+        for tag, sc in (
+            ("autothrust", base.with_(seed=seed)),
+            ("thrust fixed", base.with_(seed=seed, autothrust=False)),
+        ):
+            plant = make_plant("jsbsim", sc, model)
+            ctl = FaultTolerantController(model, controller_config_for(sc))
+            gust: list[float] = []
+            ac = plant.aircraft  # type: ignore[attr-defined]
+
+            def record(_k: int, _n: int, ac: Any = ac, gust: list[float] = gust) -> None:
+                h = ac.get("position/h-sl-ft")
+                v_air = ac.get("velocities/vt-fps")
+                v_earth = math.sqrt(sum(ac.get(f"velocities/{c}-fps") ** 2 for c in "uvw"))
+                gust.append(cas_from_tas_kt(v_air, h) - cas_from_tas_kt(v_earth, h))
+
+            r = simulate(scenario=sc, plant=plant, controller=ctl, progress=record)
+            s = r.series
+            cas = s["cas_kt"].to_numpy()
+            g = np.concatenate(([0.0], gust))[: len(cas)]
+            dev = cas - cas[0]
+
+            def mean10(x: np.ndarray) -> list[float]:
+                m = np.convolve(x, np.ones(250) / 250, mode="valid")
+                return [round(float(m.min()), 2), round(float(m.max()), 2)]
+
+            print(
+                json.dumps(
+                    {
+                        "seed": seed,
+                        "run": tag,
+                        "cas_dev_raw_kt": [round(float(dev.min()), 1), round(float(dev.max()), 1)],
+                        "gust_cas_sigma_kt": round(float(g.std()), 2),
+                        "gust_cas_raw_kt": [round(float(g.min()), 1), round(float(g.max()), 1)],
+                        "cas_10s_mean_dev_kt": mean10(dev),
+                        "gust_10s_mean_kt": mean10(g),
+                        "own_speed_10s_mean_dev_kt": mean10(dev - g),
+                        "throttle_at_full_fraction": round(float((s["throttle"] >= 0.999).mean()), 3),
+                        "h_dev_ft": [
+                            round(float((s["h_ft"] - s["h_ft"].iloc[0]).min())),
+                            round(float((s["h_ft"] - s["h_ft"].iloc[0]).max())),
+                        ],
+                    }
+                ),
+                flush=True,
+            )
+
+
 if __name__ == "__main__":
-    jobs = {"bank": bank, "long": long}
+    jobs = {"bank": bank, "long": long, "cas-floor": cas_floor}
     if len(sys.argv) != 2 or sys.argv[1] not in jobs:
         sys.exit(f"usage: python examples/fcs_results.py {{{'|'.join(jobs)}}}")
     jobs[sys.argv[1]]()
