@@ -130,6 +130,7 @@ def cas_floor() -> None:
 
     import numpy as np
 
+    from aircraft.parameters import CONTROL_PERIOD_S, AutothrustParams
     from ftmpc.closed_loop import controller_config_for, make_plant, simulate
     from ftmpc.control.model_schedule import cas_from_tas_kt
     from ftmpc.controller import FaultTolerantController
@@ -162,11 +163,25 @@ def cas_floor() -> None:
                 m = np.convolve(x, np.ones(250) / 250, mode="valid")
                 return [round(float(m.min()), 2), round(float(m.max()), 2)]
 
+            # The best any throttle law could do with the throttle's authority: the aircraft's
+            # own speed v follows the gust's trailing 10-s mean (opposite sign) at once, its
+            # rate limited to b (1 - throttle_trim) up and b throttle_trim down [kt/s].
+            b = AutothrustParams().dv_dthrottle_kt_s
+            thr0 = float(s["throttle"].iloc[0])
+            dt = CONTROL_PERIOD_S
+            trail = np.convolve(g, np.ones(250) / 250)[: len(g)] * (
+                250 / np.minimum(np.arange(1, len(g) + 1), 250)
+            )
+            v = np.zeros(len(g))
+            for k in range(1, len(g)):
+                v[k] = v[k - 1] + min(max(-trail[k - 1] - v[k - 1], -b * thr0 * dt), b * (1 - thr0) * dt)
             print(
                 json.dumps(
                     {
                         "seed": seed,
                         "run": tag,
+                        "authority_kt_s": [round(-b * thr0, 2), round(b * (1 - thr0), 3)],
+                        "ideal_rate_limited_10s_mean_kt": mean10(g + v),
                         "cas_dev_raw_kt": [round(float(dev.min()), 1), round(float(dev.max()), 1)],
                         "gust_cas_sigma_kt": round(float(g.std()), 2),
                         "gust_cas_raw_kt": [round(float(g.min()), 1), round(float(g.max()), 1)],
