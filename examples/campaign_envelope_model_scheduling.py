@@ -131,7 +131,9 @@ def main() -> None:
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
-        args.out.write_text(text)
+        old = args.out.read_text() if args.out.exists() else ""
+        keep = old[old.index("\n## Online") :] if "\n## Online" in old else ""  # the online tables
+        args.out.write_text(text + keep)
     assert math.isfinite(f0.mean())
 
 
