@@ -34,6 +34,9 @@ EVENT_KINDS_SUPERVISOR = (
 )
 EVENT_KINDS_PLANT = ("fault_stuck_start", "fault_stall_load_start", "fault_stall_load_end")
 EVENT_KINDS_SOLVER = ("solver_fallback",)
+EVENT_KINDS_MODEL = ("model_switch",)
+"""The prediction model scheduled on CAS switched (``detail``: ``from_kt=... to_kt=...
+cas_kt=...``; :mod:`ftmpc.control.model_schedule`, only with ``ControllerConfig.model_schedule``)."""
 
 
 SAVED_FILES = ("series.parquet", "events.json", "meta.json")
@@ -45,8 +48,9 @@ class Event:
     """Something that happened at time ``t`` [s] on ``surface`` (``""``: none in particular).
 
     ``kind`` is a supervisor transition (:data:`EVENT_KINDS_SUPERVISOR`), a ground-truth
-    fault in the plant (:data:`EVENT_KINDS_PLANT`) or a solver fallback
-    (:data:`EVENT_KINDS_SOLVER`); ``detail`` carries anything else (e.g. solver status).
+    fault in the plant (:data:`EVENT_KINDS_PLANT`), a solver fallback
+    (:data:`EVENT_KINDS_SOLVER`) or a model switch (:data:`EVENT_KINDS_MODEL`); ``detail``
+    carries anything else (e.g. solver status).
     """
 
     t: float
