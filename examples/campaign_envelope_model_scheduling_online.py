@@ -15,6 +15,7 @@ Per run: eps_nl mean / p95, tracking RMSE against the limit-clipped reference
 supervisor's diagnosis events on the faulted surfaces, the number of model switches.
 
     python examples/campaign_envelope_model_scheduling_online.py --out FILE.md [--p 0.03]
+    python examples/campaign_envelope_model_scheduling_online.py --late-faults
 """
 
 from __future__ import annotations
@@ -63,12 +64,53 @@ def _row(r: RunResult) -> dict[str, Any]:
     }
 
 
+def late_faults() -> None:
+    """Faults after the model switches (paper manoeuvre, one surface, calm and light
+    turbulence + noise seeds 1-3): FD events fixed vs scheduled, false alarms, switch times."""
+    from aircraft.faults import Fault, FaultKind, FaultSchedule
+
+    base = get_scenario("fault-free")
+    kinds = ("detected", "diagnosed_stuck", "diagnosed_stall_load", "stall_load_ended")
+    sched_cfg = ControllerConfig(model_schedule=ModelScheduleConfig())
+    for fault in (
+        Fault("li", FaultKind.STUCK, 31.0),
+        Fault("ro", FaultKind.STALL_LOAD, 33.0, t_end_s=36.0),
+        Fault("li", FaultKind.STUCK, 50.0),
+        Fault("ro", FaultKind.STALL_LOAD, 50.0, t_end_s=53.0),
+    ):
+        for seed in (None, 1, 2, 3):
+            sc = base.with_(faults=FaultSchedule((fault,)))
+            if seed is not None:
+                sc = sc.with_(
+                    turbulence="light", seed=seed, sensors=SensorConfig(noise_std=NOISE, seed=100 + seed)
+                )
+            out = {}
+            for label, cfg in (("fixed", None), ("scheduled", sched_cfg)):
+                r = run_scenario(sc, plant="jsbsim", config=cfg)
+                fd = [(round(e.t, 2), e.kind, e.surface) for e in r.events if e.kind in kinds]
+                sw = [round(e.t, 2) for e in r.events if e.kind == "model_switch"]
+                out[label] = (fd, len(false_alarms(r)), sw)
+            same = out["fixed"][0] == out["scheduled"][0]
+            print(
+                f"- {fault.surface} {fault.kind.value} at {fault.t_start_s:g} s, "
+                f"{'calm' if seed is None else f'light s{seed}'}: "
+                f"FD events {'same' if same else 'DIFFERENT'} "
+                f"({len(out['fixed'][0])} events), false alarms {out['fixed'][1]} / {out['scheduled'][1]}, "
+                f"switches at {out['scheduled'][2]} s",
+                flush=True,
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None, help="write the Markdown tables here")
     ap.add_argument("--json", type=Path, default=None, help="write the per-run figures here")
     ap.add_argument("--p", type=float, default=None, help="MPC nz_violation_probability (default: package)")
+    ap.add_argument("--late-faults", action="store_true", help="only the faults-after-the-switches check")
     args = ap.parse_args()
+    if args.late_faults:
+        late_faults()
+        return
     base = ControllerConfig()
     if args.p is not None:
         base = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, nz_violation_probability=args.p))
