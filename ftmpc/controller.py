@@ -35,7 +35,6 @@ from ftmpc.control.model_schedule import (
     map_estimator_state,
 )
 from ftmpc.control.mpc import MPCConfig, MPCStep, QPCache, TrackingMPC
-from ftmpc.control.mpc.step import new_state
 from ftmpc.errors import ConfigError
 from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import (
@@ -374,8 +373,9 @@ class FaultTolerantController:
         pred, est, mpc = self._bank[j]
         est.reset(map_estimator_state(old_est.state, old_est.trim, est.trim, pred.full_states, pred.kept))
         old = old_mpc.state
-        mpc.state = dataclasses.replace(new_state(mpc.qp), last_u0=old.last_u0.copy(), spread=old.spread)
-        mpc.backend.reset()
+        mpc.reset()  # no warm start or plan from the other point's deviations
+        mpc.state.last_u0 = old.last_u0.copy()  # absolute [deg]
+        mpc.state.spread = old.spread  # the chance constraint's online nz spread [g]
         mpc.set_all_reference_bounds(self._bounds)
         for k, s in enumerate(SURFACES):
             mpc.set_command_bounds(s, float(self._cmd_bounds[k, 0]), float(self._cmd_bounds[k, 1]))
