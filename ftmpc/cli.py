@@ -30,6 +30,8 @@ from ftmpc.cli_common import (
     DEFAULT_SOLVER,
     SCENARIO_NAMES,
     SOLVER_CHOICES,
+    add_violation_probability_option,
+    controller_config,
 )
 from ftmpc.cli_common import add_json as _add_json
 from ftmpc.cli_common import add_no_progress as _add_no_progress
@@ -80,14 +82,10 @@ def add_solver_option(p: argparse.ArgumentParser) -> None:
 
 
 def solver_config(args: argparse.Namespace) -> Any:
-    """The :class:`ControllerConfig` for ``--solver`` (``None``: the default one)."""
-    solver = getattr(args, "solver", "osqp")
-    if solver == "osqp":
-        return None
-    from ftmpc.control.mpc import MPCConfig
-    from ftmpc.controller import ControllerConfig
-
-    return ControllerConfig(mpc=MPCConfig(solver=solver))
+    """The :class:`ControllerConfig` for ``--solver`` and ``--nz-violation-probability``
+    (``None``: the default one; :func:`ftmpc.cli_common.controller_config`). Until session 4
+    ``--solver osqp`` returned the default config, i.e. DAQP since it became the default."""
+    return controller_config(args)
 
 
 # --- shared checks and helpers -------------------------------------------------------------
@@ -367,6 +365,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         help="skip the fault-free run drawn for comparison in the figures",
     )
     add_solver_option(p)
+    add_violation_probability_option(p)
     add_run_options(p)
     p.add_argument(
         "--altitude-ft",

@@ -25,7 +25,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ftmpc.cli_common import DEFAULT_MARGIN, DEFAULT_SOLVER, SCENARIO_NAMES
+from ftmpc.cli_common import (
+    DEFAULT_MARGIN,
+    DEFAULT_SOLVER,
+    SCENARIO_NAMES,
+    add_violation_probability_option,
+    controller_config,
+)
 from ftmpc.cli_common import SOLVER_CHOICES as SOLVER_NAMES
 from ftmpc.cli_common import add_json as _json
 from ftmpc.cli_common import add_no_progress as _no_progress
@@ -301,12 +307,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     if args.duration_s is not None:
         scenario = scenario.with_(duration_s=args.duration_s)
-    config = None
-    if args.solver != "osqp":
-        from ftmpc.control.mpc import MPCConfig
-        from ftmpc.controller import ControllerConfig
-
-        config = ControllerConfig(mpc=MPCConfig(solver=args.solver))
+    config = controller_config(args)  # --solver, --nz-violation-probability
     comparison, nonlinear, linear = compare_scenario(scenario, config=config)
     out = comparison.as_dict()
     if args.out:
@@ -353,6 +354,7 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
         default=DEFAULT_SOLVER,
         help="MPC QP backend: osqp (sparse) or daqp (condensed, exact)",
     )
+    add_violation_probability_option(p)
     _json(p)
     p.set_defaults(func=cmd_compare)
 

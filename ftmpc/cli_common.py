@@ -27,6 +27,55 @@ SOLVER_CHOICES = ("osqp", "daqp")
 DEFAULT_SOLVER = "daqp"
 """= the default of :attr:`ftmpc.control.mpc.MPCConfig.solver` (a test checks)."""
 
+PAPER_TIGHTENING = "paper"
+"""= :data:`ftmpc.campaign.spec.PAPER_TIGHTENING` (a test checks)."""
+
+
+def violation_probability(text: str) -> float | str:
+    """``--nz-violation-probability`` value: a number in (0, 0.5) or ``paper``."""
+    if text == PAPER_TIGHTENING:
+        return PAPER_TIGHTENING
+    try:
+        p = float(text)
+    except ValueError:
+        p = float("nan")
+    if not 0.0 < p < 0.5:
+        raise argparse.ArgumentTypeError(
+            f"expected a probability in (0, 0.5) or {PAPER_TIGHTENING!r}, got {text!r}"
+        )
+    return p
+
+
+def add_violation_probability_option(p: argparse.ArgumentParser) -> None:
+    """``--nz-violation-probability P|paper`` (issue 9): the chance-constrained nz back-off's
+    designed probability per sample (:attr:`ftmpc.control.mpc.MPCConfig.nz_violation_probability`,
+    default 0.03), or ``paper`` for the paper's eps_nl tightening without back-off."""
+    p.add_argument(
+        "--nz-violation-probability",
+        type=violation_probability,
+        default=None,
+        metavar="P|paper",
+        help="nz back-off: designed probability per sample of nz outside the band while the "
+        "backed-off limit is active (default 0.03), or 'paper' for the paper's eps_nl "
+        "tightening without back-off",
+    )
+
+
+def controller_config(args: argparse.Namespace) -> Any:
+    """The :class:`ftmpc.controller.ControllerConfig` of ``--solver`` and
+    ``--nz-violation-probability`` (``None`` when both are at their defaults)."""
+    solver = getattr(args, "solver", DEFAULT_SOLVER)
+    p = getattr(args, "nz_violation_probability", None)
+    if solver == DEFAULT_SOLVER and p is None:
+        return None
+    from ftmpc.control.mpc import MPCConfig
+    from ftmpc.controller import ControllerConfig
+
+    changes: dict[str, Any] = {"solver": solver}
+    if p is not None:
+        changes["nz_violation_probability"] = None if p == PAPER_TIGHTENING else float(p)
+    return ControllerConfig(mpc=MPCConfig(**changes))
+
 
 def json_default(o: object) -> object:
     """``json.dumps`` fallback: numpy scalars and arrays, paths."""

@@ -791,19 +791,33 @@ def test_headline_has_the_absolute_tracking_smoothness_and_bank_keys(
 def test_campaign_violation_probability_key_reaches_the_mpc_and_the_identity() -> None:
     from ftmpc.campaign.provenance import campaign_identity
     from ftmpc.campaign.spec import parse_campaign
+    from ftmpc.control.mpc import MPCConfig
     from ftmpc.errors import ConfigError
 
     base = {
         "campaign": {"seed": 1, "cases": 2, "plant": "linear", "duration_s": 5.0},
         "fault": {"kind": "none"},
     }
-    spec = parse_campaign({**base, "controller": {"nz_violation_probability": 0.03}})
-    assert spec.controller.config().mpc.nz_violation_probability == 0.03
+    spec = parse_campaign({**base, "controller": {"nz_violation_probability": 0.1}})
+    assert spec.controller.config().mpc.nz_violation_probability == 0.1
     default = parse_campaign(base)
-    # unset: the spec's dictionary (and so the identity of older campaigns) is unchanged
+    # unset: the spec's dictionary is unchanged, the identity records the resolved default
     assert "nz_violation_probability" not in default.as_dict()["controller"]
+    assert default.controller.resolved().nz_violation_probability == MPCConfig().nz_violation_probability
+    assert default.controller.config().mpc.nz_violation_probability == MPCConfig().nz_violation_probability
+    explicit = parse_campaign({**base, "controller": {"nz_violation_probability": 0.03}})
+    assert campaign_identity(explicit)["spec_hash"] == campaign_identity(default)["spec_hash"]
     assert campaign_identity(spec)["spec_hash"] != campaign_identity(default)["spec_hash"]
-    for bad in (0.0, 0.5, True, "3 %"):
+    # "paper": no back-off, the paper's eps_nl tightening (TOML has no null)
+    paper = parse_campaign({**base, "controller": {"nz_violation_probability": "paper"}})
+    mpc = paper.controller.config().mpc
+    assert mpc.nz_violation_probability is None and mpc.tightening
+    assert paper.controller.resolved().nz_violation_probability == "paper"
+    assert campaign_identity(paper)["spec_hash"] not in (
+        campaign_identity(spec)["spec_hash"],
+        campaign_identity(default)["spec_hash"],
+    )
+    for bad in (0.0, 0.5, True, "3 %", "off"):
         with pytest.raises(ConfigError, match="nz_violation_probability must be a number in"):
             parse_campaign({**base, "controller": {"nz_violation_probability": bad}})
 
@@ -815,7 +829,10 @@ def test_headline_has_the_design_plateau_and_calibration_keys(
 
     _, table, _ = reference_run
     h = headline(campaign_statistics(table))
-    assert h["design_violation_probability"] is None  # the reference campaign: no back-off
+    from ftmpc.control.mpc import MPCConfig
+
+    # the reference campaign: the package default (p = 3 % since session 4)
+    assert h["design_violation_probability"] == MPCConfig().nz_violation_probability
     assert h["plateau_error_vs_design_p95_g"] is not None and h["plateau_error_vs_design_p95_g"] >= 0.0
     ok = table[(table["status"] == "ok") & (table["true_kind"] == "none")]
     k, n = int(ok["nz_outside_active_samples"].sum()), int(ok["nz_active_samples"].sum())

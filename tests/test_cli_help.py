@@ -78,3 +78,29 @@ def test_the_parser_choice_lists_match_the_library() -> None:
     from ftmpc.control.mpc import SOLVERS
 
     assert cli.SOLVER_CHOICES == cli_campaign.SOLVER_NAMES == tuple(SOLVERS)
+    from ftmpc.campaign.spec import PAPER_TIGHTENING
+    from ftmpc.cli_common import PAPER_TIGHTENING as CLI_PAPER
+
+    assert CLI_PAPER == PAPER_TIGHTENING
+
+
+def test_violation_probability_and_solver_options_reach_the_controller_config() -> None:
+    """``--nz-violation-probability P|paper`` (issue 9) on run and compare; ``--solver osqp``
+    gives OSQP (it gave the DAQP default before session 4)."""
+    import pytest
+
+    from ftmpc.cli_common import controller_config
+    from ftmpc.control.mpc import MPCConfig
+
+    parser = cli.build_parser()
+    for cmd in (["run"], ["compare", "stuck"]):
+        args = parser.parse_args(cmd)
+        assert args.nz_violation_probability is None and controller_config(args) is None
+        paper = controller_config(parser.parse_args([*cmd, "--nz-violation-probability", "paper"]))
+        assert paper.mpc.nz_violation_probability is None and paper.mpc.tightening
+        p10 = controller_config(parser.parse_args([*cmd, "--nz-violation-probability", "0.1"]))
+        assert p10.mpc.nz_violation_probability == 0.1 and p10.mpc.solver == MPCConfig().solver
+        assert controller_config(parser.parse_args([*cmd, "--solver", "osqp"])).mpc.solver == "osqp"
+        for bad in ("0", "0.5", "off", "nan"):
+            with pytest.raises(SystemExit):
+                parser.parse_args([*cmd, "--nz-violation-probability", bad])

@@ -63,14 +63,21 @@ def test_spread_is_the_rms_k_step_prediction_error() -> None:
     assert sp.var[0] == before[0]
 
 
-def test_probability_is_validated_and_off_by_default() -> None:
+def test_probability_is_validated_on_by_default_and_none_is_the_paper() -> None:
     with pytest.raises(ConfigError, match="nz_violation_probability"):
         MPCConfig(nz_violation_probability=0.7)
+    assert MPCConfig().nz_violation_probability == 0.03  # the default since session 4
     model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
-    m = TrackingMPC(model, FIXTURE_TRIM)
+    on = TrackingMPC(model, FIXTURE_TRIM)
+    assert on.state.spread is not None and on.qp.parameters.n_backoff == model_horizon(on)
+    m = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(nz_violation_probability=None))
     assert m.state.spread is None and m.qp.parameters.n_backoff == 0
     st = m.solve(np.zeros(model.layout.n), NZ0)
     assert st.nz_backoff_g.size == 0
+
+
+def model_horizon(m: TrackingMPC) -> int:
+    return m.config.horizon
 
 
 def test_stationary_factor_is_the_markov_k_step_prediction_error_ratio() -> None:

@@ -57,11 +57,19 @@ def _scenario(
 
 
 @cache
-def _run(plant: str, surfaces: tuple[str, ...], kind: str, t0: float, seed: int) -> RunResult:
+def _run(
+    plant: str, surfaces: tuple[str, ...], kind: str, t0: float, seed: int, paper: bool = False
+) -> RunResult:
     turb = "light" if plant == "jsbsim" else "none"
     duration = 30.0 if plant == "jsbsim" else 14.0
     s = _scenario(f"{kind}-{'+'.join(surfaces)}-{t0}-{seed}", surfaces, kind, t0, seed, turb, duration)
-    return run_scenario(s, plant=plant)
+    config = None
+    if paper:  # the paper's eps_nl tightening, no back-off (the default before session 4)
+        from ftmpc.control.mpc import MPCConfig
+        from ftmpc.controller import ControllerConfig
+
+        config = ControllerConfig(mpc=MPCConfig(nz_violation_probability=None))
+    return run_scenario(s, plant=plant, config=config)
 
 
 def _check(r: RunResult) -> int:
@@ -81,11 +89,28 @@ def _check(r: RunResult) -> int:
 
 @pytest.mark.parametrize("kind", ["stuck", "stall_load"])
 def test_linear_plant_with_noise_detects_and_diagnoses_the_inner_pair(kind: str) -> None:
-    r = _run("linear", ("li", "ri"), kind, 2.65, 0)
+    """With the paper's tightening the 1.2-g plateau is flown at the limit and still moving
+    at the fault (2.65 s): both surfaces engaged, detected within 1 s, diagnosed right."""
+    r = _run("linear", ("li", "ri"), kind, 2.65, 0, paper=True)
     assert _check(r) == 2
     for row in score_surfaces(r):
         assert row["detection_delay_s"] <= 1.0
         assert row["first_kind"] == kind  # right at the first diagnosis
+
+
+@pytest.mark.parametrize("kind", ["stuck", "stall_load"])
+def test_linear_plant_with_noise_default_backoff_diagnoses_what_it_engages(kind: str) -> None:
+    """The default back-off (p = 3 %) flies the same plateau 0.04 g inside the limit (its
+    0.02-g prior spread, calm air): measured, the surfaces have settled by 2.65 s, so the
+    stall load (a limit on the deflection the manoeuvre no longer asks for) is not engaged,
+    and the stuck pair is detected 1.55 s after onset, when the plan moves them again. No
+    false alarm, and what is engaged is detected and diagnosed with its true kind."""
+    r = _run("linear", ("li", "ri"), kind, 2.65, 0)
+    engaged = _check(r)
+    if kind == "stuck":
+        assert engaged == 2
+        for row in score_surfaces(r):
+            assert row["detection_delay_s"] <= 2.0 and row["first_kind"] == kind
 
 
 CASES = [

@@ -28,7 +28,11 @@ def test_default_commands_never_exceed_the_hardware_rate_in_turbulence(seed: int
     r = run_scenario(sc, plant="jsbsim")
     assert metrics.rate_limited_step_fraction(r) == 0.0  # was 18 % in turbulence
     assert max(metrics.surface_rate_rms_dps(r, s) for s in ("li", "ri")) <= 10.0
-    assert metrics.nz_violation_max_g(r) < 0.1  # shipped back-off off: inside the band mostly
+    # The default designs p = 3 % outside while the backed-off bound is active (calibration:
+    # the test below); over 50 runs (examples/tradeoff.md) p95 peak violation 0.158 g and
+    # 1.50 s outside per 60-s run on average. Single-run bands, loose on both:
+    assert metrics.nz_violation_max_g(r) < 0.25
+    assert metrics.nz_time_outside_s(r) < 4.5
     assert not r.events_of("solver_fallback")
 
 

@@ -200,6 +200,11 @@ def resolve_surfaces(label: str) -> tuple[str, ...]:
 
 
 # --- controller part ----------------------------------------------------------------------
+PAPER_TIGHTENING = "paper"
+"""The spelling of "no back-off, the paper's ε_nl tightening" for
+:attr:`ControllerSpec.nz_violation_probability` (TOML has no null; ``MPCConfig``'s None)."""
+
+
 @dataclass(frozen=True)
 class ControllerSpec:
     """The controller settings a campaign may change (the rest is the package's default).
@@ -214,8 +219,12 @@ class ControllerSpec:
             and part of its identity like the thresholds.
         nz_violation_probability: the chance-constrained nz back-off's designed violation
             probability per sample (:attr:`ftmpc.control.mpc.MPCConfig.nz_violation_probability`,
-            issue 9), in (0, 0.5); None: the package default. Left out of the spec's
-            dictionary when None, so campaigns written before it keep their identity.
+            issue 9), in (0, 0.5), or ``"paper"`` (:data:`PAPER_TIGHTENING`: no back-off,
+            the paper's ε_nl tightening of (7e); TOML has no null); None: the package
+            default (p = 0.03 since session 4), resolved when the campaign starts
+            (:meth:`resolved`: the number, or ``"paper"`` if the default were None) and
+            part of its identity like the solver. Left out of the spec's dictionary when
+            None (``campaign.json`` of a spec as written).
     """
 
     baseline: str = "none"
@@ -223,7 +232,7 @@ class ControllerSpec:
     thresholds_deg: tuple[float, float, float, float] | None = None
     tightening: bool = True
     solver: str | None = None
-    nz_violation_probability: float | None = None
+    nz_violation_probability: float | str | None = None
 
     def __post_init__(self) -> None:
         if self.baseline not in BASELINES:
@@ -236,8 +245,13 @@ class ControllerSpec:
         if not isinstance(self.tightening, bool):
             raise ConfigError(f"tightening must be true or false, got {self.tightening!r}")
         p = self.nz_violation_probability
-        if p is not None and (isinstance(p, bool) or not isinstance(p, int | float) or not 0.0 < p < 0.5):
-            raise ConfigError(f"nz_violation_probability must be a number in (0, 0.5), got {p!r}")
+        if p is not None and p != PAPER_TIGHTENING:
+            if isinstance(p, bool) or not isinstance(p, int | float) or not 0.0 < p < 0.5:
+                raise ConfigError(
+                    f"nz_violation_probability must be a number in (0, 0.5) or "
+                    f"{PAPER_TIGHTENING!r} (the paper's eps_nl tightening), got {p!r}"
+                )
+            object.__setattr__(self, "nz_violation_probability", float(p))
         if self.solver is not None and self.solver not in SOLVERS:
             raise ConfigError(
                 f"solver: unknown MPC backend {self.solver!r}; expected one of {', '.join(SOLVERS)}"
@@ -255,14 +269,23 @@ class ControllerSpec:
             object.__setattr__(self, "thresholds_deg", tuple(float(v) for v in th))
 
     def resolved(self) -> ControllerSpec:
-        """This spec with the thresholds and the solver filled in (the shipped thresholds
-        and the package's default backend if None)."""
-        if self.thresholds_deg is not None and self.solver is not None:
+        """This spec with the thresholds, the solver and the violation probability filled in
+        (the shipped thresholds, the package's default backend and back-off setting if None)."""
+        if (
+            self.thresholds_deg is not None
+            and self.solver is not None
+            and self.nz_violation_probability is not None
+        ):
             return self
+        p = self.nz_violation_probability
+        if p is None:
+            default = MPCConfig().nz_violation_probability
+            p = PAPER_TIGHTENING if default is None else default
         return dataclasses.replace(
             self,
             thresholds_deg=self.thresholds_deg if self.thresholds_deg is not None else shipped_thresholds(),
             solver=self.solver if self.solver is not None else MPCConfig().solver,
+            nz_violation_probability=p,
         )
 
     def config(self) -> Any:
@@ -272,8 +295,11 @@ class ControllerSpec:
         mpc = dataclasses.replace(cfg.mpc, osqp=osqp, tightening=self.tightening)
         if self.solver is not None:
             mpc = dataclasses.replace(mpc, solver=self.solver)
-        if self.nz_violation_probability is not None:
-            mpc = dataclasses.replace(mpc, nz_violation_probability=float(self.nz_violation_probability))
+        p = self.nz_violation_probability
+        if p == PAPER_TIGHTENING:
+            mpc = dataclasses.replace(mpc, nz_violation_probability=None)
+        elif p is not None:
+            mpc = dataclasses.replace(mpc, nz_violation_probability=float(p))
         fd = cfg.fault_detection
         if self.thresholds_deg is not None:
             fd = dataclasses.replace(fd, thresholds_deg=self.thresholds_deg)

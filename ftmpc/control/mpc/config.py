@@ -232,7 +232,17 @@ class MPCConfig:
             tightened by ``b_k = z_{1-p} σ_k`` and the steady interval (7e) by ``z_{1-p} σ_∞``.
             With a probability set, the ε_nl tightening of (7e) is not applied (the
             back-off replaces it, :func:`ftmpc.control.mpc.step.steady_nz_bounds`).
-            ``None`` (default): no back-off, today's QP.
+            Default 0.03 (session 4): on JSBSim in light turbulence with campaign_200's
+            sensor noise it flies the doublet (absolute tracking RMSE 0.107 g against
+            0.142-0.144 g with the paper's tightening, ``examples/tradeoff.md``), its
+            measured outside fraction while active is 1.10x the design over 50 runs, the
+            first 100 diagnosis-validation cases keep their diagnoses, and in calm air nz
+            stays inside the band (0.000 g violation; tracking ~10 % worse than the
+            paper's tightening, since the doublet's 1.2/0.8-g plateaus sit on the limits
+            and are flown ``z_{1-p} σ`` inside them).
+            ``None``: the paper's setting (no back-off, ``k_ε ε_nl`` tightening of (7e),
+            the QP before issue 9's item 3); campaign TOML ``"paper"``, CLI
+            ``--nz-violation-probability paper``.
         nz_spread_prior_g: the initial ``σ_k`` of the online spread estimate [g].
         nz_spread_window_s: its averaging time constant [s].
         nz_spread_correlation_s: correlation time ``τ`` [s] of the nz prediction error,
@@ -288,7 +298,7 @@ class MPCConfig:
     steady_command_in_reference_bounds: bool = False
     input_rate_weight: float = 1.0
     command_rate_limit: bool = True
-    nz_violation_probability: float | None = None
+    nz_violation_probability: float | None = 0.03
     nz_spread_prior_g: float = 0.02
     nz_spread_window_s: float = 10.0
     nz_spread_correlation_s: float | None = 1.30
