@@ -126,6 +126,7 @@ from ftmpc.prediction import PredictionModel, TrimValues, as_trim_values, zoh
 
 if TYPE_CHECKING:
     from aircraft.flight_point import OperatingPoint
+    from trim.gust import MeasuredGust
 
 N_SURFACES: Final[int] = len(SURFACES)
 FPS_PER_KT: Final[float] = 6076.11549 / 3600.0
@@ -139,6 +140,15 @@ DEFAULT_EPS_SCALE: Final[dict[str, float]] = {
     "h": 10.0,  # 10 ft
 }
 """Per-state unit of the eps_nl nondimensionalisation ``S = diag(1/scale)`` (docstring)."""
+
+DEFAULT_GUST_RESIDUAL_STD: Final[dict[str, float]] = {
+    "q": 3.0e-4,  # rad/s: campaign_200's q noise (2e-4) on two samples, sqrt(2) x
+    "V": 0.05,  # ft/s
+    "alpha": 5.0e-5,  # rad
+    "theta": 5.0e-5,  # rad
+    "h": 0.05,  # ft
+}
+"""Measurement noise of :class:`GustFilter` per state (EstimatorConfig.gust_residual_std)."""
 
 FRAME_MODELS: Final[tuple[str, ...]] = ("jsbsim_order", "exact_zoh")
 EPS_MODELS: Final[tuple[str, ...]] = ("full", "prediction")
@@ -169,7 +179,7 @@ class EstimatorConfig:
             ``d_nz`` constant over its horizon (eq. (6)): the gust's nz enters the
             prediction only through this filtered offset; the back-off
             (:mod:`ftmpc.control.mpc.backoff`) covers the rest. A gust state estimated
-            here with its own dynamics (issue 9, item 2) is not implemented.
+            here with its own dynamics: ``gust_state`` (issue 9, item 2).
         disturbance_gain_delta: ``K_d`` of eq. (3) for each ``d_δi``, in [0, 2) (paper: 1).
         saturation_tolerance_deg: the saturation rule fires when the measured position is
             within this distance of a travel limit [deg], >= 0.
@@ -183,6 +193,18 @@ class EstimatorConfig:
             the plant's departure from its linearization (the "nl" of eps_nl: zero on the
             linear plant up to actuator-estimate errors); ``"prediction"``: with the MPC's
             own truncated prediction model (6), which adds the cost of dropping theta and h.
+        gust_state: run :class:`GustFilter` (issue 9, item 2): the first-order vertical gust
+            ``[w_g, q_g]`` of JSBSim's Milspec model (:func:`trim.gust.measured_vertical_gust`)
+            estimated from the one-period prediction error of the delay-compensated aircraft
+            states; reported as :attr:`EstimatorOutput.gust_estimate` and in
+            :attr:`EstimatorState.gust`. Off by default: measured on JSBSim, knowing the gust
+            (even exactly) removes at most a few per cent of the MPC's nz prediction error
+            (``examples/gust_state.md``). Needs the full 5-state aircraft model.
+        gust_severity: Milspec severity index the filter is designed for (3 = light).
+        gust_residual_std: state -> standard deviation of the non-gust part of the
+            one-period prediction error (rad/s, ft/s, rad, rad, ft): sensor noise and
+            plant-model mismatch, the filter's measurement noise; missing states take
+            :data:`DEFAULT_GUST_RESIDUAL_STD`.
     """
 
     delays_frames: Mapping[str, int] = field(default_factory=dict)
@@ -194,6 +216,9 @@ class EstimatorConfig:
     eps_scale: Mapping[str, float] = field(default_factory=dict)
     frame_model: str = "jsbsim_order"
     eps_model: str = "full"
+    gust_state: bool = False
+    gust_severity: int = 3
+    gust_residual_std: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.delays_frames) - set(SENSOR_CHANNELS))
@@ -254,6 +279,21 @@ class EstimatorConfig:
             raise ConfigError(
                 f"EstimatorConfig.frame_model must be one of {FRAME_MODELS}, got {self.frame_model!r}"
             )
+        if not isinstance(self.gust_state, bool):
+            raise ConfigError(f"EstimatorConfig.gust_state must be a bool, got {self.gust_state!r}")
+        if self.gust_severity not in range(1, 8) or isinstance(self.gust_severity, bool):
+            raise ConfigError(f"EstimatorConfig.gust_severity must be 1-7, got {self.gust_severity!r}")
+        unknown = sorted(set(self.gust_residual_std) - set(LONGITUDINAL_STATES))
+        if unknown:
+            raise ConfigError(
+                f"EstimatorConfig.gust_residual_std: unknown state(s) {unknown}; "
+                f"expected among {LONGITUDINAL_STATES}"
+            )
+        stds = {**DEFAULT_GUST_RESIDUAL_STD, **{k: float(v) for k, v in self.gust_residual_std.items()}}
+        for k, v in stds.items():
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"EstimatorConfig.gust_residual_std[{k!r}] must be > 0, got {v!r}")
+        object.__setattr__(self, "gust_residual_std", stds)
 
 
 @dataclass(frozen=True)
@@ -314,6 +354,8 @@ class EstimatorState:
         u_hist: commands per frame, last row = frame ``t - 1`` (rows, 4).
         x_init_prev: previous MPC initial state (n,), for eps_nl; ``None`` before the first.
         x_ac_prev: previous full aircraft state estimate, for eps_nl (``eps_model="full"``).
+        gust: the gust estimate ``[w_g (ft/s, down), q_g (rad/s)]`` at ``t``
+            (:class:`GustFilter`; ``None`` without ``gust_state``).
     """
 
     step: int
@@ -324,6 +366,7 @@ class EstimatorState:
     u_hist: NDArray[np.float64]
     x_init_prev: NDArray[np.float64] | None
     x_ac_prev: NDArray[np.float64] | None = None
+    gust: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -345,6 +388,7 @@ class EstimatorOutput:
         aircraft_state: delay-compensated aircraft state at ``t``, all states of the model
             (e.g. q, V, alpha, theta, h), deviations.
         saturation_reset: surfaces the Section 3.1 rule reset this step (4,) bool.
+        gust_estimate: ``[w_g (ft/s), q_g (rad/s)]`` (``None`` without ``gust_state``).
     """
 
     t: float
@@ -359,6 +403,7 @@ class EstimatorOutput:
     disturbance: NDArray[np.float64]
     aircraft_state: NDArray[np.float64]
     saturation_reset: NDArray[np.bool_]
+    gust_estimate: NDArray[np.float64] | None = None
 
 
 class StateEstimator:
@@ -487,6 +532,16 @@ class StateEstimator:
         self._A_ts = np.asarray(model.A)
         self._B_ts = np.asarray(model.B)
         self._precompute_step_maps()
+        self.gust_filter: GustFilter | None = None
+        if cfg.gust_state:
+            if tuple(model.full_states) != LONGITUDINAL_STATES:
+                raise ConfigError(
+                    f"EstimatorConfig.gust_state needs the full aircraft model {LONGITUDINAL_STATES}, "
+                    f"got {model.full_states}"
+                )
+            self.gust_filter = GustFilter.design(
+                Af, c_emb, self.trim, model.ts, cfg.gust_residual_std, cfg.gust_severity
+            )
 
         u0 = np.zeros(N_SURFACES) if initial_command_deg is None else self._command_dev(initial_command_deg)
         self._initial_u = u0
@@ -618,6 +673,7 @@ class StateEstimator:
             el_hist=np.zeros((self._hist_len + 1, 3 * N_SURFACES)),
             u_hist=np.tile(self._initial_u, (self._hist_len, 1)),
             x_init_prev=None,
+            gust=None if self.gust_filter is None else np.zeros(2),
         )
 
     @property
@@ -749,6 +805,13 @@ class StateEstimator:
             eps = math.sqrt(float(sd.dot(sd)))
             eps_g = abs(float(self.model.C_nz @ diff))
 
+        gust = state.gust
+        if self.gust_filter is not None and gust is not None:
+            if state.x_ac_prev is not None:
+                gust = self.gust_filter.update(gust, x_ac - out[nf + 1 :])
+            else:
+                gust = gust.copy()
+
         new_state = EstimatorState(
             step=state.step + 1,
             x_el_post=x_post,
@@ -758,6 +821,7 @@ class StateEstimator:
             u_hist=u_hist,
             x_init_prev=x_init,
             x_ac_prev=x_ac,
+            gust=gust,
         )
         out_ = EstimatorOutput(
             t=float(measurement.t),
@@ -772,6 +836,7 @@ class StateEstimator:
             disturbance=d.copy(),
             aircraft_state=x_ac,
             saturation_reset=at_limit,
+            gust_estimate=None if gust is None else gust.copy(),
         )
         return new_state, out_
 
@@ -780,6 +845,93 @@ class StateEstimator:
         if u.shape != (N_SURFACES,):
             raise EstimatorInputError(f"command must have shape (4,) ({SURFACES}) [deg], got {u.shape}")
         return u - self.trim.delta_deg
+
+
+@dataclass(frozen=True, eq=False)
+class GustFilter:
+    """Steady-state Kalman filter of the vertical gust (issue 9, item 2).
+
+    Model (:class:`trim.gust.MeasuredGust`, the coordinates the sensors give: q inertial,
+    V and alpha air-relative): ``z = [x (5); g (2)]``, ``g = [w_g, q_g]``,
+    ``dz/dt = [[A, E_m], [0, F]] z + B delta + [M G; G] xi``, sampled exactly at ``Ts``
+    (Van Loan, :func:`trim.gust.discrete_noise_covariance`): ``Φ``, ``Q``. The estimator
+    already forms the one-period prediction error of the delay-compensated aircraft state
+    against the gust-free model, ``r_t = x̂_t - x_{t|t-1}`` (the eps_nl vector before
+    scaling); with the gust it is ``r_t = Φ_xg g_{t-1} + w_x + v`` (``w_x`` the aircraft
+    part of the period's noise, ``v`` sensor noise and mismatch, ``R``), while
+    ``g_t = Φ_gg g_{t-1} + w_g`` with ``cov([w_x; w_g]) = Q``. The update is the
+    conditional mean of ``g_t`` given ``r_t``::
+
+        ĝ_t = Φ_gg ĝ_{t-1} + K (r_t - Φ_xg ĝ_{t-1}),
+        K = (Φ_gg P Φ_xgᵀ + Q_gx)(Φ_xg P Φ_xgᵀ + Q_xx + R)⁻¹
+
+    with ``P`` the stationary posterior covariance of ``g`` (the Riccati recursion iterated
+    to convergence at design). ``P`` is the gust's estimation uncertainty; the prediction
+    propagates it (:func:`ftmpc.prediction.gust_nz_prediction`). The measured nz is not
+    used: in these coordinates the gust's lift is already in the measured alpha
+    (``H_m = [0, -C_q]``, :class:`trim.gust.MeasuredGust`), and nz carries its sensor noise.
+
+    Attributes:
+        gust: the gust model used.
+        Phi_xg (5, 2), Phi_gg (2, 2): blocks of ``Φ``.
+        K (2, 5): the gain; P (2, 2): posterior covariance [(ft/s)², ..].
+        R (5,): measurement-noise variances.
+    """
+
+    gust: MeasuredGust
+    Phi_xg: NDArray[np.float64]
+    Phi_gg: NDArray[np.float64]
+    K: NDArray[np.float64]
+    P: NDArray[np.float64]
+    R: NDArray[np.float64]
+
+    @classmethod
+    def design(
+        cls,
+        A_full: NDArray[np.float64],
+        c_nz_full: NDArray[np.float64],
+        trim: TrimValues,
+        ts: float,
+        residual_std: Mapping[str, float],
+        severity: int = 3,
+    ) -> GustFilter:
+        """The filter for the continuous aircraft ``A_full`` over ``[q, V, alpha, theta,
+        h]`` at ``trim`` and period ``ts`` [s]."""
+        from trim.gust import discrete_noise_covariance, measured_vertical_gust
+
+        g = measured_vertical_gust(
+            A_full,
+            c_nz_full,
+            vt_fps=trim.V,
+            h_ft=trim.h,
+            gamma_rad=trim.theta - trim.alpha,
+            severity=severity,
+        )
+        Az = np.zeros((7, 7))
+        Az[:5, :5] = A_full
+        Az[:5, 5:] = g.E
+        Az[5:, 5:] = g.F
+        Phi, Q = discrete_noise_covariance(Az, np.vstack([g.M @ g.G, g.G]), ts)
+        Phi_xg, Phi_gg = Phi[:5, 5:], Phi[5:, 5:]
+        Qxx, Qgx, Qgg = Q[:5, :5], Q[5:, :5], Q[5:, 5:]
+        R = np.array([residual_std[s] ** 2 for s in LONGITUDINAL_STATES])
+        P = np.asarray(np.linalg.solve(np.eye(4) - np.kron(Phi_gg, Phi_gg), Qgg.ravel())).reshape(2, 2)
+        K = np.zeros((2, 5))
+        for _ in range(2000):
+            S = Phi_xg @ P @ Phi_xg.T + Qxx + np.diag(R)
+            Sgy = Phi_gg @ P @ Phi_xg.T + Qgx
+            K = np.linalg.solve(S, Sgy.T).T
+            P_new = Phi_gg @ P @ Phi_gg.T + Qgg - K @ Sgy.T
+            P_new = 0.5 * (P_new + P_new.T)
+            if np.allclose(P_new, P, rtol=1e-12, atol=1e-15):
+                P = P_new
+                break
+            P = P_new
+        return cls(g, Phi_xg, Phi_gg, K, P, R)
+
+    def update(self, g_prev: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``ĝ_t`` from ``ĝ_{t-1}`` and the prediction error ``r_t`` (5,) (class docstring)."""
+        return np.asarray(self.Phi_gg @ g_prev + self.K @ (r - self.Phi_xg @ g_prev))
 
 
 def measurement_longitudinal(m: Measurement) -> NDArray[np.float64]:
@@ -796,11 +948,13 @@ def _surface(surface: str) -> int:
 
 __all__ = [
     "DEFAULT_EPS_SCALE",
+    "DEFAULT_GUST_RESIDUAL_STD",
     "ElevatorObserver",
     "EstimatorConfig",
     "EstimatorInputError",
     "EstimatorOutput",
     "EstimatorState",
+    "GustFilter",
     "StateEstimator",
     "measurement_longitudinal",
 ]

@@ -464,13 +464,83 @@ def build_prediction_model(
     )
 
 
+@dataclass(frozen=True, eq=False)
+class GustPrediction:
+    """What the estimated vertical gust adds to the MPC's nz prediction (issue 9, item 2).
+
+    By superposition (the prediction (6) is linear), the gust's share of the predicted nz
+    at stage ``k`` is ``Δnz_k = nz_gain[k-1] @ ĝ_t`` whatever the commands: the free
+    response of the prediction model's aircraft part (kept states, held states held) to
+    the gust input ``E_m g`` (:class:`trim.gust.MeasuredGust`, restricted to the kept
+    states) with ``g_{t+j} = Φ_gg^j ĝ_t``, plus the direct ``H_m g``. Its uncertainty per
+    stage, ``nz_var[k-1]`` [g²], is the variance of the same response to the gust's
+    estimation error (``P`` of :class:`ftmpc.estimation.GustFilter`) and to the gust
+    innovations over the ``k`` steps (open loop: what the elevators do about it is not
+    counted), i.e. what a chance constraint could use per horizon step.
+
+    Attributes:
+        nz_gain (N, 2): [g per (ft/s), g per (rad/s)].
+        nz_var (N,): [g²].
+    """
+
+    nz_gain: NDArray[np.float64]
+    nz_var: NDArray[np.float64]
+
+    def nz(self, gust: ArrayLike) -> NDArray[np.float64]:
+        """``Δnz_1..N`` [g] for the estimate ``gust = [w_g, q_g]``."""
+        return np.asarray(self.nz_gain @ np.asarray(gust, dtype=float))
+
+
+def gust_nz_prediction(
+    model: PredictionModel, gust: object, horizon: int, P: ArrayLike | None = None
+) -> GustPrediction:
+    """:class:`GustPrediction` of ``gust`` (a :class:`trim.gust.MeasuredGust` over the full
+    states) through ``model`` over ``horizon`` steps of ``model.ts``; ``P`` (2, 2) the
+    gust estimate's covariance (default 0)."""
+    from trim.gust import MeasuredGust, discrete_noise_covariance
+
+    if not isinstance(gust, MeasuredGust):
+        raise ConfigError(f"gust_nz_prediction: expected a trim.gust.MeasuredGust, got {type(gust).__name__}")
+    kept = list(model.kept)
+    na = len(kept)
+    lay = model.layout
+    A = np.array(model.Ac[lay.aircraft, lay.aircraft])  # held states: zero rows already
+    E = np.asarray(gust.E)[kept].copy()
+    for j, name in enumerate(model.aircraft_states):
+        if name in model.held_states:
+            E[j] = 0.0
+    Az = np.zeros((na + 2, na + 2))
+    Az[:na, :na] = A
+    Az[:na, na:] = E
+    Az[na:, na:] = gust.F
+    Bn = np.zeros((na + 2, 1))
+    Bn[:na] = (np.asarray(gust.M) @ np.asarray(gust.G))[kept]  # alpha_air jumps with w_g
+    Bn[na:] = gust.G
+    Phi, Q = discrete_noise_covariance(Az, Bn, model.ts)
+    c = np.concatenate([np.asarray(model.C_nz), np.asarray(gust.H)])
+    Pz = np.zeros((na + 2, na + 2))
+    if P is not None:
+        Pz[na:, na:] = np.asarray(P, dtype=float)
+    T = np.eye(na + 2)
+    gain = np.zeros((horizon, 2))
+    var = np.zeros(horizon)
+    for k in range(horizon):
+        T = Phi @ T
+        Pz = Phi @ Pz @ Phi.T + Q
+        gain[k] = c @ T[:, na:]
+        var[k] = float(c @ Pz @ c)
+    return GustPrediction(_frozen(gain), _frozen(var))
+
+
 __all__ = [
     "DEFAULT_STATES",
     "DiscreteModel",
+    "GustPrediction",
     "PredictionModel",
     "StateLayout",
     "TrimValues",
     "as_trim_values",
     "build_prediction_model",
+    "gust_nz_prediction",
     "zoh",
 ]

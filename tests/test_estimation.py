@@ -339,3 +339,59 @@ def test_nz_disturbance_with_a_lower_gain_converges_geometrically() -> None:
         out = est.update(meas, TRIM_U)
         assert out.disturbance[0] == pytest.approx(0.05 * (1 - 0.7**k), abs=1e-9)
         meas = plant.step(TRIM_U)
+
+
+def test_gust_filter_error_matches_its_covariance() -> None:
+    """GustFilter (issue 9, item 2) on its own model: the joint aircraft + gust system sampled
+    exactly, driven by its noise, measured as the one-period prediction error plus noise of
+    variance R. A Kalman filter's actual error covariance equals its P (to sampling error),
+    and it knows the gust far better than the prior (the stationary gust covariance)."""
+    from ftmpc.estimation import DEFAULT_GUST_RESIDUAL_STD, GustFilter
+    from trim.gust import discrete_noise_covariance
+
+    model = fixture_model()
+    gf = GustFilter.design(
+        np.asarray(model.A_full), np.asarray(model.C_nz_full), FIXTURE_TRIM, 0.04, DEFAULT_GUST_RESIDUAL_STD
+    )
+    g = gf.gust
+    Az = np.zeros((7, 7))
+    Az[:5, :5] = model.A_full
+    Az[:5, 5:] = g.E
+    Az[5:, 5:] = g.F
+    Phi, Q = discrete_noise_covariance(Az, np.vstack([g.M @ g.G, g.G]), 0.04)
+    rng = np.random.default_rng(9)
+    n = 20_000
+    W = rng.multivariate_normal(np.zeros(7), Q, size=n)
+    V = rng.normal(size=(n, 5)) * np.sqrt(gf.R)
+    z = np.zeros(7)
+    g_hat = np.zeros(2)
+    errs = []
+    for k in range(n):
+        z_next = Phi @ z + W[k]
+        r = z_next[:5] - Phi[:5, :5] @ z[:5] + V[k]  # what the estimator's x_hat - x_{t|t-1} is
+        g_hat = gf.update(g_hat, r)
+        z = z_next
+        if k > 500:
+            errs.append(g_hat - z[5:])
+    C = np.cov(np.array(errs).T)
+    np.testing.assert_allclose(np.diag(C), np.diag(gf.P), rtol=0.1)
+    stationary = np.linalg.solve(np.eye(4) - np.kron(gf.Phi_gg, gf.Phi_gg), Q[5:, 5:].ravel()).reshape(2, 2)
+    assert gf.P[0, 0] < 0.25 * stationary[0, 0]  # w_g known to better than sigma_w / 2
+
+
+def test_gust_state_option_is_off_by_default_and_changes_nothing_else() -> None:
+    model = fixture_model()
+    off = StateEstimator(model, FIXTURE_TRIM)
+    on = StateEstimator(model, FIXTURE_TRIM, EstimatorConfig(gust_state=True))
+    assert off.gust_filter is None and off.state.gust is None
+    assert on.gust_filter is not None and np.array_equal(on.state.gust, np.zeros(2))
+    plant = matched_plant()
+    for u in random_commands(30, 3):
+        m = plant.step(u)
+        a, b = off.update(m, u), on.update(m, u)
+        assert a.gust_estimate is None and b.gust_estimate is not None and b.gust_estimate.shape == (2,)
+        assert a.eps_nl == b.eps_nl and np.array_equal(a.x_init, b.x_init)
+    with pytest.raises(ConfigError, match="gust_residual_std"):
+        EstimatorConfig(gust_residual_std={"w": 1.0})
+    with pytest.raises(ConfigError, match="gust_severity"):
+        EstimatorConfig(gust_severity=9)

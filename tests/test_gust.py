@@ -82,3 +82,25 @@ def test_open_loop_nz_sigma_matches_jsbsim(floor, model) -> None:  # type: ignor
     measured = np.mean(floor.jsbsim_open_loop_sigma(model, range(1, 5, 2), duration_s=300.0))
     # 2 x 300 s ~ 460 gust correlation times: ~3 % sampling error on sigma
     assert measured == pytest.approx(predicted, rel=0.10)
+
+
+def test_measured_gust_is_the_inertial_model_in_air_relative_coordinates(model) -> None:  # type: ignore[no-untyped-def]
+    """trim.gust.measured_vertical_gust (issue 9, item 2) is gust_model's [w_g, q_g] part with
+    the state x_m = x + M g (alpha air-relative): E_m = E - A M + M F, H_m = H - C M; the
+    gust's lift is then in alpha_air (H_m[0] = 0), dh/dt gains -w_g, alpha_air relaxes with
+    the gust, +w_g / (V tau_w)."""
+    from trim.gust import measured_vertical_gust
+
+    op = model.operating_point
+    A, C = np.asarray(model.continuous.A), np.asarray(model.continuous.C)[0]
+    full = gust_model(model)
+    mg = measured_vertical_gust(A, C, vt_fps=op.vt_fps, h_ft=op.h_ft, gamma_rad=op.theta_rad - op.alpha_rad)
+    M = np.zeros((5, 2))
+    M[2, 0] = -1.0 / op.vt_fps
+    np.testing.assert_allclose(mg.M, M)
+    np.testing.assert_allclose(mg.F, full.F[1:, 1:])
+    np.testing.assert_allclose(mg.E, full.E[:, 1:] - A @ M + M @ mg.F, atol=1e-12)
+    np.testing.assert_allclose(mg.H, full.H[1:] - C @ M, atol=1e-12)
+    assert abs(mg.H[0]) < 1e-9
+    assert mg.E[4, 0] == pytest.approx(-1.0, rel=1e-6)
+    assert mg.E[2, 0] == pytest.approx(1.0 / (op.vt_fps * mg.tau_w_s), rel=1e-6)

@@ -168,3 +168,41 @@ def test_trim_values_from_operating_point() -> None:
     assert (t.V, t.alpha, t.nz_g, t.q) == (680.0, 0.007, 0.996, 0.0)
     np.testing.assert_allclose(t.longitudinal(), [0.0, 680.0, 0.007, 0.007, 12_500.0])
     assert FIXTURE_TRIM.delta_deg.flags.writeable is False
+
+
+def test_gust_nz_prediction_is_the_free_response_of_the_prediction_model() -> None:
+    """ftmpc.prediction.gust_nz_prediction (issue 9, item 2): Δnz_k = gain_k · ĝ is the nz of
+    the prediction model's aircraft part (V held) driven by the decaying gust, simulated
+    here step by step; its variance grows with k from the estimate's P."""
+    from scipy.linalg import expm
+
+    from ftmpc.estimation import DEFAULT_GUST_RESIDUAL_STD, GustFilter
+    from ftmpc.prediction import gust_nz_prediction
+    from tests.linear_fixtures import FIXTURE_TRIM, fixture_model
+
+    model = fixture_model()
+    gf = GustFilter.design(
+        np.asarray(model.A_full),
+        np.asarray(model.C_nz_full),
+        FIXTURE_TRIM,
+        model.ts,
+        DEFAULT_GUST_RESIDUAL_STD,
+    )
+    gp = gust_nz_prediction(model, gf.gust, 20, gf.P)
+    g0 = np.array([3.0, 0.002])
+    lay, kept = model.layout, list(model.kept)
+    na = len(kept)
+    E = gf.gust.E[kept].copy()
+    E[[model.aircraft_states.index(s) for s in model.held_states]] = 0.0
+    Az = np.zeros((na + 2, na + 2))
+    Az[:na, :na] = model.Ac[lay.aircraft, lay.aircraft]
+    Az[:na, na:] = E
+    Az[na:, na:] = gf.gust.F
+    Phi = expm(Az * model.ts)
+    z = np.concatenate([np.zeros(na), g0])
+    c = np.concatenate([model.C_nz, gf.gust.H])
+    for k in range(20):
+        z = Phi @ z
+        assert gp.nz(g0)[k] == pytest.approx(c @ z, rel=1e-9, abs=1e-12)
+    assert np.all(np.diff(gp.nz_var[:10]) > 0) and gp.nz_var[0] > 0
+    assert np.all(gust_nz_prediction(model, gf.gust, 20).nz_var < gp.nz_var)  # P adds to it

@@ -170,3 +170,89 @@ def discrete_noise_covariance(
     Phi = E[n:, n:].T
     Qd = Phi @ E[:n, n:]
     return Phi, 0.5 * (Qd + Qd.T)
+
+
+@dataclass(frozen=True)
+class MeasuredGust:
+    """The vertical gust ``g = [w_g (ft/s, down), q_g (rad/s)]`` in the coordinates the
+    controller measures (issue 9, item 2): ``x_m = [q, V_air, alpha_air, theta, h]`` (JSBSim's
+    ``velocities/q-rad_sec`` is the inertial body rate, ``velocities/vt-fps`` and
+    ``aero/alpha-rad`` are air-relative), ``x_m = x + M g`` with ``M`` putting ``-w_g/V`` on
+    alpha (the longitudinal gust ``u_g`` is left out: V is held in the MPC's prediction and
+    ``u_g`` barely moves nz).
+
+    With ``dx/dt = A x + B delta + E g`` (:class:`GustModel`, inertial ``x``)::
+
+        dx_m/dt = A x_m + B delta + E_m g + (noise),   E_m = E - A M + M F
+        nz      = C_nz x_m + D_nz delta + H_m g,        H_m = H - C_nz M
+
+    ``E - A M`` leaves the *kinematic* terms the gust adds (``dh/dt`` gains ``-w_g``, the
+    gravity along the path ``g cos(gamma) w_g / V``; ``dalpha/dt = q + ...`` and the
+    aerodynamic moments see ``q - q_g``: ``-(aero q column) q_g``), and ``M F`` the gust's own
+    decay seen in ``alpha_air`` (``+w_g / (V tau_w)``). In these coordinates the gust's
+    direct lift is already in the measured ``alpha_air``: ``H_m = [0, -C_q]`` (only the
+    pitch-rate gust's share of nz through ``C_q``). So the measured nz adds almost no
+    information about ``g`` beyond alpha, q, theta and h; what reveals the gust is the
+    one-period prediction error of those states (:class:`ftmpc.estimation.GustFilter`).
+
+    Attributes:
+        F (2, 2), G (2, 1): ``dg/dt = F g + G xi`` (unit white noise), from :class:`GustModel`.
+        E (5, 2): ``E_m`` over ``[q, V, alpha, theta, h]``.
+        H (2,): ``H_m`` [g per gust unit].
+        tau_w_s, sigma_fps: the gust's time constant [s] and ``sigma_w`` [ft/s].
+        M (5, 2): ``x_m - x`` per gust unit; ``M G`` is the gust noise's direct input on
+            the measured states (alpha_air jumps with ``w_g``).
+    """
+
+    F: NDArray[np.float64]
+    G: NDArray[np.float64]
+    E: NDArray[np.float64]
+    H: NDArray[np.float64]
+    tau_w_s: float
+    sigma_fps: float
+    M: NDArray[np.float64]
+
+
+def measured_vertical_gust(
+    A: NDArray[np.float64],
+    C_nz: NDArray[np.float64],
+    *,
+    vt_fps: float,
+    h_ft: float,
+    gamma_rad: float = 0.0,
+    severity: int = 3,
+) -> MeasuredGust:
+    """:class:`MeasuredGust` for the continuous aircraft ``A`` (5 x 5 over ``[q, V, alpha,
+    theta, h]``, deviations) and nz row ``C_nz`` (5,) at true airspeed ``vt_fps`` and
+    altitude ``h_ft`` (the Milspec intensity there), ``gamma_rad`` the trim flight-path angle.
+    Same aerodynamic/kinematic split of the columns as :func:`gust_model`."""
+    A = np.asarray(A, dtype=float)
+    C_nz = np.asarray(C_nz, dtype=float)
+    if A.shape != (5, 5) or C_nz.shape != (5,):
+        raise ValueError(
+            f"A must be 5 x 5 and C_nz (5,) over q, V, alpha, theta, h; got {A.shape}, {C_nz.shape}"
+        )
+    V = float(vt_fps)
+    sigma = milspec_sigma_fps(severity, h_ft)
+    tau_w = SCALE_LENGTH_FT / (2.0 * V)
+    tau_q = 4.0 * WINGSPAN_FT / (math.pi * V)
+    k_q = math.pi / (4.0 * WINGSPAN_FT)
+    F = np.array([[-1.0 / tau_w, 0.0], [-k_q / tau_w, -1.0 / tau_q]])
+    b_w = sigma * math.sqrt(2.0 / tau_w)
+    G = np.array([[b_w], [k_q * b_w]])
+    iq, iV, ia, ith, ih = range(5)
+    aero_alpha = A[:, ia].copy()
+    aero_alpha[iV] -= G_FPS2 * math.cos(gamma_rad)
+    aero_alpha[ih] = 0.0
+    aero_alpha[ith] = 0.0
+    aero_q = A[:, iq].copy()
+    aero_q[ia] -= 1.0
+    aero_q[ith] = 0.0
+    aero_q[ih] = 0.0
+    E = np.column_stack([-aero_alpha / V, -aero_q])  # inertial x, gust [w_g, q_g]
+    H = np.array([-C_nz[ia] / V, -C_nz[iq]])
+    M = np.zeros((5, 2))
+    M[ia, 0] = -1.0 / V
+    E_m = E - A @ M + M @ F
+    H_m = H - C_nz @ M
+    return MeasuredGust(F, G, E_m, H_m, tau_w, sigma, M)
