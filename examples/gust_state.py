@@ -217,6 +217,23 @@ def markdown(a: dict[str, Any], command: str) -> str:
         f"| doublet: outside while active (p = 3 %), pooled | {frac:.4f} "
         f"({frac / 0.03:.2f} x p, {n_act} samples) |",
         "",
+        "## Reading",
+        "",
+        "* The filter knows the vertical gust (section 1): the estimate is what JSBSim flies, to",
+        "  a fraction of sigma_w. `q_g` correlates *negatively* with JSBSim's",
+        "  `atmosphere/q-turb-rad_sec`: the property's sign convention is the opposite of the",
+        "  model's `q_g` (`q_air = q - q_g`, `trim/gust.py`); the magnitude of the correlation is",
+        "  what counts here. (Not resolved further in this session.)",
+        "* Knowing it does not make the future nz predictable (section 2): the estimated gust's",
+        "  share removes a few per cent of the plans' k-step error, the true gust's no more, and",
+        "  at the end of the horizon (the error the steady back-off is made of) about 1-2 %. The",
+        "  rest is the gust's innovations over the horizon: a first-order Markov gust has a",
+        "  white-noise derivative and the air-relative alpha follows it at once.",
+        "* So a gust state in the MPC's prediction would shrink the back-off by about as much",
+        "  (~0.002 g of tracking) and cannot close the regulation gap to the floor (section 3;",
+        "  the floor already assumes the gust known). `EstimatorConfig.gust_state` stays off by",
+        "  default and the QP does not carry the gust.",
+        "",
     ]
     return "\n".join(lines)
 
@@ -226,9 +243,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--seed0", type=int, default=3000)
     ap.add_argument("--out", type=Path, default=None, help="write the markdown here (and .json beside)")
+    ap.add_argument("--from-json", type=Path, default=None, help="only re-render an earlier run's .json")
     args = ap.parse_args(argv)
-    a = analyse(args.seeds, args.seed0)
-    cmd = "python examples/gust_state.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    a = json.loads(args.from_json.read_text()) if args.from_json else analyse(args.seeds, args.seed0)
+    cmd = f"python examples/gust_state.py --seeds {a['seeds']} --seed0 {a['seed0']}"
+    if args.out:
+        cmd += f" --out {args.out}"
     md = markdown(a, cmd.strip())
     if args.out:
         args.out.write_text(md)

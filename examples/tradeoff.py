@@ -6,8 +6,8 @@ campaign_200's sensor noise, one turbulence/noise seed per run (the same seeds f
 setting), for each setting of the nz protection:
 
 * ``none``: no tightening of (7e) and no back-off (the bare margin ``steady_nz_margin_g``);
-* ``paper``: the paper's eps_nl tightening of (7e), 1 g per unit of eps_nl (the shipped
-  default, ``MPCConfig()``);
+* ``paper``: the paper's eps_nl tightening of (7e), 1 g per unit of eps_nl (the default
+  before session 4; ``MPCConfig(nz_violation_probability=None)``);
 * ``p=...``: the chance-constrained back-off with that violation probability per sample
   (``MPCConfig.nz_violation_probability``, :mod:`ftmpc.control.mpc.backoff`).
 
