@@ -220,7 +220,15 @@ def test_nz_slack_is_zero_when_the_limits_can_be_met(model, mpc) -> None:  # typ
 @pytest.mark.parametrize("memory", [False, True], ids=["no-command-memory", "default"])
 def test_exported_qp_resolved_by_clarabel_matches_osqp(model, memory: bool) -> None:  # type: ignore[no-untyped-def]
     pytest.importorskip("clarabel")
-    cfg = osqp_config() if memory else osqp_config(input_rate_weight=0.0, command_rate_limit=False)
+    # The paper's nz setting (no back-off): OSQP's accuracy below was measured on that QP. With
+    # the default back-off (p = 3 %) OSQP at eps 1e-4 is 2.1 % off the objective on these
+    # trials (1e-6: 0.02 %); the QP itself is checked exactly against DAQP in the next test.
+    paper = {"nz_violation_probability": None}
+    cfg = (
+        osqp_config(**paper)
+        if memory
+        else osqp_config(input_rate_weight=0.0, command_rate_limit=False, **paper)
+    )
     mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
     # With the hard command-rate rows active OSQP's default tolerance leaves them violated by
     # up to ~4e-4 scaled units (0.004 deg) and its objective up to 0.7 % below the exact
@@ -244,6 +252,28 @@ def test_exported_qp_resolved_by_clarabel_matches_osqp(model, memory: bool) -> N
         assert abs(f - f_ref) <= f_tol * max(1.0, abs(f_ref))
         Az = qp.A @ z
         assert np.all(Az >= qp.l - 2e-3) and np.all(Az <= qp.u + 2e-3)
+
+
+def test_exported_qp_with_the_default_backoff_resolved_by_clarabel_matches_daqp(model) -> None:  # type: ignore[no-untyped-def]
+    """The default MPC (DAQP, chance-constrained back-off p = 3 %): the QP it solves, exported
+    with the back-off in its bounds, has Clarabel's optimum (an exact solver against an
+    exact one)."""
+    pytest.importorskip("clarabel")
+    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig())
+    assert mpc.config.nz_violation_probability == 0.03
+    rng = np.random.default_rng(4)
+    for trial in range(12):
+        x = random_x_init(model, rng, d_scale=0.3)
+        nu = rng.uniform(0.7, 1.3) if trial % 3 else NZ0 + 0.5
+        st = mpc.solve(x, nu, eps_nl=0.1)
+        assert st.status is MPCStatus.SOLVED and st.nz_backoff_g.size == mpc.config.horizon
+        qp = mpc.export_qp()
+        z_ref, z = solve_clarabel(qp), mpc.last_solution()
+        assert z is not None
+        u_ref = (z_ref * qp.variable_scale)[qp.layout["u"]][:4] + TRIM_U
+        np.testing.assert_allclose(st.plan.inputs_deg[0], u_ref, atol=1e-4)
+        f, f_ref = objective(qp, z), objective(qp, z_ref)
+        assert abs(f - f_ref) <= 1e-6 * max(1.0, abs(f_ref))
 
 
 def test_export_save_load_roundtrip(tmp_path, mpc) -> None:  # type: ignore[no-untyped-def]
@@ -433,7 +463,8 @@ def model_loop(mpc: TrackingMPC, x: np.ndarray, nu: float, eps_nl: float, steps:
 
 
 def test_tightening_by_eps_nl_and_clamp(model) -> None:  # type: ignore[no-untyped-def]
-    cfg = osqp_config(k_eps_g=0.1, steady_nz_margin_g=0.0)
+    # the paper's eps_nl tightening (the default back-off replaces it: tests/test_mpc_backoff.py)
+    cfg = osqp_config(k_eps_g=0.1, steady_nz_margin_g=0.0, nz_violation_probability=None)
     mpc = TrackingMPC(model, FIXTURE_TRIM, cfg)
     x = np.zeros(model.n)
     st = model_loop(mpc, x, 2.0, eps_nl=0.5, steps=150)  # reference far above the limit
@@ -443,10 +474,18 @@ def test_tightening_by_eps_nl_and_clamp(model) -> None:  # type: ignore[no-untyp
     assert st.plan.nz_g[0] == pytest.approx(1.15, abs=2e-3)
     st = mpc.solve(x, 2.0, eps_nl=3.0)  # 0.3 g each side: empty -> midpoint
     assert st.tightening_clamped and st.steady_nz_bounds_g == pytest.approx((1.0, 1.0))
-    off = TrackingMPC(model, FIXTURE_TRIM, osqp_config(tightening=False, steady_nz_margin_g=0.0))
+    off = TrackingMPC(
+        model,
+        FIXTURE_TRIM,
+        osqp_config(tightening=False, steady_nz_margin_g=0.0, nz_violation_probability=None),
+    )
     assert off.solve(x, 2.0, eps_nl=3.0).steady_nz_bounds_g == pytest.approx((0.8, 1.2))
     capped = TrackingMPC(
-        model, FIXTURE_TRIM, osqp_config(k_eps_g=0.1, steady_nz_margin_g=0.0, tightening_max_g=0.05)
+        model,
+        FIXTURE_TRIM,
+        osqp_config(
+            k_eps_g=0.1, steady_nz_margin_g=0.0, tightening_max_g=0.05, nz_violation_probability=None
+        ),
     )
     st = capped.solve(x, 2.0, eps_nl=3.0)  # 0.3 g asked, capped at 0.05 g
     assert not st.tightening_clamped and st.steady_nz_bounds_g == pytest.approx((0.85, 1.15))
@@ -508,7 +547,7 @@ def closed_loop(
         st = mpc.solve(out.x_init, reference(k * 0.04), out.eps_nl)
         assert not st.fallback_used
         u = st.u0_deg
-        log.append((plant.true_nz(), meas.nz, st.reference.nz_s_g))
+        log.append((plant.true_nz(), meas.nz, st.reference.nz_s_g, st.steady_nz_bounds_g[1]))
         meas = plant.step(u)
     return np.array(log)
 
@@ -542,11 +581,20 @@ def test_closed_loop_tracks_a_step_without_offset_despite_an_nz_bias() -> None:
 
 
 def test_closed_loop_holds_a_reference_beyond_the_limit_at_the_limit() -> None:
-    log = closed_loop(lambda t: NZ0 + 0.4 if t >= 0.04 else NZ0, 200)
-    nz = log[:, 0]
+    """The paper's setting flies a reference beyond the limit at the limit; the default
+    back-off (p = 3 %) at the plateau it designs, ``limit - margin - b_s`` (its steady
+    bound, 0.04-0.05 g inside the limit here: the 0.02-g prior spread is still being learned
+    on this noise-free plant), and never above it."""
+    step = lambda t: NZ0 + 0.4 if t >= 0.04 else NZ0  # noqa: E731
     limit = osqp_config().nz_max_g
+    nz = closed_loop(step, 200, config=osqp_config(nz_violation_probability=None))[:, 0]
     assert nz.max() <= limit + 0.01
     assert np.abs(nz[-50:] - limit).max() < 0.01
+    log = closed_loop(step, 200)
+    nz, design = log[:, 0], log[:, 3]
+    assert nz.max() <= limit
+    assert np.all(design[-50:] < limit - 0.02)
+    assert np.abs(nz[-50:] - design[-50:]).max() < 0.01
 
 
 def test_closed_loop_on_the_gravity_coupled_plant() -> None:
