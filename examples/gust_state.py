@@ -89,7 +89,9 @@ class _PlanRecorder:
 
     def step(self, measurement: Any, nu: float) -> Any:
         out = self._c.step(measurement, nu)
-        self.plans.append(np.asarray(self._c.last_step.plan.nz_g, dtype=float).copy())
+        last = self._c.last_step
+        assert last is not None  # set by every step
+        self.plans.append(np.asarray(last.plan.nz_g, dtype=float).copy())
         g = self._c.estimator.state.gust
         self.gust.append(np.zeros(2) if g is None else np.asarray(g).copy())
         return out

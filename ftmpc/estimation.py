@@ -915,13 +915,15 @@ class GustFilter:
         Phi_xg, Phi_gg = Phi[:5, 5:], Phi[5:, 5:]
         Qxx, Qgx, Qgg = Q[:5, :5], Q[5:, :5], Q[5:, 5:]
         R = np.array([residual_std[s] ** 2 for s in LONGITUDINAL_STATES])
-        P = np.asarray(np.linalg.solve(np.eye(4) - np.kron(Phi_gg, Phi_gg), Qgg.ravel())).reshape(2, 2)
-        K = np.zeros((2, 5))
+        P: NDArray[np.float64] = np.asarray(
+            np.linalg.solve(np.eye(4) - np.kron(Phi_gg, Phi_gg), Qgg.ravel()), dtype=float
+        ).reshape(2, 2)
+        K: NDArray[np.float64] = np.zeros((2, 5))
         for _ in range(2000):
             S = Phi_xg @ P @ Phi_xg.T + Qxx + np.diag(R)
             Sgy = Phi_gg @ P @ Phi_xg.T + Qgx
-            K = np.linalg.solve(S, Sgy.T).T
-            P_new = Phi_gg @ P @ Phi_gg.T + Qgg - K @ Sgy.T
+            K = np.asarray(np.linalg.solve(S, Sgy.T).T, dtype=float)
+            P_new = np.asarray(Phi_gg @ P @ Phi_gg.T + Qgg - K @ Sgy.T, dtype=float)
             P_new = 0.5 * (P_new + P_new.T)
             if np.allclose(P_new, P, rtol=1e-12, atol=1e-15):
                 P = P_new

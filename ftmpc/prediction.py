@@ -70,6 +70,7 @@ from ftmpc.errors import ConfigError
 
 if TYPE_CHECKING:
     from aircraft.flight_point import OperatingPoint
+    from trim.gust import MeasuredGust
 
 N_SURFACES: Final[int] = len(SURFACES)
 N_EL_PER_SURFACE: Final[int] = 3
@@ -492,7 +493,7 @@ class GustPrediction:
 
 
 def gust_nz_prediction(
-    model: PredictionModel, gust: object, horizon: int, P: ArrayLike | None = None
+    model: PredictionModel, gust: MeasuredGust, horizon: int, P: ArrayLike | None = None
 ) -> GustPrediction:
     """:class:`GustPrediction` of ``gust`` (a :class:`trim.gust.MeasuredGust` over the full
     states) through ``model`` over ``horizon`` steps of ``model.ts``; ``P`` (2, 2) the
