@@ -66,6 +66,13 @@ now also refuses a not-yet-full window as comparator; the hold-off is kept.)"""
 POSITION_NOISE_STD_DEG = 0.02
 """Design std of the surface-position sensor noise [deg] (campaign_200's sensor)."""
 
+CUSUM_CHECK = True
+"""The default controller runs the sequential test beside the paper's RMS test
+(:attr:`ftmpc.fault_detection.FaultDetectionConfig.cusum_check`: a CUSUM of each pair's
+position difference, k and h from the false-alarm budget by
+:func:`ftmpc.fault_detection.cusum_design`; its σ is the scenario's position-noise std,
+never below :data:`POSITION_NOISE_STD_DEG`). Evidence: README, issue 8."""
+
 NOISE_FLOOR_P_STEP = 1e-8
 """False-alarm budget of the noise floor per pair (or surface) and step: the noise alone
 passes the floor with this probability (:func:`ftmpc.fault_detection.noise_level_floor_deg`,
@@ -232,6 +239,7 @@ class ControllerConfig:
             sign_from_window_mean=True,
             partner_check=True,
             redundancy_min_comparators=2,
+            cusum_check=CUSUM_CHECK,
         )
     )
     supervisor: SupervisorConfig = field(
@@ -316,7 +324,9 @@ class FaultTolerantController:
         cfg = self.config
         t = measurement.t
         est = self.estimator.update(measurement, self.command_deg)
-        fd = self.detector.update(est.residual_deg, supervised=self._supervised)
+        fd = self.detector.update(
+            est.residual_deg, supervised=self._supervised, measured_deg=measurement.delta
+        )
         decision = self.supervisor.step(t, fd, measurement.delta)
         clear = decision.clear_fd_window
         if clear.any():
@@ -408,7 +418,24 @@ def _apply_design(cfg: ControllerConfig) -> ControllerConfig:
         ),
         position_noise_std_deg=noise,
     )
-    fd = dataclasses.replace(fd, redundancy_floor_deg=table[0].floor_deg)
+    sigma = max(noise, POSITION_NOISE_STD_DEG)  # the sequential test's σ: never below the design
+    pairs = []
+    for name in ("li", "lo"):  # the pair's nominal observer (both surfaces of a pair share it)
+        obs = ElevatorObserver.design(
+            name, cfg.actuators[name], CONTROL_PERIOD_S, cfg.estimator.observer_pole_factor
+        )
+        pairs.append(
+            (
+                *np.asarray(obs.Phi, dtype=float).ravel().tolist(),
+                *np.asarray(obs.L, dtype=float).ravel().tolist(),
+            )
+        )
+    fd = dataclasses.replace(
+        fd,
+        redundancy_floor_deg=table[0].floor_deg,
+        cusum_sigma_deg=(sigma,) * 4,
+        cusum_observer=(tuple(pairs[0]), tuple(pairs[1])),
+    )
     return dataclasses.replace(cfg, supervisor=sup, fault_detection=fd, designed=False)
 
 

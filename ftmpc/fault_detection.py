@@ -50,6 +50,7 @@ N_SURFACES: Final[int] = len(SURFACES)
 # a surface with the healthy surfaces of the *other* pair only (see FaultDetectionConfig).
 _INNER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in INNER)
 _OUTER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in OUTER)
+_SQRT2: Final[float] = math.sqrt(2.0)
 OTHER_PAIR: Final[tuple[tuple[int, ...], ...]] = tuple(
     _OUTER_IDX if i in _INNER_IDX else _INNER_IDX for i in range(N_SURFACES)
 )
@@ -66,6 +67,24 @@ of the prototype of NOTES-diagnosis.md. (The paper's 0.40 / 0.65 are in RECONFIG
 MIN_THRESHOLD_DEG: Final[float] = 0.02
 """Default floor of :func:`calibrate_thresholds` [deg RMS] (see there)."""
 
+DEFAULT_CUSUM_SIGMA_DEG: Final[tuple[float, float, float, float]] = (0.02, 0.02, 0.02, 0.02)
+"""Default normalization σ of the sequential test [deg], li, ri, lo, ro: the std of the
+position-sensor noise (campaign_200's 0.02 deg; ``ftmpc.controller`` sets it from the
+scenario's sensor, never below this design value)."""
+
+DEFAULT_CUSUM_GATE_DEG: Final[float] = 0.05
+"""Default gate of the sequential test [deg]: it runs on a pair only while the model's
+own pair difference (the response to different commands) has stayed within this for a
+window (see FaultDetector._cusum)."""
+
+DEFAULT_CUSUM_DRIFT: Final[float] = 0.565
+"""Default drift k of the sequential test [σ per sample]: ``cusum_design()`` (budget
+0.01 false alarms per hour, the smallest offset worth detecting in 1 s), rounded."""
+
+DEFAULT_CUSUM_THRESHOLD: Final[tuple[float, float, float, float]] = (13.84, 13.84, 13.84, 13.84)
+"""Default threshold h of the sequential test [σ], li, ri, lo, ro: ``cusum_design()``
+(Siegmund's ARL0 of 400 h per one-sided statistic), rounded."""
+
 
 class FDInputError(FtmpcError, ValueError):
     """A residual or mask passed to the detector has the wrong shape or is not finite."""
@@ -81,6 +100,10 @@ class FlagReason(StrEnum):
     PARTNER = "partner"
     """Partner check (issue 8): the RMS of ``(e_i - e_partner)/sqrt(2)`` over the window
     passes the noise floor and ``J_i² - J_partner² >= D²`` (see FaultDetector._partner)."""
+    CUSUM = "cusum"
+    """Sequential test (issue 8): a one-sided CUSUM of the pair's normalized position
+    difference passed its threshold and the divergence is attributable to this surface
+    (see FaultDetectionConfig.cusum_check)."""
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -163,6 +186,12 @@ class FaultDetectionConfig:
     sign_from_window_mean: bool = False
     partner_check: bool = False
     redundancy_min_comparators: int = 1
+    cusum_check: bool = False
+    cusum_sigma_deg: tuple[float, float, float, float] = DEFAULT_CUSUM_SIGMA_DEG
+    cusum_drift: float = DEFAULT_CUSUM_DRIFT
+    cusum_threshold: tuple[float, float, float, float] = DEFAULT_CUSUM_THRESHOLD
+    cusum_observer: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    cusum_gate_deg: float = DEFAULT_CUSUM_GATE_DEG
 
     def __post_init__(self) -> None:
         n_eval = _positive_int("FaultDetectionConfig.n_eval", self.n_eval)
@@ -202,6 +231,42 @@ class FaultDetectionConfig:
                 f"has two surfaces), got {m}"
             )
         object.__setattr__(self, "redundancy_min_comparators", m)
+        if not isinstance(self.cusum_check, bool):
+            raise ConfigError(f"FaultDetectionConfig.cusum_check must be a bool, got {self.cusum_check!r}")
+        for name in ("cusum_sigma_deg", "cusum_threshold"):
+            v = getattr(self, name)
+            if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or len(v) != N_SURFACES:
+                raise ConfigError(f"FaultDetectionConfig.{name} must be {N_SURFACES} numbers, got {v!r}")
+            vals = tuple(
+                _finite_float(f"FaultDetectionConfig.{name}[{x}]", y)
+                for x, y in zip(SURFACES, v, strict=True)
+            )
+            if min(vals) <= 0.0:
+                raise ConfigError(f"FaultDetectionConfig.{name} must be > 0, got {vals}")
+            object.__setattr__(self, name, vals)
+        k = _finite_float("FaultDetectionConfig.cusum_drift", self.cusum_drift)
+        if k < 0.0:
+            raise ConfigError(f"FaultDetectionConfig.cusum_drift must be >= 0, got {k}")
+        object.__setattr__(self, "cusum_drift", k)
+        obs = self.cusum_observer
+        if obs is not None:
+            if isinstance(obs, (str, bytes)) or not isinstance(obs, Sequence) or len(obs) != 2:
+                raise ConfigError(
+                    "FaultDetectionConfig.cusum_observer must be None or, per pair (inner, outer), "
+                    f"12 numbers (Φ row-major, then L), got {obs!r}"
+                )
+            rows = []
+            for q, row in enumerate(obs):
+                if isinstance(row, (str, bytes)) or not isinstance(row, Sequence) or len(row) != 12:
+                    raise ConfigError(
+                        f"FaultDetectionConfig.cusum_observer[{q}] must be 12 numbers, got {row!r}"
+                    )
+                rows.append(tuple(_finite_float(f"FaultDetectionConfig.cusum_observer[{q}]", v) for v in row))
+            object.__setattr__(self, "cusum_observer", (rows[0], rows[1]))
+        gate = _finite_float("FaultDetectionConfig.cusum_gate_deg", self.cusum_gate_deg)
+        if gate <= 0.0:
+            raise ConfigError(f"FaultDetectionConfig.cusum_gate_deg must be > 0, got {gate}")
+        object.__setattr__(self, "cusum_gate_deg", gate)
 
     @property
     def window_s(self) -> float:
@@ -237,6 +302,8 @@ class FDOutput:
             flag (it is the ``threshold_deg`` of a ``reason=redundancy`` detection event;
             for ``reason=partner`` it is the floor).
         partner_statistic_deg: the partner check's ``D`` where it flagged (else nan).
+        cusum_statistic: the sequential test's statistic ``S`` [σ_r] where it flagged
+            (else nan); its threshold is ``FaultDetectionConfig.cusum_threshold``.
     """
 
     residual_rms: NDArray[np.float64]
@@ -247,6 +314,7 @@ class FDOutput:
     residual_deg: NDArray[np.float64]
     redundancy_bar_deg: tuple[float, ...] = (math.nan,) * N_SURFACES
     partner_statistic_deg: tuple[float, ...] = (math.nan,) * N_SURFACES
+    cusum_statistic: tuple[float, ...] = (math.nan,) * N_SURFACES
 
     def __post_init__(self) -> None:
         for name in ("residual_rms", "thresholds_deg", "flagged", "residual_sign", "residual_deg"):
@@ -283,6 +351,7 @@ class FDOutput:
         object.__setattr__(out, "reasons", reasons)
         object.__setattr__(out, "redundancy_bar_deg", (math.nan,) * N_SURFACES)
         object.__setattr__(out, "partner_statistic_deg", (math.nan,) * N_SURFACES)
+        object.__setattr__(out, "cusum_statistic", (math.nan,) * N_SURFACES)
         return out
 
 
@@ -302,16 +371,35 @@ class FDState:
             full (issue 8: every start-up false alarm of campaign_200 came from a
             zero-filled window; a cleared window reads low and would make the redundancy
             check flag the other pair against it).
+        cusum: the sequential test's statistics ``[S⁺, S⁻]`` per symmetric pair (inner,
+            outer) [-]: the one-sided CUSUMs of the normalized position difference
+            ``(y_a - y_b) / (sqrt(2) σ)`` (a = li / lo) towards positive and negative
+            values (FaultDetectionConfig.cusum_check); held at 0 while a surface of the
+            pair is supervised or its window is not full.
+        cusum_filter: per pair the state ``ε`` of the whitening filter [deg] (3 floats).
+        cusum_quiet: per pair the steps since the model's own pair difference last left
+            the gate (FaultDetectionConfig.cusum_gate_deg).
     """
 
     window: NDArray[np.float64]
     next_row: int = 0
     n_updates: int = 0
     filled: NDArray[np.int_] = field(default_factory=lambda: np.zeros(N_SURFACES, dtype=int))
+    cusum: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
+    cusum_filter: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    cusum_quiet: list[int] = field(default_factory=lambda: [0, 0])
 
     def copy(self) -> FDState:
         """An independent copy."""
-        return FDState(self.window.copy(), self.next_row, self.n_updates, self.filled.copy())
+        return FDState(
+            self.window.copy(),
+            self.next_row,
+            self.n_updates,
+            self.filled.copy(),
+            [list(self.cusum[0]), list(self.cusum[1])],
+            [list(self.cusum_filter[0]), list(self.cusum_filter[1])],
+            list(self.cusum_quiet),
+        )
 
     @property
     def ready(self) -> NDArray[np.bool_]:
@@ -364,13 +452,20 @@ class FaultDetector:
             raise FDInputError(f"surface index must be in 0..3, got {surface!r}")
         self.state.window[:, i] = 0.0
         self.state.filled[i] = 0
+        q = 0 if i in _INNER_IDX else 1
+        self.state.cusum[q][0] = self.state.cusum[q][1] = 0.0
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
         no flagging."""
         return rms_of_window(self.state.window)
 
-    def update(self, residual_deg: ArrayLike, supervised: ArrayLike | None = None) -> FDOutput:
+    def update(
+        self,
+        residual_deg: ArrayLike,
+        supervised: ArrayLike | None = None,
+        measured_deg: ArrayLike | None = None,
+    ) -> FDOutput:
         """Push this step's residuals and evaluate (4)-(5) and the redundancy check.
 
         Args:
@@ -378,6 +473,8 @@ class FaultDetector:
             supervised: surfaces currently under supervision (not in monitoring mode),
                 shape (4,) bool; they are not used as redundancy comparators. Default:
                 none.
+            measured_deg: the measured surface positions ``δ_m`` of this step, shape (4,)
+                [deg]; needed by the sequential test only (``cusum_check``).
 
         Returns:
             the :class:`FDOutput` of this step.
@@ -416,6 +513,15 @@ class FaultDetector:
             reasons = (reasons_l[0], reasons_l[1], reasons_l[2], reasons_l[3])
         if any(flagged) and self.config.partner_check and self.config.sign_from_window_mean:
             self._partner_signs(signs, flagged, sup, ready)
+        cus = [math.nan] * N_SURFACES
+        if self.config.cusum_check:
+            reasons_c = list(reasons)
+            if measured_deg is None:
+                raise FDInputError("FaultDetectionConfig.cusum_check needs measured_deg (the positions)")
+            y = np.asarray(measured_deg, dtype=float)
+            _check_shape("measured_deg", y)
+            self._cusum(e.tolist(), y.tolist(), J, sup, ready, flagged, reasons_c, signs, cus)
+            reasons = (reasons_c[0], reasons_c[1], reasons_c[2], reasons_c[3])
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(
             J, self._shared_thresholds(), np.array(flagged, dtype=bool), reasons, signs, e
@@ -423,7 +529,101 @@ class FaultDetector:
         if any(flagged):
             object.__setattr__(out, "redundancy_bar_deg", tuple(bars))
             object.__setattr__(out, "partner_statistic_deg", tuple(stats))
+            object.__setattr__(out, "cusum_statistic", tuple(cus))
         return out
+
+    def _cusum(
+        self,
+        e: list[float],
+        y: list[float],
+        J: NDArray[np.float64],
+        sup: list[bool],
+        ready: list[bool],
+        flagged: list[bool],
+        reasons: list[FlagReason | None],
+        signs: NDArray[np.int_],
+        stats: list[float],
+    ) -> None:
+        """The sequential test (FaultDetectionConfig.cusum_check), in place.
+
+        **Statistic.** Per symmetric pair ``(a, b)`` the whitened residual difference
+        ``w = (e_a - e_b) + C ε``, ``ε ← Φ (ε + L (e_a - e_b))`` (Φ, L: the pair's nominal
+        observer, ``cusum_observer``), normalized ``z = w / (sqrt(2) σ)``, and Page's two
+        one-sided CUSUMs with drift ``k``: ``S⁺ = max(0, S⁺ + z - k)``,
+        ``S⁻ = max(0, S⁻ - z - k)``. ``S± > h`` says one surface of the pair diverges.
+
+        Why ``w``: the residual is ``r = y - C x⁻`` of the observer ``x⁻_{k+1} =
+        Φ (x⁻ + L r) + Γ u``. With ``m`` the model driven by the commands alone
+        (``m_{k+1} = Φ m + Γ u``), ``ε = x⁻ - m`` obeys ``ε_{k+1} = Φ (ε + L r)`` and
+        ``y - C m = r + C ε``: the filter undoes the observer's feedback. For the pair,
+        ``w = (y_a - y_b) - C (m_a - m_b)``: the measured position difference minus what
+        the model expects from the commands' difference. The two surfaces of a pair have
+        the same actuator, so in fault-free flight ``w`` is the sensor noise: white, std
+        ``sqrt(2) σ`` (measured on fault-free JSBSim runs with light turbulence: std
+        0.99-1.02 of that, lag-1 correlation |ρ| < 0.05; the residual itself is coloured,
+        ρ₁ = -0.44, and carries the turbulent model mismatch, which cancels here). A jam
+        of one surface makes ``w`` the partner's excursion into the jammed side: what any
+        test can see of it. Without ``cusum_observer``, ``w = y_a - y_b`` (valid while the
+        pair's commands are equal).
+
+        **Gate.** The model mismatch cancels only as far as the commands are equal: after
+        a supervision episode the pair's commands differ (the MPC's per-surface
+        disturbance estimates and bounds) and ``w`` holds ~10 % of the commanded
+        difference's transient (the nominal actuators are 10 % slow). The test runs on a
+        pair only while both surfaces monitor with full windows and the model difference
+        ``|C (m_a - m_b)| = |(y_a - y_b) - w|`` has stayed within ``cusum_gate_deg``
+        (0.05 deg: mismatch below 0.005 deg, 0.2 of the drift) for ``n_eval`` steps;
+        otherwise the statistics are held at 0.
+
+        **Which surface.** ``S⁺`` (``w > 0``) is ``a`` held above its jam (lower side
+        lost, residual > 0, sign +1) or ``b`` held below (upper side lost, sign -1),
+        ``S⁻`` the converse. The partner check's attribution on the residual window
+        decides (the larger J, once ``J_i² - J_p² >= D²``, :meth:`_partner`); until then
+        the test waits (the statistic stays above ``h``). A surface flagged by another
+        test keeps that test's reason and sign."""
+        cfg = self.config
+        k = cfg.cusum_drift
+        st = self.state
+        gate = cfg.cusum_gate_deg
+        n = cfg.n_eval
+        for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
+            d = e[a] - e[b]
+            eps = st.cusum_filter[q]
+            obs = None if cfg.cusum_observer is None else cfg.cusum_observer[q]
+            if obs is None:
+                w = y[a] - y[b]
+            else:
+                w = d + eps[0]
+                v0, v1, v2 = eps[0] + obs[9] * d, eps[1] + obs[10] * d, eps[2] + obs[11] * d
+                eps[0] = obs[0] * v0 + obs[1] * v1 + obs[2] * v2
+                eps[1] = obs[3] * v0 + obs[4] * v1 + obs[5] * v2
+                eps[2] = obs[6] * v0 + obs[7] * v1 + obs[8] * v2
+            st.cusum_quiet[q] = st.cusum_quiet[q] + 1 if abs(y[a] - y[b] - w) <= gate else 0
+            S = st.cusum[q]
+            if sup[a] or sup[b] or not (ready[a] and ready[b]) or st.cusum_quiet[q] < n:
+                S[0] = S[1] = 0.0
+                continue
+            z = w / (_SQRT2 * cfg.cusum_sigma_deg[a])
+            up = S[0] + z - k
+            dn = S[1] - z - k
+            S[0] = up if up > 0.0 else 0.0
+            S[1] = dn if dn > 0.0 else 0.0
+            h = cfg.cusum_threshold[a]
+            if S[0] <= h and S[1] <= h:
+                continue
+            i, p = (a, b) if J[a] > J[b] else (b, a)
+            win = st.window
+            dd = win[:, a] - win[:, b]
+            dist2 = float(dd.dot(dd)) / (2.0 * dd.shape[0])
+            if J[i] * J[i] - J[p] * J[p] < dist2:
+                continue  # not yet attributable to one surface: wait
+            positive = S[0] >= S[1]  # w > 0: y_a above y_b
+            sign = (1 if positive else -1) * (1 if i == a else -1)
+            if not flagged[i]:
+                flagged[i] = True
+                reasons[i] = FlagReason.CUSUM
+                signs[i] = sign
+                stats[i] = S[0] if positive else S[1]
 
     def _partner(
         self,
@@ -881,3 +1081,121 @@ def thresholds_from_budget(
         "fits": fits,
     }
     return (float(th[0]), float(th[1]), float(th[2]), float(th[3])), report
+
+
+# --- the sequential test (issue 8) ----------------------------------------------------------
+SIEGMUND_OVERSHOOT: Final[float] = 1.166
+"""Siegmund's correction of the CUSUM threshold for Gaussian increments, ``b = h + 1.166``
+(``2 * 0.583``, 0.583 = -ζ(1/2)/sqrt(2π): the expected overshoot of a Gaussian random walk)."""
+
+
+def siegmund_arl(delta: float, h: float) -> float:
+    """Siegmund's approximation of the average run length of a one-sided CUSUM [samples].
+
+    Increments ``z - k`` Gaussian of mean ``delta`` (``= μ - k``) and unit variance,
+    threshold ``h``, ``b = h + 1.166`` (:data:`SIEGMUND_OVERSHOOT`):
+
+        ARL(δ) = (exp(-2 δ b) + 2 δ b - 1) / (2 δ²)     (δ = 0: b²)
+
+    Under no change ``δ = -k`` (the in-control ARL0), after a change to mean ``μ``
+    ``δ = μ - k`` (the mean detection delay from a CUSUM at 0).
+    """
+    b = h + SIEGMUND_OVERSHOOT
+    if abs(delta) < 1e-12:
+        return b * b
+    x = -2.0 * delta * b
+    if x > 700.0:  # beyond float range: no alarm within any horizon of interest
+        return math.inf
+    return (math.exp(x) - x - 1.0) / (2.0 * delta * delta)
+
+
+def _bisect(f: object, lo: float, hi: float, n: int = 100) -> float:
+    """Root of an increasing function on [lo, hi] by bisection (f(lo) < 0 < f(hi))."""
+    assert callable(f)
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        if f(mid) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True)
+class CusumDesign:
+    """Drift, threshold and sensitivity of the sequential test (:func:`cusum_design`).
+
+    Attributes:
+        budget_per_hour: false alarms per flight hour of the test, all statistics [1/h].
+        arl0_steps: in-control average run length of one one-sided CUSUM [samples].
+        detect_within_s: the mean delay the smallest offset worth detecting gets [s].
+        offset_sigma: that offset μ₁ [σ_r of the normalized pair difference].
+        drift: k = μ₁ / 2 [σ_r per sample].
+        threshold: h [σ_r].
+    """
+
+    budget_per_hour: float
+    arl0_steps: float
+    detect_within_s: float
+    offset_sigma: float
+    drift: float
+    threshold: float
+
+
+def cusum_design(
+    budget_per_hour: float = DEFAULT_FALSE_ALARM_BUDGET_PER_HOUR,
+    detect_within_s: float = 1.0,
+    *,
+    n_statistics: int = 4,
+    ts_s: float = CONTROL_PERIOD_S,
+) -> CusumDesign:
+    """Drift k and threshold h of the sequential test from a false-alarm budget (issue 8).
+
+    The statistic (FaultDetectionConfig.cusum_check, :meth:`FaultDetector._cusum`) is the
+    difference of the residuals of the two surfaces of a symmetric pair. They get the
+    same commands and have the same actuator (plant and model), so in fault-free flight
+    the difference carries only the sensor noise, whatever the manoeuvre, gusts and model
+    mismatch (measured on fault-free JSBSim runs with noise and light turbulence: std of
+    ``(e_a - e_b)/sqrt(2)`` 0.92-1.05 σ_r); its law is known: ``σ_r`` =
+    :func:`residual_noise_gain` x the sensor's std. A jam of one surface adds a one-sided,
+    intermittent offset (the jammed surface shows it only while the command asks for the
+    jammed side). Page's CUSUM is the optimal test for a change in mean (Lorden): among
+    all tests with the same in-control run length ARL0 it minimizes the worst-case mean
+    delay, which tends to ``ln(ARL0) / (μ²/2)`` samples for an offset ``μ`` [σ_r].
+
+    * **ARL0 from the budget**: ``n_statistics`` one-sided CUSUMs (2 pairs x 2 sides) share
+      ``budget_per_hour``: each may alarm once per ``n_statistics / budget`` hours,
+      ``ARL0 = n_statistics x 3600 / (budget x Ts)`` samples (0.01/h, Ts = 0.04 s:
+      3.6e7 samples = 400 h).
+    * **k from the smallest offset worth detecting in ``detect_within_s``**: for a
+      target offset μ₁ the optimal drift is ``k = μ₁/2``; μ₁ is the offset whose mean
+      delay (:func:`siegmund_arl` with ``δ = μ₁ - k``) equals ``detect_within_s`` at the
+      threshold that gives ARL0 (found by bisection): 1 s gives μ₁ = 1.12 σ_r (0.036 deg
+      of mean pair difference at 0.02-deg sensor noise), k = 0.56.
+    * **h from Siegmund's approximation**: ``ARL0 = siegmund_arl(-k, h)``: h = 13.9 σ_r.
+
+    The observer colours the residual (ρ₁ = -0.44, :func:`residual_autocorrelation`); the
+    long-run variance of its sums is 0.27 (inner) / 0.20 (outer) of the white-noise
+    value, so with ``z`` normalized per sample the true ARL0 is longer than Siegmund's
+    white-noise figure: the design is conservative (measured: fault-free per-run peaks of
+    the statistic far below h, see the README). The same colouring makes offsets show
+    faster than the white-noise delay above.
+    """
+    if not (budget_per_hour > 0 and math.isfinite(budget_per_hour)):
+        raise ConfigError(f"budget_per_hour must be > 0, got {budget_per_hour!r}")
+    if not (detect_within_s > 0 and math.isfinite(detect_within_s)):
+        raise ConfigError(f"detect_within_s must be > 0, got {detect_within_s!r}")
+    n = _positive_int("n_statistics", n_statistics)
+    arl0 = n * 3600.0 / (budget_per_hour * ts_s)
+    target = detect_within_s / ts_s
+
+    def h_for(k: float) -> float:
+        return _bisect(lambda h: siegmund_arl(-k, h) - arl0, 0.0, 1e4)
+
+    def delay_excess(mu: float) -> float:  # decreasing in mu: negate for _bisect
+        k = 0.5 * mu
+        return target - siegmund_arl(mu - k, h_for(k))
+
+    mu1 = _bisect(delay_excess, 1e-3, 50.0, 60)
+    k = 0.5 * mu1
+    return CusumDesign(budget_per_hour, arl0, detect_within_s, mu1, k, h_for(k))

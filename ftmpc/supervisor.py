@@ -735,12 +735,16 @@ def _detection_detail(fd: FDOutput, i: int, delta_f: float, sign: int, reason: s
     thr = float(bars[i])
     if r is FlagReason.PARTNER:
         j_i = float(fd.partner_statistic_deg[i])
+    extra: dict[str, object] = {}
+    if r is FlagReason.CUSUM:  # statistic_deg/threshold_deg: J and J^th; the CUSUM in σ_r
+        extra["cusum"] = float(fd.cusum_statistic[i])
     return _fmt(
         reason=reason,
         statistic_deg=j_i,
         threshold_deg=thr,
         delta_f_deg=delta_f,
         side="lower" if sign > 0 else "upper",
+        **extra,
     )
 
 
