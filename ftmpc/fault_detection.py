@@ -1199,3 +1199,42 @@ def cusum_design(
     mu1 = _bisect(delay_excess, 1e-3, 50.0, 60)
     k = 0.5 * mu1
     return CusumDesign(budget_per_hour, arl0, detect_within_s, mu1, k, h_for(k))
+
+
+def pair_cusum_peaks(
+    residuals_deg: ArrayLike, measured_deg: ArrayLike, config: FaultDetectionConfig, until: int | None = None
+) -> tuple[float, float]:
+    """Peak of the sequential test's statistic ``max(S⁺, S⁻)`` per pair (inner, outer) [-]
+    over a recorded run, replayed with ``config``'s drift, σ, whitening filter and gate
+    (:meth:`FaultDetector._cusum`) and nobody supervised: exact up to the run's first
+    detection (afterwards the closed loop holds a supervised pair's statistic at 0).
+
+    Args:
+        residuals_deg: residual trace, shape (T, 4) [deg].
+        measured_deg: measured positions, shape (T, 4) [deg].
+        config: the detector's settings (``cusum_check`` need not be on).
+        until: replay samples ``0..until-1`` only (default all).
+    """
+    E = np.asarray(residuals_deg, dtype=float)
+    Y = np.asarray(measured_deg, dtype=float)
+    if E.ndim != 2 or E.shape[1] != N_SURFACES or Y.shape != E.shape:
+        raise FDInputError(
+            f"residuals_deg and measured_deg must have the same shape (T, 4), got {E.shape}, {Y.shape}"
+        )
+    import dataclasses
+
+    cfg = dataclasses.replace(
+        config,
+        cusum_check=True,
+        redundancy_check=False,
+        partner_check=False,
+        thresholds_deg=(1e300,) * N_SURFACES,
+    )
+    det = FaultDetector(cfg)
+    peak = [0.0, 0.0]
+    n = E.shape[0] if until is None else max(0, min(int(until), E.shape[0]))
+    for k in range(n):
+        det.update(E[k], measured_deg=Y[k])
+        for q in (0, 1):
+            peak[q] = max(peak[q], *det.state.cusum[q])
+    return peak[0], peak[1]

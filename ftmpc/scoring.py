@@ -46,6 +46,7 @@ supervisor's events and the command column):
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Final
 
@@ -304,6 +305,8 @@ SCORE_FIELDS: Final[dict[str, str]] = {
     "engaged_detection_delay_max_s": "float64",
     "stuck_ratio_min": "float64",
     "stall_ratio_max": "float64",
+    "cusum_peak_inner": "float64",
+    "cusum_peak_outer": "float64",
     **{
         f"sc_{s}_{k}": t
         for s in SURFACES
@@ -317,6 +320,37 @@ SCORE_FIELDS: Final[dict[str, str]] = {
     },
 }
 """Per-case columns :func:`case_scores` adds to the campaign's results table."""
+
+
+@functools.cache
+def _default_fd_config() -> Any:
+    """The default controller's FD settings with the designed σ (0.02 deg) and whitening
+    filter of the sequential test (built once; the MPC is not built)."""
+    from ftmpc.controller import ControllerConfig, _apply_design
+
+    return _apply_design(ControllerConfig()).fault_detection
+
+
+def cusum_peaks(result: RunResult) -> tuple[float, float] | None:
+    """Peak of the sequential test's statistic per pair (inner, outer) [-] before the
+    run's first detection (the whole run if none): the fault-free side of its
+    distribution (``cusum_peak_inner`` / ``_outer``; threshold h =
+    ``FaultDetectionConfig.cusum_threshold``), replayed with the default controller's
+    settings (:func:`ftmpc.fault_detection.pair_cusum_peaks`). For a faulted run it is
+    the statistic reached by the first detection. None without the columns."""
+    from ftmpc.fault_detection import pair_cusum_peaks
+
+    s = result.series
+    res = [f"residual_{x}" for x in SURFACES]
+    pos = [f"pos_meas_{x}" for x in SURFACES]
+    if not set(res + pos) <= set(s.columns):
+        return None
+    t = s.index.to_numpy(dtype=float)
+    dets = [e.t for e in result.events if e.kind == "detected"]
+    until = int(np.searchsorted(t, min(dets) + _EPS, side="right")) if dets else None
+    return pair_cusum_peaks(
+        s[res].to_numpy(dtype=float), s[pos].to_numpy(dtype=float), _default_fd_config(), until
+    )
 
 
 def case_scores(result: RunResult, margins_deg: Any = None) -> dict[str, Any]:
@@ -357,6 +391,8 @@ def case_scores(result: RunResult, margins_deg: Any = None) -> dict[str, Any]:
     sl = [x for r in rows if r["kind"] == "stall_load" for x in r["decision_ratios"]]
     out["stuck_ratio_min"] = min(st) if st else None
     out["stall_ratio_max"] = max(sl) if sl else None
+    peaks = cusum_peaks(result)
+    out["cusum_peak_inner"], out["cusum_peak_outer"] = peaks if peaks else (None, None)
     for r in rows:
         s = r["surface"]
         out[f"sc_{s}_engaged"] = r["engaged"]
