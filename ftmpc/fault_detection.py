@@ -81,9 +81,31 @@ DEFAULT_CUSUM_DRIFT: Final[float] = 0.565
 """Default drift k of the sequential test [σ per sample]: ``cusum_design()`` (budget
 0.01 false alarms per hour, the smallest offset worth detecting in 1 s), rounded."""
 
-DEFAULT_CUSUM_THRESHOLD: Final[tuple[float, float, float, float]] = (13.84, 13.84, 13.84, 13.84)
-"""Default threshold h of the sequential test [σ], li, ri, lo, ro: ``cusum_design()``
-(Siegmund's ARL0 of 400 h per one-sided statistic), rounded."""
+DEFAULT_CUSUM_THRESHOLD: Final[tuple[float, float, float, float]] = (14.4, 14.4, 14.4, 14.4)
+"""Default threshold h of the sequential test [σ], li, ri, lo, ro: the larger of Siegmund's
+``cusum_design().threshold`` (13.84: ARL0 of 400 h per one-sided statistic) and the
+calibration check (:data:`CUSUM_CALIBRATION`: 14.37, the budget quantile of a Gumbel law
+fitted to the per-run peaks on the fault-free calibration campaign), rounded up."""
+
+CUSUM_CALIBRATION: Final[dict[str, float]] = {
+    "runs": 45,
+    "pair_runs": 90,
+    "peak_inner_max": 8.14,
+    "peak_outer_max": 8.89,
+    "peak_median": 5.77,
+    "gumbel_loc": 5.429,
+    "gumbel_scale": 0.9517,
+    "p_run_per_pair": 0.01 * 60.0 / 3600.0 / 2.0,
+    "budget_quantile": 14.37,
+}
+"""The calibration check of the sequential test's threshold: its statistic replayed
+(:func:`pair_cusum_peaks`, default controller's σ = 0.02 deg, whitening filter and gate) on
+45 fault-free JSBSim runs of the calibration set of ``examples/campaign_calibration.toml``
+(its held-out 30 and the validation/soak cases unused; 60 s, light turbulence, the
+manoeuvre scaled 0.5-1.4x, 0.02-deg position noise, ``nz_violation_probability = 0.03``).
+A Gumbel law fitted to the 90 per-pair-run peaks puts the budget's quantile
+(``p = 0.01/h x 60 s / 2 pairs``) at 14.37, close to Siegmund's 13.84 for the white-noise
+law: the statistic has the noise law the design assumes."""
 
 
 class FDInputError(FtmpcError, ValueError):
@@ -1228,7 +1250,7 @@ def pair_cusum_peaks(
         cusum_check=True,
         redundancy_check=False,
         partner_check=False,
-        thresholds_deg=(1e300,) * N_SURFACES,
+        thresholds_deg=(1e300, 1e300, 1e300, 1e300),
     )
     det = FaultDetector(cfg)
     peak = [0.0, 0.0]
