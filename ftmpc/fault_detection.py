@@ -534,7 +534,7 @@ class FaultDetector:
             self._partner(flagged, reasons_l := list(reasons), J, sup, ready, bars, stats)
             reasons = (reasons_l[0], reasons_l[1], reasons_l[2], reasons_l[3])
         if any(flagged) and self.config.partner_check and self.config.sign_from_window_mean:
-            self._partner_signs(signs, flagged, sup, ready)
+            self._partner_signs(signs, flagged, sup, ready, J)
         cus = [math.nan] * N_SURFACES
         if self.config.cusum_check:
             reasons_c = list(reasons)
@@ -694,19 +694,46 @@ class FaultDetector:
                 stats[i] = dist
 
     def _partner_signs(
-        self, signs: NDArray[np.int_], flagged: list[bool], sup: list[bool], ready: list[bool]
+        self,
+        signs: NDArray[np.int_],
+        flagged: list[bool],
+        sup: list[bool],
+        ready: list[bool],
+        J: NDArray[np.float64] | None = None,
     ) -> None:
         """The side of a jam flagged on one surface of a pair, in place: the sign of the
         window mean of ``e_i - e_partner`` when the partner is healthy (not supervised,
-        ready, not flagged itself). The pair's common mode (turbulent model mismatch
-        under fast commands) cancels; the window mean of ``e_i`` alone was dominated by
-        it once (validation case 2: mean -0.0005 deg over a window whose last sample,
-        the jam, was +0.255; the wrong side put the probe into the jam)."""
+        ready, not flagged itself) and the divergence is attributable to ``i``
+        (``J_i² - J_p² >= D²``, the partner check's criterion, :meth:`_partner`). The
+        pair's common mode (turbulent model mismatch under fast commands) cancels; the
+        window mean of ``e_i`` alone was dominated by it once (validation case 2: mean
+        -0.0005 deg over a window whose last sample, the jam, was +0.255; the wrong side
+        put the probe into the jam).
+
+        Why the conditions (validation case 397, a stall load on all four surfaces):
+        "not flagged" does not make the partner healthy. With ``e_i = c + f_i + n_i`` and
+        ``e_p = c + f_p + n_p`` the difference's mean is ``mean(f_i - f_p)``: the jam's
+        side only if ``f_p ≈ 0``. In case 397 both inner surfaces jammed at the same
+        instant and place (δf 0.093 deg); li's J crossed the threshold one step before
+        ri's (0.297 vs 0.295 deg, residuals 0.573/0.721 vs 0.575/0.723 deg), so li was
+        "flagged alone"; the window mean of ``e_li - e_ri`` was -0.00016 deg, pure noise,
+        and gave li the wrong side: δf 0.67 deg, the probe pushed li into its jam and it
+        was diagnosed stuck (J/J^th 1.37). The difference says which side only when it
+        carries a jam: its RMS ``D`` passes the noise floor (``redundancy_floor_deg``, the
+        partner check's bar; 0.023 deg in case 397 against 0.060) and is attributable
+        to ``i`` (``J_i² - J_p² >= D²``, :meth:`_partner`). Otherwise ``i`` keeps the sign
+        of its own window mean (+0.129 deg in case 397: the right side)."""
         w = self.state.window
         for a, b in (_INNER_IDX, _OUTER_IDX):
             for i, p in ((a, b), (b, a)):
                 if flagged[i] and not flagged[p] and not sup[p] and ready[p]:
-                    m = float(np.add.reduce(w[:, i] - w[:, p]))
+                    d = w[:, i] - w[:, p]
+                    if J is not None:
+                        dist2 = float(d.dot(d)) / (2.0 * d.shape[0])
+                        floor = self.config.redundancy_floor_deg
+                        if dist2 < floor * floor or float(J[i]) ** 2 - float(J[p]) ** 2 < dist2:
+                            continue  # partner not evidently healthy: own window mean
+                    m = float(np.add.reduce(d))
                     if m != 0.0:
                         signs[i] = 1 if m > 0 else -1
 
