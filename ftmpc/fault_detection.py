@@ -192,6 +192,30 @@ class FaultDetectionConfig:
             differently from the inner pair, so the scale-free ratio has no fault-free
             law there). With fewer comparators the check is off; test (5) and the partner
             check still run.
+        cusum_check: issue 8, the sequential test beside the paper's RMS test, off by
+            default here (``ftmpc.controller`` turns it on: ``CUSUM_CHECK``). Per
+            symmetric pair, Page's one-sided CUSUMs of the pair's whitened residual
+            difference (= measured position difference minus the model's response to a
+            difference of the pair's commands), normalized by ``sqrt(2) σ``: white sensor
+            noise in fault-free flight, whatever the manoeuvre, gusts or model mismatch,
+            so its false-alarm rate follows from the noise law alone (:func:`cusum_design`).
+            A jam of one surface shows as its partner's excursion into the jammed side.
+            It only detects (reason ``cusum``, the side from the CUSUM that fired); the
+            probe and the stuck / stall-load decision are the same as for the other
+            tests. Blind to a symmetric pair fault (test (5) and the redundancy check
+            cover it). Needs the measured positions (``FaultDetector.update(...,
+            measured_deg=...)``). See :meth:`FaultDetector._cusum`.
+        cusum_sigma_deg: σ, the position-sensor noise std per surface [deg] (default
+            0.02; the controller sets it from the scenario's sensor, never below 0.02).
+        cusum_drift: k [σ per sample], >= 0 (default from :func:`cusum_design`: 0.565).
+        cusum_threshold: h per surface [σ], > 0 (default 14.4: the larger of Siegmund's
+            13.84 for the 0.01/h budget and the calibration check
+            :data:`CUSUM_CALIBRATION`).
+        cusum_observer: per pair (inner, outer) the nominal observer's Φ (row-major) and
+            L, 12 numbers, for the whitening filter; None: the raw position difference
+            (valid while the pair's commands are equal). The controller fills it in.
+        cusum_gate_deg: the test runs on a pair only while the model's own pair
+            difference has stayed within this for N_eval steps [deg] (default 0.05).
 
     Note on the redundancy comparators: the paper (Section 5) writes ``J_i >= 4 J_j`` for all
     ``j != i``. Its faults are symmetric (Remark 9: both inner surfaces jam together), and a
@@ -324,7 +348,7 @@ class FDOutput:
             flag (it is the ``threshold_deg`` of a ``reason=redundancy`` detection event;
             for ``reason=partner`` it is the floor).
         partner_statistic_deg: the partner check's ``D`` where it flagged (else nan).
-        cusum_statistic: the sequential test's statistic ``S`` [σ_r] where it flagged
+        cusum_statistic: the sequential test's statistic ``S`` [σ] where it flagged
             (else nan); its threshold is ``FaultDetectionConfig.cusum_threshold``.
     """
 
@@ -1178,9 +1202,9 @@ class CusumDesign:
         budget_per_hour: false alarms per flight hour of the test, all statistics [1/h].
         arl0_steps: in-control average run length of one one-sided CUSUM [samples].
         detect_within_s: the mean delay the smallest offset worth detecting gets [s].
-        offset_sigma: that offset μ₁ [σ_r of the normalized pair difference].
-        drift: k = μ₁ / 2 [σ_r per sample].
-        threshold: h [σ_r].
+        offset_sigma: that offset μ₁ [σ of the normalized pair difference].
+        drift: k = μ₁ / 2 [σ per sample].
+        threshold: h [σ].
     """
 
     budget_per_hour: float
@@ -1201,16 +1225,17 @@ def cusum_design(
     """Drift k and threshold h of the sequential test from a false-alarm budget (issue 8).
 
     The statistic (FaultDetectionConfig.cusum_check, :meth:`FaultDetector._cusum`) is the
-    difference of the residuals of the two surfaces of a symmetric pair. They get the
-    same commands and have the same actuator (plant and model), so in fault-free flight
-    the difference carries only the sensor noise, whatever the manoeuvre, gusts and model
-    mismatch (measured on fault-free JSBSim runs with noise and light turbulence: std of
-    ``(e_a - e_b)/sqrt(2)`` 0.92-1.05 σ_r); its law is known: ``σ_r`` =
-    :func:`residual_noise_gain` x the sensor's std. A jam of one surface adds a one-sided,
-    intermittent offset (the jammed surface shows it only while the command asks for the
-    jammed side). Page's CUSUM is the optimal test for a change in mean (Lorden): among
-    all tests with the same in-control run length ARL0 it minimizes the worst-case mean
-    delay, which tends to ``ln(ARL0) / (μ²/2)`` samples for an offset ``μ`` [σ_r].
+    whitened residual difference of the two surfaces of a symmetric pair, normalized by
+    ``sqrt(2) σ`` (σ: the position sensor's std). The two surfaces get the same commands
+    and have the same actuator (plant and model), so in fault-free flight it is the
+    sensor noise, white and N(0, 1) per sample, whatever the manoeuvre, gusts and model
+    mismatch (measured on fault-free JSBSim runs with noise and light turbulence: std
+    0.99-1.02, lag-1 correlation |ρ| < 0.05). A jam of one surface adds a one-sided,
+    intermittent offset: the partner's excursion into the jammed side, shown only while
+    the command asks for that side. Page's CUSUM is the optimal test for a change in mean
+    (Lorden): among all tests with the same in-control run length ARL0 it minimizes the
+    worst-case mean delay, which tends to ``ln(ARL0) / (μ²/2)`` samples for an offset
+    ``μ`` [σ] (the minimum-detectable-delay argument of the README).
 
     * **ARL0 from the budget**: ``n_statistics`` one-sided CUSUMs (2 pairs x 2 sides) share
       ``budget_per_hour``: each may alarm once per ``n_statistics / budget`` hours,
@@ -1219,16 +1244,13 @@ def cusum_design(
     * **k from the smallest offset worth detecting in ``detect_within_s``**: for a
       target offset μ₁ the optimal drift is ``k = μ₁/2``; μ₁ is the offset whose mean
       delay (:func:`siegmund_arl` with ``δ = μ₁ - k``) equals ``detect_within_s`` at the
-      threshold that gives ARL0 (found by bisection): 1 s gives μ₁ = 1.12 σ_r (0.036 deg
-      of mean pair difference at 0.02-deg sensor noise), k = 0.56.
-    * **h from Siegmund's approximation**: ``ARL0 = siegmund_arl(-k, h)``: h = 13.9 σ_r.
-
-    The observer colours the residual (ρ₁ = -0.44, :func:`residual_autocorrelation`); the
-    long-run variance of its sums is 0.27 (inner) / 0.20 (outer) of the white-noise
-    value, so with ``z`` normalized per sample the true ARL0 is longer than Siegmund's
-    white-noise figure: the design is conservative (measured: fault-free per-run peaks of
-    the statistic far below h, see the README). The same colouring makes offsets show
-    faster than the white-noise delay above.
+      threshold that gives ARL0 (found by bisection): 1 s gives μ₁ = 1.13 (a mean
+      position difference of 0.032 deg at 0.02-deg sensor noise; the RMS test needs a
+      residual of J^th = 0.23-0.30 deg), k = 0.565.
+    * **h from Siegmund's approximation**: ``ARL0 = siegmund_arl(-k, h)``: h = 13.84.
+      The shipped default (:data:`DEFAULT_CUSUM_THRESHOLD`, 14.4) is the larger of this
+      and the calibration check on the fault-free calibration campaign
+      (:data:`CUSUM_CALIBRATION`, 14.37).
     """
     if not (budget_per_hour > 0 and math.isfinite(budget_per_hour)):
         raise ConfigError(f"budget_per_hour must be > 0, got {budget_per_hour!r}")
