@@ -12,13 +12,17 @@ scaled manoeuvre: examples/campaign_calibration.toml.)
 
 from __future__ import annotations
 
+import dataclasses
 from functools import cache
 
 import pytest
 
 from aircraft.faults import Fault, FaultSchedule
+from aircraft.parameters import SURFACES
 from aircraft.sensors import SensorConfig
 from ftmpc.closed_loop import run_scenario
+from ftmpc.controller import ControllerConfig, _apply_design
+from ftmpc.fault_detection import FaultDetector
 from ftmpc.results import RunResult
 from ftmpc.scenarios import Doublet, Reference, Scenario
 from ftmpc.scoring import false_alarms, score_surfaces
@@ -110,3 +114,32 @@ def test_jsbsim_noise_and_light_turbulence(
     _check(r)
     if t0 < 10.0:  # during the doublet every surface is asked to move: all engaged
         assert all(row["engaged"] for row in score_surfaces(r))
+
+
+@pytest.mark.slow
+def test_jsbsim_single_surface_stall_in_level_flight_is_caught_by_the_sequential_test() -> None:
+    """A stall load on one outer surface in level flight shows only as small, intermittent
+    requests into the jammed side (turbulence rejection, 0.02-0.13 deg past δf in this
+    run). Against its healthy partner the pair's position difference carries it: the
+    sequential test (FaultDetectionConfig.cusum_check) flags the jammed surface, with the
+    lost side, while the RMS-based tests replayed on the same recorded residuals (exact up
+    to the first flag) have flagged nothing yet."""
+    r = _run("jsbsim", ("ro",), "stall_load", 22.0, 3)
+    _check(r)
+    det = [e for e in r.events_of("detected") if e.t >= 22.0]
+    assert det and det[0].surface == "ro"
+    assert "reason=cusum" in det[0].detail
+    start = r.events_of("fault_stall_load_start", "ro")[0]  # the lost side the plant chose
+    lost = "lower" if "side=negative" in start.detail else "upper"
+    assert f"side={lost}" in det[0].detail
+    assert det[0].t - 22.0 <= 1.2
+    # the other tests on the same signals, without the sequential test: no flag yet
+    fd = ControllerConfig().fault_detection
+    other = FaultDetector(
+        dataclasses.replace(_apply_design(ControllerConfig()).fault_detection, cusum_check=False)
+    )
+    assert fd.cusum_check
+    s = r.series.loc[: det[0].t]
+    res = s[[f"residual_{x}" for x in SURFACES]].to_numpy()
+    for e in res:
+        assert not other.update(e).flagged.any()
