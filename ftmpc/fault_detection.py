@@ -50,6 +50,7 @@ N_SURFACES: Final[int] = len(SURFACES)
 # a surface with the healthy surfaces of the *other* pair only (see FaultDetectionConfig).
 _INNER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in INNER)
 _OUTER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in OUTER)
+_SQRT2: Final[float] = math.sqrt(2.0)
 OTHER_PAIR: Final[tuple[tuple[int, ...], ...]] = tuple(
     _OUTER_IDX if i in _INNER_IDX else _INNER_IDX for i in range(N_SURFACES)
 )
@@ -66,6 +67,46 @@ of the prototype of NOTES-diagnosis.md. (The paper's 0.40 / 0.65 are in RECONFIG
 MIN_THRESHOLD_DEG: Final[float] = 0.02
 """Default floor of :func:`calibrate_thresholds` [deg RMS] (see there)."""
 
+DEFAULT_CUSUM_SIGMA_DEG: Final[tuple[float, float, float, float]] = (0.02, 0.02, 0.02, 0.02)
+"""Default normalization σ of the sequential test [deg], li, ri, lo, ro: the std of the
+position-sensor noise (campaign_200's 0.02 deg; ``ftmpc.controller`` sets it from the
+scenario's sensor, never below this design value)."""
+
+DEFAULT_CUSUM_GATE_DEG: Final[float] = 0.05
+"""Default gate of the sequential test [deg]: it runs on a pair only while the model's
+own pair difference (the response to different commands) has stayed within this for a
+window (see FaultDetector._cusum)."""
+
+DEFAULT_CUSUM_DRIFT: Final[float] = 0.565
+"""Default drift k of the sequential test [σ per sample]: ``cusum_design()`` (budget
+0.01 false alarms per hour, the smallest offset worth detecting in 1 s), rounded."""
+
+DEFAULT_CUSUM_THRESHOLD: Final[tuple[float, float, float, float]] = (14.4, 14.4, 14.4, 14.4)
+"""Default threshold h of the sequential test [σ], li, ri, lo, ro: the larger of Siegmund's
+``cusum_design().threshold`` (13.84: ARL0 of 400 h per one-sided statistic) and the
+calibration check (:data:`CUSUM_CALIBRATION`: 14.37, the budget quantile of a Gumbel law
+fitted to the per-run peaks on the fault-free calibration campaign), rounded up."""
+
+CUSUM_CALIBRATION: Final[dict[str, float]] = {
+    "runs": 45,
+    "pair_runs": 90,
+    "peak_inner_max": 8.14,
+    "peak_outer_max": 8.89,
+    "peak_median": 5.77,
+    "gumbel_loc": 5.429,
+    "gumbel_scale": 0.9517,
+    "p_run_per_pair": 0.01 * 60.0 / 3600.0 / 2.0,
+    "budget_quantile": 14.37,
+}
+"""The calibration check of the sequential test's threshold: its statistic replayed
+(:func:`pair_cusum_peaks`, default controller's σ = 0.02 deg, whitening filter and gate) on
+45 fault-free JSBSim runs of the calibration set of ``examples/campaign_calibration.toml``
+(its held-out 30 and the validation/soak cases unused; 60 s, light turbulence, the
+manoeuvre scaled 0.5-1.4x, 0.02-deg position noise, ``nz_violation_probability = 0.03``).
+A Gumbel law fitted to the 90 per-pair-run peaks puts the budget's quantile
+(``p = 0.01/h x 60 s / 2 pairs``) at 14.37, close to Siegmund's 13.84 for the white-noise
+law: the statistic has the noise law the design assumes."""
+
 
 class FDInputError(FtmpcError, ValueError):
     """A residual or mask passed to the detector has the wrong shape or is not finite."""
@@ -81,6 +122,10 @@ class FlagReason(StrEnum):
     PARTNER = "partner"
     """Partner check (issue 8): the RMS of ``(e_i - e_partner)/sqrt(2)`` over the window
     passes the noise floor and ``J_i² - J_partner² >= D²`` (see FaultDetector._partner)."""
+    CUSUM = "cusum"
+    """Sequential test (issue 8): a one-sided CUSUM of the pair's normalized position
+    difference passed its threshold and the divergence is attributable to this surface
+    (see FaultDetectionConfig.cusum_check)."""
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -147,6 +192,30 @@ class FaultDetectionConfig:
             differently from the inner pair, so the scale-free ratio has no fault-free
             law there). With fewer comparators the check is off; test (5) and the partner
             check still run.
+        cusum_check: issue 8, the sequential test beside the paper's RMS test, off by
+            default here (``ftmpc.controller`` turns it on: ``CUSUM_CHECK``). Per
+            symmetric pair, Page's one-sided CUSUMs of the pair's whitened residual
+            difference (= measured position difference minus the model's response to a
+            difference of the pair's commands), normalized by ``sqrt(2) σ``: white sensor
+            noise in fault-free flight, whatever the manoeuvre, gusts or model mismatch,
+            so its false-alarm rate follows from the noise law alone (:func:`cusum_design`).
+            A jam of one surface shows as its partner's excursion into the jammed side.
+            It only detects (reason ``cusum``, the side from the CUSUM that fired); the
+            probe and the stuck / stall-load decision are the same as for the other
+            tests. Blind to a symmetric pair fault (test (5) and the redundancy check
+            cover it). Needs the measured positions (``FaultDetector.update(...,
+            measured_deg=...)``). See :meth:`FaultDetector._cusum`.
+        cusum_sigma_deg: σ, the position-sensor noise std per surface [deg] (default
+            0.02; the controller sets it from the scenario's sensor, never below 0.02).
+        cusum_drift: k [σ per sample], >= 0 (default from :func:`cusum_design`: 0.565).
+        cusum_threshold: h per surface [σ], > 0 (default 14.4: the larger of Siegmund's
+            13.84 for the 0.01/h budget and the calibration check
+            :data:`CUSUM_CALIBRATION`).
+        cusum_observer: per pair (inner, outer) the nominal observer's Φ (row-major) and
+            L, 12 numbers, for the whitening filter; None: the raw position difference
+            (valid while the pair's commands are equal). The controller fills it in.
+        cusum_gate_deg: the test runs on a pair only while the model's own pair
+            difference has stayed within this for N_eval steps [deg] (default 0.05).
 
     Note on the redundancy comparators: the paper (Section 5) writes ``J_i >= 4 J_j`` for all
     ``j != i``. Its faults are symmetric (Remark 9: both inner surfaces jam together), and a
@@ -163,6 +232,12 @@ class FaultDetectionConfig:
     sign_from_window_mean: bool = False
     partner_check: bool = False
     redundancy_min_comparators: int = 1
+    cusum_check: bool = False
+    cusum_sigma_deg: tuple[float, float, float, float] = DEFAULT_CUSUM_SIGMA_DEG
+    cusum_drift: float = DEFAULT_CUSUM_DRIFT
+    cusum_threshold: tuple[float, float, float, float] = DEFAULT_CUSUM_THRESHOLD
+    cusum_observer: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    cusum_gate_deg: float = DEFAULT_CUSUM_GATE_DEG
 
     def __post_init__(self) -> None:
         n_eval = _positive_int("FaultDetectionConfig.n_eval", self.n_eval)
@@ -202,6 +277,42 @@ class FaultDetectionConfig:
                 f"has two surfaces), got {m}"
             )
         object.__setattr__(self, "redundancy_min_comparators", m)
+        if not isinstance(self.cusum_check, bool):
+            raise ConfigError(f"FaultDetectionConfig.cusum_check must be a bool, got {self.cusum_check!r}")
+        for name in ("cusum_sigma_deg", "cusum_threshold"):
+            v = getattr(self, name)
+            if isinstance(v, (str, bytes)) or not isinstance(v, Sequence) or len(v) != N_SURFACES:
+                raise ConfigError(f"FaultDetectionConfig.{name} must be {N_SURFACES} numbers, got {v!r}")
+            vals = tuple(
+                _finite_float(f"FaultDetectionConfig.{name}[{x}]", y)
+                for x, y in zip(SURFACES, v, strict=True)
+            )
+            if min(vals) <= 0.0:
+                raise ConfigError(f"FaultDetectionConfig.{name} must be > 0, got {vals}")
+            object.__setattr__(self, name, vals)
+        k = _finite_float("FaultDetectionConfig.cusum_drift", self.cusum_drift)
+        if k < 0.0:
+            raise ConfigError(f"FaultDetectionConfig.cusum_drift must be >= 0, got {k}")
+        object.__setattr__(self, "cusum_drift", k)
+        obs = self.cusum_observer
+        if obs is not None:
+            if isinstance(obs, (str, bytes)) or not isinstance(obs, Sequence) or len(obs) != 2:
+                raise ConfigError(
+                    "FaultDetectionConfig.cusum_observer must be None or, per pair (inner, outer), "
+                    f"12 numbers (Φ row-major, then L), got {obs!r}"
+                )
+            rows = []
+            for q, row in enumerate(obs):
+                if isinstance(row, (str, bytes)) or not isinstance(row, Sequence) or len(row) != 12:
+                    raise ConfigError(
+                        f"FaultDetectionConfig.cusum_observer[{q}] must be 12 numbers, got {row!r}"
+                    )
+                rows.append(tuple(_finite_float(f"FaultDetectionConfig.cusum_observer[{q}]", v) for v in row))
+            object.__setattr__(self, "cusum_observer", (rows[0], rows[1]))
+        gate = _finite_float("FaultDetectionConfig.cusum_gate_deg", self.cusum_gate_deg)
+        if gate <= 0.0:
+            raise ConfigError(f"FaultDetectionConfig.cusum_gate_deg must be > 0, got {gate}")
+        object.__setattr__(self, "cusum_gate_deg", gate)
 
     @property
     def window_s(self) -> float:
@@ -237,6 +348,8 @@ class FDOutput:
             flag (it is the ``threshold_deg`` of a ``reason=redundancy`` detection event;
             for ``reason=partner`` it is the floor).
         partner_statistic_deg: the partner check's ``D`` where it flagged (else nan).
+        cusum_statistic: the sequential test's statistic ``S`` [σ] where it flagged
+            (else nan); its threshold is ``FaultDetectionConfig.cusum_threshold``.
     """
 
     residual_rms: NDArray[np.float64]
@@ -247,6 +360,7 @@ class FDOutput:
     residual_deg: NDArray[np.float64]
     redundancy_bar_deg: tuple[float, ...] = (math.nan,) * N_SURFACES
     partner_statistic_deg: tuple[float, ...] = (math.nan,) * N_SURFACES
+    cusum_statistic: tuple[float, ...] = (math.nan,) * N_SURFACES
 
     def __post_init__(self) -> None:
         for name in ("residual_rms", "thresholds_deg", "flagged", "residual_sign", "residual_deg"):
@@ -283,6 +397,7 @@ class FDOutput:
         object.__setattr__(out, "reasons", reasons)
         object.__setattr__(out, "redundancy_bar_deg", (math.nan,) * N_SURFACES)
         object.__setattr__(out, "partner_statistic_deg", (math.nan,) * N_SURFACES)
+        object.__setattr__(out, "cusum_statistic", (math.nan,) * N_SURFACES)
         return out
 
 
@@ -302,16 +417,35 @@ class FDState:
             full (issue 8: every start-up false alarm of campaign_200 came from a
             zero-filled window; a cleared window reads low and would make the redundancy
             check flag the other pair against it).
+        cusum: the sequential test's statistics ``[S⁺, S⁻]`` per symmetric pair (inner,
+            outer) [-]: the one-sided CUSUMs of the normalized position difference
+            ``(y_a - y_b) / (sqrt(2) σ)`` (a = li / lo) towards positive and negative
+            values (FaultDetectionConfig.cusum_check); held at 0 while a surface of the
+            pair is supervised or its window is not full.
+        cusum_filter: per pair the state ``ε`` of the whitening filter [deg] (3 floats).
+        cusum_quiet: per pair the steps since the model's own pair difference last left
+            the gate (FaultDetectionConfig.cusum_gate_deg).
     """
 
     window: NDArray[np.float64]
     next_row: int = 0
     n_updates: int = 0
     filled: NDArray[np.int_] = field(default_factory=lambda: np.zeros(N_SURFACES, dtype=int))
+    cusum: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
+    cusum_filter: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    cusum_quiet: list[int] = field(default_factory=lambda: [0, 0])
 
     def copy(self) -> FDState:
         """An independent copy."""
-        return FDState(self.window.copy(), self.next_row, self.n_updates, self.filled.copy())
+        return FDState(
+            self.window.copy(),
+            self.next_row,
+            self.n_updates,
+            self.filled.copy(),
+            [list(self.cusum[0]), list(self.cusum[1])],
+            [list(self.cusum_filter[0]), list(self.cusum_filter[1])],
+            list(self.cusum_quiet),
+        )
 
     @property
     def ready(self) -> NDArray[np.bool_]:
@@ -364,13 +498,20 @@ class FaultDetector:
             raise FDInputError(f"surface index must be in 0..3, got {surface!r}")
         self.state.window[:, i] = 0.0
         self.state.filled[i] = 0
+        q = 0 if i in _INNER_IDX else 1
+        self.state.cusum[q][0] = self.state.cusum[q][1] = 0.0
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
         no flagging."""
         return rms_of_window(self.state.window)
 
-    def update(self, residual_deg: ArrayLike, supervised: ArrayLike | None = None) -> FDOutput:
+    def update(
+        self,
+        residual_deg: ArrayLike,
+        supervised: ArrayLike | None = None,
+        measured_deg: ArrayLike | None = None,
+    ) -> FDOutput:
         """Push this step's residuals and evaluate (4)-(5) and the redundancy check.
 
         Args:
@@ -378,6 +519,8 @@ class FaultDetector:
             supervised: surfaces currently under supervision (not in monitoring mode),
                 shape (4,) bool; they are not used as redundancy comparators. Default:
                 none.
+            measured_deg: the measured surface positions ``δ_m`` of this step, shape (4,)
+                [deg]; needed by the sequential test only (``cusum_check``).
 
         Returns:
             the :class:`FDOutput` of this step.
@@ -415,7 +558,16 @@ class FaultDetector:
             self._partner(flagged, reasons_l := list(reasons), J, sup, ready, bars, stats)
             reasons = (reasons_l[0], reasons_l[1], reasons_l[2], reasons_l[3])
         if any(flagged) and self.config.partner_check and self.config.sign_from_window_mean:
-            self._partner_signs(signs, flagged, sup, ready)
+            self._partner_signs(signs, flagged, sup, ready, J)
+        cus = [math.nan] * N_SURFACES
+        if self.config.cusum_check:
+            reasons_c = list(reasons)
+            if measured_deg is None:
+                raise FDInputError("FaultDetectionConfig.cusum_check needs measured_deg (the positions)")
+            y = np.asarray(measured_deg, dtype=float)
+            _check_shape("measured_deg", y)
+            self._cusum(e.tolist(), y.tolist(), J, sup, ready, flagged, reasons_c, signs, cus)
+            reasons = (reasons_c[0], reasons_c[1], reasons_c[2], reasons_c[3])
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(
             J, self._shared_thresholds(), np.array(flagged, dtype=bool), reasons, signs, e
@@ -423,7 +575,101 @@ class FaultDetector:
         if any(flagged):
             object.__setattr__(out, "redundancy_bar_deg", tuple(bars))
             object.__setattr__(out, "partner_statistic_deg", tuple(stats))
+            object.__setattr__(out, "cusum_statistic", tuple(cus))
         return out
+
+    def _cusum(
+        self,
+        e: list[float],
+        y: list[float],
+        J: NDArray[np.float64],
+        sup: list[bool],
+        ready: list[bool],
+        flagged: list[bool],
+        reasons: list[FlagReason | None],
+        signs: NDArray[np.int_],
+        stats: list[float],
+    ) -> None:
+        """The sequential test (FaultDetectionConfig.cusum_check), in place.
+
+        **Statistic.** Per symmetric pair ``(a, b)`` the whitened residual difference
+        ``w = (e_a - e_b) + C ε``, ``ε ← Φ (ε + L (e_a - e_b))`` (Φ, L: the pair's nominal
+        observer, ``cusum_observer``), normalized ``z = w / (sqrt(2) σ)``, and Page's two
+        one-sided CUSUMs with drift ``k``: ``S⁺ = max(0, S⁺ + z - k)``,
+        ``S⁻ = max(0, S⁻ - z - k)``. ``S± > h`` says one surface of the pair diverges.
+
+        Why ``w``: the residual is ``r = y - C x⁻`` of the observer ``x⁻_{k+1} =
+        Φ (x⁻ + L r) + Γ u``. With ``m`` the model driven by the commands alone
+        (``m_{k+1} = Φ m + Γ u``), ``ε = x⁻ - m`` obeys ``ε_{k+1} = Φ (ε + L r)`` and
+        ``y - C m = r + C ε``: the filter undoes the observer's feedback. For the pair,
+        ``w = (y_a - y_b) - C (m_a - m_b)``: the measured position difference minus what
+        the model expects from the commands' difference. The two surfaces of a pair have
+        the same actuator, so in fault-free flight ``w`` is the sensor noise: white, std
+        ``sqrt(2) σ`` (measured on fault-free JSBSim runs with light turbulence: std
+        0.99-1.02 of that, lag-1 correlation |ρ| < 0.05; the residual itself is coloured,
+        ρ₁ = -0.44, and carries the turbulent model mismatch, which cancels here). A jam
+        of one surface makes ``w`` the partner's excursion into the jammed side: what any
+        test can see of it. Without ``cusum_observer``, ``w = y_a - y_b`` (valid while the
+        pair's commands are equal).
+
+        **Gate.** The model mismatch cancels only as far as the commands are equal: after
+        a supervision episode the pair's commands differ (the MPC's per-surface
+        disturbance estimates and bounds) and ``w`` holds ~10 % of the commanded
+        difference's transient (the nominal actuators are 10 % slow). The test runs on a
+        pair only while both surfaces monitor with full windows and the model difference
+        ``|C (m_a - m_b)| = |(y_a - y_b) - w|`` has stayed within ``cusum_gate_deg``
+        (0.05 deg: mismatch below 0.005 deg, 0.2 of the drift) for ``n_eval`` steps;
+        otherwise the statistics are held at 0.
+
+        **Which surface.** ``S⁺`` (``w > 0``) is ``a`` held above its jam (lower side
+        lost, residual > 0, sign +1) or ``b`` held below (upper side lost, sign -1),
+        ``S⁻`` the converse. The partner check's attribution on the residual window
+        decides (the larger J, once ``J_i² - J_p² >= D²``, :meth:`_partner`); until then
+        the test waits (the statistic stays above ``h``). A surface flagged by another
+        test keeps that test's reason and sign."""
+        cfg = self.config
+        k = cfg.cusum_drift
+        st = self.state
+        gate = cfg.cusum_gate_deg
+        n = cfg.n_eval
+        for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
+            d = e[a] - e[b]
+            eps = st.cusum_filter[q]
+            obs = None if cfg.cusum_observer is None else cfg.cusum_observer[q]
+            if obs is None:
+                w = y[a] - y[b]
+            else:
+                w = d + eps[0]
+                v0, v1, v2 = eps[0] + obs[9] * d, eps[1] + obs[10] * d, eps[2] + obs[11] * d
+                eps[0] = obs[0] * v0 + obs[1] * v1 + obs[2] * v2
+                eps[1] = obs[3] * v0 + obs[4] * v1 + obs[5] * v2
+                eps[2] = obs[6] * v0 + obs[7] * v1 + obs[8] * v2
+            st.cusum_quiet[q] = st.cusum_quiet[q] + 1 if abs(y[a] - y[b] - w) <= gate else 0
+            S = st.cusum[q]
+            if sup[a] or sup[b] or not (ready[a] and ready[b]) or st.cusum_quiet[q] < n:
+                S[0] = S[1] = 0.0
+                continue
+            z = w / (_SQRT2 * cfg.cusum_sigma_deg[a])
+            up = S[0] + z - k
+            dn = S[1] - z - k
+            S[0] = up if up > 0.0 else 0.0
+            S[1] = dn if dn > 0.0 else 0.0
+            h = cfg.cusum_threshold[a]
+            if S[0] <= h and S[1] <= h:
+                continue
+            i, p = (a, b) if J[a] > J[b] else (b, a)
+            win = st.window
+            dd = win[:, a] - win[:, b]
+            dist2 = float(dd.dot(dd)) / (2.0 * dd.shape[0])
+            if J[i] * J[i] - J[p] * J[p] < dist2:
+                continue  # not yet attributable to one surface: wait
+            positive = S[0] >= S[1]  # w > 0: y_a above y_b
+            sign = (1 if positive else -1) * (1 if i == a else -1)
+            if not flagged[i]:
+                flagged[i] = True
+                reasons[i] = FlagReason.CUSUM
+                signs[i] = sign
+                stats[i] = S[0] if positive else S[1]
 
     def _partner(
         self,
@@ -472,19 +718,46 @@ class FaultDetector:
                 stats[i] = dist
 
     def _partner_signs(
-        self, signs: NDArray[np.int_], flagged: list[bool], sup: list[bool], ready: list[bool]
+        self,
+        signs: NDArray[np.int_],
+        flagged: list[bool],
+        sup: list[bool],
+        ready: list[bool],
+        J: NDArray[np.float64] | None = None,
     ) -> None:
         """The side of a jam flagged on one surface of a pair, in place: the sign of the
         window mean of ``e_i - e_partner`` when the partner is healthy (not supervised,
-        ready, not flagged itself). The pair's common mode (turbulent model mismatch
-        under fast commands) cancels; the window mean of ``e_i`` alone was dominated by
-        it once (validation case 2: mean -0.0005 deg over a window whose last sample,
-        the jam, was +0.255; the wrong side put the probe into the jam)."""
+        ready, not flagged itself) and the divergence is attributable to ``i``
+        (``J_i² - J_p² >= D²``, the partner check's criterion, :meth:`_partner`). The
+        pair's common mode (turbulent model mismatch under fast commands) cancels; the
+        window mean of ``e_i`` alone was dominated by it once (validation case 2: mean
+        -0.0005 deg over a window whose last sample, the jam, was +0.255; the wrong side
+        put the probe into the jam).
+
+        Why the conditions (validation case 397, a stall load on all four surfaces):
+        "not flagged" does not make the partner healthy. With ``e_i = c + f_i + n_i`` and
+        ``e_p = c + f_p + n_p`` the difference's mean is ``mean(f_i - f_p)``: the jam's
+        side only if ``f_p ≈ 0``. In case 397 both inner surfaces jammed at the same
+        instant and place (δf 0.093 deg); li's J crossed the threshold one step before
+        ri's (0.297 vs 0.295 deg, residuals 0.573/0.721 vs 0.575/0.723 deg), so li was
+        "flagged alone"; the window mean of ``e_li - e_ri`` was -0.00016 deg, pure noise,
+        and gave li the wrong side: δf 0.67 deg, the probe pushed li into its jam and it
+        was diagnosed stuck (J/J^th 1.37). The difference says which side only when it
+        carries a jam: its RMS ``D`` passes the noise floor (``redundancy_floor_deg``, the
+        partner check's bar; 0.023 deg in case 397 against 0.060) and is attributable
+        to ``i`` (``J_i² - J_p² >= D²``, :meth:`_partner`). Otherwise ``i`` keeps the sign
+        of its own window mean (+0.129 deg in case 397: the right side)."""
         w = self.state.window
         for a, b in (_INNER_IDX, _OUTER_IDX):
             for i, p in ((a, b), (b, a)):
                 if flagged[i] and not flagged[p] and not sup[p] and ready[p]:
-                    m = float(np.add.reduce(w[:, i] - w[:, p]))
+                    d = w[:, i] - w[:, p]
+                    if J is not None:
+                        dist2 = float(d.dot(d)) / (2.0 * d.shape[0])
+                        floor = self.config.redundancy_floor_deg
+                        if dist2 < floor * floor or float(J[i]) ** 2 - float(J[p]) ** 2 < dist2:
+                            continue  # partner not evidently healthy: own window mean
+                    m = float(np.add.reduce(d))
                     if m != 0.0:
                         signs[i] = 1 if m > 0 else -1
 
@@ -881,3 +1154,158 @@ def thresholds_from_budget(
         "fits": fits,
     }
     return (float(th[0]), float(th[1]), float(th[2]), float(th[3])), report
+
+
+# --- the sequential test (issue 8) ----------------------------------------------------------
+SIEGMUND_OVERSHOOT: Final[float] = 1.166
+"""Siegmund's correction of the CUSUM threshold for Gaussian increments, ``b = h + 1.166``
+(``2 * 0.583``, 0.583 = -ζ(1/2)/sqrt(2π): the expected overshoot of a Gaussian random walk)."""
+
+
+def siegmund_arl(delta: float, h: float) -> float:
+    """Siegmund's approximation of the average run length of a one-sided CUSUM [samples].
+
+    Increments ``z - k`` Gaussian of mean ``delta`` (``= μ - k``) and unit variance,
+    threshold ``h``, ``b = h + 1.166`` (:data:`SIEGMUND_OVERSHOOT`):
+
+        ARL(δ) = (exp(-2 δ b) + 2 δ b - 1) / (2 δ²)     (δ = 0: b²)
+
+    Under no change ``δ = -k`` (the in-control ARL0), after a change to mean ``μ``
+    ``δ = μ - k`` (the mean detection delay from a CUSUM at 0).
+    """
+    b = h + SIEGMUND_OVERSHOOT
+    if abs(delta) < 1e-12:
+        return b * b
+    x = -2.0 * delta * b
+    if x > 700.0:  # beyond float range: no alarm within any horizon of interest
+        return math.inf
+    return (math.exp(x) - x - 1.0) / (2.0 * delta * delta)
+
+
+def _bisect(f: object, lo: float, hi: float, n: int = 100) -> float:
+    """Root of an increasing function on [lo, hi] by bisection (f(lo) < 0 < f(hi))."""
+    assert callable(f)
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        if f(mid) < 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True)
+class CusumDesign:
+    """Drift, threshold and sensitivity of the sequential test (:func:`cusum_design`).
+
+    Attributes:
+        budget_per_hour: false alarms per flight hour of the test, all statistics [1/h].
+        arl0_steps: in-control average run length of one one-sided CUSUM [samples].
+        detect_within_s: the mean delay the smallest offset worth detecting gets [s].
+        offset_sigma: that offset μ₁ [σ of the normalized pair difference].
+        drift: k = μ₁ / 2 [σ per sample].
+        threshold: h [σ].
+    """
+
+    budget_per_hour: float
+    arl0_steps: float
+    detect_within_s: float
+    offset_sigma: float
+    drift: float
+    threshold: float
+
+
+def cusum_design(
+    budget_per_hour: float = DEFAULT_FALSE_ALARM_BUDGET_PER_HOUR,
+    detect_within_s: float = 1.0,
+    *,
+    n_statistics: int = 4,
+    ts_s: float = CONTROL_PERIOD_S,
+) -> CusumDesign:
+    """Drift k and threshold h of the sequential test from a false-alarm budget (issue 8).
+
+    The statistic (FaultDetectionConfig.cusum_check, :meth:`FaultDetector._cusum`) is the
+    whitened residual difference of the two surfaces of a symmetric pair, normalized by
+    ``sqrt(2) σ`` (σ: the position sensor's std). The two surfaces get the same commands
+    and have the same actuator (plant and model), so in fault-free flight it is the
+    sensor noise, white and N(0, 1) per sample, whatever the manoeuvre, gusts and model
+    mismatch (measured on fault-free JSBSim runs with noise and light turbulence: std
+    0.99-1.02, lag-1 correlation |ρ| < 0.05). A jam of one surface adds a one-sided,
+    intermittent offset: the partner's excursion into the jammed side, shown only while
+    the command asks for that side. Page's CUSUM is the optimal test for a change in mean
+    (Lorden): among all tests with the same in-control run length ARL0 it minimizes the
+    worst-case mean delay, which tends to ``ln(ARL0) / (μ²/2)`` samples for an offset
+    ``μ`` [σ] (the minimum-detectable-delay argument of the README).
+
+    * **ARL0 from the budget**: ``n_statistics`` one-sided CUSUMs (2 pairs x 2 sides) share
+      ``budget_per_hour``: each may alarm once per ``n_statistics / budget`` hours,
+      ``ARL0 = n_statistics x 3600 / (budget x Ts)`` samples (0.01/h, Ts = 0.04 s:
+      3.6e7 samples = 400 h).
+    * **k from the smallest offset worth detecting in ``detect_within_s``**: for a
+      target offset μ₁ the optimal drift is ``k = μ₁/2``; μ₁ is the offset whose mean
+      delay (:func:`siegmund_arl` with ``δ = μ₁ - k``) equals ``detect_within_s`` at the
+      threshold that gives ARL0 (found by bisection): 1 s gives μ₁ = 1.13 (a mean
+      position difference of 0.032 deg at 0.02-deg sensor noise; the RMS test needs a
+      residual of J^th = 0.23-0.30 deg), k = 0.565.
+    * **h from Siegmund's approximation**: ``ARL0 = siegmund_arl(-k, h)``: h = 13.84.
+      The shipped default (:data:`DEFAULT_CUSUM_THRESHOLD`, 14.4) is the larger of this
+      and the calibration check on the fault-free calibration campaign
+      (:data:`CUSUM_CALIBRATION`, 14.37).
+    """
+    if not (budget_per_hour > 0 and math.isfinite(budget_per_hour)):
+        raise ConfigError(f"budget_per_hour must be > 0, got {budget_per_hour!r}")
+    if not (detect_within_s > 0 and math.isfinite(detect_within_s)):
+        raise ConfigError(f"detect_within_s must be > 0, got {detect_within_s!r}")
+    n = _positive_int("n_statistics", n_statistics)
+    arl0 = n * 3600.0 / (budget_per_hour * ts_s)
+    target = detect_within_s / ts_s
+
+    def h_for(k: float) -> float:
+        return _bisect(lambda h: siegmund_arl(-k, h) - arl0, 0.0, 1e4)
+
+    def delay_excess(mu: float) -> float:  # decreasing in mu: negate for _bisect
+        k = 0.5 * mu
+        return target - siegmund_arl(mu - k, h_for(k))
+
+    mu1 = _bisect(delay_excess, 1e-3, 50.0, 60)
+    k = 0.5 * mu1
+    return CusumDesign(budget_per_hour, arl0, detect_within_s, mu1, k, h_for(k))
+
+
+def pair_cusum_peaks(
+    residuals_deg: ArrayLike, measured_deg: ArrayLike, config: FaultDetectionConfig, until: int | None = None
+) -> tuple[float, float]:
+    """Peak of the sequential test's statistic ``max(S⁺, S⁻)`` per pair (inner, outer) [-]
+    over a recorded run, replayed with ``config``'s drift, σ, whitening filter and gate
+    (:meth:`FaultDetector._cusum`) and nobody supervised: exact up to the run's first
+    detection (afterwards the closed loop holds a supervised pair's statistic at 0).
+
+    Args:
+        residuals_deg: residual trace, shape (T, 4) [deg].
+        measured_deg: measured positions, shape (T, 4) [deg].
+        config: the detector's settings (``cusum_check`` need not be on).
+        until: replay samples ``0..until-1`` only (default all).
+    """
+    E = np.asarray(residuals_deg, dtype=float)
+    Y = np.asarray(measured_deg, dtype=float)
+    if E.ndim != 2 or E.shape[1] != N_SURFACES or Y.shape != E.shape:
+        raise FDInputError(
+            f"residuals_deg and measured_deg must have the same shape (T, 4), got {E.shape}, {Y.shape}"
+        )
+    import dataclasses
+
+    cfg = dataclasses.replace(
+        config,
+        cusum_check=True,
+        redundancy_check=False,
+        partner_check=False,
+        thresholds_deg=(1e300, 1e300, 1e300, 1e300),
+    )
+    det = FaultDetector(cfg)
+    peak = [0.0, 0.0]
+    n = E.shape[0] if until is None else max(0, min(int(until), E.shape[0]))
+    for k in range(n):
+        det.update(E[k], measured_deg=Y[k])
+        for q in (0, 1):
+            peak[q] = max(peak[q], *det.state.cusum[q])
+    return peak[0], peak[1]
