@@ -494,8 +494,26 @@ def _apply_design(cfg: ControllerConfig) -> ControllerConfig:
         n_eval=fd.n_eval,
         noise_std_deg=noise,
     )
+    # The floor of a supervised surface's redundancy/partner flags (relapse, stuck on
+    # stall, the restored surface's partner): the noise floor at the design sensor noise,
+    # whatever the scenario's noise (SupervisorConfig.supervised_floor_deg). Above the
+    # measured actuator-model mismatch of those surfaces on calm noiseless runs (max
+    # 0.048 deg, README issue 8); equal to the FD's floor at 0.02-deg noise (no effect).
+    design_noise = max(noise, POSITION_NOISE_STD_DEG)
+    supervised_floor = (
+        table[0].floor_deg
+        if design_noise == noise
+        else diagnosis_design(
+            fd.thresholds_deg,
+            actuators=cfg.actuators,
+            pole_factor=cfg.estimator.observer_pole_factor,
+            n_eval=fd.n_eval,
+            noise_std_deg=design_noise,
+        )[0].floor_deg
+    )
     sup = dataclasses.replace(
         cfg.supervisor,
+        supervised_floor_deg=supervised_floor,
         gamma_per_surface_deg=(
             table[0].gamma_deg,
             table[1].gamma_deg,

@@ -259,6 +259,18 @@ class SupervisorConfig:
             after the check) means the surface does not follow commands on its free side
             either: a stuck fault on top of the stall load. The surface is probed again
             (event ``detected`` with ``reason=stuck_on_stall``).
+        supervised_floor_deg: issue 8, 0 (default) = off. A ``redundancy`` or ``partner``
+            flag of a surface the supervisor itself moves (in STALL_LOAD: the stuck-on-stall
+            re-detection; in MONITORING after a declared stall end of the surface or of its
+            pair partner: the relapse, or the partner the MPC rebalances) counts only
+            if the surface's ``J_i`` reaches this floor [deg RMS]. Those two checks are
+            scale-free (ratio to the other pair, difference to the partner) above the FD's
+            floor; the supervisor's own steps (the check's 1-deg push, the return after an
+            end) leave an actuator-model mismatch in the suspect's residual that the other
+            surfaces do not have. With sensor noise the FD's noise floor (0.060 deg) is
+            above this floor and the gate never acts; noiseless the FD floor is 0.006 deg and
+            the mismatch (up to 0.025 deg measured) passed it: a relapse loop every 1.44 s
+            (:data:`ftmpc.controller.MISMATCH_FLOOR_DEG`, README issue 8).
     """
 
     mode: SupervisionMode = SupervisionMode.ACTIVE
@@ -279,6 +291,7 @@ class SupervisorConfig:
     stall_check_deg: float = 1.0
     stall_check_clear_steps: int = 3
     stall_redetect: bool = False
+    supervised_floor_deg: float = 0.0
 
     def __post_init__(self) -> None:
         try:
@@ -359,7 +372,7 @@ class SupervisorConfig:
             ("stall_check_clear_steps", 0),
         ):
             object.__setattr__(self, name, _integer(f"SupervisorConfig.{name}", getattr(self, name), minimum))
-        for name in ("position_noise_std_deg", "stall_check_deg"):
+        for name in ("position_noise_std_deg", "stall_check_deg", "supervised_floor_deg"):
             v = _number(f"SupervisorConfig.{name}", getattr(self, name))
             if v < 0.0 or (name == "stall_check_deg" and v == 0.0):
                 raise ConfigError(f"SupervisorConfig.{name} must be > 0, got {v}")
@@ -799,6 +812,18 @@ def _enter_diagnosis(
     )
 
 
+def _supervised_flag(config: SupervisorConfig, i: int, fd: FDOutput) -> bool:
+    """FD flag of a surface the supervisor moves itself (relapse, stuck on stall): a
+    ``redundancy`` or ``partner`` flag needs ``J_i >= supervised_floor_deg``
+    (:attr:`SupervisorConfig.supervised_floor_deg`); other reasons pass unchanged."""
+    if not fd.flagged[i]:
+        return False
+    r = fd.reasons[i]
+    if r in (FlagReason.REDUNDANCY, FlagReason.PARTNER):
+        return float(fd.residual_rms[i]) >= config.supervised_floor_deg
+    return True
+
+
 def _advance_surface(
     config: SupervisorConfig,
     i: int,
@@ -808,8 +833,13 @@ def _advance_surface(
     measured: float,
     out: _Step,
     window: NDArray[np.float64] | None = None,
+    partner_restored: bool = False,
 ) -> SurfaceSupervision:
-    """One step of surface ``i``'s state machine (Fig. 3). Pure apart from filling ``out``."""
+    """One step of surface ``i``'s state machine (Fig. 3). Pure apart from filling ``out``.
+
+    ``partner_restored``: the other surface of ``i``'s pair had a stall-load end declared
+    (its commands differed from ``i``'s while it was supervised and the MPC rebalances
+    the pair after the end, so ``i``'s flags pass :func:`_supervised_flag` too)."""
     flagged = bool(fd.flagged[i])
     replace = _evolve
 
@@ -826,6 +856,8 @@ def _advance_surface(
     if s.mode is Mode.MONITORING:
         if s.holdoff_steps > 0:
             return replace(s, holdoff_steps=s.holdoff_steps - 1, flag_latched=flagged)
+        if s.stall_ended_once or partner_restored:
+            flagged = _supervised_flag(config, i, fd)
         if not flagged:
             return replace(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False)
         reason = None
@@ -907,7 +939,7 @@ def _advance_surface(
         # commands in force over the last period; ``c``: of the commands decided now.
         prev_c, c = s.steps_in_mode % P, steps % P
         quiet_from = K + config.stall_check_clear_steps
-        if config.stall_redetect and flagged and prev_c > quiet_from:
+        if config.stall_redetect and _supervised_flag(config, i, fd) and prev_c > quiet_from:
             # The FD window was cleared after the check and is full again (else no flag):
             # the surface does not follow commands on its free side either: a stuck
             # fault on top of the stall load. Probe again from here.
@@ -1010,7 +1042,8 @@ def supervise(
     window = positions
     for i, s in enumerate(state.surfaces):
         out = _Step()
-        new = _advance_surface(config, i, s, t, fd_output, measured_l[i], out, window)
+        partner_restored = state.surfaces[i ^ 1].stall_ended_once  # pairs (li, ri), (lo, ro)
+        new = _advance_surface(config, i, s, t, fd_output, measured_l[i], out, window, partner_restored)
         # Invariant (every mode): travel_lo <= lower <= upper <= travel_hi, same for the
         # command bounds.
         lo0, hi0 = config.travel_deg[i]
