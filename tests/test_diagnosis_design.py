@@ -327,3 +327,22 @@ def test_robust_options_are_validated() -> None:
         dataclasses.replace(ROBUST, gamma_per_surface_deg=(1.0, 1.0, 1.0))
     assert dataclasses.replace(ROBUST, gamma_per_surface_deg=(1, 2, 3, 1.5)).gammas == (1.0, 2.0, 3.0, 1.5)
     assert SURFACES == ("li", "ri", "lo", "ro")
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.02, 0.04])
+def test_supervised_floor_is_the_design_noise_floor_and_never_below_the_fd_floor(noise: float) -> None:
+    """Issue 8: the floor of the supervised surfaces' scale-free flags is the noise floor at
+    max(noise, 0.02 deg): noiseless it lifts the FD's 0.006 deg to the design 0.060 deg; at
+    or above the design noise it equals the FD's floor (so the gate cannot change a noisy run)."""
+    from ftmpc.controller import ControllerConfig, _apply_design
+
+    cfg = _apply_design(ControllerConfig(position_noise_std_deg=noise))
+    fd_floor = cfg.fault_detection.redundancy_floor_deg
+    sup_floor = cfg.supervisor.supervised_floor_deg
+    design = _apply_design(ControllerConfig(position_noise_std_deg=max(noise, 0.02)))
+    assert sup_floor == design.fault_detection.redundancy_floor_deg
+    assert sup_floor >= fd_floor
+    if noise >= 0.02:
+        assert sup_floor == fd_floor
+    else:
+        assert fd_floor == pytest.approx(0.006) and sup_floor == pytest.approx(0.0598, abs=5e-4)

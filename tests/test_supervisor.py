@@ -590,3 +590,45 @@ def test_invariants_wired_to_fault_detector(
         for i in np.flatnonzero(d.clear_fd_window):
             det.clear(int(i))
             assert det.residual_rms()[i] == 0.0
+
+
+def _restored_state(cfg: SupervisorConfig, i: int):
+    """Every surface monitoring, surface ``i`` after a declared stall-load end."""
+    s0 = initial_state(cfg)
+    surfaces = list(s0.surfaces)
+    surfaces[i] = dataclasses.replace(surfaces[i], stall_ended_once=True)
+    return dataclasses.replace(s0, surfaces=tuple(surfaces))
+
+
+@pytest.mark.parametrize(
+    ("surface", "reason", "J", "enters"),
+    [
+        (RO, FlagReason.REDUNDANCY, 0.03, False),  # the restored surface: mismatch-sized J
+        (RO, FlagReason.REDUNDANCY, 0.07, True),  # a relapse above the floor
+        (LO, FlagReason.PARTNER, 0.03, False),  # the restored surface's partner
+        (LO, FlagReason.PARTNER, 0.07, True),
+        (RO, FlagReason.THRESHOLD, 0.03, True),  # the paper's test (5) is never gated
+        (LI, FlagReason.REDUNDANCY, 0.03, True),  # the other pair: not gated
+    ],
+)
+def test_supervised_floor_gates_scale_free_flags_after_a_stall_end(
+    surface: int, reason: FlagReason, J: float, enters: bool
+) -> None:
+    """Issue 8: after a stall-load end on ro, a ``redundancy``/``partner`` flag of ro or of
+    its partner lo enters the diagnosis only with ``J >= supervised_floor_deg``; floor 0
+    (default) is the ungated behaviour."""
+    for floor, expect in ((0.06, enters), (0.0, True)):
+        cfg = SupervisorConfig(supervised_floor_deg=floor)
+        flags = only(surface, True, False)
+        fdo = dataclasses.replace(
+            fd(flags, J=only(surface, J, 0.0)),
+            reasons=tuple(reason if f else None for f in flags),
+        )
+        s1, d = supervise(cfg, _restored_state(cfg, RO), TS, fdo, np.zeros(4))
+        assert (s1.surfaces[surface].mode is Mode.DIAGNOSIS) is expect, (floor, reason, J)
+        assert ([e.kind for e in d.events] == [EventKind.DETECTED]) is expect
+
+
+def test_supervised_floor_is_validated() -> None:
+    with pytest.raises(ConfigError, match="supervised_floor_deg"):
+        SupervisorConfig(supervised_floor_deg=-0.1)
