@@ -622,7 +622,7 @@ def test_supervised_floor_gates_scale_free_flags_after_a_stall_end(
         flags = only(surface, True, False)
         fdo = dataclasses.replace(
             fd(flags, J=only(surface, J, 0.0)),
-            reasons=tuple(reason if f else None for f in flags),
+            reasons=tuple(reason if f else None for f in flags),  # type: ignore[arg-type]
         )
         s1, d = supervise(cfg, _restored_state(cfg, RO), TS, fdo, np.zeros(4))
         assert (s1.surfaces[surface].mode is Mode.DIAGNOSIS) is expect, (floor, reason, J)
