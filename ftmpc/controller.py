@@ -221,8 +221,9 @@ class ControllerConfig:
             :data:`aircraft.parameters.MODEL_ACTUATORS` (10 % slower than the hardware).
         designed: True: γ per surface and the redundancy floor are set at construction
             from the thresholds in force and the observers (:func:`diagnosis_design`),
-            overriding ``supervisor.gamma_*`` and ``fault_detection.redundancy_floor_deg``;
-            False: taken as given.
+            overriding ``supervisor.gamma_*``, ``supervisor.supervised_floor_deg`` (the
+            noise floor at ``max(noise, POSITION_NOISE_STD_DEG)``) and
+            ``fault_detection.redundancy_floor_deg``; False: taken as given.
         position_noise_std_deg: std of the surface-position sensor noise [deg] the design
             assumes (a known sensor characteristic, like the delays:
             :func:`ftmpc.closed_loop.controller_config_for` fills it in from the
