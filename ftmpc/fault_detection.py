@@ -425,6 +425,12 @@ class FDState:
         cusum_filter: per pair the state ``ε`` of the whitening filter [deg] (3 floats).
         cusum_quiet: per pair the steps since the model's own pair difference last left
             the gate (FaultDetectionConfig.cusum_gate_deg).
+        cusum_sum_filter: per pair the whitening filter's state for the residual *sum*
+            ``e_a + e_b`` [deg] (3 floats): it gives the commanded (model) position of the
+            pair, ``C (m_a + m_b) / 2``, for the direction test of :meth:`FaultDetector._cusum`.
+        cusum_prev: per pair the last ``[w, m]`` [deg] (NaN before the first step).
+        cusum_corr: per pair ``[C⁺, C⁻]`` [deg²]: ``Σ Δw Δm`` over the current excursion of
+            ``S⁺`` / ``S⁻`` (reset when the statistic returns to 0).
     """
 
     window: NDArray[np.float64]
@@ -434,6 +440,11 @@ class FDState:
     cusum: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
     cusum_filter: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     cusum_quiet: list[int] = field(default_factory=lambda: [0, 0])
+    cusum_sum_filter: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    cusum_prev: list[list[float]] = field(
+        default_factory=lambda: [[math.nan, math.nan], [math.nan, math.nan]]
+    )
+    cusum_corr: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
 
     def copy(self) -> FDState:
         """An independent copy."""
@@ -445,6 +456,9 @@ class FDState:
             [list(self.cusum[0]), list(self.cusum[1])],
             [list(self.cusum_filter[0]), list(self.cusum_filter[1])],
             list(self.cusum_quiet),
+            [list(self.cusum_sum_filter[0]), list(self.cusum_sum_filter[1])],
+            [list(self.cusum_prev[0]), list(self.cusum_prev[1])],
+            [list(self.cusum_corr[0]), list(self.cusum_corr[1])],
         )
 
     @property
@@ -500,6 +514,7 @@ class FaultDetector:
         self.state.filled[i] = 0
         q = 0 if i in _INNER_IDX else 1
         self.state.cusum[q][0] = self.state.cusum[q][1] = 0.0
+        self.state.cusum_corr[q][0] = self.state.cusum_corr[q][1] = 0.0
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
@@ -624,9 +639,19 @@ class FaultDetector:
         **Which surface.** ``S⁺`` (``w > 0``) is ``a`` held above its jam (lower side
         lost, residual > 0, sign +1) or ``b`` held below (upper side lost, sign -1),
         ``S⁻`` the converse. The partner check's attribution on the residual window
-        decides (the larger J, once ``J_i² - J_p² >= D²``, :meth:`_partner`); until then
-        the test waits (the statistic stays above ``h``). A surface flagged by another
-        test keeps that test's reason and sign."""
+        decides (the larger J, once ``J_i² - J_p² >= D²``, :meth:`_partner`), and it must
+        agree with the **direction test**: a jam shows only while the command drives the
+        pair into the jammed side, so ``w`` follows the commanded position ``m`` (the
+        model driven by the commands, from the whitened residual sum) with the sign of
+        the jammed surface: ``Δw = -Δm`` for ``a`` (``w = δf_a - m`` on ``S⁺``, ``m - δf_a``
+        on ``S⁻``), ``Δw = +Δm`` for ``b``. ``C± = Σ Δw Δm`` over the statistic's current
+        excursion (from its last zero, the CUSUM's estimate of the change time) is < 0
+        for ``a``, > 0 for ``b``; the common-mode model mismatch cancels in ``w`` but not
+        in the residual energies, which is why ``J`` alone can pick the healthy partner
+        while the jam's own residual is still small (campaign_200 case 124: ri jammed high
+        while the commands rose, li picked by J, 0.037 vs its partner's). Until both agree
+        the test waits (the statistic stays above ``h``; the other tests still run). A
+        surface flagged by another test keeps that test's reason and sign."""
         cfg = self.config
         k = cfg.cusum_drift
         st = self.state
@@ -644,16 +669,32 @@ class FaultDetector:
                 eps[0] = obs[0] * v0 + obs[1] * v1 + obs[2] * v2
                 eps[1] = obs[3] * v0 + obs[4] * v1 + obs[5] * v2
                 eps[2] = obs[6] * v0 + obs[7] * v1 + obs[8] * v2
+            # the pair's commanded position: (y_a + y_b - (e_a + e_b) - C ε_sum) / 2
+            es = st.cusum_sum_filter[q]
+            sm = e[a] + e[b]
+            m = 0.5 * (y[a] + y[b] - (sm + es[0]))
+            if obs is not None:
+                v0, v1, v2 = es[0] + obs[9] * sm, es[1] + obs[10] * sm, es[2] + obs[11] * sm
+                es[0] = obs[0] * v0 + obs[1] * v1 + obs[2] * v2
+                es[1] = obs[3] * v0 + obs[4] * v1 + obs[5] * v2
+                es[2] = obs[6] * v0 + obs[7] * v1 + obs[8] * v2
+            prev = st.cusum_prev[q]
+            dwdm = (w - prev[0]) * (m - prev[1]) if prev[0] == prev[0] else 0.0
+            prev[0], prev[1] = w, m
             st.cusum_quiet[q] = st.cusum_quiet[q] + 1 if abs(y[a] - y[b] - w) <= gate else 0
             S = st.cusum[q]
+            corr = st.cusum_corr[q]
             if sup[a] or sup[b] or not (ready[a] and ready[b]) or st.cusum_quiet[q] < n:
                 S[0] = S[1] = 0.0
+                corr[0] = corr[1] = 0.0
                 continue
             z = w / (_SQRT2 * cfg.cusum_sigma_deg[a])
             up = S[0] + z - k
             dn = S[1] - z - k
             S[0] = up if up > 0.0 else 0.0
             S[1] = dn if dn > 0.0 else 0.0
+            corr[0] = corr[0] + dwdm if S[0] > 0.0 else 0.0
+            corr[1] = corr[1] + dwdm if S[1] > 0.0 else 0.0
             h = cfg.cusum_threshold[a]
             if S[0] <= h and S[1] <= h:
                 continue
@@ -664,6 +705,9 @@ class FaultDetector:
             if J[i] * J[i] - J[p] * J[p] < dist2:
                 continue  # not yet attributable to one surface: wait
             positive = S[0] >= S[1]  # w > 0: y_a above y_b
+            c = corr[0] if positive else corr[1]
+            if not ((c < 0.0 and i == a) or (c > 0.0 and i == b)):
+                continue  # the direction test disagrees (or cannot tell): wait
             sign = (1 if positive else -1) * (1 if i == a else -1)
             if not flagged[i]:
                 flagged[i] = True

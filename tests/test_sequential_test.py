@@ -208,3 +208,23 @@ def test_partner_sign_ignores_a_noise_only_difference() -> None:
     assert out.flagged.tolist() == [True, False, False, False]
     assert float(np.mean(np.subtract(li, ri))) < 0.0  # the difference's sign: wrong side
     assert int(out.residual_sign[LI]) == +1
+
+
+@pytest.mark.slow
+def test_direction_test_keeps_the_healthy_partner_unflagged_on_jsbsim(tmp_path: object) -> None:
+    """campaign_200 case 124 (JSBSim, light turbulence, sensor noise): ri stall-loaded on
+    its upper side at 14.5 s while the commands rise. The pair difference's CUSUM crossed
+    h at 15.08 s and the residual energies (J, with the turbulent common mode) picked li:
+    a false alarm on the healthy partner. The direction test (ri's jam makes the
+    difference follow the commanded motion, ``Σ Δw Δm > 0``) disagrees, so the test
+    waits: no surface but ri may be flagged."""
+    from pathlib import Path
+
+    from ftmpc.campaign import load_campaign, run_single_case
+
+    spec = load_campaign(Path(__file__).resolve().parents[1] / "examples" / "campaign_200.toml")
+    rec = run_single_case(spec, 124, Path(str(tmp_path)) / "c124")
+    events = rec["runs"]["jsbsim"]["events"]
+    assert any(e["kind"] == "fault_stall_load_start" and e["surface"] == "ri" for e in events)
+    flagged = {e["surface"] for e in events if e["kind"] == "detected"}
+    assert flagged <= {"ri"}, [(e["t"], e["surface"], e["detail"]) for e in events]
