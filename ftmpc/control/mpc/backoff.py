@@ -44,6 +44,7 @@ over 50 runs (``examples/backoff_calibration.md``).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,8 +65,12 @@ def stationary_factor(horizon_s: float, correlation_s: float | None) -> float:
     return float(1.0 / np.sqrt(-np.expm1(-2.0 * horizon_s / correlation_s)))
 
 
+@functools.lru_cache(maxsize=64)
 def z_quantile(p: float) -> float:
-    """``z_{1-p}``: the standard normal quantile a one-sided probability ``p`` needs."""
+    """``z_{1-p}``: the standard normal quantile a one-sided probability ``p`` needs.
+
+    Memoized (a pure function of ``p``, asked twice per MPC step): ``scipy.stats.norm.ppf``
+    costs ~0.13 ms a call, which was ~20 % of a 60-s closed-loop run's time."""
     return float(norm.ppf(1.0 - p))
 
 
