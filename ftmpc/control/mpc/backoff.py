@@ -45,6 +45,7 @@ over 50 runs (``examples/backoff_calibration.md``).
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -116,19 +117,23 @@ class NzSpread:
 
     def observe(self, nz_now_g: float, nu_g: float) -> None:
         """Update with the current nz estimate against the plans made ``k`` steps ago."""
-        N = len(self.var)
+        var, samples, a = self.var, self.samples, self.alpha
+        N = len(var)
         h = self.history
+        # Python floats in the loop (the same IEEE operations in the same order as on
+        # numpy scalars, a few times cheaper: this runs every step)
         for j in range(1, min(len(h), N) + 1):  # plan made j steps ago predicted stage j
             nu_plan, nz_plan = h[-j]
-            if not (np.isfinite(nu_plan) and nu_plan == nu_g):
+            if not (math.isfinite(nu_plan) and nu_plan == nu_g):
                 continue
             e = nz_now_g - float(nz_plan[j])
-            self.var[j - 1] += self.alpha * (e * e - self.var[j - 1])
-            self.samples[j - 1] += 1
+            v = float(var[j - 1])
+            var[j - 1] = v + a * (e * e - v)
+            samples[j - 1] += 1
         if len(h) == N and all(nu == nu_g for nu, _ in h):  # settled on this reference
             e = nz_now_g - self.nz_s_history[-1]
-            if np.isfinite(e):
-                self.var_s += self.alpha * (e * e - self.var_s)
+            if math.isfinite(e):
+                self.var_s += a * (e * e - self.var_s)
 
     def push(self, nu_g: float, nz_plan_g: Array, nz_s_g: float = float("nan")) -> None:
         """Remember this step's plan and its steady nz (``nu_g = nan`` for a fallback)."""
