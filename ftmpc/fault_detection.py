@@ -643,8 +643,8 @@ class FaultDetector:
         agree with the **direction test**: a jam shows only while the command drives the
         pair into the jammed side, so ``w`` follows the commanded position ``m`` (the
         model driven by the commands, from the whitened residual sum) with the sign of
-        the jammed surface: ``Δw = -Δm`` for ``a`` (``w = δf_a - m`` on ``S⁺``, ``m - δf_a``
-        on ``S⁻``), ``Δw = +Δm`` for ``b``. ``C± = Σ Δw Δm`` over the statistic's current
+        the jammed surface: ``Δw = -Δm`` for ``a`` (``w = δf_a - m``, > 0 on ``S⁺``, < 0 on
+        ``S⁻``), ``Δw = +Δm`` for ``b`` (``w = m - δf_b``). ``C± = Σ Δw Δm`` over the statistic's current
         excursion (from its last zero, the CUSUM's estimate of the change time) is < 0
         for ``a``, > 0 for ``b``; the common-mode model mismatch cancels in ``w`` but not
         in the residual energies, which is why ``J`` alone can pick the healthy partner
