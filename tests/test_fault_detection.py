@@ -327,6 +327,17 @@ def test_redundancy_min_comparators_validated(bad: object) -> None:
         FaultDetectionConfig(redundancy_min_comparators=bad)  # type: ignore[arg-type]
 
 
+def partner_only_detector() -> FaultDetector:
+    """10-sample windows, the partner check alone (floor 0.06 deg), thresholds out of reach."""
+    return detector(
+        n_eval=10,
+        thresholds_deg=(5.0,) * 4,
+        redundancy_floor_deg=0.06,
+        partner_check=True,
+        redundancy_check=False,
+    )
+
+
 def test_partner_check_waits_until_the_divergence_is_attributable() -> None:
     """li jams while the shared command drives on: its own residual f grows (negative),
     and a common-mode mismatch c = +0.05 deg (the hardware leads the slower model) sits on
@@ -335,13 +346,7 @@ def test_partner_check_waits_until_the_divergence_is_attributable() -> None:
     and then goes to li."""
     for seed in range(3):
         rng = np.random.default_rng(seed)
-        fd = detector(
-            n_eval=10,
-            thresholds_deg=(5.0,) * 4,
-            redundancy_floor_deg=0.06,
-            partner_check=True,
-            redundancy_check=False,
-        )
+        fd = partner_only_detector()
         larger_j_at_crossing = None
         for k in range(80):
             f = -0.012 * max(0, k - 10)
@@ -363,13 +368,7 @@ def test_partner_check_without_common_mode_flags_at_the_floor() -> None:
     """No common mode: the jammed surface passes the attribution test at the first step
     the divergence passes the floor (floor >= sqrt(2) * residual noise std), no delay."""
     rng = np.random.default_rng(3)
-    fd = detector(
-        n_eval=10,
-        thresholds_deg=(5.0,) * 4,
-        redundancy_floor_deg=0.06,
-        partner_check=True,
-        redundancy_check=False,
-    )
+    fd = partner_only_detector()
     for k in range(80):
         f = 0.012 * max(0, k - 10)
         out = fd.update(np.array([0.0, f, 0.0, 0.0]) + rng.normal(0.0, 0.0225, 4))
