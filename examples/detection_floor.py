@@ -459,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.cases:
         idx = [int(c) for c in args.cases.split(",")]
     else:
-        idx = list(range(args.limit if args.limit is not None else spec.cases))
+        idx = list(range(int(args.limit if args.limit is not None else spec.cases or 0)))
     stored = pd.read_parquet(args.check).set_index("case") if args.check else None
     runner = make_runner()
     rows: list[dict[str, Any]] = []
