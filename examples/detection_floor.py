@@ -415,7 +415,7 @@ def render(rows: list[dict[str, Any]], summ: dict[str, Any], cal: dict[str, Any]
         f"## Surfaces where our test is more than {BEHIND_S} s behind t* (bound B)",
         "",
         "| case | grouping | surface | kind | onset [s] | our delay [s] | reason | t*_B [s] | t*_A [s] "
-        "| t_genie [s] | info by 1 s B / A [nats] |",
+        "| t_genie [s] | info by 1 s, all faulted surfaces, B / A [nats] |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in sorted(b["behind"], key=lambda r: (r["case"], r["surface"])):
@@ -450,8 +450,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", type=str, default=None, help="results.parquet of a stored run to compare")
     ap.add_argument("--json", type=str, default=None)
     ap.add_argument("--md", type=str, default=None)
+    ap.add_argument(
+        "--render", type=str, default=None, help="re-render the report of a --json file (no runs)"
+    )
     args = ap.parse_args(argv)
     cmd = "python examples/detection_floor.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    if args.render:
+        saved = json.loads(Path(args.render).read_text())
+        inf = {"inf": math.inf, "Infinity": math.inf}
+        rows = [{k: inf.get(v, v) if isinstance(v, str) else v for k, v in r.items()} for r in saved["rows"]]
+        md = render(rows, summarize(rows, saved["summary"]["meta"]), saved["calibration"], saved["command"])
+        if args.md:
+            Path(args.md).write_text(md)
+        print(md)
+        return 0
     wall0 = time.perf_counter()
     cal = calibration_spreads(args.calibration_runs, args.window)
     print(json.dumps(cal), file=sys.stderr)
@@ -514,7 +526,9 @@ def main(argv: list[str] | None = None) -> int:
         Path(args.md).write_text(md)
     if args.json:
         Path(args.json).write_text(
-            json.dumps({"calibration": cal, "summary": summ, "rows": rows}, default=str, indent=1)
+            json.dumps(
+                {"command": cmd, "calibration": cal, "summary": summ, "rows": rows}, default=str, indent=1
+            )
         )
     print(md)
     return 0
