@@ -409,6 +409,10 @@ class FaultTolerantController:
         fd = self.detector.update(
             est.residual_deg, supervised=self._supervised, measured_deg=measurement.delta
         )
+        # the sequential test's statistic max(S+, S-) per pair after this update, before any
+        # clear (NaN when the test is off): ftmpc.scoring.cusum_peaks reads it, no replay
+        cs = self.detector.state.cusum if self.detector.config.cusum_check else ((math.nan,), (math.nan,))
+        cusum_stat = (max(cs[0]), max(cs[1]))
         decision = self.supervisor.step(t, fd, measurement.delta)
         clear = decision.clear_fd_window
         if clear.any():
@@ -478,6 +482,7 @@ class FaultTolerantController:
                 strict=True,
             )
         )
+        tel["cusum_inner"], tel["cusum_outer"] = cusum_stat
         if sched is not None:
             tel["model_cas_kt"] = self.model_schedule.points[sched.active].cas_kt  # type: ignore[union-attr]
             tel["cas_sched_kt"] = sched.cas_filtered_kt

@@ -337,17 +337,29 @@ def cusum_peaks(result: RunResult) -> tuple[float, float] | None:
     distribution (``cusum_peak_inner`` / ``_outer``; threshold h =
     ``FaultDetectionConfig.cusum_threshold``), replayed with the default controller's
     settings (:func:`ftmpc.fault_detection.pair_cusum_peaks`). For a faulted run it is
-    the statistic reached by the first detection. None without the columns."""
+    the statistic reached by the first detection. None without the columns.
+
+    A run whose controller recorded the statistic (telemetry ``cusum_inner`` /
+    ``cusum_outer``, finite: the test was on) is read directly, no replay: until the first
+    detection nobody is supervised, so the recorded statistic is the replay's, to the bit
+    (``tests/test_sequential_test.py``); the replay remains for older results."""
     from ftmpc.fault_detection import pair_cusum_peaks
 
     s = result.series
+    t = s.index.to_numpy(dtype=float)
+    dets = [e.t for e in result.events if e.kind == "detected"]
+    until = int(np.searchsorted(t, min(dets) + _EPS, side="right")) if dets else None
+    rec = ["cusum_inner", "cusum_outer"]
+    if set(rec) <= set(s.columns):
+        v = s[rec].to_numpy(dtype=float)[:until]
+        if v.size and np.isfinite(v).all():
+            return float(v[:, 0].max()), float(v[:, 1].max())
+        if not v.size:
+            return 0.0, 0.0
     res = [f"residual_{x}" for x in SURFACES]
     pos = [f"pos_meas_{x}" for x in SURFACES]
     if not set(res + pos) <= set(s.columns):
         return None
-    t = s.index.to_numpy(dtype=float)
-    dets = [e.t for e in result.events if e.kind == "detected"]
-    until = int(np.searchsorted(t, min(dets) + _EPS, side="right")) if dets else None
     return pair_cusum_peaks(
         s[res].to_numpy(dtype=float), s[pos].to_numpy(dtype=float), _default_fd_config(), until
     )

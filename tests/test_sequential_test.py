@@ -228,3 +228,28 @@ def test_direction_test_keeps_the_healthy_partner_unflagged_on_jsbsim(tmp_path: 
     assert any(e["kind"] == "fault_stall_load_start" and e["surface"] == "ri" for e in events)
     flagged = {e["surface"] for e in events if e["kind"] == "detected"}
     assert flagged <= {"ri"}, [(e["t"], e["surface"], e["detail"]) for e in events]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [2, 3])
+def test_recorded_statistic_equals_the_replay_on_jsbsim(index: int) -> None:
+    """The controller records max(S+, S-) per pair (telemetry ``cusum_inner`` /
+    ``cusum_outer``); ``scoring.cusum_peaks`` reads it instead of replaying the detector.
+    Until the run's first detection nobody is supervised, so the two are equal to the bit
+    (validation case 2: a stall load on li+lo detected by the partner check; 3: whatever
+    the campaign draws, faulted or not)."""
+    from pathlib import Path
+
+    from ftmpc.campaign.cases import case_at
+    from ftmpc.campaign.run import make_runner
+    from ftmpc.campaign.spec import load_campaign
+    from ftmpc.results import RunResult
+    from ftmpc.scoring import cusum_peaks
+
+    spec = load_campaign(Path(__file__).resolve().parents[1] / "examples" / "campaign_validation.toml")
+    r = make_runner().run(case_at(spec, index), "jsbsim")
+    assert {"cusum_inner", "cusum_outer"} <= set(r.series.columns)
+    recorded = cusum_peaks(r)
+    replay = cusum_peaks(RunResult(r.series.drop(columns=["cusum_inner", "cusum_outer"]), r.events, r.meta))
+    assert recorded is not None and recorded == replay
+    assert recorded[0] > 0.0 and recorded[1] > 0.0
