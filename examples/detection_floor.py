@@ -79,8 +79,12 @@ the run), summed since the onset under bound (A) over the case's faulted surface
 reaches ``ln ARL0``: what a genie test that knows onset and trajectory would do on this
 realization.
 
-Caveats (stated in the report): nz and q are not used (their fault-free spread is the
-turbulence's, two orders above their sensor noise; a jam of 0.1 deg moves nz by ~1e-3 g);
+Caveats: nz and q are not used. The direct feedthrough of one surface into nz is
+0.0032 g/deg inner, 0.0025 outer (the linear model at 12,500 ft / 335 kt): a 0.1-deg jam
+moves nz by 3e-4 g, 0.011 nats per sample even against the 0.002-g sensor noise alone
+(1/1000 of the position channel's 12.5); the slower response through the pitch dynamics
+must be told from the turbulence, whose unpredictable part is much larger (nz sample-to-
+sample std 0.033 g in light turbulence, validation case 2): an assumption, not a proof;
 after the project's first detection the commands carry the probe (more signal than the
 manoeuvre alone: t* later than our detection is then optimistic); Lorden's bound is about
 mean delay, a single realization can be luckier (t_genie shows by how much).
