@@ -89,10 +89,11 @@ after the project's first detection the commands carry the probe (more signal th
 manoeuvre alone: t* later than our detection is then optimistic); Lorden's bound is about
 mean delay, a single realization can be luckier (t_genie shows by how much).
 
-Usage (``--workers`` are not used: one process, run it under ``nice``)::
+Usage (``--workers`` are not used: one process, run it under ``nice``; ``DIR`` is a run of
+the validation campaign, ``ftmpc campaign examples/campaign_validation.toml --out DIR``)::
 
-    python examples/detection_floor.py --limit 20 --check /work/s4/val3/results.parquet
-    python examples/detection_floor.py --check /work/s4/val3/results.parquet \\
+    python examples/detection_floor.py --limit 20 --check DIR/results.parquet
+    python examples/detection_floor.py --check DIR/results.parquet \\
         --json out/detection_floor.json --md examples/detection_floor.md
 """
 
