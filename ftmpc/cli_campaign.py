@@ -132,6 +132,10 @@ def print_summary(summary: dict[str, Any]) -> None:
 
 def cmd_campaign(args: argparse.Namespace) -> int:
     """Run (or resume) a campaign; print its summary."""
+    if args.workers > 0 and args.scheduler is None and args.case is None:
+        from ftmpc.campaign.pool import start_worker_server
+
+        start_worker_server()  # its imports overlap with the ones below (ftmpc.campaign.pool)
     from ftmpc.campaign import load_campaign, run_campaign, run_single_case
 
     spec = load_campaign(args.config)

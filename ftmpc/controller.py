@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, FRAME_DT_S, MODEL_ACTUATORS, SURFACES, ActuatorParams
 from aircraft.signals import LONGITUDINAL_STATES, Measurement
+from ftmpc.baselines import BASELINES
 from ftmpc.control.model_schedule import (
     CasScheduler,
     ModelSchedule,
@@ -51,11 +52,6 @@ from ftmpc.results import Event
 from ftmpc.scheduling import Schedule, schedule_for
 from ftmpc.supervisor import SupervisionMode, Supervisor, SupervisorConfig
 from trim import LinearModel
-
-BASELINES = ("none", "no-reconfiguration", "passive")
-"""``none``: the paper's active scheme. ``no-reconfiguration``: FD runs and detections
-are recorded, the bounds never change. ``passive``: detection only; a detected surface is
-assumed stuck (the conservative case, no active diagnosis) and pinned at δf."""
 
 REDUNDANCY_FLOOR_DEG = 0.006
 """The pre-issue-8 floor of the redundancy check [deg RMS] (20x the noiseless fault-free J

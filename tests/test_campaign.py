@@ -838,3 +838,35 @@ def test_headline_has_the_design_plateau_and_calibration_keys(
     k, n = int(ok["nz_outside_active_samples"].sum()), int(ok["nz_active_samples"].sum())
     expected = k / n if n else None
     assert h["nz_outside_fraction_when_active"] == expected
+
+
+def test_spawned_and_forked_workers_give_identical_results(
+    reference_run: tuple[Path, pd.DataFrame, float], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Issue 10 item 4: workers forked from the preloading forkserver (the default on
+    Linux) and spawned ones record the same results."""
+    from ftmpc.campaign import pool
+
+    _, default, _ = reference_run
+    assert pool.start_method() == "forkserver"  # Linux: the reference run was forked
+    monkeypatch.setattr(pool, "start_method", lambda: "spawn")
+    run_campaign(_spec(), tmp_path / "spawned", workers=1, progress=False)
+    spawned = pd.read_parquet(tmp_path / "spawned" / "results.parquet")
+    pd.testing.assert_frame_equal(deterministic_view(default), deterministic_view(spawned))
+
+
+def test_campaign_parent_imports_no_controller_plant_or_plotting() -> None:
+    """Issue 10 item 4: loading a campaign and importing the runner, as the parent of a
+    pool does, loads neither python-control, matplotlib, JSBSim nor a QP solver (they are
+    the workers' imports, done once in the forkserver)."""
+    root = Path(__file__).resolve().parents[1]
+    code = (
+        "import sys\n"
+        "from ftmpc.campaign.run import run_campaign\n"
+        "from ftmpc.campaign import generate_cases, load_campaign, summarize\n"
+        f"generate_cases(load_campaign({str(root / 'examples' / 'campaign_small.toml')!r}))\n"
+        "heavy = ('control', 'matplotlib', 'jsbsim', 'osqp', 'daqp', 'ftmpc.controller')\n"
+        "print(sorted(m for m in heavy if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

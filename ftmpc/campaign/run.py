@@ -9,14 +9,13 @@ once, in the pool's initializer (:func:`_init_worker`), and keeps it in its one
 per-process slot for the cases it is sent.
 
 Execution goes through the :mod:`concurrent.futures` interface: a ``ProcessPoolExecutor``
-of ``workers`` processes (``spawn`` start method; each worker builds its own JSBSim
-instances, only the picklable :class:`~ftmpc.campaign.cases.CaseSpec` travels), any
+of ``workers`` processes (forked from a forkserver that preloaded the closed loop where
+the platform has one, else spawned: :mod:`ftmpc.campaign.pool`; each worker builds its
+own JSBSim instances, only the picklable :class:`~ftmpc.campaign.cases.CaseSpec` travels), any
 ``Executor`` passed in, e.g. ``dask.distributed.Client(address).get_executor()``, or
 ``workers=0``: in this process, one case after the other (for debugging). Worker
 processes start with one BLAS/OpenMP thread each (``OPENBLAS_NUM_THREADS`` etc., unless
-already set): the controller's matrices are small, and threaded BLAS was measured slower
-even in a single process (4 linear cases: 4.8 s with OpenBLAS' default threads, 3.8 s
-with one), let alone two processes on two cores (see :func:`worker_environment`).
+already set; :func:`~ftmpc.campaign.pool.worker_environment`).
 
 Determinism. An OSQP wall-clock limit (``time_limit``, off by default in the controller
 too) makes a solve's outcome depend on the machine's load; a campaign keeps it off by
@@ -31,7 +30,6 @@ import concurrent.futures as cf
 import contextlib
 import dataclasses
 import json
-import multiprocessing
 import os
 import signal
 import sys
@@ -40,7 +38,6 @@ import time
 import traceback
 from collections import OrderedDict, deque
 from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +46,7 @@ import pandas as pd
 
 from ftmpc.campaign._json import jsonable
 from ftmpc.campaign.cases import CaseSpec, case_at, generate_cases
+from ftmpc.campaign.pool import process_alive, worker_context, worker_environment
 from ftmpc.campaign.provenance import campaign_identity
 from ftmpc.campaign.spec import CampaignSpec
 from ftmpc.campaign.stats import case_statistics, timing_statistics
@@ -331,13 +329,17 @@ _PROCESS_RUNNER: CaseRunner | None = None
 
 
 def _die_with_parent(parent_pid: int) -> None:
-    """Make this worker end when its parent does, whatever kills the parent.
+    """Make this worker end when the campaign process ``parent_pid`` does, whatever kills it.
 
-    On Linux the kernel sends SIGKILL when the parent dies (``prctl(PR_SET_PDEATHSIG)``,
-    through ctypes); everywhere a daemon thread checks once a second that the parent is
-    still ours (``os.getppid()``) and ends the process otherwise. With the workers gone, the
-    multiprocessing resource tracker sees its last pipe close and exits too.
+    On Linux the kernel sends SIGKILL when the worker's parent process dies
+    (``prctl(PR_SET_PDEATHSIG)``, through ctypes): that is the campaign process for a
+    spawned worker, the forkserver for a forked one (which exits when the campaign
+    process is gone: its pipe closes). Everywhere a daemon thread checks once a second
+    that both the parent process and the campaign process are still there and ends the
+    process otherwise. With the workers gone, the multiprocessing resource tracker sees
+    its last pipe close and exits too.
     """
+    ppid = os.getppid()
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -346,11 +348,11 @@ def _die_with_parent(parent_pid: int) -> None:
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
         except (OSError, AttributeError):
             pass  # the watchdog below still applies
-    if os.getppid() != parent_pid:  # the parent died before the prctl
+    if not process_alive(parent_pid):  # the campaign died before the prctl
         os._exit(1)
 
     def watchdog() -> None:
-        while os.getppid() == parent_pid:
+        while os.getppid() == ppid and process_alive(parent_pid):
             time.sleep(1.0)
         os._exit(1)
 
@@ -442,30 +444,6 @@ class CampaignRun:
     def throughput_cases_per_min(self) -> float | None:
         """Cases run by this call per minute of wall time."""
         return 60.0 * self.ran / self.wall_time_s if self.ran and self.wall_time_s > 0 else None
-
-
-THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-"""Environment variables set to 1 for worker processes (unless set already)."""
-
-
-@contextmanager
-def worker_environment() -> Iterator[None]:
-    """While active, processes started from here get one BLAS/OpenMP thread each.
-
-    The variables are read when a worker loads numpy, so they must be in the environment
-    when the pool spawns its processes; they are restored afterwards.
-    """
-    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
-    for k in THREAD_VARIABLES:
-        os.environ.setdefault(k, "1")
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 Outcome = tuple[CaseSpec, "dict[str, Any] | None", "BaseException | None"]
@@ -678,7 +656,7 @@ def _run_locked(
         points = sorted({c.flight_point for c in todo}, key=lambda f: (f.altitude_ft, f.cas_kt))
         own_pool = cf.ProcessPoolExecutor(
             max_workers=workers,
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=worker_context(),
             initializer=_init_worker,
             initargs=(cache_dir, points, os.getpid()),
         )

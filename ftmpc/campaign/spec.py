@@ -76,12 +76,12 @@ from aircraft.flight_point import FlightPoint
 from aircraft.parameters import INNER, OUTER, SURFACES
 from aircraft.plant import TURBULENCE_LEVELS
 from aircraft.signals import SENSOR_CHANNELS
+from ftmpc.baselines import BASELINES
 from ftmpc.calibration import shipped_thresholds
 from ftmpc.campaign._json import jsonable
 from ftmpc.campaign.stats import DEFAULT_NZ_TOLERANCE_G
 from ftmpc.config import check_number, from_mapping
 from ftmpc.control.mpc.config import SOLVERS, MPCConfig
-from ftmpc.controller import BASELINES, ControllerConfig
 from ftmpc.errors import ConfigError
 from ftmpc.scenarios import (
     FAULT_TIME_S,
@@ -296,7 +296,10 @@ class ControllerSpec:
         )
 
     def config(self) -> Any:
-        """The :class:`ftmpc.controller.ControllerConfig` these settings define."""
+        """The :class:`ftmpc.controller.ControllerConfig` these settings define (the
+        controller is imported here: a campaign's parent process never builds one)."""
+        from ftmpc.controller import ControllerConfig
+
         cfg = ControllerConfig(baseline=self.baseline)
         osqp = dataclasses.replace(cfg.mpc.osqp, time_limit=self.osqp_time_limit_s)
         mpc = dataclasses.replace(cfg.mpc, osqp=osqp, tightening=self.tightening)

@@ -105,22 +105,69 @@ Design decisions
   solve (SIGINT while OSQP runs) raises ``KeyboardInterrupt``: never a fallback.
 """
 
-from ftmpc.control.mpc.bounds import SurfaceBounds
-from ftmpc.control.mpc.cache import QPCache
-from ftmpc.control.mpc.config import SOLVERS, DAQPSettings, MPCConfig, OSQPSettings
-from ftmpc.control.mpc.problem import TrackingProblem, build_problem
-from ftmpc.control.mpc.qp import TrackingQP, build_qp
-from ftmpc.control.mpc.results import (
-    ArtificialReference,
-    ExportedQP,
-    FallbackSource,
-    MPCInputError,
-    MPCPlan,
-    MPCStatus,
-    MPCStep,
-)
-from ftmpc.control.mpc.step import StepState, mpc_step
-from ftmpc.control.mpc.tracking import TrackingMPC
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ftmpc.control.mpc.bounds import SurfaceBounds
+    from ftmpc.control.mpc.cache import QPCache
+    from ftmpc.control.mpc.config import SOLVERS, DAQPSettings, MPCConfig, OSQPSettings
+    from ftmpc.control.mpc.problem import TrackingProblem, build_problem
+    from ftmpc.control.mpc.qp import TrackingQP, build_qp
+    from ftmpc.control.mpc.results import (
+        ArtificialReference,
+        ExportedQP,
+        FallbackSource,
+        MPCInputError,
+        MPCPlan,
+        MPCStatus,
+        MPCStep,
+    )
+    from ftmpc.control.mpc.step import StepState, mpc_step
+    from ftmpc.control.mpc.tracking import TrackingMPC
+
+_HOME: dict[str, str] = {
+    "SurfaceBounds": "bounds",
+    "QPCache": "cache",
+    "SOLVERS": "config",
+    "DAQPSettings": "config",
+    "MPCConfig": "config",
+    "OSQPSettings": "config",
+    "TrackingProblem": "problem",
+    "build_problem": "problem",
+    "TrackingQP": "qp",
+    "build_qp": "qp",
+    "ArtificialReference": "results",
+    "ExportedQP": "results",
+    "FallbackSource": "results",
+    "MPCInputError": "results",
+    "MPCPlan": "results",
+    "MPCStatus": "results",
+    "MPCStep": "results",
+    "StepState": "step",
+    "mpc_step": "step",
+    "TrackingMPC": "tracking",
+}
+"""Where each public name lives. The package's names are loaded on first use (PEP 562):
+importing one light module (``ftmpc.control.mpc.config``, e.g. by a campaign spec in a
+process that never runs a controller) must not import the problem builder and with it
+python-control, scipy.signal and matplotlib (about 1 s)."""
+
+
+def __getattr__(name: str) -> Any:
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOME))
+
 
 __all__ = [
     "SOLVERS",

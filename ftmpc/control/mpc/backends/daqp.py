@@ -26,7 +26,7 @@ Reproducible bit for bit. Every product of the condensing and of the step is a
 :mod:`scipy.sparse` product or numpy's own summation, never BLAS/LAPACK: OpenBLAS splits
 large products (``gemv``/``gemm`` above ~10⁴ entries, ``getrf``) over its threads, and the
 summation order, hence the last bits (~1e-13), changed with the thread count (one thread
-in campaign workers, :data:`ftmpc.campaign.run.THREAD_VARIABLES`, the core count in a
+in campaign workers, :data:`ftmpc.campaign.pool.THREAD_VARIABLES`, the core count in a
 user's process), so a case did not rerun alone bit for bit. DAQP itself is plain C
 (no BLAS). Nothing global is set: the backend is reproducible whatever the process's BLAS
 settings.
