@@ -366,6 +366,10 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
 # --- calibrate-campaign -----------------------------------------------------------------
 def cmd_calibrate_campaign(args: argparse.Namespace) -> int:
     """FD thresholds from a fault-free campaign, with a held-out false-alarm rate."""
+    if args.workers > 0 and args.scheduler is None:
+        from ftmpc.campaign.pool import start_worker_server
+
+        start_worker_server()  # its imports overlap with the ones below (ftmpc.campaign.pool)
     from aircraft.parameters import SURFACES
     from ftmpc.campaign import calibrate_campaign, load_campaign
 
