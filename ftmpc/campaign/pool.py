@@ -11,6 +11,11 @@ controller and QPs in its initializer and per case, exactly as a spawned one did
 forking is safe for JSBSim and the results are those of a spawned worker (tested: the
 same records with both start methods). Elsewhere (Windows) ``spawn``.
 
+The forkserver lives as long as the process that started it: in a long-lived process (a
+notebook, a test session) later campaigns fork from the modules it imported first, so
+code edited since then is not seen by the workers (restart the process; a CLI run is
+always fresh). Its environment (the thread variables below) is the one it started with.
+
 ``ftmpc campaign`` starts the forkserver first thing (:func:`start_worker_server`), so its
 imports run on the second core while the parent parses the spec and imports the rest of
 the campaign package. This module imports nothing heavy for that reason (nor does
