@@ -26,7 +26,7 @@ from ftmpc.control.mpc import (
     MPCStatus,
     TrackingMPC,
 )
-from ftmpc.control.mpc.backends.daqp import DAQP_STATUS_MAP
+from ftmpc.control.mpc.backends.daqp import DAQP_STATUS_MAP, DAQPBackend
 from ftmpc.prediction import build_prediction_model
 from tests.linear_fixtures import FIXTURE_TRIM, fixture_aircraft, fixture_model, wide_actuators
 from tests.test_mpc import TIGHT, random_x_init, solve_clarabel
@@ -89,6 +89,31 @@ def test_daqp_is_exact_against_clarabel_and_meets_the_constraints(model) -> None
         if trial % 4 == 3:
             assert st.reference.delta_eff_s_deg[0] == pytest.approx(-3.0, abs=1e-6)
             mpc.reset_reference_bounds()
+
+
+def test_daqp_takes_the_condensed_hessian_as_positive_definite(model) -> None:  # type: ignore[no-untyped-def]
+    """At the configured ``zero_tol`` DAQP factors the condensed Hessian without its
+    semi-proximal regularization (with ``eps_prox = 0`` a pivot it took for singular would
+    fail the set-up as non-convex, exit flag -5): one exact QP per solve. At DAQP 0.11's
+    default 1e-11 the pivot of the offset variable ``t`` (the 1e-9 regularization) is taken
+    for singular, which doubled the solve time (docs/performance.md)."""
+    import daqp
+
+    mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver="daqp"))
+    be = mpc.backend
+    assert isinstance(be, DAQPBackend)
+    m = be.C.shape[0] + be.n_simple
+    bu, bl = np.full(m, 1e30), np.full(m, -1e30)
+    f = np.zeros(be.H.shape[0])
+
+    def setup_flag(zero_tol: float) -> int:
+        d = daqp.Model()
+        d.settings = {"eps_prox": 0.0, "zero_tol": zero_tol}
+        flag, _ = d.setup(be.H, f, be.C, bu, bl, np.zeros(m, dtype=np.int32))
+        return int(flag)
+
+    assert setup_flag(DAQPSettings().zero_tol) >= 0
+    assert setup_flag(1e-11) == -5  # DAQP's default: the t direction counts as singular
 
 
 def test_daqp_command_bounds_and_setup_once(model) -> None:  # type: ignore[no-untyped-def]

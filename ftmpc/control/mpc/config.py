@@ -123,6 +123,14 @@ class DAQPSettings:
             measurably).
         cold_retry: on a failed hot-started solve, solve once more from an empty working
             set before the fallback applies.
+        zero_tol: DAQP's ``zero_tol``, below which it takes a Cholesky pivot of the
+            Hessian for singular (DAQP 0.11's default 1e-11). At the default the pivot of
+            ``t`` (its ``regularization``) counts as singular: DAQP 0.11 (``eps_prox < 0``,
+            "semi-proximal") then regularizes that direction and solves a sequence of
+            proximal sub-problems, ~2x the C time of every solve, and its ``iterations``
+            add the sub-problems' (the 2-4 "iterations" of a step whose working set did not
+            change). 1e-12 lets DAQP take the Hessian as the positive definite matrix it
+            is: one exact QP solve (docs/performance.md, "DAQP iterations").
     """
 
     primal_tol: float = 1e-6
@@ -130,9 +138,10 @@ class DAQPSettings:
     iter_limit: int = 1000
     regularization: float = 1e-9
     cold_retry: bool = True
+    zero_tol: float = 1e-12
 
     def __post_init__(self) -> None:
-        for name in ("primal_tol", "dual_tol", "regularization"):
+        for name in ("primal_tol", "dual_tol", "regularization", "zero_tol"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"DAQPSettings.{name} must be finite and > 0, got {v!r}")
