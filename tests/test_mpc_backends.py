@@ -116,6 +116,20 @@ def test_daqp_takes_the_condensed_hessian_as_positive_definite(model) -> None:  
     assert setup_flag(1e-11) == -5  # DAQP's default: the t direction counts as singular
 
 
+def test_daqp_iterates_once_on_an_unchanged_working_set_jsbsim() -> None:
+    """The 60-s fault-free JSBSim run: nearly every step keeps the previous step's working
+    set, and DAQP then takes one iteration (measured 98.5 % of the steps). At DAQP 0.11's
+    ``zero_tol``/``refactor_tol`` (1e-11, 1e-9): 55 % (semi-proximal sub-problems); with
+    only ``zero_tol`` changed: 37 % (a refactorization that changed nothing;
+    docs/performance.md)."""
+    from ftmpc.closed_loop import run_scenario
+    from ftmpc.controller import ControllerConfig
+
+    r = run_scenario("fault-free", config=ControllerConfig(mpc=MPCConfig(solver="daqp")))
+    it = r.series["iterations"].to_numpy()
+    assert np.mean(it == 1) >= 0.9, np.bincount(it)
+
+
 def test_daqp_command_bounds_and_setup_once(model) -> None:  # type: ignore[no-untyped-def]
     mpc = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver="daqp"))
     solver = mpc.solver

@@ -131,6 +131,12 @@ class DAQPSettings:
             add the sub-problems' (the 2-4 "iterations" of a step whose working set did not
             change). 1e-12 lets DAQP take the Hessian as the positive definite matrix it
             is: one exact QP solve (docs/performance.md, "DAQP iterations").
+        refactor_tol: DAQP's ``refactor_tol``: at an optimum whose working-set
+            factorization has a pivot below it, DAQP refactors the working set from scratch
+            and confirms the optimum once more (one more iteration). DAQP 0.11's 1e-9 did that
+            on ~60 % of the steps of a 60-s run (the working set's smallest pivot lies
+            between 1e-11 and 1e-9) for the same solution to 1e-15; 1e-12 keeps the
+            refactorization for a working set nearer to singular.
     """
 
     primal_tol: float = 1e-6
@@ -139,9 +145,10 @@ class DAQPSettings:
     regularization: float = 1e-9
     cold_retry: bool = True
     zero_tol: float = 1e-12
+    refactor_tol: float = 1e-12
 
     def __post_init__(self) -> None:
-        for name in ("primal_tol", "dual_tol", "regularization", "zero_tol"):
+        for name in ("primal_tol", "dual_tol", "regularization", "zero_tol", "refactor_tol"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"DAQPSettings.{name} must be finite and > 0, got {v!r}")

@@ -244,6 +244,7 @@ class DAQPBackend:
             "dual_tol": st.dual_tol,
             "iter_limit": st.iter_limit,
             "zero_tol": st.zero_tol,
+            "refactor_tol": st.refactor_tol,
         }
         self._eq = self._bl == self._bu
         self._sense = np.where(self._eq, _EQUALITY, 0).astype(np.int32)
