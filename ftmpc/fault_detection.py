@@ -561,9 +561,11 @@ class FaultDetector:
         st.n_updates += 1
         n = self.config.n_eval
         filled = st.filled
-        if filled.min() < n:
+        if min(filled.tolist()) < n:  # (= filled.min() < n, faster on 4)
             np.minimum(filled + 1, n, out=filled)
-        ready = (filled >= n).tolist()
+            ready = (filled >= n).tolist()
+        else:
+            ready = [True] * N_SURFACES
         J = rms_of_window(st.window)
         signs = self._signs(e)
         bars = [math.nan] * N_SURFACES
@@ -810,17 +812,19 @@ class FaultDetector:
         st = self.state
         n = self.config.n_eval
         base = _window_mean(st.window) if self.config.sign_from_window_mean else e
-        signs = np.sign(base).astype(int)
-        if signs.all():
-            return signs
-        newest_first = [(st.next_row - 1 - k) % n for k in range(n)]
-        for i in np.flatnonzero(signs == 0).tolist():
-            for row in newest_first:
-                v = st.window[row, i]
-                if v != 0.0:
-                    signs[i] = 1 if v > 0 else -1
-                    break
-        return signs
+        # (= np.sign(base).astype(int) on finite values, faster on 4)
+        sl = [1 if v > 0.0 else -1 if v < 0.0 else 0 for v in base.tolist()]
+        if 0 in sl:
+            newest_first = [(st.next_row - 1 - k) % n for k in range(n)]
+            for i in range(N_SURFACES):
+                if sl[i]:
+                    continue
+                for row in newest_first:
+                    v = st.window[row, i]
+                    if v != 0.0:
+                        sl[i] = 1 if v > 0 else -1
+                        break
+        return np.array(sl, dtype=int)
 
 
 def rms_of_window(window: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -876,31 +880,48 @@ def _decide(
     """Test (5) and the redundancy check on J (4 floats): flags and reasons (see evaluate).
 
     ``ready`` (default all): surfaces whose window is full; only they decide or serve as
-    comparators (:attr:`FDState.filled`)."""
+    comparators (:attr:`FDState.filled`).
+
+    Written as plain loops over Python floats (it runs at every step, issue 10); the
+    comparisons and products are those of the definition: ``J_i > J_i^th``,
+    ``J_i >= ratio * J_j`` per comparator, the bar ``max(floor, ratio * max_j J_j)``."""
     rd = [True] * N_SURFACES if ready is None else ready
     if bars is None:
         bars = [math.nan] * N_SURFACES
-    over = [r and j > t for j, t, r in zip(J, config.thresholds_deg, rd, strict=True)]
-    redundant = [False] * N_SURFACES
-    bars[:] = [math.nan] * N_SURFACES
-    if config.redundancy_check:
-        floor, ratio = config.redundancy_floor_deg, config.redundancy_ratio
-        for i in range(N_SURFACES):
-            if not rd[i]:
+    else:
+        bars[:] = [math.nan] * N_SURFACES
+    thr = config.thresholds_deg
+    check = config.redundancy_check
+    floor, ratio = config.redundancy_floor_deg, config.redundancy_ratio
+    min_comparators = config.redundancy_min_comparators
+    flagged = [False] * N_SURFACES
+    reasons: list[FlagReason | None] = [None] * N_SURFACES
+    for i in range(N_SURFACES):
+        if not rd[i]:
+            continue
+        j_i = J[i]
+        if j_i > thr[i]:
+            flagged[i] = True
+            reasons[i] = FlagReason.THRESHOLD
+        if not check:
+            continue
+        n_comp = 0
+        top = 0.0
+        above_all = True
+        for j in OTHER_PAIR[i]:
+            if supervised[j] or not rd[j]:
                 continue
-            comparators = [j for j in OTHER_PAIR[i] if not supervised[j] and rd[j]]
-            redundant[i] = (
-                len(comparators) >= config.redundancy_min_comparators
-                and J[i] >= floor
-                and all(J[i] >= ratio * J[j] for j in comparators)
-            )
-            if comparators:
-                bars[i] = max(floor, ratio * max(J[j] for j in comparators))
-    reasons = tuple(
-        FlagReason.THRESHOLD if o else FlagReason.REDUNDANCY if r else None
-        for o, r in zip(over, redundant, strict=True)
-    )
-    flagged = [o or r for o, r in zip(over, redundant, strict=True)]
+            j_j = J[j]
+            if n_comp == 0 or j_j > top:  # (= max() over the comparators)
+                top = j_j
+            n_comp += 1
+            if not j_i >= ratio * j_j:
+                above_all = False
+        if n_comp:
+            bars[i] = max(floor, ratio * top)
+        if reasons[i] is None and n_comp >= min_comparators and j_i >= floor and above_all:
+            flagged[i] = True
+            reasons[i] = FlagReason.REDUNDANCY
     return flagged, (reasons[0], reasons[1], reasons[2], reasons[3])
 
 
