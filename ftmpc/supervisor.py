@@ -964,16 +964,39 @@ def _push_positions(
 ) -> NDArray[np.float64] | None:
     if not config.delta_f_from_window:
         return None
-    row = np.concatenate((measured, residual))
     prev = state.positions
     if prev is None:
+        row = np.concatenate((measured, residual))
         out = np.tile(row, (config.n_position_window, 1))
         out[:, N_SURFACES:] = 0.0
         out[-1] = row
         return out
     new = np.empty_like(prev)
     new[:-1] = prev[1:]
-    new[-1] = row
+    new[-1, :N_SURFACES] = measured  # (= new[-1] = concatenate((measured, residual)))
+    new[-1, N_SURFACES:] = residual
+    return new
+
+
+_ALL_MONITORING: Final[tuple[Mode, ...]] = (Mode.MONITORING,) * N_SURFACES
+
+
+def _all_quiet(surfaces: tuple[SurfaceSupervision, ...]) -> bool:
+    """Every surface monitoring with no re-arm hold-off running (the quiet step)."""
+    for s in surfaces:  # noqa: SIM110 (a loop: all() over a generator is slower here)
+        if s.mode is not Mode.MONITORING or s.holdoff_steps != 0:
+            return False
+    return True
+
+
+def _count_quiet_step(s: SurfaceSupervision) -> SurfaceSupervision:
+    """``_evolve(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False)``, the quiet
+    step's only change, without the keyword dict and its field check (issue 10)."""
+    new = object.__new__(SurfaceSupervision)
+    fields_ = new.__dict__
+    fields_.update(s.__dict__)
+    fields_["steps_in_mode"] = s.steps_in_mode + 1
+    fields_["flag_latched"] = False
     return new
 
 
@@ -1011,21 +1034,19 @@ def supervise(
 
     if (
         config.mode is not SupervisionMode.NO_RECONFIGURATION
-        and not fd_output.flagged.any()
-        and all(s.mode is Mode.MONITORING and s.holdoff_steps == 0 for s in state.surfaces)
+        and True not in fd_output.flagged.tolist()  # (= not flagged.any(), faster on 4)
+        and _all_quiet(state.surfaces)
     ):
         # Nearly every step: all surfaces monitoring, nothing flagged. Each surface only
         # counts the step (what _advance_surface does in that case); no events, no masks.
-        quiet = tuple(
-            _evolve(s, steps_in_mode=s.steps_in_mode + 1, flag_latched=False) for s in state.surfaces
-        )
+        quiet = tuple(_count_quiet_step(s) for s in state.surfaces)
         bounds = np.array([[s.lower_deg, s.upper_deg] for s in quiet])
         return (
             SupervisorState(surfaces=quiet, t_last=t, positions=positions),
             SupervisorDecision._from_owned(
                 t=t,
                 reference_bounds=bounds,
-                modes=(Mode.MONITORING,) * N_SURFACES,
+                modes=_ALL_MONITORING,
                 events=(),
                 under_supervision=np.zeros(N_SURFACES, dtype=bool),
                 clear_fd_window=np.zeros(N_SURFACES, dtype=bool),
