@@ -414,18 +414,20 @@ class FaultTolerantController:
         cs = self.detector.state.cusum if self.detector.config.cusum_check else ((math.nan,), (math.nan,))
         cusum_stat = (max(cs[0]), max(cs[1]))
         decision = self.supervisor.step(t, fd, measurement.delta)
-        clear = decision.clear_fd_window
-        if clear.any():
-            for i in np.flatnonzero(clear).tolist():
-                self.detector.clear(i)
+        clear = decision.clear_fd_window.tolist()
+        if True in clear:  # (= clear_fd_window.any(); Python lists are faster on 4, issue 10)
+            for i, c in enumerate(clear):
+                if c:
+                    self.detector.clear(i)
         self._supervised = np.asarray(decision.under_supervision, dtype=bool)
         bounds = np.asarray(decision.reference_bounds)
-        if (bounds != self._bounds).any():
+        bounds_l = bounds.tolist()
+        if bounds_l != self._bounds.tolist():  # (= (bounds != self._bounds).any(); no NaN bounds)
             for j in np.flatnonzero(np.any(bounds != self._bounds, axis=1)).tolist():
                 self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]), float(bounds[j, 1]))
             self._bounds = bounds.copy()
         cmd = np.asarray(decision.command_bounds)
-        if (cmd != self._cmd_bounds).any():
+        if cmd.tolist() != self._cmd_bounds.tolist():
             for j in np.flatnonzero(np.any(cmd != self._cmd_bounds, axis=1)).tolist():
                 self.mpc.set_command_bounds(SURFACES[j], float(cmd[j, 0]), float(cmd[j, 1]))
             self._cmd_bounds = cmd.copy()
@@ -475,8 +477,8 @@ class FaultTolerantController:
                     *est.residual_deg.tolist(),
                     *fd.residual_rms.tolist(),
                     *[m.name for m in decision.modes],
-                    *bounds[:, 0].tolist(),
-                    *bounds[:, 1].tolist(),
+                    *[r[0] for r in bounds_l],
+                    *[r[1] for r in bounds_l],
                     *dist[1 : 1 + len(SURFACES)],
                 ),
                 strict=True,
