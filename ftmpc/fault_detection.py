@@ -51,6 +51,7 @@ N_SURFACES: Final[int] = len(SURFACES)
 _INNER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in INNER)
 _OUTER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in OUTER)
 _SQRT2: Final[float] = math.sqrt(2.0)
+_NAN4: Final[tuple[float, ...]] = (math.nan,) * N_SURFACES
 OTHER_PAIR: Final[tuple[tuple[int, ...], ...]] = tuple(
     _OUTER_IDX if i in _INNER_IDX else _INNER_IDX for i in range(N_SURFACES)
 )
@@ -385,19 +386,20 @@ class FDOutput:
         """For :class:`FaultDetector`: arrays of shape (4,) that nothing else holds (or that
         are read-only already) are frozen in place instead of copied."""
         out = object.__new__(cls)
-        for name, arr in (
-            ("residual_rms", residual_rms),
-            ("thresholds_deg", thresholds_deg),
-            ("flagged", flagged),
-            ("residual_sign", residual_sign),
-            ("residual_deg", residual_deg),
-        ):
+        for arr in (residual_rms, thresholds_deg, flagged, residual_sign, residual_deg):
             arr.setflags(write=False)
-            object.__setattr__(out, name, arr)
-        object.__setattr__(out, "reasons", reasons)
-        object.__setattr__(out, "redundancy_bar_deg", (math.nan,) * N_SURFACES)
-        object.__setattr__(out, "partner_statistic_deg", (math.nan,) * N_SURFACES)
-        object.__setattr__(out, "cusum_statistic", (math.nan,) * N_SURFACES)
+        # (= object.__setattr__ per field: a frozen dataclass's fields live in __dict__)
+        out.__dict__.update(
+            residual_rms=residual_rms,
+            thresholds_deg=thresholds_deg,
+            flagged=flagged,
+            reasons=reasons,
+            residual_sign=residual_sign,
+            residual_deg=residual_deg,
+            redundancy_bar_deg=_NAN4,
+            partner_statistic_deg=_NAN4,
+            cusum_statistic=_NAN4,
+        )
         return out
 
 
@@ -545,7 +547,8 @@ class FaultDetector:
         """
         e = np.array(residual_deg, dtype=float)
         _check_shape("residual_deg", e)
-        if not all(map(math.isfinite, e.tolist())):  # (= np.isfinite(e).all(), faster on 4)
+        e_l = e.tolist()
+        if not all(map(math.isfinite, e_l)):  # (= np.isfinite(e).all(), faster on 4)
             raise FDInputError(f"residual_deg must be finite, got {e}")
         if supervised is None:
             sup = [False] * N_SURFACES
@@ -567,15 +570,16 @@ class FaultDetector:
         else:
             ready = [True] * N_SURFACES
         J = rms_of_window(st.window)
+        J_l = J.tolist()  # (the tests below on Python floats: same IEEE products, faster)
         signs = self._signs(e)
         bars = [math.nan] * N_SURFACES
-        flagged, reasons = _decide(self.config, J.tolist(), sup, ready, bars)
+        flagged, reasons = _decide(self.config, J_l, sup, ready, bars)
         stats = [math.nan] * N_SURFACES
         if self.config.partner_check:
-            self._partner(flagged, reasons_l := list(reasons), J, sup, ready, bars, stats)
+            self._partner(flagged, reasons_l := list(reasons), J_l, sup, ready, bars, stats)
             reasons = (reasons_l[0], reasons_l[1], reasons_l[2], reasons_l[3])
         if any(flagged) and self.config.partner_check and self.config.sign_from_window_mean:
-            self._partner_signs(signs, flagged, sup, ready, J)
+            self._partner_signs(signs, flagged, sup, ready, J_l)
         cus = [math.nan] * N_SURFACES
         if self.config.cusum_check:
             reasons_c = list(reasons)
@@ -583,7 +587,7 @@ class FaultDetector:
                 raise FDInputError("FaultDetectionConfig.cusum_check needs measured_deg (the positions)")
             y = np.asarray(measured_deg, dtype=float)
             _check_shape("measured_deg", y)
-            self._cusum(e.tolist(), y.tolist(), J, sup, ready, flagged, reasons_c, signs, cus)
+            self._cusum(e_l, y.tolist(), J_l, sup, ready, flagged, reasons_c, signs, cus)
             reasons = (reasons_c[0], reasons_c[1], reasons_c[2], reasons_c[3])
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(
@@ -599,7 +603,7 @@ class FaultDetector:
         self,
         e: list[float],
         y: list[float],
-        J: NDArray[np.float64],
+        J: list[float],
         sup: list[bool],
         ready: list[bool],
         flagged: list[bool],
@@ -721,7 +725,7 @@ class FaultDetector:
         self,
         flagged: list[bool],
         reasons: list[FlagReason | None],
-        J: NDArray[np.float64],
+        J: list[float],
         sup: list[bool],
         ready: list[bool],
         bars: list[float],
@@ -769,7 +773,7 @@ class FaultDetector:
         flagged: list[bool],
         sup: list[bool],
         ready: list[bool],
-        J: NDArray[np.float64] | None = None,
+        J: Sequence[float] | None = None,
     ) -> None:
         """The side of a jam flagged on one surface of a pair, in place: the sign of the
         window mean of ``e_i - e_partner`` when the partner is healthy (not supervised,
