@@ -612,18 +612,19 @@ class SupervisorDecision:
         """For :func:`supervise`: arrays that nothing else holds are frozen in place instead
         of copied."""
         out = object.__new__(cls)
-        object.__setattr__(out, "t", t)
-        object.__setattr__(out, "modes", modes)
-        object.__setattr__(out, "events", events)
-        for name, arr in (
-            ("reference_bounds", reference_bounds),
-            ("under_supervision", under_supervision),
-            ("clear_fd_window", clear_fd_window),
-            ("reset_disturbance", reset_disturbance),
-            ("command_bounds", command_bounds),
-        ):
+        for arr in (reference_bounds, under_supervision, clear_fd_window, reset_disturbance, command_bounds):
             arr.setflags(write=False)
-            object.__setattr__(out, name, arr)
+        # (= object.__setattr__ per field: a frozen dataclass's fields live in __dict__)
+        out.__dict__.update(
+            t=t,
+            reference_bounds=reference_bounds,
+            modes=modes,
+            events=events,
+            under_supervision=under_supervision,
+            clear_fd_window=clear_fd_window,
+            reset_disturbance=reset_disturbance,
+            command_bounds=command_bounds,
+        )
         return out
 
     @property
