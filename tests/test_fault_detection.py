@@ -379,3 +379,80 @@ def test_partner_check_without_common_mode_flags_at_the_floor() -> None:
             break
     else:
         pytest.fail("divergence never passed the floor")
+
+
+# ------------------------------------------- per-step fast paths == their definitions (issue 10)
+
+
+def _decide_by_definition(
+    cfg: FaultDetectionConfig, J: list[float], sup: list[bool], ready: list[bool]
+) -> tuple[list[bool], list[FlagReason | None], list[float]]:
+    """Test (5) and the redundancy check as the docstring of ``evaluate`` states them."""
+    flagged, reasons, bars = [False] * 4, [None] * 4, [float("nan")] * 4
+    out: list[FlagReason | None] = list(reasons)
+    for i in range(4):
+        if not ready[i]:
+            continue
+        comp = [j for j in OTHER_PAIR[i] if not sup[j] and ready[j]]
+        over = J[i] > cfg.thresholds_deg[i]
+        red = cfg.redundancy_check and (
+            len(comp) >= cfg.redundancy_min_comparators
+            and J[i] >= cfg.redundancy_floor_deg
+            and all(J[i] >= cfg.redundancy_ratio * J[j] for j in comp)
+        )
+        if cfg.redundancy_check and comp:
+            bars[i] = max(cfg.redundancy_floor_deg, cfg.redundancy_ratio * max(J[j] for j in comp))
+        flagged[i] = over or red
+        out[i] = FlagReason.THRESHOLD if over else FlagReason.REDUNDANCY if red else None
+    return flagged, out, bars
+
+
+@pytest.mark.parametrize("min_comparators", [1, 2])
+@pytest.mark.parametrize("redundancy", [True, False])
+def test_decide_matches_its_definition_on_random_inputs(min_comparators: int, redundancy: bool) -> None:
+    """The loop form of the decision (written for speed) against the definition, on random
+    J with exact ties at the threshold, the floor and the ratio, and random masks."""
+    from ftmpc.fault_detection import _decide
+
+    cfg = FaultDetectionConfig(
+        thresholds_deg=(0.3, 0.3, 0.2, 0.2),
+        redundancy_check=redundancy,
+        redundancy_floor_deg=0.05,
+        redundancy_ratio=4.0,
+        redundancy_min_comparators=min_comparators,
+    )
+    rng = np.random.default_rng(10)
+    specials = [0.0, 0.05, 0.2, 0.3, 0.0125, 0.075]  # floor, thresholds, floor / ratio, ...
+    n_flags = 0
+    for _ in range(3000):
+        J = [float(v) for v in rng.choice(specials + rng.uniform(0, 0.4, 6).tolist(), 4)]
+        if rng.random() < 0.3:  # a ratio tie: J_i = ratio * J_j exactly
+            i = int(rng.integers(4))
+            J[i] = 4.0 * J[OTHER_PAIR[i][int(rng.integers(2))]]
+        sup = rng.random(4) < 0.2
+        ready = rng.random(4) < 0.85
+        bars = [0.0] * 4
+        flagged, reasons = _decide(cfg, J, sup.tolist(), ready.tolist(), bars)
+        f_ref, r_ref, b_ref = _decide_by_definition(cfg, J, sup.tolist(), ready.tolist())
+        assert flagged == f_ref and list(reasons) == r_ref, (J, sup, ready)
+        np.testing.assert_array_equal(bars, b_ref)
+        n_flags += sum(flagged)
+    assert n_flags > 100  # the draw exercises flags, not just the quiet case
+
+
+def test_signs_match_numpy_sign_with_the_newest_nonzero_fallback() -> None:
+    """FaultDetector._signs (Python floats) = np.sign of the window mean, a zero mean taking
+    the sign of the newest nonzero residual in the window (0 for an all-zero column)."""
+    rng = np.random.default_rng(11)
+    det = FaultDetector(FaultDetectionConfig(n_eval=5, sign_from_window_mean=True))
+    for _ in range(200):
+        e = rng.choice([-1.0, 0.0, 0.0, 1.0, 0.5], 4)
+        det.update(e)
+        signs = det._signs(e)
+        w = det.state.window
+        want = np.sign(w.sum(axis=0) / w.shape[0]).astype(int)
+        for i in np.flatnonzero(want == 0):
+            rows = [(det.state.next_row - 1 - k) % 5 for k in range(5)]
+            nz = [w[r, i] for r in rows if w[r, i] != 0.0]
+            want[i] = int(np.sign(nz[0])) if nz else 0
+        assert signs.dtype == want.dtype and signs.tolist() == want.tolist()
