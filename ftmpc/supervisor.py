@@ -982,6 +982,16 @@ def _push_positions(
 _ALL_MONITORING: Final[tuple[Mode, ...]] = (Mode.MONITORING,) * N_SURFACES
 
 
+def _next_state(
+    surfaces: tuple[SurfaceSupervision, ...], t: float, positions: NDArray[np.float64] | None
+) -> SupervisorState:
+    """``SupervisorState(surfaces, t, positions)`` without the frozen dataclass's per-field
+    ``object.__setattr__`` (it has no ``__post_init__``; issue 10: this runs every step)."""
+    new = object.__new__(SupervisorState)
+    new.__dict__.update(surfaces=surfaces, t_last=t, positions=positions)
+    return new
+
+
 def _all_quiet(surfaces: tuple[SurfaceSupervision, ...]) -> bool:
     """Every surface monitoring with no re-arm hold-off running (the quiet step)."""
     for s in surfaces:  # noqa: SIM110 (a loop: all() over a generator is slower here)
@@ -1043,7 +1053,7 @@ def supervise(
         quiet = tuple(_count_quiet_step(s) for s in state.surfaces)
         bounds = np.array([[s.lower_deg, s.upper_deg] for s in quiet])
         return (
-            SupervisorState(surfaces=quiet, t_last=t, positions=positions),
+            _next_state(quiet, t, positions),
             SupervisorDecision._from_owned(
                 t=t,
                 reference_bounds=bounds,
@@ -1077,7 +1087,7 @@ def supervise(
         clear[i] = out.clear_window
         reset[i] = out.reset_disturbance
 
-    next_state = SupervisorState(surfaces=tuple(surfaces), t_last=t, positions=positions)
+    next_state = _next_state(tuple(surfaces), t, positions)
     decision = SupervisorDecision._from_owned(
         t=t,
         reference_bounds=np.array([[s.lower_deg, s.upper_deg] for s in surfaces]),
