@@ -51,6 +51,7 @@ N_SURFACES: Final[int] = len(SURFACES)
 _INNER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in INNER)
 _OUTER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in OUTER)
 _SQRT2: Final[float] = math.sqrt(2.0)
+_NAN4: Final[tuple[float, ...]] = (math.nan,) * N_SURFACES
 OTHER_PAIR: Final[tuple[tuple[int, ...], ...]] = tuple(
     _OUTER_IDX if i in _INNER_IDX else _INNER_IDX for i in range(N_SURFACES)
 )
@@ -385,19 +386,20 @@ class FDOutput:
         """For :class:`FaultDetector`: arrays of shape (4,) that nothing else holds (or that
         are read-only already) are frozen in place instead of copied."""
         out = object.__new__(cls)
-        for name, arr in (
-            ("residual_rms", residual_rms),
-            ("thresholds_deg", thresholds_deg),
-            ("flagged", flagged),
-            ("residual_sign", residual_sign),
-            ("residual_deg", residual_deg),
-        ):
+        for arr in (residual_rms, thresholds_deg, flagged, residual_sign, residual_deg):
             arr.setflags(write=False)
-            object.__setattr__(out, name, arr)
-        object.__setattr__(out, "reasons", reasons)
-        object.__setattr__(out, "redundancy_bar_deg", (math.nan,) * N_SURFACES)
-        object.__setattr__(out, "partner_statistic_deg", (math.nan,) * N_SURFACES)
-        object.__setattr__(out, "cusum_statistic", (math.nan,) * N_SURFACES)
+        # (= object.__setattr__ per field: a frozen dataclass's fields live in __dict__)
+        out.__dict__.update(
+            residual_rms=residual_rms,
+            thresholds_deg=thresholds_deg,
+            flagged=flagged,
+            reasons=reasons,
+            residual_sign=residual_sign,
+            residual_deg=residual_deg,
+            redundancy_bar_deg=_NAN4,
+            partner_statistic_deg=_NAN4,
+            cusum_statistic=_NAN4,
+        )
         return out
 
 
@@ -545,7 +547,8 @@ class FaultDetector:
         """
         e = np.array(residual_deg, dtype=float)
         _check_shape("residual_deg", e)
-        if not all(map(math.isfinite, e.tolist())):  # (= np.isfinite(e).all(), faster on 4)
+        e_l = e.tolist()
+        if not all(map(math.isfinite, e_l)):  # (= np.isfinite(e).all(), faster on 4)
             raise FDInputError(f"residual_deg must be finite, got {e}")
         if supervised is None:
             sup = [False] * N_SURFACES
@@ -561,19 +564,22 @@ class FaultDetector:
         st.n_updates += 1
         n = self.config.n_eval
         filled = st.filled
-        if filled.min() < n:
+        if min(filled.tolist()) < n:  # (= filled.min() < n, faster on 4)
             np.minimum(filled + 1, n, out=filled)
-        ready = (filled >= n).tolist()
+            ready = (filled >= n).tolist()
+        else:
+            ready = [True] * N_SURFACES
         J = rms_of_window(st.window)
+        J_l = J.tolist()  # (the tests below on Python floats: same IEEE products, faster)
         signs = self._signs(e)
         bars = [math.nan] * N_SURFACES
-        flagged, reasons = _decide(self.config, J.tolist(), sup, ready, bars)
+        flagged, reasons = _decide(self.config, J_l, sup, ready, bars)
         stats = [math.nan] * N_SURFACES
         if self.config.partner_check:
-            self._partner(flagged, reasons_l := list(reasons), J, sup, ready, bars, stats)
+            self._partner(flagged, reasons_l := list(reasons), J_l, sup, ready, bars, stats)
             reasons = (reasons_l[0], reasons_l[1], reasons_l[2], reasons_l[3])
         if any(flagged) and self.config.partner_check and self.config.sign_from_window_mean:
-            self._partner_signs(signs, flagged, sup, ready, J)
+            self._partner_signs(signs, flagged, sup, ready, J_l)
         cus = [math.nan] * N_SURFACES
         if self.config.cusum_check:
             reasons_c = list(reasons)
@@ -581,7 +587,7 @@ class FaultDetector:
                 raise FDInputError("FaultDetectionConfig.cusum_check needs measured_deg (the positions)")
             y = np.asarray(measured_deg, dtype=float)
             _check_shape("measured_deg", y)
-            self._cusum(e.tolist(), y.tolist(), J, sup, ready, flagged, reasons_c, signs, cus)
+            self._cusum(e_l, y.tolist(), J_l, sup, ready, flagged, reasons_c, signs, cus)
             reasons = (reasons_c[0], reasons_c[1], reasons_c[2], reasons_c[3])
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(
@@ -597,7 +603,7 @@ class FaultDetector:
         self,
         e: list[float],
         y: list[float],
-        J: NDArray[np.float64],
+        J: list[float],
         sup: list[bool],
         ready: list[bool],
         flagged: list[bool],
@@ -719,7 +725,7 @@ class FaultDetector:
         self,
         flagged: list[bool],
         reasons: list[FlagReason | None],
-        J: NDArray[np.float64],
+        J: list[float],
         sup: list[bool],
         ready: list[bool],
         bars: list[float],
@@ -767,7 +773,7 @@ class FaultDetector:
         flagged: list[bool],
         sup: list[bool],
         ready: list[bool],
-        J: NDArray[np.float64] | None = None,
+        J: Sequence[float] | None = None,
     ) -> None:
         """The side of a jam flagged on one surface of a pair, in place: the sign of the
         window mean of ``e_i - e_partner`` when the partner is healthy (not supervised,
@@ -810,17 +816,19 @@ class FaultDetector:
         st = self.state
         n = self.config.n_eval
         base = _window_mean(st.window) if self.config.sign_from_window_mean else e
-        signs = np.sign(base).astype(int)
-        if signs.all():
-            return signs
-        newest_first = [(st.next_row - 1 - k) % n for k in range(n)]
-        for i in np.flatnonzero(signs == 0).tolist():
-            for row in newest_first:
-                v = st.window[row, i]
-                if v != 0.0:
-                    signs[i] = 1 if v > 0 else -1
-                    break
-        return signs
+        # (= np.sign(base).astype(int) on finite values, faster on 4)
+        sl = [1 if v > 0.0 else -1 if v < 0.0 else 0 for v in base.tolist()]
+        if 0 in sl:
+            newest_first = [(st.next_row - 1 - k) % n for k in range(n)]
+            for i in range(N_SURFACES):
+                if sl[i]:
+                    continue
+                for row in newest_first:
+                    v = st.window[row, i]
+                    if v != 0.0:
+                        sl[i] = 1 if v > 0 else -1
+                        break
+        return np.array(sl, dtype=int)
 
 
 def rms_of_window(window: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -876,31 +884,48 @@ def _decide(
     """Test (5) and the redundancy check on J (4 floats): flags and reasons (see evaluate).
 
     ``ready`` (default all): surfaces whose window is full; only they decide or serve as
-    comparators (:attr:`FDState.filled`)."""
+    comparators (:attr:`FDState.filled`).
+
+    Written as plain loops over Python floats (it runs at every step, issue 10); the
+    comparisons and products are those of the definition: ``J_i > J_i^th``,
+    ``J_i >= ratio * J_j`` per comparator, the bar ``max(floor, ratio * max_j J_j)``."""
     rd = [True] * N_SURFACES if ready is None else ready
     if bars is None:
         bars = [math.nan] * N_SURFACES
-    over = [r and j > t for j, t, r in zip(J, config.thresholds_deg, rd, strict=True)]
-    redundant = [False] * N_SURFACES
-    bars[:] = [math.nan] * N_SURFACES
-    if config.redundancy_check:
-        floor, ratio = config.redundancy_floor_deg, config.redundancy_ratio
-        for i in range(N_SURFACES):
-            if not rd[i]:
+    else:
+        bars[:] = [math.nan] * N_SURFACES
+    thr = config.thresholds_deg
+    check = config.redundancy_check
+    floor, ratio = config.redundancy_floor_deg, config.redundancy_ratio
+    min_comparators = config.redundancy_min_comparators
+    flagged = [False] * N_SURFACES
+    reasons: list[FlagReason | None] = [None] * N_SURFACES
+    for i in range(N_SURFACES):
+        if not rd[i]:
+            continue
+        j_i = J[i]
+        if j_i > thr[i]:
+            flagged[i] = True
+            reasons[i] = FlagReason.THRESHOLD
+        if not check:
+            continue
+        n_comp = 0
+        top = 0.0
+        above_all = True
+        for j in OTHER_PAIR[i]:
+            if supervised[j] or not rd[j]:
                 continue
-            comparators = [j for j in OTHER_PAIR[i] if not supervised[j] and rd[j]]
-            redundant[i] = (
-                len(comparators) >= config.redundancy_min_comparators
-                and J[i] >= floor
-                and all(J[i] >= ratio * J[j] for j in comparators)
-            )
-            if comparators:
-                bars[i] = max(floor, ratio * max(J[j] for j in comparators))
-    reasons = tuple(
-        FlagReason.THRESHOLD if o else FlagReason.REDUNDANCY if r else None
-        for o, r in zip(over, redundant, strict=True)
-    )
-    flagged = [o or r for o, r in zip(over, redundant, strict=True)]
+            j_j = J[j]
+            if n_comp == 0 or j_j > top:  # (= max() over the comparators)
+                top = j_j
+            n_comp += 1
+            if not j_i >= ratio * j_j:
+                above_all = False
+        if n_comp:
+            bars[i] = max(floor, ratio * top)
+        if reasons[i] is None and n_comp >= min_comparators and j_i >= floor and above_all:
+            flagged[i] = True
+            reasons[i] = FlagReason.REDUNDANCY
     return flagged, (reasons[0], reasons[1], reasons[2], reasons[3])
 
 
