@@ -200,6 +200,18 @@ class EstimatorConfig:
             :attr:`EstimatorState.gust`. Off by default: measured on JSBSim, knowing the gust
             (even exactly) removes at most a few per cent of the MPC's nz prediction error
             (``examples/gust_state.md``). Needs the full 5-state aircraft model.
+        gust_nz_stages: with ``gust_state``, hand the MPC the gust's predicted nz (issue 9,
+            item 2): the gust's share of the predicted nz (:func:`ftmpc.prediction.
+            gust_nz_prediction`, ``Δnz_k = nz_gain[k-1] @ ĝ_t``) averaged over the first
+            ``gust_nz_stages`` prediction stages is added to ``d_nz`` in
+            :attr:`EstimatorOutput.x_init` (not to the estimator's own ``d``, which eq. (3)
+            keeps estimating as before). The QP holds ``d_nz`` constant over its horizon, so
+            this is the gust's nz feed-forward as one number per step; 0 (default): off.
+            Measured on JSBSim (``examples/regulation_floor.md``): the reference LQG without
+            its gust state regulates nz 4 % worse than with it, and this offset takes the
+            MPC's regulation sigma from 1.07x to ~1.02x the LQG's. 10 (0.4 s): the gust's
+            time constant is 1.3 s, and averaging the first 10 stages did slightly better
+            than the whole 20-stage horizon or the first stage alone (5 seeds).
         gust_severity: Milspec severity index the filter is designed for (3 = light).
         gust_residual_std: state -> standard deviation of the non-gust part of the
             one-period prediction error (rad/s, ft/s, rad, rad, ft): sensor noise and
@@ -217,6 +229,7 @@ class EstimatorConfig:
     frame_model: str = "jsbsim_order"
     eps_model: str = "full"
     gust_state: bool = False
+    gust_nz_stages: int = 0
     gust_severity: int = 3
     gust_residual_std: Mapping[str, float] = field(default_factory=dict)
 
@@ -281,6 +294,11 @@ class EstimatorConfig:
             )
         if not isinstance(self.gust_state, bool):
             raise ConfigError(f"EstimatorConfig.gust_state must be a bool, got {self.gust_state!r}")
+        k = self.gust_nz_stages
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k <= 100:
+            raise ConfigError(f"EstimatorConfig.gust_nz_stages must be an integer in [0, 100], got {k!r}")
+        if k and not self.gust_state:
+            raise ConfigError("EstimatorConfig.gust_nz_stages > 0 needs gust_state=True")
         if self.gust_severity not in range(1, 8) or isinstance(self.gust_severity, bool):
             raise ConfigError(f"EstimatorConfig.gust_severity must be 1-7, got {self.gust_severity!r}")
         unknown = sorted(set(self.gust_residual_std) - set(LONGITUDINAL_STATES))
@@ -389,6 +407,8 @@ class EstimatorOutput:
             (e.g. q, V, alpha, theta, h), deviations.
         saturation_reset: surfaces the Section 3.1 rule reset this step (4,) bool.
         gust_estimate: ``[w_g (ft/s), q_g (rad/s)]`` (``None`` without ``gust_state``).
+        gust_nz_offset_g: the gust's nz share added to ``d_nz`` in ``x_init``
+            (``EstimatorConfig.gust_nz_stages``; 0 when off) [g].
     """
 
     t: float
@@ -404,6 +424,7 @@ class EstimatorOutput:
     aircraft_state: NDArray[np.float64]
     saturation_reset: NDArray[np.bool_]
     gust_estimate: NDArray[np.float64] | None = None
+    gust_nz_offset_g: float = 0.0
 
 
 class StateEstimator:
@@ -542,6 +563,12 @@ class StateEstimator:
             self.gust_filter = GustFilter.design(
                 Af, c_emb, self.trim, model.ts, cfg.gust_residual_std, cfg.gust_severity
             )
+        self._gust_nz_row: NDArray[np.float64] | None = None
+        if self.gust_filter is not None and cfg.gust_nz_stages > 0:
+            from ftmpc.prediction import gust_nz_prediction
+
+            gain = gust_nz_prediction(model, self.gust_filter.gust, cfg.gust_nz_stages).nz_gain
+            self._gust_nz_row = np.asarray(gain, dtype=float).mean(axis=0)
 
         u0 = np.zeros(N_SURFACES) if initial_command_deg is None else self._command_dev(initial_command_deg)
         self._initial_u = u0
@@ -853,6 +880,12 @@ class StateEstimator:
             else:
                 gust = gust.copy()
 
+        x_init_mpc, gust_nz = x_init, 0.0
+        if self._gust_nz_row is not None and gust is not None:
+            gust_nz = float(self._gust_nz_row @ gust)
+            x_init_mpc = x_init.copy()
+            x_init_mpc[self._lay.d_nz] += gust_nz
+
         new_state = EstimatorState(
             step=state.step + 1,
             x_el_post=x_post,
@@ -866,7 +899,7 @@ class StateEstimator:
         )
         out_ = EstimatorOutput(
             t=float(measurement.t),
-            x_init=x_init.copy(),
+            x_init=x_init_mpc.copy(),
             residual_deg=residual,
             e_nz=e_nz,
             e_delta_deg=e_delta,
@@ -878,6 +911,7 @@ class StateEstimator:
             aircraft_state=x_ac,
             saturation_reset=at_limit,
             gust_estimate=None if gust is None else gust.copy(),
+            gust_nz_offset_g=gust_nz,
         )
         return new_state, out_
 
