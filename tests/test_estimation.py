@@ -395,3 +395,38 @@ def test_gust_state_option_is_off_by_default_and_changes_nothing_else() -> None:
         EstimatorConfig(gust_residual_std={"w": 1.0})
     with pytest.raises(ConfigError, match="gust_severity"):
         EstimatorConfig(gust_severity=9)
+
+
+def test_gust_nz_stages_adds_the_gusts_mean_predicted_nz_to_d_nz_in_x_init_only() -> None:
+    """EstimatorConfig.gust_nz_stages (issue 9): x_init's d_nz gains the gust's nz share
+    averaged over the first k prediction stages (gust_nz_prediction's superposition gains
+    times the estimate); the estimator's own d and every other entry are unchanged."""
+    from ftmpc.prediction import gust_nz_prediction
+
+    model = fixture_model()
+    base = StateEstimator(model, FIXTURE_TRIM, EstimatorConfig(gust_state=True))
+    ff = StateEstimator(model, FIXTURE_TRIM, EstimatorConfig(gust_state=True, gust_nz_stages=10))
+    assert ff.gust_filter is not None
+    row = gust_nz_prediction(model, ff.gust_filter.gust, 10).nz_gain.mean(axis=0)
+    i = model.layout.d_nz
+    plant = matched_plant()
+    rng = np.random.default_rng(4)
+    seen = 0.0
+    for u in random_commands(30, 3):
+        m = plant.step(u)
+        m = replace(m, alpha=m.alpha + float(rng.normal(0.0, 2e-4)))  # a "gust" in alpha
+        a, b = base.update(m, u), ff.update(m, u)
+        assert b.gust_estimate is not None and np.array_equal(a.gust_estimate, b.gust_estimate)
+        expected = float(row @ b.gust_estimate)
+        assert b.gust_nz_offset_g == pytest.approx(expected, abs=1e-15)
+        assert b.x_init[i] == pytest.approx(a.x_init[i] + expected, abs=1e-12)
+        mask = np.ones(a.x_init.size, dtype=bool)
+        mask[i] = False
+        assert np.array_equal(a.x_init[mask], b.x_init[mask])
+        assert np.array_equal(a.disturbance, b.disturbance)  # eq. (3)'s d is not fed the offset
+        seen = max(seen, abs(expected))
+    assert seen > 1e-4  # the constructed mismatch did move the offset (the test can fail)
+    with pytest.raises(ConfigError, match="gust_state"):
+        EstimatorConfig(gust_nz_stages=10)
+    with pytest.raises(ConfigError, match="gust_nz_stages"):
+        EstimatorConfig(gust_state=True, gust_nz_stages=-1)
