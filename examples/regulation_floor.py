@@ -246,7 +246,7 @@ def markdown(a: dict[str, Any]) -> str:
             f"| {max(r['rate_limited_step_fraction'] for r in rs):.4f} "
             f"| {max(r['inner_rate_rms_dps'] for r in rs):.1f} | {sum(r['detections'] for r in rs)} |"
         )
-    lines.append("")
+    lines += ["", "Reading and method: `docs/gust_floor.md`, section 4.", ""]
     return "\n".join(lines)
 
 
@@ -280,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if args.out is not None:
         args.out.write_text(text)
-        if not args.from_json:
+        if not args.from_json and args.out.suffix == ".md":
             args.out.with_suffix(".json").write_text(json.dumps(a, indent=1) + "\n")
     return 0
 
