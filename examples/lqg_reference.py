@@ -32,9 +32,11 @@ the nominal travel and to the hardware rate (``|u_k - u_{k-1}| <= rate * Ts``), 
 asks for more than the actuator gives.
 
 Oracle variant (``gust="true"``): the gust part of the state is JSBSim's own
-``atmosphere/turb-down-fps`` (``w_g``) and ``-atmosphere/q-turb-rad_sec`` (``q_g``; the
-property's sign is opposite to the model's, see ``examples/regulation_floor.md``), read by the
-example's plant wrapper and handed over by the loop's caller: a full-gust-information bound.
+``atmosphere/turb-down-fps`` (``w_g``) and ``atmosphere/q-turb-rad_sec`` (``q_g``; the sign
+question: ``docs/gust_floor.md`` section 7), read by the example's plant wrapper and handed
+over by the loop's caller: a full-gust-information bound. ``gust="none"``: the gust part is
+0 (the LQR without gust feed-forward; its gain on the aircraft and actuator states is the
+same, an LQR's feedback gain does not depend on the exogenous gust model).
 """
 
 from __future__ import annotations

@@ -100,7 +100,8 @@ def _config(name: str) -> ControllerConfig:
 
 class _GustRecorder:
     """The plant, keeping JSBSim's true gust ``(w_g down [ft/s], q_g [rad/s])`` at each
-    output, in the model's sign convention (q_g = -atmosphere/q-turb-rad_sec). Reads only."""
+    output: ``atmosphere/turb-down-fps`` and ``atmosphere/q-turb-rad_sec`` as they are
+    (the sign that flies best in the oracle LQG, docs/gust_floor.md section 7). Reads only."""
 
     def __init__(self, plant: Any) -> None:
         self._p = plant
@@ -111,7 +112,7 @@ class _GustRecorder:
 
     def _read(self) -> None:
         fdm = self._p.aircraft.fdm
-        self.last = (float(fdm["atmosphere/turb-down-fps"]), -float(fdm["atmosphere/q-turb-rad_sec"]))
+        self.last = (float(fdm["atmosphere/turb-down-fps"]), float(fdm["atmosphere/q-turb-rad_sec"]))
 
     def output(self) -> Any:
         out = self._p.output()
