@@ -209,9 +209,15 @@ class EstimatorConfig:
             this is the gust's nz feed-forward as one number per step; 0 (default): off.
             Measured on JSBSim (``examples/regulation_floor.md``): the reference LQG without
             its gust state regulates nz 4 % worse than with it, and this offset takes the
-            MPC's regulation sigma from 1.07x to ~1.02x the LQG's. 10 (0.4 s): the gust's
-            time constant is 1.3 s, and averaging the first 10 stages did slightly better
-            than the whole 20-stage horizon or the first stage alone (5 seeds).
+            MPC's regulation sigma from 1.065x to 1.012x the LQG's (10 seeds x 120 s) and
+            the doublet's absolute tracking RMSE from 0.107 to 0.096 g (50 seeds). 10
+            (0.4 s): the gust's time constant is 1.3 s, and averaging the first 10 stages
+            did better than 5 or the whole 20-stage horizon (1.024x, 1.017x). Off by
+            default because it degrades the back-off's calibration
+            (:mod:`ftmpc.control.mpc.backoff` estimates its spread from the plans, which the
+            feed-forward makes too optimistic): samples outside while active 3.0x the design
+            at p = 1 % and 1.9x at 3 % on 50 seeds (default 1.8x, 1.15x;
+            ``examples/gust_nz_check_50*.md``, ``docs/gust_floor.md`` section 4).
         gust_severity: Milspec severity index the filter is designed for (3 = light).
         gust_residual_std: state -> standard deviation of the non-gust part of the
             one-period prediction error (rad/s, ft/s, rad, rad, ft): sensor noise and
