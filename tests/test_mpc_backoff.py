@@ -106,3 +106,21 @@ def test_default_correlation_time_is_the_gust_time_constant_at_the_design_point(
     assert MPCConfig().nz_spread_correlation_s == pytest.approx(tau_w, rel=0.01)
     with pytest.raises(ConfigError, match="nz_spread_correlation_s"):
         MPCConfig(nz_spread_correlation_s=0.0)
+
+
+def test_forecast_share_of_d_nz_is_left_out_of_the_spread_only() -> None:
+    """``forecast_nz_g`` (the gust feed-forward's share of ``d_nz``): the plan is that of
+    ``x_init`` as given, the spread's nz now is the model nz less the forecast."""
+    model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
+    cfg = MPCConfig(nz_violation_probability=0.03)
+    a, b = TrackingMPC(model, FIXTURE_TRIM, cfg), TrackingMPC(model, FIXTURE_TRIM, cfg)
+    x = np.zeros(model.layout.n)
+    sa, sb = a.solve(x, NZ0 + 0.1), b.solve(x, NZ0 + 0.1, forecast_nz_g=0.02)
+    np.testing.assert_array_equal(sa.u0_deg, sb.u0_deg)  # nothing observed yet: same step
+    a.solve(x, NZ0 + 0.1)
+    b.solve(x, NZ0 + 0.1, forecast_nz_g=0.02)
+    assert a.state.spread is not None and b.state.spread is not None
+    alpha, prior = a.state.spread.alpha, cfg.nz_spread_prior_g
+    e = NZ0 - float(sa.plan.nz_g[1])  # x = 0: the model's nz now is the trim nz
+    assert a.state.spread.var[0] == pytest.approx((1 - alpha) * prior**2 + alpha * e**2, rel=1e-9)
+    assert b.state.spread.var[0] == pytest.approx((1 - alpha) * prior**2 + alpha * (e - 0.02) ** 2, rel=1e-9)

@@ -163,9 +163,14 @@ def mpc_step(
     x_init: Any,
     nu_nz_abs_g: float,
     eps_nl: float = 0.0,
+    forecast_nz_g: float = 0.0,
 ) -> MPCStep:
     """Solve (7)-(8) for the estimate ``x_init`` (augmented state of eq. (6), deviations),
     the reference ν [g, absolute] and ``eps_nl``, with ``bounds``; update ``state``.
+
+    ``forecast_nz_g`` [g]: the share of ``x_init``'s ``d_nz`` that forecasts nz (the gust
+    feed-forward, ``EstimatorConfig.gust_nz_stages``) rather than estimating it now; the
+    back-off's spread estimate observes the current nz without it (:func:`_backoff`).
 
     Raises:
         MPCInputError: ``x_init`` of the wrong shape. (Solver trouble: fallback.)
@@ -178,7 +183,7 @@ def mpc_step(
     if x.shape != (n,):
         raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
     eps_ok = math.isfinite(eps_nl)
-    backoff = _backoff(qp, state, x, nu_nz_abs_g)
+    backoff = _backoff(qp, state, x, nu_nz_abs_g, forecast_nz_g)
     b_s = _steady_backoff(qp, state)
     nzs_lo, nzs_hi, clamped = steady_nz_bounds(qp, float(eps_nl) if eps_ok else 0.0, b_s)
     nz_trim = pr.trim.nz_g
@@ -254,9 +259,15 @@ def _steady_backoff(qp: TrackingQP, state: StepState) -> float:
     return z_quantile(p) * f * float(state.spread.sigma[-1])
 
 
-def _backoff(qp: TrackingQP, state: StepState, x: Array, nu_abs_g: float) -> Array:
+def _backoff(qp: TrackingQP, state: StepState, x: Array, nu_abs_g: float, forecast_g: float = 0.0) -> Array:
     """The chance-constraint back-off ``b_k = z_{1-p} σ_k`` [g] after updating the spread
-    with the current nz estimate (:mod:`.backoff`); empty when off or ``x`` is not finite."""
+    with the current nz estimate (:mod:`.backoff`); empty when off or ``x`` is not finite.
+
+    The current nz estimate is the model's nz of ``x`` less ``forecast_g``, the forecast
+    share of ``d_nz`` (the gust feed-forward): the plans predict the physical nz (the
+    forecast is the gust's nz *to come*), so their error is measured against the physical
+    nz now, which the plateau's true nz scatters around (:mod:`.backoff`, "Gust
+    feed-forward"). 0 (default): ``x``'s nz as is."""
     sp_ = state.spread
     p = qp.problem.config.nz_violation_probability
     if sp_ is None or p is None:
@@ -264,6 +275,8 @@ def _backoff(qp: TrackingQP, state: StepState, x: Array, nu_abs_g: float) -> Arr
     pr = qp.problem
     if np.isfinite(x).all() and math.isfinite(nu_abs_g):
         nz_now = float(pr.c_phys @ x[pr.dy] + pr.c_d @ x[pr.pa]) + pr.trim.nz_g
+        if forecast_g:
+            nz_now -= float(forecast_g)
         sp_.observe(nz_now, float(nu_abs_g))
     return z_quantile(p) * sp_.sigma
 

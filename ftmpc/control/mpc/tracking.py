@@ -165,7 +165,9 @@ class TrackingMPC:
         self.backend.reset()
 
     # --- the step ----------------------------------------------------------------------------
-    def solve(self, x_init: ArrayLike, nu_nz_abs_g: float, eps_nl: float = 0.0) -> MPCStep:
+    def solve(
+        self, x_init: ArrayLike, nu_nz_abs_g: float, eps_nl: float = 0.0, forecast_nz_g: float = 0.0
+    ) -> MPCStep:
         """Solve (7)-(8) for the current estimate and reference (:func:`.step.mpc_step`).
 
         Args:
@@ -173,13 +175,18 @@ class TrackingMPC:
                 ``x_init``).
             nu_nz_abs_g: reference ν = nz_ref, absolute [g].
             eps_nl: mismatch bound ε_nl (units: see :attr:`MPCConfig.k_eps_g`).
+            forecast_nz_g: the part of ``x_init``'s ``d_nz`` that forecasts nz rather than
+                estimating it now (``EstimatorOutput.gust_nz_offset_g``) [g]; only the
+                back-off's spread estimate uses it (:func:`.step.mpc_step`).
 
         Returns:
             :class:`MPCStep`. Never raises on solver trouble (fallback instead); raises
             :class:`MPCInputError` on a wrong shape and ``KeyboardInterrupt`` when the solve
             was interrupted.
         """
-        return mpc_step(self.qp, self.backend, self.state, self.bounds, x_init, nu_nz_abs_g, eps_nl)
+        return mpc_step(
+            self.qp, self.backend, self.state, self.bounds, x_init, nu_nz_abs_g, eps_nl, forecast_nz_g
+        )
 
     # --- export ----------------------------------------------------------------------------
     def export_qp(self) -> ExportedQP:
