@@ -40,6 +40,20 @@ factor predicts 0.0677 g. The trajectory rows (7d) keep ``b_k = z σ_k``: stage 
 reference follows the disturbance estimate, so it hides part of the spread); with it the
 outside fractions were 1.5-3x the designed ``p`` (10 runs per setting), with σ_N 1.3-2.6x
 over 50 runs (``examples/backoff_calibration.md``).
+
+Gust feed-forward (``EstimatorConfig.gust_nz_stages``, issue 9): the estimator then adds the
+gust's *predicted* nz share ``g_t`` (its nz over the next stages) to ``d_nz`` of ``x_init``,
+so the model's nz of ``x_init`` is ``nz_hat_t + g_t``, a forecast, not the nz now. The plans
+made from it predict the physical nz (``g`` is the nz the gust will add), and the plateau's
+true nz scatters around ``nz_s`` by the physical spread; but an error measured against
+``nz_hat_t + g_t`` is ``e_k + g_t``, and since the loop regulates that sum to the plateau it
+under-states both the k-step error and the plateau spread (measured on JSBSim: ``σ_N``
+0.043 g with, 0.053 g without; ``nz_hat + g`` around the bound 0.045 g against the true
+spread 0.060 g). Hence the spread observes ``nz_hat_t = (x_init's nz) - g_t``
+(``mpc_step(..., forecast_nz_g=g_t)``, the controller passes
+``EstimatorOutput.gust_nz_offset_g``; 0 without the feed-forward: nothing changes), and the
+extrapolation above applies unchanged. Measured: ``σ_∞`` 0.061-0.067 g against the true
+plateau spread 0.062-0.070 g (3 seeds; ``examples/gust_nz_check_50*.md`` for 50).
 """
 
 from __future__ import annotations
