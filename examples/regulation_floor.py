@@ -9,8 +9,10 @@ the first 5 s. Controllers (``--controllers``):
   aircraft + actuators + gust with the project's estimator and gust filter (``--rho``;
   ``lqg:1e-6`` sets rho in the name);
 * ``lqg-true-gust``: the same with JSBSim's true gust in the state (a bound);
-* ``mpc``: the default controller (``ControllerConfig()``); other ``mpc-*`` names are the
-  one-thing-at-a-time variants of :data:`MPC_VARIANTS`.
+* ``mpc``: the default controller (``ControllerConfig()``; since issue 9's back-off fix it
+  has the gust nz feed-forward, ``gust_state=True, gust_nz_stages=10``: ``mpc-no-gust-nz`` is
+  the default before, which ``examples/regulation_floor.md``, generated before the flip, calls
+  ``mpc``); other ``mpc-*`` names are the one-thing-at-a-time variants of :data:`MPC_VARIANTS`.
 
 The ratio MPC / LQG is formed per seed (paired), its mean and a 95 % t-interval over seeds.
 
@@ -71,6 +73,7 @@ MPC_VARIANTS: dict[str, dict[str, Any]] = {
     "mpc-nz-weight-100": {"mpc": {"nz_weight": 100.0}},
     "mpc-nz-weight-30-du-10": {"mpc": {"nz_weight": 30.0, "input_rate_weight": 10.0}},
     "mpc-gust-nz-10": {"estimator": {"gust_state": True, "gust_nz_stages": 10}},
+    "mpc-no-gust-nz": {"estimator": {"gust_state": False, "gust_nz_stages": 0}},
     "mpc-gust-nz-5": {"estimator": {"gust_state": True, "gust_nz_stages": 5}},
     "mpc-gust-nz-20": {"estimator": {"gust_state": True, "gust_nz_stages": 20}},
     "mpc-gust-nz-10-paper": {
