@@ -222,7 +222,7 @@ def replay(
     # pass 1: the backends (and variants) in turn on each step, nothing else in between
     firsts: list[dict[str, np.ndarray | None]] = []
     step_vecs: list[tuple[np.ndarray, ...]] = []
-    for x, nu, eps, ref, cmd in inputs:
+    for x, nu, eps, ref, cmd, *fc in inputs:  # fc: [forecast_nz_g] (older records: none)
         first: dict[str, np.ndarray | None] = {}
         # command memory (issue 9): u_-1 is a QP parameter; every backend gets the chain of
         # the recorded run's backend, so that all solve the same QP as Clarabel
@@ -232,7 +232,7 @@ def replay(
         for s, mpc in mpcs.items():
             _set_bounds(mpc, ref, cmd)
             tic, tic_cpu = perf(), cpu()
-            st = mpc.solve(x, nu, eps)
+            st = mpc.solve(x, nu, eps, *fc)
             times[s].append(perf() - tic)
             cpu_times[s].append(cpu() - tic_cpu)
             iters[s].append(st.iterations)
@@ -246,10 +246,10 @@ def replay(
     ours_on_cvx_steps: list[float] = []
     if cvx is not None:
         mpc_c = TrackingMPC(pm, op, dataclasses.replace(cfg, solver="osqp"))
-        for (x, nu, eps, ref, cmd), vecs in zip(inputs[:cvxpy_steps], step_vecs, strict=False):
+        for (x, nu, eps, ref, cmd, *fc), vecs in zip(inputs[:cvxpy_steps], step_vecs, strict=False):
             _set_bounds(mpc_c, ref, cmd)
             tic = perf()
-            mpc_c.solve(x, nu, eps)
+            mpc_c.solve(x, nu, eps, *fc)
             ours_on_cvx_steps.append(perf() - tic)
             cvx_times.append(cvx.solve(*vecs))
     # pass 3: the exact re-solve (Clarabel) of every step

@@ -446,7 +446,7 @@ class FaultTolerantController:
                 self.estimator.set_frozen_disturbances(self._supervised)
         # (7e) tightening input, MPCConfig.tightening_signal (issue 9): eps_nl or eps_nl_g [g]
         eps = est.eps_nl_g if self.config.mpc.tightening_signal == "eps_nl_g" else est.eps_nl
-        step = self.mpc.solve(est.x_init, nu_g, eps, est.gust_nz_offset_g)
+        step = self.mpc.solve(est.x_init, nu_g, eps, forecast_nz_g=est.gust_nz_offset_g)
         self.last_step = step
         self.command_deg = np.asarray(step.u0_deg, dtype=float).copy()
 

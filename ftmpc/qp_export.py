@@ -16,6 +16,8 @@ name                        shape        meaning
 ``x_init``                  (K, n_x)     the MPC's input: estimate, deviations from trim
 ``nu_g``                    (K,)         reference ν, absolute [g]
 ``eps_nl``                  (K,)         mismatch bound ε_nl of (7e)
+``forecast_nz_g``           (K,)         forecast share of ``d_nz`` (gust feed-forward, the
+                                         MPC's ``forecast_nz_g`` [g]; absent: zeros)
 ``reference_bounds_deg``    (K, 4, 2)    ``g_θ`` (lower, upper) per surface li, ri, lo, ro
 ``command_bounds_deg``      (K, 4, 2)    command bounds per surface
 ``u0_deg``                  (K, 4)       the command the run applied
@@ -57,17 +59,26 @@ class RecordingMPC:
     def __init__(self, inner: Any, *, vectors: bool = False) -> None:
         self._inner = inner
         self._vectors = vectors
-        self.inputs: list[tuple[np.ndarray, float, float, np.ndarray, np.ndarray]] = []
+        self.inputs: list[tuple[np.ndarray, float, float, np.ndarray, np.ndarray, float]] = []
         self.qps: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self.steps: list[Any] = []
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._inner, name)
 
-    def solve(self, x_init: Any, nu: float, eps_nl: float = 0.0) -> Any:
+    def solve(self, x_init: Any, nu: float, eps_nl: float = 0.0, forecast_nz_g: float = 0.0) -> Any:
         b = self._inner.bounds
-        self.inputs.append((np.array(x_init, dtype=float), float(nu), float(eps_nl), b.reference, b.command))
-        st = self._inner.solve(x_init, nu, eps_nl)
+        self.inputs.append(
+            (
+                np.array(x_init, dtype=float),
+                float(nu),
+                float(eps_nl),
+                b.reference,
+                b.command,
+                float(forecast_nz_g),
+            )
+        )
+        st = self._inner.solve(x_init, nu, eps_nl, forecast_nz_g)
         if self._vectors:
             self.qps.append(self._inner.qp_vectors())
             self.steps.append((np.array(st.u0_deg, dtype=float), bool(st.fallback_used)))
@@ -127,7 +138,7 @@ def run_and_export(
         "trim_nz_g": mpc.trim.nz_g,
     }
     P, A = mpc.qp.P, mpc.qp.A
-    x, nu, eps, ref, cmd = (list(c) for c in zip(*rec.inputs, strict=True))
+    x, nu, eps, ref, cmd, fc = (list(c) for c in zip(*rec.inputs, strict=True))
     q, lo, hi = (np.array(c) for c in zip(*rec.qps, strict=True))
     path = Path(path)
     with path.open("wb") as fh:
@@ -148,6 +159,7 @@ def run_and_export(
             x_init=np.array(x),
             nu_g=np.array(nu),
             eps_nl=np.array(eps),
+            forecast_nz_g=np.array(fc),
             reference_bounds_deg=np.array(ref),
             command_bounds_deg=np.array(cmd),
             u0_deg=np.array([s[0] for s in rec.steps]),
@@ -170,6 +182,7 @@ class QPSequence:
     x_init: np.ndarray
     nu_g: np.ndarray
     eps_nl: np.ndarray
+    forecast_nz_g: np.ndarray
     reference_bounds_deg: np.ndarray
     command_bounds_deg: np.ndarray
     u0_deg: np.ndarray
@@ -181,8 +194,8 @@ class QPSequence:
         """The recorded :class:`MPCConfig` fields."""
         return dict(self.meta["mpc_config"])
 
-    def inputs(self) -> Iterator[tuple[np.ndarray, float, float, np.ndarray, np.ndarray]]:
-        """Per step ``(x_init, nu, eps_nl, reference bounds, command bounds)``."""
+    def inputs(self) -> Iterator[tuple[np.ndarray, float, float, np.ndarray, np.ndarray, float]]:
+        """Per step ``(x_init, nu, eps_nl, reference bounds, command bounds, forecast_nz_g)``."""
         for k in range(len(self.nu_g)):
             yield (
                 self.x_init[k],
@@ -190,6 +203,7 @@ class QPSequence:
                 float(self.eps_nl[k]),
                 self.reference_bounds_deg[k],
                 self.command_bounds_deg[k],
+                float(self.forecast_nz_g[k]),
             )
 
     def linear_model(self) -> Any:
@@ -237,4 +251,6 @@ def load_qp_sequence(path: str | Path) -> QPSequence:
                 "fallback",
             )
         }
-    return QPSequence(P=P, A=A, meta=meta, **arrays)
+        # files written before the gust feed-forward reached the MPC: no forecast
+        fc = f["forecast_nz_g"].copy() if "forecast_nz_g" in f.files else np.zeros(len(arrays["nu_g"]))
+    return QPSequence(P=P, A=A, meta=meta, forecast_nz_g=fc, **arrays)
