@@ -9,10 +9,9 @@ the first 5 s. Controllers (``--controllers``):
   aircraft + actuators + gust with the project's estimator and gust filter (``--rho``;
   ``lqg:1e-6`` sets rho in the name);
 * ``lqg-true-gust``: the same with JSBSim's true gust in the state (a bound);
-* ``mpc``: the default controller (``ControllerConfig()``; since issue 9's back-off fix it
-  has the gust nz feed-forward, ``gust_state=True, gust_nz_stages=10``: ``mpc-no-gust-nz`` is
-  the default before, which ``examples/regulation_floor.md``, generated before the flip, calls
-  ``mpc``); other ``mpc-*`` names are the one-thing-at-a-time variants of :data:`MPC_VARIANTS`.
+* ``mpc``: the default controller (``ControllerConfig()``); other ``mpc-*`` names are the
+  one-thing-at-a-time variants of :data:`MPC_VARIANTS` (``mpc-no-gust-nz``: the gust state
+  explicitly off, the same as ``mpc`` while the default has none).
 
 The ratio MPC / LQG is formed per seed (paired), its mean and a 95 % t-interval over seeds.
 

@@ -199,15 +199,6 @@ statistics are identical under ``keep`` and ``reset_freeze`` (J/J^th 2.4994 stuc
 No gain to the diagnosis, mixed on nz: the default is ``keep`` (the supervisor's
 ``reset_disturbance`` output is not applied), the others stay selectable."""
 
-DEFAULT_ESTIMATOR = EstimatorConfig(gust_state=True, gust_nz_stages=10)
-"""The controller's estimator (issue 9): the gust state and its nz feed-forward
-(``EstimatorConfig.gust_nz_stages``). Measured on JSBSim in light turbulence: regulation
-1.012x the realized floor against 1.065x without (``examples/regulation_floor.md``), the
-back-off's outside fraction 1.76x / 1.25x / 1.05x the designed 1 / 3 / 10 % against
-1.79x / 1.15x / 0.90x, doublet tracking RMSE 0.101 g vs 0.107 g, FD residual J p99 lower,
-no fault-free detection in 50 runs (``examples/gust_nz_check_50*.md``). ``EstimatorConfig()``
-(no gust state) is the controller before."""
-
 _SUPERVISOR_MODE = {
     "none": SupervisionMode.ACTIVE,
     "no-reconfiguration": SupervisionMode.NO_RECONFIGURATION,
@@ -221,9 +212,9 @@ class ControllerConfig:
 
     Attributes:
         mpc: the MPC for tracking (nz limits, weights, OSQP settings).
-        estimator: observers, disturbance observer, known sensor delays. Default:
-            :data:`DEFAULT_ESTIMATOR`, the gust nz feed-forward on (issue 9);
-            ``EstimatorConfig()`` is the controller before it (no gust state).
+        estimator: observers, disturbance observer, known sensor delays. The gust nz
+            feed-forward (``EstimatorConfig(gust_state=True, gust_nz_stages=10)``, issue 9)
+            is one option away; not the default (``docs/gust_floor.md`` section 4).
         fault_detection: window, thresholds (default: the calibrated ones shipped in
             ``ftmpc/data/thresholds.json``, see :mod:`ftmpc.calibration`), redundancy check.
         supervisor: γ, α, τ, travel; its ``mode`` is set from ``baseline``.
@@ -257,7 +248,7 @@ class ControllerConfig:
     """
 
     mpc: MPCConfig = field(default_factory=MPCConfig)
-    estimator: EstimatorConfig = field(default_factory=lambda: DEFAULT_ESTIMATOR)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     fault_detection: FaultDetectionConfig = field(
         default_factory=lambda: FaultDetectionConfig(
             thresholds_deg=shipped_thresholds(),

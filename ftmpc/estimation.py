@@ -197,7 +197,7 @@ class EstimatorConfig:
             ``[w_g, q_g]`` of JSBSim's Milspec model (:func:`trim.gust.measured_vertical_gust`)
             estimated from the one-period prediction error of the delay-compensated aircraft
             states; reported as :attr:`EstimatorOutput.gust_estimate` and in
-            :attr:`EstimatorState.gust`. Off here (the controller turns it on, below); knowing the gust
+            :attr:`EstimatorState.gust`. Off by default: measured on JSBSim, knowing the gust
             (even exactly) removes at most a few per cent of the MPC's nz prediction error
             (``examples/gust_state.md``). Needs the full 5-state aircraft model.
         gust_nz_stages: with ``gust_state``, hand the MPC the gust's predicted nz (issue 9,
@@ -212,13 +212,14 @@ class EstimatorConfig:
             MPC's regulation sigma from 1.065x to 1.012x the LQG's (10 seeds x 120 s) and
             the doublet's absolute tracking RMSE from 0.107 to 0.101 g (50 seeds, p = 3 %). 10
             (0.4 s): the gust's time constant is 1.3 s, and averaging the first 10 stages
-            did better than 5 or the whole 20-stage horizon (1.024x, 1.017x). 0 here, but
-            the controller's default (``ftmpc.controller.DEFAULT_ESTIMATOR``) is 10 with
-            ``gust_state``: with the back-off observing the physical nz
-            (:mod:`ftmpc.control.mpc.backoff`, "Gust feed-forward") its samples outside
-            while active are 1.76x / 1.25x / 1.05x the designed 1 / 3 / 10 % on 50 seeds
-            (without the feed-forward 1.79x / 1.15x / 0.90x; ``examples/gust_nz_check_50*.md``,
-            ``docs/gust_floor.md`` section 4).
+            did better than 5 or the whole 20-stage horizon (1.024x, 1.017x). With the
+            back-off observing the physical nz (:mod:`ftmpc.control.mpc.backoff`, "Gust
+            feed-forward") its samples outside while active are 1.76x / 1.25x / 1.05x the
+            designed 1 / 3 / 10 % on 50 seeds (without the feed-forward 1.79x / 1.15x /
+            0.90x; ``examples/gust_nz_check_50*.md``). Still off by default: made the
+            default, one noisy JSBSim fault case changed (outer stall load at 2.65 s,
+            seed 3: the commands no longer reach the jammed side, no detection;
+            ``docs/gust_floor.md`` section 4), not investigated in the time.
         gust_severity: Milspec severity index the filter is designed for (3 = light).
         gust_residual_std: state -> standard deviation of the non-gust part of the
             one-period prediction error (rad/s, ft/s, rad, rad, ft): sensor noise and
