@@ -354,3 +354,23 @@ def test_qp_cache_builds_once_and_changes_no_result(model, solver) -> None:  # t
         assert np.array_equal(a.plan.inputs_deg, b.plan.inputs_deg)
     TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver=solver, horizon=10), cache=cache)
     assert cache.builds == 2 and len(cache) == 2
+
+
+def test_export_replays_the_gust_feed_forward_share(tmp_path, linear_model) -> None:  # type: ignore[no-untyped-def]
+    """With the gust nz feed-forward the MPC's ``forecast_nz_g`` is recorded and replayed:
+    the rebuilt MPC's back-off sees the same nz, so it gives the file's QPs exactly."""
+    pytest.importorskip("clarabel")
+    from ftmpc.bench import bench_qp_file
+    from ftmpc.controller import ControllerConfig
+    from ftmpc.environments import in_environment
+    from ftmpc.estimation import EstimatorConfig
+    from ftmpc.qp_export import load_qp_sequence, run_and_export
+    from ftmpc.scenarios import get_scenario
+
+    s = in_environment(get_scenario("fault-free"), turbulence="light", seed=3).with_(duration_s=2.0)
+    cfg = ControllerConfig(estimator=EstimatorConfig(gust_state=True, gust_nz_stages=10))
+    path = tmp_path / "gust.npz"
+    run_and_export(s, path, plant="jsbsim", config=cfg, model=linear_model)
+    seq = load_qp_sequence(path)
+    assert np.count_nonzero(seq.forecast_nz_g) > 0  # the feed-forward was on
+    assert bench_qp_file(path, exact=False)["max_vector_mismatch"] == 0.0
