@@ -218,8 +218,9 @@ class EstimatorConfig:
             designed 1 / 3 / 10 % on 50 seeds (without the feed-forward 1.79x / 1.15x /
             0.90x; ``examples/gust_nz_check_50*.md``). Still off by default: made the
             default, one noisy JSBSim fault case changed (outer stall load at 2.65 s,
-            seed 3: the commands no longer reach the jammed side, no detection;
-            ``docs/gust_floor.md`` section 4), not investigated in the time.
+            seed 3: the commands no longer reach the jammed side, no detection; over
+            seeds 3-14 it engages 11/12 with, 10/12 without, every engaged case diagnosed:
+            ``docs/gust_floor.md`` section 4); the test was not restated in the time.
         gust_severity: Milspec severity index the filter is designed for (3 = light).
         gust_residual_std: state -> standard deviation of the non-gust part of the
             one-period prediction error (rad/s, ft/s, rad, rad, ft): sensor noise and
