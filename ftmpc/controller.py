@@ -208,7 +208,9 @@ class ControllerConfig:
 
     Attributes:
         mpc: the MPC for tracking (nz limits, weights, OSQP settings).
-        estimator: observers, disturbance observer, known sensor delays.
+        estimator: observers, disturbance observer, known sensor delays. The gust nz
+            feed-forward (``EstimatorConfig(gust_state=True, gust_nz_stages=10)``, issue 9)
+            is one option away; not the default (``docs/gust_floor.md`` section 4).
         fault_detection: window, thresholds (default: the calibrated ones shipped in
             ``ftmpc/data/thresholds.json``, see :mod:`ftmpc.calibration`), redundancy check.
         supervisor: γ, α, τ, travel; its ``mode`` is set from ``baseline``.
@@ -437,7 +439,7 @@ class FaultTolerantController:
                 self.estimator.set_frozen_disturbances(self._supervised)
         # (7e) tightening input, MPCConfig.tightening_signal (issue 9): eps_nl or eps_nl_g [g]
         eps = est.eps_nl_g if self.config.mpc.tightening_signal == "eps_nl_g" else est.eps_nl
-        step = self.mpc.solve(est.x_init, nu_g, eps)
+        step = self.mpc.solve(est.x_init, nu_g, eps, forecast_nz_g=est.gust_nz_offset_g)
         self.last_step = step
         self.command_deg = np.asarray(step.u0_deg, dtype=float).copy()
 
