@@ -315,7 +315,7 @@ def _print_summary(out: dict[str, Any]) -> None:
     sol = out["solver"]
     print(
         f"  MPC step p50 {sol['p50_ms']:.2f} ms, p99 {sol['p99_ms']:.2f} ms, "
-        f"OSQP iterations p50 {sol['iterations_p50']:.0f}, fallbacks {sol['fallbacks']}; "
+        f"QP iterations p50 {sol['iterations_p50']:.0f}, fallbacks {sol['fallbacks']}; "
         f"real-time factor {out['real_time_factor']:.0f}"
     )
     print("  events:")

@@ -553,7 +553,7 @@ def render_markdown(
             _dist_row("time outside nz limits", st["nz_time_outside_s"], "s"),
             _dist_row("tracking RMS vs fault-free (faulted)", st["tracking_rmse_vs_fault_free_g"], "g"),
             _dist_row("eps_nl max", st["eps_nl_max"], "-"),
-            _dist_row("OSQP iterations max", st["iterations_max"], "-"),
+            _dist_row("QP solver iterations max", st["iterations_max"], "-"),
         ]
         for kind in ("stuck", "stall_load"):
             k = st["by_kind"][kind]

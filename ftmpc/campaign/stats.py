@@ -24,7 +24,7 @@ events, so the statistics need nothing but the :class:`~ftmpc.results.RunResult`
   ``nz_tolerance_g`` [s]; ``nz_violated`` if the peak exceeds the tolerance.
 * **tracking**: RMS error to the limit-clipped reference, and RMS of the nz difference to
   the fault-free run of the same case (same seeds, turbulence, flight point) [g].
-* **eps_nl**, **solver** (OSQP iterations, fallbacks, steps not ``solved``) and the peak
+* **eps_nl**, **solver** (QP solver iterations, fallbacks, steps not ``solved``) and the peak
   residual RMS ``J_peak_<s>`` per surface [deg RMS] (threshold calibration at scale).
 
 Wall-clock figures are kept apart under ``timing_*`` names: they are the only values that
@@ -484,7 +484,7 @@ def campaign_statistics(table: pd.DataFrame, *, confidence: float = 0.95) -> dic
     Also ``false_alarms_per_hour`` (all false alarms / flown time [1/h]), the confusion
     matrix, and distributions of the detection, diagnosis and stall-end delays [s], the nz
     peak violation [g] and time outside [s], the tracking error to the fault-free run [g],
-    eps_nl and OSQP iterations, overall and by fault kind.
+    eps_nl and QP solver iterations, overall and by fault kind.
 
     Issue 9: ``nz_outside_fraction_when_active``, samples outside the nz limits while the
     MPC's backed-off steady bound is active (:func:`ftmpc.metrics.backoff_active_mask`)
