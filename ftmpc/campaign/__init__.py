@@ -20,8 +20,9 @@ One job per module, dependencies pointing down:
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ftmpc._lazy import lazy_exports
 
 if TYPE_CHECKING:
     from ftmpc.campaign.calibration import CampaignCalibration, calibrate_campaign, holdout_split
@@ -81,17 +82,7 @@ _HOME: dict[str, str] = {
 imports without the rest of the package (pandas, scipy.stats)."""
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_HOME))
+__getattr__, __dir__ = lazy_exports(__name__, _HOME)
 
 
 __all__ = [

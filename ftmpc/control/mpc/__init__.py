@@ -107,8 +107,9 @@ Design decisions
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from ftmpc._lazy import lazy_exports
 
 if TYPE_CHECKING:
     from ftmpc.control.mpc.bounds import SurfaceBounds
@@ -156,17 +157,7 @@ process that never runs a controller) must not import the problem builder and wi
 python-control, scipy.signal and matplotlib (about 1 s)."""
 
 
-def __getattr__(name: str) -> Any:
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_HOME))
+__getattr__, __dir__ = lazy_exports(__name__, _HOME)
 
 
 __all__ = [
