@@ -229,6 +229,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         from ftmpc.controller import ControllerConfig
 
         cfg = dataclasses.replace(cfg or ControllerConfig(), model_schedule=ModelScheduleConfig())
+    if args.gust_feed_forward:  # issue 9: the gust's predicted nz handed to the MPC
+        import dataclasses
+
+        from ftmpc.controller import ControllerConfig
+        from ftmpc.estimation import GUST_FEED_FORWARD_STAGES
+
+        base = cfg or ControllerConfig()
+        est = dataclasses.replace(base.estimator, gust_state=True, gust_nz_stages=GUST_FEED_FORWARD_STAGES)
+        cfg = dataclasses.replace(base, estimator=est)
     with progress_bar(progress_enabled(args), scenario.name, "step") as progress:
         if args.export_qp:
             from ftmpc.qp_export import run_and_export
@@ -391,6 +400,12 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="switch the prediction model on the measured CAS over a 10-kt grid of "
         "linearizations (ftmpc.control.model_schedule; default: the fixed trim-point model)",
+    )
+    p.add_argument(
+        "--gust-feed-forward",
+        action="store_true",
+        help="hand the MPC the estimated gust's predicted nz (EstimatorConfig gust_state, "
+        "gust_nz_stages=10; issue 9, docs/gust_floor.md; default: off)",
     )
     p.add_argument(
         "--export-qp",

@@ -158,6 +158,11 @@ class EstimatorInputError(FtmpcError, ValueError):
     """A measurement or command given to the estimator has the wrong shape."""
 
 
+GUST_FEED_FORWARD_STAGES: Final[int] = 10
+"""``EstimatorConfig.gust_nz_stages`` of the gust nz feed-forward option (``ftmpc run
+--gust-feed-forward``, campaign ``[controller] gust_feed_forward = true``; issue 9)."""
+
+
 @dataclass(frozen=True)
 class EstimatorConfig:
     """Settings of :class:`StateEstimator`.

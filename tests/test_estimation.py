@@ -430,3 +430,33 @@ def test_gust_nz_stages_adds_the_gusts_mean_predicted_nz_to_d_nz_in_x_init_only(
         EstimatorConfig(gust_nz_stages=10)
     with pytest.raises(ConfigError, match="gust_nz_stages"):
         EstimatorConfig(gust_state=True, gust_nz_stages=-1)
+
+
+def test_gust_feed_forward_campaign_key_and_run_option() -> None:
+    """``[controller] gust_feed_forward`` and ``ftmpc run --gust-feed-forward`` turn on the
+    gust nz feed-forward (issue 9) and nothing else; off, the campaign identity is the one
+    before the key existed."""
+    import tomllib
+
+    from ftmpc.campaign.spec import ControllerSpec, parse_campaign
+    from ftmpc.cli import build_parser
+    from ftmpc.controller import ControllerConfig
+    from ftmpc.estimation import GUST_FEED_FORWARD_STAGES
+
+    with pytest.raises(ConfigError, match="gust_feed_forward"):
+        ControllerSpec(gust_feed_forward=1)  # type: ignore[arg-type]
+    on = ControllerSpec(gust_feed_forward=True).config()
+    assert on.estimator.gust_state and on.estimator.gust_nz_stages == GUST_FEED_FORWARD_STAGES
+    assert replace(on.estimator, gust_state=False, gust_nz_stages=0) == ControllerConfig().estimator
+    assert ControllerSpec().config() == ControllerConfig()
+    text = (
+        '[campaign]\nname = "t"\ncases = 2\nplant = "linear"\nseed = 1\n'
+        "[controller]\ngust_feed_forward = true\n"
+    )
+    spec = parse_campaign(tomllib.loads(text))
+    assert spec.as_dict()["controller"]["gust_feed_forward"] is True
+    off = parse_campaign(tomllib.loads(text.replace("true", "false")))
+    assert "gust_feed_forward" not in off.as_dict()["controller"]
+    args = build_parser().parse_args(["run", "--gust-feed-forward"])
+    assert args.gust_feed_forward is True
+    assert build_parser().parse_args(["run"]).gust_feed_forward is False

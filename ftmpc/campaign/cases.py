@@ -209,10 +209,11 @@ class CaseSpec:
                 "turbulence_seed": self.turbulence_seed,
                 "noise_seed": self.noise_seed,
                 "realization": self.realization,
-                "controller": {  # model_schedule only when on (earlier cases keep their identity)
+                "controller": {  # model_schedule, gust_feed_forward only when on (earlier
+                    # cases keep their identity)
                     k: v
                     for k, v in dataclasses.asdict(self.controller).items()
-                    if not (k == "model_schedule" and v is False)
+                    if not (k in ("model_schedule", "gust_feed_forward") and v is False)
                 },
                 "nz_tolerance_g": self.nz_tolerance_g,
             }

@@ -229,6 +229,9 @@ class ControllerSpec:
             (:class:`ftmpc.control.model_schedule.ModelScheduleConfig` defaults, issue 12
             item 3b); false (default): the fixed trim-point model. Left out of the spec's
             dictionary when false (identity of earlier campaigns kept).
+        gust_feed_forward: true: the gust nz feed-forward (``EstimatorConfig(gust_state=True,
+            gust_nz_stages=GUST_FEED_FORWARD_STAGES)``, issue 9; ``docs/gust_floor.md``
+            section 4); false (default): off. Left out of the spec's dictionary when false.
     """
 
     baseline: str = "none"
@@ -238,10 +241,13 @@ class ControllerSpec:
     solver: str | None = None
     nz_violation_probability: float | str | None = None
     model_schedule: bool = False
+    gust_feed_forward: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.model_schedule, bool):
             raise ConfigError(f"model_schedule must be true or false, got {self.model_schedule!r}")
+        if not isinstance(self.gust_feed_forward, bool):
+            raise ConfigError(f"gust_feed_forward must be true or false, got {self.gust_feed_forward!r}")
         if self.baseline not in BASELINES:
             raise ConfigError(
                 f"baseline: unknown baseline {self.baseline!r}; expected one of {', '.join(BASELINES)}"
@@ -317,6 +323,11 @@ class ControllerSpec:
             from ftmpc.control.model_schedule import ModelScheduleConfig
 
             cfg = dataclasses.replace(cfg, model_schedule=ModelScheduleConfig())
+        if self.gust_feed_forward:
+            from ftmpc.estimation import GUST_FEED_FORWARD_STAGES
+
+            est = dataclasses.replace(cfg.estimator, gust_state=True, gust_nz_stages=GUST_FEED_FORWARD_STAGES)
+            cfg = dataclasses.replace(cfg, estimator=est)
         return dataclasses.replace(cfg, mpc=mpc, fault_detection=fd)
 
 
@@ -571,6 +582,7 @@ class CampaignSpec:
                     for k, v in dataclasses.asdict(self.controller).items()
                     if not (k == "nz_violation_probability" and v is None)
                     and not (k == "model_schedule" and v is False)
+                    and not (k == "gust_feed_forward" and v is False)
                 }
             ),
             "nz_tolerance_g": self.nz_tolerance_g,
@@ -597,6 +609,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
         "solver",
         "nz_violation_probability",
         "model_schedule",
+        "gust_feed_forward",
     ),
     "statistics": ("nz_tolerance_g", "confidence"),
 }
