@@ -25,6 +25,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NoReturn
 
+from ftmpc.baselines import BASELINES
 from ftmpc.cli_common import (
     DEFAULT_MARGIN,
     DEFAULT_SOLVER,
@@ -43,8 +44,8 @@ EXIT_ERROR = 2
 EXIT_FAILED_CASES = 3
 EXIT_INTERRUPTED = 130
 
-BASELINE_NAMES = ("none", "no-reconfiguration", "passive")
-"""``ftmpc.controller.BASELINES``."""
+BASELINE_NAMES = BASELINES
+"""``ftmpc.baselines.BASELINES`` (a standard-library module: the parser stays light)."""
 TURBULENCE_NAMES = ("none", "light", "moderate", "severe")
 """``aircraft.plant.TURBULENCE_LEVELS``."""
 PLANT_NAMES = ("jsbsim", "linear")
@@ -79,13 +80,6 @@ def add_solver_option(p: argparse.ArgumentParser) -> None:
         default=DEFAULT_SOLVER,
         help="MPC QP backend: osqp (sparse) or daqp (condensed, exact)",
     )
-
-
-def solver_config(args: argparse.Namespace) -> Any:
-    """The :class:`ControllerConfig` for ``--solver`` and ``--nz-violation-probability``
-    (``None``: the default one; :func:`ftmpc.cli_common.controller_config`). Until session 4
-    ``--solver osqp`` returned the default config, i.e. DAQP since it became the default."""
-    return controller_config(args)
 
 
 # --- shared checks and helpers -------------------------------------------------------------
@@ -221,23 +215,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     scenario = _at_point(apply_run_options(get_scenario(args.scenario), args), args)
     model = _linear_model(scenario)
-    cfg = solver_config(args)
-    if args.model_schedule:  # issue 12, item 3b: the prediction model switched on CAS
-        import dataclasses
-
-        from ftmpc.control.model_schedule import ModelScheduleConfig
-        from ftmpc.controller import ControllerConfig
-
-        cfg = dataclasses.replace(cfg or ControllerConfig(), model_schedule=ModelScheduleConfig())
-    if args.gust_feed_forward:  # issue 9: the gust's predicted nz handed to the MPC
-        import dataclasses
-
-        from ftmpc.controller import ControllerConfig
-        from ftmpc.estimation import GUST_FEED_FORWARD_STAGES
-
-        base = cfg or ControllerConfig()
-        est = dataclasses.replace(base.estimator, gust_state=True, gust_nz_stages=GUST_FEED_FORWARD_STAGES)
-        cfg = dataclasses.replace(base, estimator=est)
+    cfg = controller_config(args)  # --solver, --nz-violation-probability, --model-schedule, ...
     with progress_bar(progress_enabled(args), scenario.name, "step") as progress:
         if args.export_qp:
             from ftmpc.qp_export import run_and_export
@@ -431,7 +409,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             calibration_manoeuvres(levels),
             margin=args.margin,
             plant=args.plant,
-            config=solver_config(args),
+            config=controller_config(args),
             progress=progress,
         )
     if path:

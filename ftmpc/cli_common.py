@@ -62,19 +62,22 @@ def add_violation_probability_option(p: argparse.ArgumentParser) -> None:
 
 
 def controller_config(args: argparse.Namespace) -> Any:
-    """The :class:`ftmpc.controller.ControllerConfig` of ``--solver`` and
-    ``--nz-violation-probability`` (``None`` when both are at their defaults)."""
+    """The :class:`ftmpc.controller.ControllerConfig` of ``--solver``,
+    ``--nz-violation-probability``, ``--model-schedule`` and ``--gust-feed-forward`` (``None``
+    when all are at their defaults): the campaign's :meth:`ControllerSpec.config
+    <ftmpc.campaign.spec.ControllerSpec.config>` of the same settings, so a run and a campaign
+    case with the same options get the same controller."""
     solver = getattr(args, "solver", DEFAULT_SOLVER)
     p = getattr(args, "nz_violation_probability", None)
-    if solver == DEFAULT_SOLVER and p is None:
+    schedule = bool(getattr(args, "model_schedule", False))
+    gust = bool(getattr(args, "gust_feed_forward", False))
+    if solver == DEFAULT_SOLVER and p is None and not schedule and not gust:
         return None
-    from ftmpc.control.mpc import MPCConfig
-    from ftmpc.controller import ControllerConfig
+    from ftmpc.campaign.spec import ControllerSpec
 
-    changes: dict[str, Any] = {"solver": solver}
-    if p is not None:
-        changes["nz_violation_probability"] = None if p == PAPER_TIGHTENING else float(p)
-    return ControllerConfig(mpc=MPCConfig(**changes))
+    return ControllerSpec(
+        solver=solver, nz_violation_probability=p, model_schedule=schedule, gust_feed_forward=gust
+    ).config()
 
 
 def json_default(o: object) -> object:

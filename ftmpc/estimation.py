@@ -116,7 +116,7 @@ from typing import TYPE_CHECKING, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import block_diag
+from scipy.linalg import block_diag, solve_discrete_are
 from scipy.signal import place_poles
 
 from aircraft.parameters import FRAME_DT_S, SURFACES, ActuatorParams, surface_index
@@ -874,11 +874,13 @@ class StateEstimator:
         # --- MPC initial state and eps_nl -----------------------------------------------
         kept = self._kept_idx
         x_init = np.concatenate((x_ac[kept], x_el, d))
-        if x_init_prev is None or state.x_ac_prev is None:
+        # one-period prediction error of the full aircraft state (eps_nl, the gust filter)
+        pred_err = None if state.x_ac_prev is None else x_ac - out[nf + 1 :]
+        if x_init_prev is None or pred_err is None:
             eps, eps_g = 0.0, 0.0
         else:
             if self.config.eps_model == "full":
-                diff = (x_ac - out[nf + 1 :])[kept]
+                diff = pred_err[kept]
             else:
                 x_pred = self._A_ts @ x_init_prev + self._B_ts @ u_dev
                 lay = self._lay
@@ -889,15 +891,11 @@ class StateEstimator:
 
         gust = state.gust
         if self.gust_filter is not None and gust is not None:
-            if state.x_ac_prev is not None:
-                gust = self.gust_filter.update(gust, x_ac - out[nf + 1 :])
-            else:
-                gust = gust.copy()
+            gust = gust.copy() if pred_err is None else self.gust_filter.update(gust, pred_err)
 
-        x_init_mpc, gust_nz = x_init, 0.0
+        x_init_mpc, gust_nz = x_init.copy(), 0.0
         if self._gust_nz_row is not None and gust is not None:
             gust_nz = float(self._gust_nz_row @ gust)
-            x_init_mpc = x_init.copy()
             x_init_mpc[self._lay.d_nz] += gust_nz
 
         new_state = EstimatorState(
@@ -913,7 +911,7 @@ class StateEstimator:
         )
         out_ = EstimatorOutput(
             t=float(measurement.t),
-            x_init=x_init_mpc.copy(),
+            x_init=x_init_mpc,
             residual_deg=residual,
             e_nz=e_nz,
             e_delta_deg=e_delta,
@@ -1004,20 +1002,14 @@ class GustFilter:
         Phi_xg, Phi_gg = Phi[:5, 5:], Phi[5:, 5:]
         Qxx, Qgx, Qgg = Q[:5, :5], Q[5:, :5], Q[5:, 5:]
         R = np.array([residual_std[s] ** 2 for s in LONGITUDINAL_STATES])
+        # steady-state predictor Riccati equation with the process/measurement noise
+        # cross-covariance Qgx (scipy raises if it has no stabilizing solution)
         P: NDArray[np.float64] = np.asarray(
-            np.linalg.solve(np.eye(4) - np.kron(Phi_gg, Phi_gg), Qgg.ravel()), dtype=float
-        ).reshape(2, 2)
-        K: NDArray[np.float64] = np.zeros((2, 5))
-        for _ in range(2000):
-            S = Phi_xg @ P @ Phi_xg.T + Qxx + np.diag(R)
-            Sgy = Phi_gg @ P @ Phi_xg.T + Qgx
-            K = np.asarray(np.linalg.solve(S, Sgy.T).T, dtype=float)
-            P_new = np.asarray(Phi_gg @ P @ Phi_gg.T + Qgg - K @ Sgy.T, dtype=float)
-            P_new = 0.5 * (P_new + P_new.T)
-            if np.allclose(P_new, P, rtol=1e-12, atol=1e-15):
-                P = P_new
-                break
-            P = P_new
+            solve_discrete_are(Phi_gg.T, Phi_xg.T, Qgg, Qxx + np.diag(R), s=Qgx), dtype=float
+        )
+        S = Phi_xg @ P @ Phi_xg.T + Qxx + np.diag(R)
+        Sgy = Phi_gg @ P @ Phi_xg.T + Qgx
+        K: NDArray[np.float64] = np.asarray(np.linalg.solve(S, Sgy.T).T, dtype=float)
         return cls(g, Phi_xg, Phi_gg, K, P, R)
 
     def update(self, g_prev: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:

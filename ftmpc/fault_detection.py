@@ -207,9 +207,10 @@ class FaultDetectionConfig:
             cover it). Needs the measured positions (``FaultDetector.update(...,
             measured_deg=...)``). See :meth:`FaultDetector._cusum`.
         cusum_sigma_deg: σ, the position-sensor noise std per surface [deg] (default
-            0.02; the controller sets it from the scenario's sensor, never below 0.02).
+            0.02; the controller sets it from the scenario's sensor, never below 0.02);
+            equal within a pair (one statistic per pair).
         cusum_drift: k [σ per sample], >= 0 (default from :func:`cusum_design`: 0.565).
-        cusum_threshold: h per surface [σ], > 0 (default 14.4: the larger of Siegmund's
+        cusum_threshold: h per surface [σ], > 0, equal within a pair (default 14.4: the larger of Siegmund's
             13.84 for the 0.01/h budget and the calibration check
             :data:`CUSUM_CALIBRATION`).
         cusum_observer: per pair (inner, outer) the nominal observer's Φ (row-major) and
@@ -290,6 +291,11 @@ class FaultDetectionConfig:
             )
             if min(vals) <= 0.0:
                 raise ConfigError(f"FaultDetectionConfig.{name} must be > 0, got {vals}")
+            if vals[0] != vals[1] or vals[2] != vals[3]:  # one statistic per pair reads [a]
+                raise ConfigError(
+                    f"FaultDetectionConfig.{name}: the sequential test runs per pair, so both "
+                    f"surfaces of a pair need the same value (li = ri, lo = ro), got {vals}"
+                )
             object.__setattr__(self, name, vals)
         k = _finite_float("FaultDetectionConfig.cusum_drift", self.cusum_drift)
         if k < 0.0:
@@ -773,7 +779,7 @@ class FaultDetector:
         flagged: list[bool],
         sup: list[bool],
         ready: list[bool],
-        J: Sequence[float] | None = None,
+        J: Sequence[float],
     ) -> None:
         """The side of a jam flagged on one surface of a pair, in place: the sign of the
         window mean of ``e_i - e_partner`` when the partner is healthy (not supervised,
@@ -802,11 +808,10 @@ class FaultDetector:
             for i, p in ((a, b), (b, a)):
                 if flagged[i] and not flagged[p] and not sup[p] and ready[p]:
                     d = w[:, i] - w[:, p]
-                    if J is not None:
-                        dist2 = float(d.dot(d)) / (2.0 * d.shape[0])
-                        floor = self.config.redundancy_floor_deg
-                        if dist2 < floor * floor or float(J[i]) ** 2 - float(J[p]) ** 2 < dist2:
-                            continue  # partner not evidently healthy: own window mean
+                    dist2 = float(d.dot(d)) / (2.0 * d.shape[0])
+                    floor = self.config.redundancy_floor_deg
+                    if dist2 < floor * floor or float(J[i]) ** 2 - float(J[p]) ** 2 < dist2:
+                        continue  # partner not evidently healthy: own window mean
                     m = float(np.add.reduce(d))
                     if m != 0.0:
                         signs[i] = 1 if m > 0 else -1

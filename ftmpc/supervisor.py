@@ -269,8 +269,10 @@ class SupervisorConfig:
             end) leave an actuator-model mismatch in the suspect's residual that the other
             surfaces do not have. With sensor noise the FD's noise floor (0.060 deg) is
             above this floor and the gate never acts; noiseless the FD floor is 0.006 deg and
-            the mismatch (up to 0.025 deg measured) passed it: a relapse loop every 1.44 s
-            (:data:`ftmpc.controller.MISMATCH_FLOOR_DEG`, README issue 8).
+            the mismatch (up to 0.048 deg measured on calm noiseless calibration manoeuvres)
+            passed it: a relapse loop every 1.44 s. The controller's design
+            (``ftmpc.controller._apply_design``) sets it to the noise floor at the design
+            sensor noise, 0.0598 deg (README issue 8).
     """
 
     mode: SupervisionMode = SupervisionMode.ACTIVE

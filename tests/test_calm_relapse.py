@@ -22,6 +22,7 @@ from ftmpc.scoring import false_alarms, score_surfaces
 T0, T1 = 33.0, 36.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("surface", ["ro", "li"])
 def test_calm_noiseless_late_single_surface_stall_load_has_no_relapse_loop(surface: str) -> None:
     base = get_scenario("fault-free")

@@ -870,3 +870,27 @@ def test_campaign_parent_imports_no_controller_plant_or_plotting() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_an_option_left_at_its_default_keeps_the_campaign_identity() -> None:
+    """A campaign made before ``gust_feed_forward`` existed must still resume: its identity
+    (the hash ``--resume`` compares) is the one without the key while the key is off, and
+    changes when it is on."""
+    import dataclasses
+    import hashlib
+    import json
+    from pathlib import Path
+
+    from ftmpc.campaign._json import jsonable
+    from ftmpc.campaign.provenance import campaign_identity
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "campaign_200.toml").read_text()
+    spec = parse_campaign(tomllib.loads(text))
+    before = spec.as_dict()  # the identity as computed before the key existed
+    controller = dataclasses.asdict(spec.controller.resolved())
+    del controller["gust_feed_forward"]
+    before["controller"] = jsonable(controller)
+    digest = hashlib.sha256(json.dumps(before, sort_keys=True).encode()).hexdigest()[:16]
+    assert campaign_identity(spec)["spec_hash"] == digest
+    on = parse_campaign(tomllib.loads(text.replace("[controller]", "[controller]\ngust_feed_forward = true")))
+    assert campaign_identity(on)["spec_hash"] != digest

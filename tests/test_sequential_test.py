@@ -148,17 +148,23 @@ def test_whitening_filter_gives_back_the_position_difference() -> None:
 
 def test_gate_holds_the_statistic_while_the_model_expects_a_difference() -> None:
     """The pair's commands differ (after a supervision episode): the model's own pair
-    difference exceeds the gate, the statistic is held at 0 although the positions
-    differ by a degree; back within the gate it runs again after n_eval steps."""
+    difference exceeds the gate, and the statistic is held at 0 although the whitened
+    difference carries an offset that, ungated, drives it up (checked on the same inputs
+    with the gate opened wide)."""
     rows = (observer_row("li"), observer_row("lo"))
     fd = cusum_only(cusum_observer=rows)
+    ungated = cusum_only(cusum_observer=rows, cusum_gate_deg=1e9)
     rng = np.random.default_rng(9)
     for _ in range(50):
         y = rng.normal(0.0, SIGMA, 4)
-        y[LI] += 1.0  # positions 1 deg apart, and the residuals say the model agrees
-        fd.update(rng.normal(0.0, 0.001, 4), measured_deg=y)
+        e = rng.normal(0.0, 0.001, 4)
+        e[LI] += 0.1  # a residual difference the statistic would accumulate ...
+        y[LI] += 1.1  # ... while the positions differ by a degree more: the model's own
+        fd.update(e, measured_deg=y)
+        ungated.update(e, measured_deg=y)
         assert fd.state.cusum[0] == [0.0, 0.0]
         assert fd.state.cusum_quiet[0] == 0
+    assert max(ungated.state.cusum[0]) > 0.0  # the inputs do move an ungated statistic
 
 
 def test_cusum_needs_the_positions_and_validates_its_settings() -> None:
@@ -171,6 +177,8 @@ def test_cusum_needs_the_positions_and_validates_its_settings() -> None:
         FaultDetectionConfig(cusum_drift=-1.0)
     with pytest.raises(ConfigError, match="cusum_threshold"):
         FaultDetectionConfig(cusum_threshold=(1.0, 1.0, 0.0, 1.0))
+    with pytest.raises(ConfigError, match="same value"):
+        FaultDetectionConfig(cusum_sigma_deg=(0.02, 0.03, 0.02, 0.02))
     with pytest.raises(ConfigError, match="cusum_observer"):
         FaultDetectionConfig(cusum_observer=((1.0,) * 12,))  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="cusum_gate_deg"):

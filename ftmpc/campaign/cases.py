@@ -209,12 +209,7 @@ class CaseSpec:
                 "turbulence_seed": self.turbulence_seed,
                 "noise_seed": self.noise_seed,
                 "realization": self.realization,
-                "controller": {  # model_schedule, gust_feed_forward only when on (earlier
-                    # cases keep their identity)
-                    k: v
-                    for k, v in dataclasses.asdict(self.controller).items()
-                    if not (k in ("model_schedule", "gust_feed_forward") and v is False)
-                },
+                "controller": self.controller.as_dict(),  # ControllerSpec.LEFT_OUT
                 "nz_tolerance_g": self.nz_tolerance_g,
             }
         )

@@ -3,7 +3,6 @@ the environment (:func:`ftmpc.environment.environment`) is recorded beside them.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import subprocess
@@ -22,7 +21,9 @@ _ROOT = Path(__file__).resolve().parent.parent.parent
 def campaign_identity(spec: CampaignSpec) -> dict[str, Any]:
     """What a campaign directory must match to be resumed: the spec, resolved thresholds."""
     d = spec.as_dict()
-    d["controller"] = jsonable(dataclasses.asdict(spec.controller.resolved()))
+    # resolved: the thresholds, solver and back-off setting filled in. model_schedule is
+    # kept when false: it has been part of this hash since it existed (issue 12)
+    d["controller"] = jsonable(spec.controller.resolved().as_dict(keep=("model_schedule",)))
     digest = hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
     return {
         "format": MANIFEST_FORMAT,

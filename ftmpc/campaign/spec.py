@@ -67,7 +67,7 @@ import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -242,6 +242,23 @@ class ControllerSpec:
     nz_violation_probability: float | str | None = None
     model_schedule: bool = False
     gust_feed_forward: bool = False
+
+    LEFT_OUT: ClassVar[Mapping[str, object]] = {
+        "nz_violation_probability": None,
+        "model_schedule": False,
+        "gust_feed_forward": False,
+    }
+    """Settings written into a campaign's dictionaries only when not at this value, so that
+    campaigns made before the setting existed keep their identity."""
+
+    def as_dict(self, keep: tuple[str, ...] = ()) -> dict[str, Any]:
+        """The settings, without those at their :attr:`LEFT_OUT` value (except ``keep``)."""
+        left_out = self.LEFT_OUT
+        return {
+            k: v
+            for k, v in dataclasses.asdict(self).items()
+            if k in keep or k not in left_out or v is not left_out[k]
+        }
 
     def __post_init__(self) -> None:
         if not isinstance(self.model_schedule, bool):
@@ -576,15 +593,7 @@ class CampaignSpec:
             "reference": [dataclasses.asdict(d) for d in self.reference.doublets],
             "nz_limits_g": list(self.nz_limits_g),
             "noise_std": dict(self.noise_std),
-            "controller": jsonable(
-                {
-                    k: v
-                    for k, v in dataclasses.asdict(self.controller).items()
-                    if not (k == "nz_violation_probability" and v is None)
-                    and not (k == "model_schedule" and v is False)
-                    and not (k == "gust_feed_forward" and v is False)
-                }
-            ),
+            "controller": jsonable(self.controller.as_dict()),
             "nz_tolerance_g": self.nz_tolerance_g,
             "confidence": self.confidence,
         }
