@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, FRAME_DT_S, MODEL_ACTUATORS, SURFACES, ActuatorParams
 from aircraft.signals import LONGITUDINAL_STATES, Measurement
+from ftmpc._blas import one_blas_thread
 from ftmpc.baselines import BASELINES
 from ftmpc.control.model_schedule import (
     CasScheduler,
@@ -316,6 +317,7 @@ class FaultTolerantController:
     are :attr:`estimator`, :attr:`mpc`, :attr:`prediction`, the switching state
     :attr:`cas_scheduler`."""
 
+    @one_blas_thread
     def __init__(
         self,
         model: LinearModel,

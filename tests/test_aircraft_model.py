@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -13,11 +14,21 @@ from aircraft.jsbsim_plant import JSBSimAircraft
 from aircraft.parameters import GEOMETRY, STOCK_CD_DE, STOCK_CL_DE, STOCK_CM_DE, SURFACES
 from aircraft.paths import model_xml_path
 
+_NUMBER = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
+
 
 def test_committed_xml_is_generated_from_parameters() -> None:
-    assert model_xml_path().read_text() == render(), (
-        "aircraft/A320-split/A320-split.xml is stale: run `python -m aircraft.build_model`"
-    )
+    """The committed XML is what :mod:`aircraft.build_model` renders: the same text around
+    the numbers and the same numbers to 1e-12 relative. Not byte-equal: the actuator
+    coefficients come from a matrix exponential whose last digit differs between CPUs'
+    libm/LAPACK (seen on an AMD EPYC: 0.31627780715 against 0.3162778071); a stale file
+    differs by far more (any parameter edit moves a coefficient beyond 1e-6)."""
+    committed, rendered = model_xml_path().read_text(), render()
+    stale = "aircraft/A320-split/A320-split.xml is stale: run `python -m aircraft.build_model`"
+    assert _NUMBER.split(committed) == _NUMBER.split(rendered), stale
+    a = np.array([float(x) for x in _NUMBER.findall(committed)])
+    b = np.array([float(x) for x in _NUMBER.findall(rendered)])
+    assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-300), stale
 
 
 def _trimmed() -> JSBSimAircraft:

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aircraft.parameters import SURFACES
+from ftmpc._blas import one_blas_thread
 from ftmpc.control.mpc.backends import Backend, make_backend
 from ftmpc.control.mpc.bounds import SurfaceBounds
 from ftmpc.control.mpc.cache import QPCache
@@ -53,6 +54,7 @@ class TrackingMPC:
     :attr:`n_constraints`.
     """
 
+    @one_blas_thread
     def __init__(
         self,
         model: PredictionModel,

@@ -1,0 +1,33 @@
+"""Builds on one BLAS thread, so their bits do not depend on the thread count.
+
+LAPACK's Riccati and matrix-exponential routines (``scipy.linalg.solve_discrete_are``,
+``expm``) block their work by the number of BLAS threads, so on some CPUs (seen on an AMD
+EPYC with OpenBLAS) a problem built in a user's process (one thread per core) differed in
+its last bits from the same problem built in a campaign worker (one thread,
+:mod:`ftmpc.campaign.pool`): a case rerun alone no longer reproduced its campaign record.
+Every controller set-up runs inside :func:`one_blas_thread`; the per-step arithmetic is
+numpy on small arrays that BLAS does not thread. ``threadpoolctl`` restores the caller's
+limits on exit.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import ParamSpec, TypeVar
+
+from threadpoolctl import threadpool_limits
+
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+def one_blas_thread(fn: Callable[P, R]) -> Callable[P, R]:
+    """``fn`` run with every BLAS/OpenMP pool limited to one thread (restored after)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        with threadpool_limits(limits=1):
+            return fn(*args, **kwargs)
+
+    return wrapper
