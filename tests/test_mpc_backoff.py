@@ -124,3 +124,28 @@ def test_forecast_share_of_d_nz_is_left_out_of_the_spread_only() -> None:
     e = NZ0 - float(sa.plan.nz_g[1])  # x = 0: the model's nz now is the trim nz
     assert a.state.spread.var[0] == pytest.approx((1 - alpha) * prior**2 + alpha * e**2, rel=1e-9)
     assert b.state.spread.var[0] == pytest.approx((1 - alpha) * prior**2 + alpha * (e - 0.02) ** 2, rel=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_plan_nz_from_the_nz_states_only_is_the_full_plans_bit_for_bit(solver: str) -> None:
+    """The spread reads each step's plan nz; it is computed from the states nz depends on
+    (``SolveResult.nz_states``, ``_SolutionMaps.plan_nz``), which must give exactly the nz of
+    the whole reconstructed plan (``plan_arrays``), and the other plan arrays stay those of
+    ``plan_arrays`` too."""
+    from tests.test_mpc import random_x_init
+
+    model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
+    m = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver=solver))
+    assert m.state.spread is not None
+    maps = m.qp.solution_maps
+    assert 0 < len(maps.nz_cols) < maps.nx  # some states do not enter nz: fewer rows to rebuild
+    rng = np.random.default_rng(4)
+    for _ in range(25):
+        x = random_x_init(model, rng, d_scale=0.3)
+        st = m.solve(x, rng.uniform(0.8, 1.3), eps_nl=0.02)
+        assert st.status is MPCStatus.SOLVED
+        nz_fast = np.array(st.plan.nz_g)  # computed up front
+        xs, us, nz, eff = maps.plan_arrays(m.last_solution(), x[m.qp.problem.pa])
+        assert nz_fast.tobytes() == nz.tobytes()
+        for a, b in ((st.plan.states, xs), (st.plan.inputs_deg, us), (st.plan.effective_position_deg, eff)):
+            assert np.asarray(a).tobytes() == b.tobytes()

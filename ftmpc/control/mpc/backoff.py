@@ -69,10 +69,12 @@ from scipy.stats import norm
 Array = NDArray[np.float64]
 
 
+@functools.lru_cache(maxsize=64)
 def stationary_factor(horizon_s: float, correlation_s: float | None) -> float:
     """``σ_∞ / σ_N = 1 / sqrt(1 - exp(-2 H / τ))`` for a first-order Markov prediction error
     (module docstring) with correlation time ``τ = correlation_s`` [s], ``H = N Ts`` [s]
-    the horizon; 1 when ``correlation_s`` is None (no extrapolation)."""
+    the horizon; 1 when ``correlation_s`` is None (no extrapolation). Memoized (a pure
+    function, asked every MPC step)."""
     if correlation_s is None:
         return 1.0
     if not (horizon_s > 0 and correlation_s > 0):
@@ -131,19 +133,25 @@ class NzSpread:
 
     def observe(self, nz_now_g: float, nu_g: float) -> None:
         """Update with the current nz estimate against the plans made ``k`` steps ago."""
-        var, samples, a = self.var, self.samples, self.alpha
-        N = len(var)
+        a = self.alpha
+        N = len(self.var)
         h = self.history
-        # Python floats in the loop (the same IEEE operations in the same order as on
-        # numpy scalars, a few times cheaper: this runs every step)
+        # Python floats and lists in the loop, written back once (the same IEEE operations
+        # in the same order as on numpy scalars, a few times cheaper: this runs every step)
+        var, samples = self.var.tolist(), self.samples.tolist()
+        changed = False
         for j in range(1, min(len(h), N) + 1):  # plan made j steps ago predicted stage j
             nu_plan, nz_plan = h[-j]
             if not (math.isfinite(nu_plan) and nu_plan == nu_g):
                 continue
             e = nz_now_g - float(nz_plan[j])
-            v = float(var[j - 1])
+            v = var[j - 1]
             var[j - 1] = v + a * (e * e - v)
             samples[j - 1] += 1
+            changed = True
+        if changed:
+            self.var[:] = var
+            self.samples[:] = samples
         if len(h) == N and all(nu == nu_g for nu, _ in h):  # settled on this reference
             e = nz_now_g - self.nz_s_history[-1]
             if math.isfinite(e):

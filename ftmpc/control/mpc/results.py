@@ -146,6 +146,16 @@ class _SolutionMaps:
     idd: NDArray[np.intp]
     ML: NDArray[np.float64]  # [M_x L_x; M_u L_u]
     s_xu: NDArray[np.float64]  # [s_x; s_u]
+    nz_cols: NDArray[np.intp] = field(init=False)  # the states nz depends on (c_phys != 0)
+    nz_rows: NDArray[np.intp] = field(init=False)  # their entries of z, stage by stage
+    _sx_nz: NDArray[np.float64] = field(init=False, repr=False)  # sx[nz_cols]
+
+    def __post_init__(self) -> None:
+        cols = np.flatnonzero(self.c_phys)
+        rows = self.offsets[0] + (np.arange(self.N + 1)[:, None] * self.nx + cols[None, :]).ravel()
+        object.__setattr__(self, "nz_cols", cols)
+        object.__setattr__(self, "nz_rows", rows)
+        object.__setattr__(self, "_sx_nz", self.sx[cols])
 
     def plan_arrays(self, z: NDArray[np.float64], d: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         N, nx, nu = self.N, self.nx, self.nu
@@ -156,6 +166,23 @@ class _SolutionMaps:
         nz = xs @ self.c_phys + float(self.c_d @ d) + self.trim_nz_g
         eff = xs[:, self.ipos] + d[self.idd] + trim_d
         return xs, us + trim_d, nz, eff
+
+    def plan_nz(self, z_nz: NDArray[np.float64], d: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The plan's nz [g, absolute] (eq. (6)'s output map ``c̃ x_k + c_d w`` per stage) from
+        ``z_nz = z[nz_rows]``, the scaled states nz depends on, bit for bit
+        :meth:`plan_arrays`' ``nz``.
+
+        Why the same bits: the states are scaled element by element as there, into an
+        ``(N + 1, nx)`` array of the same layout whose other columns are 0; the product with
+        ``c_phys`` is then the same BLAS call on the same shapes, and the columns left out
+        have ``c_phys = 0``: their terms are zero either way, and adding a zero term changes
+        no partial sum (the states are finite: a solved step's). The other states (~60 % at
+        N = 20) need not be reconstructed (:class:`~.backends.base.SolveResult`'s
+        ``nz_states``)."""
+        N, nx, cols = self.N, self.nx, self.nz_cols
+        xs = np.zeros((N + 1, nx))
+        xs[:, cols] = z_nz.reshape(N + 1, len(cols)) * self._sx_nz
+        return xs @ self.c_phys + float(self.c_d @ d) + self.trim_nz_g
 
     def reference_arrays(
         self, z: NDArray[np.float64], d: NDArray[np.float64]
@@ -171,6 +198,13 @@ class _SolutionMaps:
 
 class _SolvedPlan(_Deferred, MPCPlan):
     _deferred = ("states", "inputs_deg", "nz_g", "effective_position_deg")
+
+
+class _SolvedPlanStates(_Deferred, MPCPlan):
+    """A solved plan whose ``nz_g`` was computed up front (:meth:`_SolutionMaps.plan_nz`,
+    the back-off's spread reads it every step); the other arrays are deferred."""
+
+    _deferred = ("states", "inputs_deg", "effective_position_deg")
 
 
 class _SolvedReference(_Deferred, ArtificialReference):

@@ -36,6 +36,7 @@ from ftmpc.control.mpc.results import (
     MPCStatus,
     MPCStep,
     _SolvedPlan,
+    _SolvedPlanStates,
     _SolvedReference,
     _SolvedStep,
 )
@@ -183,12 +184,13 @@ def mpc_step(
     if x.shape != (n,):
         raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
     eps_ok = math.isfinite(eps_nl)
-    backoff = _backoff(qp, state, x, nu_nz_abs_g, forecast_nz_g)
+    x_ok = bool(np.isfinite(x).all())
+    backoff = _backoff(qp, state, x, nu_nz_abs_g, forecast_nz_g, x_ok)
     b_s = _steady_backoff(qp, state)
     nzs_lo, nzs_hi, clamped = steady_nz_bounds(qp, float(eps_nl) if eps_ok else 0.0, b_s)
     nz_trim = pr.trim.nz_g
     bounds_abs = (nzs_lo + nz_trim, nzs_hi + nz_trim)
-    if not (eps_ok and math.isfinite(nu_nz_abs_g) and np.isfinite(x).all()):
+    if not (eps_ok and math.isfinite(nu_nz_abs_g) and x_ok):
         return fallback(qp, state, MPCStatus.INVALID_INPUT, 0, t0, clamped, bounds_abs, backoff)
     sync_bounds(qp, state, bounds)
     # ν saturated to the steady nz interval widened by nz_scale/2 (package docstring).
@@ -208,7 +210,13 @@ def mpc_step(
     maps = qp.solution_maps
     th = v[vl.oth - vl.ou : vl.osn - vl.ou]
     nz_s = float(pr.N_theta[0] @ th + pr.N_d[0] @ d) + nz_trim
-    plan = _SolvedPlan._deferred_from(lambda: maps.plan_arrays(full(), d))
+    if state.spread is None:
+        plan = _SolvedPlan._deferred_from(lambda: maps.plan_arrays(full(), d))
+    else:  # the spread reads the plan's nz every step: only the states it needs
+        z_nz = res.nz_states() if res.nz_states is not None else full()[maps.nz_rows]
+        plan = _SolvedPlanStates._deferred_from(
+            lambda: _without_nz(maps.plan_arrays(full(), d)), nz_g=maps.plan_nz(z_nz, d)
+        )
     ref = _SolvedReference._deferred_from(lambda: maps.reference_arrays(full(), d), nz_s_g=nz_s)
     cmd_b = bounds.command_view()
     u_first = v[: pr.nu] * pr.su + pr.trim.delta_deg  # = plan.inputs_deg[0]
@@ -256,10 +264,19 @@ def _steady_backoff(qp: TrackingQP, state: StepState) -> float:
     if state.spread is None or p is None:
         return 0.0
     f = stationary_factor(qp.problem.N * qp.problem.ts, cfg.nz_spread_correlation_s)
-    return z_quantile(p) * f * float(state.spread.sigma[-1])
+    # σ_N = sqrt(var_N): math.sqrt and numpy's are both correctly rounded (the same bits as
+    # spread.sigma[-1] without the square roots of the other stages)
+    return z_quantile(p) * f * math.sqrt(float(state.spread.var[-1]))
 
 
-def _backoff(qp: TrackingQP, state: StepState, x: Array, nu_abs_g: float, forecast_g: float = 0.0) -> Array:
+def _backoff(
+    qp: TrackingQP,
+    state: StepState,
+    x: Array,
+    nu_abs_g: float,
+    forecast_g: float = 0.0,
+    x_finite: bool | None = None,
+) -> Array:
     """The chance-constraint back-off ``b_k = z_{1-p} σ_k`` [g] after updating the spread
     with the current nz estimate (:mod:`.backoff`); empty when off or ``x`` is not finite.
 
@@ -267,18 +284,27 @@ def _backoff(qp: TrackingQP, state: StepState, x: Array, nu_abs_g: float, foreca
     share of ``d_nz`` (the gust feed-forward): the plans predict the physical nz (the
     forecast is the gust's nz *to come*), so their error is measured against the physical
     nz now, which the plateau's true nz scatters around (:mod:`.backoff`, "Gust
-    feed-forward"). 0 (default): ``x``'s nz as is."""
+    feed-forward"). 0 (default): ``x``'s nz as is. ``x_finite``: whether ``x`` is finite
+    (checked here when None)."""
     sp_ = state.spread
     p = qp.problem.config.nz_violation_probability
     if sp_ is None or p is None:
         return np.zeros(0)
     pr = qp.problem
-    if np.isfinite(x).all() and math.isfinite(nu_abs_g):
+    if x_finite is None:
+        x_finite = bool(np.isfinite(x).all())
+    if x_finite and math.isfinite(nu_abs_g):
         nz_now = float(pr.c_phys @ x[pr.dy] + pr.c_d @ x[pr.pa]) + pr.trim.nz_g
         if forecast_g:
             nz_now -= float(forecast_g)
         sp_.observe(nz_now, float(nu_abs_g))
     return z_quantile(p) * sp_.sigma
+
+
+def _without_nz(arrays: tuple[Array, ...]) -> tuple[Array, ...]:
+    """``(states, inputs, effective positions)`` of :meth:`_SolutionMaps.plan_arrays`."""
+    xs, us, _nz, eff = arrays
+    return xs, us, eff
 
 
 class _Once:

@@ -48,6 +48,9 @@ class SolveResult:
         tail: ``z[ou:]`` (inputs, θ, slacks, t), scaled; ``None`` if not solved.
         full: returns the whole scaled ``z`` (computed when called: the condensed backend
             reconstructs the states then); ``None`` if not solved.
+        nz_states: returns ``z[qp.solution_maps.nz_rows]``, the scaled states the plan's nz
+            depends on, bit for bit ``full()``'s (the condensed backend reconstructs only
+            those rows); ``None``: take them from ``full()``.
     """
 
     status: MPCStatus
@@ -55,6 +58,7 @@ class SolveResult:
     objective_of: Callable[[], float] | None
     tail: Array | None
     full: Callable[[], Array] | None
+    nz_states: Callable[[], Array] | None = None
 
     @property
     def objective(self) -> float:

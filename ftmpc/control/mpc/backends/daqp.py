@@ -182,6 +182,11 @@ class DAQPBackend:
         s0 = np.concatenate([psi, np.zeros(nv)])
         Tt, St = _csr(T.T), _csr(S.T)
         self._Phi_s, self._Psi_s, self._psi = _Matvec(Phi), _Matvec(Psi), psi
+        # the state rows the plan's nz depends on (SolveResult.nz_states): the same rows
+        # of the same CSR kernels, so the same bits as _full's
+        nz_rows = qp.solution_maps.nz_rows - vl.ox
+        self._Phi_nz, self._Psi_nz = _Matvec(Phi[nz_rows]), _Matvec(Psi[nz_rows])
+        self._psi_nz = psi[nz_rows]
         H = Tt @ (Pf @ T)
         H = 0.5 * (H + H.T)
         d = np.diag(H).copy()
@@ -302,7 +307,14 @@ class DAQPBackend:
             self.reset()  # do not hot-start from a failed working set
             return SolveResult(status, iters, None, None, None)
         p, f = self._p, self._f  # this step's (the next update replaces, never mutates, them)
-        return SolveResult(status, iters, lambda: self._objective(v, f, p), v, lambda: self._full(v, p))
+        return SolveResult(
+            status,
+            iters,
+            lambda: self._objective(v, f, p),
+            v,
+            lambda: self._full(v, p),
+            lambda: self._Phi_nz @ v + self._Psi_nz @ p + self._psi_nz,
+        )
 
     def _objective(self, v: Array, f: Array, p: Array) -> float:
         """The sparse QP's objective at the condensed solution ``v`` of the step whose cost
