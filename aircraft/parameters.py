@@ -20,6 +20,7 @@ and the outer slower as the paper states they differ.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Final
@@ -97,15 +98,32 @@ class ActuatorParams:
         return A, B
 
     def discrete(self, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Exact zero-order-hold ``(Phi, Gamma)`` of :meth:`continuous` at step ``dt`` [s]."""
-        from scipy.linalg import expm
-
-        A, B = self.continuous()
-        M = np.zeros((4, 4))
-        M[:3, :3] = A * dt
-        M[:3, 3:] = B * dt
-        E = expm(M)
+        """Exact zero-order-hold ``(Phi, Gamma)`` of :meth:`continuous` at step ``dt`` [s]
+        (new arrays each call, computed once per parameters and ``dt``:
+        :func:`_zoh_discrete`)."""
+        E = _zoh_discrete(self, float(dt)).copy()  # (views of a new 4 x 4, as before)
         return E[:3, :3], E[:3, 3:]
+
+
+@functools.lru_cache(maxsize=256)
+def _zoh_discrete(params: ActuatorParams, dt: float) -> NDArray[np.float64]:
+    """``expm([[A, B], [0, 0]] dt)`` of :meth:`ActuatorParams.continuous` (4 x 4), read-only.
+
+    Memoized (a pure function of frozen parameters and ``dt``): with OpenBLAS's default
+    threads this 4 x 4 ``expm`` took 12-20 ms a call on the team's loaded 2-core machine
+    (0.07 ms with one thread), and a controller build asks for it 14 times (the
+    estimator's and the detector's observer designs), ~0.2 s of every build in a user's
+    process (docs/performance.md). The same function computes the same bits; callers get
+    copies."""
+    from scipy.linalg import expm
+
+    A, B = params.continuous()
+    M = np.zeros((4, 4))
+    M[:3, :3] = A * dt
+    M[:3, 3:] = B * dt
+    E = expm(M)
+    E.setflags(write=False)
+    return E
 
 
 # Travel: A320 elevator, 30 deg trailing edge up / 17 deg trailing edge down (public A320

@@ -206,3 +206,23 @@ def test_gust_nz_prediction_is_the_free_response_of_the_prediction_model() -> No
         assert gp.nz(g0)[k] == pytest.approx(c @ z, rel=1e-9, abs=1e-12)
     assert np.all(np.diff(gp.nz_var[:10]) > 0) and gp.nz_var[0] > 0
     assert np.all(gust_nz_prediction(model, gf.gust, 20).nz_var < gp.nz_var)  # P adds to it
+
+
+def test_actuator_discrete_is_memoized_but_returns_new_arrays_of_the_same_bits() -> None:
+    """``ActuatorParams.discrete`` computes each (parameters, dt) once: later calls give the
+    same bits as the direct ``expm`` and new arrays each time (a caller that writes into its
+    ``Phi`` changes no one else's)."""
+    from aircraft.parameters import ActuatorParams
+
+    p = ActuatorParams(wn=37.0, zeta=0.66, k=21.0, rate_limit_dps=40.0, min_deg=-30.0, max_deg=17.0)
+    A, B = p.continuous()
+    M = np.zeros((4, 4))
+    M[:3, :3], M[:3, 3:] = A * 0.04, B * 0.04
+    E = expm(M)
+    Phi1, _ = p.discrete(0.04)
+    Phi1[0, 0] = 123.0
+    Phi2, Gam2 = p.discrete(0.04)
+    assert Phi2.tobytes() == E[:3, :3].copy().tobytes() and Gam2.tobytes() == E[:3, 3:].copy().tobytes()
+    assert Phi2 is not Phi1 and Phi2.flags.writeable
+    assert not np.shares_memory(Phi2, p.discrete(0.04)[0])
+    assert p.discrete(0.02)[0].tobytes() != Phi2.tobytes()  # dt is part of the key
