@@ -466,28 +466,33 @@ def command_rates(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) 
 
 
 def load_factor(pr: TrackingProblem, vl: VariableLayout, pl: ParameterLayout) -> list[RowBlock]:
-    """(7d), soft: ``nz_min + b_k - s_k <= nz_k <= nz_max - b_k + s_k``, ``k = 1..N``
-    (``b_k`` the chance-constraint back-off, a parameter; none without it)."""
+    """(7d), soft: ``nz_min + b_k - s_k <= nz_k <= nz_max - b_k + s_k``, ``k = k_0..N``
+    (``b_k`` the chance-constraint back-off, a parameter; none without it). ``k_0 =``
+    ``pr.nz_first_stage``: 1 (the paper), or the first stage after the elevator's inverse
+    response (:func:`~ftmpc.control.mpc.problem.inverse_response_stages`); the slacks of
+    the stages before it stay in ``z``, unconstrained but penalised, hence 0."""
     N, sig = pr.N, pr.sig
     k_nz = slack_unit(pr.config.nz_slack_linear)
     nzmin, nzmax = pr.nz_dev_bounds
+    first = pr.nz_first_stage - 1  # index of stage k_0 among the N stages 1..N
+    n = N - first
     out = []
     for name, sign in (("nz_upper", -1.0), ("nz_lower", 1.0)):
-        Ab = sp.lil_matrix((N, vl.n))
-        G = _zeros_g(N, pl)
-        for k in range(N):
-            Ab[k, vl.x(k + 1)] = pr.ct
-            Ab[k, vl.osn + k] = sign * k_nz
-            G[k, pl.w] = -pr.c_d / sig
+        Ab = sp.lil_matrix((n, vl.n))
+        G = _zeros_g(n, pl)
+        for r, k in enumerate(range(first, N)):
+            Ab[r, vl.x(k + 1)] = pr.ct
+            Ab[r, vl.osn + k] = sign * k_nz
+            G[r, pl.w] = -pr.c_d / sig
             if pl.n_backoff:
-                G[k, pl.nz_backoff.start + k] = sign / sig
+                G[r, pl.nz_backoff.start + k] = sign / sig
         if sign < 0:
             out.append(
-                RowBlock(name, Ab, np.full(N, -np.inf), np.full(N, nzmax / sig), _zeros_g(N, pl), G, 1, N)
+                RowBlock(name, Ab, np.full(n, -np.inf), np.full(n, nzmax / sig), _zeros_g(n, pl), G, 1, n)
             )
         else:
             out.append(
-                RowBlock(name, Ab, np.full(N, nzmin / sig), np.full(N, np.inf), G, _zeros_g(N, pl), 1, N)
+                RowBlock(name, Ab, np.full(n, nzmin / sig), np.full(n, np.inf), G, _zeros_g(n, pl), 1, n)
             )
     return out
 

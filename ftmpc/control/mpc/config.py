@@ -242,6 +242,18 @@ class MPCConfig:
             the QP infeasible; the applied first move is clipped to them exactly (the
             solver meets them to its tolerance, ~0.004 deg with OSQP). On: 18.9 % -> 0 % of
             steps beyond the rate limit in turbulence, no change in nz sigma or tracking.
+        nz_rows_after_inverse_response: the soft nz rows of (7d) bound stages
+            ``k_0..N`` only, ``k_0`` the first stage after the elevator's inverse response
+            (:func:`ftmpc.control.mpc.problem.inverse_response_stages`: the step response
+            of elevator -> nz, RHP zero at +9.25 rad/s, has the wrong sign on stages 1-5 at
+            the paper's point, so ``k_0 = 6``, 0.24 s). On the earlier stages every held
+            command moves nz the wrong way: a plan lowers their predicted excess over the
+            backed-off limit only with the inverse response of a move it reverses a few
+            stages later. With those rows (False, the paper's rows on ``k = 1..N``) the
+            MPC answered every predicted excess at the top plateau with rate-limited
+            command reversals, and the inner pair's model mismatch under them raised the
+            fault-free false alarm of issue 8 (``ftmpc run fault-free --turbulence light
+            --sensor-noise --seed 5005``; ``docs/false_alarm_5005.md``).
         nz_violation_probability: ``p``, the stated probability per sample of nz beyond
             a limit while the backed-off bound is active (issue 9, item 3; a chance
             constraint, :mod:`ftmpc.control.mpc.backoff`): the trajectory nz rows (7d) are
@@ -314,6 +326,7 @@ class MPCConfig:
     steady_command_in_reference_bounds: bool = False
     input_rate_weight: float = 1.0
     command_rate_limit: bool = True
+    nz_rows_after_inverse_response: bool = False
     nz_violation_probability: float | None = 0.03
     nz_spread_prior_g: float = 0.02
     nz_spread_window_s: float = 10.0
@@ -422,6 +435,11 @@ class MPCConfig:
             )
         if not isinstance(self.command_rate_limit, bool):
             raise ConfigError(f"MPCConfig.command_rate_limit must be a bool, got {self.command_rate_limit!r}")
+        if not isinstance(self.nz_rows_after_inverse_response, bool):
+            raise ConfigError(
+                f"MPCConfig.nz_rows_after_inverse_response must be a bool, "
+                f"got {self.nz_rows_after_inverse_response!r}"
+            )
         if self.solver not in SOLVERS:
             raise ConfigError(
                 f"MPCConfig.solver: unknown solver {self.solver!r}; expected one of {', '.join(SOLVERS)}"

@@ -76,6 +76,9 @@ class TrackingProblem:
             over ``[x̃_N - x̃_s; ũ_{N-1} - ũ_s]`` (``None`` without it).
         K_prev: physical LQR gain on ``u_{-1} - u_s`` (zeros without the Δu cost).
         dynamic_state_names, parametric_state_names: names of ``x`` and ``w``.
+        nz_first_stage: the first stage ``k`` whose nz the trajectory rows (7d) bound
+            (1, every stage, unless ``MPCConfig.nz_rows_after_inverse_response``:
+            :func:`inverse_response_stages` + 1).
     """
 
     model: PredictionModel
@@ -127,6 +130,7 @@ class TrackingProblem:
     K_prev: Array
     dynamic_state_names: tuple[str, ...]
     parametric_state_names: tuple[str, ...]
+    nz_first_stage: int = 1
 
 
 def build_problem(
@@ -286,4 +290,44 @@ def build_problem(
         K_prev=K_prev,
         dynamic_state_names=tuple(model.state_names[i] for i in dy),
         parametric_state_names=tuple(model.state_names[i] for i in pa),
+        nz_first_stage=(
+            min(inverse_response_stages(At, Bt, ct, N) + 1, N) if cfg.nz_rows_after_inverse_response else 1
+        ),
     )
+
+
+INVERSE_RESPONSE_GROUPS: Final[tuple[tuple[int, ...], ...]] = ((0, 1, 2, 3), (0, 1), (2, 3))
+"""Input groups whose step response :func:`inverse_response_stages` checks: collective,
+inner pair, outer pair (indices into SURFACES; the allocation cost moves a pair together)."""
+
+
+def inverse_response_stages(At: Array, Bt: Array, ct: Array, N: int) -> int:
+    """The stages of the elevator -> nz inverse response within the horizon [stages].
+
+    Collective elevator -> nz has a right-half-plane zero (+9.25 rad/s at the paper's
+    point, ``docs/gust_floor.md``): after a step of the elevator command at stage 0, the
+    predicted nz ``y_k = c̃ x̃_k`` (eq. (7b) with ``x̃_0 = 0``, ``ũ_k = 1`` on a group)
+    first moves *against* the sign it settles to (the tail load), and crosses over
+    only after a few stages. On those stages any command the plan can make moves nz the
+    wrong way for as long as it is held; a plan can lower their nz only with the inverse
+    response of a move it must reverse a few stages later (the rate-limited bang-bang
+    commands of issue 8's false alarm, ``docs/false_alarm_5005.md``). Returns the last
+    stage ``k`` in ``1..N`` at which ``y_k`` does not have the sign of ``y_N``, the largest
+    over :data:`INVERSE_RESPONSE_GROUPS` (0: no inverse response). Scaled units (the
+    sign is scale-free)."""
+    last = 0
+    for group in INVERSE_RESPONSE_GROUPS:
+        u = np.zeros(Bt.shape[1])
+        u[list(group)] = 1.0
+        b = Bt @ u
+        x = np.zeros(At.shape[0])
+        y = np.empty(N)
+        for k in range(N):
+            x = At @ x + b
+            y[k] = float(ct @ x)
+        if y[-1] == 0.0:
+            continue
+        wrong = np.flatnonzero(np.sign(y) != np.sign(y[-1]))
+        if wrong.size:
+            last = max(last, int(wrong[-1]) + 1)
+    return last
