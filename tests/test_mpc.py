@@ -193,10 +193,10 @@ def test_every_plan_meets_its_hard_constraints(model, mpc) -> None:  # type: ign
         assert np.all(ref.u_s_deg >= lo - TOL_DEG) and np.all(ref.u_s_deg <= hi + TOL_DEG)
         # the plan is a trajectory of the model (7b) from x_init (7h)
         np.testing.assert_allclose(st.plan.states[0], x[model.layout.dynamic], rtol=1e-4, atol=1e-4)
-        # soft nz: the reported slack covers every violation of the plan
-        viol = np.maximum(
-            st.plan.nz_g[1:] - mpc.config.nz_max_g, mpc.config.nz_min_g - st.plan.nz_g[1:]
-        ).max()
+        # soft nz: the reported slack covers every violation of the plan on the stages
+        # the rows bound (k_0..N: after the elevator's inverse response)
+        nz_k = st.plan.nz_g[mpc.problem.nz_first_stage :]
+        viol = np.maximum(nz_k - mpc.config.nz_max_g, mpc.config.nz_min_g - nz_k).max()
         assert viol <= st.nz_slack_max_g + 1e-3
         if pinned:
             assert ref.delta_eff_s_deg[0] == pytest.approx(-3.0, abs=TOL_DEG)

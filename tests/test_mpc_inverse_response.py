@@ -31,11 +31,11 @@ def _step_nz(pr, group: tuple[int, ...]) -> np.ndarray:  # type: ignore[no-untyp
 def test_nz_rows_start_after_the_inverse_response_of_the_paper_point(linear_model) -> None:  # type: ignore[no-untyped-def]
     """At the paper's point the elevator step moves nz the wrong way for the first stages
     (RHP zero): on every stage before k_0 at least one group's step response has the wrong
-    sign, from k_0 on every group's has the sign it settles to. The QP has nz rows exactly
-    on k_0..N; the paper's setting (off) on 1..N."""
+    sign, from k_0 on every group's has the sign it settles to. The default QP has nz rows
+    exactly on k_0..N; the paper's setting (off) on 1..N."""
     pred = build_prediction_model(linear_model.continuous, MODEL_ACTUATORS)
-    on = TrackingMPC(pred, linear_model.operating_point, MPCConfig(nz_rows_after_inverse_response=True))
-    off = TrackingMPC(pred, linear_model.operating_point, MPCConfig())
+    on = TrackingMPC(pred, linear_model.operating_point, MPCConfig())  # the default
+    off = TrackingMPC(pred, linear_model.operating_point, MPCConfig(nz_rows_after_inverse_response=False))
     pr = on.problem
     k0 = pr.nz_first_stage
     assert off.problem.nz_first_stage == 1

@@ -249,11 +249,12 @@ class MPCConfig:
             the paper's point, so ``k_0 = 6``, 0.24 s). On the earlier stages every held
             command moves nz the wrong way: a plan lowers their predicted excess over the
             backed-off limit only with the inverse response of a move it reverses a few
-            stages later. With those rows (False, the paper's rows on ``k = 1..N``) the
-            MPC answered every predicted excess at the top plateau with rate-limited
-            command reversals, and the inner pair's model mismatch under them raised the
-            fault-free false alarm of issue 8 (``ftmpc run fault-free --turbulence light
-            --sensor-noise --seed 5005``; ``docs/false_alarm_5005.md``).
+            stages later. With those rows (False: the paper's rows on ``k = 1..N``, the
+            QP before session 6) the MPC answered every predicted excess at the top
+            plateau with rate-limited command reversals, and the inner pair's model
+            mismatch under them raised the fault-free false alarm of issue 8 (``ftmpc run
+            fault-free --turbulence light --sensor-noise --seed 5005``). Default True
+            (session 6): measured in ``docs/false_alarm_5005.md``.
         nz_violation_probability: ``p``, the stated probability per sample of nz beyond
             a limit while the backed-off bound is active (issue 9, item 3; a chance
             constraint, :mod:`ftmpc.control.mpc.backoff`): the trajectory nz rows (7d) are
@@ -326,7 +327,7 @@ class MPCConfig:
     steady_command_in_reference_bounds: bool = False
     input_rate_weight: float = 1.0
     command_rate_limit: bool = True
-    nz_rows_after_inverse_response: bool = False
+    nz_rows_after_inverse_response: bool = True
     nz_violation_probability: float | None = 0.03
     nz_spread_prior_g: float = 0.02
     nz_spread_window_s: float = 10.0
