@@ -712,13 +712,30 @@ def _jam_plateau(
     The samples that show the jam are those whose residual points to the jammed side with
     at least half the window's largest such residual (and 3 σ_r of noise, σ_r = 1.13 σ,
     :func:`ftmpc.fault_detection.residual_noise_gain`): a surface shows the jam only while
-    commanded into it, and then it sits at δf. From the newest such sample, the plateau
-    runs back over the jam-showing samples within ``3 sqrt(2) σ`` of it (the surface does
-    not move while jammed); δf is their median. Pre-onset samples with a large mismatch
+    commanded into it, and then it sits at δf. Pre-onset samples with a large mismatch
     residual under fast commands are not on the plateau (validation case 50: taking the
     median of all jam-showing samples gave δf 0.9 deg off and a first stall diagnosis of
     a stuck surface; the window's jammed-side extreme failed the same way), and a stall-
-    loaded surface that already left the jam keeps its last jam samples."""
+    loaded surface that already left the jam keeps its last jam samples.
+
+    The anchor of the plateau is the jammed-side extreme of the *newest episode* (the last
+    run of consecutive jam-showing samples), not its newest sample. The residual is the
+    observer's output and lags the surface: when the command returns to the free side the
+    surface leaves the jam at once, while the residual keeps showing the jam until the
+    actuator model's position, wound up into the jammed side, has come back (a few
+    samples, :func:`ftmpc.fault_detection.stuck_residual_gain`'s observer). During an
+    episode the surface is therefore either held at δf or leaving it toward the free side;
+    it cannot be beyond δf on the jammed side (the travel is clipped there), so the
+    episode's jammed-side extreme is its sample nearest δf (to the noise, ~2σ toward the
+    jammed side at worst, which the probe's γ >> 2σ absorbs). Anchoring on the newest
+    sample put δf on the free side by however far the surface had gone: validation with
+    the gust feed-forward, case 278 (lo, upper side jammed at -1.661 deg, detection at
+    4.16 s while the surface was leaving at 20 deg/s): δf -2.200 deg, 0.54 deg off, more
+    than the one-sided end test's 0.5 deg, so the first active check, which takes the
+    still-jammed surface back to its true jam, declared the end while the stall load was
+    active and the surface relapsed. The plateau is then the episode's samples within
+    ``3 sqrt(2) σ`` of the anchor (the surface does not move while jammed); δf is their
+    median."""
     if window is None or not config.delta_f_from_window:
         return measured
     n = window.shape[1] // 2
@@ -728,13 +745,13 @@ def _jam_plateau(
     show = np.flatnonzero(res >= bar)
     if show.size == 0:
         return measured
-    newest = float(pos[show[-1]])
+    first = show.size - 1  # the newest episode: the last run of consecutive samples
+    while first > 0 and show[first - 1] == show[first] - 1:
+        first -= 1
+    episode = pos[show[first:]]
+    anchor = float(episode[int(np.argmin(sign * episode))])  # the jammed-side extreme
     band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
-    plateau = [newest]
-    for k in show[-2::-1].tolist():
-        if abs(float(pos[k]) - newest) > band:
-            break
-        plateau.append(float(pos[k]))
+    plateau = episode[np.abs(episode - anchor) <= band]
     return float(np.median(plateau))
 
 

@@ -249,6 +249,44 @@ def test_jam_plateau_ignores_pre_onset_positions() -> None:
     assert d.command_bounds[LI, 0] == pytest.approx(1.2 + GAMMA)
 
 
+def test_jam_plateau_of_a_surface_leaving_the_jam_is_the_jam_not_the_newest_sample() -> None:
+    """The residual lags the surface: a stall-loaded surface (upper side jammed at -1.66)
+    released toward its free side leaves the jam at once, while the residual keeps showing
+    the jam for a few samples. The positions and residuals of the gust feed-forward
+    validation, case 278 (lo), ending at the detection: δf is the episode's jammed-side
+    extreme (-1.78, 0.12 deg off the true jam), not the newest sample (-2.20, 0.54 deg
+    off, more than the end test's 0.5 deg); the first active check then takes the
+    still-jammed surface back to its jam without declaring an end."""
+    run = Run()
+    window = [  # (measured position, residual), 3.84-4.16 s
+        (-1.754, 0.012),
+        (-1.717, 0.003),
+        (-1.694, -0.056),
+        (-1.891, -0.032),
+        (-2.192, -0.021),
+        (-2.080, 0.039),
+        (-1.691, 0.031),
+        (-1.783, -0.167),
+    ]
+    for pos, r in window:
+        run.step(fdo(residual=(r, 0, 0, 0)), li=pos)
+    jam = -1.661
+    d = run.step(fdo(LI, 2 * TH, -1, residual=(-0.171, 0, 0, 0)), li=-2.200)
+    delta_f = run.sup.state.surfaces[LI].delta_f_deg
+    assert delta_f is not None and -1.80 < delta_f <= jam + 1e-9
+    assert jam - delta_f < ROBUST.stall_end_threshold
+    c = delta_f - GAMMA  # the probe asks for the free side (below)
+    assert d.command_bounds[LI].tolist() == pytest.approx([c, c])
+    for _ in range(ROBUST.n_probe_steps):
+        d = run.step(fdo(), li=c)
+    assert d.modes[LI] is Mode.STALL_LOAD
+    for _ in range(3 * P):  # checks ask for the jammed side: the surface sits at its jam
+        lo, _hi = d.command_bounds[LI]
+        d = run.step(fdo(), li=min(lo, jam))
+        assert d.modes[LI] is Mode.STALL_LOAD
+        assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
+
+
 @settings(derandomize=True, max_examples=60, deadline=None)
 @given(free=st.lists(st.floats(0.0, 8.0), min_size=3 * P, max_size=3 * P), sign=st.sampled_from([1, -1]))
 def test_free_side_motion_never_ends_a_stall_load(free: list[float], sign: int) -> None:
