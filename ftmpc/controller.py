@@ -76,6 +76,12 @@ position difference, k and h from the false-alarm budget by
 :func:`ftmpc.fault_detection.cusum_design`; its σ is the scenario's position-noise std,
 never below :data:`POSITION_NOISE_STD_DEG`). Evidence: README, issue 8."""
 
+MEAN_CHECK = True
+"""The default controller runs the mismatch-corrected pair-mean test (issue 8, session 6:
+:attr:`ftmpc.fault_detection.FaultDetectionConfig.mean_check`, the actuator mismatch
+identified on line by :mod:`ftmpc.mismatch_id`): it sees a symmetric pair jamming
+together, which the pair difference cannot. Evidence: docs/detection_floor.md."""
+
 NOISE_FLOOR_P_STEP = 1e-8
 """False-alarm budget of the noise floor per pair (or surface) and step: the noise alone
 passes the floor with this probability (:func:`ftmpc.fault_detection.noise_level_floor_deg`,
@@ -252,6 +258,7 @@ class ControllerConfig:
             partner_check=True,
             redundancy_min_comparators=2,
             cusum_check=CUSUM_CHECK,
+            mean_check=MEAN_CHECK,
         )
     )
     supervisor: SupervisorConfig = field(
@@ -405,7 +412,10 @@ class FaultTolerantController:
                 switch = self._switch_model(t, j, cas)
         est = self.estimator.update(measurement, self.command_deg)
         fd = self.detector.update(
-            est.residual_deg, supervised=self._supervised, measured_deg=measurement.delta
+            est.residual_deg,
+            supervised=self._supervised,
+            measured_deg=measurement.delta,
+            command_deg=self.command_deg,
         )
         # the sequential test's statistic max(S+, S-) per pair after this update, before any
         # clear (NaN when the test is off): ftmpc.scoring.cusum_peaks reads it, no replay

@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, INNER, OUTER, SURFACES, surface_index
 from ftmpc.errors import ConfigError, FtmpcError
+from ftmpc.mismatch_id import MismatchIdConfig, PairMismatchIdentifier
 
 N_SURFACES: Final[int] = len(SURFACES)
 
@@ -127,6 +128,10 @@ class FlagReason(StrEnum):
     """Sequential test (issue 8): a one-sided CUSUM of the pair's normalized position
     difference passed its threshold and the divergence is attributable to this surface
     (see FaultDetectionConfig.cusum_check)."""
+    MEAN = "mean"
+    """Mismatch-corrected pair-mean test (issue 8): a one-sided CUSUM of the pair's mean
+    simulation error minus the on-line identified actuator mismatch passed its threshold
+    and this surface carries at least half of it (see FaultDetectionConfig.mean_check)."""
 
 
 def _positive_int(name: str, value: object) -> int:
@@ -142,6 +147,45 @@ def _finite_float(name: str, value: object) -> float:
     if not math.isfinite(out):
         raise ConfigError(f"{name} must be finite, got {value!r}")
     return out
+
+
+DEFAULT_MEAN_DRIFT: Final[float] = 1.0
+"""Default drift k of the mismatch-corrected pair-mean test [σ_w per sample]: k = μ₁/2 for
+μ₁ = 2 σ_w (0.028 deg of pair-mean offset at 0.02-deg sensor noise), a tenth of the
+smallest symmetric stall-load burst of the validation's tail (0.12 deg, case 27, 8.5 σ_w,
+docs/detection_floor.md); a burst of 8.5 σ_w then needs 1.2 samples on average
+(Siegmund), and the larger drift than the pair test's 0.565 keeps the statistic at 0 in
+fault-free flight except on rare ~2σ samples (robust to the tails of an imperfect
+mismatch prediction)."""
+
+DEFAULT_MEAN_THRESHOLD: Final[tuple[float, float]] = (8.3, 8.3)
+"""Default threshold h of the mismatch-corrected pair-mean test per pair [σ_w]: the larger
+of Siegmund's h at this test's share of the 0.01/h budget and the calibration check
+(:data:`MEAN_CALIBRATION`), rounded up. The share: the pair test (h = 14.4, k = 0.565)
+has ARL0 = 6.82e7 samples per one-sided statistic, 4 of them take 0.00528/h; this test's
+4 one-sided statistics share the remaining 0.00472/h, ARL0 = 7.62e7 samples each, which
+at k = 1 is h = 8.26 (:func:`siegmund_arl`). The calibration check gives 7.88."""
+
+MEAN_CALIBRATION: Final[dict[str, float]] = {
+    "runs": 70,
+    "pair_runs": 140,
+    "peak_median": 3.35,
+    "peak_max": 5.38,
+    "gumbel_loc": 3.198,
+    "gumbel_scale": 0.4612,
+    "p_run_per_pair": 0.00472 * 60.0 / 3600.0 / 2.0,
+    "budget_quantile": 7.88,
+    "siegmund_h": 8.26,
+}
+"""The calibration check of the pair-mean test's threshold: the statistic replayed with the
+default controller's settings (σ = 0.02 deg, k = 1, the on-line identification from a
+zero prior) on the 70 fault-free runs of the calibration set (indices < 100 not held out
+by ``holdout_split(spec, 100, 0.3)``) of ``examples/campaign_calibration.toml``; a Gumbel
+law fitted to the 140 per-pair-run peaks puts the budget quantile (``p = 0.00472/h x
+60 s / 2 pairs``) at 7.88, below Siegmund's 8.26 for the white-noise law."""
+
+DEFAULT_MEAN_FREEZE_SIGMA: Final[float] = 4.0
+"""Default outlier gate of the identification [σ] (FaultDetectionConfig.mean_freeze_sigma)."""
 
 
 @dataclass(frozen=True)
@@ -218,6 +262,23 @@ class FaultDetectionConfig:
             (valid while the pair's commands are equal). The controller fills it in.
         cusum_gate_deg: the test runs on a pair only while the model's own pair
             difference has stayed within this for N_eval steps [deg] (default 0.05).
+        mean_check: issue 8 (session 6), off by default here (``ftmpc.controller`` turns
+            it on: ``MEAN_CHECK``). Per symmetric pair, Page's one-sided CUSUMs of the
+            pair's *mean* simulation error minus the actuator mismatch identified on line
+            (:mod:`ftmpc.mismatch_id`), normalized by its predicted std: white N(0, 1)
+            in fault-free flight once the mismatch is predicted, so it sees what the pair
+            difference cannot, a symmetric pair (or all four) jamming together. Needs
+            ``cusum_observer`` (the whitening filter) and the commands
+            (``FaultDetector.update(..., command_deg=...)``). See
+            :meth:`FaultDetector._mean_test`; design of drift and threshold in
+            :data:`DEFAULT_MEAN_DRIFT`, :data:`DEFAULT_MEAN_THRESHOLD`.
+        mean_drift: k of that test [σ per sample], >= 0 (default 1).
+        mean_threshold: h of that test per pair (inner, outer) [σ], > 0.
+        mean_freeze_sigma: the identification skips a sample whose normalized innovation
+            exceeds this [σ] (default 4: 6e-5 of fault-free samples), besides freezing
+            while a statistic of the pair is above half its threshold, a surface of the
+            pair is flagged, supervised or not ready.
+        mismatch_id: settings of the identification (:class:`ftmpc.mismatch_id.MismatchIdConfig`).
 
     Note on the redundancy comparators: the paper (Section 5) writes ``J_i >= 4 J_j`` for all
     ``j != i``. Its faults are symmetric (Remark 9: both inner surfaces jam together), and a
@@ -240,6 +301,11 @@ class FaultDetectionConfig:
     cusum_threshold: tuple[float, float, float, float] = DEFAULT_CUSUM_THRESHOLD
     cusum_observer: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     cusum_gate_deg: float = DEFAULT_CUSUM_GATE_DEG
+    mean_check: bool = False
+    mean_drift: float = DEFAULT_MEAN_DRIFT
+    mean_threshold: tuple[float, float] = DEFAULT_MEAN_THRESHOLD
+    mean_freeze_sigma: float = DEFAULT_MEAN_FREEZE_SIGMA
+    mismatch_id: MismatchIdConfig = field(default_factory=MismatchIdConfig)
 
     def __post_init__(self) -> None:
         n_eval = _positive_int("FaultDetectionConfig.n_eval", self.n_eval)
@@ -320,6 +386,34 @@ class FaultDetectionConfig:
         if gate <= 0.0:
             raise ConfigError(f"FaultDetectionConfig.cusum_gate_deg must be > 0, got {gate}")
         object.__setattr__(self, "cusum_gate_deg", gate)
+        if not isinstance(self.mean_check, bool):
+            raise ConfigError(f"FaultDetectionConfig.mean_check must be a bool, got {self.mean_check!r}")
+        md = _finite_float("FaultDetectionConfig.mean_drift", self.mean_drift)
+        if md < 0.0:
+            raise ConfigError(f"FaultDetectionConfig.mean_drift must be >= 0, got {md}")
+        object.__setattr__(self, "mean_drift", md)
+        mt = self.mean_threshold
+        if isinstance(mt, (str, bytes)) or not isinstance(mt, Sequence) or len(mt) != 2:
+            raise ConfigError(
+                f"FaultDetectionConfig.mean_threshold must be 2 numbers (inner, outer pair), got {mt!r}"
+            )
+        mtv = tuple(_finite_float(f"FaultDetectionConfig.mean_threshold[{q}]", v) for q, v in enumerate(mt))
+        if min(mtv) <= 0.0:
+            raise ConfigError(f"FaultDetectionConfig.mean_threshold must be > 0, got {mtv}")
+        object.__setattr__(self, "mean_threshold", (mtv[0], mtv[1]))
+        fz = _finite_float("FaultDetectionConfig.mean_freeze_sigma", self.mean_freeze_sigma)
+        if fz <= 0.0:
+            raise ConfigError(f"FaultDetectionConfig.mean_freeze_sigma must be > 0, got {fz}")
+        object.__setattr__(self, "mean_freeze_sigma", fz)
+        if not isinstance(self.mismatch_id, MismatchIdConfig):
+            raise ConfigError(
+                f"FaultDetectionConfig.mismatch_id must be a MismatchIdConfig, got {self.mismatch_id!r}"
+            )
+        if abs(self.mismatch_id.ts_s - CONTROL_PERIOD_S) > 1e-12:
+            raise ConfigError(
+                f"FaultDetectionConfig.mismatch_id.ts_s must be the control period {CONTROL_PERIOD_S}, "
+                f"got {self.mismatch_id.ts_s}"
+            )
 
     @property
     def window_s(self) -> float:
@@ -439,6 +533,15 @@ class FDState:
         cusum_prev: per pair the last ``[w, m]`` [deg] (NaN before the first step).
         cusum_corr: per pair ``[C⁺, C⁻]`` [deg²]: ``Σ Δw Δm`` over the current excursion of
             ``S⁺`` / ``S⁻`` (reset when the statistic returns to 0).
+        mean_id: per pair the on-line mismatch identifier (FaultDetectionConfig.mean_check;
+            None until the first step with it on).
+        mean: per pair ``[S⁺, S⁻]`` of the mismatch-corrected pair-mean test [-].
+        mean_acc: per pair ``[A⁺, D⁺, A⁻, D⁻]``: over the current excursion of ``S⁺`` /
+            ``S⁻`` the sum of the normalized pair-mean innovation ``A`` and of the
+            normalized difference of the two surfaces' own innovations ``D`` (attribution).
+        mean_filter: per surface the whitening filter's state ``ε`` [deg], shape (4, 3).
+        mean_u: per surface the last ``n_taps + 1`` commands [deg], shape (4, n_taps + 1)
+            (NaN until received; None until the first step with the test on).
     """
 
     window: NDArray[np.float64]
@@ -453,6 +556,11 @@ class FDState:
         default_factory=lambda: [[math.nan, math.nan], [math.nan, math.nan]]
     )
     cusum_corr: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
+    mean_id: list[PairMismatchIdentifier] | None = None
+    mean: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
+    mean_acc: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]])
+    mean_filter: NDArray[np.float64] = field(default_factory=lambda: np.zeros((N_SURFACES, 3)))
+    mean_u: NDArray[np.float64] | None = None
 
     def copy(self) -> FDState:
         """An independent copy."""
@@ -467,6 +575,11 @@ class FDState:
             [list(self.cusum_sum_filter[0]), list(self.cusum_sum_filter[1])],
             [list(self.cusum_prev[0]), list(self.cusum_prev[1])],
             [list(self.cusum_corr[0]), list(self.cusum_corr[1])],
+            None if self.mean_id is None else [x.copy() for x in self.mean_id],
+            [list(self.mean[0]), list(self.mean[1])],
+            [list(self.mean_acc[0]), list(self.mean_acc[1])],
+            self.mean_filter.copy(),
+            None if self.mean_u is None else self.mean_u.copy(),
         )
 
     @property
@@ -523,6 +636,8 @@ class FaultDetector:
         q = 0 if i in _INNER_IDX else 1
         self.state.cusum[q][0] = self.state.cusum[q][1] = 0.0
         self.state.cusum_corr[q][0] = self.state.cusum_corr[q][1] = 0.0
+        self.state.mean[q][0] = self.state.mean[q][1] = 0.0
+        self.state.mean_acc[q][:] = [0.0, 0.0, 0.0, 0.0]
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
@@ -534,6 +649,7 @@ class FaultDetector:
         residual_deg: ArrayLike,
         supervised: ArrayLike | None = None,
         measured_deg: ArrayLike | None = None,
+        command_deg: ArrayLike | None = None,
     ) -> FDOutput:
         """Push this step's residuals and evaluate (4)-(5) and the redundancy check.
 
@@ -544,6 +660,9 @@ class FaultDetector:
                 none.
             measured_deg: the measured surface positions ``δ_m`` of this step, shape (4,)
                 [deg]; needed by the sequential test only (``cusum_check``).
+            command_deg: the commands held over the last period (the ones the estimator
+                received with this residual), shape (4,) [deg]; needed by the
+                mismatch-corrected pair-mean test only (``mean_check``).
 
         Returns:
             the :class:`FDOutput` of this step.
@@ -595,6 +714,16 @@ class FaultDetector:
             _check_shape("measured_deg", y)
             self._cusum(e_l, y.tolist(), J_l, sup, ready, flagged, reasons_c, signs, cus)
             reasons = (reasons_c[0], reasons_c[1], reasons_c[2], reasons_c[3])
+        if self.config.mean_check:
+            if command_deg is None:
+                raise FDInputError("FaultDetectionConfig.mean_check needs command_deg (the commands)")
+            uc = np.asarray(command_deg, dtype=float)
+            _check_shape("command_deg", uc)
+            if not np.isfinite(uc).all():
+                raise FDInputError(f"command_deg must be finite, got {uc}")
+            reasons_m = list(reasons)
+            self._mean_test(e_l, uc, sup, ready, flagged, reasons_m, signs, cus)
+            reasons = (reasons_m[0], reasons_m[1], reasons_m[2], reasons_m[3])
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(
             J, self._shared_thresholds(), np.array(flagged, dtype=bool), reasons, signs, e
@@ -726,6 +855,114 @@ class FaultDetector:
                 reasons[i] = FlagReason.CUSUM
                 signs[i] = sign
                 stats[i] = S[0] if positive else S[1]
+
+    def _mean_test(
+        self,
+        e: list[float],
+        u: NDArray[np.float64],
+        sup: list[bool],
+        ready: list[bool],
+        flagged: list[bool],
+        reasons: list[FlagReason | None],
+        signs: NDArray[np.int_],
+        stats: list[float],
+    ) -> None:
+        """The mismatch-corrected pair-mean test (FaultDetectionConfig.mean_check), in place.
+
+        **Statistic.** Per surface the whitened residual ``s_i = e_i + C ε_i``,
+        ``ε_i ← Φ (ε_i + L e_i)`` (the simulation error ``y_i - C m_i``, see :meth:`_cusum`),
+        and the regressor ``φ_i`` of its last command increments; per pair the mean
+        ``s = (s_a + s_b)/2``, ``φ = (φ_a + φ_b)/2``, the identified mismatch ``θᵀφ`` and
+        the innovation ``v = s - θᵀφ`` with its predicted std ``sd = sqrt(σ_w² + φᵀPφ)``,
+        ``σ_w = σ/sqrt 2`` (:mod:`ftmpc.mismatch_id`); ``z = v / sd`` is N(0, 1) in
+        fault-free flight. Page's one-sided CUSUMs ``S± = max(0, S± ± z - k)``. A jam of
+        both surfaces of a pair (the blind spot of the pair difference) shows in ``v`` at
+        its full size: the stall load's burst ``p - p0`` of docs/detection_floor.md,
+        against the sensor noise instead of the 10 %-off model's mismatch.
+
+        **Identification** (``θ``, ``P``: :class:`ftmpc.mismatch_id.PairMismatchIdentifier`)
+        only while both surfaces monitor with full windows, neither is flagged this step,
+        ``|z| <= mean_freeze_sigma``, both ``S±`` <= h/2 and (with ``cusum_check``) the pair
+        test's statistics <= its h/2: a jam is never learned as mismatch.
+
+        **Which surface.** With ``A = Σ z`` (the pair mean) and ``D = Σ (v_a - v_b)/sd``
+        over the excursion (from the statistic's last zero), surface ``a`` carries
+        ``A + D/2`` and ``b`` ``A - D/2``; a surface is flagged if it carries at least half
+        of ``A`` with its sign (the midpoint between "this surface is healthy", 0, and
+        "both jam alike", ``A``): ``sign(A) D >= -|A|`` for ``a``, ``<= |A|`` for ``b``.
+        At least one always passes. Sign of the flag: ``+1`` for ``S⁺`` (measured above
+        the model: held above its jam, lower side lost), ``-1`` for ``S⁻``. A surface
+        flagged by another test keeps that test's reason and sign. Held at 0 (no
+        learning) while a surface of the pair is supervised or its window is not full."""
+        cfg = self.config
+        obs_all = cfg.cusum_observer
+        if obs_all is None:
+            raise FDInputError("FaultDetectionConfig.mean_check needs cusum_observer (the whitening filter)")
+        st = self.state
+        m = cfg.mismatch_id.n_taps
+        if st.mean_id is None:
+            st.mean_id = [PairMismatchIdentifier(cfg.mismatch_id), PairMismatchIdentifier(cfg.mismatch_id)]
+        if st.mean_u is None:
+            st.mean_u = np.full((N_SURFACES, m + 1), math.nan)
+        hist = st.mean_u
+        hist[:, :-1] = hist[:, 1:]
+        hist[:, -1] = u
+        dphi = hist[:, :0:-1] - hist[:, -2::-1]  # (4, m), newest increment first
+        dphi[~np.isfinite(dphi)] = 0.0
+        k = cfg.mean_drift
+        for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
+            obs = obs_all[q]
+            Phi = np.asarray(obs[:9]).reshape(3, 3)
+            L = np.asarray(obs[9:12])
+            sv = []
+            for i in (a, b):
+                ep = st.mean_filter[i]
+                sv.append(e[i] + float(ep[0]))
+                st.mean_filter[i] = Phi @ (ep + L * e[i])
+            ident = st.mean_id[q]
+            phi = 0.5 * (dphi[a] + dphi[b])
+            pred, sd = ident.predict(phi, cfg.cusum_sigma_deg[a] / _SQRT2)
+            v = 0.5 * (sv[0] + sv[1]) - pred
+            S = st.mean[q]
+            acc = st.mean_acc[q]
+            if sup[a] or sup[b] or not (ready[a] and ready[b]):
+                S[0] = S[1] = 0.0
+                acc[:] = [0.0, 0.0, 0.0, 0.0]
+                continue
+            z = v / sd
+            dz = ((sv[0] - float(ident.theta @ dphi[a])) - (sv[1] - float(ident.theta @ dphi[b]))) / sd
+            up = S[0] + z - k
+            dn = S[1] - z - k
+            S[0] = up if up > 0.0 else 0.0
+            S[1] = dn if dn > 0.0 else 0.0
+            if S[0] > 0.0:
+                acc[0] += z
+                acc[1] += dz
+            else:
+                acc[0] = acc[1] = 0.0
+            if S[1] > 0.0:
+                acc[2] += z
+                acc[3] += dz
+            else:
+                acc[2] = acc[3] = 0.0
+            h = cfg.mean_threshold[q]
+            calm = abs(z) <= cfg.mean_freeze_sigma and S[0] <= 0.5 * h and S[1] <= 0.5 * h
+            if cfg.cusum_check:
+                hc = 0.5 * cfg.cusum_threshold[a]
+                calm = calm and st.cusum[q][0] <= hc and st.cusum[q][1] <= hc
+            if calm and not (flagged[a] or flagged[b]):
+                ident.learn(phi, v, sd)
+            if S[0] <= h and S[1] <= h:
+                continue
+            positive = S[0] >= S[1]
+            A, D = (acc[0], acc[1]) if positive else (acc[2], acc[3])
+            sgn = 1.0 if A >= 0.0 else -1.0
+            for i, ok in ((a, sgn * D >= -abs(A)), (b, sgn * D <= abs(A))):
+                if ok and not flagged[i]:
+                    flagged[i] = True
+                    reasons[i] = FlagReason.MEAN
+                    signs[i] = 1 if positive else -1
+                    stats[i] = S[0] if positive else S[1]
 
     def _partner(
         self,

@@ -1,0 +1,153 @@
+"""On-line identification of the actuator-model mismatch of a symmetric elevator pair (issue 8).
+
+The FD residual (paper, Section 3.3; :mod:`ftmpc.estimation`) is measured minus predicted
+position of the controller's *nominal* actuator model, which is 10 % slow in ``wn`` and
+``k`` against the hardware (``aircraft.parameters.MODEL_ACTUATORS``). Whitened by the
+observer's own feedback (``s = r + C ε``, ``ε ← Φ (ε + L r)``: see
+:meth:`ftmpc.fault_detection.FaultDetector._cusum`), the residual becomes the *simulation
+error* ``s = y - C m``: measured position minus the nominal model driven by the commands
+alone. In fault-free flight
+
+    s(k) = (G_plant - G_model)(q) u(k) + n(k)
+
+with ``n`` the (white) position-sensor noise. Both actuators have unit DC gain, so the
+mismatch filter vanishes at DC and ``(G_plant - G_model) u = H(q) Δu`` with ``H`` the
+difference of the two step responses, which decays within the slower actuator's settling
+time (outer: k = 18 1/s, ~0.25 s; the observer delay adds one sample): a finite impulse
+response of ``n_taps`` command increments ``Δu(k-1) .. Δu(k-n_taps)`` (default 10 = 0.4 s)
+captures it. Pair-averaged: both surfaces of a pair have the same actuator, so one ``θ``
+per pair, regressed on the pair's mean simulation error (noise std ``σ/sqrt 2``).
+
+Estimator: a Kalman filter on the constant-parameter model ``θ(k+1) = θ(k)`` with
+exponential forgetting (recursive least squares with ``λ = 1 - Ts / T_f``)::
+
+    v   = s - θᵀφ                    innovation [deg]
+    S   = σ_w² + φᵀ P φ               its predicted variance [deg²]
+    K   = P φ / S;  θ ← θ + K v;  P ← (P - K φᵀ P) / λ      (only when learning)
+
+prior ``θ = 0`` (the nominal model), ``P0 = s0² I`` (``s0``: prior std of each tap [deg per
+deg of command step]); ``trace P`` is capped at ``trace P0`` so that forgetting in quiet
+flight cannot wind the covariance up. ``v / sqrt(S)`` is N(0, 1) in fault-free flight
+whether or not ``θ`` has converged (``φᵀPφ`` carries the remaining parameter uncertainty):
+the test of :mod:`ftmpc.fault_detection` built on it needs no separate arming time.
+
+Measured on the 35 calibration-set runs 0-44 of ``examples/campaign_calibration.toml``
+(light turbulence, 0.02-deg noise; batch least squares on half, evaluated on the other half):
+the pair-mean simulation error's std falls from 0.046 / 0.040 deg (inner / outer) to
+0.0142 / 0.0145 deg = ``0.02 / sqrt 2`` (the sensor noise alone), lag-1 correlation 0.01 /
+0.03, and ``|z|`` quantiles 0.999 / 0.9999 from 4.7 / 5.1-7.6 to 3.30 / 3.97 and 3.32 / 3.61
+(Gaussian 3.29 / 3.89): the heavy-tailed mismatch is predicted away.
+
+The caller decides when to learn: never while a surface of the pair is supervised, flagged
+or its FD statistic elevated, so that a jam is never learned as mismatch (the forgetting
+time ``T_f`` = 60 s >> a fault's burst of 0.04-0.5 s).
+
+Pure numpy, a controller component: no plant, no solver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftmpc.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class MismatchIdConfig:
+    """Settings of :class:`PairMismatchIdentifier` (module docstring), validated.
+
+    Attributes:
+        n_taps: FIR length [samples of Ts] (>= 1); default 10 = 0.4 s.
+        forgetting_s: forgetting time ``T_f`` [s] (> 0); ``λ = 1 - Ts / T_f``.
+        prior_std: ``s0``, prior std of each tap [deg/deg] (> 0); default 0.1 (the largest
+            tap identified on the calibration runs is 0.08).
+        ts_s: control period [s] (> 0).
+    """
+
+    n_taps: int = 10
+    forgetting_s: float = 60.0
+    prior_std: float = 0.1
+    ts_s: float = 0.04
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_taps, bool) or not isinstance(self.n_taps, int) or self.n_taps < 1:
+            raise ConfigError(f"MismatchIdConfig.n_taps must be an int >= 1, got {self.n_taps!r}")
+        for name in ("forgetting_s", "prior_std", "ts_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ConfigError(f"MismatchIdConfig.{name} must be a finite number > 0, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        if self.forgetting_s <= self.ts_s:
+            raise ConfigError(
+                f"MismatchIdConfig.forgetting_s must exceed ts_s (λ = 1 - Ts/T_f in (0, 1)), "
+                f"got {self.forgetting_s} <= {self.ts_s}"
+            )
+
+    @property
+    def forgetting_factor(self) -> float:
+        """``λ = 1 - Ts / T_f`` [-]."""
+        return 1.0 - self.ts_s / self.forgetting_s
+
+
+@dataclass
+class PairMismatchIdentifier:
+    """The FIR mismatch model of one pair and its covariance (module docstring).
+
+    Attributes:
+        config: the settings.
+        theta: the taps [deg per deg of command increment], shape (n_taps,).
+        P: their covariance [deg²/deg²], shape (n_taps, n_taps).
+        u_hist: the last ``n_taps + 1`` pair-mean commands [deg], oldest first (NaN until
+            received).
+        n_learned: updates applied.
+    """
+
+    config: MismatchIdConfig = field(default_factory=MismatchIdConfig)
+    theta: NDArray[np.float64] = field(init=False)
+    P: NDArray[np.float64] = field(init=False)
+    u_hist: NDArray[np.float64] = field(init=False)
+    n_learned: int = 0
+
+    def __post_init__(self) -> None:
+        m = self.config.n_taps
+        self.theta = np.zeros(m)
+        self.P = np.eye(m) * self.config.prior_std**2
+        self._trace0 = float(m) * self.config.prior_std**2
+        self.u_hist = np.full(m + 1, math.nan)
+
+    def copy(self) -> PairMismatchIdentifier:
+        """An independent copy."""
+        c = PairMismatchIdentifier(self.config)
+        c.theta, c.P, c.u_hist, c.n_learned = self.theta.copy(), self.P.copy(), self.u_hist.copy(), self.n_learned
+        return c
+
+    def push_command(self, u_deg: float) -> NDArray[np.float64]:
+        """Append the pair-mean command held over the last period [deg]; return the
+        regressor ``φ = [Δu(k-1) .. Δu(k-n_taps)]`` (0 where the history is not yet filled)."""
+        h = self.u_hist
+        h[:-1] = h[1:]
+        h[-1] = u_deg
+        phi = h[:0:-1] - h[-2::-1]  # newest increment first
+        return np.where(np.isfinite(phi), phi, 0.0)
+
+    def predict(self, phi: NDArray[np.float64], sigma_w_deg: float) -> tuple[float, float]:
+        """``(θᵀφ, sqrt(σ_w² + φᵀPφ))`` [deg]: the predicted mismatch and the std of the
+        innovation."""
+        Pphi = self.P @ phi
+        return float(self.theta @ phi), math.sqrt(sigma_w_deg * sigma_w_deg + float(phi @ Pphi))
+
+    def learn(self, phi: NDArray[np.float64], innovation_deg: float, sd_deg: float) -> None:
+        """One Kalman / RLS update with the innovation ``v`` and its std from :meth:`predict`."""
+        Pphi = self.P @ phi
+        K = Pphi / (sd_deg * sd_deg)
+        self.theta = self.theta + K * innovation_deg
+        P = (self.P - np.outer(K, Pphi)) / self.config.forgetting_factor
+        tr = float(np.trace(P))
+        if tr > self._trace0:
+            P *= self._trace0 / tr
+        self.P = 0.5 * (P + P.T)
+        self.n_learned += 1
