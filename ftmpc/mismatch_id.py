@@ -95,21 +95,20 @@ class MismatchIdConfig:
 
 @dataclass
 class PairMismatchIdentifier:
-    """The FIR mismatch model of one pair and its covariance (module docstring).
+    """The FIR mismatch model of one pair and its covariance (module docstring). The
+    regressor ``φ = [Δu(k-1) .. Δu(k-n_taps)]`` (newest command increment first) is the
+    caller's (:meth:`ftmpc.fault_detection.FaultDetector._mean_test` keeps the commands).
 
     Attributes:
         config: the settings.
         theta: the taps [deg per deg of command increment], shape (n_taps,).
         P: their covariance [deg²/deg²], shape (n_taps, n_taps).
-        u_hist: the last ``n_taps + 1`` pair-mean commands [deg], oldest first (NaN until
-            received).
         n_learned: updates applied.
     """
 
     config: MismatchIdConfig = field(default_factory=MismatchIdConfig)
     theta: NDArray[np.float64] = field(init=False)
     P: NDArray[np.float64] = field(init=False)
-    u_hist: NDArray[np.float64] = field(init=False)
     n_learned: int = 0
 
     def __post_init__(self) -> None:
@@ -117,22 +116,12 @@ class PairMismatchIdentifier:
         self.theta = np.zeros(m)
         self.P = np.eye(m) * self.config.prior_std**2
         self._trace0 = float(m) * self.config.prior_std**2
-        self.u_hist = np.full(m + 1, math.nan)
 
     def copy(self) -> PairMismatchIdentifier:
         """An independent copy."""
         c = PairMismatchIdentifier(self.config)
-        c.theta, c.P, c.u_hist, c.n_learned = self.theta.copy(), self.P.copy(), self.u_hist.copy(), self.n_learned
+        c.theta, c.P, c.n_learned = self.theta.copy(), self.P.copy(), self.n_learned
         return c
-
-    def push_command(self, u_deg: float) -> NDArray[np.float64]:
-        """Append the pair-mean command held over the last period [deg]; return the
-        regressor ``φ = [Δu(k-1) .. Δu(k-n_taps)]`` (0 where the history is not yet filled)."""
-        h = self.u_hist
-        h[:-1] = h[1:]
-        h[-1] = u_deg
-        phi = h[:0:-1] - h[-2::-1]  # newest increment first
-        return np.where(np.isfinite(phi), phi, 0.0)
 
     def predict(self, phi: NDArray[np.float64], sigma_w_deg: float) -> tuple[float, float]:
         """``(θᵀφ, sqrt(σ_w² + φᵀPφ))`` [deg]: the predicted mismatch and the std of the

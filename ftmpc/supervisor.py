@@ -752,7 +752,7 @@ def _detection_detail(fd: FDOutput, i: int, delta_f: float, sign: int, reason: s
     if r is FlagReason.PARTNER:
         j_i = float(fd.partner_statistic_deg[i])
     extra: dict[str, object] = {}
-    if r in (FlagReason.CUSUM, FlagReason.MEAN):  # statistic_deg/threshold_deg: J and J^th; the statistic in σ
+    if r in (FlagReason.CUSUM, FlagReason.MEAN):  # statistic_deg/threshold_deg: J and J^th; S in σ
         extra["cusum"] = float(fd.cusum_statistic[i])
     return _fmt(
         reason=reason,
