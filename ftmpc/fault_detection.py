@@ -902,35 +902,44 @@ class FaultDetector:
         m = cfg.mismatch_id.n_taps
         if st.mean_id is None:
             st.mean_id = [PairMismatchIdentifier(cfg.mismatch_id), PairMismatchIdentifier(cfg.mismatch_id)]
-        if st.mean_u is None:
-            st.mean_u = np.full((N_SURFACES, m + 1), math.nan)
         hist = st.mean_u
+        if hist is None:
+            hist = st.mean_u = np.full((N_SURFACES, m + 1), math.nan)
         hist[:, :-1] = hist[:, 1:]
         hist[:, -1] = u
         dphi = hist[:, :0:-1] - hist[:, -2::-1]  # (4, m), newest increment first
-        dphi[~np.isfinite(dphi)] = 0.0
+        if st.n_updates <= m + 1:
+            dphi[~np.isfinite(dphi)] = 0.0
         k = cfg.mean_drift
+        filt = st.mean_filter
         for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
-            obs = obs_all[q]
-            Phi = np.asarray(obs[:9]).reshape(3, 3)
-            L = np.asarray(obs[9:12])
-            sv = []
-            for i in (a, b):
-                ep = st.mean_filter[i]
-                sv.append(e[i] + float(ep[0]))
-                st.mean_filter[i] = Phi @ (ep + L * e[i])
-            ident = st.mean_id[q]
-            phi = 0.5 * (dphi[a] + dphi[b])
-            pred, sd = ident.predict(phi, cfg.cusum_sigma_deg[a] / _SQRT2)
-            v = 0.5 * (sv[0] + sv[1]) - pred
+            o = obs_all[q]
+            sv = [0.0, 0.0]
+            for j, i in enumerate((a, b)):  # s_i = e_i + C ε_i;  ε_i <- Φ (ε_i + L e_i)
+                ep = filt[i]
+                x = e[i]
+                e0, e1, e2 = float(ep[0]), float(ep[1]), float(ep[2])
+                sv[j] = x + e0
+                v0, v1, v2 = e0 + o[9] * x, e1 + o[10] * x, e2 + o[11] * x
+                ep[0] = o[0] * v0 + o[1] * v1 + o[2] * v2
+                ep[1] = o[3] * v0 + o[4] * v1 + o[5] * v2
+                ep[2] = o[6] * v0 + o[7] * v1 + o[8] * v2
             S = st.mean[q]
             acc = st.mean_acc[q]
             if sup[a] or sup[b] or not (ready[a] and ready[b]):
                 S[0] = S[1] = 0.0
-                acc[:] = [0.0, 0.0, 0.0, 0.0]
+                acc[0] = acc[1] = acc[2] = acc[3] = 0.0
                 continue
+            ident = st.mean_id[q]
+            phi = 0.5 * (dphi[a] + dphi[b])
+            theta = ident.theta
+            Pphi = ident.P @ phi
+            sw = cfg.cusum_sigma_deg[a] / _SQRT2
+            var = sw * sw + float(phi @ Pphi)
+            sd = math.sqrt(var)
+            v = 0.5 * (sv[0] + sv[1]) - float(theta @ phi)
             z = v / sd
-            dz = ((sv[0] - float(ident.theta @ dphi[a])) - (sv[1] - float(ident.theta @ dphi[b]))) / sd
+            dz = (sv[0] - sv[1] - float(theta @ (dphi[a] - dphi[b]))) / sd
             up = S[0] + z - k
             dn = S[1] - z - k
             S[0] = up if up > 0.0 else 0.0
@@ -947,11 +956,11 @@ class FaultDetector:
                 acc[2] = acc[3] = 0.0
             h = cfg.mean_threshold[q]
             calm = abs(z) <= cfg.mean_freeze_sigma and S[0] <= 0.5 * h and S[1] <= 0.5 * h
-            if cfg.cusum_check:
+            if calm and cfg.cusum_check:
                 hc = 0.5 * cfg.cusum_threshold[a]
-                calm = calm and st.cusum[q][0] <= hc and st.cusum[q][1] <= hc
+                calm = st.cusum[q][0] <= hc and st.cusum[q][1] <= hc
             if calm and not (flagged[a] or flagged[b]):
-                ident.learn(phi, v, sd)
+                ident.learn_with(Pphi, v, var)
             if S[0] <= h and S[1] <= h:
                 continue
             positive = S[0] >= S[1]

@@ -116,6 +116,7 @@ class PairMismatchIdentifier:
         self.theta = np.zeros(m)
         self.P = np.eye(m) * self.config.prior_std**2
         self._trace0 = float(m) * self.config.prior_std**2
+        self._inv_lambda = 1.0 / self.config.forgetting_factor
 
     def copy(self) -> PairMismatchIdentifier:
         """An independent copy."""
@@ -131,11 +132,15 @@ class PairMismatchIdentifier:
 
     def learn(self, phi: NDArray[np.float64], innovation_deg: float, sd_deg: float) -> None:
         """One Kalman / RLS update with the innovation ``v`` and its std from :meth:`predict`."""
-        Pphi = self.P @ phi
-        K = Pphi / (sd_deg * sd_deg)
+        self.learn_with(self.P @ phi, innovation_deg, sd_deg * sd_deg)
+
+    def learn_with(self, Pphi: NDArray[np.float64], innovation_deg: float, var_deg2: float) -> None:
+        """:meth:`learn` from ``P φ`` and the innovation's variance ``σ_w² + φᵀPφ`` already
+        computed by the caller (the FD's hot path)."""
+        K = Pphi / var_deg2
         self.theta = self.theta + K * innovation_deg
-        P = (self.P - np.outer(K, Pphi)) / self.config.forgetting_factor
-        tr = float(np.trace(P))
+        P = (self.P - np.outer(K, Pphi)) * self._inv_lambda
+        tr = float(P.trace())
         if tr > self._trace0:
             P *= self._trace0 / tr
         self.P = 0.5 * (P + P.T)

@@ -1,0 +1,218 @@
+"""The on-line actuator-mismatch identification and the pair-mean test it enables (issue 8,
+session 6: ftmpc.mismatch_id, FaultDetectionConfig.mean_check).
+
+Harness: per surface the *plant's* third-order actuator (aircraft.parameters.PLANT_ACTUATORS)
+driven by the commands, 0.02-deg white position noise, and the controller's nominal
+(10 %-off) observer producing the FD residual exactly as ftmpc.estimation does
+(``r = y - pos(x⁻)``, ``x⁺ = x⁻ + L r``), no sensor delay. Commands: a common, turbulence-like
+random walk per pair plus doublets, the kind of excitation the closed loop produces.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, PLANT_ACTUATORS, SURFACES
+from ftmpc.errors import ConfigError
+from ftmpc.estimation import ElevatorObserver
+from ftmpc.fault_detection import (
+    DEFAULT_MEAN_THRESHOLD,
+    MEAN_CALIBRATION,
+    FaultDetectionConfig,
+    FaultDetector,
+    FDInputError,
+    FlagReason,
+    siegmund_arl,
+)
+from ftmpc.mismatch_id import MismatchIdConfig, PairMismatchIdentifier
+
+SIGMA = 0.02
+TS = CONTROL_PERIOD_S
+
+
+def _observer_row(surface: str) -> tuple[float, ...]:
+    obs = ElevatorObserver.design(surface, MODEL_ACTUATORS[surface], TS, 1.5)
+    return (*np.asarray(obs.Phi).ravel().tolist(), *np.asarray(obs.L).ravel().tolist())
+
+
+def mean_only(**kwargs: object) -> FaultDetector:
+    """A detector whose only test is the pair-mean one (RMS thresholds out of reach)."""
+    base: dict[str, object] = dict(
+        thresholds_deg=(50.0,) * 4,
+        redundancy_check=False,
+        mean_check=True,
+        cusum_observer=(_observer_row("li"), _observer_row("lo")),
+    )
+    base.update(kwargs)
+    return FaultDetector(FaultDetectionConfig(**base))  # type: ignore[arg-type]
+
+
+class Harness:
+    """Plant actuators + nominal observers (module docstring); ``jam[i]`` holds surface i."""
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.plant = [PLANT_ACTUATORS[s].discrete(TS) for s in SURFACES]
+        self.obs = [ElevatorObserver.design(s, MODEL_ACTUATORS[s], TS, 1.5) for s in SURFACES]
+        self.xp = [np.zeros(3) for _ in SURFACES]
+        self.xo = [np.zeros(3) for _ in SURFACES]
+        self.walk = np.zeros(2)
+        self.k = 0
+        self.jam: list[float | None] = [None] * 4
+
+    def command(self) -> np.ndarray:
+        """A common command per pair: random walk (gust response) plus a doublet every 10 s."""
+        self.walk += self.rng.normal(0.0, 0.15, 2)
+        self.walk *= 0.98
+        t = self.k * TS
+        doublet = 2.0 * (1.0 if (t % 10.0) < 1.0 else -1.0 if (t % 10.0) < 2.0 else 0.0)
+        return np.array([self.walk[0], self.walk[0], self.walk[1], self.walk[1]]) + doublet
+
+    def step(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Apply ``u`` over one period; return (residual, measured position) [deg]."""
+        r = np.empty(4)
+        y = np.empty(4)
+        for i in range(4):
+            Phi, Gam = self.plant[i]
+            self.xp[i] = Phi @ self.xp[i] + Gam[:, 0] * u[i]
+            j = self.jam[i]
+            if j is not None:
+                self.xp[i] = np.array([j, 0.0, 0.0])
+            y[i] = self.xp[i][0] + self.rng.normal(0.0, SIGMA)
+            x_prior = self.obs[i].predict(self.xo[i], float(u[i]))
+            self.xo[i], r[i] = self.obs[i].correct(x_prior, float(y[i]))
+        self.k += 1
+        return r, y
+
+
+def run(fd: FaultDetector, h: Harness, n: int, u_prev: np.ndarray | None = None) -> tuple[list, np.ndarray]:
+    """``n`` steps; the detector gets the command held over the period it sees (as the
+    controller passes it). Returns (the outputs, the last command)."""
+    outs = []
+    u = np.zeros(4) if u_prev is None else u_prev
+    for _ in range(n):
+        u_next = h.command()
+        r, y = h.step(u_next)
+        u = u_next
+        outs.append(fd.update(r, measured_deg=y, command_deg=u))
+    return outs, u
+
+
+def test_identification_converges_on_a_healthy_run() -> None:
+    """From a zero prior, 40 s of healthy flight identify the mismatch: the pair-mean
+    innovation over the last 10 s has the sensor noise's std σ/sqrt 2 (within 15 %), far
+    below the uncorrected simulation error's, and no flag."""
+    fd = mean_only()
+    h = Harness(seed=3)
+    outs, _ = run(fd, h, 750)
+    assert not any(o.flagged.any() for o in outs)
+    ident = fd.state.mean_id
+    assert ident is not None
+    assert ident[0].n_learned > 700 and ident[1].n_learned > 700
+    # replay the last 250 steps with frozen taps: innovation vs raw simulation error
+    snap = [x.theta.copy() for x in ident]
+    rows: list[list[float]] = [[], [], [], []]
+    for _ in range(250):
+        before = fd.state.mean_filter.copy()
+        u = h.command()
+        r, y = h.step(u)
+        fd.update(r, measured_deg=y, command_deg=u)
+        hist = fd.state.mean_u
+        assert hist is not None
+        dphi = hist[:, :0:-1] - hist[:, -2::-1]
+        for q, (a, b) in enumerate(((0, 1), (2, 3))):
+            s = 0.5 * (r[a] + before[a][0] + r[b] + before[b][0])
+            rows[2 * q].append(s - float(snap[q] @ (0.5 * (dphi[a] + dphi[b]))))
+            rows[2 * q + 1].append(s)
+    for q in (0, 1):
+        corrected, raw = np.std(rows[2 * q]), np.std(rows[2 * q + 1])
+        assert corrected == pytest.approx(SIGMA / math.sqrt(2), rel=0.15)
+        assert raw > 2.0 * corrected
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fault_free_statistic_stays_below_h(seed: int) -> None:
+    """60 s fault-free per seed: the pair-mean statistic's peak stays below 0.8 h (the
+    calibration law: median 3.4, max 5.4 on 140 JSBSim pair-runs)."""
+    fd = mean_only()
+    h = Harness(seed=seed)
+    peak = 0.0
+    for _ in range(1500):
+        u = h.command()
+        r, y = h.step(u)
+        out = fd.update(r, measured_deg=y, command_deg=u)
+        assert not out.flagged.any()
+        peak = max(peak, *fd.state.mean[0], *fd.state.mean[1])
+    assert peak < 0.8 * DEFAULT_MEAN_THRESHOLD[0]
+
+
+def test_a_symmetric_jam_is_detected_and_never_learned() -> None:
+    """Both outer surfaces jam together while the commands move (the pair difference is
+    blind to it): the pair-mean test flags both, reason mean, within 1 s, and the
+    identified taps do not move while the statistic is elevated (the freeze); the inner
+    pair, healthy, is not flagged."""
+    fd = mean_only()
+    h = Harness(seed=5)
+    _, u = run(fd, h, 625)  # 25 s healthy
+    ident = fd.state.mean_id
+    assert ident is not None
+    theta0 = ident[1].theta.copy()
+    h.jam[2] = h.jam[3] = float(h.xp[2][0])
+    first = None
+    for k in range(100):  # 4 s jammed
+        u = h.command()
+        r, y = h.step(u)
+        out = fd.update(r, measured_deg=y, command_deg=u)
+        if first is None and out.flagged.any():
+            first = k
+            assert out.flagged.tolist() == [False, False, True, True]
+            assert out.reasons[2] is FlagReason.MEAN and out.reasons[3] is FlagReason.MEAN
+    assert first is not None and first * TS < 1.0
+    drift = float(np.abs(ident[1].theta - theta0).max())
+    assert drift < 2e-3, drift
+
+
+def test_threshold_follows_the_budget() -> None:
+    """h is the larger of Siegmund's (the budget the pair test leaves) and the calibration
+    quantile, and Siegmund's ARL0 at (k = 1, h) is at least the share's."""
+    used = 4 * 3600.0 / (siegmund_arl(-0.565, 14.4) * TS)
+    arl0 = 4 * 3600.0 / ((0.01 - used) * TS)
+    h = DEFAULT_MEAN_THRESHOLD[0]
+    assert h >= max(MEAN_CALIBRATION["siegmund_h"], MEAN_CALIBRATION["budget_quantile"])
+    assert siegmund_arl(-1.0, h) >= arl0
+
+
+def test_bad_settings_and_inputs_are_refused() -> None:
+    with pytest.raises(ConfigError, match="mean_threshold"):
+        FaultDetectionConfig(mean_threshold=(8.0,))  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="mean_threshold"):
+        FaultDetectionConfig(mean_threshold=(8.0, -1.0))
+    with pytest.raises(ConfigError, match="mean_drift"):
+        FaultDetectionConfig(mean_drift=-0.1)
+    with pytest.raises(ConfigError, match="mean_freeze_sigma"):
+        FaultDetectionConfig(mean_freeze_sigma=0.0)
+    with pytest.raises(ConfigError, match="n_taps"):
+        MismatchIdConfig(n_taps=0)
+    with pytest.raises(ConfigError, match="forgetting_s"):
+        MismatchIdConfig(forgetting_s=0.01)
+    with pytest.raises(ConfigError, match="prior_std"):
+        MismatchIdConfig(prior_std=math.nan)
+    with pytest.raises(ConfigError, match="ts_s"):
+        FaultDetectionConfig(mismatch_id=MismatchIdConfig(ts_s=0.02))
+    fd = FaultDetector(FaultDetectionConfig(mean_check=True))
+    with pytest.raises(FDInputError, match="command_deg"):
+        fd.update(np.zeros(4))
+    with pytest.raises(FDInputError, match="cusum_observer"):
+        fd.update(np.zeros(4), command_deg=np.zeros(4))
+    with pytest.raises(FDInputError, match="finite"):
+        mean_only().update(np.zeros(4), command_deg=np.array([0.0, math.inf, 0.0, 0.0]))
+
+
+def test_identifier_copy_is_independent() -> None:
+    a = PairMismatchIdentifier()
+    b = a.copy()
+    b.learn(np.ones(10), 0.1, 0.05)
+    assert not a.theta.any() and b.theta.any() and a.n_learned == 0
