@@ -33,7 +33,7 @@ from __future__ import annotations
 import functools
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Final
@@ -405,6 +405,14 @@ class FaultDetectionConfig:
         if fz <= 0.0:
             raise ConfigError(f"FaultDetectionConfig.mean_freeze_sigma must be > 0, got {fz}")
         object.__setattr__(self, "mean_freeze_sigma", fz)
+        if isinstance(self.mismatch_id, Mapping):  # from_mapping / to_mapping round trip
+            from ftmpc.config import from_mapping
+
+            object.__setattr__(
+                self,
+                "mismatch_id",
+                from_mapping(MismatchIdConfig, self.mismatch_id, where="FaultDetectionConfig.mismatch_id"),
+            )
         if not isinstance(self.mismatch_id, MismatchIdConfig):
             raise ConfigError(
                 f"FaultDetectionConfig.mismatch_id must be a MismatchIdConfig, got {self.mismatch_id!r}"
@@ -1619,6 +1627,7 @@ def pair_cusum_peaks(
         cusum_check=True,
         redundancy_check=False,
         partner_check=False,
+        mean_check=False,
         thresholds_deg=(1e300, 1e300, 1e300, 1e300),
     )
     det = FaultDetector(cfg)
