@@ -918,6 +918,7 @@ class FaultDetector:
         dphi = hist[:, :0:-1] - hist[:, -2::-1]  # (4, m), newest increment first
         if st.n_updates <= m + 1:
             dphi[~np.isfinite(dphi)] = 0.0
+        dphi_l = dphi.tolist()
         k = cfg.mean_drift
         filt = st.mean_filter
         for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
@@ -939,15 +940,18 @@ class FaultDetector:
                 acc[0] = acc[1] = acc[2] = acc[3] = 0.0
                 continue
             ident = st.mean_id[q]
-            phi = 0.5 * (dphi[a] + dphi[b])
-            theta = ident.theta
-            Pphi = ident.P @ phi
+            pa, pb = dphi_l[a], dphi_l[b]
+            phi = [0.5 * (x + y) for x, y in zip(pa, pb, strict=True)]
+            Pphi = ident.p_phi(phi)
+            quad = 0.0
+            for f, x in zip(phi, Pphi, strict=True):
+                quad += f * x
             sw = cfg.cusum_sigma_deg[a] / _SQRT2
-            var = sw * sw + float(phi @ Pphi)
+            var = sw * sw + quad
             sd = math.sqrt(var)
-            v = 0.5 * (sv[0] + sv[1]) - float(theta @ phi)
+            v = 0.5 * (sv[0] + sv[1]) - ident.dot_theta(phi)
             z = v / sd
-            dz = (sv[0] - sv[1] - float(theta @ (dphi[a] - dphi[b]))) / sd
+            dz = (sv[0] - sv[1] - ident.dot_theta([x - y for x, y in zip(pa, pb, strict=True)])) / sd
             up = S[0] + z - k
             dn = S[1] - z - k
             S[0] = up if up > 0.0 else 0.0

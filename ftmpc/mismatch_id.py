@@ -48,7 +48,8 @@ Pure numpy, a controller component: no plant, no solver.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -93,55 +94,97 @@ class MismatchIdConfig:
         return 1.0 - self.ts_s / self.forgetting_s
 
 
-@dataclass
 class PairMismatchIdentifier:
     """The FIR mismatch model of one pair and its covariance (module docstring). The
     regressor ``φ = [Δu(k-1) .. Δu(k-n_taps)]`` (newest command increment first) is the
     caller's (:meth:`ftmpc.fault_detection.FaultDetector._mean_test` keeps the commands).
 
+    The arithmetic is on Python floats in a fixed order, not numpy's BLAS: a BLAS dot
+    product's rounding can depend on the arrays' memory alignment and threads, and a
+    campaign case must rerun alone bit for bit.
+
     Attributes:
         config: the settings.
-        theta: the taps [deg per deg of command increment], shape (n_taps,).
-        P: their covariance [deg²/deg²], shape (n_taps, n_taps).
+        theta: the taps [deg per deg of command increment], shape (n_taps,) (a copy).
+        P: their covariance [deg²/deg²], shape (n_taps, n_taps) (a copy).
         n_learned: updates applied.
     """
 
-    config: MismatchIdConfig = field(default_factory=MismatchIdConfig)
-    theta: NDArray[np.float64] = field(init=False)
-    P: NDArray[np.float64] = field(init=False)
-    n_learned: int = 0
-
-    def __post_init__(self) -> None:
+    def __init__(self, config: MismatchIdConfig | None = None) -> None:
+        self.config = config if config is not None else MismatchIdConfig()
         m = self.config.n_taps
-        self.theta = np.zeros(m)
-        self.P = np.eye(m) * self.config.prior_std**2
-        self._trace0 = float(m) * self.config.prior_std**2
+        p0 = self.config.prior_std**2
+        self._theta = [0.0] * m
+        self._P = [[p0 if i == j else 0.0 for j in range(m)] for i in range(m)]
+        self._trace0 = float(m) * p0
         self._inv_lambda = 1.0 / self.config.forgetting_factor
+        self.n_learned = 0
+
+    @property
+    def theta(self) -> NDArray[np.float64]:
+        return np.array(self._theta)
+
+    @property
+    def P(self) -> NDArray[np.float64]:
+        return np.array(self._P)
 
     def copy(self) -> PairMismatchIdentifier:
         """An independent copy."""
         c = PairMismatchIdentifier(self.config)
-        c.theta, c.P, c.n_learned = self.theta.copy(), self.P.copy(), self.n_learned
+        c._theta = list(self._theta)
+        c._P = [list(r) for r in self._P]
+        c.n_learned = self.n_learned
         return c
 
-    def predict(self, phi: NDArray[np.float64], sigma_w_deg: float) -> tuple[float, float]:
+    def dot_theta(self, phi: Sequence[float]) -> float:
+        """``θᵀφ`` [deg]."""
+        acc = 0.0
+        for t, f in zip(self._theta, phi, strict=True):
+            acc += t * f
+        return acc
+
+    def p_phi(self, phi: Sequence[float]) -> list[float]:
+        """``P φ``."""
+        out = []
+        for row in self._P:
+            acc = 0.0
+            for p, f in zip(row, phi, strict=True):
+                acc += p * f
+            out.append(acc)
+        return out
+
+    def predict(self, phi: Sequence[float], sigma_w_deg: float) -> tuple[float, float]:
         """``(θᵀφ, sqrt(σ_w² + φᵀPφ))`` [deg]: the predicted mismatch and the std of the
         innovation."""
-        Pphi = self.P @ phi
-        return float(self.theta @ phi), math.sqrt(sigma_w_deg * sigma_w_deg + float(phi @ Pphi))
+        Pphi = self.p_phi(phi)
+        q = 0.0
+        for f, x in zip(phi, Pphi, strict=True):
+            q += f * x
+        return self.dot_theta(phi), math.sqrt(sigma_w_deg * sigma_w_deg + q)
 
-    def learn(self, phi: NDArray[np.float64], innovation_deg: float, sd_deg: float) -> None:
+    def learn(self, phi: Sequence[float], innovation_deg: float, sd_deg: float) -> None:
         """One Kalman / RLS update with the innovation ``v`` and its std from :meth:`predict`."""
-        self.learn_with(self.P @ phi, innovation_deg, sd_deg * sd_deg)
+        self.learn_with(self.p_phi(phi), innovation_deg, sd_deg * sd_deg)
 
-    def learn_with(self, Pphi: NDArray[np.float64], innovation_deg: float, var_deg2: float) -> None:
+    def learn_with(self, Pphi: Sequence[float], innovation_deg: float, var_deg2: float) -> None:
         """:meth:`learn` from ``P φ`` and the innovation's variance ``σ_w² + φᵀPφ`` already
         computed by the caller (the FD's hot path)."""
-        K = Pphi / var_deg2
-        self.theta = self.theta + K * innovation_deg
-        P = (self.P - np.outer(K, Pphi)) * self._inv_lambda
-        tr = float(P.trace())
-        if tr > self._trace0:
-            P *= self._trace0 / tr
-        self.P = 0.5 * (P + P.T)
+        K = [x / var_deg2 for x in Pphi]
+        self._theta = [t + k * innovation_deg for t, k in zip(self._theta, K, strict=True)]
+        il = self._inv_lambda
+        m = len(K)
+        P = self._P
+        new = [[(P[i][j] - K[i] * Pphi[j]) * il for j in range(m)] for i in range(m)]
+        tr = 0.0
+        for i in range(m):
+            tr += new[i][i]
+        scale = self._trace0 / tr if tr > self._trace0 else 1.0
+        for i in range(m):  # symmetrize (and cap the trace)
+            ri = new[i]
+            ri[i] *= scale
+            for j in range(i + 1, m):
+                v = 0.5 * (ri[j] + new[j][i]) * scale
+                ri[j] = v
+                new[j][i] = v
+        self._P = new
         self.n_learned += 1
