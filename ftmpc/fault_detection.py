@@ -184,6 +184,10 @@ by ``holdout_split(spec, 100, 0.3)``) of ``examples/campaign_calibration.toml``;
 law fitted to the 140 per-pair-run peaks puts the budget quantile (``p = 0.00472/h x
 60 s / 2 pairs``) at 7.88, below Siegmund's 8.26 for the white-noise law."""
 
+MEAN_ATTRIBUTION_SIGMA: Final[float] = 3.0
+"""Significance [σ of D] above which the pair-mean test attributes its alarm to one surface
+(FaultDetector._mean_test): a two-sided 0.27 % error on a symmetric jam."""
+
 DEFAULT_MEAN_FREEZE_SIGMA: Final[float] = 4.0
 """Default outlier gate of the identification [σ] (FaultDetectionConfig.mean_freeze_sigma)."""
 
@@ -544,9 +548,10 @@ class FDState:
         mean_id: per pair the on-line mismatch identifier (FaultDetectionConfig.mean_check;
             None until the first step with it on).
         mean: per pair ``[S⁺, S⁻]`` of the mismatch-corrected pair-mean test [-].
-        mean_acc: per pair ``[A⁺, D⁺, A⁻, D⁻]``: over the current excursion of ``S⁺`` /
-            ``S⁻`` the sum of the normalized pair-mean innovation ``A`` and of the
-            normalized difference of the two surfaces' own innovations ``D`` (attribution).
+        mean_acc: per pair ``[A⁺, D⁺, n⁺, A⁻, D⁻, n⁻]``: over the current excursion of
+            ``S⁺`` / ``S⁻`` the sum of the normalized pair-mean innovation ``A``, of the
+            normalized difference of the two surfaces' own innovations ``D`` and the
+            excursion's length ``n`` [samples] (attribution).
         mean_filter: per surface the whitening filter's state ``ε`` [deg], shape (4, 3).
         mean_u: per surface the last ``n_taps + 1`` commands [deg], shape (4, n_taps + 1)
             (NaN until received; None until the first step with the test on).
@@ -566,7 +571,7 @@ class FDState:
     cusum_corr: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
     mean_id: list[PairMismatchIdentifier] | None = None
     mean: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
-    mean_acc: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]])
+    mean_acc: list[list[float]] = field(default_factory=lambda: [[0.0] * 6, [0.0] * 6])
     mean_filter: NDArray[np.float64] = field(default_factory=lambda: np.zeros((N_SURFACES, 3)))
     mean_u: NDArray[np.float64] | None = None
 
@@ -645,7 +650,7 @@ class FaultDetector:
         self.state.cusum[q][0] = self.state.cusum[q][1] = 0.0
         self.state.cusum_corr[q][0] = self.state.cusum_corr[q][1] = 0.0
         self.state.mean[q][0] = self.state.mean[q][1] = 0.0
-        self.state.mean_acc[q][:] = [0.0, 0.0, 0.0, 0.0]
+        self.state.mean_acc[q][:] = [0.0] * 6
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
@@ -893,14 +898,18 @@ class FaultDetector:
         ``|z| <= mean_freeze_sigma``, both ``S±`` <= h/2 and (with ``cusum_check``) the pair
         test's statistics <= its h/2: a jam is never learned as mismatch.
 
-        **Which surface.** With ``A = Σ z`` (the pair mean) and ``D = Σ (v_a - v_b)/sd``
-        over the excursion (from the statistic's last zero), surface ``a`` carries
-        ``A + D/2`` and ``b`` ``A - D/2``; a surface is flagged if it carries at least half
-        of ``A`` with its sign (the midpoint between "this surface is healthy", 0, and
-        "both jam alike", ``A``): ``sign(A) D >= -|A|`` for ``a``, ``<= |A|`` for ``b``.
-        At least one always passes. Sign of the flag: ``+1`` for ``S⁺`` (measured above
-        the model: held above its jam, lower side lost), ``-1`` for ``S⁻``. A surface
-        flagged by another test keeps that test's reason and sign. Held at 0 (no
+        **Which surface.** ``D = Σ (v_a - v_b)/sd`` over the excursion (from the
+        statistic's last zero, ``n`` samples): fault-free ``v_a - v_b`` has std ``2 sd``
+        (each surface's noise is ``sqrt 2`` times the pair mean's), so ``D`` is
+        N(0, 4n) when both surfaces jam alike and ``2 A`` when only one does. If
+        ``|D| >= 3 x 2 sqrt(n)`` (:data:`MEAN_ATTRIBUTION_SIGMA`; 0.27 % of symmetric jams
+        attributed to one surface first) only the surface with the larger share is
+        flagged (``a`` if ``sign(A) D > 0``), otherwise both (validation cases 17 and 439
+        of session 6: a midpoint rule on the shares flagged the healthy partner of a
+        single-surface jam when the excursion began on noise). Sign of the flag: ``+1``
+        for ``S⁺`` (measured above the model: held above its jam, lower side lost),
+        ``-1`` for ``S⁻``. A surface flagged by another test keeps that test's reason and
+        sign. Held at 0 (no
         learning) while a surface of the pair is supervised or its window is not full."""
         cfg = self.config
         obs_all = cfg.cusum_observer
@@ -937,7 +946,7 @@ class FaultDetector:
             acc = st.mean_acc[q]
             if sup[a] or sup[b] or not (ready[a] and ready[b]):
                 S[0] = S[1] = 0.0
-                acc[0] = acc[1] = acc[2] = acc[3] = 0.0
+                acc[0] = acc[1] = acc[2] = acc[3] = acc[4] = acc[5] = 0.0
                 continue
             ident = st.mean_id[q]
             pa, pb = dphi_l[a], dphi_l[b]
@@ -959,13 +968,15 @@ class FaultDetector:
             if S[0] > 0.0:
                 acc[0] += z
                 acc[1] += dz
+                acc[2] += 1.0
             else:
-                acc[0] = acc[1] = 0.0
+                acc[0] = acc[1] = acc[2] = 0.0
             if S[1] > 0.0:
-                acc[2] += z
-                acc[3] += dz
+                acc[3] += z
+                acc[4] += dz
+                acc[5] += 1.0
             else:
-                acc[2] = acc[3] = 0.0
+                acc[3] = acc[4] = acc[5] = 0.0
             h = cfg.mean_threshold[q]
             calm = abs(z) <= cfg.mean_freeze_sigma and S[0] <= 0.5 * h and S[1] <= 0.5 * h
             if calm and cfg.cusum_check:
@@ -976,9 +987,14 @@ class FaultDetector:
             if S[0] <= h and S[1] <= h:
                 continue
             positive = S[0] >= S[1]
-            A, D = (acc[0], acc[1]) if positive else (acc[2], acc[3])
+            A, D, n_exc = (acc[0], acc[1], acc[2]) if positive else (acc[3], acc[4], acc[5])
             sgn = 1.0 if A >= 0.0 else -1.0
-            for i, ok in ((a, sgn * D >= -abs(A)), (b, sgn * D <= abs(A))):
+            if abs(D) >= MEAN_ATTRIBUTION_SIGMA * 2.0 * math.sqrt(n_exc):
+                # the two surfaces differ significantly: one surface (the larger share)
+                pick = ((a, sgn * D > 0.0), (b, sgn * D < 0.0))
+            else:  # no significant difference: both jam alike
+                pick = ((a, True), (b, True))
+            for i, ok in pick:
                 if ok and not flagged[i]:
                     flagged[i] = True
                     reasons[i] = FlagReason.MEAN
