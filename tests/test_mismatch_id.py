@@ -216,3 +216,22 @@ def test_identifier_copy_is_independent() -> None:
     b = a.copy()
     b.learn(np.ones(10), 0.1, 0.05)
     assert not a.theta.any() and b.theta.any() and a.n_learned == 0
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_a_single_surface_jam_flags_only_that_surface(seed: int) -> None:
+    """Only lo jams: the pair mean sees half of it; the alarm is attributed to lo alone
+    (the two surfaces' innovations differ significantly), never to its healthy partner
+    (validation cases 17 and 439 of session 6 under the earlier midpoint rule)."""
+    fd = mean_only()
+    h = Harness(seed=seed)
+    run(fd, h, 625)
+    h.jam[2] = float(h.xp[2][0])
+    flagged_any = False
+    for _ in range(100):
+        u = h.command()
+        r, y = h.step(u)
+        out = fd.update(r, measured_deg=y, command_deg=u)
+        assert not out.flagged[3]
+        flagged_any = flagged_any or bool(out.flagged[2])
+    assert flagged_any
