@@ -113,15 +113,18 @@ def _zoh_discrete(params: ActuatorParams, dt: float) -> NDArray[np.float64]:
     threads this 4 x 4 ``expm`` took 12-20 ms a call on the team's loaded 2-core machine
     (0.07 ms with one thread), and a controller build asks for it 14 times (the
     estimator's and the detector's observer designs), ~0.2 s of every build in a user's
-    process (docs/performance.md). The same function computes the same bits; callers get
-    copies."""
+    process (docs/performance.md). Computed on one BLAS thread (``threadpoolctl``, as every
+    controller set-up, ``ftmpc/_blas.py``), so the cached bits do not depend on which
+    caller, in which thread setting, asked first; callers get copies."""
     from scipy.linalg import expm
+    from threadpoolctl import threadpool_limits
 
     A, B = params.continuous()
     M = np.zeros((4, 4))
     M[:3, :3] = A * dt
     M[:3, 3:] = B * dt
-    E = expm(M)
+    with threadpool_limits(limits=1):
+        E = expm(M)
     E.setflags(write=False)
     return E
 

@@ -5,9 +5,15 @@ LAPACK's Riccati and matrix-exponential routines (``scipy.linalg.solve_discrete_
 EPYC with OpenBLAS) a problem built in a user's process (one thread per core) differed in
 its last bits from the same problem built in a campaign worker (one thread,
 :mod:`ftmpc.campaign.pool`): a case rerun alone no longer reproduced its campaign record.
-Every controller set-up runs inside :func:`one_blas_thread`; the per-step arithmetic is
-numpy on small arrays that BLAS does not thread. ``threadpoolctl`` restores the caller's
-limits on exit.
+Covered: :class:`ftmpc.controller.FaultTolerantController` (its estimator and gust filter,
+the diagnosis design, the threshold schedule, the model-schedule bank) and
+:class:`ftmpc.control.mpc.TrackingMPC` (the QP, also through its cache), and the actuators'
+memoized discretization (``aircraft.parameters._zoh_discrete``). Not covered: a
+``StateEstimator`` or a prediction model built on its own, ``trim.linearize`` (its results
+were checked equal at 1 and 2 threads here). The per-step arithmetic is numpy on small
+arrays that BLAS does not thread. ``threadpoolctl`` restores the caller's limits on exit;
+the limit is process-wide while it holds, so set-ups in two Python threads at once are not
+isolated.
 """
 
 from __future__ import annotations

@@ -302,6 +302,7 @@ def run_scenario(
         "schedule": None if controller.schedule is None else controller.schedule.as_dict(),
         "tightening": cfg.mpc.tightening,
         "nz_violation_probability": cfg.mpc.nz_violation_probability,
+        "nz_first_stage": controller.mpc.problem.nz_first_stage,  # k_0 of (7d)'s nz rows
         **({} if grid is None else {"model_schedule": grid.as_dict()}),
     }
     return simulate(scenario=scenario, plant=the_plant, controller=controller, meta=meta, progress=progress)

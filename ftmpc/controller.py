@@ -40,6 +40,7 @@ from ftmpc.control.mpc import MPCConfig, MPCStep, QPCache, TrackingMPC
 from ftmpc.errors import ConfigError
 from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import (
+    MEAN_CHECK,
     FaultDetectionConfig,
     FaultDetector,
     noise_level_floor_deg,
@@ -77,11 +78,6 @@ position difference, k and h from the false-alarm budget by
 :func:`ftmpc.fault_detection.cusum_design`; its σ is the scenario's position-noise std,
 never below :data:`POSITION_NOISE_STD_DEG`). Evidence: README, issue 8."""
 
-MEAN_CHECK = True
-"""The default controller runs the mismatch-corrected pair-mean test (issue 8, session 6:
-:attr:`ftmpc.fault_detection.FaultDetectionConfig.mean_check`, the actuator mismatch
-identified on line by :mod:`ftmpc.mismatch_id`): it sees a symmetric pair jamming
-together, which the pair difference cannot. Evidence: docs/detection_floor.md."""
 
 NOISE_FLOOR_P_STEP = 1e-8
 """False-alarm budget of the noise floor per pair (or surface) and step: the noise alone

@@ -149,14 +149,24 @@ def _finite_float(name: str, value: object) -> float:
     return out
 
 
+MEAN_CHECK: Final[bool] = True
+"""The default controller runs the mismatch-corrected pair-mean test (issue 8, session 6:
+:attr:`FaultDetectionConfig.mean_check`, the actuator mismatch
+identified on line by :mod:`ftmpc.mismatch_id`): it sees a symmetric pair jamming
+together, which the pair difference cannot. Evidence: docs/detection_floor.md. The
+:class:`~ftmpc.FaultDetectionConfig` default stays off (the test needs the designed whitening
+filter, ``cusum_observer``)."""
+
 DEFAULT_MEAN_DRIFT: Final[float] = 1.0
 """Default drift k of the mismatch-corrected pair-mean test [σ_w per sample]: k = μ₁/2 for
-μ₁ = 2 σ_w (0.028 deg of pair-mean offset at 0.02-deg sensor noise), a tenth of the
-smallest symmetric stall-load burst of the validation's tail (0.12 deg, case 27, 8.5 σ_w,
-docs/detection_floor.md); a burst of 8.5 σ_w then needs 1.2 samples on average
-(Siegmund), and the larger drift than the pair test's 0.565 keeps the statistic at 0 in
-fault-free flight except on rare ~2σ samples (robust to the tails of an imperfect
-mismatch prediction)."""
+a design offset μ₁ = 2 σ_w (0.028 deg of pair-mean offset at 0.02-deg sensor noise), about
+a quarter of the smallest symmetric stall-load burst of the validation's tail (0.12 deg,
+case 27, 8.5 σ_w, docs/detection_floor.md); a burst of 8.5 σ_w then needs 1.2 samples on
+average (Siegmund). A robustness choice, not derived from a delay target like the pair
+test's k = 0.565 (:func:`cusum_design`): the larger drift makes the statistic leak back to
+0 faster (it grows only on samples with z > 1, 16 % of fault-free samples), which keeps it
+less sensitive to the tails of an imperfect mismatch prediction, at the price of slower
+detection of offsets below 2 σ_w."""
 
 DEFAULT_MEAN_THRESHOLD: Final[tuple[float, float]] = (8.3, 8.3)
 """Default threshold h of the mismatch-corrected pair-mean test per pair [σ_w]: the larger
@@ -164,7 +174,13 @@ of Siegmund's h at this test's share of the 0.01/h budget and the calibration ch
 (:data:`MEAN_CALIBRATION`), rounded up. The share: the pair test (h = 14.4, k = 0.565)
 has ARL0 = 6.82e7 samples per one-sided statistic, 4 of them take 0.00528/h; this test's
 4 one-sided statistics share the remaining 0.00472/h, ARL0 = 7.62e7 samples each, which
-at k = 1 is h = 8.26 (:func:`siegmund_arl`). The calibration check gives 7.88."""
+at k = 1 is h = 8.26 (:func:`siegmund_arl`). The calibration check gives 7.88.
+
+Known limitation (session-6 review): the share is computed with the white-noise (Siegmund)
+law for both tests, while the pair test's h = 14.4 was set by a Gumbel fit to its
+fault-free peaks, by which it alone takes ~0.0097/h; with each test's own Gumbel law the
+two together spend ~0.012/h, not 0.01/h. An explicit split (e.g. 0.005/h each, h the larger
+of Siegmund and Gumbel at each share) is the fix; it changes both thresholds."""
 
 MEAN_CALIBRATION: Final[dict[str, float]] = {
     "runs": 70,
@@ -621,6 +637,11 @@ class FaultDetector:
     state: FDState = field(init=False)
 
     def __post_init__(self) -> None:
+        if self.config.mean_check and self.config.cusum_observer is None:
+            raise ConfigError(
+                "FaultDetectionConfig.mean_check needs cusum_observer (the whitening filter): "
+                "set it, or mean_check=False (ControllerConfig fills it in only with designed=True)"
+            )
         self.state = FDState(window=np.zeros((self.config.n_eval, N_SURFACES)))
         self._thresholds_of: FaultDetectionConfig | None = None
         self._thresholds = self.config.thresholds

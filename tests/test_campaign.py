@@ -894,3 +894,33 @@ def test_an_option_left_at_its_default_keeps_the_campaign_identity() -> None:
     assert campaign_identity(spec)["spec_hash"] == digest
     on = parse_campaign(tomllib.loads(text.replace("[controller]", "[controller]\ngust_feed_forward = true")))
     assert campaign_identity(on)["spec_hash"] != digest
+
+
+def test_a_changed_default_changes_the_campaign_identity() -> None:
+    """Session 6 changed default results (the nz rows after the inverse response, the
+    pair-mean test): both are resolved into the identity, so a campaign begun before
+    refuses ``--resume`` on this code; the spec as written (and so every case's seeds)
+    keeps them out, and a TOML can ask for the earlier behaviour."""
+    import dataclasses
+    import hashlib
+    import json
+    from pathlib import Path
+
+    from ftmpc.campaign._json import jsonable
+    from ftmpc.campaign.provenance import campaign_identity
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "campaign_200.toml").read_text()
+    spec = parse_campaign(tomllib.loads(text))
+    assert "mean_check" not in spec.as_dict()["controller"]
+    session5 = spec.as_dict()
+    controller = dataclasses.asdict(spec.controller.resolved())
+    for key in ("gust_feed_forward", "nz_rows_after_inverse_response", "mean_check"):
+        del controller[key]
+    session5["controller"] = jsonable(controller)
+    digest = hashlib.sha256(json.dumps(session5, sort_keys=True).encode()).hexdigest()[:16]
+    assert campaign_identity(spec)["spec_hash"] != digest
+    before = "[controller]\nnz_rows_after_inverse_response = false\nmean_check = false"
+    old = parse_campaign(tomllib.loads(text.replace("[controller]", before)))
+    cfg = old.controller.config()
+    assert not cfg.mpc.nz_rows_after_inverse_response and not cfg.fault_detection.mean_check
+    assert campaign_identity(old)["spec_hash"] != campaign_identity(spec)["spec_hash"]

@@ -10,12 +10,14 @@ random walk per pair plus doublets, the kind of excitation the closed loop produ
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, PLANT_ACTUATORS, SURFACES
+from ftmpc.controller import ControllerConfig, FaultTolerantController
 from ftmpc.errors import ConfigError
 from ftmpc.estimation import ElevatorObserver
 from ftmpc.fault_detection import (
@@ -202,11 +204,10 @@ def test_bad_settings_and_inputs_are_refused() -> None:
         MismatchIdConfig(prior_std=math.nan)
     with pytest.raises(ConfigError, match="ts_s"):
         FaultDetectionConfig(mismatch_id=MismatchIdConfig(ts_s=0.02))
-    fd = FaultDetector(FaultDetectionConfig(mean_check=True))
+    with pytest.raises(ConfigError, match="cusum_observer"):  # at construction, not at the first step
+        FaultDetector(FaultDetectionConfig(mean_check=True))
     with pytest.raises(FDInputError, match="command_deg"):
-        fd.update(np.zeros(4))
-    with pytest.raises(FDInputError, match="cusum_observer"):
-        fd.update(np.zeros(4), command_deg=np.zeros(4))
+        mean_only().update(np.zeros(4))
     with pytest.raises(FDInputError, match="finite"):
         mean_only().update(np.zeros(4), command_deg=np.array([0.0, math.inf, 0.0, 0.0]))
 
@@ -235,3 +236,12 @@ def test_a_single_surface_jam_flags_only_that_surface(seed: int) -> None:
         assert not out.flagged[3]
         flagged_any = flagged_any or bool(out.flagged[2])
     assert flagged_any
+
+
+def test_the_controller_without_design_refuses_the_mean_test_at_construction(linear_model) -> None:  # type: ignore[no-untyped-def]
+    """``designed=False`` leaves ``cusum_observer`` unset, which the mean test needs: a
+    clear error when the controller is built, not at its first step."""
+    with pytest.raises(ConfigError, match="mean_check"):
+        FaultTolerantController(linear_model, ControllerConfig(designed=False))
+    fd = dataclasses.replace(ControllerConfig().fault_detection, mean_check=False)
+    FaultTolerantController(linear_model, ControllerConfig(designed=False, fault_detection=fd))

@@ -90,3 +90,20 @@ def test_seed_5005_flies_the_doublet_without_a_false_alarm() -> None:
     big = np.abs(dc) > 1.2  # 3/4 of the inner pair's 1.6-deg rate step
     reversals = (big[1:] & big[:-1] & (np.sign(dc[1:]) != np.sign(dc[:-1]))).any(axis=1)
     assert int(reversals.sum()) <= 5
+
+
+def test_inverse_response_of_a_known_nonminimum_phase_system() -> None:
+    """y_k = 2 (1 - 0.5^k) - 3 (1 - 0.9^k) (a fast positive and a slow negative mode, by
+    hand): positive on stages 1-10, negative from 11 on, settling at -1. The settled sign
+    is read beyond the horizon, so a horizon inside the inverse response is recognized
+    and falls back to every stage (k_0 = 1) instead of taking y_N's wrong sign as settled."""
+    from ftmpc.control.mpc.problem import inverse_response_stages, nz_first_stage
+
+    At = np.diag([0.5, 0.9])
+    Bt = np.full((2, 4), 0.25)  # every group moves both modes the same way
+    ct = np.array([1.0, -0.3])
+    assert inverse_response_stages(At, Bt, ct, 20) == 10
+    assert nz_first_stage(At, Bt, ct, 20) == 11
+    assert inverse_response_stages(At, Bt, ct, 8) == 8  # y_1..y_8 all on the wrong side
+    assert nz_first_stage(At, Bt, ct, 8) == 1
+    assert inverse_response_stages(np.diag([0.5, 0.9]), Bt, np.array([1.0, 0.3]), 20) == 0

@@ -83,6 +83,7 @@ from ftmpc.campaign.stats import DEFAULT_NZ_TOLERANCE_G
 from ftmpc.config import check_number, from_mapping
 from ftmpc.control.mpc.config import SOLVERS, MPCConfig
 from ftmpc.errors import ConfigError
+from ftmpc.fault_detection import MEAN_CHECK
 from ftmpc.scenarios import (
     FAULT_TIME_S,
     NZ_LIMITS_G,
@@ -232,6 +233,16 @@ class ControllerSpec:
         gust_feed_forward: true: the gust nz feed-forward (``EstimatorConfig(gust_state=True,
             gust_nz_stages=GUST_FEED_FORWARD_STAGES)``, issue 9; ``docs/gust_floor.md``
             section 4); false (default): off. Left out of the spec's dictionary when false.
+        nz_rows_after_inverse_response: the soft nz rows of (7d) only on the stages after
+            the elevator's inverse response
+            (:attr:`ftmpc.control.mpc.MPCConfig.nz_rows_after_inverse_response`, session 6;
+            false: every stage, as before); None: the package default (true since session
+            6), resolved when the campaign starts and part of its identity like the solver,
+            so a campaign begun before the default changed refuses to resume after it.
+        mean_check: the mismatch-corrected pair-mean sequential test of the fault detection
+            (:attr:`ftmpc.fault_detection.FaultDetectionConfig.mean_check`, issue 8,
+            session 6); None: the package default (on since session 6), resolved and part
+            of the identity like ``nz_rows_after_inverse_response``.
     """
 
     baseline: str = "none"
@@ -242,11 +253,15 @@ class ControllerSpec:
     nz_violation_probability: float | str | None = None
     model_schedule: bool = False
     gust_feed_forward: bool = False
+    nz_rows_after_inverse_response: bool | None = None
+    mean_check: bool | None = None
 
     LEFT_OUT: ClassVar[Mapping[str, object]] = {
         "nz_violation_probability": None,
         "model_schedule": False,
         "gust_feed_forward": False,
+        "nz_rows_after_inverse_response": None,
+        "mean_check": None,
     }
     """Settings written into a campaign's dictionaries only when not at this value, so that
     campaigns made before the setting existed keep their identity."""
@@ -265,6 +280,9 @@ class ControllerSpec:
             raise ConfigError(f"model_schedule must be true or false, got {self.model_schedule!r}")
         if not isinstance(self.gust_feed_forward, bool):
             raise ConfigError(f"gust_feed_forward must be true or false, got {self.gust_feed_forward!r}")
+        for name in ("nz_rows_after_inverse_response", "mean_check"):
+            if getattr(self, name) is not None and not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.baseline not in BASELINES:
             raise ConfigError(
                 f"baseline: unknown baseline {self.baseline!r}; expected one of {', '.join(BASELINES)}"
@@ -305,6 +323,8 @@ class ControllerSpec:
             self.thresholds_deg is not None
             and self.solver is not None
             and self.nz_violation_probability is not None
+            and self.nz_rows_after_inverse_response is not None
+            and self.mean_check is not None
         ):
             return self
         p = self.nz_violation_probability
@@ -316,6 +336,12 @@ class ControllerSpec:
             thresholds_deg=self.thresholds_deg if self.thresholds_deg is not None else shipped_thresholds(),
             solver=self.solver if self.solver is not None else MPCConfig().solver,
             nz_violation_probability=p,
+            nz_rows_after_inverse_response=(
+                MPCConfig().nz_rows_after_inverse_response
+                if self.nz_rows_after_inverse_response is None
+                else self.nz_rows_after_inverse_response
+            ),
+            mean_check=MEAN_CHECK if self.mean_check is None else self.mean_check,
         )
 
     def config(self) -> Any:
@@ -333,9 +359,13 @@ class ControllerSpec:
             mpc = dataclasses.replace(mpc, nz_violation_probability=None)
         elif p is not None:
             mpc = dataclasses.replace(mpc, nz_violation_probability=float(p))
+        if self.nz_rows_after_inverse_response is not None:
+            mpc = dataclasses.replace(mpc, nz_rows_after_inverse_response=self.nz_rows_after_inverse_response)
         fd = cfg.fault_detection
         if self.thresholds_deg is not None:
             fd = dataclasses.replace(fd, thresholds_deg=self.thresholds_deg)
+        if self.mean_check is not None:
+            fd = dataclasses.replace(fd, mean_check=self.mean_check)
         if self.model_schedule:
             from ftmpc.control.model_schedule import ModelScheduleConfig
 
@@ -619,6 +649,8 @@ _TABLES: dict[str, tuple[str, ...]] = {
         "nz_violation_probability",
         "model_schedule",
         "gust_feed_forward",
+        "nz_rows_after_inverse_response",
+        "mean_check",
     ),
     "statistics": ("nz_tolerance_g", "confidence"),
 }

@@ -290,9 +290,7 @@ def build_problem(
         K_prev=K_prev,
         dynamic_state_names=tuple(model.state_names[i] for i in dy),
         parametric_state_names=tuple(model.state_names[i] for i in pa),
-        nz_first_stage=(
-            min(inverse_response_stages(At, Bt, ct, N) + 1, N) if cfg.nz_rows_after_inverse_response else 1
-        ),
+        nz_first_stage=(nz_first_stage(At, Bt, ct, N) if cfg.nz_rows_after_inverse_response else 1),
     )
 
 
@@ -312,22 +310,41 @@ def inverse_response_stages(At: Array, Bt: Array, ct: Array, N: int) -> int:
     wrong way for as long as it is held; a plan can lower their nz only with the inverse
     response of a move it must reverse a few stages later (the rate-limited bang-bang
     commands of issue 8's false alarm, ``docs/false_alarm_5005.md``). Returns the last
-    stage ``k`` in ``1..N`` at which ``y_k`` does not have the sign of ``y_N``, the largest
-    over :data:`INVERSE_RESPONSE_GROUPS` (0: no inverse response). Scaled units (the
-    sign is scale-free)."""
+    stage ``k`` in ``1..N`` at which ``y_k`` does not have the sign it settles to, the
+    largest over :data:`INVERSE_RESPONSE_GROUPS` (0: no inverse response). The settled
+    sign is read at stage ``max(N, SETTLE_STAGES)`` (4 s at 0.04 s, many short-period time
+    constants; the horizon's last stage alone can still be inside the inverse response
+    on a short horizon). ``N``: the inverse response fills the whole horizon (the caller
+    then falls back to every stage). Scaled units (the sign is scale-free)."""
     last = 0
+    n_sim = max(N, SETTLE_STAGES)
     for group in INVERSE_RESPONSE_GROUPS:
         u = np.zeros(Bt.shape[1])
         u[list(group)] = 1.0
         b = Bt @ u
         x = np.zeros(At.shape[0])
-        y = np.empty(N)
-        for k in range(N):
+        y = np.empty(n_sim)
+        for k in range(n_sim):
             x = At @ x + b
             y[k] = float(ct @ x)
         if y[-1] == 0.0:
             continue
-        wrong = np.flatnonzero(np.sign(y) != np.sign(y[-1]))
+        wrong = np.flatnonzero(np.sign(y[:N]) != np.sign(y[-1]))
         if wrong.size:
             last = max(last, int(wrong[-1]) + 1)
     return last
+
+
+SETTLE_STAGES: Final[int] = 100
+"""Stage at which :func:`inverse_response_stages` reads the settled sign of the step
+response [stages] (4 s at the 0.04-s control period)."""
+
+
+def nz_first_stage(At: Array, Bt: Array, ct: Array, N: int) -> int:
+    """First stage ``k_0`` of the soft nz rows of (7d) with
+    ``MPCConfig.nz_rows_after_inverse_response``: the stage after the inverse response
+    (:func:`inverse_response_stages`). Documented fallback: 1 (every stage, the paper's
+    rows) when the inverse response fills the horizon, so no stage would be left; the
+    stage used is in the MPC's :attr:`Problem.nz_first_stage` and the run's meta."""
+    last = inverse_response_stages(At, Bt, ct, N)
+    return 1 if last >= N else last + 1
