@@ -36,7 +36,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Final
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -617,6 +617,19 @@ class FDState:
         return self.filled >= self.window.shape[0]
 
 
+def _whiten(eps: Any, obs: Sequence[float], x: float) -> float:
+    """One step of a pair's whitening filter (:meth:`FaultDetector._cusum`): returns
+    ``x + C ε`` (C = [1, 0, 0]) and advances ``ε <- Φ (ε + L x)`` in place; ``obs`` is Φ
+    row-major then L (``FaultDetectionConfig.cusum_observer``), ``eps`` 3 floats [deg].
+    Shared by the pair difference, the pair sum and the per-surface pair-mean test."""
+    e0, e1, e2 = float(eps[0]), float(eps[1]), float(eps[2])
+    v0, v1, v2 = e0 + obs[9] * x, e1 + obs[10] * x, e2 + obs[11] * x
+    eps[0] = obs[0] * v0 + obs[1] * v1 + obs[2] * v2
+    eps[1] = obs[3] * v0 + obs[4] * v1 + obs[5] * v2
+    eps[2] = obs[6] * v0 + obs[7] * v1 + obs[8] * v2
+    return x + e0
+
+
 def _check_shape(name: str, arr: NDArray[np.generic]) -> None:
     if arr.shape != (N_SURFACES,):
         raise FDInputError(f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}")
@@ -836,23 +849,11 @@ class FaultDetector:
             d = e[a] - e[b]
             eps = st.cusum_filter[q]
             obs = None if cfg.cusum_observer is None else cfg.cusum_observer[q]
-            if obs is None:
-                w = y[a] - y[b]
-            else:
-                w = d + eps[0]
-                v0, v1, v2 = eps[0] + obs[9] * d, eps[1] + obs[10] * d, eps[2] + obs[11] * d
-                eps[0] = obs[0] * v0 + obs[1] * v1 + obs[2] * v2
-                eps[1] = obs[3] * v0 + obs[4] * v1 + obs[5] * v2
-                eps[2] = obs[6] * v0 + obs[7] * v1 + obs[8] * v2
+            w = y[a] - y[b] if obs is None else _whiten(eps, obs, d)
             # the pair's commanded position: (y_a + y_b - (e_a + e_b) - C ε_sum) / 2
             es = st.cusum_sum_filter[q]
             sm = e[a] + e[b]
-            m = 0.5 * (y[a] + y[b] - (sm + es[0]))
-            if obs is not None:
-                v0, v1, v2 = es[0] + obs[9] * sm, es[1] + obs[10] * sm, es[2] + obs[11] * sm
-                es[0] = obs[0] * v0 + obs[1] * v1 + obs[2] * v2
-                es[1] = obs[3] * v0 + obs[4] * v1 + obs[5] * v2
-                es[2] = obs[6] * v0 + obs[7] * v1 + obs[8] * v2
+            m = 0.5 * (y[a] + y[b] - ((sm + es[0]) if obs is None else _whiten(es, obs, sm)))
             prev = st.cusum_prev[q]
             dwdm = (w - prev[0]) * (m - prev[1]) if prev[0] == prev[0] else 0.0
             prev[0], prev[1] = w, m
@@ -934,8 +935,7 @@ class FaultDetector:
         learning) while a surface of the pair is supervised or its window is not full."""
         cfg = self.config
         obs_all = cfg.cusum_observer
-        if obs_all is None:
-            raise FDInputError("FaultDetectionConfig.mean_check needs cusum_observer (the whitening filter)")
+        assert obs_all is not None  # checked when the detector is built (__post_init__)
         st = self.state
         m = cfg.mismatch_id.n_taps
         if st.mean_id is None:
@@ -955,14 +955,7 @@ class FaultDetector:
             o = obs_all[q]
             sv = [0.0, 0.0]
             for j, i in enumerate((a, b)):  # s_i = e_i + C ε_i;  ε_i <- Φ (ε_i + L e_i)
-                ep = filt[i]
-                x = e[i]
-                e0, e1, e2 = float(ep[0]), float(ep[1]), float(ep[2])
-                sv[j] = x + e0
-                v0, v1, v2 = e0 + o[9] * x, e1 + o[10] * x, e2 + o[11] * x
-                ep[0] = o[0] * v0 + o[1] * v1 + o[2] * v2
-                ep[1] = o[3] * v0 + o[4] * v1 + o[5] * v2
-                ep[2] = o[6] * v0 + o[7] * v1 + o[8] * v2
+                sv[j] = _whiten(filt[i], o, e[i])
             S = st.mean[q]
             acc = st.mean_acc[q]
             if sup[a] or sup[b] or not (ready[a] and ready[b]):
