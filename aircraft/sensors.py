@@ -64,6 +64,10 @@ class SensorConfig:
         object.__setattr__(self, "noise_std", {c: float(s) for c, s in self.noise_std.items()})
 
 
+NOISE_BLOCK_FRAMES = 256
+"""Frames of sensor noise drawn per call of the generator (:meth:`SensorBank._next_noise`)."""
+
+
 class SensorBank:
     """Delay line and noise for every sensor channel (explicit, inspectable state)."""
 
@@ -73,6 +77,10 @@ class SensorBank:
         self._std = np.array([config.noise_std.get(c, 0.0) for c in _COLUMNS])
         self._noise = bool(self._std.any())
         self._rng = np.random.default_rng(config.seed)
+        # the noise, drawn NOISE_BLOCK_FRAMES frames at a time (the same numbers, in the same
+        # order, as one draw per frame: see _next_noise)
+        self._block = np.empty((0, len(_COLUMNS)))
+        self._block_row = 0
         depth = int(self._delay.max()) + 1
         self._buffer = np.empty((depth, len(_COLUMNS)))
         self._frame = -1
@@ -87,10 +95,23 @@ class SensorBank:
         self._src_steady = [(k - self._delay) % depth for k in range(depth)]
         self._flat_steady = [src * len(_COLUMNS) + self._cols for src in self._src_steady]
 
+    def _next_noise(self) -> NDArray[np.float64]:
+        """The next frame's standard-normal draws (10,). Drawn in blocks of
+        :data:`NOISE_BLOCK_FRAMES` frames: numpy's ``Generator.standard_normal`` fills an
+        array from the bit stream in order, keeping nothing between calls, so row ``k`` of a
+        ``(n, 10)`` draw is exactly the ``k``-th of ``n`` draws of 10 (the per-frame draw
+        this replaced, issue 10: ~3 µs per frame; ``tests/test_sensors.py`` checks it)."""
+        r = self._block_row
+        if r == len(self._block):
+            self._block = self._rng.standard_normal((NOISE_BLOCK_FRAMES, len(_COLUMNS)))
+            r = 0
+        self._block_row = r + 1
+        return self._block[r]
+
     def _noisy(self, reading: NDArray[np.float64]) -> NDArray[np.float64]:
         if not self._noise:
             return reading.copy()
-        return reading + self._std * self._rng.standard_normal(len(_COLUMNS))
+        return reading + self._std * self._next_noise()
 
     def record(self, frame: int, reading: NDArray[np.float64]) -> None:
         """Store the true reading of ``frame`` (frames are recorded in order, from 1)."""
@@ -108,7 +129,7 @@ class SensorBank:
         if frame != self._frame + 1:
             raise PlantError(f"SensorBank: frame {frame} skipped after frame {self._frame}")
         if self._noise:
-            self._rng.standard_normal(len(_COLUMNS))
+            self._next_noise()
         self._buffer[frame % self._depth] = np.nan
         self._frame = frame
 

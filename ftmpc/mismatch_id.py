@@ -99,9 +99,15 @@ class PairMismatchIdentifier:
     regressor ``φ = [Δu(k-1) .. Δu(k-n_taps)]`` (newest command increment first) is the
     caller's (:meth:`ftmpc.fault_detection.FaultDetector._mean_test` keeps the commands).
 
-    The arithmetic is on Python floats in a fixed order, not numpy's BLAS: a BLAS dot
-    product's rounding can depend on the arrays' memory alignment and threads, and a
-    campaign case must rerun alone bit for bit.
+    Reproducible bit for bit: every sum is sequential, in a fixed order, never numpy's
+    BLAS (a BLAS dot product's rounding can depend on the arrays' memory alignment and
+    threads, and a campaign case must rerun alone bit for bit). The covariance update is
+    elementwise numpy on the (n_taps, n_taps) array (each entry one IEEE operation, the
+    same bits as the scalar loop it replaced, issue 10); ``P φ`` is numpy's reduction over
+    the leading axis with ``initial=0.0``, which adds the rows one after the other
+    (``((0 + P[i,0] φ_0) + P[i,1] φ_1) + ...``, the order of a scalar loop, signed zeros
+    included); ``θᵀφ`` and ``trace P`` are scalar loops. ``tests/test_mismatch_id.py``
+    checks every output against the scalar reference to the last bit.
 
     Attributes:
         config: the settings.
@@ -115,7 +121,7 @@ class PairMismatchIdentifier:
         m = self.config.n_taps
         p0 = self.config.prior_std**2
         self._theta = [0.0] * m
-        self._P = [[p0 if i == j else 0.0 for j in range(m)] for i in range(m)]
+        self._P = np.diag(np.full(m, p0))  # exactly symmetric, always (learn_with)
         self._trace0 = float(m) * p0
         self._inv_lambda = 1.0 / self.config.forgetting_factor
         self.n_learned = 0
@@ -126,13 +132,13 @@ class PairMismatchIdentifier:
 
     @property
     def P(self) -> NDArray[np.float64]:
-        return np.array(self._P)
+        return self._P.copy()
 
     def copy(self) -> PairMismatchIdentifier:
         """An independent copy."""
         c = PairMismatchIdentifier(self.config)
         c._theta = list(self._theta)
-        c._P = [list(r) for r in self._P]
+        c._P = self._P.copy()
         c.n_learned = self.n_learned
         return c
 
@@ -144,13 +150,15 @@ class PairMismatchIdentifier:
         return acc
 
     def p_phi(self, phi: Sequence[float]) -> list[float]:
-        """``P φ``."""
-        out = []
-        for row in self._P:
-            acc = 0.0
-            for p, f in zip(row, phi, strict=True):
-                acc += p * f
-            out.append(acc)
+        """``P φ`` (row ``i``: ``Σ_j P[i, j] φ_j`` summed in order ``j = 0, 1, ..``; class
+        docstring)."""
+        f = np.asarray(phi, dtype=float)
+        if f.shape != (self._P.shape[0],):
+            raise ValueError(f"phi must have {self._P.shape[0]} taps, got shape {f.shape}")
+        # M[j, i] = P[i, j] φ_j, C-ordered: the reduction over j (axis 0, the outer loop)
+        # adds the rows in order (over a contiguous axis numpy would sum pairwise)
+        M = np.multiply(self._P.T, f[:, None], order="C")
+        out: list[float] = np.add.reduce(M, axis=0, initial=0.0).tolist()
         return out
 
     def predict(self, phi: Sequence[float], sigma_w_deg: float) -> tuple[float, float]:
@@ -168,23 +176,22 @@ class PairMismatchIdentifier:
 
     def learn_with(self, Pphi: Sequence[float], innovation_deg: float, var_deg2: float) -> None:
         """:meth:`learn` from ``P φ`` and the innovation's variance ``σ_w² + φᵀPφ`` already
-        computed by the caller (the FD's hot path)."""
-        K = [x / var_deg2 for x in Pphi]
-        self._theta = [t + k * innovation_deg for t, k in zip(self._theta, K, strict=True)]
-        il = self._inv_lambda
-        m = len(K)
-        P = self._P
-        new = [[(P[i][j] - K[i] * Pphi[j]) * il for j in range(m)] for i in range(m)]
+        computed by the caller (the FD's hot path).
+
+        ``K = Pφ / S``; ``θ ← θ + K v``; ``P ← sym((P - K (Pφ)ᵀ) / λ)`` with
+        ``sym(A) = (A + Aᵀ) / 2`` (exact on the diagonal), scaled by ``trace P0 / trace P``
+        when the trace exceeds ``trace P0`` (the cap, module docstring)."""
+        pp = np.asarray(Pphi, dtype=float)
+        K = pp / var_deg2
+        self._theta = [t + k * innovation_deg for t, k in zip(self._theta, K.tolist(), strict=True)]
+        new = self._P - K[:, None] * pp  # [i, j] = P[i, j] - K_i (Pφ)_j
+        new *= self._inv_lambda
         tr = 0.0
-        for i in range(m):
-            tr += new[i][i]
-        scale = self._trace0 / tr if tr > self._trace0 else 1.0
-        for i in range(m):  # symmetrize (and cap the trace)
-            ri = new[i]
-            ri[i] *= scale
-            for j in range(i + 1, m):
-                v = 0.5 * (ri[j] + new[j][i]) * scale
-                ri[j] = v
-                new[j][i] = v
-        self._P = new
+        for d in new.diagonal().tolist():
+            tr += d
+        sym = new + new.T  # symmetrize: [i, j] = (A_ij + A_ji) / 2, then the cap
+        sym *= 0.5
+        if tr > self._trace0:
+            sym *= self._trace0 / tr
+        self._P = sym
         self.n_learned += 1

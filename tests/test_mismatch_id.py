@@ -245,3 +245,85 @@ def test_the_controller_without_design_refuses_the_mean_test_at_construction(lin
         FaultTolerantController(linear_model, ControllerConfig(designed=False))
     fd = dataclasses.replace(ControllerConfig().fault_detection, mean_check=False)
     FaultTolerantController(linear_model, ControllerConfig(designed=False, fault_detection=fd))
+
+
+class _ScalarReference:
+    """The identifier's update written out in Python floats, one operation per entry (the
+    session-6 implementation): the bits the numpy one must reproduce."""
+
+    def __init__(self, cfg: MismatchIdConfig) -> None:
+        m, p0 = cfg.n_taps, cfg.prior_std**2
+        self.theta = [0.0] * m
+        self.P = [[p0 if i == j else 0.0 for j in range(m)] for i in range(m)]
+        self.trace0 = float(m) * p0
+        self.il = 1.0 / cfg.forgetting_factor
+
+    def p_phi(self, phi: list[float]) -> list[float]:
+        out = []
+        for row in self.P:
+            acc = 0.0
+            for p, f in zip(row, phi, strict=True):
+                acc += p * f
+            out.append(acc)
+        return out
+
+    def dot_theta(self, phi: list[float]) -> float:
+        acc = 0.0
+        for t, f in zip(self.theta, phi, strict=True):
+            acc += t * f
+        return acc
+
+    def learn_with(self, Pphi: list[float], v: float, var: float) -> None:
+        K = [x / var for x in Pphi]
+        self.theta = [t + k * v for t, k in zip(self.theta, K, strict=True)]
+        m, P = len(K), self.P
+        new = [[(P[i][j] - K[i] * Pphi[j]) * self.il for j in range(m)] for i in range(m)]
+        tr = 0.0
+        for i in range(m):
+            tr += new[i][i]
+        scale = self.trace0 / tr if tr > self.trace0 else 1.0
+        for i in range(m):
+            new[i][i] *= scale
+            for j in range(i + 1, m):
+                new[i][j] = new[j][i] = 0.5 * (new[i][j] + new[j][i]) * scale
+        self.P = new
+
+
+def _bits(x: object) -> bytes:
+    return np.asarray(x, dtype=float).tobytes()  # signed zeros and NaN payloads included
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_identifier_update_is_the_scalar_reference_bit_for_bit(seed: int) -> None:
+    """The identifier's numpy update (issue 10) gives the bits of the scalar reference: P φ,
+    θᵀφ, θ and P after every step, over regressors with signed zeros, quiet phases that
+    wind the trace up to its cap, and skipped updates; P stays exactly symmetric and
+    positive definite."""
+    cfg = MismatchIdConfig()
+    rng = np.random.default_rng(seed)
+    ident, ref = PairMismatchIdentifier(cfg), _ScalarReference(cfg)
+    capped = 0
+    for k in range(1500):
+        if k < 200 or (k // 100) % 3 == 2:  # quiet: no excitation, forgetting winds P up
+            phi = [0.0 if rng.random() < 0.5 else -0.0 for _ in range(cfg.n_taps)]
+        else:
+            phi = (rng.normal(0.0, 0.3, cfg.n_taps) * (rng.random(cfg.n_taps) < 0.8)).tolist()
+            phi = [-0.0 if f == 0.0 and rng.random() < 0.5 else f for f in phi]
+        Pphi, Pphi_ref = ident.p_phi(phi), ref.p_phi(phi)
+        assert _bits(Pphi) == _bits(Pphi_ref)
+        assert _bits(ident.dot_theta(phi)) == _bits(ref.dot_theta(phi))
+        quad = 0.0
+        for f, x in zip(phi, Pphi, strict=True):
+            quad += f * x
+        var = (0.02 / math.sqrt(2.0)) ** 2 + quad
+        v = float(rng.normal(0.0, 0.02)) + ref.dot_theta(phi) + 0.01 * phi[0]
+        if rng.random() < 0.9:
+            ident.learn_with(Pphi, v, var)
+            ref.learn_with(Pphi_ref, v, var)
+        assert _bits(ident.theta) == _bits(ref.theta)
+        assert _bits(ident.P) == _bits(ref.P)
+        capped += float(np.trace(ident.P)) >= 0.999999 * ref.trace0
+    P = ident.P
+    assert np.array_equal(P, P.T)
+    assert np.linalg.eigvalsh(P).min() > 0.0
+    assert capped > 50  # the cap was exercised

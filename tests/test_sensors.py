@@ -132,3 +132,26 @@ def test_fast_signal_constructors_build_the_same_frozen_objects() -> None:
         m.nz = 0.0  # type: ignore[misc]
     o = plant_output(m, s)
     assert o == PlantOutput(m, s) and o.measurement is m and o.truth is s
+
+
+def test_block_drawn_noise_is_the_per_frame_draw() -> None:
+    """The bank draws its noise NOISE_BLOCK_FRAMES frames at a time (issue 10): every
+    recorded and skipped frame's noise is bit for bit the one of a fresh generator drawing
+    10 normals per frame, across several blocks."""
+    from aircraft.sensors import NOISE_BLOCK_FRAMES, SensorBank
+
+    std = {"q": 1e-3, "V": 0.1, "nz": 0.01, "delta": 0.02}
+    cfg = SensorConfig(noise_std=std, seed=11)
+    base = np.linspace(0.1, 1.0, 10)
+    bank = SensorBank(cfg, base)
+    ref = np.random.default_rng(11)
+    sd = np.array([std.get(c, 0.0) for c in ("q", "V", "alpha", "theta", "h", "nz")] + [std["delta"]] * 4)
+    np.testing.assert_array_equal(bank.last, base + sd * ref.standard_normal(10))
+    for frame in range(1, 3 * NOISE_BLOCK_FRAMES + 7):
+        reading = base + 1e-3 * frame
+        z = ref.standard_normal(10)
+        if frame % 4:
+            bank.skip(frame)
+        else:
+            bank.record(frame, reading)
+            np.testing.assert_array_equal(bank.last, reading + sd * z)
