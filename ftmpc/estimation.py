@@ -112,7 +112,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Final
+from typing import TYPE_CHECKING, Final, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -845,10 +845,10 @@ class StateEstimator:
         el_hist[self._el_rows] = frames[: n_rows * ne].reshape(n_rows, ne)
         d = state.d.copy()
         e_delta = y_delta - (x_post[0::3] + d[1:])
-        upd = ~state.d_frozen
-        if upd.all():
+        if True not in state.d_frozen.tolist():  # (= (~d_frozen).all(), faster on 4)
             d[1:] += self._kd[1:] * e_delta
         else:
+            upd = ~state.d_frozen
             d[1:][upd] += self._kd[1:][upd] * e_delta[upd]
         x_el = el_hist[-1]
         d_delta = d[1:]
@@ -898,7 +898,8 @@ class StateEstimator:
             gust_nz = float(self._gust_nz_row @ gust)
             x_init_mpc[self._lay.d_nz] += gust_nz
 
-        new_state = EstimatorState(
+        new_state = _new_frozen(
+            EstimatorState,
             step=state.step + 1,
             x_el_post=x_post,
             d=d,
@@ -909,7 +910,8 @@ class StateEstimator:
             x_ac_prev=x_ac,
             gust=gust,
         )
-        out_ = EstimatorOutput(
+        out_ = _new_frozen(
+            EstimatorOutput,
             t=float(measurement.t),
             x_init=x_init_mpc,
             residual_deg=residual,
@@ -1015,6 +1017,18 @@ class GustFilter:
     def update(self, g_prev: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
         """``ĝ_t`` from ``ĝ_{t-1}`` and the prediction error ``r_t`` (5,) (class docstring)."""
         return np.asarray(self.Phi_gg @ g_prev + self.K @ (r - self.Phi_xg @ g_prev))
+
+
+_T = TypeVar("_T")
+
+
+def _new_frozen(cls: type[_T], **fields: object) -> _T:
+    """``cls(**fields)`` for a frozen dataclass given *every* field, without the generated
+    ``__init__``'s ``object.__setattr__`` per field (~0.3 µs a field; the estimator builds a
+    9-field state and a 14-field output every step): the same object, same fields."""
+    o = object.__new__(cls)
+    o.__dict__.update(fields)
+    return o
 
 
 def measurement_longitudinal(m: Measurement) -> NDArray[np.float64]:
