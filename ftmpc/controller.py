@@ -36,7 +36,7 @@ from ftmpc.control.model_schedule import (
     cas_from_tas_kt,
     map_estimator_state,
 )
-from ftmpc.control.mpc import MPCConfig, MPCStep, QPCache, TrackingMPC
+from ftmpc.control.mpc import MPCConfig, MPCStatus, MPCStep, QPCache, TrackingMPC
 from ftmpc.errors import ConfigError
 from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import (
@@ -52,7 +52,7 @@ from ftmpc.fault_detection import (
 from ftmpc.prediction import build_prediction_model
 from ftmpc.results import Event
 from ftmpc.scheduling import Schedule, schedule_for
-from ftmpc.supervisor import SupervisionMode, Supervisor, SupervisorConfig
+from ftmpc.supervisor import Mode, SupervisionMode, Supervisor, SupervisorConfig
 from trim import LinearModel
 
 REDUNDANCY_FLOOR_DEG = 0.006
@@ -349,6 +349,9 @@ class FaultTolerantController:
         self._supervised = np.zeros(len(SURFACES), dtype=bool)
         self._bounds = self.supervisor.reference_bounds.copy()
         self._cmd_bounds = self._bounds.copy()
+        # the same bounds as nested lists (compared with the supervisor's every step)
+        self._bounds_l: list[list[float]] = self._bounds.tolist()
+        self._cmd_bounds_l: list[list[float]] = self._cmd_bounds.tolist()
         self.last_step: MPCStep | None = None
         self.model_schedule = model_schedule
         self.cas_scheduler: CasScheduler | None = None
@@ -428,19 +431,22 @@ class FaultTolerantController:
         self._supervised = np.asarray(decision.under_supervision, dtype=bool)
         bounds = np.asarray(decision.reference_bounds)
         bounds_l = bounds.tolist()
-        if bounds_l != self._bounds.tolist():  # (= (bounds != self._bounds).any(); no NaN bounds)
+        if bounds_l != self._bounds_l:  # (= (bounds != self._bounds).any(); no NaN bounds)
             for j in np.flatnonzero(np.any(bounds != self._bounds, axis=1)).tolist():
                 self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]), float(bounds[j, 1]))
             self._bounds = bounds.copy()
+            self._bounds_l = bounds_l
         cmd = np.asarray(decision.command_bounds)
-        if cmd.tolist() != self._cmd_bounds.tolist():
+        cmd_l = cmd.tolist()
+        if cmd_l != self._cmd_bounds_l:
             for j in np.flatnonzero(np.any(cmd != self._cmd_bounds, axis=1)).tolist():
                 self.mpc.set_command_bounds(SURFACES[j], float(cmd[j, 0]), float(cmd[j, 1]))
             self._cmd_bounds = cmd.copy()
+            self._cmd_bounds_l = cmd_l
         policy = cfg.disturbance_policy
         if policy != "keep":
             reset = decision.reset_disturbance
-            if reset.any():
+            if True in reset.tolist():  # (= reset.any(), faster on 4)
                 for j in np.flatnonzero(reset).tolist():
                     self.estimator.reset_elevator_disturbance(SURFACES[j], 0.0)
             if policy == "reset_freeze":
@@ -472,7 +478,7 @@ class FaultTolerantController:
                     step.reference.nz_s_g,
                     est.eps_nl,
                     est.eps_nl_g,
-                    step.status.value,
+                    _STATUS_VALUE[step.status],
                     step.iterations,
                     1e3 * step.solve_time_s,
                     step.slack_max_g,
@@ -482,7 +488,7 @@ class FaultTolerantController:
                     step.steady_nz_backoff_g,
                     *est.residual_deg.tolist(),
                     *fd.residual_rms.tolist(),
-                    *[m.name for m in decision.modes],
+                    *[_MODE_NAME[m] for m in decision.modes],
                     *[r[0] for r in bounds_l],
                     *[r[1] for r in bounds_l],
                     *dist[1 : 1 + len(SURFACES)],
@@ -556,6 +562,11 @@ def _apply_design(cfg: ControllerConfig) -> ControllerConfig:
     )
     return dataclasses.replace(cfg, supervisor=sup, fault_detection=fd, designed=False)
 
+
+_MODE_NAME: dict[Mode, str] = {m: m.name for m in Mode}
+"""Mode -> its name (the telemetry's ``mode_`` columns; an Enum's ``.name`` is a descriptor)."""
+_STATUS_VALUE: dict[MPCStatus, str] = {m: m.value for m in MPCStatus}
+"""MPCStatus -> its value (the telemetry's ``status`` column)."""
 
 _SCALAR_KEYS = (
     "nz_hat",
