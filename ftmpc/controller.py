@@ -36,7 +36,7 @@ from ftmpc.control.model_schedule import (
     cas_from_tas_kt,
     map_estimator_state,
 )
-from ftmpc.control.mpc import MPCConfig, MPCStatus, MPCStep, QPCache, TrackingMPC
+from ftmpc.control.mpc import MPCConfig, MPCStep, QPCache, TrackingMPC
 from ftmpc.errors import ConfigError
 from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import (
@@ -52,7 +52,7 @@ from ftmpc.fault_detection import (
 from ftmpc.prediction import build_prediction_model
 from ftmpc.results import Event
 from ftmpc.scheduling import Schedule, schedule_for
-from ftmpc.supervisor import Mode, SupervisionMode, Supervisor, SupervisorConfig
+from ftmpc.supervisor import SupervisionMode, Supervisor, SupervisorConfig
 from trim import LinearModel
 
 REDUNDANCY_FLOOR_DEG = 0.006
@@ -478,7 +478,7 @@ class FaultTolerantController:
                     step.reference.nz_s_g,
                     est.eps_nl,
                     est.eps_nl_g,
-                    _STATUS_VALUE[step.status],
+                    step.status._value_,  # (= .value: Enum's documented member attribute, 10x cheaper)
                     step.iterations,
                     1e3 * step.solve_time_s,
                     step.slack_max_g,
@@ -488,7 +488,7 @@ class FaultTolerantController:
                     step.steady_nz_backoff_g,
                     *est.residual_deg.tolist(),
                     *fd.residual_rms.tolist(),
-                    *[_MODE_NAME[m] for m in decision.modes],
+                    *[m._name_ for m in decision.modes],  # (= m.name)
                     *[r[0] for r in bounds_l],
                     *[r[1] for r in bounds_l],
                     *dist[1 : 1 + len(SURFACES)],
@@ -562,11 +562,6 @@ def _apply_design(cfg: ControllerConfig) -> ControllerConfig:
     )
     return dataclasses.replace(cfg, supervisor=sup, fault_detection=fd, designed=False)
 
-
-_MODE_NAME: dict[Mode, str] = {m: m.name for m in Mode}
-"""Mode -> its name (the telemetry's ``mode_`` columns; an Enum's ``.name`` is a descriptor)."""
-_STATUS_VALUE: dict[MPCStatus, str] = {m: m.value for m in MPCStatus}
-"""MPCStatus -> its value (the telemetry's ``status`` column)."""
 
 _SCALAR_KEYS = (
     "nz_hat",
