@@ -381,9 +381,11 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--gust-feed-forward",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="hand the MPC the estimated gust's predicted nz (EstimatorConfig gust_state, "
-        "gust_nz_stages=10; issue 9, docs/gust_floor.md; default: off)",
+        "gust_nz_stages=10; issue 9, docs/gust_floor.md; default: on since session 7; "
+        "--no-gust-feed-forward: the estimator without it)",
     )
     p.add_argument(
         "--export-qp",

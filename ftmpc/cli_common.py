@@ -63,15 +63,16 @@ def add_violation_probability_option(p: argparse.ArgumentParser) -> None:
 
 def controller_config(args: argparse.Namespace) -> Any:
     """The :class:`ftmpc.controller.ControllerConfig` of ``--solver``,
-    ``--nz-violation-probability``, ``--model-schedule`` and ``--gust-feed-forward`` (``None``
-    when all are at their defaults): the campaign's :meth:`ControllerSpec.config
+    ``--nz-violation-probability``, ``--model-schedule`` and ``--[no-]gust-feed-forward``
+    (``None`` when all are at their defaults): the campaign's :meth:`ControllerSpec.config
     <ftmpc.campaign.spec.ControllerSpec.config>` of the same settings, so a run and a campaign
     case with the same options get the same controller."""
     solver = getattr(args, "solver", DEFAULT_SOLVER)
     p = getattr(args, "nz_violation_probability", None)
     schedule = bool(getattr(args, "model_schedule", False))
-    gust = bool(getattr(args, "gust_feed_forward", False))
-    if solver == DEFAULT_SOLVER and p is None and not schedule and not gust:
+    gust_arg = getattr(args, "gust_feed_forward", None)  # None: the default (on)
+    gust = True if gust_arg is None else bool(gust_arg)
+    if solver == DEFAULT_SOLVER and p is None and not schedule and gust_arg is None:
         return None
     from ftmpc.campaign.spec import ControllerSpec
 

@@ -38,7 +38,7 @@ from ftmpc.control.model_schedule import (
 )
 from ftmpc.control.mpc import MPCConfig, MPCStep, QPCache, TrackingMPC
 from ftmpc.errors import ConfigError
-from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
+from ftmpc.estimation import GUST_FEED_FORWARD_STAGES, ElevatorObserver, EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import (
     MEAN_CHECK,
     FaultDetectionConfig,
@@ -205,15 +205,28 @@ _SUPERVISOR_MODE = {
 }
 
 
+def default_estimator() -> EstimatorConfig:
+    """The controller's default estimator: the gust state and its nz feed-forward over
+    :data:`ftmpc.estimation.GUST_FEED_FORWARD_STAGES` stages (issue 9,
+    ``docs/gust_floor.md`` section 4; the default since session 7,
+    ``examples/gust_feed_forward_validation.md``): regulation nz sigma 1.012x the realized
+    elevator-only floor against 1.065x without, the back-off calibration kept, and on the
+    500-case diagnosis validation no end declared while a stall load is active, no relapse
+    and no false alarm. ``EstimatorConfig()`` is the estimator without it."""
+    return EstimatorConfig(gust_state=True, gust_nz_stages=GUST_FEED_FORWARD_STAGES)
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """Everything the fault-tolerant controller is tuned by.
 
     Attributes:
         mpc: the MPC for tracking (nz limits, weights, OSQP settings).
-        estimator: observers, disturbance observer, known sensor delays. The gust nz
-            feed-forward (``EstimatorConfig(gust_state=True, gust_nz_stages=10)``, issue 9)
-            is one option away; not the default (``docs/gust_floor.md`` section 4).
+        estimator: observers, disturbance observer, known sensor delays. Default (since
+            session 7): the gust nz feed-forward on (:func:`default_estimator`:
+            ``EstimatorConfig(gust_state=True, gust_nz_stages=10)``, issue 9,
+            ``docs/gust_floor.md`` section 4); ``EstimatorConfig()`` is the estimator
+            without it (the default up to session 6).
         fault_detection: window, thresholds (default: the calibrated ones shipped in
             ``ftmpc/data/thresholds.json``, see :mod:`ftmpc.calibration`), redundancy check.
         supervisor: γ, α, τ, travel; its ``mode`` is set from ``baseline``.
@@ -247,7 +260,7 @@ class ControllerConfig:
     """
 
     mpc: MPCConfig = field(default_factory=MPCConfig)
-    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    estimator: EstimatorConfig = field(default_factory=default_estimator)
     fault_detection: FaultDetectionConfig = field(
         default_factory=lambda: FaultDetectionConfig(
             thresholds_deg=shipped_thresholds(),

@@ -873,9 +873,10 @@ def test_campaign_parent_imports_no_controller_plant_or_plotting() -> None:
 
 
 def test_an_option_left_at_its_default_keeps_the_campaign_identity() -> None:
-    """A campaign made before ``gust_feed_forward`` existed must still resume: its identity
-    (the hash ``--resume`` compares) is the one without the key while the key is off, and
-    changes when it is on."""
+    """A campaign made before ``gust_feed_forward`` existed (it ran without the
+    feed-forward) must still resume: its identity (the hash ``--resume`` compares) is the
+    one without the key while the key is off (``gust_feed_forward = false``, since
+    session 7 no longer the default), and changes when it is on (the default)."""
     import dataclasses
     import hashlib
     import json
@@ -885,7 +886,8 @@ def test_an_option_left_at_its_default_keeps_the_campaign_identity() -> None:
     from ftmpc.campaign.provenance import campaign_identity
 
     text = (Path(__file__).resolve().parents[1] / "examples" / "campaign_200.toml").read_text()
-    spec = parse_campaign(tomllib.loads(text))
+    off = text.replace("[controller]", "[controller]\ngust_feed_forward = false")
+    spec = parse_campaign(tomllib.loads(off))
     before = spec.as_dict()  # the identity as computed before the key existed
     controller = dataclasses.asdict(spec.controller.resolved())
     del controller["gust_feed_forward"]
@@ -894,6 +896,8 @@ def test_an_option_left_at_its_default_keeps_the_campaign_identity() -> None:
     assert campaign_identity(spec)["spec_hash"] == digest
     on = parse_campaign(tomllib.loads(text.replace("[controller]", "[controller]\ngust_feed_forward = true")))
     assert campaign_identity(on)["spec_hash"] != digest
+    default = parse_campaign(tomllib.loads(text))  # the key left out: on, since session 7
+    assert campaign_identity(default)["spec_hash"] == campaign_identity(on)["spec_hash"]
 
 
 def test_a_changed_default_changes_the_campaign_identity() -> None:

@@ -433,9 +433,10 @@ def test_gust_nz_stages_adds_the_gusts_mean_predicted_nz_to_d_nz_in_x_init_only(
 
 
 def test_gust_feed_forward_campaign_key_and_run_option() -> None:
-    """``[controller] gust_feed_forward`` and ``ftmpc run --gust-feed-forward`` turn on the
-    gust nz feed-forward (issue 9) and nothing else; off, the campaign identity is the one
-    before the key existed."""
+    """``[controller] gust_feed_forward`` and ``ftmpc run --[no-]gust-feed-forward`` turn
+    the gust nz feed-forward (issue 9) on and off and nothing else; on is the default
+    since session 7 (controller, campaign spec and run option); off, the campaign identity
+    is the one before the key existed (campaigns made then resume with it set false)."""
     import tomllib
 
     from ftmpc.campaign.spec import ControllerSpec, parse_campaign
@@ -447,7 +448,10 @@ def test_gust_feed_forward_campaign_key_and_run_option() -> None:
         ControllerSpec(gust_feed_forward=1)  # type: ignore[arg-type]
     on = ControllerSpec(gust_feed_forward=True).config()
     assert on.estimator.gust_state and on.estimator.gust_nz_stages == GUST_FEED_FORWARD_STAGES
-    assert replace(on.estimator, gust_state=False, gust_nz_stages=0) == ControllerConfig().estimator
+    assert on.estimator == ControllerConfig().estimator  # the default
+    off_cfg = ControllerSpec(gust_feed_forward=False).config()
+    assert off_cfg.estimator == EstimatorConfig()
+    assert replace(off_cfg, estimator=on.estimator) == ControllerConfig()  # nothing else
     assert ControllerSpec().config() == ControllerConfig()
     text = (
         '[campaign]\nname = "t"\ncases = 2\nplant = "linear"\nseed = 1\n'
@@ -459,4 +463,7 @@ def test_gust_feed_forward_campaign_key_and_run_option() -> None:
     assert "gust_feed_forward" not in off.as_dict()["controller"]
     args = build_parser().parse_args(["run", "--gust-feed-forward"])
     assert args.gust_feed_forward is True
-    assert build_parser().parse_args(["run"]).gust_feed_forward is False
+    assert build_parser().parse_args(["run", "--no-gust-feed-forward"]).gust_feed_forward is False
+    assert build_parser().parse_args(["run"]).gust_feed_forward is None  # the default: on
+    default = parse_campaign(tomllib.loads(text.replace("gust_feed_forward = true\n", "")))
+    assert default.controller.gust_feed_forward is True

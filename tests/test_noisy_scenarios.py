@@ -41,9 +41,11 @@ def _scenario(
     turbulence: str,
     duration: float,
     stall_s: float = 3.0,
+    side: str = "auto",
 ) -> Scenario:
     end = t0 + stall_s if kind == "stall_load" else None
-    faults = FaultSchedule(tuple(Fault(s, kind, t0, t_end_s=end) for s in surfaces))  # type: ignore[arg-type]
+    extra = {"side": side} if kind == "stall_load" else {}
+    faults = FaultSchedule(tuple(Fault(s, kind, t0, t_end_s=end, **extra) for s in surfaces))  # type: ignore[arg-type]
     sensors = SensorConfig(
         delays_frames={c: 4 for c in ("q", "V", "alpha", "theta", "h", "nz", "delta")},
         noise_std=NOISE,
@@ -62,11 +64,19 @@ def _scenario(
 
 @cache
 def _run(
-    plant: str, surfaces: tuple[str, ...], kind: str, t0: float, seed: int, paper: bool = False
+    plant: str,
+    surfaces: tuple[str, ...],
+    kind: str,
+    t0: float,
+    seed: int,
+    paper: bool = False,
+    side: str = "auto",
+    stall_s: float = 3.0,
 ) -> RunResult:
     turb = "light" if plant == "jsbsim" else "none"
     duration = 30.0 if plant == "jsbsim" else 14.0
-    s = _scenario(f"{kind}-{'+'.join(surfaces)}-{t0}-{seed}", surfaces, kind, t0, seed, turb, duration)
+    name = f"{kind}-{'+'.join(surfaces)}-{t0}-{seed}-{side}-{stall_s}"
+    s = _scenario(name, surfaces, kind, t0, seed, turb, duration, stall_s=stall_s, side=side)
     config = None
     if paper:  # the paper's eps_nl tightening, no back-off (the default before session 4)
         from ftmpc.control.mpc import MPCConfig
@@ -152,8 +162,29 @@ def test_jsbsim_noise_and_light_turbulence(
         assert false_alarms(r), "the known false alarm is gone: remove it from KNOWN_FALSE_ALARMS"
         pytest.xfail(known)
     _check(r)
-    if t0 < 10.0:  # during the doublet every surface is asked to move: all engaged
+    if t0 < 10.0 and kind == "stuck":  # the doublet moves every surface: a stuck one engages
         assert all(row["engaged"] for row in score_surfaces(r))
+    # A stall load (side "auto": the side the surface moves toward at the onset, which the
+    # turbulence decides) engages only if the commands then go into that side; whether
+    # they do is the manoeuvre's and the seed's, not the diagnosis's (with the gust
+    # feed-forward, the default since session 7, the outer pair at 2.65 s, seed 3, is
+    # asked only 0.59 deg past its jam in session 6 and not engaged). The designed case
+    # is below.
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [3, 4])
+@pytest.mark.parametrize("surfaces", [("li", "ri"), ("lo", "ro")])
+def test_jsbsim_stall_load_on_the_side_the_doublet_asks_for_is_engaged(
+    surfaces: tuple[str, ...], seed: int
+) -> None:
+    """A stall load from 2.65 s (on the doublet's +0.3 g half: trailing edge up) to
+    10.65 s that loses the trailing-edge down travel ("positive"): the doublet's step down
+    at 10.04 s asks every surface for that side by degrees, so the fault engages by
+    design (not by the turbulence's luck), and must be detected, diagnosed stall_load and
+    its end declared within 1 s."""
+    r = _run("jsbsim", surfaces, "stall_load", 2.65, seed, side="positive", stall_s=8.0)
+    assert _check(r) == len(surfaces)
 
 
 @pytest.mark.slow

@@ -230,9 +230,14 @@ class ControllerSpec:
             (:class:`ftmpc.control.model_schedule.ModelScheduleConfig` defaults, issue 12
             item 3b); false (default): the fixed trim-point model. Left out of the spec's
             dictionary when false (identity of earlier campaigns kept).
-        gust_feed_forward: true: the gust nz feed-forward (``EstimatorConfig(gust_state=True,
+        gust_feed_forward: true (default since session 7, as the controller's): the gust
+            nz feed-forward (``EstimatorConfig(gust_state=True,
             gust_nz_stages=GUST_FEED_FORWARD_STAGES)``, issue 9; ``docs/gust_floor.md``
-            section 4); false (default): off. Left out of the spec's dictionary when false.
+            section 4); false: the estimator without it (``EstimatorConfig()``, the
+            default up to session 6). Left out of the spec's dictionary when false: a
+            campaign made before the default changed ran without it and resumes with
+            ``gust_feed_forward = false``; with the new default its identity differs (as
+            its results would), so it refuses ``--resume``.
         nz_rows_after_inverse_response: the soft nz rows of (7d) only on the stages after
             the elevator's inverse response
             (:attr:`ftmpc.control.mpc.MPCConfig.nz_rows_after_inverse_response`, session 6;
@@ -252,7 +257,7 @@ class ControllerSpec:
     solver: str | None = None
     nz_violation_probability: float | str | None = None
     model_schedule: bool = False
-    gust_feed_forward: bool = False
+    gust_feed_forward: bool = True
     nz_rows_after_inverse_response: bool | None = None
     mean_check: bool | None = None
 
@@ -370,11 +375,13 @@ class ControllerSpec:
             from ftmpc.control.model_schedule import ModelScheduleConfig
 
             cfg = dataclasses.replace(cfg, model_schedule=ModelScheduleConfig())
-        if self.gust_feed_forward:
-            from ftmpc.estimation import GUST_FEED_FORWARD_STAGES
+        from ftmpc.estimation import GUST_FEED_FORWARD_STAGES
 
+        if self.gust_feed_forward:
             est = dataclasses.replace(cfg.estimator, gust_state=True, gust_nz_stages=GUST_FEED_FORWARD_STAGES)
-            cfg = dataclasses.replace(cfg, estimator=est)
+        else:
+            est = dataclasses.replace(cfg.estimator, gust_state=False, gust_nz_stages=0)
+        cfg = dataclasses.replace(cfg, estimator=est)
         return dataclasses.replace(cfg, mpc=mpc, fault_detection=fd)
 
 
