@@ -1,7 +1,8 @@
 """Does the gust nz feed-forward (``EstimatorConfig.gust_nz_stages``) hurt elsewhere? (issue 9)
 
 The controller with ``EstimatorConfig(gust_state=True, gust_nz_stages=10)`` against the same
-with the gust state off (``gust_state=False, gust_nz_stages=0``, the default) on:
+with the gust state off (``gust_state=False, gust_nz_stages=0``, the default up to session
+6; since session 7 the default is the feed-forward) on:
 
 1. the paper's scenarios in calm air on both plants (fault-free and the four faults): nz
    violation, first detection after the fault, diagnoses;
@@ -117,8 +118,8 @@ def markdown(paper: list[dict[str, Any]], dbl: list[dict[str, Any]], seeds: list
         f"{'' if paper else ' --doublets-only'}"
         f"{'' if PROBABILITY[0] is None else f' --probability {PROBABILITY[0]:g}'}`. "
         "`gust nz 10` = `EstimatorConfig(gust_state=True, gust_nz_stages=10)`, `gust off` = the "
-        "same without the gust state (`gust_state=False, gust_nz_stages=0`, the default; older "
-        "files call it `default`).",
+        "same without the gust state (`gust_state=False, gust_nz_stages=0`, the default up to "
+        "session 6; older files call it `default`; since session 7 `gust nz 10` is the default).",
     ]
     if paper:
         lines += [

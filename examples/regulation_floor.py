@@ -11,7 +11,8 @@ the first 5 s. Controllers (``--controllers``):
 * ``lqg-true-gust``: the same with JSBSim's true gust in the state (a bound);
 * ``mpc``: the default controller (``ControllerConfig()``); other ``mpc-*`` names are the
   one-thing-at-a-time variants of :data:`MPC_VARIANTS` (``mpc-no-gust-nz``: the gust state
-  explicitly off, the same as ``mpc`` while the default has none).
+  explicitly off, the default up to session 6; ``mpc-gust-nz-10``: the same as ``mpc``
+  since session 7, when the gust nz feed-forward became the default).
 
 The ratio MPC / LQG is formed per seed (paired), its mean and a 95 % t-interval over seeds.
 

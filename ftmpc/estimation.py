@@ -202,7 +202,8 @@ class EstimatorConfig:
             ``[w_g, q_g]`` of JSBSim's Milspec model (:func:`trim.gust.measured_vertical_gust`)
             estimated from the one-period prediction error of the delay-compensated aircraft
             states; reported as :attr:`EstimatorOutput.gust_estimate` and in
-            :attr:`EstimatorState.gust`. Off by default: measured on JSBSim, knowing the gust
+            :attr:`EstimatorState.gust`. Off in this config's default (the controller's
+            default turns it on with ``gust_nz_stages``, below): measured on JSBSim, knowing the gust
             (even exactly) removes at most a few per cent of the MPC's nz prediction error
             (``examples/gust_state.md``). Needs the full 5-state aircraft model.
         gust_nz_stages: with ``gust_state``, hand the MPC the gust's predicted nz (issue 9,
@@ -221,11 +222,12 @@ class EstimatorConfig:
             back-off observing the physical nz (:mod:`ftmpc.control.mpc.backoff`, "Gust
             feed-forward") its samples outside while active are 1.76x / 1.25x / 1.05x the
             designed 1 / 3 / 10 % on 50 seeds (without the feed-forward 1.79x / 1.15x /
-            0.90x; ``examples/gust_nz_check_50*.md``). Still off by default: made the
-            default, one noisy JSBSim fault case changed (outer stall load at 2.65 s,
-            seed 3: the commands no longer reach the jammed side, no detection; over
-            seeds 3-14 it engages 11/12 with, 10/12 without, every engaged case diagnosed:
-            ``docs/gust_floor.md`` section 4); the test was not restated in the time.
+            0.90x; ``examples/gust_nz_check_50*.md``). Off in ``EstimatorConfig()``; the
+            controller's default since session 7 (:func:`ftmpc.controller.default_estimator`,
+            ``gust_state=True, gust_nz_stages=10``) after the 500-case diagnosis validation
+            with it on (``examples/gust_feed_forward_validation.md``, "Session 7"; the noisy
+            JSBSim test's stall-load engagement restated as a designed case,
+            ``docs/gust_floor.md`` section 4).
         gust_severity: Milspec severity index the filter is designed for (3 = light).
         gust_residual_std: state -> standard deviation of the non-gust part of the
             one-period prediction error (rad/s, ft/s, rad, rad, ft): sensor noise and
