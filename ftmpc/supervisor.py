@@ -735,22 +735,46 @@ def _jam_plateau(
     still-jammed surface back to its true jam, declared the end while the stall load was
     active and the surface relapsed. The plateau is then the episode's samples within
     ``3 sqrt(2) σ`` of the anchor (the surface does not move while jammed); δf is their
-    median."""
+    median.
+
+    **A jam the residual does not show** (session 7): when the window's largest
+    jam-pointing residual is below twice the noise bar (``0.5 peak < 3 σ_r``), the bar is
+    the noise's, and the samples that pass it are ~3-σ noise, or the actuator model's
+    mismatch while the surface moves fast, not the plateau: the residual cannot say where
+    the jam is. That is the regime of the sequential tests, which detect a shallow jam
+    (the command only 0.05-0.15 deg beyond it) from many samples each below the noise
+    (pair-mean test, campaign_200 case 55: li+ri stall load at +1.047 deg, ri's jam
+    showed in one sample at 0.32 deg while the surface was already leaving at 11 deg/s;
+    δf = 0.32, 0.73 deg on the free side of the jam, more than the one-sided end test's
+    0.5 deg, so the first active check, which took the still-jammed surface back to its
+    jam, declared the end while the stall load was active; the session-6 issue-8 branch's
+    validation case 144: 0.61 deg, a relapse). Then δf comes from the one bound the
+    stall load itself sets: the surface cannot pass its jam on the jammed side, so the
+    window's jammed-side extreme position is the jam whenever the window holds a sample
+    at it (the fault was engaged: the surface sat at the jam while commanded beyond), and
+    lies beyond it only through samples before the onset. The anchor is that extreme
+    and the plateau the window's samples within ``3 sqrt(2) σ`` of it, δf their median.
+    The two ways of being wrong cost differently, which is why the bound is taken on the
+    jammed side: a δf on the free side of the jam by more than the end test's threshold
+    (0.5 deg) ends a stall load early, while the probe tolerates a δf on the jammed side
+    by up to γ (1.15-1.27 deg at the design, :func:`ftmpc.controller.diagnosis_design`:
+    its pinned command δf ± γ is still on the free side of the jam)."""
     if window is None or not config.delta_f_from_window:
         return measured
     n = window.shape[1] // 2
     pos, res = window[:, i], sign * window[:, n + i]
     peak = float(res.max())
-    bar = max(0.5 * peak, 3.0 * 1.13 * config.position_noise_std_deg)
-    show = np.flatnonzero(res >= bar)
-    if show.size == 0:
-        return measured
+    noise_bar = 3.0 * 1.13 * config.position_noise_std_deg
+    band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
+    if 0.5 * peak < noise_bar:  # the residual does not locate the jam: the position bound
+        anchor = float(pos[int(np.argmin(sign * pos))])  # the window's jammed-side extreme
+        return float(np.median(pos[np.abs(pos - anchor) <= band]))
+    show = np.flatnonzero(res >= 0.5 * peak)
     first = show.size - 1  # the newest episode: the last run of consecutive samples
     while first > 0 and show[first - 1] == show[first] - 1:
         first -= 1
     episode = pos[show[first:]]
     anchor = float(episode[int(np.argmin(sign * episode))])  # the jammed-side extreme
-    band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
     plateau = episode[np.abs(episode - anchor) <= band]
     return float(np.median(plateau))
 

@@ -287,6 +287,36 @@ def test_jam_plateau_of_a_surface_leaving_the_jam_is_the_jam_not_the_newest_samp
         assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
 
 
+def test_jam_plateau_of_a_jam_the_residual_does_not_show_is_the_position_bound() -> None:
+    """A shallow symmetric stall load found by the pair-mean test (campaign_200 case 55,
+    ri, upper side jammed at +1.047 deg, detection at 22.80 s): the command went only
+    0.05-0.15 deg beyond the jam, so no residual sample passes twice the noise bar; the two
+    that pass it are noise (22.60 s) and the departure (22.80 s, the surface at 0.32 deg).
+    δf is then the window's jammed-side extreme plateau (1.064, 0.017 deg off the jam),
+    not the newest jam-showing sample (0.32, 0.73 deg on the free side: the first active
+    check took the still-jammed surface back to its jam, more than the end test's 0.5 deg
+    beyond that δf, and declared the end while the stall load was active). The first
+    check then ends nothing."""
+    pos = [0.6599, 0.6921, 0.9187, 1.0657, 1.0282, 1.0816, 1.064, 1.0342, 0.7758, 0.3216]
+    res = [-0.0069, 0.0163, 0.0418, 0.0029, -0.0831, 0.0259, -0.0128, -0.0182, -0.0673, -0.0826]
+    run = Run()
+    for x, r in zip(pos[:-1], res[:-1], strict=True):
+        run.step(fdo(residual=(r, 0, 0, 0)), li=x)
+    jam = 1.047
+    run.step(fdo(LI, 0.046, -1, residual=(res[-1], 0, 0, 0)), li=pos[-1])
+    delta_f = run.sup.state.surfaces[LI].delta_f_deg
+    assert delta_f is not None and abs(delta_f - jam) < 3.0 * ROBUST.position_noise_std_deg
+    c = delta_f - GAMMA  # the probe asks for the free side (below)
+    for _ in range(ROBUST.n_probe_steps):
+        d = run.step(fdo(), li=c)
+    assert d.modes[LI] is Mode.STALL_LOAD
+    for _ in range(3 * P):  # checks ask for the jammed side: the surface sits at its jam
+        lo, _hi = d.command_bounds[LI]
+        d = run.step(fdo(), li=min(lo, jam))
+        assert d.modes[LI] is Mode.STALL_LOAD
+        assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
+
+
 @settings(derandomize=True, max_examples=60, deadline=None)
 @given(free=st.lists(st.floats(0.0, 8.0), min_size=3 * P, max_size=3 * P), sign=st.sampled_from([1, -1]))
 def test_free_side_motion_never_ends_a_stall_load(free: list[float], sign: int) -> None:
