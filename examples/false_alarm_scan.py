@@ -13,7 +13,7 @@ Per run: ``reversals`` = steps whose command change and the previous one both ex
 = command changes above 0.95 of the 1.6-deg rate step; ``red_max`` = the largest
 ``J_i / (4 max_j J_j)`` of the redundancy check (other pair, ``J_i >= 0.025`` deg) before the
 first detection, full windows only (>= 1 would flag); ``thr_max`` = largest ``J_i / J_i^th``;
-``cusum_max`` = largest sequential-test statistic (threshold h = 14.4).
+``cusum_max`` = largest sequential-test statistic (threshold h = 14.6).
 """
 
 from __future__ import annotations

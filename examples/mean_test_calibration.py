@@ -1,25 +1,33 @@
-"""The mismatch-corrected pair-mean test: fault-free residual law before/after, and h (issue 8).
+"""The sequential tests' false-alarm budget: the split and both thresholds (issue 8).
 
-On the fault-free calibration set of ``examples/campaign_calibration.toml`` only (the
-cases ``holdout_split(spec, 100, 0.3)`` does not hold out; never validation or soak cases),
-re-run on JSBSim through the campaign's case builder:
+The detector's two sequential tests, the pair test (pair difference, k = 0.578) and the
+mismatch-corrected pair-mean test (k = 1), share 0.01 false alarms per flight hour. The
+split and both h are derived here the same way (session-7 fix of the session-6 review,
+which found them counted twice):
 
-1. **Before / after.** Per pair the mean simulation error ``s = (s_a + s_b)/2`` (the
-   residual whitened by the nominal observer's feedback, :mod:`ftmpc.mismatch_id`):
-   before = ``s / std(s)``; after = the on-line innovation ``z = (s - θᵀφ) / sd`` of the
-   identification from a zero prior (exactly what ``FaultDetector._mean_test`` computes).
-   Std, lag-1 correlation and the |z| quantiles 0.999 / 0.9999 / max (Gaussian: 3.29 /
-   3.89 / ~4.4 for ~10^5 samples).
-2. **h.** The statistic max(S⁺, S⁻) per pair replayed with the default controller's FD
-   settings (``FaultDetector`` itself, nobody supervised: exact for a fault-free run),
-   its per-pair-run peaks, a Gumbel law fitted to them and its quantile at the run-level
-   budget ``p = B_mean x 60 s / 3600 / 2 pairs``, ``B_mean`` the share of the 0.01/h
-   budget the pair test (h = 14.4, k = 0.565) leaves; beside Siegmund's h for the same
-   share (:data:`ftmpc.fault_detection.DEFAULT_MEAN_THRESHOLD` takes the larger).
+1. **Split.** :func:`ftmpc.fault_detection.budget_split` (minimum of the summed relative
+   delays): 0.515 of the budget to the pair test; shipped 0.005/h each.
+2. **h per test** = the larger of (a) Siegmund's law at its share (white-noise ARL0 of
+   ``4 x 3600 / (B_i Ts)`` samples per one-sided statistic) and (b) the quantile at the
+   run-level budget ``p = B_i x 60 s / 3600 / 2 pairs`` of a Gumbel law fitted to the
+   statistic's per-pair-run peaks on the fault-free **calibration set** of
+   ``examples/campaign_calibration.toml`` (the cases ``holdout_split(spec, 100, 0.3)``
+   does not hold out; never validation, soak or test scenarios), rounded up to 0.1.
+   The pair test's k is re-derived at its share (:func:`ftmpc.fault_detection.cusum_design`).
+3. **Replay.** The pair test's statistic does not depend on any threshold
+   (:func:`ftmpc.fault_detection.pair_cusum_peaks`). The pair-mean test's does: its
+   identification freezes while either sequential statistic is above half its h, so it is
+   replayed with the detector *as shipped* (every test and threshold in place,
+   :func:`ftmpc.fault_detection.pair_mean_peaks`) and h is the fixed point
+   ``h = max(Siegmund, Gumbel(peaks replayed with h))``. The session-6 replay set every
+   threshold to 1e300, which also disabled the freeze: shown beside, for the bias.
+4. **Held-out check**: the 30 held-out runs, replayed with the shipped settings: peaks,
+   and the count above h against the budget's expectation.
 
 Usage::
 
-    python examples/mean_test_calibration.py --runs 70 > out/mean_test_calibration.md
+    python examples/mean_test_calibration.py > examples/false_alarm_budget.md
+    python examples/mean_test_calibration.py --cache DIR   # reuse/record the runs' series
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -38,119 +47,166 @@ from ftmpc.campaign.cases import case_at
 from ftmpc.campaign.run import make_runner
 from ftmpc.campaign.spec import load_campaign
 from ftmpc.controller import ControllerConfig, _apply_design
-from ftmpc.fault_detection import FaultDetector, _bisect, siegmund_arl
-from ftmpc.mismatch_id import PairMismatchIdentifier
+from ftmpc.fault_detection import (
+    DEFAULT_FALSE_ALARM_BUDGET_PER_HOUR,
+    FaultDetectionConfig,
+    _bisect,
+    budget_split,
+    cusum_design,
+    pair_cusum_peaks,
+    pair_mean_peaks,
+    siegmund_arl,
+)
 
 HERE = Path(__file__).resolve().parent
 TS = 0.04
-PAIRS = ((0, 1), (2, 3))
+RUN_S = 60.0
 
 
-def pair_traces(series, cfg) -> tuple[list[np.ndarray], list[np.ndarray], tuple[float, float]]:
-    """Per pair (raw s, online z) and the peaks of max(S+, S-) of a recorded run."""
-    E = series[[f"residual_{x}" for x in SURFACES]].to_numpy()
-    Y = series[[f"pos_meas_{x}" for x in SURFACES]].to_numpy()
-    U = series[[f"cmd_{x}" for x in SURFACES]].to_numpy()
-    det = FaultDetector(
-        dataclasses.replace(
-            cfg,
-            thresholds_deg=(1e300,) * 4,
-            redundancy_check=False,
-            partner_check=False,
-            cusum_threshold=(1e300,) * 4,
-            mean_threshold=(1e300, 1e300),
+def series_of(spec, idx: list[int], cache: Path | None, name: str) -> list[tuple[np.ndarray, ...]]:
+    """(residuals, measured positions, commands) per run, JSBSim (cached if asked)."""
+    f = None if cache is None else cache / f"{name}.pkl"
+    if f is not None and f.exists():
+        runs = pickle.load(f.open("rb"))
+    else:
+        runner = make_runner()
+        runs = {}
+        for i in idx:
+            r = runner.run(case_at(spec, i), "jsbsim")
+            runs[i] = (r.series, r.events)
+        if f is not None:
+            f.parent.mkdir(parents=True, exist_ok=True)
+            pickle.dump(runs, f.open("wb"))
+    out = []
+    for i in idx:
+        s, events = runs[i]
+        assert not [e for e in events if e.kind == "detected"], f"case {i}: a fault-free run alarmed"
+        out.append(
+            tuple(
+                s[[f"{c}_{x}" for x in SURFACES]].to_numpy(dtype=float)
+                for c in ("residual", "pos_meas", "cmd")
+            )
         )
-    )
-    obs = cfg.cusum_observer
-    m = cfg.mismatch_id.n_taps
-    ids = [PairMismatchIdentifier(cfg.mismatch_id) for _ in PAIRS]
-    eps = np.zeros((4, 3))
-    hist = np.zeros((4, m + 1))
-    raw: list[list[float]] = [[], []]
-    zs: list[list[float]] = [[], []]
-    peaks = [0.0, 0.0]
-    sw = cfg.cusum_sigma_deg[0] / math.sqrt(2.0)
-    for t in range(len(E)):
-        u = U[t - 1] if t > 0 else U[0]  # the command held over the period the residual saw
-        det.update(E[t], measured_deg=Y[t], command_deg=u)
-        hist[:, :-1] = hist[:, 1:]
-        hist[:, -1] = u if t > 0 else U[0]
-        dphi = hist[:, :0:-1] - hist[:, -2::-1]
-        for q, (a, b) in enumerate(PAIRS):
-            Phi = np.asarray(obs[q][:9]).reshape(3, 3)
-            L = np.asarray(obs[q][9:])
-            s = 0.5 * (E[t, a] + eps[a, 0] + E[t, b] + eps[b, 0])
-            for i in (a, b):
-                eps[i] = Phi @ (eps[i] + L * E[t, i])
-            phi = 0.5 * (dphi[a] + dphi[b])
-            pred, sd = ids[q].predict(phi, sw)
-            v = s - pred
-            if t >= cfg.n_eval:  # the FD decides on full windows only
-                raw[q].append(s)
-                zs[q].append(v / sd)
-                if (
-                    abs(v / sd) <= cfg.mean_freeze_sigma
-                    and max(det.state.mean[q]) <= 0.5 * cfg.mean_threshold[q]
-                ):
-                    ids[q].learn(phi, v, sd)
-            peaks[q] = max(peaks[q], *det.state.mean[q])
-    return [np.array(x) for x in raw], [np.array(x) for x in zs], (peaks[0], peaks[1])
+    return out
 
 
-def law(x: np.ndarray, normalize: bool) -> str:
-    z = x / x.std() if normalize else x
-    a = np.abs(z)
-    r1 = np.corrcoef(z[:-1], z[1:])[0, 1]
-    q = np.quantile(a, [0.999, 0.9999])
-    return f"{z.std():.3f} | {r1:+.2f} | {q[0]:.2f} / {q[1]:.2f} / {a.max():.2f}"
+def siegmund_h(k: float, share: float) -> float:
+    arl0 = 4 * 3600.0 / (share * TS)
+    return _bisect(lambda h: siegmund_arl(-k, h) - arl0, 0.0, 1e4)
+
+
+def gumbel_h(peaks: np.ndarray, share: float) -> tuple[float, float, float]:
+    loc, scale = stats.gumbel_r.fit(peaks)
+    p_run = share * RUN_S / 3600.0 / 2.0
+    return float(stats.gumbel_r.isf(p_run, loc, scale)), float(loc), float(scale)
+
+
+def up(x: float) -> float:
+    return math.ceil(10.0 * x - 1e-9) / 10.0
+
+
+def mean_peaks(runs, cfg: FaultDetectionConfig) -> np.ndarray:
+    return np.array([pk for E, Y, U in runs for pk in pair_mean_peaks(E, Y, U, cfg)])
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--runs", type=int, default=70, help="calibration-set runs (not held out)")
+    ap.add_argument("--cache", type=Path, default=None, help="directory for the runs' series")
     args = ap.parse_args(argv)
     spec = load_campaign(HERE / "campaign_calibration.toml")
-    cal, _ = holdout_split(spec, int(spec.cases or 100), 0.3)
-    idx = sorted(cal)[: args.runs]
-    cfg = _apply_design(ControllerConfig()).fault_detection
-    runner = make_runner()
-    raws: list[list[np.ndarray]] = [[], []]
-    zss: list[list[np.ndarray]] = [[], []]
-    peaks = []
-    for i in idx:
-        raw, zs, pk = pair_traces(runner.run(case_at(spec, i), "jsbsim").series, cfg)
-        for q in (0, 1):
-            raws[q].append(raw[q])
-            zss[q].append(zs[q])
-        peaks.extend(pk)
-    print(f"# Pair-mean test: calibration ({len(idx)} fault-free calibration-set runs)\n")
-    print("| pair | signal | std | lag-1 corr. | abs quantiles 0.999 / 0.9999 / max [std] |")
-    print("|---|---|---|---|---|")
-    for q, name in enumerate(("inner", "outer")):
-        r = np.concatenate(raws[q])
-        z = np.concatenate(zss[q])
-        print(f"| {name} | before: s (std {r.std():.4f} deg) | " + law(r, True) + " |")
-        print(
-            f"| {name} | after: z (on-line, σ_w = {cfg.cusum_sigma_deg[0] / math.sqrt(2):.4f} deg) | "
-            + law(z, False)
-            + " |"
-        )
-    p = np.array(peaks)
-    used = 4 * 3600.0 / (siegmund_arl(-cfg.cusum_drift, cfg.cusum_threshold[0]) * TS)
-    share = 0.01 - used
-    arl0 = 4 * 3600.0 / (share * TS)
-    k = cfg.mean_drift
-    h_s = _bisect(lambda h: siegmund_arl(-k, h) - arl0, 0.0, 1e4)
-    loc, scale = stats.gumbel_r.fit(p)
-    p_run = share * 60.0 / 3600.0 / 2.0
-    h_g = float(stats.gumbel_r.isf(p_run, loc, scale))
+    cal_idx, ho_idx = holdout_split(spec, int(spec.cases or 100), 0.3)
+    cal = series_of(spec, cal_idx, args.cache, "cal")
+    B = DEFAULT_FALSE_ALARM_BUDGET_PER_HOUR
+    f_opt = budget_split(B)
+    share = 0.5 * B
+    base = _apply_design(ControllerConfig()).fault_detection
+    d = cusum_design(share)
+    k1 = round(d.drift, 3)
+    h1_s = siegmund_h(k1, share)
+    cfg1 = dataclasses.replace(base, cusum_drift=k1)
+    p1 = np.array([pk for E, Y, _ in cal for pk in pair_cusum_peaks(E, Y, cfg1)])
+    h1_g, loc1, sc1 = gumbel_h(p1, share)
+    h1 = up(max(h1_s, h1_g))
+    k2 = base.mean_drift
+    h2_s = siegmund_h(k2, share)
+    cfg2 = dataclasses.replace(cfg1, cusum_threshold=(h1,) * 4)
+    h2 = up(h2_s)
+    rows = []
+    for _ in range(6):  # fixed point h = max(Siegmund, Gumbel(peaks replayed with h))
+        p2 = mean_peaks(cal, dataclasses.replace(cfg2, mean_threshold=(h2, h2)))
+        h2_g, loc2, sc2 = gumbel_h(p2, share)
+        rows.append((h2, float(np.median(p2)), float(p2.max()), loc2, sc2, h2_g))
+        new = up(max(h2_s, h2_g))
+        if new == h2:
+            break
+        h2 = new
+    biased = mean_peaks(
+        cal,
+        dataclasses.replace(
+            cfg2,
+            thresholds_deg=(1e300,) * 4,
+            cusum_threshold=(1e300,) * 4,
+            mean_threshold=(1e300, 1e300),
+            redundancy_check=False,
+            partner_check=False,
+        ),
+    )
+    hb_g, locb, scb = gumbel_h(biased, share)
+
+    print("# Sequential tests: the false-alarm budget split and both thresholds\n")
     print(
-        f"\nPeaks of max(S+, S-) per pair-run (k = {k:g}): n {len(p)}, median {np.median(p):.2f}, "
-        f"max {p.max():.2f}; Gumbel loc {loc:.3f} scale {scale:.4f}.\n"
-        f"Budget: the pair test takes {used:.5f}/h, this test's share {share:.5f}/h "
-        f"(ARL0 {arl0:.3g} samples per one-sided statistic): Siegmund h = {h_s:.2f}; "
-        f"Gumbel quantile at p = {p_run:.3g} per pair-run: h = {h_g:.2f}; shipped "
-        f"{cfg.mean_threshold[0]:g}."
+        f"`python examples/mean_test_calibration.py`: {len(cal)} fault-free calibration-set runs of "
+        f"`examples/campaign_calibration.toml` (60 s, JSBSim, light turbulence, 0.02-deg position noise), "
+        f"{len(ho_idx)} held out.\n"
+    )
+    print(
+        f"**Split** of {B}/h (`budget_split`, minimum of ln D1 + ln D2): pair test {f_opt:.3f}; "
+        f"shipped 0.5 / 0.5, {share:g}/h each.\n"
+    )
+    print(
+        "| test | k | Siegmund h at its share | Gumbel on calibration peaks: loc / scale / quantile "
+        "| peaks median / max | shipped h |"
+    )
+    print("|---|---|---|---|---|---|")
+    print(
+        f"| pair (difference) | {k1:g} | {h1_s:.2f} | {loc1:.3f} / {sc1:.4f} / {h1_g:.2f} | "
+        f"{np.median(p1):.2f} / {p1.max():.2f} | **{h1:g}** |"
+    )
+    last = rows[-1]
+    print(
+        f"| pair mean | {k2:g} | {h2_s:.2f} | {last[3]:.3f} / {last[4]:.4f} / {last[5]:.2f} | "
+        f"{last[1]:.2f} / {last[2]:.2f} | **{h2:g}** |"
+    )
+    print("\nPair-mean test, fixed-point iteration (replayed with the detector as shipped, freeze at h/2):\n")
+    print("| h replayed | peaks median | max | Gumbel loc | scale | quantile |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]:g} | {r[1]:.2f} | {r[2]:.2f} | {r[3]:.3f} | {r[4]:.4f} | {r[5]:.2f} |")
+    print(
+        "\nThe session-6 replay (every threshold 1e300, so no freeze): "
+        f"peaks median {np.median(biased):.2f}, "
+        f"max {biased.max():.2f}, Gumbel loc {locb:.3f} scale {scb:.4f}, quantile at {share:g}/h {hb_g:.2f} "
+        f"(biased low by {last[5] - hb_g:+.2f})."
+    )
+    # budget actually spent by each test's own laws at the shipped h
+    for name, k, h, loc, sc in (("pair", k1, h1, loc1, sc1), ("pair mean", k2, h2, last[3], last[4])):
+        s_rate = 4 * 3600.0 / (siegmund_arl(-k, h) * TS)
+        g_rate = float(stats.gumbel_r.sf(h, loc, sc)) * 2 * 3600.0 / RUN_S
+        print(
+            f"\n{name}: at h = {h:g} Siegmund's law spends {s_rate:.5f}/h, "
+            f"the fitted Gumbel law {g_rate:.5f}/h."
+        )
+    ho = series_of(spec, ho_idx, args.cache, "ho")
+    final = dataclasses.replace(cfg2, mean_threshold=(h2, h2))
+    hp1 = np.array([pk for E, Y, _ in ho for pk in pair_cusum_peaks(E, Y, final)])
+    hp2 = mean_peaks(ho, final)
+    exp = share * len(ho) * RUN_S / 3600.0
+    print(
+        f"\n**Held-out check** ({len(ho)} runs, {len(ho) * RUN_S / 3600.0:.2f} h; "
+        f"expected alarms per test at its share {exp:.4f}): "
+        f"pair test peaks median {np.median(hp1):.2f} max {hp1.max():.2f}, "
+        f"{int((hp1 > h1).sum())} above h = {h1:g}; pair-mean test peaks median {np.median(hp2):.2f} "
+        f"max {hp2.max():.2f}, {int((hp2 > h2).sum())} above h = {h2:g}."
     )
     return 0
 

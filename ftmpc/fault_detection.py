@@ -79,35 +79,63 @@ DEFAULT_CUSUM_GATE_DEG: Final[float] = 0.05
 own pair difference (the response to different commands) has stayed within this for a
 window (see FaultDetector._cusum)."""
 
-DEFAULT_CUSUM_DRIFT: Final[float] = 0.565
-"""Default drift k of the sequential test [σ per sample]: ``cusum_design()`` (budget
-0.01 false alarms per hour, the smallest offset worth detecting in 1 s), rounded."""
+SEQUENTIAL_BUDGET_PER_HOUR: Final[float] = 0.01
+"""False-alarm budget of the two sequential tests together [1/h] (the pair test and the
+pair-mean test; one false alarm in 100 flight hours). Test (5)'s thresholds have their
+own budget of the same size (:data:`DEFAULT_FALSE_ALARM_BUDGET_PER_HOUR`, the calibrated
+file; they are also the bar of the stuck/stall-load decision)."""
 
-DEFAULT_CUSUM_THRESHOLD: Final[tuple[float, float, float, float]] = (14.4, 14.4, 14.4, 14.4)
+PAIR_TEST_BUDGET_PER_HOUR: Final[float] = 0.005
+"""The pair test's share of :data:`SEQUENTIAL_BUDGET_PER_HOUR` [1/h]: half.
+:func:`budget_split` derives the split that minimizes the two tests' summed relative
+delays (``ln D₁ + ln D₂`` at their design offsets): 0.515-0.517 of the budget to the pair
+test, because a factor of budget buys the two tests almost the same relative delay
+(``d ln D / d ln B = -1/(2 k b)``: 1/17.7 for the pair test, 1/18.8 for the pair-mean test).
+The even split is 6e-5 off that optimum in ``ln D₁ + ln D₂`` (0.006 % of delay), and
+simpler to audit. Until session 6 the pair test's h came from a Gumbel fit at the
+*whole* budget (so it alone spent ~0.0097/h by its own law) and the pair-mean test got
+what Siegmund's law said was left: 0.012/h together."""
+
+MEAN_TEST_BUDGET_PER_HOUR: Final[float] = SEQUENTIAL_BUDGET_PER_HOUR - PAIR_TEST_BUDGET_PER_HOUR
+"""The pair-mean test's share of :data:`SEQUENTIAL_BUDGET_PER_HOUR` [1/h]: 0.005."""
+
+DEFAULT_CUSUM_DRIFT: Final[float] = 0.578
+"""Default drift k of the sequential test [σ per sample]: ``cusum_design(0.005)`` (the
+pair test's share :data:`PAIR_TEST_BUDGET_PER_HOUR`, the smallest offset worth detecting
+in 1 s: μ₁ = 1.155 σ), rounded (0.565 at the whole 0.01/h until session 6)."""
+
+DEFAULT_CUSUM_THRESHOLD: Final[tuple[float, float, float, float]] = (14.6, 14.6, 14.6, 14.6)
 """Default threshold h of the sequential test [σ], li, ri, lo, ro: the larger of Siegmund's
-``cusum_design().threshold`` (13.84: ARL0 of 400 h per one-sided statistic) and the
-calibration check (:data:`CUSUM_CALIBRATION`: 14.37, the budget quantile of a Gumbel law
-fitted to the per-run peaks on the fault-free calibration campaign), rounded up."""
+h at the pair test's share (14.14: ARL0 of 800 h per one-sided statistic at k = 0.578)
+and the calibration check (:data:`CUSUM_CALIBRATION`: 14.59, the share's quantile of a
+Gumbel law fitted to the per-pair-run peaks on the fault-free calibration set), rounded
+up to 0.1. At h = 14.6 the test spends 0.00292/h by Siegmund's law and 0.00495/h by the
+fitted Gumbel law: within its share by both (``examples/false_alarm_budget.md``)."""
 
 CUSUM_CALIBRATION: Final[dict[str, float]] = {
-    "runs": 45,
-    "pair_runs": 90,
-    "peak_inner_max": 8.14,
-    "peak_outer_max": 8.89,
-    "peak_median": 5.77,
-    "gumbel_loc": 5.429,
-    "gumbel_scale": 0.9517,
-    "p_run_per_pair": 0.01 * 60.0 / 3600.0 / 2.0,
-    "budget_quantile": 14.37,
+    "runs": 70,
+    "pair_runs": 140,
+    "drift": 0.578,
+    "peak_max": 8.72,
+    "peak_median": 5.60,
+    "gumbel_loc": 5.293,
+    "gumbel_scale": 0.9219,
+    "p_run_per_pair": 0.005 * 60.0 / 3600.0 / 2.0,
+    "budget_quantile": 14.59,
+    "siegmund_h": 14.14,
+    "holdout_runs": 30,
+    "holdout_peak_max": 8.22,
 }
-"""The calibration check of the sequential test's threshold: its statistic replayed
-(:func:`pair_cusum_peaks`, default controller's σ = 0.02 deg, whitening filter and gate) on
-45 fault-free JSBSim runs of the calibration set of ``examples/campaign_calibration.toml``
-(its held-out 30 and the validation/soak cases unused; 60 s, light turbulence, the
-manoeuvre scaled 0.5-1.4x, 0.02-deg position noise, ``nz_violation_probability = 0.03``).
-A Gumbel law fitted to the 90 per-pair-run peaks puts the budget's quantile
-(``p = 0.01/h x 60 s / 2 pairs``) at 14.37, close to Siegmund's 13.84 for the white-noise
-law: the statistic has the noise law the design assumes."""
+"""The calibration check of the sequential test's threshold (session 7,
+``examples/mean_test_calibration.py`` -> ``examples/false_alarm_budget.md``): its statistic
+replayed (:func:`pair_cusum_peaks`: it depends on no threshold, so the replay is exact; the
+default controller's σ = 0.02 deg, whitening filter and gate, k = 0.578) on the 70
+fault-free JSBSim runs of the calibration set of ``examples/campaign_calibration.toml``
+(the indices ``holdout_split(spec, 100, 0.3)`` does not hold out; its held-out 30 and the
+validation/soak cases unused; 60 s, light turbulence, the manoeuvre scaled 0.5-1.4x,
+0.02-deg position noise). A Gumbel law fitted to the 140 per-pair-run peaks puts the
+share's quantile (``p = 0.005/h x 60 s / 3600 / 2 pairs``) at 14.59, above Siegmund's
+14.14 for the white-noise law. Held out: 30 runs, peaks max 8.22, none above h."""
 
 
 class FDInputError(FtmpcError, ValueError):
@@ -157,48 +185,79 @@ together, which the pair difference cannot. Evidence: docs/detection_floor.md. T
 :class:`~ftmpc.FaultDetectionConfig` default stays off (the test needs the designed whitening
 filter, ``cusum_observer``)."""
 
+REDUNDANCY_CHECK: Final[str] = "noiseless"
+"""The default controller's policy for the redundancy check of Section 3.3
+(:attr:`FaultDetectionConfig.redundancy_check`, set by ``ftmpc.controller._apply_design``
+from ``ControllerConfig.redundancy_check``): ``"noiseless"`` = on only when the position
+sensor the design assumes has no noise (the paper's world); ``True`` / ``False`` force it.
+
+Evidence (session 7, README issue 8). The check compares surfaces of *different* pairs,
+whose commands differ by design, so it has no fault-free law and no designed margin:
+over 379 fault-free noisy seeds its closest approach was 0.98 of its bar (seed 5202,
+``examples/false_alarm_scan.py``), 6 runs above 0.8. With sensor noise it adds nothing the
+pair test, the partner check and the pair-mean test do not give: of the 787 engaged
+faulted surfaces of the validation (session-6 main) it made 31 first detections, and with
+it off the same 26 cases re-run give 29 of them in the same step by another test, 2 later
+by 0.04 s and 0.12 s (cases 299 lo, 371 li), none missed, every diagnosis the same. In
+the noiseless paper scenarios it is the fastest test: inner-pair jam detected at +0.31 s
+with it, +0.51 s without (pair-mean test), past the 0.5-s target. Hence on without noise,
+off with noise."""
+
+REDUNDANCY_POLICIES: Final[tuple[object, ...]] = (True, False, "noiseless")
+"""The values ``ControllerConfig.redundancy_check`` (and the campaign key) accept."""
+
+
 DEFAULT_MEAN_DRIFT: Final[float] = 1.0
 """Default drift k of the mismatch-corrected pair-mean test [σ_w per sample]: k = μ₁/2 for
 a design offset μ₁ = 2 σ_w (0.028 deg of pair-mean offset at 0.02-deg sensor noise), about
 a quarter of the smallest symmetric stall-load burst of the validation's tail (0.12 deg,
 case 27, 8.5 σ_w, docs/detection_floor.md); a burst of 8.5 σ_w then needs 1.2 samples on
 average (Siegmund). A robustness choice, not derived from a delay target like the pair
-test's k = 0.565 (:func:`cusum_design`): the larger drift makes the statistic leak back to
+test's k = 0.578 (:func:`cusum_design`): the larger drift makes the statistic leak back to
 0 faster (it grows only on samples with z > 1, 16 % of fault-free samples), which keeps it
 less sensitive to the tails of an imperfect mismatch prediction, at the price of slower
 detection of offsets below 2 σ_w."""
 
 DEFAULT_MEAN_THRESHOLD: Final[tuple[float, float]] = (8.3, 8.3)
 """Default threshold h of the mismatch-corrected pair-mean test per pair [σ_w]: the larger
-of Siegmund's h at this test's share of the 0.01/h budget and the calibration check
-(:data:`MEAN_CALIBRATION`), rounded up. The share: the pair test (h = 14.4, k = 0.565)
-has ARL0 = 6.82e7 samples per one-sided statistic, 4 of them take 0.00528/h; this test's
-4 one-sided statistics share the remaining 0.00472/h, ARL0 = 7.62e7 samples each, which
-at k = 1 is h = 8.26 (:func:`siegmund_arl`). The calibration check gives 7.88.
+of Siegmund's h at this test's share (:data:`MEAN_TEST_BUDGET_PER_HOUR`, 0.005/h: ARL0 =
+7.2e7 samples per one-sided statistic, h = 8.23 at k = 1, :func:`siegmund_arl`) and the
+calibration check (:data:`MEAN_CALIBRATION`: 8.09, the same kind of law as the pair
+test's: a Gumbel fit to the per-pair-run peaks on the calibration set), rounded up to
+0.1. The same h as in session 6 (8.26 at the share Siegmund's law said the pair test left),
+now from a stated split: at h = 8.3 the test spends 0.00432/h by Siegmund's law and
+0.00322/h by its fitted Gumbel law; with the pair test the two spend at most
+0.00495 + 0.00432 = 0.0093/h, each by its own larger law (``examples/false_alarm_budget.md``).
 
-Known limitation (session-6 review): the share is computed with the white-noise (Siegmund)
-law for both tests, while the pair test's h = 14.4 was set by a Gumbel fit to its
-fault-free peaks, by which it alone takes ~0.0097/h; with each test's own Gumbel law the
-two together spend ~0.012/h, not 0.01/h. An explicit split (e.g. 0.005/h each, h the larger
-of Siegmund and Gumbel at each share) is the fix; it changes both thresholds."""
+The threshold is a fixed point: the identification freezes while either sequential
+statistic is above half its h (:meth:`FaultDetector._mean_test`), so the peaks depend on
+h; they are replayed with the detector as shipped (:func:`pair_mean_peaks`) at the
+candidate h. The session-6 replay put every threshold at 1e300 and with it the freeze;
+re-measured on the same runs, that bias is -0.01 (quantile 8.10 vs 8.09: fault-free, the
+statistic passes h/2 = 4.15 in few runs, peaks median 3.41)."""
 
 MEAN_CALIBRATION: Final[dict[str, float]] = {
     "runs": 70,
     "pair_runs": 140,
-    "peak_median": 3.35,
-    "peak_max": 5.38,
-    "gumbel_loc": 3.198,
-    "gumbel_scale": 0.4612,
-    "p_run_per_pair": 0.00472 * 60.0 / 3600.0 / 2.0,
-    "budget_quantile": 7.88,
-    "siegmund_h": 8.26,
+    "peak_median": 3.41,
+    "peak_max": 5.58,
+    "gumbel_loc": 3.210,
+    "gumbel_scale": 0.4835,
+    "p_run_per_pair": 0.005 * 60.0 / 3600.0 / 2.0,
+    "budget_quantile": 8.09,
+    "siegmund_h": 8.23,
+    "holdout_runs": 30,
+    "holdout_peak_max": 5.16,
 }
-"""The calibration check of the pair-mean test's threshold: the statistic replayed with the
-default controller's settings (σ = 0.02 deg, k = 1, the on-line identification from a
-zero prior) on the 70 fault-free runs of the calibration set (indices < 100 not held out
-by ``holdout_split(spec, 100, 0.3)``) of ``examples/campaign_calibration.toml``; a Gumbel
-law fitted to the 140 per-pair-run peaks puts the budget quantile (``p = 0.00472/h x
-60 s / 2 pairs``) at 7.88, below Siegmund's 8.26 for the white-noise law."""
+"""The calibration check of the pair-mean test's threshold (session 7,
+``examples/mean_test_calibration.py``): the statistic replayed with the default
+controller's detector as shipped (:func:`pair_mean_peaks`: σ = 0.02 deg, k = 1, the on-line
+identification from a zero prior, its freeze at h/2 of both sequential tests with the
+shipped h = 14.6 / 8.3) on the 70 fault-free runs of the calibration set of
+``examples/campaign_calibration.toml`` (the indices ``holdout_split(spec, 100, 0.3)`` does
+not hold out); a Gumbel law fitted to the 140 per-pair-run peaks puts the share's quantile
+(``p = 0.005/h x 60 s / 3600 / 2 pairs``) at 8.09, below Siegmund's 8.23. Held out: 30
+runs, peaks max 5.16, none above h."""
 
 MEAN_ATTRIBUTION_SIGMA: Final[float] = 3.0
 """Significance [σ of D] above which the pair-mean test attributes its alarm to one surface
@@ -273,10 +332,11 @@ class FaultDetectionConfig:
         cusum_sigma_deg: σ, the position-sensor noise std per surface [deg] (default
             0.02; the controller sets it from the scenario's sensor, never below 0.02);
             equal within a pair (one statistic per pair).
-        cusum_drift: k [σ per sample], >= 0 (default from :func:`cusum_design`: 0.565).
-        cusum_threshold: h per surface [σ], > 0, equal within a pair (default 14.4: the larger of Siegmund's
-            13.84 for the 0.01/h budget and the calibration check
-            :data:`CUSUM_CALIBRATION`).
+        cusum_drift: k [σ per sample], >= 0 (default from :func:`cusum_design` at the
+            pair test's share of the budget: 0.578).
+        cusum_threshold: h per surface [σ], > 0, equal within a pair (default 14.6: the
+            larger of Siegmund's 14.14 at the pair test's share, 0.005/h, and the
+            calibration check :data:`CUSUM_CALIBRATION`, 14.59).
         cusum_observer: per pair (inner, outer) the nominal observer's Φ (row-major) and
             L, 12 numbers, for the whitening filter; None: the raw position difference
             (valid while the pair's commands are equal). The controller fills it in.
@@ -1578,7 +1638,7 @@ class CusumDesign:
 
 
 def cusum_design(
-    budget_per_hour: float = DEFAULT_FALSE_ALARM_BUDGET_PER_HOUR,
+    budget_per_hour: float = PAIR_TEST_BUDGET_PER_HOUR,
     detect_within_s: float = 1.0,
     *,
     n_statistics: int = 4,
@@ -1601,18 +1661,18 @@ def cusum_design(
 
     * **ARL0 from the budget**: ``n_statistics`` one-sided CUSUMs (2 pairs x 2 sides) share
       ``budget_per_hour``: each may alarm once per ``n_statistics / budget`` hours,
-      ``ARL0 = n_statistics x 3600 / (budget x Ts)`` samples (0.01/h, Ts = 0.04 s:
-      3.6e7 samples = 400 h).
+      ``ARL0 = n_statistics x 3600 / (budget x Ts)`` samples (the pair test's share
+      :data:`PAIR_TEST_BUDGET_PER_HOUR`, 0.005/h, Ts = 0.04 s: 7.2e7 samples = 800 h).
     * **k from the smallest offset worth detecting in ``detect_within_s``**: for a
       target offset μ₁ the optimal drift is ``k = μ₁/2``; μ₁ is the offset whose mean
       delay (:func:`siegmund_arl` with ``δ = μ₁ - k``) equals ``detect_within_s`` at the
-      threshold that gives ARL0 (found by bisection): 1 s gives μ₁ = 1.13 (a mean
-      position difference of 0.032 deg at 0.02-deg sensor noise; the RMS test needs a
-      residual of J^th = 0.23-0.30 deg), k = 0.565.
-    * **h from Siegmund's approximation**: ``ARL0 = siegmund_arl(-k, h)``: h = 13.84.
-      The shipped default (:data:`DEFAULT_CUSUM_THRESHOLD`, 14.4) is the larger of this
+      threshold that gives ARL0 (found by bisection): 1 s gives μ₁ = 1.155 (a mean
+      position difference of 0.033 deg at 0.02-deg sensor noise; the RMS test needs a
+      residual of J^th = 0.23-0.30 deg), k = 0.578.
+    * **h from Siegmund's approximation**: ``ARL0 = siegmund_arl(-k, h)``: h = 14.14.
+      The shipped default (:data:`DEFAULT_CUSUM_THRESHOLD`, 14.6) is the larger of this
       and the calibration check on the fault-free calibration campaign
-      (:data:`CUSUM_CALIBRATION`, 14.37).
+      (:data:`CUSUM_CALIBRATION`, 14.59).
     """
     if not (budget_per_hour > 0 and math.isfinite(budget_per_hour)):
         raise ConfigError(f"budget_per_hour must be > 0, got {budget_per_hour!r}")
@@ -1672,3 +1732,90 @@ def pair_cusum_peaks(
         for q in (0, 1):
             peak[q] = max(peak[q], *det.state.cusum[q])
     return peak[0], peak[1]
+
+
+def pair_mean_peaks(
+    residuals_deg: ArrayLike,
+    measured_deg: ArrayLike,
+    commands_deg: ArrayLike,
+    config: FaultDetectionConfig,
+    until: int | None = None,
+) -> tuple[float, float]:
+    """Peak of the pair-mean test's statistic ``max(S⁺, S⁻)`` per pair (inner, outer) [-]
+    over a recorded run, replayed with ``config`` *as it is* (every test, its thresholds,
+    and so the identification's freeze at ``h/2`` of both sequential tests,
+    :meth:`FaultDetector._mean_test`) and nobody supervised: the closed loop's statistic
+    up to the run's first detection (the command held over the first period is taken as
+    the first recorded one; the statistic is held at 0 until the windows are full).
+
+    Replaying with the thresholds out of reach (the session-6 calibration set them to
+    1e300) also moves the freeze out of reach: the identification then learns the
+    excursions the statistic is made of, which biases the peaks low (issue 8, session 7).
+
+    Args:
+        residuals_deg, measured_deg, commands_deg: residual, measured position and command
+            traces, shape (T, 4) [deg]; ``commands_deg[t]`` is the command decided at step
+            ``t`` (the detector at ``t`` gets ``commands_deg[t - 1]``, held over the period).
+        config: the detector's settings (``mean_check`` on, ``cusum_observer`` set).
+        until: replay samples ``0..until-1`` only (default all).
+    """
+    E = np.asarray(residuals_deg, dtype=float)
+    Y = np.asarray(measured_deg, dtype=float)
+    U = np.asarray(commands_deg, dtype=float)
+    if E.ndim != 2 or E.shape[1] != N_SURFACES or Y.shape != E.shape or U.shape != E.shape:
+        raise FDInputError(
+            f"residuals_deg, measured_deg and commands_deg must have the same shape (T, 4), "
+            f"got {E.shape}, {Y.shape}, {U.shape}"
+        )
+    if not config.mean_check:
+        raise ConfigError("pair_mean_peaks needs FaultDetectionConfig.mean_check = True")
+    det = FaultDetector(config)
+    peak = [0.0, 0.0]
+    n = E.shape[0] if until is None else max(0, min(int(until), E.shape[0]))
+    for k in range(n):
+        det.update(E[k], measured_deg=Y[k], command_deg=U[k - 1] if k > 0 else U[0])
+        for q in (0, 1):
+            peak[q] = max(peak[q], *det.state.mean[q])
+    return peak[0], peak[1]
+
+
+def budget_split(
+    budget_per_hour: float = SEQUENTIAL_BUDGET_PER_HOUR,
+    drifts: tuple[float, float] = (DEFAULT_CUSUM_DRIFT, DEFAULT_MEAN_DRIFT),
+    *,
+    n_statistics: int = 4,
+    ts_s: float = CONTROL_PERIOD_S,
+    n_grid: int = 1000,
+) -> float:
+    """Share of the false-alarm budget that minimizes the sequential tests' delays [-].
+
+    Two sequential tests share the budget ``B`` [1/h]: the pair test (drift ``k₁``, a jam
+    of one surface) and the pair-mean test (``k₂``, a symmetric jam of a pair), each with
+    ``n_statistics`` one-sided CUSUMs. With a share ``f``, test 1 may spend ``f B`` and test
+    2 ``(1 - f) B``; each one's h then follows from its ARL0 (``n 3600 / (B_i Ts)``
+    samples, :func:`siegmund_arl` at ``δ = -k``) and its mean delay at its design offset
+    ``μ = 2k`` is ``D_i = siegmund_arl(k, h_i)``. The two tests watch different fault
+    classes, so neither delay may be bought with the other's: the split minimizes the
+    sum of the *relative* delays, ``ln D₁ + ln D₂`` (scale-free). Asymptotically
+    ``h ≈ ln(2 k² ARL0) / (2k) - 1.166`` and ``D ≈ b / k``, so
+    ``d ln D_i / d ln B_i = -1 / (2 k_i b_i)`` and the optimum is
+    ``B_i ∝ 1 / (2 k_i b_i)``: each test gets a share in proportion to how much a factor
+    of budget buys it. For the shipped drifts (``k₁ = 0.578``, ``b₁ ≈ 15.3``; ``k₂ = 1``,
+    ``b₂ ≈ 9.4``) the two weights are nearly equal: ``f = 0.515``, and the split
+    0.005/h + 0.005/h is 6e-5 off the optimum in ``ln D₁ + ln D₂`` (0.006 % of delay).
+    Returns the optimal ``f`` on a grid of ``n_grid`` steps.
+    """
+    if not (budget_per_hour > 0 and math.isfinite(budget_per_hour)):
+        raise ConfigError(f"budget_per_hour must be > 0, got {budget_per_hour!r}")
+    n = _positive_int("n_statistics", n_statistics)
+
+    def cost(f: float) -> float:
+        total = 0.0
+        for k, share in zip(drifts, (f, 1.0 - f), strict=True):
+            arl0 = n * 3600.0 / (share * budget_per_hour * ts_s)
+            h = _bisect(lambda x, k=k, arl0=arl0: siegmund_arl(-k, x) - arl0, 0.0, 1e4)
+            total += math.log(siegmund_arl(k, h))
+        return total
+
+    grid = [i / n_grid for i in range(1, n_grid)]
+    return min(grid, key=cost)

@@ -23,6 +23,7 @@ from ftmpc.estimation import ElevatorObserver
 from ftmpc.fault_detection import (
     DEFAULT_MEAN_THRESHOLD,
     MEAN_CALIBRATION,
+    MEAN_TEST_BUDGET_PER_HOUR,
     FaultDetectionConfig,
     FaultDetector,
     FDInputError,
@@ -178,10 +179,10 @@ def test_a_symmetric_jam_is_detected_and_never_learned() -> None:
 
 
 def test_threshold_follows_the_budget() -> None:
-    """h is the larger of Siegmund's (the budget the pair test leaves) and the calibration
+    """h is the larger of Siegmund's at this test's share of the sequential tests' budget
+    (MEAN_TEST_BUDGET_PER_HOUR, tests/test_false_alarm_budget.py) and the calibration
     quantile, and Siegmund's ARL0 at (k = 1, h) is at least the share's."""
-    used = 4 * 3600.0 / (siegmund_arl(-0.565, 14.4) * TS)
-    arl0 = 4 * 3600.0 / ((0.01 - used) * TS)
+    arl0 = 4 * 3600.0 / (MEAN_TEST_BUDGET_PER_HOUR * TS)
     h = DEFAULT_MEAN_THRESHOLD[0]
     assert h >= max(MEAN_CALIBRATION["siegmund_h"], MEAN_CALIBRATION["budget_quantile"])
     assert siegmund_arl(-1.0, h) >= arl0

@@ -40,10 +40,11 @@ def observer_row(surface: str) -> tuple[float, ...]:
 
 
 def test_design_follows_the_budget_and_siegmund() -> None:
-    """ARL0 = 4 statistics x 3600 s / (0.01/h x 0.04 s); k = μ₁/2 with μ₁ detected in 1 s
-    on average; Siegmund's ARL0 at (k, h) is the budget's; the shipped h is not below it."""
+    """ARL0 = 4 statistics x 3600 s / (0.005/h, the pair test's share, x 0.04 s); k = μ₁/2
+    with μ₁ detected in 1 s on average; Siegmund's ARL0 at (k, h) is the budget's; the
+    shipped h is not below it."""
     d = cusum_design()
-    assert d.arl0_steps == pytest.approx(4 * 3600 / (0.01 * 0.04))
+    assert d.arl0_steps == pytest.approx(4 * 3600 / (0.005 * 0.04))
     assert siegmund_arl(-d.drift, d.threshold) == pytest.approx(d.arl0_steps, rel=1e-6)
     assert siegmund_arl(d.offset_sigma - d.drift, d.threshold) == pytest.approx(25.0, rel=1e-3)
     assert d.drift == pytest.approx(d.offset_sigma / 2)
