@@ -41,6 +41,8 @@ from ftmpc.errors import ConfigError
 from ftmpc.estimation import ElevatorObserver, EstimatorConfig, StateEstimator
 from ftmpc.fault_detection import (
     MEAN_CHECK,
+    REDUNDANCY_CHECK,
+    REDUNDANCY_POLICIES,
     FaultDetectionConfig,
     FaultDetector,
     noise_level_floor_deg,
@@ -229,6 +231,10 @@ class ControllerConfig:
             assumes (a known sensor characteristic, like the delays:
             :func:`ftmpc.closed_loop.controller_config_for` fills it in from the
             scenario's sensors); None: :data:`POSITION_NOISE_STD_DEG`.
+        redundancy_check: the redundancy check of Section 3.3 (with ``designed``):
+            ``"noiseless"`` (default, :data:`ftmpc.fault_detection.REDUNDANCY_CHECK`: the
+            evidence) = on only when ``position_noise_std_deg`` is 0, ``True`` / ``False``
+            force it; sets ``fault_detection.redundancy_check``.
         scheduled: True (default): when ``fault_detection.thresholds_deg`` are the shipped
             ones (calibrated at 12,500 ft / 335 kt), replace them by the thresholds
             scheduled at the model's flight point (:mod:`ftmpc.scheduling`), before γ and
@@ -266,6 +272,7 @@ class ControllerConfig:
     designed: bool = True
     disturbance_policy: str = "reset_freeze"
     position_noise_std_deg: float | None = None
+    redundancy_check: bool | str = REDUNDANCY_CHECK
     scheduled: bool = True
     model_schedule: ModelScheduleConfig | None = None
 
@@ -291,6 +298,12 @@ class ControllerConfig:
             raise ConfigError(
                 "ControllerConfig.position_noise_std_deg must be finite and >= 0, "
                 f"got {self.position_noise_std_deg!r}"
+            )
+        r = self.redundancy_check
+        if not (isinstance(r, bool) or (isinstance(r, str) and r in REDUNDANCY_POLICIES)):
+            raise ConfigError(
+                "ControllerConfig.redundancy_check must be true, false or 'noiseless', "
+                f"got {self.redundancy_check!r}"
             )
         if not isinstance(self.scheduled, bool):
             raise ConfigError(f"ControllerConfig.scheduled must be a bool, got {self.scheduled!r}")
@@ -548,8 +561,11 @@ def _apply_design(cfg: ControllerConfig) -> ControllerConfig:
                 *np.asarray(obs.L, dtype=float).ravel().tolist(),
             )
         )
+    policy = cfg.redundancy_check
+    redundancy = noise == 0.0 if policy == "noiseless" else bool(policy)
     fd = dataclasses.replace(
         fd,
+        redundancy_check=redundancy,
         redundancy_floor_deg=table[0].floor_deg,
         cusum_sigma_deg=(sigma,) * 4,
         cusum_observer=(tuple(pairs[0]), tuple(pairs[1])),

@@ -83,7 +83,7 @@ from ftmpc.campaign.stats import DEFAULT_NZ_TOLERANCE_G
 from ftmpc.config import check_number, from_mapping
 from ftmpc.control.mpc.config import SOLVERS, MPCConfig
 from ftmpc.errors import ConfigError
-from ftmpc.fault_detection import MEAN_CHECK
+from ftmpc.fault_detection import MEAN_CHECK, REDUNDANCY_CHECK
 from ftmpc.scenarios import (
     FAULT_TIME_S,
     NZ_LIMITS_G,
@@ -243,6 +243,14 @@ class ControllerSpec:
             (:attr:`ftmpc.fault_detection.FaultDetectionConfig.mean_check`, issue 8,
             session 6); None: the package default (on since session 6), resolved and part
             of the identity like ``nz_rows_after_inverse_response``.
+        redundancy_check: the redundancy check of Section 3.3 (``J_i >= 4 J_j`` against the
+            other pair, ``ControllerConfig.redundancy_check``, issue 8, session 7): true,
+            false or ``"noiseless"`` (on only without position noise); None: the package
+            default (:data:`ftmpc.fault_detection.REDUNDANCY_CHECK`, ``"noiseless"``),
+            resolved and part of the identity. Left out of the
+            spec's dictionary when true (the behaviour of every campaign made before the
+            key existed), so those campaigns keep their identity and resume as long as the
+            check they ran with is in force.
     """
 
     baseline: str = "none"
@@ -255,6 +263,7 @@ class ControllerSpec:
     gust_feed_forward: bool = False
     nz_rows_after_inverse_response: bool | None = None
     mean_check: bool | None = None
+    redundancy_check: bool | str | None = None
 
     LEFT_OUT: ClassVar[Mapping[str, object]] = {
         "nz_violation_probability": None,
@@ -262,6 +271,7 @@ class ControllerSpec:
         "gust_feed_forward": False,
         "nz_rows_after_inverse_response": None,
         "mean_check": None,
+        "redundancy_check": True,
     }
     """Settings written into a campaign's dictionaries only when not at this value, so that
     campaigns made before the setting existed keep their identity."""
@@ -280,6 +290,9 @@ class ControllerSpec:
             raise ConfigError(f"model_schedule must be true or false, got {self.model_schedule!r}")
         if not isinstance(self.gust_feed_forward, bool):
             raise ConfigError(f"gust_feed_forward must be true or false, got {self.gust_feed_forward!r}")
+        r = self.redundancy_check
+        if r is not None and not isinstance(r, bool) and r != "noiseless":
+            raise ConfigError(f"redundancy_check must be true, false or 'noiseless', got {r!r}")
         for name in ("nz_rows_after_inverse_response", "mean_check"):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
@@ -325,6 +338,7 @@ class ControllerSpec:
             and self.nz_violation_probability is not None
             and self.nz_rows_after_inverse_response is not None
             and self.mean_check is not None
+            and self.redundancy_check is not None
         ):
             return self
         p = self.nz_violation_probability
@@ -342,6 +356,7 @@ class ControllerSpec:
                 else self.nz_rows_after_inverse_response
             ),
             mean_check=MEAN_CHECK if self.mean_check is None else self.mean_check,
+            redundancy_check=REDUNDANCY_CHECK if self.redundancy_check is None else self.redundancy_check,
         )
 
     def config(self) -> Any:
@@ -366,6 +381,8 @@ class ControllerSpec:
             fd = dataclasses.replace(fd, thresholds_deg=self.thresholds_deg)
         if self.mean_check is not None:
             fd = dataclasses.replace(fd, mean_check=self.mean_check)
+        if self.redundancy_check is not None:
+            cfg = dataclasses.replace(cfg, redundancy_check=self.redundancy_check)
         if self.model_schedule:
             from ftmpc.control.model_schedule import ModelScheduleConfig
 
@@ -651,6 +668,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
         "gust_feed_forward",
         "nz_rows_after_inverse_response",
         "mean_check",
+        "redundancy_check",
     ),
     "statistics": ("nz_tolerance_g", "confidence"),
 }
