@@ -482,6 +482,8 @@ class SurfaceSupervision:
         lower_deg, upper_deg: its artificial-reference bounds in force [deg].
         delta_f_deg: δf, measured position at detection (clipped to the travel) [deg], or
             None if never detected.
+        stall_ref_deg: the jam position the stall-load reconfiguration (bounds, checks,
+            end test) works from (:func:`_stall_reference`) [deg], or None.
         jam_sign: s = sign e_δ at detection: +1 the lower side is jammed, -1 the upper
             side; 0 if never detected.
         t_detected: t_f [s] of the last detection, or None.
@@ -501,6 +503,7 @@ class SurfaceSupervision:
     cmd_lower_deg: float = -math.inf
     cmd_upper_deg: float = math.inf
     delta_f_deg: float | None = None
+    stall_ref_deg: float | None = None
     jam_sign: int = 0
     t_detected: float | None = None
     steps_in_mode: int = 0
@@ -693,11 +696,17 @@ def _check_bounds(config: SupervisorConfig, i: int, delta_f: float, sign: int) -
     return min(delta_f + config.stall_check_deg, hi0), hi0
 
 
+def _ref(s: SurfaceSupervision) -> float:
+    """The stall-load reference of ``s`` (:func:`_stall_reference`; δf if unset)."""
+    assert s.delta_f_deg is not None  # invariant: STALL_LOAD is entered with δf set
+    return s.delta_f_deg if s.stall_ref_deg is None else s.stall_ref_deg
+
+
 def _stall_ended(config: SupervisorConfig, s: SurfaceSupervision, measured: float) -> bool:
     """Detection of the end of stall load (Section 4.6): ``|δ^m - δf| > threshold``, or
     only on the jammed side (``stall_end_two_sided = False``)."""
-    assert s.delta_f_deg is not None  # invariant: STALL_LOAD is entered with δf set
-    dev = measured - s.delta_f_deg
+    ref = _ref(s)
+    dev = measured - ref
     thr = config.stall_end_threshold
     if config.stall_end_two_sided:
         return abs(dev) > thr
@@ -735,48 +744,73 @@ def _jam_plateau(
     still-jammed surface back to its true jam, declared the end while the stall load was
     active and the surface relapsed. The plateau is then the episode's samples within
     ``3 sqrt(2) σ`` of the anchor (the surface does not move while jammed); δf is their
-    median.
-
-    **A jam the residual does not show** (session 7): when the window's largest
-    jam-pointing residual is below twice the noise bar (``0.5 peak < 3 σ_r``), the bar is
-    the noise's, and the samples that pass it are ~3-σ noise, or the actuator model's
-    mismatch while the surface moves fast, not the plateau: the residual cannot say where
-    the jam is. That is the regime of the sequential tests, which detect a shallow jam
-    (the command only 0.05-0.15 deg beyond it) from many samples each below the noise
-    (pair-mean test, campaign_200 case 55: li+ri stall load at +1.047 deg, ri's jam
-    showed in one sample at 0.32 deg while the surface was already leaving at 11 deg/s;
-    δf = 0.32, 0.73 deg on the free side of the jam, more than the one-sided end test's
-    0.5 deg, so the first active check, which took the still-jammed surface back to its
-    jam, declared the end while the stall load was active; the session-6 issue-8 branch's
-    validation case 144: 0.61 deg, a relapse). Then δf comes from the one bound the
-    stall load itself sets: the surface cannot pass its jam on the jammed side, so the
-    window's jammed-side extreme position is the jam whenever the window holds a sample
-    at it (the fault was engaged: the surface sat at the jam while commanded beyond), and
-    lies beyond it only through samples before the onset. The anchor is that extreme
-    and the plateau the window's samples within ``3 sqrt(2) σ`` of it, δf their median.
-    The two ways of being wrong cost differently, which is why the bound is taken on the
-    jammed side: a δf on the free side of the jam by more than the end test's threshold
-    (0.5 deg) ends a stall load early, while the probe tolerates a δf on the jammed side
-    by up to γ (1.15-1.27 deg at the design, :func:`ftmpc.controller.diagnosis_design`:
-    its pinned command δf ± γ is still on the free side of the jam)."""
+    median."""
     if window is None or not config.delta_f_from_window:
         return measured
     n = window.shape[1] // 2
     pos, res = window[:, i], sign * window[:, n + i]
     peak = float(res.max())
-    noise_bar = 3.0 * 1.13 * config.position_noise_std_deg
-    band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
-    if 0.5 * peak < noise_bar:  # the residual does not locate the jam: the position bound
-        anchor = float(pos[int(np.argmin(sign * pos))])  # the window's jammed-side extreme
-        return float(np.median(pos[np.abs(pos - anchor) <= band]))
-    show = np.flatnonzero(res >= 0.5 * peak)
+    bar = max(0.5 * peak, 3.0 * 1.13 * config.position_noise_std_deg)
+    show = np.flatnonzero(res >= bar)
+    if show.size == 0:
+        return measured
     first = show.size - 1  # the newest episode: the last run of consecutive samples
     while first > 0 and show[first - 1] == show[first] - 1:
         first -= 1
     episode = pos[show[first:]]
     anchor = float(episode[int(np.argmin(sign * episode))])  # the jammed-side extreme
+    band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
     plateau = episode[np.abs(episode - anchor) <= band]
     return float(np.median(plateau))
+
+
+def _stall_reference(
+    config: SupervisorConfig, window: NDArray[np.float64] | None, i: int, delta_f: float, sign: int
+) -> float:
+    """The jam position the stall-load reconfiguration works from (bounds, active checks,
+    end test) [deg]: δf (:func:`_jam_plateau`), or, when the residual does not show the
+    jam, the jammed-side-most of δf and the window's position bound (session 7).
+
+    **Two consumers, opposite tolerances.** The probe (DIAGNOSIS) pins the commands at
+    δf ± γ into the free side: an error of δf on the *free* side only makes the step
+    larger (a stuck surface's residual grows, a stall-loaded one still follows), while an
+    error on the *jammed* side of more than ``(1 - 1/2.5) γ`` brings the pinned command
+    so close to a stuck surface that its residual drops below J^th (the design puts it at
+    2.5 J^th): the probe needs δf from the residual, biased to the free side. The one-sided
+    end test (STALL_LOAD) declares the end when the surface passes δf by 0.5 deg on the
+    jammed side, and its active check asks 1 deg beyond δf: an error on the free side of
+    more than 0.5 deg ends a stall load that is still active (the check takes the still-
+    jammed surface back to its jam), while an error on the jammed side only asks the check
+    deeper (a released surface still follows it, a jammed one still stops at its jam): the
+    end test needs a reference biased to the jammed side.
+
+    **When the residual does not show the jam** (the window's largest jam-pointing
+    residual below twice the noise bar, ``0.5 peak < 3 σ_r``: the regime of the sequential
+    tests, which detect a shallow jam from many samples each below the noise), the samples
+    :func:`_jam_plateau` keeps are noise or the departure from the jam, and δf can be far
+    on the free side: campaign_200 case 55 (li+ri stall load at +1.047 deg, the command only
+    0.05-0.15 deg beyond it, pair-mean detection at 22.80 s while ri was leaving at
+    11 deg/s): δf = 0.32 deg, 0.73 deg off, and the first active check declared the end
+    4 s before the release; the session-6 issue-8 branch's validation case 144: 0.61 deg,
+    then a relapse. The bound the stall load itself sets is on the jammed side: the
+    surface cannot pass its jam there, so the window's jammed-side extreme position is the
+    jam whenever the window holds a sample at it, and lies beyond it only through samples
+    before the onset (measured on the validation: up to 1.6 deg, which is why the probe
+    must not use it: taken for the probe too it turned 20 of 423 stuck surfaces into first
+    stall-load diagnoses). The reference is then the median of the window's samples within
+    ``3 sqrt(2) σ`` of that extreme, or δf if δf is further on the jammed side."""
+    if window is None or not config.delta_f_from_window:
+        return delta_f
+    n = window.shape[1] // 2
+    pos, res = window[:, i], sign * window[:, n + i]
+    if 0.5 * float(res.max()) >= 3.0 * 1.13 * config.position_noise_std_deg:
+        return delta_f  # the residual located the plateau (see _jam_plateau)
+    band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
+    anchor = float(pos[int(np.argmin(sign * pos))])  # the window's jammed-side extreme
+    bound = float(np.median(pos[np.abs(pos - anchor) <= band]))
+    lo0, hi0 = config.travel_deg[i]
+    bound = min(max(bound, lo0), hi0)
+    return bound if sign * bound < sign * delta_f else delta_f
 
 
 def _fmt(**kv: object) -> str:
@@ -825,6 +859,7 @@ def _enter_diagnosis(
     out.reset_disturbance = True
     common: dict[str, object] = {
         "delta_f_deg": delta_f,
+        "stall_ref_deg": _stall_reference(config, window, i, delta_f, sign),
         "jam_sign": sign,
         "t_detected": t,
         "steps_in_mode": 0,
@@ -934,12 +969,13 @@ def _advance_surface(
                 flag_latched=flagged,
             )
         out.events.append((EventKind.DIAGNOSED_STALL_LOAD, detail))
-        lo, hi = _stall_bounds(config, i, s.delta_f_deg, s.jam_sign)
+        ref = _ref(s)
+        lo, hi = _stall_bounds(config, i, ref, s.jam_sign)
         if config.stall_check_period_steps:  # the first active check starts at once
-            c_lo, c_hi = _check_bounds(config, i, s.delta_f_deg, s.jam_sign)
+            c_lo, c_hi = _check_bounds(config, i, ref, s.jam_sign)
             out.clear_window = True
         elif config.probe_command_bound:
-            c_lo, c_hi = _closed_side(config, i, s.delta_f_deg, s.jam_sign)
+            c_lo, c_hi = _closed_side(config, i, ref, s.jam_sign)
         else:
             c_lo, c_hi = config.travel_deg[i]
         return replace(
@@ -989,9 +1025,9 @@ def _advance_surface(
             # fault on top of the stall load. Probe again from here.
             return _enter_diagnosis(config, i, s, t, fd, measured, window, out, "stuck_on_stall")
         if c < K:
-            c_lo, c_hi = _check_bounds(config, i, s.delta_f_deg, s.jam_sign)
+            c_lo, c_hi = _check_bounds(config, i, _ref(s), s.jam_sign)
         else:
-            c_lo, c_hi = _closed_side(config, i, s.delta_f_deg, s.jam_sign)
+            c_lo, c_hi = _closed_side(config, i, _ref(s), s.jam_sign)
         if c == quiet_from:
             out.clear_window = True
         return replace(s, steps_in_mode=steps, flag_latched=flagged, cmd_lower_deg=c_lo, cmd_upper_deg=c_hi)

@@ -287,26 +287,29 @@ def test_jam_plateau_of_a_surface_leaving_the_jam_is_the_jam_not_the_newest_samp
         assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
 
 
-def test_jam_plateau_of_a_jam_the_residual_does_not_show_is_the_position_bound() -> None:
+def test_stall_reference_of_a_jam_the_residual_does_not_show_is_the_position_bound() -> None:
     """A shallow symmetric stall load found by the pair-mean test (campaign_200 case 55,
     ri, upper side jammed at +1.047 deg, detection at 22.80 s): the command went only
     0.05-0.15 deg beyond the jam, so no residual sample passes twice the noise bar; the two
     that pass it are noise (22.60 s) and the departure (22.80 s, the surface at 0.32 deg).
-    δf is then the window's jammed-side extreme plateau (1.064, 0.017 deg off the jam),
-    not the newest jam-showing sample (0.32, 0.73 deg on the free side: the first active
-    check took the still-jammed surface back to its jam, more than the end test's 0.5 deg
-    beyond that δf, and declared the end while the stall load was active). The first
-    check then ends nothing."""
+    The probe keeps δf from the residual (0.32: on the free side, which only enlarges the
+    probe's step); the stall-load reconfiguration works from the window's jammed-side
+    position bound (1.064, 0.017 deg off the jam), so the active checks, which take the
+    still-jammed surface back to its jam, end nothing (with δf they ended it: 0.73 deg past
+    δf, more than the end test's 0.5 deg); once released, the surface follows the check
+    and the end is declared."""
     pos = [0.6599, 0.6921, 0.9187, 1.0657, 1.0282, 1.0816, 1.064, 1.0342, 0.7758, 0.3216]
     res = [-0.0069, 0.0163, 0.0418, 0.0029, -0.0831, 0.0259, -0.0128, -0.0182, -0.0673, -0.0826]
     run = Run()
     for x, r in zip(pos[:-1], res[:-1], strict=True):
         run.step(fdo(residual=(r, 0, 0, 0)), li=x)
     jam = 1.047
-    run.step(fdo(LI, 0.046, -1, residual=(res[-1], 0, 0, 0)), li=pos[-1])
-    delta_f = run.sup.state.surfaces[LI].delta_f_deg
-    assert delta_f is not None and abs(delta_f - jam) < 3.0 * ROBUST.position_noise_std_deg
-    c = delta_f - GAMMA  # the probe asks for the free side (below)
+    d = run.step(fdo(LI, 0.046, -1, residual=(res[-1], 0, 0, 0)), li=pos[-1])
+    s = run.sup.state.surfaces[LI]
+    assert s.delta_f_deg == pytest.approx(pos[-1])  # the probe's δf: the residual's
+    assert s.stall_ref_deg is not None and abs(s.stall_ref_deg - jam) < 3.0 * ROBUST.position_noise_std_deg
+    c = s.delta_f_deg - GAMMA  # the probe asks for the free side (below)
+    assert d.command_bounds[LI].tolist() == pytest.approx([c, c])
     for _ in range(ROBUST.n_probe_steps):
         d = run.step(fdo(), li=c)
     assert d.modes[LI] is Mode.STALL_LOAD
@@ -315,6 +318,12 @@ def test_jam_plateau_of_a_jam_the_residual_does_not_show_is_the_position_bound()
         d = run.step(fdo(), li=min(lo, jam))
         assert d.modes[LI] is Mode.STALL_LOAD
         assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
+    ended = False
+    for _ in range(P + 1):  # released: it follows the check into the former jammed side
+        lo, _hi = d.command_bounds[LI]
+        d = run.step(fdo(), li=lo)
+        ended = ended or any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
+    assert ended
 
 
 @settings(derandomize=True, max_examples=60, deadline=None)

@@ -276,13 +276,19 @@ class ControllerSpec:
     """Settings written into a campaign's dictionaries only when not at this value, so that
     campaigns made before the setting existed keep their identity."""
 
+    LEFT_OUT_WHEN_NONE: ClassVar[frozenset[str]] = frozenset({"redundancy_check"})
+    """Settings whose LEFT_OUT value is not None that are left out when None as well (the
+    spec as written, before :meth:`resolved`), like the keys whose LEFT_OUT value is None."""
+
     def as_dict(self, keep: tuple[str, ...] = ()) -> dict[str, Any]:
         """The settings, without those at their :attr:`LEFT_OUT` value (except ``keep``)."""
         left_out = self.LEFT_OUT
         return {
             k: v
             for k, v in dataclasses.asdict(self).items()
-            if k in keep or k not in left_out or v is not left_out[k]
+            if k in keep
+            or k not in left_out
+            or not (v is left_out[k] or (v is None and k in self.LEFT_OUT_WHEN_NONE))
         }
 
     def __post_init__(self) -> None:
