@@ -797,8 +797,19 @@ def _stall_reference(
     jam whenever the window holds a sample at it, and lies beyond it only through samples
     before the onset (measured on the validation: up to 1.6 deg, which is why the probe
     must not use it: taken for the probe too it turned 20 of 423 stuck surfaces into first
-    stall-load diagnoses). The reference is then the median of the window's samples within
-    ``3 sqrt(2) σ`` of that extreme, or δf if δf is further on the jammed side."""
+    stall-load diagnoses). The bound ``B`` is the median of the window's samples within
+    ``3 sqrt(2) σ`` of that extreme; the jam ``J`` then lies between δf and ``B``.
+
+    **The least deep safe reference.** The end test fires when the surface passes the
+    reference by ``thr`` (``stall_end_threshold``, 0.5 deg) on the jammed side; a still-
+    jammed surface reads ``J`` plus noise. Every reference at most ``thr - 3 sqrt(2) σ``
+    (0.415 deg at σ = 0.02) on the free side of ``J`` is safe against an early end with the
+    noise margin of one sample; since ``J <= B``, ``B - (thr - 3 sqrt(2) σ)`` is, whatever
+    ``J``. A deeper reference costs end delay (a released surface must travel further
+    into the former jammed side: measured, taking ``B`` itself made two validation ends
+    0.8 s later, one past 1 s). So the reference is the less deep of the two safe choices:
+    ``max(δf, B - (thr - 3 sqrt(2) σ))`` in depth toward the jammed side (δf itself when
+    it is already deeper)."""
     if window is None or not config.delta_f_from_window:
         return delta_f
     n = window.shape[1] // 2
@@ -808,9 +819,11 @@ def _stall_reference(
     band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
     anchor = float(pos[int(np.argmin(sign * pos))])  # the window's jammed-side extreme
     bound = float(np.median(pos[np.abs(pos - anchor) <= band]))
+    # depth = how far toward the jammed side (-sign x); the jam J lies in [δf, bound]
+    need = -sign * bound - max(config.stall_end_threshold - band, 0.0)
+    depth = max(-sign * delta_f, need)
     lo0, hi0 = config.travel_deg[i]
-    bound = min(max(bound, lo0), hi0)
-    return bound if sign * bound < sign * delta_f else delta_f
+    return min(max(-sign * depth, lo0), hi0)
 
 
 def _fmt(**kv: object) -> str:

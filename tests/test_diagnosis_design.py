@@ -293,8 +293,8 @@ def test_stall_reference_of_a_jam_the_residual_does_not_show_is_the_position_bou
     0.05-0.15 deg beyond the jam, so no residual sample passes twice the noise bar; the two
     that pass it are noise (22.60 s) and the departure (22.80 s, the surface at 0.32 deg).
     The probe keeps δf from the residual (0.32: on the free side, which only enlarges the
-    probe's step); the stall-load reconfiguration works from the window's jammed-side
-    position bound (1.064, 0.017 deg off the jam), so the active checks, which take the
+    probe's step); the stall-load reconfiguration works from the least deep reference that
+    the window's jammed-side position bound (1.064) makes safe (0.649), so the active checks, which take the
     still-jammed surface back to its jam, end nothing (with δf they ended it: 0.73 deg past
     δf, more than the end test's 0.5 deg); once released, the surface follows the check
     and the end is declared."""
@@ -307,7 +307,9 @@ def test_stall_reference_of_a_jam_the_residual_does_not_show_is_the_position_bou
     d = run.step(fdo(LI, 0.046, -1, residual=(res[-1], 0, 0, 0)), li=pos[-1])
     s = run.sup.state.surfaces[LI]
     assert s.delta_f_deg == pytest.approx(pos[-1])  # the probe's δf: the residual's
-    assert s.stall_ref_deg is not None and abs(s.stall_ref_deg - jam) < 3.0 * ROBUST.position_noise_std_deg
+    band = 3.0 * 2**0.5 * ROBUST.position_noise_std_deg
+    assert s.stall_ref_deg is not None  # the least deep safe reference: B - (thr - band)
+    assert 0.0 < jam - s.stall_ref_deg <= ROBUST.stall_end_threshold - band + 0.02
     c = s.delta_f_deg - GAMMA  # the probe asks for the free side (below)
     assert d.command_bounds[LI].tolist() == pytest.approx([c, c])
     for _ in range(ROBUST.n_probe_steps):
