@@ -414,11 +414,20 @@ class FaultTolerantController:
             supervised=self._supervised,
             measured_deg=measurement.delta,
             command_deg=self.command_deg,
+            saturated=est.saturation_reset,
         )
         # the sequential test's statistic max(S+, S-) per pair after this update, before any
         # clear (NaN when the test is off): ftmpc.scoring.cusum_peaks reads it, no replay
-        cs = self.detector.state.cusum if self.detector.config.cusum_check else ((math.nan,), (math.nan,))
+        fst = self.detector.state
+        cs = fst.cusum if self.detector.config.cusum_check else ((math.nan,), (math.nan,))
         cusum_stat = (max(cs[0]), max(cs[1]))
+        # the pair-mean test's S+, S- and z per pair, same instant (NaN when the test is off;
+        # z NaN while it holds the pair): ftmpc.scoring.mean_peaks reads them
+        if self.detector.config.mean_check:
+            (mi, mo), mz = fst.mean, fst.mean_z
+            mean_stat = (mi[0], mi[1], mz[0], mo[0], mo[1], mz[1])
+        else:
+            mean_stat = (math.nan,) * 6
         decision = self.supervisor.step(t, fd, measurement.delta)
         clear = decision.clear_fd_window.tolist()
         if True in clear:  # (= clear_fd_window.any(); Python lists are faster on 4, issue 10)
@@ -491,6 +500,14 @@ class FaultTolerantController:
             )
         )
         tel["cusum_inner"], tel["cusum_outer"] = cusum_stat
+        (
+            tel["mean_up_inner"],
+            tel["mean_dn_inner"],
+            tel["mean_z_inner"],
+            tel["mean_up_outer"],
+            tel["mean_dn_outer"],
+            tel["mean_z_outer"],
+        ) = mean_stat
         if sched is not None:
             tel["model_cas_kt"] = self.model_schedule.points[sched.active].cas_kt  # type: ignore[union-attr]
             tel["cas_sched_kt"] = sched.cas_filtered_kt

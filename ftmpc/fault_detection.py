@@ -201,8 +201,11 @@ law fitted to the 140 per-pair-run peaks puts the budget quantile (``p = 0.00472
 60 s / 2 pairs``) at 7.88, below Siegmund's 8.26 for the white-noise law."""
 
 MEAN_ATTRIBUTION_SIGMA: Final[float] = 3.0
-"""Significance [σ of D] above which the pair-mean test attributes its alarm to one surface
-(FaultDetector._mean_test): a two-sided 0.27 % error on a symmetric jam."""
+"""Significance [σ] of the two one-sided tests of the pair-mean test's attribution
+(FaultDetector._mean_test, session 7): the partner is flagged too only if its own sum over
+the leading surface's excursion is >= 3 σ (a healthy partner: 0.13 % per look), the leading
+surface alone only if it exceeds the partner's by >= 3 σ of their difference (a symmetric
+jam attributed to one surface first: 0.13 %); neither: wait for the next sample."""
 
 DEFAULT_MEAN_FREEZE_SIGMA: Final[float] = 4.0
 """Default outlier gate of the identification [σ] (FaultDetectionConfig.mean_freeze_sigma)."""
@@ -564,10 +567,15 @@ class FDState:
         mean_id: per pair the on-line mismatch identifier (FaultDetectionConfig.mean_check;
             None until the first step with it on).
         mean: per pair ``[S⁺, S⁻]`` of the mismatch-corrected pair-mean test [-].
-        mean_acc: per pair ``[A⁺, D⁺, n⁺, A⁻, D⁻, n⁻]``: over the current excursion of
-            ``S⁺`` / ``S⁻`` the sum of the normalized pair-mean innovation ``A``, of the
-            normalized difference of the two surfaces' own innovations ``D`` and the
-            excursion's length ``n`` [samples] (attribution).
+        mean_acc: per pair 12 floats, per direction (``+``, then ``-``) and surface
+            (``a``, then ``b``) ``[T, P, n]``: the surface's own one-sided CUSUM ``T`` of
+            its normalized innovation, the partner's sum ``P`` over ``T``'s current
+            excursion and that excursion's length ``n`` [samples] (attribution,
+            :meth:`FaultDetector._mean_test`).
+        mean_z: per pair the normalized pair-mean innovation ``z`` of the last step [-]
+            (NaN while the test is held; telemetry).
+        mean_hold: per surface the steps the pair-mean test stays held after the
+            estimator's saturation rule last fired on it (``update(..., saturated=...)``).
         mean_filter: per surface the whitening filter's state ``ε`` [deg], shape (4, 3).
         mean_u: per surface the last ``n_taps + 1`` commands [deg], shape (4, n_taps + 1)
             (NaN until received; None until the first step with the test on).
@@ -587,7 +595,9 @@ class FDState:
     cusum_corr: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
     mean_id: list[PairMismatchIdentifier] | None = None
     mean: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
-    mean_acc: list[list[float]] = field(default_factory=lambda: [[0.0] * 6, [0.0] * 6])
+    mean_acc: list[list[float]] = field(default_factory=lambda: [[0.0] * 12, [0.0] * 12])
+    mean_z: list[float] = field(default_factory=lambda: [math.nan, math.nan])
+    mean_hold: list[int] = field(default_factory=lambda: [0] * N_SURFACES)
     mean_filter: NDArray[np.float64] = field(default_factory=lambda: np.zeros((N_SURFACES, 3)))
     mean_u: NDArray[np.float64] | None = None
 
@@ -607,6 +617,8 @@ class FDState:
             None if self.mean_id is None else [x.copy() for x in self.mean_id],
             [list(self.mean[0]), list(self.mean[1])],
             [list(self.mean_acc[0]), list(self.mean_acc[1])],
+            list(self.mean_z),
+            list(self.mean_hold),
             self.mean_filter.copy(),
             None if self.mean_u is None else self.mean_u.copy(),
         )
@@ -615,6 +627,9 @@ class FDState:
     def ready(self) -> NDArray[np.bool_]:
         """Surfaces whose window holds ``n_eval`` real residuals, shape (4,) bool."""
         return self.filled >= self.window.shape[0]
+
+
+_ZERO12: Final[list[float]] = [0.0] * 12
 
 
 def _whiten(eps: Any, obs: Sequence[float], x: float) -> float:
@@ -684,7 +699,7 @@ class FaultDetector:
         self.state.cusum[q][0] = self.state.cusum[q][1] = 0.0
         self.state.cusum_corr[q][0] = self.state.cusum_corr[q][1] = 0.0
         self.state.mean[q][0] = self.state.mean[q][1] = 0.0
-        self.state.mean_acc[q][:] = [0.0] * 6
+        self.state.mean_acc[q][:] = [0.0] * 12
 
     def residual_rms(self) -> NDArray[np.float64]:
         """J_i of eq. (4) over the current window, shape (4,) [deg RMS]; no side effect,
@@ -697,6 +712,7 @@ class FaultDetector:
         supervised: ArrayLike | None = None,
         measured_deg: ArrayLike | None = None,
         command_deg: ArrayLike | None = None,
+        saturated: ArrayLike | None = None,
     ) -> FDOutput:
         """Push this step's residuals and evaluate (4)-(5) and the redundancy check.
 
@@ -710,6 +726,10 @@ class FaultDetector:
             command_deg: the commands held over the last period (the ones the estimator
                 received with this residual), shape (4,) [deg]; needed by the
                 mismatch-corrected pair-mean test only (``mean_check``).
+            saturated: surfaces the estimator's saturation rule reset this step (the
+                measured position at a travel limit: ``EstimatorOutput.saturation_reset``),
+                shape (4,) bool; the pair-mean test holds a pair for ``n_taps + 1`` steps
+                after it fired on one of its surfaces (:meth:`_mean_test`). Default: none.
 
         Returns:
             the :class:`FDOutput` of this step.
@@ -768,6 +788,18 @@ class FaultDetector:
             _check_shape("command_deg", uc)
             if not np.isfinite(uc).all():
                 raise FDInputError(f"command_deg must be finite, got {uc}")
+            if saturated is not None:
+                sat = np.asarray(saturated)
+                _check_shape("saturated", sat)
+                if sat.dtype != np.bool_:
+                    raise FDInputError(f"saturated must be a bool mask, got dtype {sat.dtype}")
+                hold = st.mean_hold
+                m1 = self.config.mismatch_id.n_taps + 1
+                for i, x in enumerate(sat.tolist()):
+                    if x:
+                        hold[i] = m1
+                    elif hold[i]:
+                        hold[i] -= 1
             reasons_m = list(reasons)
             self._mean_test(e_l, uc, sup, ready, flagged, reasons_m, signs, cus)
             reasons = (reasons_m[0], reasons_m[1], reasons_m[2], reasons_m[3])
@@ -920,19 +952,45 @@ class FaultDetector:
         ``|z| <= mean_freeze_sigma``, both ``S±`` <= h/2 and (with ``cusum_check``) the pair
         test's statistics <= its h/2: a jam is never learned as mismatch.
 
-        **Which surface.** ``D = Σ (v_a - v_b)/sd`` over the excursion (from the
-        statistic's last zero, ``n`` samples): fault-free ``v_a - v_b`` has std ``2 sd``
-        (each surface's noise is ``sqrt 2`` times the pair mean's), so ``D`` is
-        N(0, 4n) when both surfaces jam alike and ``2 A`` when only one does. If
-        ``|D| >= 3 x 2 sqrt(n)`` (:data:`MEAN_ATTRIBUTION_SIGMA`; 0.27 % of symmetric jams
-        attributed to one surface first) only the surface with the larger share is
-        flagged (``a`` if ``sign(A) D > 0``), otherwise both (validation cases 17 and 439
-        of session 6: a midpoint rule on the shares flagged the healthy partner of a
-        single-surface jam when the excursion began on noise). Sign of the flag: ``+1``
-        for ``S⁺`` (measured above the model: held above its jam, lower side lost),
-        ``-1`` for ``S⁻``. A surface flagged by another test keeps that test's reason and
-        sign. Held at 0 (no
-        learning) while a surface of the pair is supervised or its window is not full."""
+        **Which surface** (session 7; the session-6 rule summed ``v_a - v_b`` over the
+        *pair's* excursion, from the pair statistic's last zero: in level flight that zero
+        can lie before the onset, and the healthy partner's noise there, 3.2 σ in
+        tests/test_noisy_scenarios.py's ``ro`` stall at 22 s, seed 3, got it flagged too).
+        Per surface the normalized innovation ``x_i = (v_i / sd) / sqrt 2``, i.e.
+        ``x_a = (z + dz/2)/sqrt 2``, ``x_b = (z - dz/2)/sqrt 2`` with ``dz = (v_a - v_b)/sd``
+        (unit variance fault-free: each surface's noise is ``sqrt 2`` times the pair
+        mean's; measured 1.00-1.04, lag-1 |ρ| < 0.05 on that run), and per direction its
+        own Page CUSUM ``T_i = max(0, T_i ± x_i - k/sqrt 2)``, the same design scaled to
+        one surface: since ``z = (x_a + x_b)/sqrt 2``, ``T_a + T_b >= sqrt 2 S`` at every
+        step (induction), so at an alarm ``S > h`` the leading surface ``i`` (larger
+        ``T``) has ``T_i >= h/sqrt 2 > 0``: it always has an excursion of ``n >= 1``
+        samples (its own change-time estimate, after the onset of its jam rather than the
+        pair's). Over it, the leading surface's sum is ``T_i + n k/sqrt 2``, the
+        partner's ``P`` (recorded). Two one-sided 3-σ tests (:data:`MEAN_ATTRIBUTION_SIGMA`):
+        ``P >= 3 sqrt(n)`` (the partner is jammed too) flags both; else
+        ``T_i + n k/sqrt 2 - P >= 3 sqrt(2n)`` (the partner is not jammed like the
+        leading surface) flags the leading surface alone; else the test waits for the
+        next sample (the statistic stays above ``h``; a single jam's difference grows
+        like ``n``, its noise like ``sqrt n``, so the wait is short). Sign of the flag:
+        ``+1`` for ``S⁺`` (measured above the model: held above its jam, lower side
+        lost), ``-1`` for ``S⁻``. A surface flagged by another test keeps that test's
+        reason and sign.
+
+        **Holds** (statistics and attribution at 0, no learning): while a surface of the
+        pair is supervised or its window is not full; and for ``n_taps + 1`` steps after
+        the estimator's saturation rule fired on one of its surfaces (``update(...,
+        saturated=...)``; envelope cases 108 and 219, the outer pair held at its -30 deg
+        stop for an inner pair's stuck: 17-44 s later the test flagged the healthy outer
+        pair). The rule resets the observer's estimate to the measurement, which breaks
+        the whitening identity ``s = y - C m`` (``ε = x⁻ - m`` no longer holds), and at
+        the stop the plant's velocity is zeroed, which the linear mismatch model cannot
+        predict. After the last reset the error ``(x⁻ - m) - ε`` decays as ``Φⁿ``
+        (model actuator, slowest pole 16.2 1/s outer: ``e^(-16.2 x 0.44)`` = 8e-4 of the
+        reset jump) and the regressor forgets the stop after ``n_taps``: ``n_taps + 1`` =
+        11 steps (0.44 s). The rate limit needs no hold: a command step reaches it only
+        above 40/11.2 = 3.6 deg (inner) / 35/7.9 = 4.4 deg (outer) (the plant's peak
+        step-response rate 11.2 / 7.9 deg/s per deg), beyond the MPC's 1.4-1.6 deg per
+        step (the rate bound of its commands)."""
         cfg = self.config
         obs_all = cfg.cusum_observer
         assert obs_all is not None  # checked when the detector is built (__post_init__)
@@ -950,6 +1008,8 @@ class FaultDetector:
             dphi[~np.isfinite(dphi)] = 0.0
         dphi_l = dphi.tolist()
         k = cfg.mean_drift
+        ks = k / _SQRT2
+        hold = st.mean_hold
         filt = st.mean_filter
         for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
             o = obs_all[q]
@@ -958,9 +1018,10 @@ class FaultDetector:
                 sv[j] = _whiten(filt[i], o, e[i])
             S = st.mean[q]
             acc = st.mean_acc[q]
-            if sup[a] or sup[b] or not (ready[a] and ready[b]):
+            if sup[a] or sup[b] or not (ready[a] and ready[b]) or hold[a] or hold[b]:
                 S[0] = S[1] = 0.0
-                acc[0] = acc[1] = acc[2] = acc[3] = acc[4] = acc[5] = 0.0
+                acc[:] = _ZERO12
+                st.mean_z[q] = math.nan
                 continue
             ident = st.mean_id[q]
             pa, pb = dphi_l[a], dphi_l[b]
@@ -974,23 +1035,22 @@ class FaultDetector:
             sd = math.sqrt(var)
             v = 0.5 * (sv[0] + sv[1]) - ident.dot_theta(phi)
             z = v / sd
+            st.mean_z[q] = z
             dz = (sv[0] - sv[1] - ident.dot_theta([x - y for x, y in zip(pa, pb, strict=True)])) / sd
             up = S[0] + z - k
             dn = S[1] - z - k
             S[0] = up if up > 0.0 else 0.0
             S[1] = dn if dn > 0.0 else 0.0
-            if S[0] > 0.0:
-                acc[0] += z
-                acc[1] += dz
-                acc[2] += 1.0
-            else:
-                acc[0] = acc[1] = acc[2] = 0.0
-            if S[1] > 0.0:
-                acc[3] += z
-                acc[4] += dz
-                acc[5] += 1.0
-            else:
-                acc[3] = acc[4] = acc[5] = 0.0
+            xa = (z + 0.5 * dz) / _SQRT2
+            xb = (z - 0.5 * dz) / _SQRT2
+            for j, xs, xp in ((0, xa, xb), (3, xb, xa), (6, -xa, -xb), (9, -xb, -xa)):
+                t = acc[j] + xs - ks
+                if t > 0.0:
+                    acc[j] = t
+                    acc[j + 1] += xp
+                    acc[j + 2] += 1.0
+                else:
+                    acc[j] = acc[j + 1] = acc[j + 2] = 0.0
             h = cfg.mean_threshold[q]
             calm = abs(z) <= cfg.mean_freeze_sigma and S[0] <= 0.5 * h and S[1] <= 0.5 * h
             if calm and cfg.cusum_check:
@@ -1001,15 +1061,21 @@ class FaultDetector:
             if S[0] <= h and S[1] <= h:
                 continue
             positive = S[0] >= S[1]
-            A, D, n_exc = (acc[0], acc[1], acc[2]) if positive else (acc[3], acc[4], acc[5])
-            sgn = 1.0 if A >= 0.0 else -1.0
-            if abs(D) >= MEAN_ATTRIBUTION_SIGMA * 2.0 * math.sqrt(n_exc):
-                # the two surfaces differ significantly: one surface (the larger share)
-                pick = ((a, sgn * D > 0.0), (b, sgn * D < 0.0))
-            else:  # no significant difference: both jam alike
-                pick = ((a, True), (b, True))
-            for i, ok in pick:
-                if ok and not flagged[i]:
+            d0 = 0 if positive else 6
+            j = d0 if acc[d0] >= acc[d0 + 3] else d0 + 3  # the leading surface's [T, P, n]
+            lead = a if j == d0 else b
+            t_lead, p_sum, n_exc = acc[j], acc[j + 1], acc[j + 2]
+            if n_exc < 1.0:
+                continue  # (cannot happen: T_a + T_b >= sqrt 2 S > 0; kept as a guard)
+            bar = MEAN_ATTRIBUTION_SIGMA * math.sqrt(n_exc)
+            if p_sum >= bar:  # the partner is jammed too: both
+                pick: tuple[int, ...] = (a, b)
+            elif t_lead + n_exc * ks - p_sum >= _SQRT2 * bar:
+                pick = (lead,)  # the partner is not jammed like the leading surface
+            else:
+                continue  # cannot tell yet: wait for the next sample
+            for i in pick:
+                if not flagged[i]:
                     flagged[i] = True
                     reasons[i] = FlagReason.MEAN
                     signs[i] = 1 if positive else -1

@@ -307,6 +307,8 @@ SCORE_FIELDS: Final[dict[str, str]] = {
     "stall_ratio_max": "float64",
     "cusum_peak_inner": "float64",
     "cusum_peak_outer": "float64",
+    "mean_peak_inner": "float64",
+    "mean_peak_outer": "float64",
     **{
         f"sc_{s}_{k}": t
         for s in SURFACES
@@ -365,6 +367,31 @@ def cusum_peaks(result: RunResult) -> tuple[float, float] | None:
     )
 
 
+def mean_peaks(result: RunResult) -> tuple[float, float] | None:
+    """Peak of the pair-mean test's statistic ``max(S⁺, S⁻)`` per pair (inner, outer) [-]
+    before the run's first detection (the whole run if none): the fault-free side of its
+    distribution (``mean_peak_inner`` / ``_outer``; threshold h =
+    ``FaultDetectionConfig.mean_threshold``), read from the telemetry the controller
+    records (``mean_up_*`` / ``mean_dn_*``, :class:`ftmpc.controller.FaultTolerantController`).
+    Until the first detection nobody is supervised, so the recorded statistic is the
+    detector's. None without the columns (older results; no replay: the identification
+    would need the commands' history the series does not hold at full precision) or when
+    the test was off (NaN)."""
+    s = result.series
+    rec = ["mean_up_inner", "mean_dn_inner", "mean_up_outer", "mean_dn_outer"]
+    if not set(rec) <= set(s.columns):
+        return None
+    t = s.index.to_numpy(dtype=float)
+    dets = [e.t for e in result.events if e.kind == "detected"]
+    until = int(np.searchsorted(t, min(dets) + _EPS, side="right")) if dets else None
+    v = s[rec].to_numpy(dtype=float)[:until]
+    if not v.size:
+        return 0.0, 0.0
+    if not np.isfinite(v).all():
+        return None
+    return float(v[:, :2].max()), float(v[:, 2:].max())
+
+
 def case_scores(result: RunResult, margins_deg: Any = None) -> dict[str, Any]:
     """The :data:`SCORE_FIELDS` of one run (aggregates of :func:`score_surfaces`).
 
@@ -405,6 +432,8 @@ def case_scores(result: RunResult, margins_deg: Any = None) -> dict[str, Any]:
     out["stall_ratio_max"] = max(sl) if sl else None
     peaks = cusum_peaks(result)
     out["cusum_peak_inner"], out["cusum_peak_outer"] = peaks if peaks else (None, None)
+    mp = mean_peaks(result)
+    out["mean_peak_inner"], out["mean_peak_outer"] = mp if mp else (None, None)
     for r in rows:
         s = r["surface"]
         out[f"sc_{s}_engaged"] = r["engaged"]
@@ -504,6 +533,30 @@ __all__ = [
 ]
 
 
+def _peak_rows(table: Any) -> list[str]:
+    """Rows of :func:`scoring_markdown`: the sequential tests' fault-free peaks (max over
+    the fault-free runs of ``cusum_peak_*`` / ``mean_peak_*``) against the default
+    thresholds h, i.e. the margin the soak shows (skipped for columns no run recorded)."""
+    from ftmpc.fault_detection import DEFAULT_CUSUM_THRESHOLD, DEFAULT_MEAN_THRESHOLD
+
+    ff = table[(table["status"] == "ok") & (table["true_kind"] == "none")]
+    rows = []
+    for name, test, h in (
+        ("cusum", "pair difference", (DEFAULT_CUSUM_THRESHOLD[0], DEFAULT_CUSUM_THRESHOLD[2])),
+        ("mean", "pair mean", DEFAULT_MEAN_THRESHOLD),
+    ):
+        for q, pair in enumerate(("inner", "outer")):
+            col = f"{name}_peak_{pair}"
+            v = ff[col].dropna().astype(float) if col in ff.columns else ff.iloc[:0, :0]
+            if len(v) == 0:
+                continue
+            rows.append(
+                f"| {test} test, {pair} pair: fault-free peak (max, p99 over {len(v)} runs) / h | "
+                f"{v.max():.2f}, {v.quantile(0.99):.2f} / {h[q]:g} (margin x{h[q] / v.max():.2f}) |"
+            )
+    return rows
+
+
 def scoring_markdown(campaign_dir: str, plant: str = "jsbsim") -> str:
     """Markdown of the per-surface scoring of a campaign directory (its case records):
     the issue-8 figures, next to ``ftmpc report``'s. ``python -c "from ftmpc.scoring
@@ -560,6 +613,7 @@ def scoring_markdown(campaign_dir: str, plant: str = "jsbsim") -> str:
         f"| stuck J/J^th at the diagnosis: min, p5 | {m['stuck_ratio_min']}, {m['stuck_ratio_p5']} |",
         f"| stall-load J/J^th at the diagnosis: max, p95 | {m['stall_ratio_max']}, {m['stall_ratio_p95']} |",
         f"| not engaged (loose 0.2-deg criterion) | {sc['not_engaged_any']} |",
+        *_peak_rows(table),
         "",
         "Not-engaged faulted surfaces (case, surfaces, kind):",
         "",
