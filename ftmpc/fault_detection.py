@@ -201,11 +201,22 @@ law fitted to the 140 per-pair-run peaks puts the budget quantile (``p = 0.00472
 60 s / 2 pairs``) at 7.88, below Siegmund's 8.26 for the white-noise law."""
 
 MEAN_ATTRIBUTION_SIGMA: Final[float] = 3.0
-"""Significance [σ] of the two one-sided tests of the pair-mean test's attribution
-(FaultDetector._mean_test, session 7): the partner is flagged too only if its own sum over
-the leading surface's excursion is >= 3 σ (a healthy partner: 0.13 % per look), the leading
-surface alone only if it exceeds the partner's by >= 3 σ of their difference (a symmetric
-jam attributed to one surface first: 0.13 %); neither: wait for the next sample."""
+"""Significance [σ] of the pair-mean test's "one surface" attribution
+(FaultDetector._mean_test, session 7): the leading surface alone only if its sum over its
+own excursion exceeds the partner's by >= 3 σ of their difference (a symmetric jam
+attributed to one surface first: 0.13 % per look)."""
+
+MEAN_ATTRIBUTION_PARTNER_SIGMA: Final[float] = 3.5
+"""Significance [σ] of the pair-mean test's "both surfaces" attribution: the partner is
+flagged too only if its own sum over the leading surface's excursion is >= 3.5 sqrt(n).
+An unselected look at 3 σ errs 0.13 % of the time, but the alarm selects its instant: it
+comes early when the partner's noise pushed the pair statistic, and then the partner's sum
+is biased up. Scripted white-noise design runs (600 single-surface jams of 2-4 σ, onsets
+2-6 s; 300 symmetric jams of 0.9-2.5 σ per surface; seeds 0-599 / 10000-10299, not those of
+the tests): at 3 σ the healthy partner was flagged in 2/600, at 3.5 and 4 σ in 0/600;
+symmetric jams flagged both at once in 294/300 at every bar, mean delay 8.5 / 9.0 / 10.1
+samples (3 / 3.5 / 4 σ; the stricter bar waits for the partner's evidence): 3.5 σ
+(2.3e-4 per unselected look)."""
 
 DEFAULT_MEAN_FREEZE_SIGMA: Final[float] = 4.0
 """Default outlier gate of the identification [σ] (FaultDetectionConfig.mean_freeze_sigma)."""
@@ -966,12 +977,13 @@ class FaultDetector:
         ``T``) has ``T_i >= h/sqrt 2 > 0``: it always has an excursion of ``n >= 1``
         samples (its own change-time estimate, after the onset of its jam rather than the
         pair's). Over it, the leading surface's sum is ``T_i + n k/sqrt 2``, the
-        partner's ``P`` (recorded). Two one-sided 3-σ tests (:data:`MEAN_ATTRIBUTION_SIGMA`):
-        ``P >= 3 sqrt(n)`` (the partner is jammed too) flags both; else
-        ``T_i + n k/sqrt 2 - P >= 3 sqrt(2n)`` (the partner is not jammed like the
-        leading surface) flags the leading surface alone; else the test waits for the
-        next sample (the statistic stays above ``h``; a single jam's difference grows
-        like ``n``, its noise like ``sqrt n``, so the wait is short). Sign of the flag:
+        partner's ``P`` (recorded). Two one-sided tests: ``P >= 3.5 sqrt(n)``
+        (:data:`MEAN_ATTRIBUTION_PARTNER_SIGMA`: the partner is jammed too) flags both;
+        else ``T_i + n k/sqrt 2 - P >= 3 sqrt(2n)`` (:data:`MEAN_ATTRIBUTION_SIGMA`: the
+        partner is not jammed like the leading surface) flags the leading surface alone;
+        else the test waits for the next sample (the statistic stays above ``h``; a
+        single jam's difference grows like ``n``, its noise like ``sqrt n``, so the wait
+        is short). Sign of the flag:
         ``+1`` for ``S⁺`` (measured above the model: held above its jam, lower side
         lost), ``-1`` for ``S⁻``. A surface flagged by another test keeps that test's
         reason and sign.
@@ -987,10 +999,12 @@ class FaultDetector:
         predict. After the last reset the error ``(x⁻ - m) - ε`` decays as ``Φⁿ``
         (model actuator, slowest pole 16.2 1/s outer: ``e^(-16.2 x 0.44)`` = 8e-4 of the
         reset jump) and the regressor forgets the stop after ``n_taps``: ``n_taps + 1`` =
-        11 steps (0.44 s). The rate limit needs no hold: a command step reaches it only
-        above 40/11.2 = 3.6 deg (inner) / 35/7.9 = 4.4 deg (outer) (the plant's peak
-        step-response rate 11.2 / 7.9 deg/s per deg), beyond the MPC's 1.4-1.6 deg per
-        step (the rate bound of its commands)."""
+        11 steps (0.44 s). The rate limit needs no hold: the MPC's hard command-rate rows
+        (``MPCConfig.command_rate_limit``, default on) keep ``|Δu| <= r Ts`` (1.6 / 1.4
+        deg per step), and the plant actuator's step response is monotone (no overshoot:
+        a non-negative impulse response), so its velocity stays within ``r`` (a single
+        step reaches the rate limit only above 40/11.2 = 3.6 deg inner, 35/7.9 = 4.4 deg
+        outer: the peak step-response rates 11.2 / 7.9 deg/s per deg)."""
         cfg = self.config
         obs_all = cfg.cusum_observer
         assert obs_all is not None  # checked when the detector is built (__post_init__)
@@ -1067,10 +1081,10 @@ class FaultDetector:
             t_lead, p_sum, n_exc = acc[j], acc[j + 1], acc[j + 2]
             if n_exc < 1.0:
                 continue  # (cannot happen: T_a + T_b >= sqrt 2 S > 0; kept as a guard)
-            bar = MEAN_ATTRIBUTION_SIGMA * math.sqrt(n_exc)
-            if p_sum >= bar:  # the partner is jammed too: both
+            root = math.sqrt(n_exc)
+            if p_sum >= MEAN_ATTRIBUTION_PARTNER_SIGMA * root:  # the partner is jammed too
                 pick: tuple[int, ...] = (a, b)
-            elif t_lead + n_exc * ks - p_sum >= _SQRT2 * bar:
+            elif t_lead + n_exc * ks - p_sum >= MEAN_ATTRIBUTION_SIGMA * _SQRT2 * root:
                 pick = (lead,)  # the partner is not jammed like the leading surface
             else:
                 continue  # cannot tell yet: wait for the next sample

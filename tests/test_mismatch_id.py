@@ -245,3 +245,127 @@ def test_the_controller_without_design_refuses_the_mean_test_at_construction(lin
         FaultTolerantController(linear_model, ControllerConfig(designed=False))
     fd = dataclasses.replace(ControllerConfig().fault_detection, mean_check=False)
     FaultTolerantController(linear_model, ControllerConfig(designed=False, fault_detection=fd))
+
+
+class Scripted:
+    """Feeds a detector residuals whose whitened simulation error ``s_i`` is scripted:
+    ``e = s - C ε``, then ``ε <- Φ (ε + L e)`` (the inverse of the detector's filter), all
+    commands 0, so ``φ = 0``, ``θᵀφ = 0`` and each surface's normalized innovation is
+    ``x_i = s_i / σ``."""
+
+    def __init__(self, fd: FaultDetector) -> None:
+        self.fd = fd
+        obs = fd.config.cusum_observer
+        assert obs is not None
+        self.obs = [obs[0], obs[0], obs[1], obs[1]]
+        self.eps = np.zeros((4, 3))
+
+    def step(self, x: list[float], saturated: list[bool] | None = None) -> np.ndarray:
+        e = np.empty(4)
+        for i in range(4):
+            o, ep = self.obs[i], self.eps[i]
+            e[i] = SIGMA * x[i] - ep[0]
+            v = ep + np.array(o[9:12]) * e[i]
+            self.eps[i] = np.array(o[:9]).reshape(3, 3) @ v
+        if saturated is None:
+            return self.fd.update(e, command_deg=np.zeros(4)).flagged
+        return self.fd.update(e, command_deg=np.zeros(4), saturated=np.array(saturated)).flagged
+
+
+# ro's stall load at 22 s of tests/test_noisy_scenarios.py (seed 3): x_lo, x_ro [σ] from
+# 21.60 s to the pair-mean alarm at 22.24 s (replayed from that run, on session 6's code)
+_LO = [-0.981, 2.684, 0.499, -0.678, 1.398, 0.872, 0.061, 0.372, 1.702, 2.061, 2.514, 0.256]
+_LO += [0.784, 0.991, 0.558, 0.744, -0.827]
+_RO = [0.087, -2.05, 1.034, -1.313, 0.382, 1.451, 2.72, 0.267, 0.589, -1.314, -1.026, 0.107]
+_RO += [-0.448, 3.384, 4.188, 5.801, 5.42]
+
+
+def test_attribution_does_not_flag_the_partner_for_its_noise_before_the_onset() -> None:
+    """The healthy lo's noise ran positive (up to 2.5 σ) for 0.3 s before ro jammed; the
+    pair statistic's excursion began there, and the session-6 rule (the two surfaces'
+    difference summed over that excursion, |D| 14 < 3 x 2 sqrt 13) flagged both. Over
+    the leading surface's own excursion (ro's, 4 samples) lo's sum is 1.5 < 3 sqrt 4 and
+    ro leads by 17 > 3 sqrt 8: ro alone, at the same step."""
+    fd = mean_only()
+    sc = Scripted(fd)
+    for _ in range(2 * fd.config.n_eval):
+        assert not sc.step([0.0] * 4).any()
+    flags = [sc.step([0.0, 0.0, a, b]).tolist() for a, b in zip(_LO, _RO, strict=True)]
+    assert not any(any(f) for f in flags[:-1])
+    assert flags[-1] == [False, False, False, True]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_symmetric_jam_flags_both_surfaces_at_once(seed: int) -> None:
+    """Both surfaces of a pair carry the same small offset (1 σ of one surface per sample,
+    half the pair test's design offset in the pair mean's units... the smallest the test
+    catches within ~1 s): the alarm flags both at once (the partner test, P >= 3 sqrt n,
+    passes as soon as the pair statistic does: each surface holds half of it)."""
+    rng = np.random.default_rng(100 + seed)
+    fd = mean_only()
+    sc = Scripted(fd)
+    for _ in range(2 * fd.config.n_eval):
+        sc.step(rng.normal(0.0, 1.0, 4).tolist())
+    for _ in range(100):
+        x = rng.normal(0.0, 1.0, 4)
+        x[2:] += 1.0
+        f = sc.step(x.tolist())
+        if f.any():
+            assert f.tolist() == [False, False, True, True]
+            return
+    raise AssertionError("never flagged")
+
+
+def test_single_surface_jams_never_flag_the_partner_over_seeds() -> None:
+    """200 scripted single-surface jams (offset 2-4 σ on lo: from the pair test's design
+    offset, 2 σ_w in the pair mean = 2 sqrt 2 σ on one surface, down to 1.4 x its drift;
+    onset after 2-6 s of white noise): the healthy ro is never flagged, lo always is
+    (session 6's rule flagged ro in 8 of seeds 0-199)."""
+    wrong = 0
+    for seed in range(1000, 1200):  # (the design runs of MEAN_ATTRIBUTION_PARTNER_SIGMA: 0-599)
+        rng = np.random.default_rng(seed)
+        fd = mean_only()
+        sc = Scripted(fd)
+        onset = int(rng.integers(50, 150))
+        mu = float(rng.uniform(2.0, 4.0))
+        hit = False
+        for k in range(onset + 100):
+            x = rng.normal(0.0, 1.0, 4)
+            if k >= onset:
+                x[2] += mu
+            f = sc.step(x.tolist())
+            wrong += int(f[3])
+            if f[2]:
+                hit = True
+                break
+        assert hit, seed
+    assert wrong == 0
+
+
+def test_the_estimators_saturation_rule_holds_the_pair_for_n_taps_plus_one_steps() -> None:
+    """A bias of 2 σ on both outer surfaces (what the stop at -30 deg produced in envelope
+    cases 108 and 219) is flagged within 10 steps; reported as saturated (the estimator's
+    rule fired) it is held: no flag, statistics at 0, z NaN; after the last saturated step
+    the pair stays held for n_taps + 1 = 11 steps, then the test resumes."""
+    fd = mean_only()
+    sc = Scripted(fd)
+    for _ in range(2 * fd.config.n_eval):
+        sc.step([0.0] * 4)
+    biased = [0.0, 0.0, 2.0, 2.0]
+    for _ in range(200):
+        assert not sc.step(biased, [False, False, True, False]).any()
+        assert fd.state.mean[1] == [0.0, 0.0] and math.isnan(fd.state.mean_z[1])
+        assert not math.isnan(fd.state.mean_z[0])  # the inner pair is not held
+    m1 = fd.config.mismatch_id.n_taps + 1
+    for _ in range(m1 - 1):
+        assert not sc.step([0.0] * 4, [False] * 4).any()
+        assert math.isnan(fd.state.mean_z[1])
+    sc.step([0.0] * 4, [False] * 4)
+    assert not math.isnan(fd.state.mean_z[1])
+    fresh = mean_only()
+    sf = Scripted(fresh)
+    for _ in range(2 * fd.config.n_eval):
+        sf.step([0.0] * 4)
+    assert any(sf.step(biased).any() for _ in range(10))
+    with pytest.raises(FDInputError, match="saturated"):
+        fresh.update(np.zeros(4), command_deg=np.zeros(4), saturated=np.zeros(4))

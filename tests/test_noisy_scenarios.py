@@ -129,17 +129,6 @@ CASES = [
 ]
 
 
-KNOWN_FALSE_ALARM = (
-    "open defect (session 6): the pair-mean test (FaultDetectionConfig.mean_check) fires "
-    "0.24 s after a single-surface stall load on ro in level flight and its attribution "
-    "cannot yet tell one surface from both, so it flags the healthy lo too (a false alarm); "
-    "a rule that waits until one hypothesis is rejected did not change it (issue 8 note)"
-)
-KNOWN_FALSE_ALARMS = {(("ro",), "stall_load", 22.0, 3): KNOWN_FALSE_ALARM}
-"""Cases where a false alarm is a known, documented defect: the test checks that it is
-still there (and fails once it is gone, so the entry is removed), then xfails."""
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(("surfaces", "kind", "t0"), CASES)
 @pytest.mark.parametrize("seed", [3, 4])
@@ -147,39 +136,39 @@ def test_jsbsim_noise_and_light_turbulence(
     surfaces: tuple[str, ...], kind: str, t0: float, seed: int
 ) -> None:
     r = _run("jsbsim", surfaces, kind, t0, seed)
-    known = KNOWN_FALSE_ALARMS.get((surfaces, kind, t0, seed))
-    if known is not None:
-        assert false_alarms(r), "the known false alarm is gone: remove it from KNOWN_FALSE_ALARMS"
-        pytest.xfail(known)
     _check(r)
     if t0 < 10.0:  # during the doublet every surface is asked to move: all engaged
         assert all(row["engaged"] for row in score_surfaces(r))
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=KNOWN_FALSE_ALARM)
-def test_jsbsim_single_surface_stall_in_level_flight_is_caught_by_the_sequential_test() -> None:
+def test_jsbsim_single_surface_stall_in_level_flight_is_caught_by_the_sequential_tests() -> None:
     """A stall load on one outer surface in level flight shows only as small, intermittent
     requests into the jammed side (turbulence rejection, 0.02-0.13 deg past δf in this
-    run). Against its healthy partner the pair's position difference carries it: the
-    sequential test (FaultDetectionConfig.cusum_check) flags the jammed surface, with the
-    lost side, while the RMS-based tests replayed on the same recorded residuals (exact up
-    to the first flag) have flagged nothing yet."""
+    run). The sequential tests (the pair difference, FaultDetectionConfig.cusum_check, or
+    the pair mean, mean_check) flag the jammed surface alone, with the lost side, while
+    the RMS-based tests replayed on the same recorded residuals (exact up to the first
+    flag) have flagged nothing yet. (Until session 7 the pair-mean test flagged the
+    healthy lo too, 0.24 s after the onset: its attribution summed over the pair
+    statistic's excursion, which began on lo's noise before the onset.)"""
     r = _run("jsbsim", ("ro",), "stall_load", 22.0, 3)
     _check(r)
     det = [e for e in r.events_of("detected") if e.t >= 22.0]
     assert det and det[0].surface == "ro"
-    assert "reason=cusum" in det[0].detail
+    assert not [e for e in det if e.surface != "ro"]
+    assert "reason=cusum" in det[0].detail or "reason=mean" in det[0].detail
     start = r.events_of("fault_stall_load_start", "ro")[0]  # the lost side the plant chose
     lost = "lower" if "side=negative" in start.detail else "upper"
     assert f"side={lost}" in det[0].detail
     assert det[0].t - 22.0 <= 1.2
-    # the other tests on the same signals, without the sequential test: no flag yet
+    # the other tests on the same signals, without the sequential tests: no flag yet
     fd = ControllerConfig().fault_detection
     other = FaultDetector(
-        dataclasses.replace(_apply_design(ControllerConfig()).fault_detection, cusum_check=False)
+        dataclasses.replace(
+            _apply_design(ControllerConfig()).fault_detection, cusum_check=False, mean_check=False
+        )
     )
-    assert fd.cusum_check
+    assert fd.cusum_check and fd.mean_check
     s = r.series.loc[: det[0].t]
     res = s[[f"residual_{x}" for x in SURFACES]].to_numpy()
     for e in res:
