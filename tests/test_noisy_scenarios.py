@@ -22,10 +22,10 @@ from aircraft.parameters import SURFACES
 from aircraft.sensors import SensorConfig
 from ftmpc.closed_loop import run_scenario
 from ftmpc.controller import ControllerConfig, _apply_design
-from ftmpc.fault_detection import FaultDetector
+from ftmpc.fault_detection import DEFAULT_MEAN_THRESHOLD, FaultDetector
 from ftmpc.results import RunResult
 from ftmpc.scenarios import Doublet, Reference, Scenario
-from ftmpc.scoring import false_alarms, score_surfaces
+from ftmpc.scoring import false_alarms, mean_peaks, score_surfaces
 
 NOISE = {"nz": 0.002, "q": 0.0002, "delta": 0.02}
 """campaign_200's sensor noise (g, rad/s, deg)."""
@@ -161,6 +161,11 @@ def test_jsbsim_single_surface_stall_in_level_flight_is_caught_by_the_sequential
     lost = "lower" if "side=negative" in start.detail else "upper"
     assert f"side={lost}" in det[0].detail
     assert det[0].t - 22.0 <= 1.2
+    # the pair-mean statistic is in the telemetry: its peak up to the detection is >= h
+    # when it made the detection, below h otherwise (ftmpc.scoring.mean_peaks)
+    peaks = mean_peaks(r)
+    assert peaks is not None
+    assert (peaks[1] > DEFAULT_MEAN_THRESHOLD[1]) == ("reason=mean" in det[0].detail)
     # the other tests on the same signals, without the sequential tests: no flag yet
     fd = ControllerConfig().fault_detection
     other = FaultDetector(

@@ -199,3 +199,26 @@ def test_requests_after_the_detection_do_not_set_the_engagement() -> None:
     (row,) = score_surfaces(r)
     assert row["engagement_s"] is None
     assert row["engaged_delay_s"] == pytest.approx(row["detection_delay_s"]) == pytest.approx(0.3)
+
+
+def test_mean_peaks_reads_the_recorded_pair_mean_statistic_until_the_first_detection() -> None:
+    """``mean_peaks`` (issue 8, session 7) is a pure function of the recorded telemetry:
+    the max of S+ and S- per pair up to and including the first detection's step, the
+    whole run without one; None without the columns (older results) or with the test
+    off (NaN). (case_scores carries it as mean_peak_inner / mean_peak_outer.)"""
+    from ftmpc.scoring import SCORE_FIELDS, mean_peaks
+
+    t = np.round(np.arange(6) * 0.04, 2)
+    cols = {
+        "mean_up_inner": [0.0, 1.0, 2.0, 0.0, 9.0, 0.0],
+        "mean_dn_inner": [0.5, 0.0, 0.0, 3.0, 0.0, 0.0],
+        "mean_up_outer": [0.0, 0.2, 0.0, 0.0, 0.0, 7.0],
+        "mean_dn_outer": [0.0, 0.0, 0.4, 0.0, 0.0, 0.0],
+    }
+    s = pd.DataFrame(cols, index=t)
+    assert mean_peaks(RunResult(s)) == (9.0, 7.0)
+    det = [Event(0.12, "li", "detected", "reason=mean")]
+    assert mean_peaks(RunResult(s, det)) == (3.0, 0.4)  # up to the detection's step
+    assert mean_peaks(RunResult(s.drop(columns=["mean_up_outer"]))) is None
+    assert mean_peaks(RunResult(s * np.nan)) is None
+    assert {"mean_peak_inner", "mean_peak_outer"} <= set(SCORE_FIELDS)
