@@ -744,7 +744,23 @@ def _jam_plateau(
     still-jammed surface back to its true jam, declared the end while the stall load was
     active and the surface relapsed. The plateau is then the episode's samples within
     ``3 sqrt(2) σ`` of the anchor (the surface does not move while jammed); δf is their
-    median."""
+    median.
+
+    **Only samples at rest** (session 7). The argument above assumes the episode's samples
+    were taken at the jam. A surface stuck *while moving* toward the free side of the jam
+    the detection finds was on the jammed side just before it, and under a command reversal
+    the residual already points there (the model turns first; the measurement is 0.04 s
+    late): gust feed-forward validation, case 169 (ri stuck at -2.054 deg, found by the
+    pair-mean test 0.07 s after the onset) took its sample at -1.355 deg, 0.70 deg on the
+    jammed side, and the stuck probe ratio fell from the design's 2.5 to 1.11 (an error on
+    the jammed side of ``(1 - 1/2.5) γ`` puts it at the threshold). A jammed surface does
+    not move, so a plateau sample has a neighbour within the same ``3 sqrt(2) σ`` band
+    (the difference of two noisy samples of one position: 99.7 %); the anchor is taken
+    over the episode's samples at rest. With none at rest while the surface is at rest now
+    (a shallow jam the residual shows only below the noise, case 219: li stuck at 0.192,
+    the episode one pre-onset sample at -0.129), δf is the median of the newest resting run
+    within the band of the newest sample; a surface moving now (leaving its jam, case 278)
+    keeps the episode's jammed-side extreme."""
     if window is None or not config.delta_f_from_window:
         return measured
     n = window.shape[1] // 2
@@ -757,9 +773,21 @@ def _jam_plateau(
     first = show.size - 1  # the newest episode: the last run of consecutive samples
     while first > 0 and show[first - 1] == show[first] - 1:
         first -= 1
-    episode = pos[show[first:]]
-    anchor = float(episode[int(np.argmin(sign * episode))])  # the jammed-side extreme
+    idx = show[first:]
     band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
+    step = np.abs(np.diff(pos))  # |Δ position| between consecutive samples [deg]
+    still = np.zeros(pos.shape[0], dtype=bool)  # a neighbour within the band: not moving
+    still[1:] |= step <= band
+    still[:-1] |= step <= band
+    resting = idx[still[idx]]
+    if resting.size == 0 and still[-1]:  # no jam-showing sample at rest, the surface is:
+        start = pos.shape[0] - 1  # its newest run of resting samples
+        while start > 0 and step[start - 1] <= band:
+            start -= 1
+        rest = pos[start:]
+        return float(np.median(rest[np.abs(rest - pos[-1]) <= band]))
+    episode = pos[resting] if resting.size else pos[idx]
+    anchor = float(episode[int(np.argmin(sign * episode))])  # the jammed-side extreme
     plateau = episode[np.abs(episode - anchor) <= band]
     return float(np.median(plateau))
 

@@ -287,6 +287,42 @@ def test_jam_plateau_of_a_surface_leaving_the_jam_is_the_jam_not_the_newest_samp
         assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
 
 
+@pytest.mark.parametrize(
+    ("window", "sign", "jam"),
+    [
+        pytest.param(  # validation case 169 (ri), stuck at -2.054 while moving down
+            [(-0.988, -0.018), (-0.839, 0.013), (-0.472, 0.071), (-0.254, 0.002), (-0.314, -0.026),
+             (-0.611, -0.045), (-0.884, -0.016), (-1.355, -0.085), (-1.980, -0.076), (-2.057, -0.105)],
+            -1, -2.054, id="case169-ri-resting-jam-sample",
+        ),
+        pytest.param(  # validation case 219 (li), stuck at +0.192, no jam sample at rest
+            [(-0.618, -0.057), (-0.541, 0.052), (-0.129, 0.091), (0.180, 0.031), (0.289, -0.009),
+             (0.328, 0.011), (0.261, -0.011), (0.195, 0.039), (0.193, 0.050), (0.220, 0.051)],
+            1, 0.192, id="case219-li-newest-rest",
+        ),
+    ],
+)  # fmt: skip
+def test_jam_plateau_takes_samples_at_rest_not_a_surface_still_moving(
+    window: list[tuple[float, float]], sign: int, jam: float
+) -> None:
+    """A surface stuck while still moving, found by the pair-mean test 0.07-0.14 s after the
+    onset (gust feed-forward validation, session 7; positions and residuals of the 10-sample
+    window ending at the detection): a sample taken while the surface was moving (pre-onset,
+    the residual showing the commands' reversal, not the jam) was the episode's jammed-side
+    extreme, δf came out 0.70 / 0.32 deg on the jammed side and the stuck surface's probe
+    ratio fell from the design's 2.5 to 1.11 / 1.86. δf now comes from samples at rest (a
+    neighbour within the 3 sqrt(2) σ band: a jammed surface does not move), else from the
+    surface's newest rest."""
+    run = Run()
+    for pos, r in window[:-1]:
+        run.step(fdo(residual=(r, 0, 0, 0)), li=pos)
+    pos, r = window[-1]
+    run.step(fdo(LI, 2 * TH, sign, residual=(r, 0, 0, 0)), li=pos)
+    delta_f = run.sup.state.surfaces[LI].delta_f_deg
+    assert delta_f is not None and abs(delta_f - jam) < 0.05
+    assert sign * (jam - delta_f) < 0.05  # not on the jammed side beyond the noise
+
+
 def test_stall_reference_of_a_jam_the_residual_does_not_show_is_the_position_bound() -> None:
     """A shallow symmetric stall load found by the pair-mean test (campaign_200 case 55,
     ri, upper side jammed at +1.047 deg, detection at 22.80 s): the command went only
