@@ -233,8 +233,10 @@ The threshold is a fixed point: the identification freezes while either sequenti
 statistic is above half its h (:meth:`FaultDetector._mean_test`), so the peaks depend on
 h; they are replayed with the detector as shipped (:func:`pair_mean_peaks`) at the
 candidate h. The session-6 replay put every threshold at 1e300 and with it the freeze;
-re-measured on the same runs, that bias is -0.01 (quantile 8.10 vs 8.09: fault-free, the
-statistic passes h/2 = 4.15 in few runs, peaks median 3.41)."""
+re-measured on the same runs, the replay without the freeze gave the *higher* quantile,
+8.10 against 8.09 (fault-free, the statistic passes h/2 = 4.15 in few runs, peaks median
+3.41): a difference of +0.01 at the noise of the fit, not the low bias session 6
+expected from the mechanism."""
 
 MEAN_CALIBRATION: Final[dict[str, float]] = {
     "runs": 70,
@@ -700,7 +702,7 @@ class FDState:
         return self.filled >= self.window.shape[0]
 
 
-_ZERO12: Final[list[float]] = [0.0] * 12
+_ZERO12: Final[tuple[float, ...]] = (0.0,) * 12
 
 
 def _whiten(eps: Any, obs: Sequence[float], x: float) -> float:
@@ -852,6 +854,13 @@ class FaultDetector:
             _check_shape("measured_deg", y)
             self._cusum(e_l, y.tolist(), J_l, sup, ready, flagged, reasons_c, signs, cus)
             reasons = (reasons_c[0], reasons_c[1], reasons_c[2], reasons_c[3])
+        sat_l: list[bool] | None = None
+        if saturated is not None:  # checked whether or not the pair-mean test runs
+            sat = np.asarray(saturated)
+            _check_shape("saturated", sat)
+            if sat.dtype != np.bool_:
+                raise FDInputError(f"saturated must be a bool mask, got dtype {sat.dtype}")
+            sat_l = sat.tolist()
         if self.config.mean_check:
             if command_deg is None:
                 raise FDInputError("FaultDetectionConfig.mean_check needs command_deg (the commands)")
@@ -859,18 +868,13 @@ class FaultDetector:
             _check_shape("command_deg", uc)
             if not np.isfinite(uc).all():
                 raise FDInputError(f"command_deg must be finite, got {uc}")
-            if saturated is not None:
-                sat = np.asarray(saturated)
-                _check_shape("saturated", sat)
-                if sat.dtype != np.bool_:
-                    raise FDInputError(f"saturated must be a bool mask, got dtype {sat.dtype}")
-                hold = st.mean_hold
-                m1 = self.config.mismatch_id.n_taps + 1
-                for i, x in enumerate(sat.tolist()):
-                    if x:
-                        hold[i] = m1
-                    elif hold[i]:
-                        hold[i] -= 1
+            hold = st.mean_hold  # counts down every step; None = no surface reset this step
+            m1 = self.config.mismatch_id.n_taps + 1
+            for i in range(N_SURFACES):
+                if sat_l is not None and sat_l[i]:
+                    hold[i] = m1
+                elif hold[i]:
+                    hold[i] -= 1
             reasons_m = list(reasons)
             self._mean_test(e_l, uc, sup, ready, flagged, reasons_m, signs, cus)
             reasons = (reasons_m[0], reasons_m[1], reasons_m[2], reasons_m[3])
@@ -1049,17 +1053,20 @@ class FaultDetector:
         reason and sign.
 
         **Holds** (statistics and attribution at 0, no learning): while a surface of the
-        pair is supervised or its window is not full; and for ``n_taps + 1`` steps after
-        the estimator's saturation rule fired on one of its surfaces (``update(...,
+        pair is supervised or its window is not full; and on the step the estimator's
+        saturation rule fires on one of its surfaces and the ``n_taps`` steps after it
+        (``n_taps + 1`` = 11 steps held; the test runs again 0.44 s after the last reset;
+        ``update(...,
         saturated=...)``; envelope cases 108 and 219, the outer pair held at its -30 deg
         stop for an inner pair's stuck: 17-44 s later the test flagged the healthy outer
         pair). The rule resets the observer's estimate to the measurement, which breaks
         the whitening identity ``s = y - C m`` (``ε = x⁻ - m`` no longer holds), and at
         the stop the plant's velocity is zeroed, which the linear mismatch model cannot
-        predict. After the last reset the error ``(x⁻ - m) - ε`` decays as ``Φⁿ``
-        (model actuator, slowest pole 16.2 1/s outer: ``e^(-16.2 x 0.44)`` = 8e-4 of the
-        reset jump) and the regressor forgets the stop after ``n_taps``: ``n_taps + 1`` =
-        11 steps (0.44 s). The rate limit needs no hold: the MPC's hard command-rate rows
+        predict. After the last reset the error ``(x⁻ - m) - ε`` decays as ``Φⁿ``: at
+        n = 11 its effect on the residual, ``C Φ¹¹``, is 1.8e-3 (outer) / 8e-5 (inner) of
+        a position jump and 1e-4 per deg/s of a velocity jump (Φ is not normal: the
+        slowest pole alone, 16.2 1/s outer, would say 8e-4), and the regressor forgets
+        the stop after ``n_taps``. The rate limit needs no hold: the MPC's hard command-rate rows
         (``MPCConfig.command_rate_limit``, default on) keep ``|Δu| <= r Ts`` (1.6 / 1.4
         deg per step), and the plant actuator's step response is monotone (no overshoot:
         a non-negative impulse response), so its velocity stays within ``r`` (a single
@@ -1139,8 +1146,7 @@ class FaultDetector:
             j = d0 if acc[d0] >= acc[d0 + 3] else d0 + 3  # the leading surface's [T, P, n]
             lead = a if j == d0 else b
             t_lead, p_sum, n_exc = acc[j], acc[j + 1], acc[j + 2]
-            if n_exc < 1.0:
-                continue  # (cannot happen: T_a + T_b >= sqrt 2 S > 0; kept as a guard)
+            assert n_exc >= 1.0  # T_a + T_b >= sqrt 2 S > 0: the leader has an excursion
             root = math.sqrt(n_exc)
             if p_sum >= MEAN_ATTRIBUTION_PARTNER_SIGMA * root:  # the partner is jammed too
                 pick: tuple[int, ...] = (a, b)
@@ -1824,9 +1830,12 @@ def pair_mean_peaks(
     """Peak of the pair-mean test's statistic ``max(S⁺, S⁻)`` per pair (inner, outer) [-]
     over a recorded run, replayed with ``config`` *as it is* (every test, its thresholds,
     and so the identification's freeze at ``h/2`` of both sequential tests,
-    :meth:`FaultDetector._mean_test`) and nobody supervised: the closed loop's statistic
-    up to the run's first detection (the command held over the first period is taken as
-    the first recorded one; the statistic is held at 0 until the windows are full).
+    :meth:`FaultDetector._mean_test`) and nobody supervised (the command held over the
+    first period is taken as the first recorded one; the statistic is held at 0 until the
+    windows are full). Two limits: no ``saturated`` mask is replayed (the hold after the
+    estimator's saturation rule does not act; the calibration runs fly inside the travel),
+    and nothing stops at a flag: the caller's ``until`` ends the replay (at the run's first
+    detection for the closed loop's fault-free statistic).
 
     Replaying with the thresholds out of reach (the session-6 calibration set them to
     1e300) also moves the freeze out of reach: the identification then learns the
@@ -1881,13 +1890,18 @@ def budget_split(
     ``d ln D_i / d ln B_i = -1 / (2 k_i b_i)`` and the optimum is
     ``B_i ∝ 1 / (2 k_i b_i)``: each test gets a share in proportion to how much a factor
     of budget buys it. For the shipped drifts (``k₁ = 0.578``, ``b₁ ≈ 15.3``; ``k₂ = 1``,
-    ``b₂ ≈ 9.4``) the two weights are nearly equal: ``f = 0.515``, and the split
+    ``b₂ ≈ 9.4``) the two weights are nearly equal: ``f ≈ 0.515`` asymptotically (the
+    grid optimum of the exact delays is 0.517), and the split
     0.005/h + 0.005/h is 6e-5 off the optimum in ``ln D₁ + ln D₂`` (0.006 % of delay).
     Returns the optimal ``f`` on a grid of ``n_grid`` steps.
     """
     if not (budget_per_hour > 0 and math.isfinite(budget_per_hour)):
         raise ConfigError(f"budget_per_hour must be > 0, got {budget_per_hour!r}")
     n = _positive_int("n_statistics", n_statistics)
+    if len(drifts) != 2 or not all(math.isfinite(k) and k > 0 for k in drifts):
+        raise ConfigError(f"drifts must be two finite values > 0, got {drifts!r}")
+    if _positive_int("n_grid", n_grid) < 2:
+        raise ConfigError(f"n_grid must be >= 2, got {n_grid}")
 
     def cost(f: float) -> float:
         total = 0.0

@@ -244,10 +244,12 @@ class SupervisorConfig:
             (``|δ^m - δf| > threshold``). P > 0: an *active* check every P steps asks for
             travel on the jammed side (the first at once, at the diagnosis): for
             ``stall_check_steps`` steps the commands are
-            bounded ``stall_check_deg`` beyond δf into the jammed side; the end is declared
-            when the measured position passes δf by ``stall_end_threshold`` on the
-            jammed side (one-sided: free-side turbulence cannot fool it; a still jammed
-            surface cannot get there). Worst-case delay ≈ (P - K) Ts + the surface's
+            bounded ``stall_check_deg`` beyond the stall reference (δf, or the
+            jammed-side-safe reference of ``_stall_reference`` when the residual did not
+            show the jam) into the jammed side; the end is declared when the measured
+            position passes that reference by ``stall_end_threshold`` on the jammed
+            side (one-sided: free-side turbulence cannot fool it; a still jammed surface
+            cannot get there). Worst-case delay ≈ (P - K) Ts + the surface's
             response (and at most the time already spent in the probe, if the stall load
             ended during it). Requires ``probe_command_bound``.
         stall_check_steps: K, length of one check [-] (< P).
@@ -703,14 +705,28 @@ def _ref(s: SurfaceSupervision) -> float:
 
 
 def _stall_ended(config: SupervisorConfig, s: SurfaceSupervision, measured: float) -> bool:
-    """Detection of the end of stall load (Section 4.6): ``|δ^m - δf| > threshold``, or
-    only on the jammed side (``stall_end_two_sided = False``)."""
+    """Detection of the end of stall load (Section 4.6): ``|δ^m - δ_ref| > threshold``, or
+    only on the jammed side (``stall_end_two_sided = False``); ``δ_ref`` is the stall
+    reference (:func:`_stall_reference`: δf unless the residual did not show the jam)."""
     ref = _ref(s)
     dev = measured - ref
     thr = config.stall_end_threshold
     if config.stall_end_two_sided:
         return abs(dev) > thr
     return dev < -thr if s.jam_sign > 0 else dev > thr
+
+
+def _noise_bar(config: SupervisorConfig) -> float:
+    """The residual a sample must reach to show a jam [deg]: 3 σ_r, with σ_r = 1.13 σ the
+    residual's noise std for position noise σ (:func:`ftmpc.fault_detection.residual_noise_gain`
+    of the default observers)."""
+    return 3.0 * 1.13 * config.position_noise_std_deg
+
+
+def _rest_band(config: SupervisorConfig) -> float:
+    """Two samples of one resting position differ by less than this [deg]: ``3 sqrt(2) σ``
+    (99.7 % of the difference of two noisy samples), at least 1e-3 (noiseless sensors)."""
+    return max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
 
 
 def _jam_plateau(
@@ -766,7 +782,7 @@ def _jam_plateau(
     n = window.shape[1] // 2
     pos, res = window[:, i], sign * window[:, n + i]
     peak = float(res.max())
-    bar = max(0.5 * peak, 3.0 * 1.13 * config.position_noise_std_deg)
+    bar = max(0.5 * peak, _noise_bar(config))
     show = np.flatnonzero(res >= bar)
     if show.size == 0:
         return measured
@@ -774,7 +790,7 @@ def _jam_plateau(
     while first > 0 and show[first - 1] == show[first] - 1:
         first -= 1
     idx = show[first:]
-    band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
+    band = _rest_band(config)
     step = np.abs(np.diff(pos))  # |Δ position| between consecutive samples [deg]
     still = np.zeros(pos.shape[0], dtype=bool)  # a neighbour within the band: not moving
     still[1:] |= step <= band
@@ -835,16 +851,17 @@ def _stall_reference(
     noise margin of one sample; since ``J <= B``, ``B - (thr - 3 sqrt(2) σ)`` is, whatever
     ``J``. A deeper reference costs end delay (a released surface must travel further
     into the former jammed side: measured, taking ``B`` itself made two validation ends
-    0.8 s later, one past 1 s). So the reference is the less deep of the two safe choices:
-    ``max(δf, B - (thr - 3 sqrt(2) σ))`` in depth toward the jammed side (δf itself when
-    it is already deeper)."""
+    0.8 s later, one past 1 s). So the reference is that least deep safe bound, or δf
+    where δf is deeper still: ``max(δf, B - (thr - 3 sqrt(2) σ))`` in depth toward the
+    jammed side (taking δf there keeps the probe's and the stall load's reference one
+    value whenever that is safe)."""
     if window is None or not config.delta_f_from_window:
         return delta_f
     n = window.shape[1] // 2
     pos, res = window[:, i], sign * window[:, n + i]
-    if 0.5 * float(res.max()) >= 3.0 * 1.13 * config.position_noise_std_deg:
+    if 0.5 * float(res.max()) >= _noise_bar(config):
         return delta_f  # the residual located the plateau (see _jam_plateau)
-    band = max(3.0 * math.sqrt(2.0) * config.position_noise_std_deg, 1e-3)
+    band = _rest_band(config)
     anchor = float(pos[int(np.argmin(sign * pos))])  # the window's jammed-side extreme
     bound = float(np.median(pos[np.abs(pos - anchor) <= band]))
     # depth = how far toward the jammed side (-sign x); the jam J lies in [δf, bound]

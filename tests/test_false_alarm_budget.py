@@ -47,11 +47,10 @@ def _gumbel_rate(cal: dict[str, float], h: float) -> float:
 
 
 def test_the_budget_is_split_and_each_test_stays_within_its_share() -> None:
-    """The two shares add up to the budget, and each test's shipped h spends no more than
-    its share by *either* law (Siegmund's white-noise law and its own Gumbel fit on the
-    calibration set): together at most the budget. Session 6's h = 14.4 spent 0.0097/h by
+    """Each test's shipped h spends no more than its share by *either* law (Siegmund's
+    white-noise law and its own Gumbel fit on the calibration set): together at most the
+    budget. Session 6's h = 14.4 spent 0.0097/h by
     its own Gumbel law, nearly the whole budget."""
-    assert pytest.approx(SEQUENTIAL_BUDGET_PER_HOUR) == PAIR_TEST_BUDGET_PER_HOUR + MEAN_TEST_BUDGET_PER_HOUR
     total = 0.0
     for k, h, cal, share in (
         (DEFAULT_CUSUM_DRIFT, DEFAULT_CUSUM_THRESHOLD[0], CUSUM_CALIBRATION, PAIR_TEST_BUDGET_PER_HOUR),

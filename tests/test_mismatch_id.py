@@ -367,7 +367,7 @@ def test_attribution_does_not_flag_the_partner_for_its_noise_before_the_onset() 
     """The healthy lo's noise ran positive (up to 2.5 σ) for 0.3 s before ro jammed; the
     pair statistic's excursion began there, and the session-6 rule (the two surfaces'
     difference summed over that excursion, |D| 14 < 3 x 2 sqrt 13) flagged both. Over
-    the leading surface's own excursion (ro's, 4 samples) lo's sum is 1.5 < 3 sqrt 4 and
+    the leading surface's own excursion (ro's, 4 samples) lo's sum is 1.5 < 3.5 sqrt 4 and
     ro leads by 17 > 3 sqrt 8: ro alone, at the same step."""
     fd = mean_only()
     sc = Scripted(fd)
@@ -382,7 +382,7 @@ def test_attribution_does_not_flag_the_partner_for_its_noise_before_the_onset() 
 def test_a_symmetric_jam_flags_both_surfaces_at_once(seed: int) -> None:
     """Both surfaces of a pair carry the same small offset (1 σ of one surface per sample,
     half the pair test's design offset in the pair mean's units... the smallest the test
-    catches within ~1 s): the alarm flags both at once (the partner test, P >= 3 sqrt n,
+    catches within ~1 s): the alarm flags both at once (the partner test, P >= 3.5 sqrt n,
     passes as soon as the pair statistic does: each surface holds half of it)."""
     rng = np.random.default_rng(100 + seed)
     fd = mean_only()
@@ -403,7 +403,8 @@ def test_single_surface_jams_never_flag_the_partner_over_seeds() -> None:
     """200 scripted single-surface jams (offset 2-4 σ on lo: from the pair test's design
     offset, 2 σ_w in the pair mean = 2 sqrt 2 σ on one surface, down to 1.4 x its drift;
     onset after 2-6 s of white noise): the healthy ro is never flagged, lo always is
-    (session 6's rule flagged ro in 8 of seeds 0-199)."""
+    (on the design seeds 0-199 session 6's rule flagged ro in 8; this test runs the
+    held-out seeds 1000-1199)."""
     wrong = 0
     for seed in range(1000, 1200):  # (the design runs of MEAN_ATTRIBUTION_PARTNER_SIGMA: 0-599)
         rng = np.random.default_rng(seed)
@@ -428,8 +429,9 @@ def test_single_surface_jams_never_flag_the_partner_over_seeds() -> None:
 def test_the_estimators_saturation_rule_holds_the_pair_for_n_taps_plus_one_steps() -> None:
     """A bias of 2 σ on both outer surfaces (what the stop at -30 deg produced in envelope
     cases 108 and 219) is flagged within 10 steps; reported as saturated (the estimator's
-    rule fired) it is held: no flag, statistics at 0, z NaN; after the last saturated step
-    the pair stays held for n_taps + 1 = 11 steps, then the test resumes."""
+    rule fired) it is held: no flag, statistics at 0, z NaN; it stays held for the
+    n_taps = 10 steps after the last saturated step (n_taps + 1 held steps from a single
+    reset), then the test resumes."""
     fd = mean_only()
     sc = Scripted(fd)
     for _ in range(2 * fd.config.n_eval):
@@ -452,3 +454,25 @@ def test_the_estimators_saturation_rule_holds_the_pair_for_n_taps_plus_one_steps
     assert any(sf.step(biased).any() for _ in range(10))
     with pytest.raises(FDInputError, match="saturated"):
         fresh.update(np.zeros(4), command_deg=np.zeros(4), saturated=np.zeros(4))
+
+
+def test_the_hold_counts_down_without_a_mask_and_a_bad_mask_is_refused_with_the_test_off() -> None:
+    """A caller that passes ``saturated`` once and then leaves it out (the documented
+    default: no surface reset) gets the test back after n_taps + 1 steps (the hold once
+    counted down only when a mask was given: the pair stayed held for good); a mask that is
+    not a bool mask is refused whether or not the pair-mean test runs."""
+    fd = mean_only()
+    sc = Scripted(fd)
+    for _ in range(2 * fd.config.n_eval):
+        sc.step([0.0] * 4)
+    sc.step([0.0] * 4, [False, False, True, False])
+    assert fd.state.mean_hold[2] == fd.config.mismatch_id.n_taps + 1
+    for _ in range(fd.config.mismatch_id.n_taps):
+        sc.step([0.0] * 4)
+        assert math.isnan(fd.state.mean_z[1])
+    sc.step([0.0] * 4)
+    assert fd.state.mean_hold == [0, 0, 0, 0]
+    assert not math.isnan(fd.state.mean_z[1])
+    off = FaultDetector(dataclasses.replace(fd.config, mean_check=False))
+    with pytest.raises(FDInputError, match="saturated"):
+        off.update(np.zeros(4), measured_deg=np.zeros(4), saturated=np.array([1.0, 2.0, 0.0, 0.0]))
