@@ -905,7 +905,6 @@ def test_a_changed_default_changes_the_campaign_identity() -> None:
     pair-mean test): both are resolved into the identity, so a campaign begun before
     refuses ``--resume`` on this code; the spec as written (and so every case's seeds)
     keeps them out, and a TOML can ask for the earlier behaviour."""
-    import dataclasses
     import hashlib
     import json
     from pathlib import Path
@@ -916,15 +915,37 @@ def test_a_changed_default_changes_the_campaign_identity() -> None:
     text = (Path(__file__).resolve().parents[1] / "examples" / "campaign_200.toml").read_text()
     spec = parse_campaign(tomllib.loads(text))
     assert "mean_check" not in spec.as_dict()["controller"]
-    session5 = spec.as_dict()
-    controller = dataclasses.asdict(spec.controller.resolved())
-    for key in ("gust_feed_forward", "nz_rows_after_inverse_response", "mean_check"):
-        del controller[key]
+    # The session-5 campaign with the session-7 keys at their old behaviour (gust
+    # feed-forward off, redundancy check on: both then left out of the identity), so that
+    # only the two session-6 keys can make the identities differ.
+    keys7 = "[controller]\ngust_feed_forward = false\nredundancy_check = true"
+    spec7 = parse_campaign(tomllib.loads(text.replace("[controller]", keys7)))
+    session5 = spec7.as_dict()
+    controller = spec7.controller.resolved().as_dict(keep=("model_schedule",))  # as the identity
+    assert "gust_feed_forward" not in controller and "redundancy_check" not in controller
+    for key in ("nz_rows_after_inverse_response", "mean_check"):
+        controller.pop(key, None)
     session5["controller"] = jsonable(controller)
     digest = hashlib.sha256(json.dumps(session5, sort_keys=True).encode()).hexdigest()[:16]
-    assert campaign_identity(spec)["spec_hash"] != digest
+    assert campaign_identity(spec7)["spec_hash"] != digest
     before = "[controller]\nnz_rows_after_inverse_response = false\nmean_check = false"
     old = parse_campaign(tomllib.loads(text.replace("[controller]", before)))
     cfg = old.controller.config()
     assert not cfg.mpc.nz_rows_after_inverse_response and not cfg.fault_detection.mean_check
     assert campaign_identity(old)["spec_hash"] != campaign_identity(spec)["spec_hash"]
+
+
+def test_the_pre_session_7_identity_is_pinned() -> None:
+    """``examples/campaign_200.toml`` with the session-7 keys at their earlier behaviour
+    (``gust_feed_forward = false``, ``redundancy_check = true``) has the identity that main
+    a184325 (session 6) gives the file as written: 54d5ce8f22a05a54, measured there with
+    ``git archive a184325``. A campaign begun before session 7 resumes with those two keys."""
+    from pathlib import Path
+
+    from ftmpc.campaign.provenance import campaign_identity
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "campaign_200.toml").read_text()
+    keys7 = "[controller]\ngust_feed_forward = false\nredundancy_check = true"
+    old = parse_campaign(tomllib.loads(text.replace("[controller]", keys7)))
+    assert campaign_identity(old)["spec_hash"] == "54d5ce8f22a05a54"
+    assert campaign_identity(parse_campaign(tomllib.loads(text)))["spec_hash"] != "54d5ce8f22a05a54"
