@@ -369,14 +369,15 @@ def cusum_peaks(result: RunResult) -> tuple[float, float] | None:
 
 def mean_peaks(result: RunResult) -> tuple[float, float] | None:
     """Peak of the pair-mean test's statistic ``max(S⁺, S⁻)`` per pair (inner, outer) [-]
-    before the run's first detection (the whole run if none): the fault-free side of its
-    distribution (``mean_peak_inner`` / ``_outer``; threshold h =
+    up to and including the first detection's step (the whole run if none): the
+    fault-free side of its distribution (``mean_peak_inner`` / ``_outer``; threshold h =
     ``FaultDetectionConfig.mean_threshold``), read from the telemetry the controller
     records (``mean_up_*`` / ``mean_dn_*``, :class:`ftmpc.controller.FaultTolerantController`).
-    Until the first detection nobody is supervised, so the recorded statistic is the
-    detector's. None without the columns (older results; no replay: the identification
-    would need the commands' history the series does not hold at full precision) or when
-    the test was off (NaN)."""
+    For a faulted run it is the statistic reached by the first detection. Until the first
+    detection nobody is supervised, so the recorded statistic is the detector's. None
+    without the columns (older results; no replay: the identification would need the
+    commands' history the series does not hold at full precision) or when the test was
+    off (NaN)."""
     s = result.series
     rec = ["mean_up_inner", "mean_dn_inner", "mean_up_outer", "mean_dn_outer"]
     if not set(rec) <= set(s.columns):

@@ -83,7 +83,7 @@ from ftmpc.campaign.stats import DEFAULT_NZ_TOLERANCE_G
 from ftmpc.config import check_number, from_mapping
 from ftmpc.control.mpc.config import SOLVERS, MPCConfig
 from ftmpc.errors import ConfigError
-from ftmpc.fault_detection import MEAN_CHECK, REDUNDANCY_CHECK
+from ftmpc.fault_detection import MEAN_CHECK, REDUNDANCY_CHECK, REDUNDANCY_POLICIES
 from ftmpc.scenarios import (
     FAULT_TIME_S,
     NZ_LIMITS_G,
@@ -302,7 +302,7 @@ class ControllerSpec:
         if not isinstance(self.gust_feed_forward, bool):
             raise ConfigError(f"gust_feed_forward must be true or false, got {self.gust_feed_forward!r}")
         r = self.redundancy_check
-        if r is not None and not isinstance(r, bool) and r != "noiseless":
+        if r is not None and not (isinstance(r, bool) or (isinstance(r, str) and r in REDUNDANCY_POLICIES)):
             raise ConfigError(f"redundancy_check must be true, false or 'noiseless', got {r!r}")
         for name in ("nz_rows_after_inverse_response", "mean_check"):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), bool):
