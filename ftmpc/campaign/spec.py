@@ -235,9 +235,12 @@ class ControllerSpec:
             gust_nz_stages=GUST_FEED_FORWARD_STAGES)``, issue 9; ``docs/gust_floor.md``
             section 4); false: the estimator without it (``EstimatorConfig()``, the
             default up to session 6). Left out of the spec's dictionary when false: a
-            campaign made before the default changed ran without it and resumes with
-            ``gust_feed_forward = false``; with the new default its identity differs (as
-            its results would), so it refuses ``--resume``.
+            campaign made before session 7 resumes only with BOTH
+            ``gust_feed_forward = false`` (unless it set it true) AND
+            ``redundancy_check = true``; without them its identity differs (as its results
+            would), so it refuses ``--resume``. Code changes without a key (session 7: the
+            pair-mean test's saturation hold, the δf rule) are covered only by the resume
+            warning (other source code).
         nz_rows_after_inverse_response: the soft nz rows of (7d) only on the stages after
             the elevator's inverse response
             (:attr:`ftmpc.control.mpc.MPCConfig.nz_rows_after_inverse_response`, session 6;
@@ -254,8 +257,8 @@ class ControllerSpec:
             default (:data:`ftmpc.fault_detection.REDUNDANCY_CHECK`, ``"noiseless"``),
             resolved and part of the identity. Left out of the
             spec's dictionary when true (the behaviour of every campaign made before the
-            key existed), so those campaigns keep their identity and resume as long as the
-            check they ran with is in force.
+            key existed), so those campaigns keep their identity and resume with
+            ``redundancy_check = true`` (and ``gust_feed_forward = false``, see above).
     """
 
     baseline: str = "none"

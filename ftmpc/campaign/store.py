@@ -211,7 +211,8 @@ class CampaignStore:
                         f"{self.root} holds campaign {old.get('name')!r} with another spec or other FD "
                         f"thresholds (hash {old.get('spec_hash')} vs {ident['spec_hash']}; thresholds "
                         f"{old.get('thresholds_deg')} vs {ident['thresholds_deg']}); it cannot be "
-                        f"resumed with this one"
+                        f"resumed with this one (a campaign begun before session 7 resumes with "
+                        f"gust_feed_forward = false and redundancy_check = true in [controller])"
                     )
             self.cases_dir.mkdir(exist_ok=True)
             self.remove_temp_files()
