@@ -388,6 +388,13 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         "--no-gust-feed-forward: the estimator without it)",
     )
     p.add_argument(
+        "--redundancy-check",
+        choices=("noiseless", "on", "off"),
+        default=None,
+        help="the redundancy check of Section 3.3 (ControllerConfig.redundancy_check): "
+        "'noiseless' (default) = on only without position-sensor noise; 'on' / 'off' force it",
+    )
+    p.add_argument(
         "--export-qp",
         metavar="FILE",
         help="write the run's QP sequence (.npz, format in ftmpc.qp_export) to FILE",

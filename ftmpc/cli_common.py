@@ -63,21 +63,28 @@ def add_violation_probability_option(p: argparse.ArgumentParser) -> None:
 
 def controller_config(args: argparse.Namespace) -> Any:
     """The :class:`ftmpc.controller.ControllerConfig` of ``--solver``,
-    ``--nz-violation-probability``, ``--model-schedule`` and ``--[no-]gust-feed-forward``
-    (``None`` when all are at their defaults): the campaign's :meth:`ControllerSpec.config
-    <ftmpc.campaign.spec.ControllerSpec.config>` of the same settings, so a run and a campaign
-    case with the same options get the same controller."""
+    ``--nz-violation-probability``, ``--model-schedule``, ``--[no-]gust-feed-forward`` and
+    ``--redundancy-check {noiseless,on,off}`` (``None`` when all are at their defaults):
+    the campaign's :meth:`ControllerSpec.config <ftmpc.campaign.spec.ControllerSpec.config>`
+    of the same settings, so a run and a campaign case with the same options get the same
+    controller."""
     solver = getattr(args, "solver", DEFAULT_SOLVER)
     p = getattr(args, "nz_violation_probability", None)
     schedule = bool(getattr(args, "model_schedule", False))
     gust_arg = getattr(args, "gust_feed_forward", None)  # None: the default (on)
     gust = True if gust_arg is None else bool(gust_arg)
-    if solver == DEFAULT_SOLVER and p is None and not schedule and gust_arg is None:
+    red_arg = getattr(args, "redundancy_check", None)  # None: the package default
+    redundancy = {None: None, "noiseless": "noiseless", "on": True, "off": False}[red_arg]
+    if solver == DEFAULT_SOLVER and p is None and not schedule and gust_arg is None and red_arg is None:
         return None
     from ftmpc.campaign.spec import ControllerSpec
 
     return ControllerSpec(
-        solver=solver, nz_violation_probability=p, model_schedule=schedule, gust_feed_forward=gust
+        solver=solver,
+        nz_violation_probability=p,
+        model_schedule=schedule,
+        gust_feed_forward=gust,
+        redundancy_check=redundancy,
     ).config()
 
 

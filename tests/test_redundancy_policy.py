@@ -63,3 +63,20 @@ def test_campaign_key_and_identity() -> None:
     )
     assert off.controller.config().redundancy_check is False
     assert campaign_identity(off)["spec_hash"] != campaign_identity(spec)["spec_hash"]
+
+
+def test_run_option_redundancy_check() -> None:
+    """``ftmpc run --redundancy-check {noiseless,on,off}`` sets
+    ``ControllerConfig.redundancy_check`` as the campaign key does; left out: the default
+    controller (None)."""
+    from ftmpc.cli import build_parser
+    from ftmpc.cli_common import controller_config
+
+    parser = build_parser()
+    assert controller_config(parser.parse_args(["run"])) is None
+    for flag, policy in (("noiseless", "noiseless"), ("on", True), ("off", False)):
+        cfg = controller_config(parser.parse_args(["run", "--redundancy-check", flag]))
+        assert cfg.redundancy_check == policy and type(cfg.redundancy_check) is type(policy)
+        assert cfg == ControllerSpec(redundancy_check=policy).config()
+    with pytest.raises(SystemExit):
+        parser.parse_args(["run", "--redundancy-check", "sometimes"])
