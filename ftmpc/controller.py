@@ -247,7 +247,13 @@ class ControllerConfig:
         redundancy_check: the redundancy check of Section 3.3 (with ``designed``):
             ``"noiseless"`` (default, :data:`ftmpc.fault_detection.REDUNDANCY_CHECK`: the
             evidence) = on only when ``position_noise_std_deg`` is 0, ``True`` / ``False``
-            force it; sets ``fault_detection.redundancy_check``.
+            force it; sets ``fault_detection.redundancy_check``. A conflict is a
+            :class:`ConfigError`: with ``designed=True`` a
+            ``fault_detection.redundancy_check=False`` the policy does not force (set
+            ``redundancy_check=False`` instead; ``True`` is the FD's default and is
+            overwritten); with ``designed=False`` (the FD taken as given) a ``True`` /
+            ``False`` that disagrees with ``fault_detection.redundancy_check`` (the
+            default ``"noiseless"`` is then not used).
         scheduled: True (default): when ``fault_detection.thresholds_deg`` are the shipped
             ones (calibrated at 12,500 ft / 335 kt), replace them by the thresholds
             scheduled at the model's flight point (:mod:`ftmpc.scheduling`), before γ and
@@ -322,6 +328,19 @@ class ControllerConfig:
             raise ConfigError(f"ControllerConfig.scheduled must be a bool, got {self.scheduled!r}")
         if not isinstance(self.designed, bool):
             raise ConfigError(f"ControllerConfig.designed must be a bool, got {self.designed!r}")
+        fd_red = self.fault_detection.redundancy_check
+        if self.designed and fd_red is False and r is not False:
+            raise ConfigError(
+                "ControllerConfig: fault_detection.redundancy_check=False would be overwritten by the "
+                f"design from ControllerConfig.redundancy_check={r!r} (designed=True); set "
+                "ControllerConfig.redundancy_check=False instead"
+            )
+        if not self.designed and isinstance(r, bool) and r is not fd_red:
+            raise ConfigError(
+                f"ControllerConfig.redundancy_check={r!r} disagrees with "
+                f"fault_detection.redundancy_check={fd_red!r}, which designed=False takes as given; "
+                "set them alike (or designed=True)"
+            )
         mode = _SUPERVISOR_MODE[self.baseline]
         if self.supervisor.mode != mode:
             object.__setattr__(self, "supervisor", dataclasses.replace(self.supervisor, mode=mode))

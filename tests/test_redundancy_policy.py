@@ -80,3 +80,36 @@ def test_run_option_redundancy_check() -> None:
         assert cfg == ControllerSpec(redundancy_check=policy).config()
     with pytest.raises(SystemExit):
         parser.parse_args(["run", "--redundancy-check", "sometimes"])
+
+
+def test_a_policy_the_fault_detection_contradicts_is_an_error() -> None:
+    """``ControllerConfig.redundancy_check`` and ``fault_detection.redundancy_check`` may
+    not disagree silently: with ``designed=True`` an FD ``False`` the policy would
+    overwrite, with ``designed=False`` (FD as given) a forced policy the FD contradicts,
+    are :class:`ConfigError` naming both; agreeing settings are accepted."""
+    from dataclasses import replace
+
+    fd = ControllerConfig().fault_detection
+    fd_off = replace(fd, redundancy_check=False)
+    for policy in (True, "noiseless"):
+        with pytest.raises(
+            ConfigError, match=r"fault_detection\.redundancy_check.*ControllerConfig\.redundancy_check"
+        ):
+            ControllerConfig(fault_detection=fd_off, redundancy_check=policy)
+    assert ControllerConfig(fault_detection=fd_off, redundancy_check=False).redundancy_check is False
+    with pytest.raises(
+        ConfigError, match=r"ControllerConfig\.redundancy_check.*fault_detection\.redundancy_check"
+    ):
+        ControllerConfig(designed=False, redundancy_check=False)  # the FD's default is on
+    with pytest.raises(
+        ConfigError, match=r"ControllerConfig\.redundancy_check.*fault_detection\.redundancy_check"
+    ):
+        ControllerConfig(designed=False, fault_detection=fd_off, redundancy_check=True)
+    assert ControllerConfig(designed=False, fault_detection=fd_off, redundancy_check=False)
+    assert ControllerConfig(designed=False, fault_detection=fd_off)  # default policy: FD as given
+    for noise, policy in (
+        (0.0, True),
+        (0.02, False),
+        (0.02, "noiseless"),
+    ):  # the design's output is consistent
+        _apply_design(ControllerConfig(position_noise_std_deg=noise, redundancy_check=policy))
