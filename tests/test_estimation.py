@@ -467,3 +467,20 @@ def test_gust_feed_forward_campaign_key_and_run_option() -> None:
     assert build_parser().parse_args(["run"]).gust_feed_forward is None  # the default: on
     default = parse_campaign(tomllib.loads(text.replace("gust_feed_forward = true\n", "")))
     assert default.controller.gust_feed_forward is True
+
+
+@pytest.mark.parametrize("gust", [False, True])
+def test_the_fast_constructor_sets_every_field(gust: bool) -> None:
+    """The estimator builds its state and output without the dataclass ``__init__``
+    (``ftmpc.estimation._new_frozen``): after an update they hold exactly the declared
+    fields, none missing, none extra (with the gust feed-forward off and on)."""
+    from dataclasses import fields
+
+    from ftmpc.estimation import GUST_FEED_FORWARD_STAGES, EstimatorOutput, EstimatorState
+
+    cfg = EstimatorConfig(gust_state=gust, gust_nz_stages=GUST_FEED_FORWARD_STAGES if gust else 0)
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM, cfg)
+    plant = matched_plant()
+    out = est.update(plant.measure(), TRIM_U)
+    assert set(vars(out)) == {f.name for f in fields(EstimatorOutput)}
+    assert set(vars(est.state)) == {f.name for f in fields(EstimatorState)}

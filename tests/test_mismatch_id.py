@@ -452,3 +452,37 @@ def test_the_estimators_saturation_rule_holds_the_pair_for_n_taps_plus_one_steps
     assert any(sf.step(biased).any() for _ in range(10))
     with pytest.raises(FDInputError, match="saturated"):
         fresh.update(np.zeros(4), command_deg=np.zeros(4), saturated=np.zeros(4))
+
+
+def test_controller_records_the_mean_state_and_passes_the_saturation(linear_model) -> None:
+    """The controller in closed loop with the linear plant (a 0.1-g step of the reference,
+    2.4 s): after every step the telemetry ``mean_up_*`` / ``mean_dn_*`` / ``mean_z_*`` is
+    the detector's pair-mean state (``ftmpc.scoring.mean_peaks`` reads it), and a surface
+    measured at its stop reaches the detector as ``saturated=`` (``FDState.mean_hold`` of
+    that surface set to n_taps + 1, the others 0)."""
+    from aircraft.linear_plant import LinearPlant
+    from aircraft.plant import PlantConfig
+
+    plant = LinearPlant(PlantConfig(duration_s=3.0), linear_model.continuous, linear_model.operating_point)
+    ctrl = FaultTolerantController(linear_model)
+    meas = plant.output().measurement
+    nz0 = linear_model.operating_point.nz_g
+    rec = ("mean_up_inner", "mean_dn_inner", "mean_z_inner", "mean_up_outer", "mean_dn_outer", "mean_z_outer")
+    moved = 0
+    for k in range(60):
+        out = ctrl.step(meas, nz0 + (0.1 if k >= 5 else 0.0))
+        assert not out.events
+        st = ctrl.detector.state
+        (mi, mo), mz = st.mean, st.mean_z
+        for name, want in zip(rec, (mi[0], mi[1], mz[0], mo[0], mo[1], mz[1]), strict=True):
+            got = out.telemetry[name]
+            assert got == want or (math.isnan(got) and math.isnan(want)), (k, name)
+        moved += mi[0] + mi[1] + mo[0] + mo[1] > 0.0
+        meas = plant.step(out.command_deg).measurement
+    assert moved  # the statistics left zero: the comparison above is not of zeros only
+    assert list(ctrl.detector.state.mean_hold) == [0, 0, 0, 0]
+    delta = meas.delta.copy()
+    delta[2] = MODEL_ACTUATORS[SURFACES[2]].min_deg  # lo measured at its lower stop
+    ctrl.step(dataclasses.replace(meas, delta=delta), nz0)
+    n_taps = ctrl.config.fault_detection.mismatch_id.n_taps
+    assert list(ctrl.detector.state.mean_hold) == [0, 0, n_taps + 1, 0]
