@@ -63,3 +63,53 @@ def test_campaign_key_and_identity() -> None:
     )
     assert off.controller.config().redundancy_check is False
     assert campaign_identity(off)["spec_hash"] != campaign_identity(spec)["spec_hash"]
+
+
+def test_run_option_redundancy_check() -> None:
+    """``ftmpc run --redundancy-check {noiseless,on,off}`` sets
+    ``ControllerConfig.redundancy_check`` as the campaign key does; left out: the default
+    controller (None)."""
+    from ftmpc.cli import build_parser
+    from ftmpc.cli_common import controller_config
+
+    parser = build_parser()
+    assert controller_config(parser.parse_args(["run"])) is None
+    for flag, policy in (("noiseless", "noiseless"), ("on", True), ("off", False)):
+        cfg = controller_config(parser.parse_args(["run", "--redundancy-check", flag]))
+        assert cfg.redundancy_check == policy and type(cfg.redundancy_check) is type(policy)
+        assert cfg == ControllerSpec(redundancy_check=policy).config()
+    with pytest.raises(SystemExit):
+        parser.parse_args(["run", "--redundancy-check", "sometimes"])
+
+
+def test_a_policy_the_fault_detection_contradicts_is_an_error() -> None:
+    """``ControllerConfig.redundancy_check`` and ``fault_detection.redundancy_check`` may
+    not disagree silently: with ``designed=True`` an FD ``False`` the policy would
+    overwrite, with ``designed=False`` (FD as given) a forced policy the FD contradicts,
+    are :class:`ConfigError` naming both; agreeing settings are accepted."""
+    from dataclasses import replace
+
+    fd = ControllerConfig().fault_detection
+    fd_off = replace(fd, redundancy_check=False)
+    for policy in (True, "noiseless"):
+        with pytest.raises(
+            ConfigError, match=r"fault_detection\.redundancy_check.*ControllerConfig\.redundancy_check"
+        ):
+            ControllerConfig(fault_detection=fd_off, redundancy_check=policy)
+    assert ControllerConfig(fault_detection=fd_off, redundancy_check=False).redundancy_check is False
+    with pytest.raises(
+        ConfigError, match=r"ControllerConfig\.redundancy_check.*fault_detection\.redundancy_check"
+    ):
+        ControllerConfig(designed=False, redundancy_check=False)  # the FD's default is on
+    with pytest.raises(
+        ConfigError, match=r"ControllerConfig\.redundancy_check.*fault_detection\.redundancy_check"
+    ):
+        ControllerConfig(designed=False, fault_detection=fd_off, redundancy_check=True)
+    assert ControllerConfig(designed=False, fault_detection=fd_off, redundancy_check=False)
+    assert ControllerConfig(designed=False, fault_detection=fd_off)  # default policy: FD as given
+    for noise, policy in (
+        (0.0, True),
+        (0.02, False),
+        (0.02, "noiseless"),
+    ):  # the design's output is consistent
+        _apply_design(ControllerConfig(position_noise_std_deg=noise, redundancy_check=policy))
