@@ -32,7 +32,7 @@ from ftmpc.fault_detection import (
     stuck_residual_gain,
     thresholds_from_budget,
 )
-from ftmpc.supervisor import EventKind, Mode, Supervisor, SupervisorConfig
+from ftmpc.supervisor import EventKind, Mode, Supervisor, SupervisorConfig, SupervisorDecision
 
 LI, RI, LO, RO = range(4)
 TH = 0.3
@@ -249,6 +249,20 @@ def test_jam_plateau_ignores_pre_onset_positions() -> None:
     assert d.command_bounds[LI, 0] == pytest.approx(1.2 + GAMMA)
 
 
+def _probe_then_checks_at_the_jam(run: Run, c: float, jam: float) -> SupervisorDecision:
+    """The probe at ``c`` (a stall-loaded surface follows it: stall load), then three check
+    periods asking for the jammed side while the surface sits at its jam: no end."""
+    for _ in range(ROBUST.n_probe_steps):
+        d = run.step(fdo(), li=c)
+    assert d.modes[LI] is Mode.STALL_LOAD
+    for _ in range(3 * P):  # checks ask for the jammed side: the surface sits at its jam
+        lo, _hi = d.command_bounds[LI]
+        d = run.step(fdo(), li=min(lo, jam))
+        assert d.modes[LI] is Mode.STALL_LOAD
+        assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
+    return d
+
+
 def test_jam_plateau_of_a_surface_leaving_the_jam_is_the_jam_not_the_newest_sample() -> None:
     """The residual lags the surface: a stall-loaded surface (upper side jammed at -1.66)
     released toward its free side leaves the jam at once, while the residual keeps showing
@@ -277,14 +291,7 @@ def test_jam_plateau_of_a_surface_leaving_the_jam_is_the_jam_not_the_newest_samp
     assert jam - delta_f < ROBUST.stall_end_threshold
     c = delta_f - GAMMA  # the probe asks for the free side (below)
     assert d.command_bounds[LI].tolist() == pytest.approx([c, c])
-    for _ in range(ROBUST.n_probe_steps):
-        d = run.step(fdo(), li=c)
-    assert d.modes[LI] is Mode.STALL_LOAD
-    for _ in range(3 * P):  # checks ask for the jammed side: the surface sits at its jam
-        lo, _hi = d.command_bounds[LI]
-        d = run.step(fdo(), li=min(lo, jam))
-        assert d.modes[LI] is Mode.STALL_LOAD
-        assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
+    d = _probe_then_checks_at_the_jam(run, c, jam)
 
 
 @pytest.mark.parametrize(
@@ -348,14 +355,7 @@ def test_stall_reference_of_a_jam_the_residual_does_not_show_is_the_position_bou
     assert 0.0 < jam - s.stall_ref_deg <= ROBUST.stall_end_threshold - band + 0.02
     c = s.delta_f_deg - GAMMA  # the probe asks for the free side (below)
     assert d.command_bounds[LI].tolist() == pytest.approx([c, c])
-    for _ in range(ROBUST.n_probe_steps):
-        d = run.step(fdo(), li=c)
-    assert d.modes[LI] is Mode.STALL_LOAD
-    for _ in range(3 * P):  # checks ask for the jammed side: the surface sits at its jam
-        lo, _hi = d.command_bounds[LI]
-        d = run.step(fdo(), li=min(lo, jam))
-        assert d.modes[LI] is Mode.STALL_LOAD
-        assert not any(e.kind is EventKind.STALL_LOAD_ENDED for e in d.events)
+    d = _probe_then_checks_at_the_jam(run, c, jam)
     ended = False
     for _ in range(P + 1):  # released: it follows the check into the former jammed side
         lo, _hi = d.command_bounds[LI]
