@@ -730,7 +730,13 @@ def _rest_band(config: SupervisorConfig) -> float:
 
 
 def _jam_plateau(
-    config: SupervisorConfig, window: NDArray[np.float64] | None, i: int, measured: float, sign: int
+    config: SupervisorConfig,
+    window: NDArray[np.float64] | None,
+    i: int,
+    measured: float,
+    sign: int,
+    *,
+    at_rest: bool = True,
 ) -> float:
     """δf (``delta_f_from_window``, else the measurement at detection): the jam plateau.
 
@@ -776,7 +782,13 @@ def _jam_plateau(
     (a shallow jam the residual shows only below the noise, case 219: li stuck at 0.192,
     the episode one pre-onset sample at -0.129), δf is the median of the newest resting run
     within the band of the newest sample; a surface moving now (leaving its jam, case 278)
-    keeps the episode's jammed-side extreme."""
+    keeps the episode's jammed-side extreme. The newest-rest fallback only when the residual
+    does not show the jam (``0.5 peak`` below the noise bar, as :func:`_stall_reference`).
+    ``at_rest=False`` gives the session-6 rule (the episode's jammed-side extreme over all
+    its samples), which :func:`_stall_reference` keeps as a bound: a surface that touched
+    its jam and came to rest on the free side while the residual still showed the jam has
+    its rest sample "at rest" and jam-showing, which puts this δf on the free side (harmless
+    for the probe, an early end for the end test: review of session 7)."""
     if window is None or not config.delta_f_from_window:
         return measured
     n = window.shape[1] // 2
@@ -795,8 +807,9 @@ def _jam_plateau(
     still = np.zeros(pos.shape[0], dtype=bool)  # a neighbour within the band: not moving
     still[1:] |= step <= band
     still[:-1] |= step <= band
-    resting = idx[still[idx]]
-    if resting.size == 0 and still[-1]:  # no jam-showing sample at rest, the surface is:
+    resting = idx[still[idx]] if at_rest else idx[:0]
+    shown = 0.5 * peak >= _noise_bar(config)
+    if at_rest and resting.size == 0 and still[-1] and not shown:  # the surface is at rest:
         start = pos.shape[0] - 1  # its newest run of resting samples
         while start > 0 and step[start - 1] <= band:
             start -= 1
@@ -859,8 +872,9 @@ def _stall_reference(
         return delta_f
     n = window.shape[1] // 2
     pos, res = window[:, i], sign * window[:, n + i]
-    if 0.5 * float(res.max()) >= _noise_bar(config):
-        return delta_f  # the residual located the plateau (see _jam_plateau)
+    if 0.5 * float(res.max()) >= _noise_bar(config):  # the residual located the plateau:
+        old = _jam_plateau(config, window, i, delta_f, sign, at_rest=False)  # session-6 rule
+        return old if -sign * old > -sign * delta_f else delta_f  # the deeper of the two
     band = _rest_band(config)
     anchor = float(pos[int(np.argmin(sign * pos))])  # the window's jammed-side extreme
     bound = float(np.median(pos[np.abs(pos - anchor) <= band]))

@@ -461,3 +461,28 @@ def test_supervised_floor_is_the_design_noise_floor_and_never_below_the_fd_floor
         assert sup_floor == fd_floor
     else:
         assert fd_floor == pytest.approx(0.006) and sup_floor == pytest.approx(0.0598, abs=5e-4)
+
+
+@pytest.mark.parametrize(
+    "res",
+    [
+        pytest.param([0, 0, 0, 0, 0.05, 0.3, 0.25, 0.15, 0.1, 0.08], id="lagging-residual-at-rest"),
+        pytest.param([0, 0, 0, 0, 0.05, 0.3, 0.1, 0.05, 0.02, 0.0], id="residual-shows-one-sample"),
+    ],
+)
+def test_a_surface_resting_on_the_free_side_keeps_the_end_test_at_its_jam(res: list[float]) -> None:
+    """A surface that touched its jam (lower side, at -1.0) for one sample and came to rest
+    on the free side (-0.3) while the residual still showed the jam (review of session 7):
+    its rest sample is at rest and jam-showing, so the probe's δf may lie on the free side
+    (harmless: a larger probe step), but the stall-load reference the end test works from
+    stays at the jam (the deeper of the rest rule and the session-6 rule), so a still-jammed
+    surface taken back to its jam by the first active check ends nothing."""
+    pos = [0.5, 0.3, 0.0, -0.4, -0.8, -1.0, -0.6, -0.3, -0.3, -0.3]
+    run = Run()
+    for p, r in zip(pos[:-1], res[:-1], strict=True):
+        run.step(fdo(residual=(r, 0, 0, 0)), li=p)
+    run.step(fdo(LI, 2 * TH, 1, residual=(res[-1], 0, 0, 0)), li=pos[-1])
+    s = run.sup.state.surfaces[LI]
+    assert s.delta_f_deg is not None and s.stall_ref_deg is not None
+    assert s.stall_ref_deg <= -1.0 + 0.05
+    assert s.delta_f_deg >= s.stall_ref_deg
