@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, INNER, OUTER, SURFACES, surface_index
 from ftmpc.errors import ConfigError, FtmpcError
-from ftmpc.mismatch_id import MismatchIdConfig, PairMismatchIdentifier
+from ftmpc.mismatch_id import MismatchBank, MismatchIdConfig, PairMismatchIdentifier
 
 N_SURFACES: Final[int] = len(SURFACES)
 
@@ -671,11 +671,35 @@ class FDState:
     mean_acc: list[list[float]] = field(default_factory=lambda: [[0.0] * 12, [0.0] * 12])
     mean_z: list[float] = field(default_factory=lambda: [math.nan, math.nan])
     mean_hold: list[int] = field(default_factory=lambda: [0] * N_SURFACES)
-    mean_filter: NDArray[np.float64] = field(default_factory=lambda: np.zeros((N_SURFACES, 3)))
-    mean_u: NDArray[np.float64] | None = None
+    _mean_bank: MismatchBank | None = None
+    _mean_eps: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0] for _ in range(N_SURFACES)])
+    _mean_u: list[list[float]] | None = None
+    _mean_dphi: list[list[float]] | None = None
+    _mean_phi: list[list[float]] | None = None
+    _mean_diff: list[list[float]] | None = None
+
+    @property
+    def mean_filter(self) -> NDArray[np.float64]:
+        """Per surface the pair-mean test's whitening filter state ``ε`` [deg], shape (4, 3)
+        (a copy; held as Python floats, issue 10)."""
+        return np.array(self._mean_eps)
+
+    @property
+    def mean_u(self) -> NDArray[np.float64] | None:
+        """Per surface the last ``n_taps + 1`` commands [deg], oldest first, shape
+        (4, n_taps + 1) (NaN until received; None until the first step with the test on; a
+        copy; held as Python lists with the increments, issue 10)."""
+        return None if self._mean_u is None else np.array(self._mean_u)
 
     def copy(self) -> FDState:
         """An independent copy."""
+        bank = self._mean_bank
+        if bank is not None and self.mean_id is bank.pairs:
+            bank = bank.copy()
+            ids: list[PairMismatchIdentifier] | None = bank.pairs
+        else:
+            bank = None
+            ids = None if self.mean_id is None else [x.copy() for x in self.mean_id]
         return FDState(
             self.window.copy(),
             self.next_row,
@@ -687,13 +711,17 @@ class FDState:
             [list(self.cusum_sum_filter[0]), list(self.cusum_sum_filter[1])],
             [list(self.cusum_prev[0]), list(self.cusum_prev[1])],
             [list(self.cusum_corr[0]), list(self.cusum_corr[1])],
-            None if self.mean_id is None else [x.copy() for x in self.mean_id],
+            ids,
             [list(self.mean[0]), list(self.mean[1])],
             [list(self.mean_acc[0]), list(self.mean_acc[1])],
             list(self.mean_z),
             list(self.mean_hold),
-            self.mean_filter.copy(),
-            None if self.mean_u is None else self.mean_u.copy(),
+            bank,
+            [list(r) for r in self._mean_eps],
+            None if self._mean_u is None else [list(r) for r in self._mean_u],
+            None if self._mean_dphi is None else [list(r) for r in self._mean_dphi],
+            None if self._mean_phi is None else [list(r) for r in self._mean_phi],
+            None if self._mean_diff is None else [list(r) for r in self._mean_diff],
         )
 
     @property
@@ -876,7 +904,7 @@ class FaultDetector:
                 elif hold[i]:
                     hold[i] -= 1
             reasons_m = list(reasons)
-            self._mean_test(e_l, uc, sup, ready, flagged, reasons_m, signs, cus)
+            self._mean_test(e_l, uc.tolist(), sup, ready, flagged, reasons_m, signs, cus)
             reasons = (reasons_m[0], reasons_m[1], reasons_m[2], reasons_m[3])
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(
@@ -1001,7 +1029,7 @@ class FaultDetector:
     def _mean_test(
         self,
         e: list[float],
-        u: NDArray[np.float64],
+        u: list[float],
         sup: list[bool],
         ready: list[bool],
         flagged: list[bool],
@@ -1077,47 +1105,78 @@ class FaultDetector:
         assert obs_all is not None  # checked when the detector is built (__post_init__)
         st = self.state
         m = cfg.mismatch_id.n_taps
-        if st.mean_id is None:
-            st.mean_id = [PairMismatchIdentifier(cfg.mismatch_id), PairMismatchIdentifier(cfg.mismatch_id)]
-        hist = st.mean_u
-        if hist is None:
-            hist = st.mean_u = np.full((N_SURFACES, m + 1), math.nan)
-        hist[:, :-1] = hist[:, 1:]
-        hist[:, -1] = u
-        dphi = hist[:, :0:-1] - hist[:, -2::-1]  # (4, m), newest increment first
-        if st.n_updates <= m + 1:
-            dphi[~np.isfinite(dphi)] = 0.0
-        dphi_l = dphi.tolist()
+        bank = st._mean_bank
+        if bank is None or st.mean_id is not bank.pairs:
+            bank = st._mean_bank = MismatchBank(cfg.mismatch_id)
+            if st.mean_id is not None:  # identifiers set from outside: carried over
+                bank.pairs = list(st.mean_id)
+            st.mean_id = bank.pairs
+        hist, dh = st._mean_u, st._mean_dphi
+        phis, diffs = st._mean_phi, st._mean_diff
+        if hist is None or dh is None or phis is None or diffs is None:
+            hist = st._mean_u = [[math.nan] * (m + 1) for _ in range(N_SURFACES)]
+            dh = st._mean_dphi = [[math.nan] * m for _ in range(N_SURFACES)]
+            phis = st._mean_phi = [[math.nan] * m, [math.nan] * m]
+            diffs = st._mean_diff = [[math.nan] * m, [math.nan] * m]
+        # per surface: commands oldest first, increments newest first; per pair the
+        # regressor φ = (φ_a + φ_b)/2 and φ_a - φ_b, shifted like the increments (every
+        # entry the same IEEE operations on the same two commands as on the whole history)
+        for row, d, ui in zip(hist, dh, u, strict=True):
+            del row[0]
+            row.append(ui)
+            d.pop()
+            d.insert(0, ui - row[-2])
+        for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
+            xa, xb = dh[a][0], dh[b][0]
+            phis[q].pop()
+            phis[q].insert(0, 0.5 * (xa + xb))
+            diffs[q].pop()
+            diffs[q].insert(0, xa - xb)
+        if st.n_updates <= m + 1:  # the start: a missing command's increment counts 0
+            dl = [[x if math.isfinite(x) else 0.0 for x in d] for d in dh]
+            phis = [
+                [0.5 * (x + y) for x, y in zip(dl[a], dl[b], strict=True)]
+                for a, b in (_INNER_IDX, _OUTER_IDX)
+            ]
+            diffs = [[x - y for x, y in zip(dl[a], dl[b], strict=True)] for a, b in (_INNER_IDX, _OUTER_IDX)]
         k = cfg.mean_drift
         ks = k / _SQRT2
         hold = st.mean_hold
-        filt = st.mean_filter
+        filt = st._mean_eps
+        sv: list[tuple[float, float]] = [(0.0, 0.0), (0.0, 0.0)]
+        active = [False, False]
         for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
-            o = obs_all[q]
-            sv = [0.0, 0.0]
-            for j, i in enumerate((a, b)):  # s_i = e_i + C ε_i;  ε_i <- Φ (ε_i + L e_i)
-                sv[j] = _whiten(filt[i], o, e[i])
-            S = st.mean[q]
-            acc = st.mean_acc[q]
+            o = obs_all[q]  # s_i = e_i + C ε_i;  ε_i <- Φ (ε_i + L e_i)
+            sv[q] = (_whiten(filt[a], o, e[a]), _whiten(filt[b], o, e[b]))
             if sup[a] or sup[b] or not (ready[a] and ready[b]) or hold[a] or hold[b]:
+                S = st.mean[q]
                 S[0] = S[1] = 0.0
-                acc[:] = _ZERO12
+                st.mean_acc[q][:] = _ZERO12
                 st.mean_z[q] = math.nan
+            else:
+                active[q] = True
+        if not (active[0] or active[1]):
+            return
+        # both pairs' P φ, φᵀPφ, θᵀφ, θᵀ(φ_a - φ_b) in one batched pass (the bits of the
+        # sequential sums, ftmpc.mismatch_id.MismatchBank)
+        Pphi, _, quads, preds, pdifs = bank.predict(phis, diffs)
+        learn = [False, False]
+        lv = [0.0, 0.0]
+        lvar = [1.0, 1.0]
+        for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
+            if not active[q]:
                 continue
-            ident = st.mean_id[q]
-            pa, pb = dphi_l[a], dphi_l[b]
-            phi = [0.5 * (x + y) for x, y in zip(pa, pb, strict=True)]
-            Pphi = ident.p_phi(phi)
-            quad = 0.0
-            for f, x in zip(phi, Pphi, strict=True):
-                quad += f * x
             sw = cfg.cusum_sigma_deg[a] / _SQRT2
-            var = sw * sw + quad
+            var = sw * sw + quads[q]
             sd = math.sqrt(var)
-            v = 0.5 * (sv[0] + sv[1]) - ident.dot_theta(phi)
+            pred, pdif = preds[q], pdifs[q]
+            sa, sb = sv[q]
+            v = 0.5 * (sa + sb) - pred
             z = v / sd
             st.mean_z[q] = z
-            dz = (sv[0] - sv[1] - ident.dot_theta([x - y for x, y in zip(pa, pb, strict=True)])) / sd
+            dz = (sa - sb - pdif) / sd
+            S = st.mean[q]
+            acc = st.mean_acc[q]
             up = S[0] + z - k
             dn = S[1] - z - k
             S[0] = up if up > 0.0 else 0.0
@@ -1137,8 +1196,10 @@ class FaultDetector:
             if calm and cfg.cusum_check:
                 hc = 0.5 * cfg.cusum_threshold[a]
                 calm = st.cusum[q][0] <= hc and st.cusum[q][1] <= hc
-            if calm and not (flagged[a] or flagged[b]):
-                ident.learn_with(Pphi, v, var)
+            if calm and not (flagged[a] or flagged[b]):  # applied below (independent pairs)
+                learn[q] = True
+                lv[q] = v
+                lvar[q] = var
             if S[0] <= h and S[1] <= h:
                 continue
             positive = S[0] >= S[1]
@@ -1160,6 +1221,7 @@ class FaultDetector:
                     reasons[i] = FlagReason.MEAN
                     signs[i] = 1 if positive else -1
                     stats[i] = S[0] if positive else S[1]
+        bank.learn(Pphi, (learn[0], learn[1]), (lv[0], lv[1]), (lvar[0], lvar[1]))
 
     def _partner(
         self,

@@ -195,3 +195,126 @@ class PairMismatchIdentifier:
             sym *= self._trace0 / tr
         self._P = sym
         self.n_learned += 1
+
+
+class MismatchBank:
+    """The identifiers of the FD's two pairs (inner, outer), updated together: each step's
+    numbers come from a few batched numpy operations on their stacked covariances
+    (issue 10) with the bits of the two :class:`PairMismatchIdentifier` computed one after
+    the other: every product is the same IEEE product, every sum the same sequential sum
+    from 0.0 in tap order (numpy's reduction over a C-ordered array's leading axis with
+    ``initial=0.0`` adds its rows in order), every covariance entry the same elementwise
+    operations. ``tests/test_mismatch_id.py`` pins it to the scalar reference bit for bit.
+
+    The stacked (2, n_taps, n_taps) array is a cache: after :meth:`learn` both identifiers'
+    ``P`` are views of it; an identifier updated on its own (``learn_with``) gets a new
+    array, and the next step stacks again.
+
+    Attributes:
+        pairs: the two identifiers (inner, outer).
+    """
+
+    def __init__(self, config: MismatchIdConfig | None = None) -> None:
+        cfg = config if config is not None else MismatchIdConfig()
+        self.config = cfg
+        self.pairs = [PairMismatchIdentifier(cfg), PairMismatchIdentifier(cfg)]
+        self._S: NDArray[np.float64] | None = None
+        self._views: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+
+    def _stacked(self) -> NDArray[np.float64]:
+        a, b = self.pairs
+        v = self._views
+        if self._S is None or v is None or a._P is not v[0] or b._P is not v[1]:
+            S = np.stack((a._P, b._P))
+            self._S, self._views = S, (S[0], S[1])
+            a._P, b._P = self._views
+            return S
+        return self._S
+
+    def predict(
+        self, phis: Sequence[Sequence[float]], diffs: Sequence[Sequence[float]]
+    ) -> tuple[NDArray[np.float64], list[list[float]], list[float], list[float], list[float]]:
+        """Per pair ``q`` (inner, outer) from its regressor ``φ_q = (φ_a + φ_b) / 2`` and
+        ``d_q = φ_a - φ_b`` (n_taps floats each, newest first):
+
+        Returns:
+            ``(Pφ, Pφ as lists, φᵀPφ, θᵀφ, θᵀd)``: ``Pφ`` shape (2, n_taps) (for
+            :meth:`learn`), the others per pair. ``Pφ`` is
+            :meth:`PairMismatchIdentifier.p_phi` bit for bit (``M[j, q, i] = P_q[i, j]
+            φ_q,j`` C-ordered, reduced over ``j`` with ``initial=0.0``); the dot products
+            are scalar loops from 0.0 in tap order (``dot_theta``, ``Σ φ_j (Pφ)_j``).
+        """
+        S = self._stacked()
+        m = S.shape[1]
+        f = np.array(phis, dtype=float)
+        if f.shape != (2, m):
+            raise ValueError(f"phis must have shape (2, {m}), got {f.shape}")
+        M = np.multiply(S.transpose(2, 0, 1), f.T[:, :, None], order="C")
+        R = np.add.reduce(M.reshape(m, 2 * m), axis=0, initial=0.0)
+        flat: list[float] = R.tolist()
+        Pl = [flat[:m], flat[m:]]
+        quad = [0.0, 0.0]
+        pred = [0.0, 0.0]
+        pdif = [0.0, 0.0]
+        for q, (ident, phi, d, Pphi) in enumerate(zip(self.pairs, phis, diffs, Pl, strict=True)):
+            acc = 0.0
+            for x, y in zip(phi, Pphi, strict=True):
+                acc += x * y
+            quad[q] = acc
+            acc = 0.0
+            for t, x in zip(ident._theta, phi, strict=True):
+                acc += t * x
+            pred[q] = acc
+            acc = 0.0
+            for t, x in zip(ident._theta, d, strict=True):
+                acc += t * x
+            pdif[q] = acc
+        return R.reshape(2, m), Pl, quad, pred, pdif
+
+    def learn(
+        self,
+        Pphi: NDArray[np.float64],
+        learn: tuple[bool, bool],
+        innovations_deg: tuple[float, float],
+        vars_deg2: tuple[float, float],
+    ) -> None:
+        """:meth:`PairMismatchIdentifier.learn_with` of the pairs with ``learn[q]`` True
+        (``Pφ`` from :meth:`predict`), both in one batched pass, bit for bit the single
+        updates (elementwise IEEE operations per entry; the traces and ``θ`` as there). A
+        pair with ``learn[q]`` False is left untouched."""
+        if not (learn[0] or learn[1]):
+            return
+        S = self._stacked()
+        a = self.pairs[0]
+        var = np.array((vars_deg2[0] if learn[0] else 1.0, vars_deg2[1] if learn[1] else 1.0))
+        K = Pphi / var[:, None]
+        for q, (ident, kq) in enumerate(zip(self.pairs, K.tolist(), strict=True)):
+            if learn[q]:
+                v = innovations_deg[q]
+                ident._theta = [t + k * v for t, k in zip(ident._theta, kq, strict=True)]
+        new = S - K[:, :, None] * Pphi[:, None, :]  # [q, i, j] = P_q[i, j] - K_qi (Pφ)_qj
+        new *= a._inv_lambda
+        sym = new + new.transpose(0, 2, 1)  # [q, i, j] = (A_ij + A_ji) / 2, then the cap
+        sym *= 0.5
+        trace0 = a._trace0
+        for q, diag in enumerate(new.diagonal(axis1=1, axis2=2).tolist()):
+            if not learn[q]:
+                continue
+            tr = 0.0
+            for d in diag:
+                tr += d
+            if tr > trace0:
+                sym[q] *= trace0 / tr
+            self.pairs[q].n_learned += 1
+        if learn[0] and learn[1]:
+            self._S, self._views = sym, (sym[0], sym[1])
+            a._P, self.pairs[1]._P = self._views
+        else:
+            q = 0 if learn[0] else 1
+            S[q] = sym[q]  # in place: both views stay the stack's
+
+    def copy(self) -> MismatchBank:
+        """An independent copy."""
+        c = MismatchBank(self.config)
+        c.pairs = [x.copy() for x in self.pairs]
+        return c
