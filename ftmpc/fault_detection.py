@@ -746,6 +746,25 @@ def _whiten(eps: Any, obs: Sequence[float], x: float) -> float:
     return x + e0
 
 
+def _whiten_pair(
+    ea: list[float], eb: list[float], obs: Sequence[float], xa: float, xb: float
+) -> tuple[float, float]:
+    """:func:`_whiten` of two surfaces with the same filter (a pair's), in one call: the same
+    operations in the same order on each (``eps`` lists of 3 floats, advanced in place)."""
+    o0, o1, o2, o3, o4, o5, o6, o7, o8, l0, l1, l2 = obs
+    a0, a1, a2 = ea
+    v0, v1, v2 = a0 + l0 * xa, a1 + l1 * xa, a2 + l2 * xa
+    ea[0] = o0 * v0 + o1 * v1 + o2 * v2
+    ea[1] = o3 * v0 + o4 * v1 + o5 * v2
+    ea[2] = o6 * v0 + o7 * v1 + o8 * v2
+    b0, b1, b2 = eb
+    v0, v1, v2 = b0 + l0 * xb, b1 + l1 * xb, b2 + l2 * xb
+    eb[0] = o0 * v0 + o1 * v1 + o2 * v2
+    eb[1] = o3 * v0 + o4 * v1 + o5 * v2
+    eb[2] = o6 * v0 + o7 * v1 + o8 * v2
+    return xa + a0, xb + b0
+
+
 def _check_shape(name: str, arr: NDArray[np.generic]) -> None:
     if arr.shape != (N_SURFACES,):
         raise FDInputError(f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}")
@@ -1147,7 +1166,7 @@ class FaultDetector:
         active = [False, False]
         for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
             o = obs_all[q]  # s_i = e_i + C ε_i;  ε_i <- Φ (ε_i + L e_i)
-            sv[q] = (_whiten(filt[a], o, e[a]), _whiten(filt[b], o, e[b]))
+            sv[q] = _whiten_pair(filt[a], filt[b], o, e[a], e[b])
             if sup[a] or sup[b] or not (ready[a] and ready[b]) or hold[a] or hold[b]:
                 S = st.mean[q]
                 S[0] = S[1] = 0.0

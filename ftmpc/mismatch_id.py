@@ -197,6 +197,37 @@ class PairMismatchIdentifier:
         self.n_learned += 1
 
 
+def _dot(a: Sequence[float], b: Sequence[float]) -> float:
+    """``Σ a_j b_j`` summed in order from 0.0 (``((0 + a_0 b_0) + a_1 b_1) + ..``) [-]."""
+    acc = 0.0
+    for x, y in zip(a, b, strict=True):
+        acc += x * y
+    return acc
+
+
+def _dot10(a: Sequence[float], b: Sequence[float]) -> float:
+    """:func:`_dot` written out for 10 entries (the default ``n_taps``): the same
+    operations in the same order (Python evaluates ``+`` left to right), ~3x faster."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = a
+    b0, b1, b2, b3, b4, b5, b6, b7, b8, b9 = b
+    acc = 0.0 + a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3 + a4 * b4
+    return acc + a5 * b5 + a6 * b6 + a7 * b7 + a8 * b8 + a9 * b9
+
+
+def _sum(a: Sequence[float]) -> float:
+    """``Σ a_j`` in order from 0.0 [-]."""
+    acc = 0.0
+    for x in a:
+        acc += x
+    return acc
+
+
+def _sum10(a: Sequence[float]) -> float:
+    """:func:`_sum` written out for 10 entries (same operations, same order)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9 = a
+    return 0.0 + a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7 + a8 + a9
+
+
 class MismatchBank:
     """The identifiers of the FD's two pairs (inner, outer), updated together: each step's
     numbers come from a few batched numpy operations on their stacked covariances
@@ -206,9 +237,11 @@ class MismatchBank:
     ``initial=0.0`` adds its rows in order), every covariance entry the same elementwise
     operations. ``tests/test_mismatch_id.py`` pins it to the scalar reference bit for bit.
 
-    The stacked (2, n_taps, n_taps) array is a cache: after :meth:`learn` both identifiers'
-    ``P`` are views of it; an identifier updated on its own (``learn_with``) gets a new
-    array, and the next step stacks again.
+    Storage: two preallocated (2, n_taps, n_taps) buffers, the current one holding both
+    covariances (the identifiers' ``P`` are views of it) while :meth:`learn` writes the
+    next one; scratch arrays for every intermediate (``out=``), so a step allocates almost
+    nothing. An identifier updated on its own (``learn_with``) gets a new array of its own;
+    the next step copies it back into the current buffer.
 
     Attributes:
         pairs: the two identifiers (inner, outer).
@@ -216,20 +249,37 @@ class MismatchBank:
 
     def __init__(self, config: MismatchIdConfig | None = None) -> None:
         cfg = config if config is not None else MismatchIdConfig()
+        m = cfg.n_taps
         self.config = cfg
         self.pairs = [PairMismatchIdentifier(cfg), PairMismatchIdentifier(cfg)]
-        self._S: NDArray[np.float64] | None = None
-        self._views: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._buf = (np.empty((2, m, m)), np.empty((2, m, m)))
+        self._views = tuple((B[0], B[1]) for B in self._buf)
+        self._bufT = tuple(B.transpose(2, 0, 1) for B in self._buf)  # [j, q, i] = P_q[i, j]
+        self._cur = 0
+        self._M = np.empty((m, 2, m))  # predict: [j, q, i] = P_q[i, j] φ_q,j
+        self._M2 = self._M.reshape(m, 2 * m)
+        self._R = np.empty(2 * m)  # predict's P φ, both pairs (valid until the next predict)
+        self._R2 = self._R.reshape(2, m)
+        self._R3 = self._R2[:, None, :]
+        self._var = np.empty((2, 1))
+        self._K = np.empty((2, m))
+        self._K3 = self._K[:, :, None]
+        self._O = np.empty((2, m, m))
+        self._OT = self._O.transpose(0, 2, 1)
+        self._dot = _dot10 if m == 10 else _dot
+        self._sum = _sum10 if m == 10 else _sum
+        self._stacked()
 
     def _stacked(self) -> NDArray[np.float64]:
+        """The current buffer, with both identifiers' ``P`` in it (copied back if not)."""
         a, b = self.pairs
-        v = self._views
-        if self._S is None or v is None or a._P is not v[0] or b._P is not v[1]:
-            S = np.stack((a._P, b._P))
-            self._S, self._views = S, (S[0], S[1])
-            a._P, b._P = self._views
-            return S
-        return self._S
+        v = self._views[self._cur]
+        if a._P is not v[0] or b._P is not v[1]:
+            B = self._buf[self._cur]
+            B[0] = a._P
+            B[1] = b._P
+            a._P, b._P = v
+        return self._buf[self._cur]
 
     def predict(
         self, phis: Sequence[Sequence[float]], diffs: Sequence[Sequence[float]]
@@ -238,38 +288,27 @@ class MismatchBank:
         ``d_q = φ_a - φ_b`` (n_taps floats each, newest first):
 
         Returns:
-            ``(Pφ, Pφ as lists, φᵀPφ, θᵀφ, θᵀd)``: ``Pφ`` shape (2, n_taps) (for
-            :meth:`learn`), the others per pair. ``Pφ`` is
-            :meth:`PairMismatchIdentifier.p_phi` bit for bit (``M[j, q, i] = P_q[i, j]
-            φ_q,j`` C-ordered, reduced over ``j`` with ``initial=0.0``); the dot products
-            are scalar loops from 0.0 in tap order (``dot_theta``, ``Σ φ_j (Pφ)_j``).
+            ``(Pφ, Pφ as lists, φᵀPφ, θᵀφ, θᵀd)``: ``Pφ`` shape (2, n_taps), a scratch
+            array valid until the next call (for :meth:`learn`), the others per pair.
+            ``Pφ`` is :meth:`PairMismatchIdentifier.p_phi` bit for bit (``M[j, q, i] =
+            P_q[i, j] φ_q,j`` C-ordered, reduced over ``j`` with ``initial=0.0``); the dot
+            products are sequential from 0.0 in tap order (``dot_theta``, ``Σ φ_j (Pφ)_j``).
         """
-        S = self._stacked()
-        m = S.shape[1]
+        self._stacked()
+        m = self._M.shape[0]
         f = np.array(phis, dtype=float)
-        if f.shape != (2, m):
-            raise ValueError(f"phis must have shape (2, {m}), got {f.shape}")
-        M = np.multiply(S.transpose(2, 0, 1), f.T[:, :, None], order="C")
-        R = np.add.reduce(M.reshape(m, 2 * m), axis=0, initial=0.0)
-        flat: list[float] = R.tolist()
+        if f.shape != (2, m) or len(diffs[0]) != m or len(diffs[1]) != m:
+            raise ValueError(f"phis and diffs must have {m} taps per pair, got {f.shape}")
+        np.multiply(self._bufT[self._cur], f.T[:, :, None], out=self._M)
+        np.add.reduce(self._M2, axis=0, initial=0.0, out=self._R)
+        flat: list[float] = self._R.tolist()
         Pl = [flat[:m], flat[m:]]
-        quad = [0.0, 0.0]
-        pred = [0.0, 0.0]
-        pdif = [0.0, 0.0]
-        for q, (ident, phi, d, Pphi) in enumerate(zip(self.pairs, phis, diffs, Pl, strict=True)):
-            acc = 0.0
-            for x, y in zip(phi, Pphi, strict=True):
-                acc += x * y
-            quad[q] = acc
-            acc = 0.0
-            for t, x in zip(ident._theta, phi, strict=True):
-                acc += t * x
-            pred[q] = acc
-            acc = 0.0
-            for t, x in zip(ident._theta, d, strict=True):
-                acc += t * x
-            pdif[q] = acc
-        return R.reshape(2, m), Pl, quad, pred, pdif
+        dot = self._dot
+        t0, t1 = self.pairs[0]._theta, self.pairs[1]._theta
+        quad = [dot(phis[0], Pl[0]), dot(phis[1], Pl[1])]
+        pred = [dot(t0, phis[0]), dot(t1, phis[1])]
+        pdif = [dot(t0, diffs[0]), dot(t1, diffs[1])]
+        return self._R2, Pl, quad, pred, pdif
 
     def learn(
         self,
@@ -279,42 +318,47 @@ class MismatchBank:
         vars_deg2: tuple[float, float],
     ) -> None:
         """:meth:`PairMismatchIdentifier.learn_with` of the pairs with ``learn[q]`` True
-        (``Pφ`` from :meth:`predict`), both in one batched pass, bit for bit the single
-        updates (elementwise IEEE operations per entry; the traces and ``θ`` as there). A
-        pair with ``learn[q]`` False is left untouched."""
+        (``Pφ`` of the last :meth:`predict`, shape (2, n_taps)), both in one batched pass,
+        bit for bit the single updates (elementwise IEEE operations per entry; the traces
+        and ``θ`` as there). A pair with ``learn[q]`` False is left untouched."""
         if not (learn[0] or learn[1]):
             return
         S = self._stacked()
+        if Pphi is not self._R2:
+            self._R2[...] = Pphi
         a = self.pairs[0]
-        var = np.array((vars_deg2[0] if learn[0] else 1.0, vars_deg2[1] if learn[1] else 1.0))
-        K = Pphi / var[:, None]
+        var = self._var
+        var[0, 0] = vars_deg2[0] if learn[0] else 1.0
+        var[1, 0] = vars_deg2[1] if learn[1] else 1.0
+        K = np.divide(self._R2, var, out=self._K)
         for q, (ident, kq) in enumerate(zip(self.pairs, K.tolist(), strict=True)):
             if learn[q]:
                 v = innovations_deg[q]
                 ident._theta = [t + k * v for t, k in zip(ident._theta, kq, strict=True)]
-        new = S - K[:, :, None] * Pphi[:, None, :]  # [q, i, j] = P_q[i, j] - K_qi (Pφ)_qj
+        new = np.multiply(self._K3, self._R3, out=self._O)  # K_qi (Pφ)_qj
+        np.subtract(S, new, out=new)  # [q, i, j] = P_q[i, j] - K_qi (Pφ)_qj
         new *= a._inv_lambda
-        sym = new + new.transpose(0, 2, 1)  # [q, i, j] = (A_ij + A_ji) / 2, then the cap
-        sym *= 0.5
+        nxt = self._buf[1 - self._cur]
+        np.add(new, self._OT, out=nxt)  # [q, i, j] = (A_ij + A_ji) / 2, then the cap
+        nxt *= 0.5
         trace0 = a._trace0
         for q, diag in enumerate(new.diagonal(axis1=1, axis2=2).tolist()):
             if not learn[q]:
                 continue
-            tr = 0.0
-            for d in diag:
-                tr += d
+            tr = self._sum(diag)
             if tr > trace0:
-                sym[q] *= trace0 / tr
+                nxt[q] *= trace0 / tr
             self.pairs[q].n_learned += 1
         if learn[0] and learn[1]:
-            self._S, self._views = sym, (sym[0], sym[1])
-            a._P, self.pairs[1]._P = self._views
+            self._cur = 1 - self._cur
+            a._P, self.pairs[1]._P = self._views[self._cur]
         else:
             q = 0 if learn[0] else 1
-            S[q] = sym[q]  # in place: both views stay the stack's
+            S[q] = nxt[q]  # in place: both views stay the current buffer's
 
     def copy(self) -> MismatchBank:
         """An independent copy."""
         c = MismatchBank(self.config)
         c.pairs = [x.copy() for x in self.pairs]
+        c._stacked()
         return c
