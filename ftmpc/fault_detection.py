@@ -674,7 +674,7 @@ class FDState:
     _mean_bank: MismatchBank | None = None
     _mean_eps: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0, 0.0] for _ in range(N_SURFACES)])
     _mean_u: list[list[float]] | None = None
-    _mean_dphi: list[list[float]] | None = None
+    _mean_next: int = 0
     _mean_phi: list[list[float]] | None = None
     _mean_diff: list[list[float]] | None = None
 
@@ -689,7 +689,8 @@ class FDState:
         """Per surface the last ``n_taps + 1`` commands [deg], oldest first, shape
         (4, n_taps + 1) (NaN until received; None until the first step with the test on; a
         copy; held as Python lists with the increments, issue 10)."""
-        return None if self._mean_u is None else np.array(self._mean_u)
+        ring, k = self._mean_u, self._mean_next
+        return None if ring is None else np.array(ring[k:] + ring[:k]).T.copy()
 
     def copy(self) -> FDState:
         """An independent copy."""
@@ -719,7 +720,7 @@ class FDState:
             bank,
             [list(r) for r in self._mean_eps],
             None if self._mean_u is None else [list(r) for r in self._mean_u],
-            None if self._mean_dphi is None else [list(r) for r in self._mean_dphi],
+            self._mean_next,
             None if self._mean_phi is None else [list(r) for r in self._mean_phi],
             None if self._mean_diff is None else [list(r) for r in self._mean_diff],
         )
@@ -913,7 +914,8 @@ class FaultDetector:
                 raise FDInputError("FaultDetectionConfig.mean_check needs command_deg (the commands)")
             uc = np.asarray(command_deg, dtype=float)
             _check_shape("command_deg", uc)
-            if not np.isfinite(uc).all():
+            u_l = uc.tolist()
+            if not all(map(math.isfinite, u_l)):  # (= np.isfinite(uc).all(), faster on 4)
                 raise FDInputError(f"command_deg must be finite, got {uc}")
             hold = st.mean_hold  # counts down every step; None = no surface reset this step
             m1 = self.config.mismatch_id.n_taps + 1
@@ -923,7 +925,7 @@ class FaultDetector:
                 elif hold[i]:
                     hold[i] -= 1
             reasons_m = list(reasons)
-            self._mean_test(e_l, uc.tolist(), sup, ready, flagged, reasons_m, signs, cus)
+            self._mean_test(e_l, u_l, sup, ready, flagged, reasons_m, signs, cus)
             reasons = (reasons_m[0], reasons_m[1], reasons_m[2], reasons_m[3])
         # (= evaluate(self.config, J, e, mask, signs); J, e, signs are this call's own arrays)
         out = FDOutput._from_owned(
@@ -1003,11 +1005,15 @@ class FaultDetector:
             d = e[a] - e[b]
             eps = st.cusum_filter[q]
             obs = None if cfg.cusum_observer is None else cfg.cusum_observer[q]
-            w = y[a] - y[b] if obs is None else _whiten(eps, obs, d)
             # the pair's commanded position: (y_a + y_b - (e_a + e_b) - C ε_sum) / 2
             es = st.cusum_sum_filter[q]
             sm = e[a] + e[b]
-            m = 0.5 * (y[a] + y[b] - ((sm + es[0]) if obs is None else _whiten(es, obs, sm)))
+            if obs is None:
+                w = y[a] - y[b]
+                m = 0.5 * (y[a] + y[b] - (sm + es[0]))
+            else:  # (= _whiten(eps, obs, d), then _whiten(es, obs, sm))
+                w, ws = _whiten_pair(eps, es, obs, d, sm)
+                m = 0.5 * (y[a] + y[b] - ws)
             prev = st.cusum_prev[q]
             dwdm = (w - prev[0]) * (m - prev[1]) if prev[0] == prev[0] else 0.0
             prev[0], prev[1] = w, m
@@ -1130,29 +1136,30 @@ class FaultDetector:
             if st.mean_id is not None:  # identifiers set from outside: carried over
                 bank.pairs = list(st.mean_id)
             st.mean_id = bank.pairs
-        hist, dh = st._mean_u, st._mean_dphi
-        phis, diffs = st._mean_phi, st._mean_diff
-        if hist is None or dh is None or phis is None or diffs is None:
-            hist = st._mean_u = [[math.nan] * (m + 1) for _ in range(N_SURFACES)]
-            dh = st._mean_dphi = [[math.nan] * m for _ in range(N_SURFACES)]
+        ring, phis, diffs = st._mean_u, st._mean_phi, st._mean_diff
+        if ring is None or phis is None or diffs is None:
+            ring = st._mean_u = [[math.nan] * N_SURFACES for _ in range(m + 1)]
+            st._mean_next = 0
             phis = st._mean_phi = [[math.nan] * m, [math.nan] * m]
             diffs = st._mean_diff = [[math.nan] * m, [math.nan] * m]
-        # per surface: commands oldest first, increments newest first; per pair the
-        # regressor φ = (φ_a + φ_b)/2 and φ_a - φ_b, shifted like the increments (every
-        # entry the same IEEE operations on the same two commands as on the whole history)
-        for row, d, ui in zip(hist, dh, u, strict=True):
-            del row[0]
-            row.append(ui)
-            d.pop()
-            d.insert(0, ui - row[-2])
+        # the last m+1 commands, a ring of rows (st.mean_u orders it); per pair the
+        # regressor φ = (φ_a + φ_b)/2 and φ_a - φ_b, newest increment first, shifted by one
+        # entry a step (every entry the same IEEE operations on the same two commands as
+        # on the whole (4, m+1) history, which is how main computed it)
+        ptr = st._mean_next
+        prev = ring[ptr - 1]
+        ring[ptr] = u
+        st._mean_next = ptr + 1 if ptr < m else 0
         for q, (a, b) in enumerate((_INNER_IDX, _OUTER_IDX)):
-            xa, xb = dh[a][0], dh[b][0]
+            xa, xb = u[a] - prev[a], u[b] - prev[b]
             phis[q].pop()
             phis[q].insert(0, 0.5 * (xa + xb))
             diffs[q].pop()
             diffs[q].insert(0, xa - xb)
         if st.n_updates <= m + 1:  # the start: a missing command's increment counts 0
-            dl = [[x if math.isfinite(x) else 0.0 for x in d] for d in dh]
+            hist = ring[st._mean_next :] + ring[: st._mean_next]  # oldest first
+            dl = [[hist[m - j][i] - hist[m - 1 - j][i] for j in range(m)] for i in range(N_SURFACES)]
+            dl = [[x if math.isfinite(x) else 0.0 for x in d] for d in dl]
             phis = [
                 [0.5 * (x + y) for x, y in zip(dl[a], dl[b], strict=True)]
                 for a, b in (_INNER_IDX, _OUTER_IDX)

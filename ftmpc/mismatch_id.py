@@ -214,6 +214,19 @@ def _dot10(a: Sequence[float], b: Sequence[float]) -> float:
     return acc + a5 * b5 + a6 * b6 + a7 * b7 + a8 * b8 + a9 * b9
 
 
+def _axpy(t: Sequence[float], k: Sequence[float], v: float) -> list[float]:
+    """``[t_i + k_i v]`` [-]: the taps' update ``θ + K v``."""
+    return [x + y * v for x, y in zip(t, k, strict=True)]
+
+
+def _axpy10(t: Sequence[float], k: Sequence[float], v: float) -> list[float]:
+    """:func:`_axpy` written out for 10 entries (same operations)."""
+    t0, t1, t2, t3, t4, t5, t6, t7, t8, t9 = t
+    k0, k1, k2, k3, k4, k5, k6, k7, k8, k9 = k
+    return [t0 + k0 * v, t1 + k1 * v, t2 + k2 * v, t3 + k3 * v, t4 + k4 * v, t5 + k5 * v, t6 + k6 * v,
+            t7 + k7 * v, t8 + k8 * v, t9 + k9 * v]  # fmt: skip
+
+
 def _sum(a: Sequence[float]) -> float:
     """``Σ a_j`` in order from 0.0 [-]."""
     acc = 0.0
@@ -268,6 +281,7 @@ class MismatchBank:
         self._OT = self._O.transpose(0, 2, 1)
         self._dot = _dot10 if m == 10 else _dot
         self._sum = _sum10 if m == 10 else _sum
+        self._axpy = _axpy10 if m == 10 else _axpy
         self._stacked()
 
     def _stacked(self) -> NDArray[np.float64]:
@@ -333,8 +347,7 @@ class MismatchBank:
         K = np.divide(self._R2, var, out=self._K)
         for q, (ident, kq) in enumerate(zip(self.pairs, K.tolist(), strict=True)):
             if learn[q]:
-                v = innovations_deg[q]
-                ident._theta = [t + k * v for t, k in zip(ident._theta, kq, strict=True)]
+                ident._theta = self._axpy(ident._theta, kq, innovations_deg[q])
         new = np.multiply(self._K3, self._R3, out=self._O)  # K_qi (Pφ)_qj
         np.subtract(S, new, out=new)  # [q, i, j] = P_q[i, j] - K_qi (Pφ)_qj
         new *= a._inv_lambda
