@@ -1209,14 +1209,19 @@ class FaultDetector:
             S[1] = dn if dn > 0.0 else 0.0
             xa = (z + 0.5 * dz) / _SQRT2
             xb = (z - 0.5 * dz) / _SQRT2
-            for j, xs, xp in ((0, xa, xb), (3, xb, xa), (6, -xa, -xb), (9, -xb, -xa)):
-                t = acc[j] + xs - ks
-                if t > 0.0:
-                    acc[j] = t
-                    acc[j + 1] += xp
-                    acc[j + 2] += 1.0
-                else:
-                    acc[j] = acc[j + 1] = acc[j + 2] = 0.0
+            # per direction and surface [T, P, n]: T <- T + x_s - k/sqrt 2; on T > 0 the
+            # partner's P += x_p and n += 1, else all three restart at 0 (written out for
+            # the four (+a, +b, -a, -b); x + (-y) is x - y bit for bit)
+            ta, pa, na, tb, pb, nb, tc, pc, nc, td, pd, nd = acc
+            t = ta + xa - ks
+            ta, pa, na = (t, pa + xb, na + 1.0) if t > 0.0 else (0.0, 0.0, 0.0)
+            t = tb + xb - ks
+            tb, pb, nb = (t, pb + xa, nb + 1.0) if t > 0.0 else (0.0, 0.0, 0.0)
+            t = tc - xa - ks
+            tc, pc, nc = (t, pc - xb, nc + 1.0) if t > 0.0 else (0.0, 0.0, 0.0)
+            t = td - xb - ks
+            td, pd, nd = (t, pd - xa, nd + 1.0) if t > 0.0 else (0.0, 0.0, 0.0)
+            acc[:] = (ta, pa, na, tb, pb, nb, tc, pc, nc, td, pd, nd)
             h = cfg.mean_threshold[q]
             calm = abs(z) <= cfg.mean_freeze_sigma and S[0] <= 0.5 * h and S[1] <= 0.5 * h
             if calm and cfg.cusum_check:
