@@ -1428,6 +1428,16 @@ def _decide(
         bars[:] = [math.nan] * N_SURFACES
     thr = config.thresholds_deg
     check = config.redundancy_check
+    if not check:  # test (5) alone (the same comparisons, without the comparator loops)
+        t0, t1, t2, t3 = thr
+        j0, j1, j2, j3 = J
+        r0, r1, r2, r3 = rd
+        fl = [r0 and j0 > t0, r1 and j1 > t1, r2 and j2 > t2, r3 and j3 > t3]
+        if True not in fl:
+            return fl, (None, None, None, None)
+        th = FlagReason.THRESHOLD
+        f0, f1, f2, f3 = fl
+        return fl, (th if f0 else None, th if f1 else None, th if f2 else None, th if f3 else None)
     floor, ratio = config.redundancy_floor_deg, config.redundancy_ratio
     min_comparators = config.redundancy_min_comparators
     flagged = [False] * N_SURFACES

@@ -345,9 +345,12 @@ class MismatchBank:
         var[0, 0] = vars_deg2[0] if learn[0] else 1.0
         var[1, 0] = vars_deg2[1] if learn[1] else 1.0
         K = np.divide(self._R2, var, out=self._K)
-        for q, (ident, kq) in enumerate(zip(self.pairs, K.tolist(), strict=True)):
-            if learn[q]:
-                ident._theta = self._axpy(ident._theta, kq, innovations_deg[q])
+        k0, k1 = K.tolist()
+        b = self.pairs[1]
+        if learn[0]:
+            a._theta = self._axpy(a._theta, k0, innovations_deg[0])
+        if learn[1]:
+            b._theta = self._axpy(b._theta, k1, innovations_deg[1])
         new = np.multiply(self._K3, self._R3, out=self._O)  # K_qi (Pφ)_qj
         np.subtract(S, new, out=new)  # [q, i, j] = P_q[i, j] - K_qi (Pφ)_qj
         new *= a._inv_lambda
@@ -364,7 +367,7 @@ class MismatchBank:
             self.pairs[q].n_learned += 1
         if learn[0] and learn[1]:
             self._cur = 1 - self._cur
-            a._P, self.pairs[1]._P = self._views[self._cur]
+            a._P, b._P = self._views[self._cur]
         else:
             q = 0 if learn[0] else 1
             S[q] = nxt[q]  # in place: both views stay the current buffer's
