@@ -766,6 +766,9 @@ def _whiten_pair(
     return xa + a0, xb + b0
 
 
+_SHAPE4: Final[tuple[int]] = (N_SURFACES,)
+
+
 def _check_shape(name: str, arr: NDArray[np.generic]) -> None:
     if arr.shape != (N_SURFACES,):
         raise FDInputError(f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}")
@@ -794,6 +797,7 @@ class FaultDetector:
         self.state = FDState(window=np.zeros((self.config.n_eval, N_SURFACES)))
         self._thresholds_of: FaultDetectionConfig | None = None
         self._thresholds = self.config.thresholds
+        self._wbuf: NDArray[np.float64] | None = None  # update's [window, window²] scratch
 
     def _shared_thresholds(self) -> NDArray[np.float64]:
         """``config.thresholds``, one read-only array shared by the outputs (per config)."""
@@ -859,7 +863,8 @@ class FaultDetector:
             FDInputError: wrong shape, or a residual that is not finite.
         """
         e = np.array(residual_deg, dtype=float)
-        _check_shape("residual_deg", e)
+        if e.shape != _SHAPE4:  # (the check inline: a call a step saved)
+            _check_shape("residual_deg", e)
         e_l = e.tolist()
         if not all(map(math.isfinite, e_l)):  # (= np.isfinite(e).all(), faster on 4)
             raise FDInputError(f"residual_deg must be finite, got {e}")
@@ -867,7 +872,8 @@ class FaultDetector:
             sup = [False] * N_SURFACES
         else:
             raw = np.asarray(supervised)
-            _check_shape("supervised", raw)
+            if raw.shape != _SHAPE4:  # (the check inline: a call a step saved)
+                _check_shape("supervised", raw)
             if raw.dtype != np.bool_:
                 raise FDInputError(f"supervised must be a bool mask, got dtype {raw.dtype}")
             sup = raw.tolist()
@@ -882,9 +888,21 @@ class FaultDetector:
             ready = (filled >= n).tolist()
         else:
             ready = [True] * N_SURFACES
-        J = rms_of_window(st.window)
-        J_l = J.tolist()  # (the tests below on Python floats: same IEEE products, faster)
-        signs = self._signs(e)
+        # eq. (4) and the window mean from one reduction over [window, window²] (each
+        # column summed over the rows in order, as rms_of_window / _window_mean do); the
+        # division and the square root on Python floats: the same IEEE operations
+        W = st.window
+        nw = W.shape[0]
+        buf = self._wbuf
+        if buf is None or buf.shape[0] != nw:
+            buf = self._wbuf = np.empty((nw, 2 * N_SURFACES))
+        buf[:, :N_SURFACES] = W
+        np.square(W, out=buf[:, N_SURFACES:])
+        s0, s1, s2, s3, q0, q1, q2, q3 = np.add.reduce(buf, axis=0).tolist()
+        sqrt = math.sqrt
+        J_l = [sqrt(q0 / nw), sqrt(q1 / nw), sqrt(q2 / nw), sqrt(q3 / nw)]
+        J = np.array(J_l)
+        signs = self._signs(e, [s0 / nw, s1 / nw, s2 / nw, s3 / nw])
         bars = [math.nan] * N_SURFACES
         flagged, reasons = _decide(self.config, J_l, sup, ready, bars)
         stats = [math.nan] * N_SURFACES
@@ -899,13 +917,15 @@ class FaultDetector:
             if measured_deg is None:
                 raise FDInputError("FaultDetectionConfig.cusum_check needs measured_deg (the positions)")
             y = np.asarray(measured_deg, dtype=float)
-            _check_shape("measured_deg", y)
+            if y.shape != _SHAPE4:  # (the check inline: a call a step saved)
+                _check_shape("measured_deg", y)
             self._cusum(e_l, y.tolist(), J_l, sup, ready, flagged, reasons_c, signs, cus)
             reasons = (reasons_c[0], reasons_c[1], reasons_c[2], reasons_c[3])
         sat_l: list[bool] | None = None
         if saturated is not None:  # checked whether or not the pair-mean test runs
             sat = np.asarray(saturated)
-            _check_shape("saturated", sat)
+            if sat.shape != _SHAPE4:  # (the check inline: a call a step saved)
+                _check_shape("saturated", sat)
             if sat.dtype != np.bool_:
                 raise FDInputError(f"saturated must be a bool mask, got dtype {sat.dtype}")
             sat_l = sat.tolist()
@@ -913,7 +933,8 @@ class FaultDetector:
             if command_deg is None:
                 raise FDInputError("FaultDetectionConfig.mean_check needs command_deg (the commands)")
             uc = np.asarray(command_deg, dtype=float)
-            _check_shape("command_deg", uc)
+            if uc.shape != _SHAPE4:  # (the check inline: a call a step saved)
+                _check_shape("command_deg", uc)
             u_l = uc.tolist()
             if not all(map(math.isfinite, u_l)):  # (= np.isfinite(uc).all(), faster on 4)
                 raise FDInputError(f"command_deg must be finite, got {uc}")
@@ -1343,13 +1364,18 @@ class FaultDetector:
                     if m != 0.0:
                         signs[i] = 1 if m > 0 else -1
 
-    def _signs(self, e: NDArray[np.float64]) -> NDArray[np.int_]:
-        """Sign per surface (see FaultDetectionConfig.sign_from_window_mean)."""
+    def _signs(self, e: NDArray[np.float64], window_mean: list[float] | None = None) -> NDArray[np.int_]:
+        """Sign per surface (see FaultDetectionConfig.sign_from_window_mean);
+        ``window_mean``: the window's column means if the caller has them (same bits as
+        :func:`_window_mean`)."""
         st = self.state
         n = self.config.n_eval
-        base = _window_mean(st.window) if self.config.sign_from_window_mean else e
+        if self.config.sign_from_window_mean:
+            base = _window_mean(st.window).tolist() if window_mean is None else window_mean
+        else:
+            base = e.tolist()
         # (= np.sign(base).astype(int) on finite values, faster on 4)
-        sl = [1 if v > 0.0 else -1 if v < 0.0 else 0 for v in base.tolist()]
+        sl = [1 if v > 0.0 else -1 if v < 0.0 else 0 for v in base]
         if 0 in sl:
             newest_first = [(st.next_row - 1 - k) % n for k in range(n)]
             for i in range(N_SURFACES):
