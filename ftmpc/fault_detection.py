@@ -732,6 +732,7 @@ class FDState:
 
 
 _ZERO12: Final[tuple[float, ...]] = (0.0,) * 12
+_ZERO_HOLD: Final[list[int]] = [0] * N_SURFACES  # (compared with, never written)
 
 
 def _whiten(eps: Any, obs: Sequence[float], x: float) -> float:
@@ -940,11 +941,12 @@ class FaultDetector:
                 raise FDInputError(f"command_deg must be finite, got {uc}")
             hold = st.mean_hold  # counts down every step; None = no surface reset this step
             m1 = self.config.mismatch_id.n_taps + 1
-            for i in range(N_SURFACES):
-                if sat_l is not None and sat_l[i]:
-                    hold[i] = m1
-                elif hold[i]:
-                    hold[i] -= 1
+            if (sat_l is not None and True in sat_l) or hold != _ZERO_HOLD:  # (else nothing to count)
+                for i in range(N_SURFACES):
+                    if sat_l is not None and sat_l[i]:
+                        hold[i] = m1
+                    elif hold[i]:
+                        hold[i] -= 1
             reasons_m = list(reasons)
             self._mean_test(e_l, u_l, sup, ready, flagged, reasons_m, signs, cus)
             reasons = (reasons_m[0], reasons_m[1], reasons_m[2], reasons_m[3])
