@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -378,3 +379,13 @@ class MismatchBank:
         c.pairs = [x.copy() for x in self.pairs]
         c._stacked()
         return c
+
+    def __getstate__(self) -> dict[str, object]:
+        # the scratch arrays are views of one another: a pickle or deepcopy would detach
+        # them, so only the config and the identifiers travel and the rest is rebuilt
+        return {"config": self.config, "pairs": self.pairs}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["config"])  # type: ignore[misc]
+        self.pairs = list(state["pairs"])
+        self._stacked()

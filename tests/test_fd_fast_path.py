@@ -290,3 +290,33 @@ def test_state_copy_carries_the_bank_and_is_independent() -> None:
         assert _bits(fd.state.mean_id[q].P) == _bits(twin.state.mean_id[q].P)
         assert _bits(fd.state.mean[q]) == _bits(twin.state.mean[q])
     assert _bits(fd.state.mean_u) == _bits(twin.state.mean_u)
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_detector_copies_and_pickles_continue_bit_for_bit(how: str) -> None:
+    """A detector deep-copied or pickled mid-run (the bank's scratch arrays are views of one
+    another, rebuilt on load) continues exactly like the original on the same inputs."""
+    import copy
+    import pickle
+
+    fd = mean_only()
+    h = Harness(seed=23)
+    u = np.zeros(4)
+    for _ in range(200):
+        un = h.command()
+        r, y = h.step(un)
+        fd.update(r, measured_deg=y, command_deg=u)
+        u = un
+    twin = copy.deepcopy(fd) if how == "deepcopy" else pickle.loads(pickle.dumps(fd))
+    for _ in range(100):
+        un = h.command()
+        r, y = h.step(un)
+        a = fd.update(r, measured_deg=y, command_deg=u)
+        b = twin.update(r, measured_deg=y, command_deg=u)
+        assert a.flagged.tolist() == b.flagged.tolist()
+        u = un
+        assert fd.state.mean_id is not None and twin.state.mean_id is not None
+        for q in (0, 1):
+            assert _bits(fd.state.mean[q]) == _bits(twin.state.mean[q])
+            assert _bits(fd.state.mean_id[q].P) == _bits(twin.state.mean_id[q].P)
+            assert _bits(fd.state.mean_id[q].theta) == _bits(twin.state.mean_id[q].theta)
