@@ -743,6 +743,25 @@ class StateEstimator:
         self._lower_l = self._lower.tolist()
         self._upper_l = self._upper.tolist()
         self._zeros_ac = np.zeros(nf)
+        self._C_nz = np.asarray(self.model.C_nz, dtype=float)
+        # Python-float forms of the constants the per-step arithmetic reads (issue 10:
+        # elementwise work on 4- and 5-vectors is done on Python floats, which round as
+        # float64 NumPy does, operation for operation).
+        self._trim_delta_l: list[float] = np.asarray(self.trim.delta_deg, dtype=float).tolist()
+        self._trim_long_l: list[float] = np.asarray(self._trim_long, dtype=float).tolist()
+        self._kd_l: list[float] = self._kd.tolist()
+        kept_l = self._kept_idx.tolist()
+        # x[kept] as a slice when the kept states are contiguous (a view, the same numbers)
+        self._kept_sel: slice | NDArray[np.intp] = (
+            slice(kept_l[0], kept_l[-1] + 1)
+            if kept_l and kept_l == list(range(kept_l[0], kept_l[-1] + 1))
+            else self._kept_idx
+        )
+        self._n_el_rows = n_el = self._el_rows.stop - self._el_rows.start  # F + D_δ
+        self._post = slice((F - 1) * ne, F * ne)
+        self._prior = slice(n_el * ne, None, 3)
+        # el_hist rows kept from the previous step (the rest is this step's frames)
+        self._el_keep = slice(F, H + 1 - n_el + F)
 
     # --- state ---------------------------------------------------------------------------
     def initial_state(self) -> EstimatorState:
@@ -802,67 +821,100 @@ class StateEstimator:
         self, state: EstimatorState, measurement: Measurement, last_command_deg: ArrayLike
     ) -> tuple[EstimatorState, EstimatorOutput]:
         """One controller period: ``(state, measurement at t, command held over
-        [t - Ts, t)) -> (next state, output)``. Pure: ``state`` is not modified."""
+        [t - Ts, t)) -> (next state, output)``. Pure: ``state`` is not modified.
+
+        The equations of the module docstring (Section 3.1 observer and saturation rule,
+        eq. (3), Section 3.2 eps_nl, Section 2.1 delay compensation), through the two
+        stacked maps of :meth:`_precompute_step_maps`. The elementwise work on the 4- and
+        5-vectors (deviations from trim, the residual, the eq. (3) errors and updates, the
+        outputs in absolute degrees) is done on Python floats, the same IEEE operations in
+        the same order as the NumPy expressions they replace; every matrix product and dot
+        product is the same NumPy call on the same arrays. The result is bit for bit the one
+        of the plain formulation (``tests/_estimation_reference.py``, pinned by
+        ``tests/test_estimation.py``; issue 10)."""
         F = self.frames_per_step
         ne = 3 * N_SURFACES
         trim = self.trim
-        u_dev = self._command_dev(last_command_deg)
+        tr = self._trim_delta_l
+        ul = self._command_array(last_command_deg).tolist()
+        u_dev = [ul[0] - tr[0], ul[1] - tr[1], ul[2] - tr[2], ul[3] - tr[3]]  # deg, from trim
         delta_m = np.asarray(measurement.delta, dtype=float)
         if delta_m.shape != (N_SURFACES,):
             raise EstimatorInputError(
                 f"measurement.delta must have shape (4,) ({SURFACES}), got {delta_m.shape}"
             )
+        dml = delta_m.tolist()
+        y_delta = [dml[0] - tr[0], dml[1] - tr[1], dml[2] - tr[2], dml[3] - tr[3]]
 
-        u_hist = np.empty_like(state.u_hist)
-        u_hist[:-F] = state.u_hist[F:]
+        old_u = state.u_hist
+        u_hist = np.empty(old_u.shape)
+        u_hist[:-F] = old_u[F:]
         u_hist[-F:] = u_dev
-        el_hist = np.empty_like(state.el_hist)
-        el_hist[:-F] = state.el_hist[F:]
-        # (the last F rows are all written below: observer, a-posteriori, forward frames)
 
         # --- elevators (Section 3.1): observer frames t_δ - F .. t_δ (t_δ = t - D_δ),
         # correction at t_δ, forward frames to t with the commands already sent ----------
-        y_delta = delta_m - trim.delta_deg
-        frames = self._el_map @ np.concatenate((state.x_el_post, u_hist[self._el_u].ravel(), y_delta))
-        n_rows = self._el_rows.stop - self._el_rows.start  # F + D_δ
-        post = slice((F - 1) * ne, F * ne)
-        x_post = frames[post]
-        prior_pos = frames[n_rows * ne :: 3]
-        residual = y_delta - prior_pos
-        tol = self._tol_sat
-        at = [
-            abs(m - lo) <= tol or abs(m - hi) <= tol
-            for m, lo, hi in zip(delta_m.tolist(), self._lower_l, self._upper_l, strict=True)
+        frames = self._el_map.dot(np.concatenate((state.x_el_post, u_hist[self._el_u].ravel(), y_delta)))
+        n_rows = self._n_el_rows  # F + D_δ
+        x_post = frames[self._post]
+        prior_l = frames[self._prior].tolist()  # x⁻ positions, the one-step prediction
+        residual = [
+            y_delta[0] - prior_l[0],
+            y_delta[1] - prior_l[1],
+            y_delta[2] - prior_l[2],
+            y_delta[3] - prior_l[3],
         ]
-        at_limit = np.array(at, dtype=bool)
-        if any(at):  # saturation rule, then the forward frames from the reset estimate
+        tol, lo, hi = self._tol_sat, self._lower_l, self._upper_l
+        at = [
+            abs(dml[0] - lo[0]) <= tol or abs(dml[0] - hi[0]) <= tol,
+            abs(dml[1] - lo[1]) <= tol or abs(dml[1] - hi[1]) <= tol,
+            abs(dml[2] - lo[2]) <= tol or abs(dml[2] - hi[2]) <= tol,
+            abs(dml[3] - lo[3]) <= tol or abs(dml[3] - hi[3]) <= tol,
+        ]
+        if True in at:  # saturation rule, then the forward frames from the reset estimate
+            at_limit = np.array(at, dtype=bool)
             x_post = x_post.copy()
             for js in np.flatnonzero(at_limit).tolist():
                 x_post[3 * js : 3 * js + 3] = (y_delta[js], 0.0, 0.0)
-            frames[post] = x_post
+            frames[self._post] = x_post
             if self._fw_psi.size:
                 frames[F * ne : n_rows * ne] = (
                     self._fw_psi @ x_post + self._fw_theta @ u_hist[self._fw_u].ravel()
                 )
-        el_hist[self._el_rows] = frames[: n_rows * ne].reshape(n_rows, ne)
-        d = state.d.copy()
-        e_delta = y_delta - (x_post[0::3] + d[1:])
-        if True not in state.d_frozen.tolist():  # (= (~d_frozen).all(), faster on 4)
-            d[1:] += self._kd[1:] * e_delta
         else:
-            upd = ~state.d_frozen
-            d[1:][upd] += self._kd[1:][upd] * e_delta[upd]
+            at_limit = np.zeros(N_SURFACES, dtype=bool)
+        # el_hist: the previous rows shifted by F, then this step's n_rows frames
+        el_hist = np.concatenate((state.el_hist[self._el_keep], frames[: n_rows * ne].reshape(n_rows, ne)))
+        d = state.d.tolist()  # [d_nz, d_δ (4)]
+        xp = x_post.tolist()
+        e_delta = [
+            y_delta[0] - (xp[0] + d[1]),
+            y_delta[1] - (xp[3] + d[2]),
+            y_delta[2] - (xp[6] + d[3]),
+            y_delta[3] - (xp[9] + d[4]),
+        ]
+        kd = self._kd_l
+        frozen = state.d_frozen.tolist()
+        for i in range(N_SURFACES):  # eq. (3): d_δ ← d_δ + K_d e_δ, unless held
+            if not frozen[i]:
+                d[1 + i] += kd[1 + i] * e_delta[i]
         x_el = el_hist[-1]
         d_delta = d[1:]
 
         # --- aircraft states at t from the delayed channels, nz model, eps_nl prediction -
-        y_dev = measurement_longitudinal(measurement) - self._trim_long
+        tl = self._trim_long_l
+        m = measurement
+        y_dev = [
+            float(m.q) - tl[0],
+            float(m.V) - tl[1],
+            float(m.alpha) - tl[2],
+            float(m.theta) - tl[3],
+            float(m.h) - tl[4],
+        ]
         x_init_prev, x_ac_prev = state.x_init_prev, state.x_ac_prev
         if x_ac_prev is None:  # first step: no prediction to compare with (eps_nl = 0)
             x_ac_prev = self._zeros_ac
-        out = self._ac_map @ np.concatenate(
-            (y_dev, el_hist[self._ac_el].ravel(), u_hist[self._ac_u].ravel(), d_delta, x_ac_prev)
-        )
+        v_ac = (y_dev, el_hist[self._ac_el].ravel(), u_hist[self._ac_u].ravel(), d_delta, x_ac_prev)
+        out = self._ac_map.dot(np.concatenate(v_ac))
         if self._ac_offset is not None:  # known constant input (set_aircraft_drift)
             out = out + self._ac_offset
         nf = self._nf
@@ -871,10 +923,10 @@ class StateEstimator:
 
         # --- nz disturbance, eq. (3) -------------------------------------------------------
         e_nz = float(measurement.nz - trim.nz_g) - (nz_model + d[0])
-        d[0] += self._kd[0] * e_nz
+        d[0] += kd[0] * e_nz
 
         # --- MPC initial state and eps_nl -----------------------------------------------
-        kept = self._kept_idx
+        kept = self._kept_sel
         x_init = np.concatenate((x_ac[kept], x_el, d))
         # one-period prediction error of the full aircraft state (eps_nl, the gust filter)
         pred_err = None if state.x_ac_prev is None else x_ac - out[nf + 1 :]
@@ -884,12 +936,12 @@ class StateEstimator:
             if self.config.eps_model == "full":
                 diff = pred_err[kept]
             else:
-                x_pred = self._A_ts @ x_init_prev + self._B_ts @ u_dev
+                x_pred = self._A_ts @ x_init_prev + self._B_ts @ np.array(u_dev)
                 lay = self._lay
                 diff = x_init[lay.aircraft] - x_pred[lay.aircraft]
             sd = self._S * diff
             eps = math.sqrt(float(sd.dot(sd)))
-            eps_g = abs(float(self.model.C_nz @ diff))
+            eps_g = abs(float(self._C_nz.dot(diff)))
 
         gust = state.gust
         if self.gust_filter is not None and gust is not None:
@@ -897,14 +949,16 @@ class StateEstimator:
 
         x_init_mpc, gust_nz = x_init.copy(), 0.0
         if self._gust_nz_row is not None and gust is not None:
-            gust_nz = float(self._gust_nz_row @ gust)
+            gust_nz = float(self._gust_nz_row.dot(gust))
             x_init_mpc[self._lay.d_nz] += gust_nz
 
-        new_state = _new_frozen(
-            EstimatorState,
+        xe = x_el[0::3].tolist()  # positions at t
+        # (the frozen dataclasses filled through __dict__: what their __init__ would store)
+        new_state = object.__new__(EstimatorState)
+        new_state.__dict__.update(
             step=state.step + 1,
             x_el_post=x_post,
-            d=d,
+            d=np.array(d),
             d_frozen=state.d_frozen.copy(),
             el_hist=el_hist,
             u_hist=u_hist,
@@ -912,24 +966,39 @@ class StateEstimator:
             x_ac_prev=x_ac,
             gust=gust,
         )
-        out_ = _new_frozen(
-            EstimatorOutput,
+        out_ = object.__new__(EstimatorOutput)
+        out_.__dict__.update(
             t=float(measurement.t),
             x_init=x_init_mpc,
-            residual_deg=residual,
+            residual_deg=np.array(residual),
             e_nz=e_nz,
-            e_delta_deg=e_delta,
+            e_delta_deg=np.array(e_delta),
             eps_nl=eps,
             eps_nl_g=eps_g,
-            predicted_position_deg=prior_pos + trim.delta_deg,
-            effective_position_deg=x_el[0::3] + d_delta + trim.delta_deg,
-            disturbance=d.copy(),
+            predicted_position_deg=np.array(
+                [prior_l[0] + tr[0], prior_l[1] + tr[1], prior_l[2] + tr[2], prior_l[3] + tr[3]]
+            ),
+            effective_position_deg=np.array(
+                [
+                    xe[0] + d_delta[0] + tr[0],
+                    xe[1] + d_delta[1] + tr[1],
+                    xe[2] + d_delta[2] + tr[2],
+                    xe[3] + d_delta[3] + tr[3],
+                ]
+            ),
+            disturbance=np.array(d),
             aircraft_state=x_ac,
             saturation_reset=at_limit,
             gust_estimate=None if gust is None else gust.copy(),
             gust_nz_offset_g=gust_nz,
         )
         return new_state, out_
+
+    def _command_array(self, command_deg: ArrayLike) -> NDArray[np.float64]:
+        u = np.asarray(command_deg, dtype=float)
+        if u.shape != (N_SURFACES,):
+            raise EstimatorInputError(f"command must have shape (4,) ({SURFACES}) [deg], got {u.shape}")
+        return u
 
     def _command_dev(self, command_deg: ArrayLike) -> NDArray[np.float64]:
         u = np.asarray(command_deg, dtype=float)

@@ -484,3 +484,72 @@ def test_the_fast_constructor_sets_every_field(gust: bool) -> None:
     out = est.update(plant.measure(), TRIM_U)
     assert set(vars(out)) == {f.name for f in fields(EstimatorOutput)}
     assert set(vars(est.state)) == {f.name for f in fields(EstimatorState)}
+
+
+_BITWISE_CASES = {
+    "controller_default": dict(
+        gust_state=True, gust_nz_stages=10, delays_frames={"delta": 4, "q": 4, "nz": 4}
+    ),
+    "plain": dict(),
+    "prediction_eps": dict(eps_model="prediction", delays_frames={"q": 3, "nz": 2}),
+    "exact_zoh_mixed_delays": dict(frame_model="exact_zoh", delays_frames={"delta": 7, "alpha": 5, "h": 1}),
+}
+
+
+def _same_bits(a: object, b: object) -> bool:
+    if a is None or b is None:
+        return a is b
+    x, y = np.asarray(a), np.asarray(b)
+    return x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+
+
+@pytest.mark.parametrize("case", sorted(_BITWISE_CASES))
+def test_step_bitwise_equal_to_reference(case: str) -> None:
+    """Issue 10: the fast :meth:`StateEstimator.step` (Python floats for the 4- and 5-vector
+    arithmetic, ``.dot`` for the products with C-contiguous maps) gives the same bits, in
+    every field of the state and the output, as the plain formulation of main 3be5fa6
+    (``tests/_estimation_reference.py``), on a noisy run that drives surfaces into their
+    stops (the saturation rule), freezes and resets ``d_δ``, adds a known drift and includes
+    the first step (no prediction). The reference is run on the same state each step."""
+    from dataclasses import fields
+
+    from tests._estimation_reference import reference_step
+
+    kw = dict(_BITWISE_CASES[case])
+    delays = kw.get("delays_frames", {})
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM, EstimatorConfig(**kw))
+    # the .dot products are the same BLAS call as @ for C-contiguous float64 maps only
+    assert est._el_map.flags.c_contiguous and est._ac_map.flags.c_contiguous
+    plant = FramePlant(
+        fixture_aircraft(),
+        actuators=dict(PLANT_ACTUATORS),
+        clip_travel=True,
+        delays_frames=delays,
+        noise_std={"q": 2e-4, "V": 0.05, "alpha": 5e-5, "theta": 5e-5, "h": 0.5, "nz": 2e-3, "delta": 0.02},
+        seed=11,
+    )
+    cmds = random_commands(240, seed=3, std=6.0)  # large enough to reach the travel stops
+    cmds[60:80, 0] = MODEL_ACTUATORS["li"].max_deg + 3.0
+    cmds[150:170, 3] = MODEL_ACTUATORS["ro"].min_deg - 3.0
+    u, meas = TRIM_U, plant.measure()
+    n_sat = 0
+    for k, cmd in enumerate(cmds):
+        if k == 40:
+            est.freeze_elevator_disturbance("ri")
+        if k == 90:
+            est.reset_elevator_disturbance("lo", 0.3)
+            est.set_frozen_disturbances([True, False, True, False])
+        if k == 120:
+            est.set_frozen_disturbances([False] * 4)
+            if case == "plain":
+                est.set_aircraft_drift([1e-5, 2e-4, -1e-6, 0.0, 0.01])
+        state = est.state
+        new_ref, out_ref = reference_step(est, state, meas, u)
+        out = est.update(meas, u)
+        for a, b in ((est.state, new_ref), (out, out_ref)):
+            for f in fields(a):
+                assert _same_bits(getattr(a, f.name), getattr(b, f.name)), (case, k, f.name)
+        n_sat += int(out.saturation_reset.any())
+        u = cmd
+        meas = plant.step(u)
+    assert n_sat > 0  # the saturation branch was exercised
