@@ -1133,6 +1133,18 @@ def _push_positions(
 _ALL_MONITORING: Final[tuple[Mode, ...]] = (Mode.MONITORING,) * N_SURFACES
 
 
+def _read_only_false() -> NDArray[np.bool_]:
+    a = np.zeros(N_SURFACES, dtype=bool)
+    a.setflags(write=False)
+    return a
+
+
+_NO_SURFACE: Final[NDArray[np.bool_]] = _read_only_false()
+"""The quiet step's masks (no surface supervised, no window to clear, no disturbance to
+reset): one read-only all-False array shared by every quiet decision (decision arrays are
+read-only anyway, :meth:`SupervisorDecision._from_owned`)."""
+
+
 def _next_state(
     surfaces: tuple[SurfaceSupervision, ...], t: float, positions: NDArray[np.float64] | None
 ) -> SupervisorState:
@@ -1162,12 +1174,42 @@ def _count_quiet_step(s: SurfaceSupervision) -> SurfaceSupervision:
     return new
 
 
+def _quiet_decision(
+    t: float, surfaces: tuple[SurfaceSupervision, ...], previous: SupervisorDecision | None
+) -> SupervisorDecision:
+    """The quiet step's decision: every surface monitoring, no event, no mask set, the
+    bounds in force unchanged. The bound arrays of ``previous`` (the decision that produced
+    the state this step started from, so the same bounds: :func:`supervise`) are reused;
+    they are read-only. Without it they are built from ``surfaces``."""
+    if previous is None:
+        ref = np.array([[s.lower_deg, s.upper_deg] for s in surfaces])
+        cmd = np.array([[s.cmd_lower_deg, s.cmd_upper_deg] for s in surfaces])
+        ref.setflags(write=False)
+        cmd.setflags(write=False)
+    else:
+        ref, cmd = previous.reference_bounds, previous.command_bounds  # type: ignore[assignment]
+    out = object.__new__(SupervisorDecision)
+    out.__dict__.update(
+        t=t,
+        reference_bounds=ref,
+        modes=_ALL_MONITORING,
+        events=(),
+        under_supervision=_NO_SURFACE,
+        clear_fd_window=_NO_SURFACE,
+        reset_disturbance=_NO_SURFACE,
+        command_bounds=cmd,
+    )
+    return out
+
+
 def supervise(
     config: SupervisorConfig,
     state: SupervisorState,
     t: float,
     fd_output: FDOutput,
     measured_delta_deg: ArrayLike,
+    *,
+    previous: SupervisorDecision | None = None,
 ) -> tuple[SupervisorState, SupervisorDecision]:
     """One supervisor step (Section 4, Fig. 3), pure: returns the next state and the decision.
 
@@ -1178,6 +1220,11 @@ def supervise(
         fd_output: this step's FD output.
         measured_delta_deg: measured surface positions δ^m, shape (4,) [deg] (as the
             controller sees them, i.e. after its delay compensation, if any).
+        previous: optional, the decision returned with ``state`` (a decision's bounds are
+            those of the surfaces of the state returned with it). On the quiet step
+            (every surface monitoring, nothing flagged), where the bounds cannot change,
+            its read-only bound arrays are reused instead of rebuilt (issue 10; the same
+            values). Ignored unless ``previous.t == state.t_last``.
 
     Raises:
         SupervisorInputError: bad shape, non-finite value, or ``t`` not increasing.
@@ -1201,21 +1248,11 @@ def supervise(
     ):
         # Nearly every step: all surfaces monitoring, nothing flagged. Each surface only
         # counts the step (what _advance_surface does in that case); no events, no masks.
-        quiet = tuple(_count_quiet_step(s) for s in state.surfaces)
-        bounds = np.array([[s.lower_deg, s.upper_deg] for s in quiet])
-        return (
-            _next_state(quiet, t, positions),
-            SupervisorDecision._from_owned(
-                t=t,
-                reference_bounds=bounds,
-                modes=_ALL_MONITORING,
-                events=(),
-                under_supervision=np.zeros(N_SURFACES, dtype=bool),
-                clear_fd_window=np.zeros(N_SURFACES, dtype=bool),
-                reset_disturbance=np.zeros(N_SURFACES, dtype=bool),
-                command_bounds=np.array([[s.cmd_lower_deg, s.cmd_upper_deg] for s in quiet]),
-            ),
-        )
+        s0, s1, s2, s3 = state.surfaces
+        quiet = (_count_quiet_step(s0), _count_quiet_step(s1), _count_quiet_step(s2), _count_quiet_step(s3))
+        if previous is not None and (state.t_last is None or previous.t != state.t_last):
+            previous = None
+        return _next_state(quiet, t, positions), _quiet_decision(t, quiet, previous)
 
     surfaces: list[SurfaceSupervision] = []
     events: list[SupervisorEvent] = []
@@ -1270,6 +1307,7 @@ class Supervisor:
         if fd_config is not None:
             check_timing(fd_config, self.config)
         self._state = initial_state(self.config)
+        self._last: SupervisorDecision | None = None  # the decision returned with _state
 
     @property
     def state(self) -> SupervisorState:
@@ -1289,8 +1327,12 @@ class Supervisor:
     def reset(self) -> None:
         """Back to :func:`initial_state`."""
         self._state = initial_state(self.config)
+        self._last = None
 
     def step(self, t: float, fd_output: FDOutput, measured_delta_deg: ArrayLike) -> SupervisorDecision:
         """Advance one step; see :func:`supervise`."""
-        self._state, decision = supervise(self.config, self._state, t, fd_output, measured_delta_deg)
+        self._state, decision = supervise(
+            self.config, self._state, t, fd_output, measured_delta_deg, previous=self._last
+        )
+        self._last = decision
         return decision

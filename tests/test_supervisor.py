@@ -632,3 +632,49 @@ def test_supervised_floor_gates_scale_free_flags_after_a_stall_end(
 def test_supervised_floor_is_validated() -> None:
     with pytest.raises(ConfigError, match="supervised_floor_deg"):
         SupervisorConfig(supervised_floor_deg=-0.1)
+
+
+@pytest.mark.parametrize("robust", [False, True])
+def test_reused_quiet_bounds_equal_rebuilt_ones(robust: bool) -> None:
+    """Issue 10: :class:`Supervisor` passes its last decision to :func:`supervise`, whose
+    quiet step then reuses that decision's read-only bound arrays. Over detections,
+    diagnoses, stall-load episodes, ends and hold-offs, every decision and state equals the
+    one built without ``previous``; a ``previous`` from another step is ignored."""
+    from ftmpc.controller import REARM_HOLDOFF_STEPS, ROBUST_SUPERVISOR
+
+    extra = dict(ROBUST_SUPERVISOR) if robust else {}
+    cfg = SupervisorConfig(rearm_holdoff_steps=REARM_HOLDOFF_STEPS, **extra)  # type: ignore[arg-type]
+    sup = Supervisor(cfg)
+    state = initial_state(cfg)
+    rng = np.random.default_rng(4)
+    n_quiet = n_reused = 0
+    prev_quiet = None
+    for k in range(1, 400):
+        t = round(k * TS, 10)
+        phase = k % 130
+        flagged = only(k // 130 % 4, 5 <= phase < 12, False)
+        fdo = fd(flagged=flagged, sign=only(k // 130 % 4, 1 if k < 260 else -1, 1))
+        jam = only(k // 130 % 4, 3.0 if 5 <= phase < 60 else 0.0, 0.0)
+        measured = rng.normal(0.0, 0.5, 4) + np.array(jam)
+        d = sup.step(t, fdo, measured)
+        state, ref = supervise(cfg, state, t, fdo, measured)
+        for f in dataclasses.fields(SupervisorDecision):
+            a, b = getattr(d, f.name), getattr(ref, f.name)
+            if isinstance(a, np.ndarray):
+                assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (k, f.name)
+                assert not a.flags.writeable, (k, f.name)
+            else:
+                assert a == b, (k, f.name)
+        assert sup.state.surfaces == state.surfaces and sup.state.t_last == state.t_last
+        np.testing.assert_array_equal(sup.state.positions, state.positions)
+        if d.modes == (Mode.MONITORING,) * 4 and not d.events:
+            n_quiet += 1
+            n_reused += prev_quiet is not None and d.reference_bounds is prev_quiet.reference_bounds
+        prev_quiet = d
+    assert n_quiet > 100 and n_reused > 80  # the reuse is exercised (not in the hold-offs)
+    # a decision that did not produce the state is not reused
+    s1, d1 = supervise(cfg, state, 100.0, fd(), np.zeros(4), previous=ref)
+    stale = dataclasses.replace(d1, t=99.0)
+    _, d2 = supervise(cfg, s1, 100.04, fd(), np.zeros(4), previous=stale)
+    assert d2.reference_bounds is not stale.reference_bounds
+    np.testing.assert_array_equal(d2.reference_bounds, d1.reference_bounds)
