@@ -54,7 +54,7 @@ from ftmpc.fault_detection import (
 from ftmpc.prediction import build_prediction_model
 from ftmpc.results import Event
 from ftmpc.scheduling import Schedule, schedule_for
-from ftmpc.supervisor import SupervisionMode, Supervisor, SupervisorConfig
+from ftmpc.supervisor import NO_SURFACE, SupervisionMode, Supervisor, SupervisorConfig
 from trim import LinearModel
 
 REDUNDANCY_FLOOR_DEG = 0.006
@@ -397,6 +397,10 @@ class FaultTolerantController:
         # the same bounds as nested lists (compared with the supervisor's every step)
         self._bounds_l: list[list[float]] = self._bounds.tolist()
         self._cmd_bounds_l: list[list[float]] = self._cmd_bounds.tolist()
+        # the supervisor's last bound arrays seen (decision arrays are read-only; the quiet
+        # step passes the previous ones on unchanged, issue 10)
+        self._ref_seen: object = None
+        self._cmd_seen: object = None
         self.last_step: MPCStep | None = None
         self.model_schedule = model_schedule
         self.cas_scheduler: CasScheduler | None = None
@@ -477,26 +481,37 @@ class FaultTolerantController:
         else:
             mean_stat = (math.nan,) * 6
         decision = self.supervisor.step(t, fd, measurement.delta)
-        clear = decision.clear_fd_window.tolist()
-        if True in clear:  # (= clear_fd_window.any(); Python lists are faster on 4, issue 10)
-            for i, c in enumerate(clear):
-                if c:
-                    self.detector.clear(i)
+        if decision.clear_fd_window is not NO_SURFACE:  # (the quiet step's shared mask)
+            clear = decision.clear_fd_window.tolist()
+            if True in clear:  # (= clear_fd_window.any(); Python lists are faster on 4, issue 10)
+                for i, c in enumerate(clear):
+                    if c:
+                        self.detector.clear(i)
         self._supervised = np.asarray(decision.under_supervision, dtype=bool)
-        bounds = np.asarray(decision.reference_bounds)
-        bounds_l = bounds.tolist()
-        if bounds_l != self._bounds_l:  # (= (bounds != self._bounds).any(); no NaN bounds)
-            for j in np.flatnonzero(np.any(bounds != self._bounds, axis=1)).tolist():
-                self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]), float(bounds[j, 1]))
-            self._bounds = bounds.copy()
-            self._bounds_l = bounds_l
-        cmd = np.asarray(decision.command_bounds)
-        cmd_l = cmd.tolist()
-        if cmd_l != self._cmd_bounds_l:
-            for j in np.flatnonzero(np.any(cmd != self._cmd_bounds, axis=1)).tolist():
-                self.mpc.set_command_bounds(SURFACES[j], float(cmd[j, 0]), float(cmd[j, 1]))
-            self._cmd_bounds = cmd.copy()
-            self._cmd_bounds_l = cmd_l
+        # The supervisor's quiet step hands back the previous decision's (read-only) bound
+        # arrays: the same object, the same bounds, nothing to compare or forward.
+        ref_arr = decision.reference_bounds
+        if ref_arr is self._ref_seen:
+            bounds_l = self._bounds_l
+        else:
+            bounds = np.asarray(ref_arr)
+            bounds_l = bounds.tolist()
+            if bounds_l != self._bounds_l:  # (= (bounds != self._bounds).any(); no NaN bounds)
+                for j in np.flatnonzero(np.any(bounds != self._bounds, axis=1)).tolist():
+                    self.mpc.set_reference_bounds(SURFACES[j], float(bounds[j, 0]), float(bounds[j, 1]))
+                self._bounds = bounds.copy()
+                self._bounds_l = bounds_l
+            self._ref_seen = ref_arr
+        cmd_arr = decision.command_bounds
+        if cmd_arr is not self._cmd_seen:
+            cmd = np.asarray(cmd_arr)
+            cmd_l = cmd.tolist()
+            if cmd_l != self._cmd_bounds_l:
+                for j in np.flatnonzero(np.any(cmd != self._cmd_bounds, axis=1)).tolist():
+                    self.mpc.set_command_bounds(SURFACES[j], float(cmd[j, 0]), float(cmd[j, 1]))
+                self._cmd_bounds = cmd.copy()
+                self._cmd_bounds_l = cmd_l
+            self._cmd_seen = cmd_arr
         policy = cfg.disturbance_policy
         if policy != "keep":
             reset = decision.reset_disturbance
@@ -524,10 +539,16 @@ class FaultTolerantController:
                 )
             )
         dist = est.disturbance.tolist()
-        tel: dict[str, Any] = _TELEMETRY_TEMPLATE.copy()  # (fixes the column order)
+        res = est.residual_deg.tolist()
+        rms = fd.residual_rms.tolist()
+        m0, m1, m2, m3 = decision.modes
+        b0, b1, b2, b3 = bounds_l
+        # the values in column order (_TELEMETRY_COLUMNS): the scalars, per surface
+        # residual, J, mode, ref_lower, ref_upper, d_delta, then the sequential tests'
+        tel: dict[str, Any] = _TELEMETRY_ROW.copy()  # (presized, in column order)
         tel.update(
             zip(
-                _TELEMETRY_KEYS,
+                _TELEMETRY_COLUMNS,
                 (
                     step.reference.nz_s_g,
                     est.eps_nl,
@@ -540,25 +561,16 @@ class FaultTolerantController:
                     dist[0],
                     *step.steady_nz_bounds_g,
                     step.steady_nz_backoff_g,
-                    *est.residual_deg.tolist(),
-                    *fd.residual_rms.tolist(),
-                    *[m._name_ for m in decision.modes],  # (= m.name)
-                    *[r[0] for r in bounds_l],
-                    *[r[1] for r in bounds_l],
-                    *dist[1 : 1 + len(SURFACES)],
+                    res[0], rms[0], m0._name_, b0[0], b0[1], dist[1],  # li (._name_ = .name)
+                    res[1], rms[1], m1._name_, b1[0], b1[1], dist[2],  # ri
+                    res[2], rms[2], m2._name_, b2[0], b2[1], dist[3],  # lo
+                    res[3], rms[3], m3._name_, b3[0], b3[1], dist[4],  # ro
+                    *cusum_stat,
+                    *mean_stat,
                 ),
                 strict=True,
             )
-        )
-        tel["cusum_inner"], tel["cusum_outer"] = cusum_stat
-        (
-            tel["mean_up_inner"],
-            tel["mean_dn_inner"],
-            tel["mean_z_inner"],
-            tel["mean_up_outer"],
-            tel["mean_dn_outer"],
-            tel["mean_z_outer"],
-        ) = mean_stat
+        )  # fmt: skip
         if sched is not None:
             tel["model_cas_kt"] = self.model_schedule.points[sched.active].cas_kt  # type: ignore[union-attr]
             tel["cas_sched_kt"] = sched.cas_filtered_kt
@@ -648,8 +660,18 @@ _TELEMETRY_TEMPLATE: dict[str, Any] = dict.fromkeys(
 )
 """Telemetry keys in column order: the scalars, then per surface residual_, J_, mode_,
 ref_lower_, ref_upper_, d_delta_."""
-_TELEMETRY_KEYS: tuple[str, ...] = (
-    *_SCALAR_KEYS,
-    *(f"{name}_{s}" for name in _PER_SURFACE_KEYS for s in SURFACES),
+_SEQUENTIAL_KEYS = (
+    "cusum_inner",
+    "cusum_outer",
+    "mean_up_inner",
+    "mean_dn_inner",
+    "mean_z_inner",
+    "mean_up_outer",
+    "mean_dn_outer",
+    "mean_z_outer",
 )
-"""The same keys in the order the values are gathered (per quantity, then surface)."""
+_TELEMETRY_COLUMNS: tuple[str, ...] = (*_TELEMETRY_TEMPLATE, *_SEQUENTIAL_KEYS)
+"""Every telemetry key of a step in column order: the template's, then the sequential
+tests' statistics (``model_cas_kt``, ``cas_sched_kt`` follow with a model schedule)."""
+_TELEMETRY_ROW: dict[str, Any] = dict.fromkeys(_TELEMETRY_COLUMNS)
+"""Copied and filled every step: a dict's copy is presized, faster than building one."""

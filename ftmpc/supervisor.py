@@ -1139,7 +1139,7 @@ def _read_only_false() -> NDArray[np.bool_]:
     return a
 
 
-_NO_SURFACE: Final[NDArray[np.bool_]] = _read_only_false()
+NO_SURFACE: Final[NDArray[np.bool_]] = _read_only_false()
 """The quiet step's masks (no surface supervised, no window to clear, no disturbance to
 reset): one read-only all-False array shared by every quiet decision (decision arrays are
 read-only anyway, :meth:`SupervisorDecision._from_owned`)."""
@@ -1194,9 +1194,9 @@ def _quiet_decision(
         reference_bounds=ref,
         modes=_ALL_MONITORING,
         events=(),
-        under_supervision=_NO_SURFACE,
-        clear_fd_window=_NO_SURFACE,
-        reset_disturbance=_NO_SURFACE,
+        under_supervision=NO_SURFACE,
+        clear_fd_window=NO_SURFACE,
+        reset_disturbance=NO_SURFACE,
         command_bounds=cmd,
     )
     return out
