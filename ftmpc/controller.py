@@ -526,7 +526,11 @@ class FaultTolerantController:
         self.last_step = step
         self.command_deg = np.asarray(step.u0_deg, dtype=float).copy()
 
-        events = [Event(e.t, e.surface, str(e.kind.value), e.detail) for e in decision.events]
+        events = (
+            [Event(e.t, e.surface, str(e.kind.value), e.detail) for e in decision.events]
+            if decision.events
+            else []
+        )
         if switch is not None:
             events.insert(0, switch)
         if step.fallback_used:

@@ -954,11 +954,12 @@ class StateEstimator:
 
         xe = x_el[0::3].tolist()  # positions at t
         # (the frozen dataclasses filled through __dict__: what their __init__ would store)
+        d_arr = np.array(d)
         new_state = object.__new__(EstimatorState)
         new_state.__dict__.update(
             step=state.step + 1,
             x_el_post=x_post,
-            d=np.array(d),
+            d=d_arr,
             d_frozen=state.d_frozen.copy(),
             el_hist=el_hist,
             u_hist=u_hist,
@@ -986,7 +987,7 @@ class StateEstimator:
                     xe[3] + d_delta[3] + tr[3],
                 ]
             ),
-            disturbance=np.array(d),
+            disturbance=d_arr.copy(),
             aircraft_state=x_ac,
             saturation_reset=at_limit,
             gust_estimate=None if gust is None else gust.copy(),

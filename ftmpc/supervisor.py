@@ -1123,7 +1123,7 @@ def _push_positions(
         out[:, N_SURFACES:] = 0.0
         out[-1] = row
         return out
-    new = np.empty_like(prev)
+    new = np.empty(prev.shape)  # (float64, as prev: np.tile of the float rows above)
     new[:-1] = prev[1:]
     new[-1, :N_SURFACES] = measured  # (= new[-1] = concatenate((measured, residual)))
     new[-1, N_SURFACES:] = residual
