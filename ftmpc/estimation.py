@@ -112,7 +112,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Final, TypeVar
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -1089,18 +1089,6 @@ class GustFilter:
     def update(self, g_prev: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
         """``ĝ_t`` from ``ĝ_{t-1}`` and the prediction error ``r_t`` (5,) (class docstring)."""
         return np.asarray(self.Phi_gg @ g_prev + self.K @ (r - self.Phi_xg @ g_prev))
-
-
-_T = TypeVar("_T")
-
-
-def _new_frozen(cls: type[_T], **fields: object) -> _T:
-    """``cls(**fields)`` for a frozen dataclass given *every* field, without the generated
-    ``__init__``'s ``object.__setattr__`` per field (~0.3 µs a field; the estimator builds a
-    9-field state and a 14-field output every step): the same object, same fields."""
-    o = object.__new__(cls)
-    o.__dict__.update(fields)
-    return o
 
 
 def measurement_longitudinal(m: Measurement) -> NDArray[np.float64]:

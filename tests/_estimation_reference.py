@@ -6,6 +6,7 @@ became the first argument; private precomputed maps of the estimator are read fr
 from __future__ import annotations
 
 import math
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -19,7 +20,6 @@ from ftmpc.estimation import (
     EstimatorState,
     GustFilter,
     StateEstimator,
-    _new_frozen,
     measurement_longitudinal,
 )
 
@@ -165,3 +165,14 @@ def _reference_gust_update(
     gf: GustFilter, g_prev: NDArray[np.float64], r: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     return np.asarray(gf.Phi_gg @ g_prev + gf.K @ (r - gf.Phi_xg @ g_prev))
+
+
+_T = TypeVar("_T")
+
+
+def _new_frozen(cls: type[_T], **fields: object) -> _T:
+    """``cls(**fields)`` for a frozen dataclass given every field, through ``__dict__`` (the
+    session-7 helper of :mod:`ftmpc.estimation`)."""
+    o = object.__new__(cls)
+    o.__dict__.update(fields)
+    return o

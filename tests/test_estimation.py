@@ -472,7 +472,7 @@ def test_gust_feed_forward_campaign_key_and_run_option() -> None:
 @pytest.mark.parametrize("gust", [False, True])
 def test_the_fast_constructor_sets_every_field(gust: bool) -> None:
     """The estimator builds its state and output without the dataclass ``__init__``
-    (``ftmpc.estimation._new_frozen``): after an update they hold exactly the declared
+    (they are filled through ``__dict__``): after an update they hold exactly the declared
     fields, none missing, none extra (with the gust feed-forward off and on)."""
     from dataclasses import fields
 
