@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.stats import norm
@@ -149,3 +151,68 @@ def test_plan_nz_from_the_nz_states_only_is_the_full_plans_bit_for_bit(solver: s
         assert nz_fast.tobytes() == nz.tobytes()
         for a, b in ((st.plan.states, xs), (st.plan.inputs_deg, us), (st.plan.effective_position_deg, eff)):
             assert np.asarray(a).tobytes() == b.tobytes()
+
+
+class _PlainSpread:
+    """The per-stage loop NzSpread.observe replaced (session 7), kept as the reference."""
+
+    def __init__(self, N: int, prior: float, alpha: float) -> None:
+        self.var = [prior**2] * N
+        self.samples = [0.0] * N
+        self.var_s = prior**2
+        self.alpha, self.N = alpha, N
+        self.history: list[tuple[float, np.ndarray]] = []
+        self.nz_s: list[float] = []
+
+    def observe(self, nz_now: float, nu_g: float) -> None:
+        a, h = self.alpha, self.history
+        for j in range(1, min(len(h), self.N) + 1):
+            nu_plan, nz_plan = h[-j]
+            if not (np.isfinite(nu_plan) and nu_plan == nu_g):
+                continue
+            e = nz_now - float(nz_plan[j])
+            v = self.var[j - 1]
+            self.var[j - 1] = v + a * (e * e - v)
+            self.samples[j - 1] += 1
+        if len(h) == self.N and all(nu == nu_g for nu, _ in h):
+            e = nz_now - self.nz_s[-1]
+            if np.isfinite(e):
+                self.var_s += a * (e * e - self.var_s)
+
+    def push(self, nu: float, nz: np.ndarray, nz_s: float = float("nan")) -> None:
+        self.history.append((float(nu), np.asarray(nz, dtype=float)))
+        self.nz_s.append(float(nz_s))
+        if len(self.history) > self.N:
+            del self.history[0]
+            del self.nz_s[0]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ring_buffer_spread_equals_the_plain_loop_bit_for_bit(seed: int) -> None:
+    """The vectorized observe (ring buffer, settled fast path) is the per-stage loop's IEEE
+    operations in the same order: equal bits over references that change, fallbacks (ν nan)
+    and the first N steps."""
+    rng = np.random.default_rng(seed)
+    N = 7
+    fast = NzSpread.new(N, prior_g=0.05, ts=0.04, window_s=0.9)
+    plain = _PlainSpread(N, 0.05, fast.alpha)
+    nu = 1.0
+    for t in range(400):
+        r = rng.random()
+        if r < 0.03:
+            nu = float(rng.choice([1.0, 1.3, 0.8]))  # a reference step (sometimes back)
+        nz_now = nu + 0.05 * rng.standard_normal()
+        fast.observe(nz_now, nu)
+        plain.observe(nz_now, nu)
+        nz_plan = nu + 0.05 * rng.standard_normal(N + 1)
+        nu_push = math.nan if r > 0.97 else nu  # a fallback's plan
+        nz_s = nu + 0.01 * rng.standard_normal()
+        fast.push(nu_push, nz_plan, nz_s)
+        plain.push(nu_push, nz_plan, nz_s)
+        assert fast.var.tolist() == plain.var, t
+        assert fast.samples.tolist() == plain.samples, t
+        assert fast.var_s == plain.var_s, t
+    assert fast.nz_s_history == plain.nz_s
+    assert [nu for nu, _ in fast.history] == [nu for nu, _ in plain.history] or np.isnan(
+        [nu for nu, _ in fast.history]
+    ).any()

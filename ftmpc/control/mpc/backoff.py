@@ -95,22 +95,50 @@ def z_quantile(p: float) -> float:
 class NzSpread:
     """Online per-stage spread of the closed-loop nz prediction error (module docstring).
 
+    The last ``N`` plans are kept in a ring buffer (:attr:`plans_nz` row ``c mod N`` holds
+    the plan of push ``c``), so that :meth:`observe` gathers the ``N`` predictions it
+    compares with (plan made ``j`` steps ago, stage ``j``) in one indexing operation and
+    updates every stage with one elementwise expression: the same IEEE operations, in the
+    same order per stage, as the plain loop (``tests/test_mpc_backoff.py`` pins it bit for
+    bit), at a fifth of its cost (it runs every step).
+
     Attributes:
         var: ``E[e_k²]`` per stage ``k = 1..N`` [g²].
         alpha: EWMA weight per sample (``Ts / window``).
-        history: the last ``N`` plans' predicted nz (absolute [g], ``N + 1`` each, newest
-            last) and the ν they were planned for (``nan``: fallback, skipped).
         samples: updates per stage so far.
         var_s: ``E[(nz_hat - nz_s)²]`` on settled samples [g²] (diagnostic, not used).
-        nz_s_history: the artificial reference's nz of the same plans [g].
+        plans_nz: ``(N, N + 1)`` the last ``N`` plans' predicted nz (absolute [g]), ring.
+        plans_nu: ``(N,)`` the ν each was planned for (``nan``: fallback, skipped).
+        plans_nz_s: ``(N,)`` their artificial reference's nz [g].
+        count: plans pushed so far.
+        run, run_nu: the newest plans' common finite ν and how many in a row had it (the
+            settled test without an array pass).
     """
 
     var: Array
     alpha: float
-    history: list[tuple[float, Array]] = field(default_factory=list)
     samples: Array = field(default_factory=lambda: np.zeros(0))
     var_s: float = 0.0
-    nz_s_history: list[float] = field(default_factory=list)
+    plans_nz: Array = field(default_factory=lambda: np.zeros((0, 1)))
+    plans_nu: Array = field(default_factory=lambda: np.zeros(0))
+    plans_nz_s: Array = field(default_factory=lambda: np.zeros(0))
+    count: int = 0
+    run: int = 0
+    run_nu: float = math.nan
+
+    def __post_init__(self) -> None:
+        N = len(self.var)
+        if self.plans_nz.shape != (N, N + 1):
+            self.plans_nz = np.full((N, N + 1), np.nan)
+            self.plans_nu = np.full(N, np.nan)
+            self.plans_nz_s = np.full(N, np.nan)
+        if self.samples.shape != (N,):
+            self.samples = np.zeros(N)
+        j = np.arange(1, N + 1)
+        # _rows[c mod N][j - 1]: the ring row of the plan made j steps before push count c
+        self._rows = (np.arange(N)[:, None] - j[None, :]) % max(N, 1)
+        self._cols = j
+        self._flat = self._rows * (N + 1) + j[None, :]  # the same entries of plans_nz.ravel()
 
     @classmethod
     def new(cls, horizon: int, prior_g: float, ts: float, window_s: float) -> NzSpread:
@@ -131,36 +159,74 @@ class NzSpread:
         """``sqrt(var_s)`` [g] (diagnostic: it under-covers, module docstring)."""
         return float(np.sqrt(self.var_s))
 
-    def observe(self, nz_now_g: float, nu_g: float) -> None:
-        """Update with the current nz estimate against the plans made ``k`` steps ago."""
-        a = self.alpha
+    @property
+    def history(self) -> list[tuple[float, Array]]:
+        """The kept plans as ``(ν, predicted nz)``, oldest first (copies)."""
         N = len(self.var)
-        h = self.history
-        # Python floats and lists in the loop, written back once (the same IEEE operations
-        # in the same order as on numpy scalars, a few times cheaper: this runs every step)
-        var, samples = self.var.tolist(), self.samples.tolist()
-        changed = False
-        for j in range(1, min(len(h), N) + 1):  # plan made j steps ago predicted stage j
-            nu_plan, nz_plan = h[-j]
-            if not (math.isfinite(nu_plan) and nu_plan == nu_g):
-                continue
-            e = nz_now_g - float(nz_plan[j])
-            v = var[j - 1]
-            var[j - 1] = v + a * (e * e - v)
-            samples[j - 1] += 1
-            changed = True
-        if changed:
-            self.var[:] = var
-            self.samples[:] = samples
-        if len(h) == N and all(nu == nu_g for nu, _ in h):  # settled on this reference
-            e = nz_now_g - self.nz_s_history[-1]
-            if math.isfinite(e):
-                self.var_s += a * (e * e - self.var_s)
+        k = min(self.count, N)
+        return [
+            (float(self.plans_nu[c % N]), self.plans_nz[c % N].copy())
+            for c in range(self.count - k, self.count)
+        ]
+
+    @property
+    def nz_s_history(self) -> list[float]:
+        """The kept plans' steady nz [g], oldest first."""
+        N = len(self.var)
+        k = min(self.count, N)
+        return [float(self.plans_nz_s[c % N]) for c in range(self.count - k, self.count)]
+
+    def observe(self, nz_now_g: float, nu_g: float) -> None:
+        """Update with the current nz estimate against the plans made ``k`` steps ago.
+
+        Per stage ``j`` whose plan (made ``j`` steps ago) was for this finite ν:
+        ``e = nz_now - nz_plan[j]``, ``var[j-1] <- var[j-1] + α (e² - var[j-1])``; once the
+        last ``N`` plans all had this ν (settled), the same update of :attr:`var_s` with
+        ``e = nz_now - nz_s`` of the newest plan."""
+        N = len(self.var)
+        k = min(self.count, N)
+        if k == 0:
+            return
+        a = self.alpha
+        c = self.count % N
+        if self.run >= N and self.run_nu == nu_g:  # settled (the common case): every stage
+            settled = True
+            e = nz_now_g - self.plans_nz.take(self._flat[c])
+            v = self.var
+            self.var[:] = v + a * (e * e - v)
+            self.samples += 1.0
+        else:
+            rows = self._rows[c]
+            nu_p = self.plans_nu[rows]  # the ν of the plans made 1..N steps ago
+            same = nu_p == nu_g
+            settled = k == N and bool(same.all())
+            ok = same & np.isfinite(nu_p)
+            ok[k:] = False  # no plan that old yet
+            if ok.any():
+                idx = np.flatnonzero(ok)
+                e = nz_now_g - self.plans_nz.take(self._flat[c][idx])
+                v = self.var[idx]
+                self.var[idx] = v + a * (e * e - v)
+                self.samples[idx] += 1.0
+        if settled:  # settled on this reference: the steady spread
+            e_s = nz_now_g - float(self.plans_nz_s[(self.count - 1) % N])
+            if math.isfinite(e_s):
+                self.var_s += a * (e_s * e_s - self.var_s)
 
     def push(self, nu_g: float, nz_plan_g: Array, nz_s_g: float = float("nan")) -> None:
         """Remember this step's plan and its steady nz (``nu_g = nan`` for a fallback)."""
-        self.history.append((float(nu_g), np.asarray(nz_plan_g, dtype=float)))
-        self.nz_s_history.append(float(nz_s_g))
-        if len(self.history) > len(self.var):
-            del self.history[0]
-            del self.nz_s_history[0]
+        N = len(self.var)
+        if N == 0:
+            return
+        i = self.count % N
+        self.plans_nz[i] = nz_plan_g
+        self.plans_nu[i] = nu_g
+        self.plans_nz_s[i] = nz_s_g
+        self.count += 1
+        nu = float(nu_g)
+        if not math.isfinite(nu):
+            self.run = 0
+        elif self.run and nu == self.run_nu:
+            self.run += 1
+        else:
+            self.run, self.run_nu = 1, nu
