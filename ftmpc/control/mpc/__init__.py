@@ -4,7 +4,7 @@ The package, one job per module (dependencies point down)::
 
     config.py      MPCConfig, OSQPSettings, DAQPSettings (validated settings)
     problem.py     TrackingProblem: scaled model, weights, Riccati P, steady-state maps
-    blocks.py      one builder per equation block (7a)-(7h), (8); variable/parameter layouts
+    blocks/        one builder per equation block (7a)-(7h), (8), one module per equation; layouts
     qp.py          TrackingQP: the blocks assembled, affine maps p -> (q, l, u)
     bounds.py      SurfaceBounds: g_theta and command bounds (inputs of the step)
     backends/      osqp.py (sparse), daqp.py (condensed, exact): the only solver imports
