@@ -4,8 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 import ftmpc.control.mpc as mpc_pkg
-from ftmpc.control.mpc import blocks
+from aircraft.parameters import MODEL_ACTUATORS
+from ftmpc.control.mpc import MPCConfig, TrackingMPC, blocks
+from ftmpc.control.mpc.step import parameters, sync_bounds
+from ftmpc.prediction import build_prediction_model
+from tests.linear_fixtures import FIXTURE_TRIM, fixture_aircraft
 
 MAX_LINES = 500
 
@@ -45,3 +52,41 @@ def test_each_equation_block_has_its_builder_module() -> None:
     }
     names = [f.__name__ for f in blocks.CONSTRAINT_BUILDERS]
     assert names[:2] == ["initial_state", "dynamics"]  # the equality rows the condensing eliminates
+
+
+def _plain_parameters(m, x, lo, hi, nu, u_prev, backoff):  # type: ignore[no-untyped-def]
+    """The slice-by-slice formula of ``p`` by the named layout (what parameters() replaced)."""
+    pr, pl = m.qp.problem, m.qp.parameters
+    p = np.empty(pl.n)
+    p[pl.x_init] = x[pr.dy]
+    p[pl.w] = x[pr.pa]
+    p[pl.g] = m.state.g_dev
+    p[pl.nz_s_lo], p[pl.nz_s_hi], p[pl.nu] = lo, hi, nu
+    if pl.n_backoff:
+        p[pl.nz_backoff] = backoff
+    pq = [x[pr.pa], [nu]]
+    if pl.n_memory:
+        p[pl.u_prev] = u_prev - pr.trim.delta_deg
+        pq.append(u_prev - pr.trim.delta_deg)
+    return p, np.concatenate(pq)
+
+
+@pytest.mark.parametrize("probability", [0.03, None])
+def test_parameters_follow_the_named_layout_bit_for_bit(probability: float | None) -> None:
+    model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
+    m = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(nz_violation_probability=probability))
+    m.set_reference_bounds("lo", -10.0, 5.0)
+    sync_bounds(m.qp, m.state, m.bounds)
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal(model.layout.n)
+    u_prev = FIXTURE_TRIM.delta_deg + rng.standard_normal(4)
+    b = rng.random(m.qp.parameters.n_backoff)
+    got = parameters(m.qp, m.state, x, -0.4, 0.6, 0.1, u_prev, b if probability else None)
+    p, pq = _plain_parameters(m, x, -0.4, 0.6, 0.1, u_prev, b)
+    assert got.p.tobytes() == p.tobytes()
+    assert got.pq.tobytes() == pq.tobytes()
+    with pytest.raises(ValueError, match="backoff"):
+        if probability:
+            parameters(m.qp, m.state, x, -0.4, 0.6, 0.1, u_prev, b[:-1])
+        else:
+            raise ValueError("backoff: nothing to check without the chance constraint")

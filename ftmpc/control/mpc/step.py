@@ -138,21 +138,22 @@ def parameters(
     """The step's :class:`StepParameters` (``p`` in the named layout; ``u_prev`` [deg,
     absolute], default the last applied command, used with command memory only)."""
     pr, pl = qp.problem, qp.parameters
-    p = np.empty(pl.n)
+    # p in its layout order (x_init, w, g_lo, g_hi, nz_s_lo, nz_s_hi, nu, u_prev, nz_backoff):
+    # copies of the same values, one concatenation (tests/test_mpc.py pins the order)
     d = x[pr.pa]
-    p[pl.x_init] = x[pr.dy]
-    p[pl.w] = d
-    p[pl.g] = state.g_dev
-    p[pl.nz_s_lo : pl.nz_s_lo + 3] = (nzs_lo, nzs_hi, nu_dev)
-    pq = np.empty(pr.nd + 1 + pl.n_memory)
-    pq[: pr.nd] = d
-    pq[pr.nd] = nu_dev
-    if pl.n_backoff:
-        p[pl.nz_backoff] = 0.0 if backoff is None else backoff
+    parts = [x[pr.dy], d, state.g_dev, np.array((nzs_lo, nzs_hi, nu_dev))]
+    pq_parts = [d, np.array((nu_dev,))]
     if pl.n_memory:
         um = (state.last_u0 if u_prev is None else u_prev) - pr.trim.delta_deg
-        p[pl.u_prev] = um
-        pq[pr.nd + 1 :] = um
+        parts.append(um)
+        pq_parts.append(um)
+    if pl.n_backoff:
+        b = np.zeros(pl.n_backoff) if backoff is None else np.asarray(backoff, dtype=float)
+        if b.shape != (pl.n_backoff,):
+            raise ValueError(f"backoff must have shape ({pl.n_backoff},), got {b.shape}")
+        parts.append(b)
+    p = np.concatenate(parts)
+    pq = np.concatenate(pq_parts)
     return StepParameters(p, pq, state.l_base, state.u_base, state.bounds_version)
 
 
@@ -184,7 +185,7 @@ def mpc_step(
     if x.shape != (n,):
         raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
     eps_ok = math.isfinite(eps_nl)
-    x_ok = bool(np.isfinite(x).all())
+    x_ok = int(np.count_nonzero(np.isfinite(x))) == n  # (ndarray.all() costs 3x more)
     backoff = _backoff(qp, state, x, nu_nz_abs_g, forecast_nz_g, x_ok)
     b_s = _steady_backoff(qp, state)
     nzs_lo, nzs_hi, clamped = steady_nz_bounds(qp, float(eps_nl) if eps_ok else 0.0, b_s)

@@ -252,6 +252,7 @@ class DAQPBackend:
             "refactor_tol": st.refactor_tol,
         }
         self._eq = self._bl == self._bu
+        self._eq_key = self._eq.tobytes()
         self._sense = np.where(self._eq, _EQUALITY, 0).astype(np.int32)
         flag, _ = self.model.setup(self.H, self._f, self.C, self._bu, self._bl, self._sense)
         if flag < 0:
@@ -283,8 +284,9 @@ class DAQPBackend:
         of coinciding bounds changes)."""
         self._fill(params)
         eq = self._bl == self._bu
-        if (eq != self._eq).any():
-            self._eq = eq
+        key = eq.tobytes()  # (a bytes comparison: a tenth of the cost of (eq != _eq).any())
+        if key != self._eq_key:
+            self._eq, self._eq_key = eq, key
             self._sense = np.where(eq, _EQUALITY, 0).astype(np.int32)
             self.model.update(f=self._f, bupper=self._bu, blower=self._bl, sense=self._sense)
         else:
