@@ -90,3 +90,40 @@ def test_parameters_follow_the_named_layout_bit_for_bit(probability: float | Non
             parameters(m.qp, m.state, x, -0.4, 0.6, 0.1, u_prev, b[:-1])
         else:
             raise ValueError("backoff: nothing to check without the chance constraint")
+
+
+def test_fast_constructors_build_the_same_frozen_instances() -> None:
+    import dataclasses
+
+    from ftmpc.control.mpc.backends.base import SolveResult, StepParameters
+    from ftmpc.control.mpc.results import MPCStatus
+
+    a, b = np.arange(3.0), np.arange(2.0)
+    sp_fast = StepParameters.of(a, b, a, b, 7)
+    plain = StepParameters(a, b, a, b, 7)
+    assert vars(sp_fast).keys() == vars(plain).keys()
+    assert all(vars(sp_fast)[k] is vars(plain)[k] for k in vars(plain))
+    r = SolveResult.of(MPCStatus.SOLVED, 3, lambda: 1.5, a, None)
+    assert (r.status, r.iterations, r.objective, r.full, r.nz_states) == (
+        MPCStatus.SOLVED,
+        3,
+        1.5,
+        None,
+        None,
+    )
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.iterations = 4  # type: ignore[misc]
+    with pytest.raises(TypeError):  # every field, no more
+        SolveResult.of(MPCStatus.SOLVED, 3, None, a, None, None, None)  # type: ignore[call-arg]
+
+
+def test_plan_nz_equals_the_full_plan_arrays_bit_for_bit() -> None:
+    """The flat scatter of the nz states gives plan_arrays' nz exactly (finite states)."""
+    model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
+    m = TrackingMPC(model, FIXTURE_TRIM)
+    maps = m.qp.solution_maps
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        z = rng.standard_normal(m.qp.n_variables)
+        d = rng.standard_normal(len(m.problem.pa))
+        assert maps.plan_nz(z[maps.nz_rows], d).tobytes() == maps.plan_arrays(z, d)[2].tobytes()

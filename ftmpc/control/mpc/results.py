@@ -149,6 +149,9 @@ class _SolutionMaps:
     nz_cols: NDArray[np.intp] = field(init=False)  # the states nz depends on (c_phys != 0)
     nz_rows: NDArray[np.intp] = field(init=False)  # their entries of z, stage by stage
     _sx_nz: NDArray[np.float64] = field(init=False, repr=False)  # sx[nz_cols]
+    _nz_flat: NDArray[np.intp] = field(init=False, repr=False)  # nz_rows in (N+1, nx) flat
+    _sx_nz_all: NDArray[np.float64] = field(init=False, repr=False)  # sx[nz_cols], N+1 times
+    _xs_size: int = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         cols = np.flatnonzero(self.c_phys)
@@ -156,6 +159,9 @@ class _SolutionMaps:
         object.__setattr__(self, "nz_cols", cols)
         object.__setattr__(self, "nz_rows", rows)
         object.__setattr__(self, "_sx_nz", self.sx[cols])
+        object.__setattr__(self, "_nz_flat", rows - self.offsets[0])  # entries of xs.ravel()
+        object.__setattr__(self, "_sx_nz_all", np.tile(self.sx[cols], self.N + 1))
+        object.__setattr__(self, "_xs_size", (self.N + 1) * self.nx)
 
     def plan_arrays(self, z: NDArray[np.float64], d: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         N, nx, nu = self.N, self.nx, self.nu
@@ -179,10 +185,11 @@ class _SolutionMaps:
         no partial sum (the states are finite: a solved step's). The other states (~60 % at
         N = 20) need not be reconstructed (:class:`~.backends.base.SolveResult`'s
         ``nz_states``)."""
-        N, nx, cols = self.N, self.nx, self.nz_cols
-        xs = np.zeros((N + 1, nx))
-        xs[:, cols] = z_nz.reshape(N + 1, len(cols)) * self._sx_nz
-        return xs @ self.c_phys + float(self.c_d @ d) + self.trim_nz_g
+        # the same products placed in the same entries as ``xs[:, cols] = z_nz.reshape(N + 1,
+        # len(cols)) * sx[cols]``, by a flat scatter (a third of the 2-D fancy assignment's cost)
+        xs = np.zeros(self._xs_size)
+        xs[self._nz_flat] = z_nz * self._sx_nz_all
+        return xs.reshape(self.N + 1, self.nx) @ self.c_phys + float(self.c_d @ d) + self.trim_nz_g
 
     def reference_arrays(
         self, z: NDArray[np.float64], d: NDArray[np.float64]

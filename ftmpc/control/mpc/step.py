@@ -154,7 +154,7 @@ def parameters(
         parts.append(b)
     p = np.concatenate(parts)
     pq = np.concatenate(pq_parts)
-    return StepParameters(p, pq, state.l_base, state.u_base, state.bounds_version)
+    return StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)
 
 
 def mpc_step(

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, fields
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,6 +15,18 @@ from ftmpc.control.mpc.qp import TrackingQP
 from ftmpc.control.mpc.results import MPCStatus
 
 Array = NDArray[np.float64]
+
+_T = TypeVar("_T")
+
+
+def _frozen_new(cls: type[_T], names: tuple[str, ...], values: tuple[Any, ...]) -> _T:
+    """An instance of the frozen dataclass ``cls`` with these field values, without its
+    ``__init__`` (which sets each field through ``object.__setattr__``: ~0.4 µs a field, and
+    two of these are built every MPC step). The instance is the same as ``cls(*values)``:
+    same fields, still frozen (``tests/test_mpc_structure.py``)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(zip(names, values, strict=True))
+    return obj
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,6 +46,12 @@ class StepParameters:
     l_base: Array
     u_base: Array
     bounds_version: int
+
+    @classmethod
+    def of(cls, p: Array, pq: Array, l_base: Array, u_base: Array, bounds_version: int) -> StepParameters:
+        """``StepParameters(p, pq, l_base, u_base, bounds_version)``, built faster
+        (:func:`_frozen_new`)."""
+        return _frozen_new(cls, _STEP_PARAMETER_FIELDS, (p, pq, l_base, u_base, bounds_version))
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,10 +78,28 @@ class SolveResult:
     full: Callable[[], Array] | None
     nz_states: Callable[[], Array] | None = None
 
+    @classmethod
+    def of(
+        cls,
+        status: MPCStatus,
+        iterations: int,
+        objective_of: Callable[[], float] | None,
+        tail: Array | None,
+        full: Callable[[], Array] | None,
+        nz_states: Callable[[], Array] | None = None,
+    ) -> SolveResult:
+        """``SolveResult(...)``, built faster (:func:`_frozen_new`)."""
+        values = (status, iterations, objective_of, tail, full, nz_states)
+        return _frozen_new(cls, _SOLVE_RESULT_FIELDS, values)
+
     @property
     def objective(self) -> float:
         """The objective (NaN if not solved)."""
         return math.nan if self.objective_of is None else self.objective_of()
+
+
+_STEP_PARAMETER_FIELDS = tuple(f.name for f in fields(StepParameters))
+_SOLVE_RESULT_FIELDS = tuple(f.name for f in fields(SolveResult))
 
 
 class Backend(Protocol):

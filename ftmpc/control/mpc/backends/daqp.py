@@ -309,7 +309,7 @@ class DAQPBackend:
             self.reset()  # do not hot-start from a failed working set
             return SolveResult(status, iters, None, None, None)
         p, f = self._p, self._f  # this step's (the next update replaces, never mutates, them)
-        return SolveResult(
+        return SolveResult.of(
             status,
             iters,
             lambda: self._objective(v, f, p),

@@ -111,7 +111,7 @@ class OSQPBackend:
             return SolveResult(status, iters, None, None, None)
         self._last_z, self._last_y = z, y  # this solve's own arrays (read-only from here)
         obj = float(obj)
-        return SolveResult(status, iters, lambda: obj, z[self.qp.variables.ou :], lambda: z)
+        return SolveResult.of(status, iters, lambda: obj, z[self.qp.variables.ou :], lambda: z)
 
     def reset(self) -> None:
         self._last_z = None
