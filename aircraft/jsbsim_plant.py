@@ -27,7 +27,7 @@ from aircraft.errors import PlantError, TrimError
 from aircraft.flight_point import FlightPoint, OperatingPoint
 from aircraft.parameters import FRAME_DT_S, SURFACES
 from aircraft.paths import AIRCRAFT_DIR, MODEL_NAME, jsbsim_root
-from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig, jsbsim_seed
+from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig, _Extras, jsbsim_seed
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")
 import jsbsim
@@ -305,6 +305,11 @@ class JSBSimPlant(Plant):
         self._cas = self.aircraft._node("velocities/vc-kts")
         self._phi = self.aircraft._node("attitude/phi-rad")
         self._fcs_nodes = [self.aircraft._node(p) for p in fcs.READ[:4]]
+        # What truth() reads besides the reading (rates, CAS, phi, aileron, rudder,
+        # throttle, beta), and both in one pass at the end of a step (_reading_and_extras)
+        self._extra_nodes = [*self.aircraft._rate_nodes, self._cas, self._phi, *self._fcs_nodes]
+        self._all_nodes = [*self.aircraft._read_nodes, *self._extra_nodes]
+        self._fdm_run = self.aircraft.fdm.run
         super().__init__(config, op, log_frames=log_frames)
 
     def _reading(self) -> NDArray[np.float64]:
@@ -330,8 +335,25 @@ class JSBSimPlant(Plant):
             hi_node.set_double_value(float(hi))
 
     def _run_frame(self) -> None:
-        if not self.aircraft.fdm.run():
+        if not self._fdm_run():
             raise PlantError(f"JSBSim stopped at t={self.t:.2f} s")
+
+    def _run_frames(self, n: int) -> None:
+        run, frame = self._fdm_run, self.frame
+        for i in range(n):
+            if not run():
+                self.frame = frame + i
+                raise PlantError(f"JSBSim stopped at t={self.t:.2f} s")
+        self.frame = frame + n
+
+    def _reading_and_extras(self) -> tuple[NDArray[np.float64], _Extras | None]:
+        v = [n.get_double_value() for n in self._all_nodes]
+        # _READ's 10 values, then as _extras (the same node values, read in one pass)
+        return np.array(v[:10]), (None, np.array(v[10:14]), v[14], v[15], v[19], v[16], v[17], v[18])
+
+    def _extras(self) -> _Extras:
+        v = [n.get_double_value() for n in self._extra_nodes]
+        return None, np.array(v[:4]), v[4], v[5], v[9], v[6], v[7], v[8]
 
     def _extra_truth(self) -> tuple[float, float]:
         return self._cas.get_double_value(), self._phi.get_double_value()

@@ -11,6 +11,11 @@ The sensor reading of a frame is taken only if a measurement will use it (with t
 frame 4k - 4 for every channel) or if ``log_frames`` is on; the other frames still draw
 their sensor noise, so the measurements are those of reading every frame. The divergence
 check runs on every reading taken (at least once per step).
+
+A step in which no fault starts or ends runs the frames between two readings in one go
+(:meth:`Plant._run_frames`: JSBSim's ``fdm.run`` in a tight loop) and skips the unread
+frames' sensor slots after them; a step with a fault due runs frame by frame, the fault
+applied before its exact frame. Both give the same bits (``tests/test_sensors.py``).
 """
 
 from __future__ import annotations
@@ -34,6 +39,9 @@ from aircraft.parameters import (
 )
 from aircraft.sensors import SensorBank, SensorConfig
 from aircraft.signals import PlantOutput, TrueState, plant_output, true_state
+
+_Extras = tuple[NDArray[np.float64] | None, NDArray[np.float64], float, float, float, float, float, float]
+"""What :meth:`Plant.truth` needs besides the reading (:meth:`Plant._extras`)."""
 
 TURBULENCE_LEVELS: dict[str, tuple[float, int]] = {
     "none": (0.0, 0),
@@ -154,8 +162,19 @@ class Plant(ABC):
         self._read_frame = tuple(
             self.frame_log is not None or r == 0 or needed[r] for r in range(FRAMES_PER_STEP)
         )
+        # The same as runs of frames for step()'s fast path: a step starts at a frame
+        # multiple of FRAMES_PER_STEP, so run n_i frames, skip the n_i - 1 unread ones, read
+        # the last (the segments end at every read frame; the last frame is always read).
+        segments, run = [], 0
+        for r in range(1, FRAMES_PER_STEP + 1):
+            run += 1
+            if self._read_frame[r % FRAMES_PER_STEP]:
+                segments.append(run)
+                run = 0
+        self._segments = tuple(segments)
         self._last_reading = reading
         self._last_reading_frame = 0
+        self._last_extras: _Extras | None = None
 
     # --- what a concrete plant provides -------------------------------------------------
     @abstractmethod
@@ -180,7 +199,31 @@ class Plant(ABC):
 
     @abstractmethod
     def _run_frame(self) -> None:
-        """Advance one 0.01-s frame."""
+        """Advance one 0.01-s frame (:attr:`frame` is that of the frame being run)."""
+
+    def _run_frames(self, n: int) -> None:
+        """Advance ``n`` frames and :attr:`frame` by ``n`` (nothing read or written in
+        between: no fault is due in them). A plant may run them in one tight loop."""
+        run_frame = self._run_frame
+        for _ in range(n):
+            run_frame()
+            self.frame += 1
+
+    def _reading_and_extras(self) -> tuple[NDArray[np.float64], _Extras | None]:
+        """:meth:`_reading` and, if the plant reads them in the same pass, what
+        :meth:`truth` needs besides it (:meth:`_extras`); None: :meth:`truth` asks."""
+        return self._reading(), None
+
+    def _extras(self) -> _Extras:
+        """What :meth:`truth` needs besides the reading: ``(positions or None, rates, cas,
+        phi, beta, aileron, rudder, throttle)`` (positions None: columns 6:10 of the
+        reading, :attr:`_reading_has_positions`)."""
+        cas, phi = self._extra_truth()
+        beta, aileron, rudder, throttle = self._fcs_truth()
+        if self._reading_has_positions:
+            return None, self._surface_rates(), cas, phi, beta, aileron, rudder, throttle
+        pos, rate = self._surface_state()
+        return pos, rate, cas, phi, beta, aileron, rudder, throttle
 
     @abstractmethod
     def _extra_truth(self) -> tuple[float, float]:
@@ -208,13 +251,13 @@ class Plant(ABC):
 
     def truth(self) -> TrueState:
         """The true state now."""
-        r = self._last_reading if self._last_reading_frame == self.frame else self._reading()
-        if self._reading_has_positions:
-            pos, rate = r[6:10].copy(), self._surface_rates()
+        if self._last_reading_frame == self.frame:
+            r, extras = self._last_reading, self._last_extras
         else:
-            pos, rate = self._surface_state()
-        cas, phi = self._extra_truth()
-        beta, aileron, rudder, throttle = self._fcs_truth()
+            r, extras = self._reading(), None
+        pos, rate, cas, phi, beta, aileron, rudder, throttle = extras or self._extras()
+        if pos is None:
+            pos = r[6:10].copy()
         q, V, alpha, theta, h, nz = r[:6].tolist()
         inj = self.injector
         # = TrueState(t, q, V, ..., throttle), without the frozen dataclass's per-field cost
@@ -251,11 +294,41 @@ class Plant(ABC):
         self.command_deg = command.copy()
         self._set_command(command)
         # (due() is monotone in the frame: nothing due by the last frame, nothing before)
+        injector, sensors = self.injector, self.sensors
+        if injector.due(self.frame + FRAMES_PER_STEP - 1) or self.frame_log is not None:
+            self._frame_by_frame()
+            return self.output()
+        # Fast path: no fault due in this step, so the frames between two readings run in
+        # one go and the unread ones are skipped after them (the sensors do not look at the
+        # plant when they skip, and the noise is drawn in frame order all the same).
+        for n in self._segments:
+            self._run_frames(n)
+            frame = self.frame
+            if n > 1:
+                sensors.skip_frames(frame - n + 1, n - 1)  # never measured (see __init__)
+            self._take_reading(frame)
+        return self.output()
+
+    def _take_reading(self, frame: int) -> None:
+        """Read the plant at ``frame`` (= :attr:`frame`) into the sensors; divergence check."""
+        sensors = self.sensors
+        reading, extras = self._reading_and_extras()
+        sensors.record(frame, reading)
+        self._last_reading = reading
+        self._last_extras = extras
+        self._last_reading_frame = frame
+        if self.frame_log is not None:
+            self.frame_log.append(reading)
+        if not all(map(math.isfinite, sensors.last.tolist())):  # (= np.isfinite(.).all(), faster)
+            raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
+
+    def _frame_by_frame(self) -> None:
+        """One step frame by frame: faults applied at their exact frame, every frame read
+        that a measurement or the frame log needs."""
         injector, sensors, read_frame = self.injector, self.sensors, self._read_frame
-        faults_due = injector.due(self.frame + FRAMES_PER_STEP - 1)
         run_frame = self._run_frame
         for _ in range(FRAMES_PER_STEP):
-            if faults_due and injector.due(self.frame):
+            if injector.due(self.frame):
                 pos, rate = self._surface_state()
                 injector.update(self.frame, pos, rate, self.command_deg)
                 self._set_travel(injector.lower, injector.upper)
@@ -264,12 +337,4 @@ class Plant(ABC):
             if not read_frame[frame % FRAMES_PER_STEP]:
                 sensors.skip(frame)  # never measured (see __init__)
                 continue
-            reading = self._reading()
-            sensors.record(frame, reading)
-            self._last_reading = reading
-            self._last_reading_frame = frame
-            if self.frame_log is not None:
-                self.frame_log.append(reading)
-            if not all(map(math.isfinite, sensors.last.tolist())):  # (= np.isfinite(.).all(), faster)
-                raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
-        return self.output()
+            self._take_reading(frame)

@@ -133,6 +133,22 @@ class SensorBank:
         self._buffer[frame % self._depth] = np.nan
         self._frame = frame
 
+    def skip_frames(self, first: int, n: int) -> None:
+        """:meth:`skip` of the ``n`` frames ``first, first + 1, ...`` (one call)."""
+        if first != self._frame + 1:
+            raise PlantError(f"SensorBank: frame {first} skipped after frame {self._frame}")
+        if self._noise:
+            r = self._block_row + n
+            if r <= len(self._block):
+                self._block_row = r  # the n rows of this block are those frames' draws
+            else:
+                for _ in range(n):
+                    self._next_noise()
+        buffer, depth = self._buffer, self._depth
+        for frame in range(first, first + n):
+            buffer[frame % depth] = np.nan
+        self._frame = first + n - 1
+
     def frames_needed(self, period: int) -> tuple[bool, ...]:
         """For measurements taken every ``period`` frames (at frames multiple of it): per
         residue ``r`` of a frame number modulo ``period``, whether some channel reads that

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from aircraft.errors import PlantError
+from aircraft.faults import Fault, FaultSchedule
 from aircraft.plant import PlantConfig
 from aircraft.sensors import SensorConfig
 from aircraft.signals import SENSOR_CHANNELS
@@ -44,16 +45,19 @@ def test_frames_no_measurement_reads_are_not_read_and_nothing_changes(  # type: 
 ) -> None:
     # Without log_frames the plant reads only the frames a measurement will use; the noise
     # of the others is still drawn. Same measurements and truth as reading every frame.
+    # Faults mid-step (the steps they fall in run frame by frame, the others in one go).
     sensors = SensorConfig(delays_frames=delays, noise_std={"q": 1e-3, "nz": 0.01}, seed=3)
-    cfg = PlantConfig(duration_s=2.0, sensors=sensors)
+    faults = FaultSchedule((Fault("ri", "stuck", 0.53), Fault("li", "stall_load", 0.21, t_end_s=1.31)))
+    cfg = PlantConfig(duration_s=2.0, sensors=sensors, faults=faults)
     every, needed = make(kind, cfg, linear_model, log_frames=True), make(kind, cfg, linear_model)
     trim = every.command_deg
     for k in range(45):
         c = trim + (2.0 if 5 <= k < 20 else 0.0) * np.array([1, 1, -1, -1])
         a, b = every.step(c), needed.step(c)
         np.testing.assert_array_equal(_measurement_row(a.measurement), _measurement_row(b.measurement))
-        for name in ("q", "V", "alpha", "theta", "h", "nz", "cas_kt", "phi"):
+        for name in ("q", "V", "alpha", "theta", "h", "nz", "cas_kt", "phi", "beta", "aileron_deg"):
             assert getattr(a.truth, name) == getattr(b.truth, name)
+        assert (a.truth.rudder_deg, a.truth.throttle) == (b.truth.rudder_deg, b.truth.throttle)
         for name in ("delta", "delta_rate", "lower_deg", "upper_deg"):
             np.testing.assert_array_equal(getattr(a.truth, name), getattr(b.truth, name))
 
@@ -155,3 +159,30 @@ def test_block_drawn_noise_is_the_per_frame_draw() -> None:
         else:
             bank.record(frame, reading)
             np.testing.assert_array_equal(bank.last, reading + sd * z)
+
+
+def test_skipping_runs_of_frames_is_skipping_them_one_by_one() -> None:
+    """``SensorBank.skip_frames`` (the plant's fast path skips the unread frames of a step
+    in one call) leaves the bank as per-frame ``skip`` does: same noise for every later
+    frame, across block boundaries, and the skipped slots hold NaN."""
+    from aircraft.sensors import NOISE_BLOCK_FRAMES, SensorBank
+
+    cfg = SensorConfig(delays_frames={"q": 3, "nz": 7}, noise_std={"q": 1e-3, "nz": 0.01}, seed=5)
+    base = np.linspace(0.1, 1.0, 10)
+    one, runs = SensorBank(cfg, base), SensorBank(cfg, base)
+    rng = np.random.default_rng(0)
+    frame = 0
+    while frame < 2 * NOISE_BLOCK_FRAMES + 20:
+        n = int(rng.integers(1, 9))
+        for f in range(frame + 1, frame + n + 1):
+            one.skip(f)
+        runs.skip_frames(frame + 1, n)
+        frame += n + 1
+        reading = base + 1e-3 * frame
+        one.record(frame, reading)
+        runs.record(frame, reading)
+        np.testing.assert_array_equal(one.last, runs.last)
+        np.testing.assert_array_equal(one._buffer, runs._buffer)  # NaN where skipped
+        np.testing.assert_array_equal(_measurement_row(one.measure(0.0)), _measurement_row(runs.measure(0.0)))
+    with pytest.raises(PlantError, match="skipped after"):
+        runs.skip_frames(frame + 2, 2)
