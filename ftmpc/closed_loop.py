@@ -177,6 +177,7 @@ _SCALARS = (
 )
 _PER_SURFACE = ("cmd", "pos", "pos_meas", "travel_lower", "travel_upper")
 _DEGREES = ("alpha_deg", "theta_deg", "q_dps", "phi_deg", "beta_deg")
+_FLOAT = {float}
 
 
 class _SeriesLog:
@@ -233,9 +234,15 @@ class _SeriesLog:
             for j, prefix in enumerate(_PER_SURFACE):
                 data[f"{prefix}_{s}"] = surfaces[:, j, i]
         keys = tuple(telemetry[0]) if telemetry else ()
-        if all(len(d) == len(keys) and tuple(d) == keys for d in telemetry):
-            for key in keys:  # a key the plant side also has is overwritten (as dict.update)
-                data[key] = [d[key] for d in telemetry]
+        if all(map(keys.__eq__, map(tuple, telemetry))):  # every step has the keys, in order
+            # one transpose of the rows' values (in key order) instead of a lookup per cell
+            columns = zip(*map(dict.values, telemetry), strict=True) if keys else ()
+            for key, column in zip(keys, columns, strict=True):
+                # a key the plant side also has is overwritten (as dict.update); a column of
+                # Python floats goes in as the float64 array pandas would infer from it
+                data[key] = (
+                    np.array(column, dtype=float) if set(map(type, column)) == _FLOAT else list(column)
+                )
             frame = pd.DataFrame(data)
         else:  # telemetry keys differ between steps: per-row dicts, as pandas aligns them
             plant_cols = pd.DataFrame(data)
