@@ -252,7 +252,9 @@ class Plant(ABC):
     def truth(self) -> TrueState:
         """The true state now."""
         if self._last_reading_frame == self.frame:
-            r, extras = self._last_reading, self._last_extras
+            # the extras read with the reading serve once (their rate array goes into this
+            # TrueState; another call reads the nodes again, as every call did)
+            r, extras, self._last_extras = self._last_reading, self._last_extras, None
         else:
             r, extras = self._reading(), None
         pos, rate, cas, phi, beta, aileron, rudder, throttle = extras or self._extras()

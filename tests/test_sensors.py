@@ -60,6 +60,12 @@ def test_frames_no_measurement_reads_are_not_read_and_nothing_changes(  # type: 
         assert (a.truth.rudder_deg, a.truth.throttle) == (b.truth.rudder_deg, b.truth.throttle)
         for name in ("delta", "delta_rate", "lower_deg", "upper_deg"):
             np.testing.assert_array_equal(getattr(a.truth, name), getattr(b.truth, name))
+        again = needed.truth()  # asked again at the same frame: equal, and arrays of its own
+        for name in ("t", "q", "nz", "cas_kt", "phi", "beta", "aileron_deg", "rudder_deg", "throttle"):
+            assert getattr(again, name) == getattr(b.truth, name)
+        for name in ("delta", "delta_rate", "command", "lower_deg", "upper_deg"):
+            np.testing.assert_array_equal(getattr(again, name), getattr(b.truth, name))
+            assert getattr(again, name) is not getattr(b.truth, name)
 
 
 def test_noise_is_seeded_and_has_the_requested_size(linear_model) -> None:  # type: ignore[no-untyped-def]
