@@ -349,11 +349,10 @@ class JSBSimPlant(Plant):
     def _reading_and_extras(self) -> tuple[NDArray[np.float64], _Extras | None]:
         v = [n.get_double_value() for n in self._all_nodes]
         # _READ's 10 values, then as _extras (the same node values, read in one pass)
-        return np.array(v[:10]), (None, np.array(v[10:14]), v[14], v[15], v[19], v[16], v[17], v[18])
+        return np.array(v[:10]), _extras_of(v[10:])
 
     def _extras(self) -> _Extras:
-        v = [n.get_double_value() for n in self._extra_nodes]
-        return None, np.array(v[:4]), v[4], v[5], v[9], v[6], v[7], v[8]
+        return _extras_of([n.get_double_value() for n in self._extra_nodes])
 
     def _extra_truth(self) -> tuple[float, float]:
         return self._cas.get_double_value(), self._phi.get_double_value()
@@ -361,3 +360,9 @@ class JSBSimPlant(Plant):
     def _fcs_truth(self) -> tuple[float, float, float, float]:
         ail, rud, thr, beta = [n.get_double_value() for n in self._fcs_nodes]
         return beta, ail, rud, thr
+
+
+def _extras_of(v: list[float]) -> _Extras:
+    """``_extra_nodes``' values (4 rates, cas, phi, aileron, rudder, throttle, beta) as the
+    plant's extras (position None: the reading's)."""
+    return None, np.array(v[:4]), v[4], v[5], v[9], v[6], v[7], v[8]

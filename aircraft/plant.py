@@ -253,7 +253,10 @@ class Plant(ABC):
         """The true state now."""
         if self._last_reading_frame == self.frame:
             # the extras read with the reading serve once (their rate array goes into this
-            # TrueState; another call reads the nodes again, as every call did)
+            # TrueState; another call reads the nodes again, as every call did). They are the
+            # plant's values now because nothing writes a node between a step's last reading
+            # and its output() (the next writes are the next step's command and travel): a
+            # caller that writes plant properties in between must read anew
             r, extras, self._last_extras = self._last_reading, self._last_extras, None
         else:
             r, extras = self._reading(), None

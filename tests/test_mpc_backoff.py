@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -198,6 +199,8 @@ def test_ring_buffer_spread_equals_the_plain_loop_bit_for_bit(seed: int) -> None
     plain = _PlainSpread(N, 0.05, fast.alpha)
     nu = 1.0
     for t in range(400):
+        if t == 200:  # a copy (the model schedule's shared spread, campaign state) continues equal
+            fast = copy.deepcopy(fast)
         r = rng.random()
         if r < 0.03:
             nu = float(rng.choice([1.0, 1.3, 0.8]))  # a reference step (sometimes back)
@@ -213,6 +216,7 @@ def test_ring_buffer_spread_equals_the_plain_loop_bit_for_bit(seed: int) -> None
         assert fast.samples.tolist() == plain.samples, t
         assert fast.var_s == plain.var_s, t
     assert fast.nz_s_history == plain.nz_s
-    assert [nu for nu, _ in fast.history] == [nu for nu, _ in plain.history] or np.isnan(
-        [nu for nu, _ in fast.history]
-    ).any()
+    np.testing.assert_array_equal([nu for nu, _ in fast.history], [nu for nu, _ in plain.history])
+    np.testing.assert_array_equal(
+        np.array([z for _, z in fast.history]), np.array([z for _, z in plain.history])
+    )

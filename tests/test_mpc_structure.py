@@ -85,11 +85,12 @@ def test_parameters_follow_the_named_layout_bit_for_bit(probability: float | Non
     p, pq = _plain_parameters(m, x, -0.4, 0.6, 0.1, u_prev, b)
     assert got.p.tobytes() == p.tobytes()
     assert got.pq.tobytes() == pq.tobytes()
-    with pytest.raises(ValueError, match="backoff"):
-        if probability:
+    if probability:  # (no back-off entries to check without the chance constraint)
+        with pytest.raises(ValueError, match="backoff"):
             parameters(m.qp, m.state, x, -0.4, 0.6, 0.1, u_prev, b[:-1])
-        else:
-            raise ValueError("backoff: nothing to check without the chance constraint")
+    m.state.g_dev = m.state.g_dev[:-1]  # a wrong-length piece of p
+    with pytest.raises(ValueError, match="parameter vector p"):
+        parameters(m.qp, m.state, x, -0.4, 0.6, 0.1, u_prev, b if probability else None)
 
 
 def test_fast_constructors_build_the_same_frozen_instances() -> None:

@@ -137,7 +137,6 @@ class NzSpread:
         j = np.arange(1, N + 1)
         # _rows[c mod N][j - 1]: the ring row of the plan made j steps before push count c
         self._rows = (np.arange(N)[:, None] - j[None, :]) % max(N, 1)
-        self._cols = j
         self._flat = self._rows * (N + 1) + j[None, :]  # the same entries of plans_nz.ravel()
 
     @classmethod

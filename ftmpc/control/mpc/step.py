@@ -139,7 +139,7 @@ def parameters(
     absolute], default the last applied command, used with command memory only)."""
     pr, pl = qp.problem, qp.parameters
     # p in its layout order (x_init, w, g_lo, g_hi, nz_s_lo, nz_s_hi, nu, u_prev, nz_backoff):
-    # copies of the same values, one concatenation (tests/test_mpc.py pins the order)
+    # copies of the same values, one concatenation (tests/test_mpc_structure.py pins the order)
     d = x[pr.pa]
     parts = [x[pr.dy], d, state.g_dev, np.array((nzs_lo, nzs_hi, nu_dev))]
     pq_parts = [d, np.array((nu_dev,))]
@@ -153,6 +153,8 @@ def parameters(
             raise ValueError(f"backoff must have shape ({pl.n_backoff},), got {b.shape}")
         parts.append(b)
     p = np.concatenate(parts)
+    if p.shape != (pl.n,):  # (the slice assignments this replaced raised on a wrong length)
+        raise ValueError(f"the parameter vector p has {p.shape[0]} entries, its layout {pl.n}")
     pq = np.concatenate(pq_parts)
     return StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)
 
