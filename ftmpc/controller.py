@@ -659,6 +659,9 @@ _SCALAR_KEYS = (
     "nz_backoff_s",
 )
 _PER_SURFACE_KEYS = ("residual", "J", "mode", "ref_lower", "ref_upper", "d_delta")
+# step() writes the per-surface values out in this order: a reordered tuple must fail here
+# rather than swap column labels (the count alone would still match)
+assert _PER_SURFACE_KEYS == ("residual", "J", "mode", "ref_lower", "ref_upper", "d_delta")
 _TELEMETRY_TEMPLATE: dict[str, Any] = dict.fromkeys(
     [*_SCALAR_KEYS, *(f"{name}_{s}" for s in SURFACES for name in _PER_SURFACE_KEYS)]
 )

@@ -735,6 +735,9 @@ class StateEstimator:
             P = P @ self._Phi_aa
         E[:, o_x:] = P  # Φ_aa^F
         self._ac_map = np.vstack([K_ac, a @ K_ac + k_nz, E])
+        # step() uses .dot on both maps for `@`: the same BLAS routine only on C-contiguous
+        # float64 (np.vstack's result; tests/test_estimation.py pins the bits)
+        assert self._el_map.flags.c_contiguous and self._ac_map.flags.c_contiguous
         self._ac_el = slice(H - W, H + 1)
         self._ac_u = slice(H - W, H)
         self._kept_idx = np.array(self.model.kept, dtype=np.intp)
@@ -829,7 +832,8 @@ class StateEstimator:
         5-vectors (deviations from trim, the residual, the eq. (3) errors and updates, the
         outputs in absolute degrees) is done on Python floats, the same IEEE operations in
         the same order as the NumPy expressions they replace; every matrix product and dot
-        product is the same NumPy call on the same arrays. The result is bit for bit the one
+        product reaches the same BLAS routine on the same arrays (``.dot`` for ``@`` on the
+        C-contiguous maps and on 1-D vectors). The result is bit for bit the one
         of the plain formulation (``tests/_estimation_reference.py``, pinned by
         ``tests/test_estimation.py``; issue 10)."""
         F = self.frames_per_step
@@ -1002,10 +1006,7 @@ class StateEstimator:
         return u
 
     def _command_dev(self, command_deg: ArrayLike) -> NDArray[np.float64]:
-        u = np.asarray(command_deg, dtype=float)
-        if u.shape != (N_SURFACES,):
-            raise EstimatorInputError(f"command must have shape (4,) ({SURFACES}) [deg], got {u.shape}")
-        return u - self.trim.delta_deg
+        return self._command_array(command_deg) - self.trim.delta_deg
 
 
 @dataclass(frozen=True, eq=False)

@@ -649,9 +649,11 @@ class FDState:
             (NaN while the test is held; telemetry).
         mean_hold: per surface the steps the pair-mean test stays held after the
             estimator's saturation rule last fired on it (``update(..., saturated=...)``).
-        mean_filter: per surface the whitening filter's state ``ε`` [deg], shape (4, 3).
-        mean_u: per surface the last ``n_taps + 1`` commands [deg], shape (4, n_taps + 1)
-            (NaN until received; None until the first step with the test on).
+        mean_filter: (property, a read-only copy) per surface the whitening filter's
+            state ``ε`` [deg], shape (4, 3).
+        mean_u: (property, a read-only copy) per surface the last ``n_taps + 1`` commands
+            [deg], shape (4, n_taps + 1) (NaN until received; None until the first step
+            with the test on).
     """
 
     window: NDArray[np.float64]
@@ -681,16 +683,22 @@ class FDState:
     @property
     def mean_filter(self) -> NDArray[np.float64]:
         """Per surface the pair-mean test's whitening filter state ``ε`` [deg], shape (4, 3)
-        (a copy; held as Python floats, issue 10)."""
-        return np.array(self._mean_eps)
+        (a read-only copy: the state is held as Python floats, issue 10)."""
+        a = np.array(self._mean_eps)
+        a.setflags(write=False)  # (a write to it would change nothing: raise instead)
+        return a
 
     @property
     def mean_u(self) -> NDArray[np.float64] | None:
         """Per surface the last ``n_taps + 1`` commands [deg], oldest first, shape
         (4, n_taps + 1) (NaN until received; None until the first step with the test on; a
-        copy; held as Python lists with the increments, issue 10)."""
+        read-only copy: the state is a ring of Python lists, issue 10)."""
         ring, k = self._mean_u, self._mean_next
-        return None if ring is None else np.array(ring[k:] + ring[:k]).T.copy()
+        if ring is None:
+            return None
+        a = np.array(ring[k:] + ring[:k]).T.copy()
+        a.setflags(write=False)  # (a write to it would change nothing: raise instead)
+        return a
 
     def copy(self) -> FDState:
         """An independent copy."""
@@ -732,7 +740,6 @@ class FDState:
 
 
 _ZERO12: Final[tuple[float, ...]] = (0.0,) * 12
-_ZERO_HOLD: Final[list[int]] = [0] * N_SURFACES  # (compared with, never written)
 
 
 def _whiten(eps: Any, obs: Sequence[float], x: float) -> float:
@@ -941,7 +948,7 @@ class FaultDetector:
                 raise FDInputError(f"command_deg must be finite, got {uc}")
             hold = st.mean_hold  # counts down every step; None = no surface reset this step
             m1 = self.config.mismatch_id.n_taps + 1
-            if (sat_l is not None and True in sat_l) or hold != _ZERO_HOLD:  # (else nothing to count)
+            if (sat_l is not None and True in sat_l) or any(hold):  # (else nothing to count)
                 for i in range(N_SURFACES):
                     if sat_l is not None and sat_l[i]:
                         hold[i] = m1
@@ -1477,8 +1484,6 @@ def _decide(
         if j_i > thr[i]:
             flagged[i] = True
             reasons[i] = FlagReason.THRESHOLD
-        if not check:
-            continue
         n_comp = 0
         top = 0.0
         above_all = True

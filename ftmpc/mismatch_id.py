@@ -249,7 +249,7 @@ class MismatchBank:
     the other: every product is the same IEEE product, every sum the same sequential sum
     from 0.0 in tap order (numpy's reduction over a C-ordered array's leading axis with
     ``initial=0.0`` adds its rows in order), every covariance entry the same elementwise
-    operations. ``tests/test_mismatch_id.py`` pins it to the scalar reference bit for bit.
+    operations. ``tests/test_fd_fast_path.py`` pins it to the scalar reference bit for bit.
 
     Storage: two preallocated (2, n_taps, n_taps) buffers, the current one holding both
     covariances (the identifiers' ``P`` are views of it) while :meth:`learn` writes the
@@ -387,5 +387,5 @@ class MismatchBank:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__init__(state["config"])  # type: ignore[misc]
-        self.pairs = list(state["pairs"])
+        self.pairs = state["pairs"]  # (the same list: FDState.mean_id is bank.pairs)
         self._stacked()

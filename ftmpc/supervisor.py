@@ -1136,7 +1136,7 @@ _ALL_MONITORING: Final[tuple[Mode, ...]] = (Mode.MONITORING,) * N_SURFACES
 def _read_only_false() -> NDArray[np.bool_]:
     a = np.zeros(N_SURFACES, dtype=bool)
     a.setflags(write=False)
-    return a
+    return a.view()  # (a view of a read-only base cannot be made writable again)
 
 
 NO_SURFACE: Final[NDArray[np.bool_]] = _read_only_false()
@@ -1208,8 +1208,6 @@ def supervise(
     t: float,
     fd_output: FDOutput,
     measured_delta_deg: ArrayLike,
-    *,
-    previous: SupervisorDecision | None = None,
 ) -> tuple[SupervisorState, SupervisorDecision]:
     """One supervisor step (Section 4, Fig. 3), pure: returns the next state and the decision.
 
@@ -1220,15 +1218,28 @@ def supervise(
         fd_output: this step's FD output.
         measured_delta_deg: measured surface positions δ^m, shape (4,) [deg] (as the
             controller sees them, i.e. after its delay compensation, if any).
-        previous: optional, the decision returned with ``state`` (a decision's bounds are
-            those of the surfaces of the state returned with it). On the quiet step
-            (every surface monitoring, nothing flagged), where the bounds cannot change,
-            its read-only bound arrays are reused instead of rebuilt (issue 10; the same
-            values). Ignored unless ``previous.t == state.t_last``.
 
     Raises:
         SupervisorInputError: bad shape, non-finite value, or ``t`` not increasing.
     """
+    return _supervise(config, state, t, fd_output, measured_delta_deg, None)
+
+
+def _supervise(
+    config: SupervisorConfig,
+    state: SupervisorState,
+    t: float,
+    fd_output: FDOutput,
+    measured_delta_deg: ArrayLike,
+    previous: SupervisorDecision | None,
+) -> tuple[SupervisorState, SupervisorDecision]:
+    """:func:`supervise`, given ``previous``: the decision returned with ``state`` (a
+    decision's bounds are those of the surfaces of the state returned with it). On the
+    quiet step (every surface monitoring, nothing flagged), where the bounds cannot change,
+    its read-only bound arrays are reused instead of rebuilt (issue 10; the same values).
+    Private: only :class:`Supervisor`, which holds a state and the decision returned with it
+    together, passes one (a decision of another run at the same ``t`` would pass the check
+    below); ignored unless ``previous.t == state.t_last``."""
     if not isinstance(fd_output, FDOutput):
         raise SupervisorInputError(f"fd_output must be an FDOutput, got {type(fd_output).__name__}")
     t = float(t)
@@ -1331,8 +1342,8 @@ class Supervisor:
 
     def step(self, t: float, fd_output: FDOutput, measured_delta_deg: ArrayLike) -> SupervisorDecision:
         """Advance one step; see :func:`supervise`."""
-        self._state, decision = supervise(
-            self.config, self._state, t, fd_output, measured_delta_deg, previous=self._last
+        self._state, decision = _supervise(
+            self.config, self._state, t, fd_output, measured_delta_deg, self._last
         )
         self._last = decision
         return decision

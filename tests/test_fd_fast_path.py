@@ -198,15 +198,16 @@ def _compare(fd: FaultDetector, ref: _ReferenceMeanTest) -> None:
     assert _bits(st.mean_u) == _bits(ref.hist)
 
 
-@pytest.mark.parametrize("seed", [11, 12])
-def test_pair_mean_fast_path_is_the_reference_bit_for_bit(seed: int) -> None:
+@pytest.mark.parametrize(("seed", "n_taps"), [(11, 10), (12, 10), (13, 7)])
+def test_pair_mean_fast_path_is_the_reference_bit_for_bit(seed: int, n_taps: int) -> None:
     """A detector with the pair-mean test on the plant-actuator harness (module docstring of
     tests/test_mismatch_id.py), 45 s: learning from the zero prior, saturation holds on
     one outer surface, the inner pair supervised for a while (the outer one learns
     alone), window clears, then both outer surfaces jammed until the alarm, then a lo
     jam: after every step the statistics, the attribution sums, z, θ, P, the whitening
-    state and the command history equal the reference's bit for bit."""
-    fd = mean_only()
+    state and the command history equal the reference's bit for bit. With 10 taps (the
+    default) the written-out dot products run, with 7 the generic loops."""
+    fd = mean_only(mismatch_id=MismatchIdConfig(n_taps=n_taps))
     ref = _ReferenceMeanTest(fd)
     h = Harness(seed=seed)
     rng = np.random.default_rng(seed)

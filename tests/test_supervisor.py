@@ -641,6 +641,7 @@ def test_reused_quiet_bounds_equal_rebuilt_ones(robust: bool) -> None:
     diagnoses, stall-load episodes, ends and hold-offs, every decision and state equals the
     one built without ``previous``; a ``previous`` from another step is ignored."""
     from ftmpc.controller import REARM_HOLDOFF_STEPS, ROBUST_SUPERVISOR
+    from ftmpc.supervisor import _supervise
 
     extra = dict(ROBUST_SUPERVISOR) if robust else {}
     cfg = SupervisorConfig(rearm_holdoff_steps=REARM_HOLDOFF_STEPS, **extra)  # type: ignore[arg-type]
@@ -673,8 +674,18 @@ def test_reused_quiet_bounds_equal_rebuilt_ones(robust: bool) -> None:
         prev_quiet = d
     assert n_quiet > 100 and n_reused > 80  # the reuse is exercised (not in the hold-offs)
     # a decision that did not produce the state is not reused
-    s1, d1 = supervise(cfg, state, 100.0, fd(), np.zeros(4), previous=ref)
+    s1, d1 = _supervise(cfg, state, 100.0, fd(), np.zeros(4), ref)
     stale = dataclasses.replace(d1, t=99.0)
-    _, d2 = supervise(cfg, s1, 100.04, fd(), np.zeros(4), previous=stale)
+    _, d2 = _supervise(cfg, s1, 100.04, fd(), np.zeros(4), stale)
     assert d2.reference_bounds is not stale.reference_bounds
     np.testing.assert_array_equal(d2.reference_bounds, d1.reference_bounds)
+
+
+def test_the_shared_quiet_mask_cannot_be_made_writable() -> None:
+    """Every quiet decision of every run in a process shares one all-False mask
+    (:data:`ftmpc.supervisor.NO_SURFACE`): it must not be possible to write through it."""
+    from ftmpc.supervisor import NO_SURFACE
+
+    assert not NO_SURFACE.any() and not NO_SURFACE.flags.writeable
+    with pytest.raises(ValueError):
+        NO_SURFACE.setflags(write=True)
