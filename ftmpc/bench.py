@@ -8,7 +8,10 @@ the ratios between backends hold because they are measured interleaved):
    backend: real-time factor (simulated / wall time), the controller step (estimator + FD +
    supervisor + MPC) p50/p99 and the controller time *excluding* the QP solve;
    ``jsbsim_raw_real_time_factor`` (bare ``fdm.run``, 6,000 frames) beside the plant
-   wrapper's (``Plant.step`` with trim commands).
+   wrapper's (``Plant.step`` with trim commands), in turn, medians of
+   :data:`JSBSIM_ROUNDS` rounds. The backend whose MPC inputs are recorded for the replay
+   (``--solver``) runs a second time without the recording, and its figures come from that
+   run.
 2. **Interleaved replay**: the MPC inputs of every step of the closed loop run with
    ``--solver`` (estimate, reference, ``eps_nl``, bounds) are fed, step by step, to one
    fresh :class:`~ftmpc.control.mpc.TrackingMPC` per backend, in turn on the same step
@@ -35,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import statistics
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -324,25 +328,52 @@ def replay(
     return out
 
 
-def _jsbsim_alone(scenario: Any, model: Any) -> dict[str, float]:
-    plant = make_plant("jsbsim", scenario, model)
-    trim_cmd = plant.command_deg.copy()
-    n_steps = round(scenario.duration_s / 0.04)
-    tic, tic_cpu = time.perf_counter(), time.thread_time()
-    for _ in range(n_steps - 1):
-        plant.step(trim_cmd)
-    wrapper, wrapper_cpu = time.perf_counter() - tic, time.thread_time() - tic_cpu
-    fdm = make_plant("jsbsim", scenario, model).aircraft.fdm  # type: ignore[attr-defined]
-    tic, tic_cpu = time.perf_counter(), time.thread_time()
-    for _ in range(4 * (n_steps - 1)):
-        fdm.run()
-    raw, raw_cpu = time.perf_counter() - tic, time.thread_time() - tic_cpu
-    sim = (n_steps - 1) * 0.04
+def _closed_loop_figures(result: Any) -> dict[str, Any]:
+    """A closed-loop run's speed figures: real-time factor, controller step p50/p99 [ms],
+    controller time outside the MPC solve p50 [µs], fallbacks."""
+    step = result.series["step_ms"].to_numpy()
+    solve = result.series["solve_ms"].to_numpy()
     return {
-        "jsbsim_raw_real_time_factor": sim / raw,
-        "jsbsim_wrapper_real_time_factor": sim / wrapper,
-        "wrapper_over_raw": wrapper / raw,
-        "wrapper_over_raw_cpu": wrapper_cpu / raw_cpu,
+        "real_time_factor": result.meta["real_time_factor"],
+        "controller_step_ms": {"p50": float(np.median(step)), "p99": float(np.percentile(step, 99))},
+        "controller_minus_mpc_us_p50": 1e3 * float(np.median(step - solve)),
+        "fallbacks": int(result.series["fallback"].sum()),
+    }
+
+
+JSBSIM_ROUNDS = 3
+"""Interleaved wrapper / raw rounds of :func:`_jsbsim_alone` (the median is reported)."""
+
+
+def _jsbsim_alone(scenario: Any, model: Any, rounds: int = JSBSIM_ROUNDS) -> dict[str, float]:
+    """``Plant.step`` with trim commands against bare ``fdm.run`` (4 frames a step) over the
+    scenario's duration, ``rounds`` times in turn on fresh plants: the real-time factors and
+    the wrapper/raw ratios (wall and thread CPU time) are the medians over the rounds (one
+    shot each was at the mercy of the machine's load)."""
+    n_steps = round(scenario.duration_s / 0.04)
+    sim = (n_steps - 1) * 0.04
+    raw_w, raw_c, wrap_w, wrap_c = [], [], [], []
+    for _ in range(rounds):
+        plant = make_plant("jsbsim", scenario, model)
+        trim_cmd = plant.command_deg.copy()
+        tic, tic_cpu = time.perf_counter(), time.thread_time()
+        for _ in range(n_steps - 1):
+            plant.step(trim_cmd)
+        wrap_w.append(time.perf_counter() - tic)
+        wrap_c.append(time.thread_time() - tic_cpu)
+        fdm = make_plant("jsbsim", scenario, model).aircraft.fdm  # type: ignore[attr-defined]
+        tic, tic_cpu = time.perf_counter(), time.thread_time()
+        for _ in range(4 * (n_steps - 1)):
+            fdm.run()
+        raw_w.append(time.perf_counter() - tic)
+        raw_c.append(time.thread_time() - tic_cpu)
+    med = statistics.median
+    return {
+        "jsbsim_raw_real_time_factor": sim / med(raw_w),
+        "jsbsim_wrapper_real_time_factor": sim / med(wrap_w),
+        "wrapper_over_raw": med(w / r for w, r in zip(wrap_w, raw_w, strict=True)),
+        "wrapper_over_raw_cpu": med(w / r for w, r in zip(wrap_c, raw_c, strict=True)),
+        "jsbsim_rounds": rounds,
     }
 
 
@@ -372,20 +403,12 @@ def run_benchmark(
     for s in SOLVERS:
         cfg = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=s))
         result, rec, _ = _closed_loop(model, cfg, scenario, record=(s == solver))
-        if s == solver:
+        if s == solver:  # the recorded run paid for the recording: its figures come from a
+            # second run without it (the recording's copies sat between the controller's
+            # step timer and the solve's, inflating the time outside the solver)
             inputs = rec
-        step = result.series["step_ms"].to_numpy()
-        solve = result.series["solve_ms"].to_numpy()
-        closed[s] = {
-            "real_time_factor": result.meta["real_time_factor"],
-            "controller_step_ms": {"p50": float(np.median(step)), "p99": float(np.percentile(step, 99))},
-            "controller_minus_mpc_us_p50": 1e3 * float(np.median(step - solve)),
-            "fallbacks": int(result.series["fallback"].sum()),
-        }
-    if solver in closed:  # the recorded run paid for the recording: run it once more
-        cfg = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=solver))
-        result, _, _ = _closed_loop(model, cfg, scenario, record=False)
-        closed[solver]["real_time_factor"] = result.meta["real_time_factor"]
+            result, _, _ = _closed_loop(model, cfg, scenario, record=False)
+        closed[s] = _closed_loop_figures(result)
     rep = replay(
         model, base.mpc, inputs, exact=exact, cvxpy_steps=max_cvxpy_steps if cvxpy else 0, variants=VARIANTS
     )

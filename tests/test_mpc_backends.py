@@ -413,3 +413,19 @@ def test_export_replays_the_gust_feed_forward_share(tmp_path, linear_model) -> N
     seq = load_qp_sequence(path)
     assert np.count_nonzero(seq.forecast_nz_g) > 0  # the feed-forward was on
     assert bench_qp_file(path, exact=False)["max_vector_mismatch"] == 0.0
+
+
+def test_bench_jsbsim_alone_reports_medians_of_interleaved_rounds(linear_model) -> None:  # type: ignore[no-untyped-def]
+    """The bench's wrapper-over-raw figure: medians over interleaved rounds (one shot was at
+    the mercy of the load), on fresh plants; the wrapper does strictly more than bare
+    ``fdm.run``, so its real-time factor is the lower one."""
+    import dataclasses
+
+    from ftmpc.bench import _jsbsim_alone
+    from ftmpc.scenarios import get_scenario
+
+    sc = dataclasses.replace(get_scenario("fault-free"), duration_s=2.0)
+    r = _jsbsim_alone(sc, linear_model, rounds=3)
+    assert r["jsbsim_rounds"] == 3
+    assert r["wrapper_over_raw"] > 1.0 and r["wrapper_over_raw_cpu"] > 1.0
+    assert r["jsbsim_wrapper_real_time_factor"] < r["jsbsim_raw_real_time_factor"]
