@@ -946,7 +946,7 @@ class FaultDetector:
             u_l = uc.tolist()
             if not all(map(math.isfinite, u_l)):  # (= np.isfinite(uc).all(), faster on 4)
                 raise FDInputError(f"command_deg must be finite, got {uc}")
-            hold = st.mean_hold  # counts down every step; None = no surface reset this step
+            hold = st.mean_hold  # steps each surface stays held; counts down every step
             m1 = self.config.mismatch_id.n_taps + 1
             if (sat_l is not None and True in sat_l) or any(hold):  # (else nothing to count)
                 for i in range(N_SURFACES):

@@ -1134,9 +1134,8 @@ _ALL_MONITORING: Final[tuple[Mode, ...]] = (Mode.MONITORING,) * N_SURFACES
 
 
 def _read_only_false() -> NDArray[np.bool_]:
-    a = np.zeros(N_SURFACES, dtype=bool)
-    a.setflags(write=False)
-    return a.view()  # (a view of a read-only base cannot be made writable again)
+    # over immutable bytes: neither the array nor its base can be made writable again
+    return np.frombuffer(bytes(N_SURFACES), dtype=np.bool_)
 
 
 NO_SURFACE: Final[NDArray[np.bool_]] = _read_only_false()
@@ -1179,7 +1178,7 @@ def _quiet_decision(
 ) -> SupervisorDecision:
     """The quiet step's decision: every surface monitoring, no event, no mask set, the
     bounds in force unchanged. The bound arrays of ``previous`` (the decision that produced
-    the state this step started from, so the same bounds: :func:`supervise`) are reused;
+    the state this step started from, so the same bounds: :func:`_supervise`) are reused;
     they are read-only. Without it they are built from ``surfaces``."""
     if previous is None:
         ref = np.array([[s.lower_deg, s.upper_deg] for s in surfaces])
@@ -1319,6 +1318,12 @@ class Supervisor:
             check_timing(fd_config, self.config)
         self._state = initial_state(self.config)
         self._last: SupervisorDecision | None = None  # the decision returned with _state
+
+    def __getstate__(self) -> dict[str, object]:
+        # a copy or pickle of the last decision comes back with writable arrays (numpy drops
+        # write=False), which the quiet step would then hand out as read-only: the first
+        # step after a restore rebuilds them instead (the same values)
+        return {**self.__dict__, "_last": None}
 
     @property
     def state(self) -> SupervisorState:

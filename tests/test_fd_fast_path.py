@@ -309,11 +309,15 @@ def test_detector_copies_and_pickles_continue_bit_for_bit(how: str) -> None:
         fd.update(r, measured_deg=y, command_deg=u)
         u = un
     twin = copy.deepcopy(fd) if how == "deepcopy" else pickle.loads(pickle.dumps(fd))
+    # the copy keeps the bank serving its own identifiers (else update() rebuilds it)
+    bank = twin.state._mean_bank
+    assert bank is not None and twin.state.mean_id is bank.pairs
     for _ in range(100):
         un = h.command()
         r, y = h.step(un)
         a = fd.update(r, measured_deg=y, command_deg=u)
         b = twin.update(r, measured_deg=y, command_deg=u)
+        assert twin.state._mean_bank is bank
         assert a.flagged.tolist() == b.flagged.tolist()
         u = un
         assert fd.state.mean_id is not None and twin.state.mean_id is not None

@@ -415,10 +415,10 @@ def test_export_replays_the_gust_feed_forward_share(tmp_path, linear_model) -> N
     assert bench_qp_file(path, exact=False)["max_vector_mismatch"] == 0.0
 
 
-def test_bench_jsbsim_alone_reports_medians_of_interleaved_rounds(linear_model) -> None:  # type: ignore[no-untyped-def]
-    """The bench's wrapper-over-raw figure: medians over interleaved rounds (one shot was at
-    the mercy of the load), on fresh plants; the wrapper does strictly more than bare
-    ``fdm.run``, so its real-time factor is the lower one."""
+def test_bench_jsbsim_alone_smoke(linear_model) -> None:  # type: ignore[no-untyped-def]
+    """Smoke test of the bench's wrapper-over-raw figure (the medians over interleaved
+    rounds on fresh plants are read off the code, not timed here): it runs the rounds asked
+    for, and the wrapper, which does strictly more than bare ``fdm.run``, is the slower."""
     import dataclasses
 
     from ftmpc.bench import _jsbsim_alone

@@ -636,7 +636,7 @@ def test_supervised_floor_is_validated() -> None:
 
 @pytest.mark.parametrize("robust", [False, True])
 def test_reused_quiet_bounds_equal_rebuilt_ones(robust: bool) -> None:
-    """Issue 10: :class:`Supervisor` passes its last decision to :func:`supervise`, whose
+    """Issue 10: :class:`Supervisor` passes its last decision to :func:`_supervise`, whose
     quiet step then reuses that decision's read-only bound arrays. Over detections,
     diagnoses, stall-load episodes, ends and hold-offs, every decision and state equals the
     one built without ``previous``; a ``previous`` from another step is ignored."""
@@ -687,5 +687,23 @@ def test_the_shared_quiet_mask_cannot_be_made_writable() -> None:
     from ftmpc.supervisor import NO_SURFACE
 
     assert not NO_SURFACE.any() and not NO_SURFACE.flags.writeable
+    assert isinstance(NO_SURFACE.base, bytes)  # (an ndarray base could be re-flagged first)
     with pytest.raises(ValueError):
         NO_SURFACE.setflags(write=True)
+
+
+def test_a_restored_supervisor_hands_out_read_only_bounds() -> None:
+    """A deepcopy or pickle of a :class:`Supervisor` does not carry its last decision
+    (numpy restores its arrays writable), so the quiet step after a restore rebuilds
+    read-only bound arrays with the same values."""
+    import copy
+    import pickle
+
+    cfg = SupervisorConfig()
+    sup = Supervisor(cfg)
+    d0 = sup.step(0.04, fd(), np.zeros(4))
+    sup.step(0.08, fd(), np.zeros(4))
+    for twin in (copy.deepcopy(sup), pickle.loads(pickle.dumps(sup))):
+        d = twin.step(0.12, fd(), np.zeros(4))
+        assert not d.reference_bounds.flags.writeable and not d.command_bounds.flags.writeable
+        np.testing.assert_array_equal(d.reference_bounds, d0.reference_bounds)
