@@ -256,17 +256,24 @@ def test_pair_mean_fast_path_is_the_reference_bit_for_bit(seed: int, n_taps: int
     assert fd.state.mean_id is not None and fd.state.mean_id[1].n_learned > 500
 
 
+def _warm_up(fd: FaultDetector, h: Harness, n: int) -> np.ndarray:
+    """``n`` steps of ``fd`` on the harness (each step's command applied the step after,
+    as the controller does); returns the command to feed next."""
+    u = np.zeros(4)
+    for _ in range(n):
+        un = h.command()
+        r, y = h.step(un)
+        fd.update(r, measured_deg=y, command_deg=u)
+        u = un
+    return u
+
+
 def test_state_copy_carries_the_bank_and_is_independent() -> None:
     """FDState.copy of a detector mid-run: the copy continues bit for bit like the original
     (same inputs), and running it does not touch the original's identifiers or history."""
     fd = mean_only()
     h = Harness(seed=21)
-    u = np.zeros(4)
-    for _ in range(300):
-        un = h.command()
-        r, y = h.step(un)
-        fd.update(r, measured_deg=y, command_deg=u)
-        u = un
+    u = _warm_up(fd, h, 300)
     twin = FaultDetector(fd.config)
     twin.state = fd.state.copy()
     assert isinstance(twin.state, FDState)
@@ -302,12 +309,7 @@ def test_detector_copies_and_pickles_continue_bit_for_bit(how: str) -> None:
 
     fd = mean_only()
     h = Harness(seed=23)
-    u = np.zeros(4)
-    for _ in range(200):
-        un = h.command()
-        r, y = h.step(un)
-        fd.update(r, measured_deg=y, command_deg=u)
-        u = un
+    u = _warm_up(fd, h, 200)
     twin = copy.deepcopy(fd) if how == "deepcopy" else pickle.loads(pickle.dumps(fd))
     # the copy keeps the bank serving its own identifiers (else update() rebuilds it)
     bank = twin.state._mean_bank
