@@ -26,8 +26,12 @@ def environment() -> dict[str, Any]:
         ``packages`` (distribution -> version, None if not installed: see
         :data:`PROVENANCE_PACKAGES`), ``aircraft_xml_sha256`` (first 16 hex digits; None
         if the file is missing), ``python`` (version), ``platform``
-        (:func:`platform.platform`), ``machine``.
+        (:func:`platform.platform`), ``machine``, ``kernels`` (per compiled kernel,
+        ``"compiled"`` or ``"python"``: :func:`ftmpc._kernels.status`; the two give the
+        same bits, so this is informational).
     """
+    from ftmpc import _kernels
+
     packages: dict[str, str | None] = {}
     for name in PROVENANCE_PACKAGES:
         try:
@@ -44,13 +48,17 @@ def environment() -> dict[str, Any]:
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "machine": platform.machine(),
+        "kernels": _kernels.status(),
     }
 
 
 def format_environment(env: dict[str, Any]) -> str:
     """One line: ``jsbsim 1.3.3, osqp 0.6.7, ...; aircraft XML <hash>; Python 3.11.7 on ...``."""
     pk = ", ".join(f"{k} {v}" for k, v in (env.get("packages") or {}).items() if v)
+    kernels = env.get("kernels") or {}
+    compiled = sorted(k for k, v in kernels.items() if v == "compiled")
+    kn = f"; compiled kernels: {', '.join(compiled) or 'none'}" if kernels else ""
     return (
         f"{pk}; aircraft XML {env.get('aircraft_xml_sha256')}; Python {env.get('python')} "
-        f"on {env.get('platform')}"
+        f"on {env.get('platform')}{kn}"
     )

@@ -44,7 +44,7 @@ def ftmpc_version() -> str:
 def code_version() -> dict[str, Any]:
     """Which code runs: git commit, uncommitted changes, and a hash of the package sources.
 
-    ``source_sha256`` hashes every ``.py``, ``.xml`` and ``.json`` file of ``ftmpc``,
+    ``source_sha256`` hashes every ``.py``, ``.pyx``, ``.xml`` and ``.json`` file of ``ftmpc``,
     ``aircraft`` and ``trim`` (it identifies the code even with uncommitted changes; the
     git fields are None outside a git checkout). Informational (in ``manifest.json``), not
     part of a campaign's identity: resuming with other code only warns.
@@ -52,7 +52,7 @@ def code_version() -> dict[str, Any]:
     digest = hashlib.sha256()
     for pkg in ("ftmpc", "aircraft", "trim"):
         for f in sorted((_ROOT / pkg).rglob("*")):
-            if f.suffix in (".py", ".xml", ".json") and f.is_file():
+            if f.suffix in (".py", ".pyx", ".xml", ".json") and f.is_file():
                 digest.update(str(f.relative_to(_ROOT)).encode())
                 digest.update(f.read_bytes())
     source = digest.hexdigest()[:16]

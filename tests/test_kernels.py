@@ -1,0 +1,109 @@
+"""The optional compiled kernels (``ftmpc/_kernels``, issue 10): built, selectable, and
+bit-for-bit equal to the pure-Python reference in the closed loop on JSBSim.
+
+Each kernel also has its own unit tests beside the module that uses it; this file checks
+the whole: the same scenarios run in two fresh processes, one with ``FTMPC_KERNELS=python``
+and one with the compiled kernels, must give the same series (every column but the wall
+times) and the same events, with both MPC backends.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from ftmpc import _kernels
+from ftmpc.environment import environment, format_environment
+
+_HASH = textwrap.dedent(
+    """
+    import dataclasses, hashlib, json
+    import numpy as np
+    from ftmpc import _kernels
+    from ftmpc.closed_loop import controller_config_for, run_scenario
+    from ftmpc.environments import in_environment
+    from ftmpc.scenarios import get_scenario
+
+    def digest(res):
+        m = hashlib.sha256()
+        s = res.series
+        for c in sorted(x for x in s.columns if x not in ("step_ms", "solve_ms")):
+            v = s[c].to_numpy()
+            if v.dtype.kind in "fiub":
+                m.update(c.encode())
+                m.update(np.ascontiguousarray(v.astype(np.float64)).tobytes())
+        m.update(np.ascontiguousarray(s.index.to_numpy(dtype=float)).tobytes())
+        ev = [[e.kind, e.surface, repr(e.t)] for e in res.events]
+        m.update(json.dumps(ev).encode())
+        return m.hexdigest()[:16]
+
+    out = {"status": _kernels.status()}
+    turb = in_environment(get_scenario("stall-load"), turbulence="light", sensor_noise=True, seed=3)
+    stuck = get_scenario("stuck")
+    for solver in ("daqp", "osqp"):
+        for name, sc in (("stall-load-turb", turb), ("stuck", stuck)):
+            cfg = controller_config_for(sc)
+            cfg = dataclasses.replace(cfg, mpc=dataclasses.replace(cfg.mpc, solver=solver))
+            out[f"{name}/{solver}"] = digest(run_scenario(sc, config=cfg))
+    print(json.dumps(out))
+    """
+)
+
+
+def _run(mode: str) -> dict[str, object]:
+    env = {**os.environ, _kernels.ENV_VAR: mode}
+    done = subprocess.run(
+        [sys.executable, "-c", _HASH], env=env, capture_output=True, text=True, timeout=600, check=False
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    result: dict[str, object] = json.loads(done.stdout.strip().splitlines()[-1])
+    return result
+
+
+def test_every_kernel_is_built() -> None:
+    """Every machine we run on has a C compiler, so a kernel that is not built means the
+    build skipped it (``optional=True`` in ``setup.py``): read pip's log."""
+    if _kernels.MODE == "python":
+        pytest.skip("FTMPC_KERNELS=python")
+    assert _kernels.status() == dict.fromkeys(_kernels.KERNELS, "compiled")
+
+
+def test_status_is_in_the_provenance() -> None:
+    env = environment()
+    assert env["kernels"] == _kernels.status()
+    assert "compiled kernels:" in format_environment(env)
+
+
+def test_unknown_kernel_and_mode_are_errors() -> None:
+    with pytest.raises(ValueError, match="unknown kernel 'nope'"):
+        _kernels.load("nope")
+    env = {**os.environ, _kernels.ENV_VAR: "fast"}
+    done = subprocess.run(
+        [sys.executable, "-c", "import ftmpc._kernels"], env=env, capture_output=True, text=True, check=False
+    )
+    assert done.returncode != 0
+    assert "FTMPC_KERNELS='fast'" in done.stderr
+
+
+def test_python_mode_runs_no_kernel() -> None:
+    env = {**os.environ, _kernels.ENV_VAR: "python"}
+    code = "import json; from ftmpc import _kernels; print(json.dumps(_kernels.status()))"
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert json.loads(done.stdout) == dict.fromkeys(_kernels.KERNELS, "python")
+
+
+@pytest.mark.jsbsim
+def test_closed_loop_is_bitwise_equal_with_and_without_the_kernels() -> None:
+    """Stall load in light turbulence with sensor noise (seed 3) and the calm stuck case,
+    60 s on JSBSim, with DAQP and OSQP: the same bits with the kernels as without."""
+    if _kernels.MODE == "python":
+        pytest.skip("FTMPC_KERNELS=python")
+    python, compiled = _run("python"), _run("compiled")
+    assert python.pop("status") == dict.fromkeys(_kernels.KERNELS, "python")
+    assert compiled.pop("status") == dict.fromkeys(_kernels.KERNELS, "compiled")
+    assert compiled == python
