@@ -121,11 +121,13 @@ from scipy.signal import place_poles
 
 from aircraft.parameters import FRAME_DT_S, SURFACES, ActuatorParams, surface_index
 from aircraft.signals import LONGITUDINAL_STATES, SENSOR_CHANNELS, Measurement
+from ftmpc import _kernels
 from ftmpc.errors import ConfigError, FtmpcError
 from ftmpc.prediction import PredictionModel, TrimValues, as_trim_values, zoh
 
 if TYPE_CHECKING:
     from aircraft.flight_point import OperatingPoint
+    from ftmpc._kernels.estimation import EstimatorStep
     from trim.gust import MeasuredGust
 
 N_SURFACES: Final[int] = len(SURFACES)
@@ -152,6 +154,10 @@ DEFAULT_GUST_RESIDUAL_STD: Final[dict[str, float]] = {
 
 FRAME_MODELS: Final[tuple[str, ...]] = ("jsbsim_order", "exact_zoh")
 EPS_MODELS: Final[tuple[str, ...]] = ("full", "prediction")
+
+
+_K = _kernels.load("estimation")
+"""The compiled step (``ftmpc/_kernels/estimation.pyx``), or None: the Python step runs."""
 
 
 class EstimatorInputError(FtmpcError, ValueError):
@@ -590,6 +596,7 @@ class StateEstimator:
         self._initial_u = u0
         self._ac_offset: NDArray[np.float64] | None = None
         self._state = self.initial_state()
+        self._kstep = self._make_kernel()
 
     def set_aircraft_drift(self, drift_per_frame: ArrayLike | None) -> None:
         """A known constant input of the aircraft frame model, ``x(j+1) = ... + c`` [state
@@ -603,6 +610,7 @@ class StateEstimator:
         """
         if drift_per_frame is None:
             self._ac_offset = None
+            self._kstep = self._make_kernel()
             return
         c = np.asarray(drift_per_frame, dtype=float)
         nf, F = self._nf, self.frames_per_step
@@ -610,6 +618,7 @@ class StateEstimator:
             raise EstimatorInputError(f"drift_per_frame must be {nf} finite numbers, got {c!r}")
         if not c.any():
             self._ac_offset = None
+            self._kstep = self._make_kernel()
             return
         Phi = self._Phi_aa
 
@@ -628,6 +637,43 @@ class StateEstimator:
         Dn, a = self._nz_map[0], self._nz_map[1]
         nz_off = float(a @ x_off - a @ forced(Dn))
         self._ac_offset = np.concatenate((x_off, [nz_off], forced(F)))
+        self._kstep = self._make_kernel()
+
+    def _make_kernel(self) -> EstimatorStep | None:
+        """The compiled step on this estimator's constants (``ftmpc/_kernels/estimation.pyx``,
+        issue 10), or None (kernel not built, ``FTMPC_KERNELS=python``, or
+        ``eps_model="prediction"``, which only the Python step implements). Rebuilt when a
+        constant it holds changes (:meth:`set_aircraft_drift`)."""
+        if _K is None or self.config.eps_model != "full":
+            return None
+        gf = self.gust_filter
+        return _K.EstimatorStep(
+            self.frames_per_step,
+            self._hist_len,
+            self.delays_frames["delta"],
+            self._ac_u.stop - self._ac_u.start,
+            self._nf,
+            self._kept_idx.tolist(),
+            self._trim_delta_l,
+            self._trim_long_l,
+            self.trim.nz_g,
+            self._kd_l,
+            self._tol_sat,
+            self._lower_l,
+            self._upper_l,
+            self._el_map,
+            self._ac_map,
+            self._ac_offset,
+            self._fw_psi,
+            self._fw_theta,
+            self._S,
+            self._C_nz,
+            None if gf is None else (gf.Phi_gg, gf.K, gf.Phi_xg),
+            self._gust_nz_row,
+            self._lay.d_nz,
+            EstimatorState,
+            EstimatorOutput,
+        )
 
     def _precompute_step_maps(self) -> None:
         """The per-step frame loops of :meth:`step` as two stacked linear maps.
@@ -835,7 +881,14 @@ class StateEstimator:
         product reaches the same BLAS routine on the same arrays (``.dot`` for ``@`` on the
         C-contiguous maps and on 1-D vectors). The result is bit for bit the one
         of the plain formulation (``tests/_estimation_reference.py``, pinned by
-        ``tests/test_estimation.py``; issue 10)."""
+        ``tests/test_estimation.py``; issue 10). With the compiled kernel built
+        (``ftmpc/_kernels/estimation.pyx``) the same operations run in C, giving the same
+        bits (``tests/test_est_kernel.py``); inputs it does not handle fall through to the
+        Python code below."""
+        if self._kstep is not None:
+            res = self._kstep.step(state, measurement, last_command_deg)
+            if res is not None:
+                return res
         F = self.frames_per_step
         ne = 3 * N_SURFACES
         trim = self.trim
