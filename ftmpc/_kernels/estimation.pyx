@@ -17,7 +17,14 @@ expected shape, a command or ``delta`` that is not four numbers, ...): the Pytho
 runs, and raises the errors it always raised.
 """
 
-from cpython.buffer cimport PyBUF_C_CONTIGUOUS, PyBUF_FORMAT, PyBUF_WRITABLE, PyBuffer_Release, PyObject_GetBuffer
+from cpython.buffer cimport (
+    PyBUF_C_CONTIGUOUS,
+    PyBUF_RECORDS_RO,
+    PyBUF_WRITABLE,
+    PyBuffer_IsContiguous,
+    PyBuffer_Release,
+    PyObject_GetBuffer,
+)
 from libc.math cimport fabs, sqrt
 from libc.string cimport memcpy
 
@@ -44,13 +51,11 @@ cdef void* _ptr(object a, Py_ssize_t nbytes, int ndim, char fmt):
     cdef void* p
     if type(a) is not _ndarray:
         return NULL
-    try:
-        PyObject_GetBuffer(a, &b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT)
-    except BufferError:  # not C-contiguous
-        return NULL
+    PyObject_GetBuffer(a, &b, PyBUF_RECORDS_RO)  # (never refused by an ndarray)
     p = NULL
     if (
-        b.len == nbytes
+        PyBuffer_IsContiguous(&b, b'C')
+        and b.len == nbytes
         and (ndim == 0 or b.ndim == ndim)
         and b.format != NULL
         and b.format[0] == fmt
