@@ -77,16 +77,23 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum, StrEnum
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, MODEL_ACTUATORS, SURFACES
+from ftmpc import _kernels
 from ftmpc.errors import ConfigError, FtmpcError
 from ftmpc.fault_detection import FaultDetectionConfig, FDOutput, FlagReason
 
+if TYPE_CHECKING:
+    from ftmpc._kernels.supervisor import QuietStep
+
 N_SURFACES: Final[int] = len(SURFACES)
+
+_K = _kernels.load("supervisor")
+"""The compiled quiet step (``ftmpc/_kernels/supervisor.pyx``), or None: Python runs it."""
 
 DEFAULT_TRAVEL_DEG: Final[tuple[tuple[float, float], ...]] = tuple(
     (MODEL_ACTUATORS[s].min_deg, MODEL_ACTUATORS[s].max_deg) for s in SURFACES
@@ -1299,6 +1306,27 @@ def _supervise(
     return next_state, decision
 
 
+def _quiet_kernel(config: SupervisorConfig) -> QuietStep | None:
+    """The compiled quiet branch of :func:`_supervise` for ``config``
+    (``ftmpc/_kernels/supervisor.pyx``, issue 10), or None (not built,
+    ``FTMPC_KERNELS=python``): it returns None itself on any step that is not quiet, and
+    the Python function runs."""
+    if _K is None:
+        return None
+    return _K.QuietStep(
+        config.mode is not SupervisionMode.NO_RECONFIGURATION,
+        bool(config.delta_f_from_window),
+        int(config.n_position_window),
+        FDOutput,
+        Mode.MONITORING,
+        SurfaceSupervision,
+        SupervisorState,
+        SupervisorDecision,
+        _ALL_MONITORING,
+        NO_SURFACE,
+    )
+
+
 class Supervisor:
     """Holds a :class:`SupervisorState` for the closed loop; :func:`supervise` does the work.
 
@@ -1318,12 +1346,20 @@ class Supervisor:
             check_timing(fd_config, self.config)
         self._state = initial_state(self.config)
         self._last: SupervisorDecision | None = None  # the decision returned with _state
+        self._kquiet = _quiet_kernel(self.config)
 
     def __getstate__(self) -> dict[str, object]:
         # a copy or pickle of the last decision comes back with writable arrays (numpy drops
         # write=False), which the quiet step would then hand out as read-only: the first
-        # step after a restore rebuilds them instead (the same values)
-        return {**self.__dict__, "_last": None}
+        # step after a restore rebuilds them instead (the same values). The compiled quiet
+        # step is rebuilt from this module's constants (__setstate__).
+        state = {**self.__dict__, "_last": None}
+        state.pop("_kquiet", None)
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._kquiet = _quiet_kernel(self.config)
 
     @property
     def state(self) -> SupervisorState:
@@ -1346,7 +1382,14 @@ class Supervisor:
         self._last = None
 
     def step(self, t: float, fd_output: FDOutput, measured_delta_deg: ArrayLike) -> SupervisorDecision:
-        """Advance one step; see :func:`supervise`."""
+        """Advance one step; see :func:`supervise`. The quiet step runs compiled when the
+        kernel is built (:func:`_quiet_kernel`; the same objects and bits)."""
+        k = self._kquiet
+        if k is not None:
+            res = k.step(self._state, t, fd_output, measured_delta_deg, self._last)
+            if res is not None:
+                self._state, self._last = res
+                return res[1]
         self._state, decision = _supervise(
             self.config, self._state, t, fd_output, measured_delta_deg, self._last
         )
