@@ -16,11 +16,15 @@ The controller never sees the plant: measurements in, commands and telemetry out
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
+import hashlib
 import math
-from collections.abc import Mapping
+import pickle
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -346,6 +350,76 @@ class ControllerConfig:
             object.__setattr__(self, "supervisor", dataclasses.replace(self.supervisor, mode=mode))
 
 
+_T = TypeVar("_T")
+
+
+class DesignCache:
+    """Per-process cache of the designs a :class:`FaultTolerantController` builds from its
+    flight point and configuration (issue 10, item 4): the diagnosis design
+    (:func:`_apply_design`: γ per surface, floors, the pair observers), the prediction model
+    (eq. (6)) and the state estimator (observer gains, delay-compensation maps, gust filter;
+    :class:`ftmpc.estimation.StateEstimator`). A campaign worker makes one and passes it to
+    every controller it builds (``FaultTolerantController(..., design_cache=cache)``); the
+    default (None) builds everything, as before.
+
+    Each entry is keyed by a SHA-256 of the pickle of everything that design reads (the
+    configuration, the aircraft model's matrices and labels, the operating point, the
+    period), so a different case can never hit another's entry (an equal case pickled
+    differently only misses). The designs are deterministic and the cached objects are
+    never modified: a controller gets the same design object (the configuration and the
+    prediction model are immutable) or, for the estimator, a shallow copy holding the
+    same constant arrays and a fresh state. The results are bit for bit those of a
+    controller built without the cache (``tests/test_controller_design_cache.py``).
+
+    Attributes:
+        hits, misses: look-ups served from the cache / built.
+    """
+
+    def __init__(self) -> None:
+        self._entries: dict[str, object] = {}
+        self.hits = 0
+        self.misses = 0
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def get(self, kind: str, key_parts: object, build: Callable[[], _T]) -> _T:
+        """The entry of ``kind`` for ``key_parts`` (anything picklable that determines
+        the result of ``build``), built and stored on the first look-up."""
+        key = f"{kind}:{hashlib.sha256(pickle.dumps(key_parts, protocol=5)).hexdigest()}"
+        if key in self._entries:
+            self.hits += 1
+            return self._entries[key]  # type: ignore[return-value]
+        self.misses += 1
+        value = build()
+        self._entries[key] = value
+        return value
+
+
+def _state_space_key(ss: Any) -> tuple[object, ...]:
+    """What :func:`ftmpc.prediction.build_prediction_model` reads of a ``control.StateSpace``
+    (which does not pickle): its matrices, labels and ``dt``."""
+    return (
+        np.asarray(ss.A, dtype=float),
+        np.asarray(ss.B, dtype=float),
+        np.asarray(ss.C, dtype=float),
+        np.asarray(ss.D, dtype=float),
+        tuple(ss.state_labels),
+        tuple(ss.input_labels),
+        tuple(ss.output_labels),
+        ss.dt,
+    )
+
+
+def _fresh_estimator(est: StateEstimator) -> StateEstimator:
+    """A cached estimator for one controller: the same constants (the same arrays, never
+    modified in place), its own state (:meth:`StateEstimator.reset` builds a new one; every
+    later change replaces ``_state``, ``_ac_offset`` or ``_kstep``, on the copy only)."""
+    new = copy.copy(est)
+    new.reset()
+    return new
+
+
 @dataclass
 class ControllerOutput:
     """One period's decision: commands, telemetry for the time series, events."""
@@ -363,7 +437,9 @@ class FaultTolerantController:
     grid of linearizations (required when ``config.model_schedule`` is set; its point at
     the run's CAS is ``model``); the active point's estimator, MPC and prediction model
     are :attr:`estimator`, :attr:`mpc`, :attr:`prediction`, the switching state
-    :attr:`cas_scheduler`."""
+    :attr:`cas_scheduler`. ``design_cache``: a :class:`DesignCache` the diagnosis design,
+    the prediction model and the estimator come from (campaign workers: built once per
+    process; the same designs, the same bits)."""
 
     @one_blas_thread
     def __init__(
@@ -373,6 +449,7 @@ class FaultTolerantController:
         *,
         qp_cache: QPCache | None = None,
         model_schedule: ModelSchedule | None = None,
+        design_cache: DesignCache | None = None,
     ) -> None:
         cfg = config or ControllerConfig()
         self.schedule: Schedule | None = None
@@ -381,12 +458,29 @@ class FaultTolerantController:
             self.schedule = schedule_for(model, cfg.fault_detection.thresholds_deg)
             fd = dataclasses.replace(cfg.fault_detection, thresholds_deg=self.schedule.thresholds_deg)
             cfg = dataclasses.replace(cfg, fault_detection=fd)
-        if cfg.designed:
-            cfg = _apply_design(cfg)
-        self.config = cfg
         op = model.operating_point
-        self.prediction = build_prediction_model(model.continuous, cfg.actuators, CONTROL_PERIOD_S)
-        self.estimator = StateEstimator(self.prediction, op, cfg.estimator)
+        if design_cache is None:
+            if cfg.designed:
+                cfg = _apply_design(cfg)
+            self.prediction = build_prediction_model(model.continuous, cfg.actuators, CONTROL_PERIOD_S)
+            self.estimator = StateEstimator(self.prediction, op, cfg.estimator)
+        else:  # the same designs, built once per process (DesignCache)
+            if cfg.designed:
+                cfg = design_cache.get("design", cfg, functools.partial(_apply_design, cfg))
+            ss_key = _state_space_key(model.continuous)
+            pred_key = (ss_key, cfg.actuators, CONTROL_PERIOD_S)
+            self.prediction = design_cache.get(
+                "prediction",
+                pred_key,
+                functools.partial(build_prediction_model, model.continuous, cfg.actuators, CONTROL_PERIOD_S),
+            )
+            est = design_cache.get(
+                "estimator",
+                (pred_key, op, cfg.estimator),
+                functools.partial(StateEstimator, self.prediction, op, cfg.estimator),
+            )
+            self.estimator = _fresh_estimator(est)
+        self.config = cfg
         self.detector = FaultDetector(cfg.fault_detection)
         self.supervisor = Supervisor(cfg.supervisor, fd_config=cfg.fault_detection)
         self.mpc = TrackingMPC(self.prediction, op, cfg.mpc, cache=qp_cache)
