@@ -863,6 +863,12 @@ class StateEstimator:
     # --- the step ----------------------------------------------------------------------
     def update(self, measurement: Measurement, last_command_deg: ArrayLike) -> EstimatorOutput:
         """:meth:`step` on the held state, keeping the new state."""
+        k = self._kstep
+        if k is not None:  # (the compiled step directly: one Python call less per step)
+            res = k.step(self._state, measurement, last_command_deg)
+            if res is not None:
+                self._state = res[0]
+                return res[1]
         self._state, out = self.step(self._state, measurement, last_command_deg)
         return out
 
