@@ -24,9 +24,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ftmpc.control.mpc.backends.base import Backend, StepParameters
+from ftmpc.control.mpc.backends.base import Backend, SolveResult, StepParameters
 from ftmpc.control.mpc.backoff import NzSpread, stationary_factor, z_quantile
 from ftmpc.control.mpc.bounds import SurfaceBounds
+from ftmpc.control.mpc.kernel_step import KERNEL as _K
+from ftmpc.control.mpc.kernel_step import compiled_step as _compiled_step
 from ftmpc.control.mpc.qp import TrackingQP
 from ftmpc.control.mpc.results import (
     ArtificialReference,
@@ -180,6 +182,10 @@ def mpc_step(
         MPCInputError: ``x_init`` of the wrong shape. (Solver trouble: fallback.)
         KeyboardInterrupt: the solve was interrupted.
     """
+    if _K is not None and state.spread is not None and qp.problem.memory and backend.name == "daqp":
+        compiled = _compiled_step(qp, backend, state, bounds, x_init, nu_nz_abs_g, eps_nl, forecast_nz_g)
+        if compiled is not None:
+            return compiled
     t0 = time.perf_counter()
     pr = qp.problem
     x = np.asarray(x_init, dtype=float)
@@ -205,7 +211,31 @@ def mpc_step(
     res = backend.solve()
     if not res.status.ok or res.tail is None or res.full is None:
         return fallback(qp, state, res.status, res.iterations, t0, clamped, bounds_abs, backoff)
+    return _solved_step(
+        qp, state, bounds, params, res, t0, nu_nz_abs_g, nu_dev, u_prev, clamped, bounds_abs, backoff, b_s
+    )
 
+
+def _solved_step(
+    qp: TrackingQP,
+    state: StepState,
+    bounds: SurfaceBounds,
+    params: StepParameters,
+    res: SolveResult,
+    t0: float,
+    nu_nz_abs_g: float,
+    nu_dev: float,
+    u_prev: Array | None,
+    clamped: bool,
+    bounds_abs: tuple[float, float],
+    backoff: Array,
+    b_s: float,
+) -> MPCStep:
+    """The :class:`MPCStep` of a successful solve ``res`` (the second half of
+    :func:`mpc_step`); updates ``state``."""
+    assert res.tail is not None and res.full is not None
+    pr = qp.problem
+    nz_trim = pr.trim.nz_g
     vl = qp.variables
     v = res.tail  # z[ou:]
     d = params.pq[: pr.nd]

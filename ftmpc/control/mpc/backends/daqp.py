@@ -42,7 +42,7 @@ set changes, which also restarts the working set).
 from __future__ import annotations
 
 import math
-from typing import Final
+from typing import Any, Final
 
 import daqp
 import numpy as np
@@ -294,7 +294,13 @@ class DAQPBackend:
 
     def solve(self) -> SolveResult:
         """Hot-started solve (cold retry on failure, module docstring)."""
-        x, _fval, flag, info = self.model.solve()
+        return self._result(self.model.solve())
+
+    def _result(self, first: tuple[Any, ...]) -> SolveResult:
+        """The :class:`SolveResult` of the hot-started solve whose ``Model.solve()`` output is
+        ``first`` (the compiled step, :mod:`ftmpc._kernels.mpc`, calls ``Model.solve`` itself
+        and hands a failed or non-finite one over here)."""
+        x, _fval, flag, info = first
         iters = int(info["iterations"])
         status = DAQP_STATUS_MAP.get(int(flag), MPCStatus.SOLVER_ERROR)
         if not status.ok and self.settings.cold_retry:

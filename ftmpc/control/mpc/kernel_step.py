@@ -1,0 +1,183 @@
+"""The compiled MPC step (issue 10): :func:`.step.mpc_step` with the DAQP backend, the
+chance-constraint back-off and command memory (the default configuration) run by the Cython
+kernel :mod:`ftmpc._kernels.mpc`, bit for bit the Python step's (the kernel's docstring says
+what is compiled and what stays a NumPy/BLAS or DAQP call; ``tests/test_mpc_kernel.py``
+pins it). ``FTMPC_KERNELS=python``, or a build without a C compiler: :data:`KERNEL` is None
+and :func:`.step.mpc_step` runs its Python code."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ftmpc import _kernels
+from ftmpc.control.mpc import step as _step
+from ftmpc.control.mpc.backends.base import StepParameters
+from ftmpc.control.mpc.backoff import stationary_factor, z_quantile
+from ftmpc.control.mpc.bounds import SurfaceBounds
+from ftmpc.control.mpc.qp import TrackingQP
+from ftmpc.control.mpc.results import (
+    FallbackSource,
+    MPCInputError,
+    MPCStatus,
+    MPCStep,
+    _SolvedPlanStates,
+    _SolvedReference,
+    _SolvedStep,
+)
+
+Array = NDArray[np.float64]
+
+KERNEL = _kernels.load("mpc")
+"""The compiled kernel module, or None (the Python step runs)."""
+
+
+def kernel_for(qp: TrackingQP, backend: Any) -> Any:
+    """The compiled step of the DAQP ``backend`` (built once, kept on the backend: its
+    arrays are the backend's and the QP's constants; copies rebuild it from them)."""
+    k = backend.__dict__.get("_mpc_kernel")
+    if k is not None:
+        return k
+    assert KERNEL is not None
+    pr, vl, pl = qp.problem, qp.variables, qp.parameters
+    cfg = pr.config
+    p = cfg.nz_violation_probability
+    assert p is not None and pr.memory
+    if not (vl.osr == vl.osn + pr.N and vl.oss == vl.osr + 1 and pl.n_backoff == pr.N):
+        raise ValueError("the compiled MPC step needs the slack layout s_nz (N), s_rate, s_nz_steady")
+    ip = np.intp
+
+    def csr(mv: Any) -> tuple[Array, ...]:
+        c = mv.csr
+        return (
+            np.ascontiguousarray(c.indptr, dtype=ip),
+            np.ascontiguousarray(c.indices, dtype=ip),
+            np.ascontiguousarray(c.data, dtype=float),
+        )
+
+    zq = z_quantile(p)
+    maps = qp.solution_maps
+    f64 = np.ascontiguousarray
+    args = (
+        (
+            pr.N,
+            pr.nx,
+            pr.nu,
+            pr.nd,
+            backend.n_simple,
+            backend._m,
+            backend._cuts[0],
+            vl.osn - vl.oth,
+            vl.oth - vl.ou,
+            vl.osn - vl.ou,
+        ),
+        f64(pr.dy, dtype=ip),
+        f64(pr.pa, dtype=ip),
+        (
+            float(pr.trim.nz_g),
+            zq,
+            zq * stationary_factor(pr.N * pr.ts, cfg.nz_spread_correlation_s),
+            float(pr.nz_dev_bounds[0]),
+            float(pr.nz_dev_bounds[1]),
+            float(cfg.steady_nz_margin_g),
+            0.5 * pr.sig,
+            *qp.slack_scale,
+        ),
+        f64(pr.trim.delta_deg, dtype=float),
+        f64(pr.su, dtype=float),
+        f64(np.broadcast_to(pr.rate_step, (pr.nu,)), dtype=float),
+        bool(cfg.command_rate_limit),
+        csr(backend._G_all),
+        f64(backend._b_all, dtype=float),
+        f64(backend._idx_l, dtype=ip),
+        f64(backend._idx_u, dtype=ip),
+        csr(backend._Phi_nz),
+        csr(backend._Psi_nz),
+        f64(backend._psi_nz, dtype=float),
+        f64(maps._nz_flat, dtype=ip),
+        f64(maps._sx_nz_all, dtype=float),
+        maps.c_phys,
+        maps.c_d,
+        pr.N_theta[0],
+        pr.N_d[0],
+    )
+    k = KERNEL.DaqpStep(args)
+    if k.npar != pl.n:
+        raise ValueError(f"the compiled MPC step's p has {k.npar} entries, its layout {pl.n}")
+    backend._mpc_kernel = k
+    return k
+
+
+def compiled_step(
+    qp: TrackingQP,
+    backend: Any,
+    state: _step.StepState,
+    bounds: SurfaceBounds,
+    x_init: Any,
+    nu_nz_abs_g: float,
+    eps_nl: float,
+    forecast_nz_g: float,
+) -> MPCStep | None:
+    """:func:`mpc_step` by the compiled kernel (:mod:`ftmpc._kernels.mpc`), the same bits;
+    ``None`` when the kernel declines before changing anything (non-finite input): the
+    Python step then runs."""
+    t0 = time.perf_counter()
+    pr = qp.problem
+    x = np.asarray(x_init, dtype=float)
+    n = pr.model.layout.n
+    if x.shape != (n,):
+        raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
+    x = np.ascontiguousarray(x)
+    k = kernel_for(qp, backend)
+    fc = float(forecast_nz_g) if forecast_nz_g else 0.0
+    out = k.step(x, nu_nz_abs_g, eps_nl, fc, state, bounds, backend)
+    if out is False:  # the bounds changed: the Python refresh, then the step
+        _step.sync_bounds(qp, state, bounds)
+        out = k.step(x, nu_nz_abs_g, eps_nl, fc, state, bounds, backend)
+    if out is None:
+        return None
+    if out[0] == 1:  # DAQP's first solve failed or was not finite: the Python code from there
+        _, first, p, pq, f, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, u_prev = out
+        params = StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)
+        backend._params = params
+        res = backend._result(first)
+        bounds_abs = (lo_abs, hi_abs)
+        if not res.status.ok or res.tail is None or res.full is None:
+            return _step.fallback(qp, state, res.status, res.iterations, t0, clamped, bounds_abs, backoff)
+        return _step._solved_step(
+            qp, state, bounds, params, res, t0, nu_nz_abs_g, nu_dev, u_prev, clamped, bounds_abs, backoff, b_s
+        )
+    (_, u0, nz_plan, nz_s, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, nz_sl, steady_sl, rate_sl,
+     iters, v, p, pq, f) = out  # fmt: skip
+    backend._params = StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)
+    d = pq[: pr.nd]
+    full = _step._Once(lambda: backend._full(v, p))
+    maps = qp.solution_maps
+    plan = _SolvedPlanStates._deferred_from(
+        lambda: _step._without_nz(maps.plan_arrays(full(), d)), nz_g=nz_plan
+    )
+    ref = _SolvedReference._deferred_from(lambda: maps.reference_arrays(full(), d), nz_s_g=nz_s)
+    state.good_plan = plan
+    state.last_solution = full
+    return _SolvedStep._deferred_from(
+        lambda: (backend._objective(v, f, p),),
+        u0_deg=u0,
+        status=MPCStatus.SOLVED,
+        iterations=iters,
+        solve_time_s=time.perf_counter() - t0,
+        plan=plan,
+        reference=ref,
+        nz_slack_max_g=nz_sl,
+        steady_nz_slack_g=steady_sl,
+        rate_slack_dps=rate_sl,
+        fallback_used=False,
+        fallback_source=FallbackSource.NONE,
+        tightening_clamped=clamped,
+        steady_nz_bounds_g=(lo_abs, hi_abs),
+        nu_used_g=nu_dev + pr.trim.nz_g,
+        nz_backoff_g=backoff,
+        steady_nz_backoff_g=b_s,
+    )
