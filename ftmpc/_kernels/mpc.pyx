@@ -122,6 +122,7 @@ cdef class DaqpStep:
     cdef const Py_ssize_t* nz_flat
     cdef const double* sx_nz
     cdef object c_phys, c_d, Nth0, Nd0, xs2d, xdy_o, xpa_o, th_o
+    cdef object dot_cx, dot_cd, dot_nth, dot_nd, dot_xs
     cdef double* xs
     cdef double* xdy
     cdef double* xpa
@@ -157,6 +158,8 @@ cdef class DaqpStep:
         self.npar = self.ndy + self.nd + 2 * self.nu + 3 + self.nu + self.N
         self.n_l, self.n_u = len(idx_l), len(idx_u)
         self.nG = len(G[0]) - 1
+        if self.nu > 64:
+            raise ValueError("kernel mpc: at most 64 inputs")
         if self.nG != self.c1 + self.n_l + self.n_u:
             raise ValueError("kernel mpc: G_all rows != f, finite lower and upper bounds")
         self.n_nz = len(nz_flat)
@@ -192,6 +195,14 @@ cdef class DaqpStep:
         self.xpa = <double*>_buf(self.xpa_o, self.nd * 8, True)
         self.th_o = _empty(self.nth)
         self.th = <double*>_buf(self.th_o, self.nth * 8, True)
+        # the products, as bound ``ndarray.dot`` methods on the fixed buffers: the same BLAS
+        # calls as the Python's ``@`` (cblas_ddot for vector·vector, cblas_dgemv for the
+        # plan's (N+1, n_x) states), without matmul's ufunc dispatch
+        self.dot_cx = c_phys.dot
+        self.dot_cd = c_d.dot
+        self.dot_nth = Nth0.dot
+        self.dot_nd = Nd0.dot
+        self.dot_xs = self.xs2d.dot
         self.r_o = _empty(self.nG)
         self.r = <double*>_buf(self.r_o, self.nG * 8, True)
         self.znz_o = _empty(self.n_nz)
@@ -200,6 +211,14 @@ cdef class DaqpStep:
         self.ytmp = <double*>_buf(self.ytmp_o, self.n_nz * 8, True)
         self._keep = args
         self.o_sp = None
+
+    cdef object _array(self, const double* a, Py_ssize_t n):
+        o = _empty(n)
+        cdef double* q = <double*>_buf(o, n * 8, True)
+        cdef Py_ssize_t i
+        for i in range(n):
+            q[i] = a[i]
+        return o
 
     def __reduce__(self):
         return DaqpStep, (self.args,)
@@ -317,8 +336,8 @@ cdef class DaqpStep:
             self.xdy[i] = x[self.dy[i]]
         for i in range(nd):
             self.xpa[i] = x[self.pa[i]]
-        a1 = self.c_phys @ self.xdy_o
-        a2 = self.c_d @ self.xpa_o
+        a1 = self.dot_cx(self.xdy_o)
+        a2 = self.dot_cd(self.xpa_o)
         cdd = a2
         nz_now = (<double>a1 + cdd) + self.trim_nz
         if fc != 0.0:
@@ -349,10 +368,9 @@ cdef class DaqpStep:
         # --- u_{-1} and p (step.previous_command, step.parameters) ------------------------
         p_o = _empty(self.npar)
         pq_o = _empty(nd + 1 + nu)
-        up_o = _empty(nu)
         cdef double* p = <double*>_buf(p_o, self.npar * 8, True)
         cdef double* pq = <double*>_buf(pq_o, (nd + 1 + nu) * 8, True)
-        cdef double* up = <double*>_buf(up_o, nu * 8, True)
+        cdef double up[64]
         j = 0
         for i in range(ndy):
             p[j] = self.xdy[i]; j += 1
@@ -407,7 +425,7 @@ cdef class DaqpStep:
         v_o, _fval, flag, info = first
         if flag != 1 or v_o.dtype != np.float64:
             return (1, first, p_o, pq_o, f_o, b_o, b_s, clamped, bounds_abs_lo, bounds_abs_hi,
-                    nu_dev, up_o)
+                    nu_dev, self._array(up, nu))
         cdef const double* v = <const double*>_buf(v_o, self.nv * 8, False)
         vmax = 0.0
         for i in range(self.nv):
@@ -419,19 +437,19 @@ cdef class DaqpStep:
         # a sum of finite terms this small is finite in any order; else numpy's sum decides
         if vmax > 1e300 / self.nv and not isfinite(float(v_o.sum())):
             return (1, first, p_o, pq_o, f_o, b_o, b_s, clamped, bounds_abs_lo, bounds_abs_hi,
-                    nu_dev, up_o)
+                    nu_dev, self._array(up, nu))
         iters = int(info["iterations"])
         # --- the solved step (step._solved_step) ------------------------------------------
         for i in range(self.nth):
             self.th[i] = v[self.o_th + i]
-        a3 = self.Nth0 @ self.th_o
-        a4 = self.Nd0 @ self.xpa_o
+        a3 = self.dot_nth(self.th_o)
+        a4 = self.dot_nd(self.xpa_o)
         cdef double nz_s = (<double>a3 + <double>a4) + self.trim_nz
         _csr(self.n_nz, self.F_ip, self.F_ix, self.F_x, v, self.znz)
         _csr(self.n_nz, self.S_ip, self.S_ix, self.S_x, p, self.ytmp)
         for i in range(self.n_nz):
             self.xs[self.nz_flat[i]] = ((self.znz[i] + self.ytmp[i]) + self.psi_nz[i]) * self.sx_nz[i]
-        nz_o = self.xs2d @ self.c_phys
+        nz_o = self.dot_xs(self.c_phys)
         cdef double* nzp = <double*>_buf(nz_o, (N + 1) * 8, True)
         for i in range(N + 1):
             nzp[i] = (nzp[i] + cdd) + self.trim_nz
