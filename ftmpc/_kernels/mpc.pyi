@@ -10,8 +10,9 @@ class DaqpStep:
         x_o: Any,
         nu_g: float,
         eps: float,
-        fc: float,
+        fc: Any,
         state: Any,
         bounds: Any,
         backend: Any,
-    ) -> tuple[Any, ...] | bool | None: ...
+        t0: float,
+    ) -> Any: ...

@@ -89,6 +89,44 @@ cdef inline void _csr(Py_ssize_t m, const Py_ssize_t* ip, const Py_ssize_t* ix, 
         y[i] = s
 
 
+cdef object _object_new = object.__new__
+
+
+cdef class _Later:
+    """A deferred part of a solved step, what the Python step's closures compute when first
+    read: ``kind`` 0 ``f(a, b)`` (the full ``z``), 1 the plan's arrays without nz
+    (``f(a(), b)`` less its third entry), 2 ``f(a(), b)`` (the reference's arrays), 3
+    ``(f(a, b, c),)`` (the objective). Copies are the object itself (as a closure's are)."""
+
+    cdef object f, a, b, c
+    cdef int kind
+
+    def __call__(self):
+        if self.kind == 0:
+            return self.f(self.a, self.b)
+        if self.kind == 1:
+            r = self.f(self.a(), self.b)
+            return (r[0], r[1], r[3])
+        if self.kind == 2:
+            return self.f(self.a(), self.b)
+        return (self.f(self.a, self.b, self.c),)
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def __reduce__(self):
+        raise TypeError("a deferred MPC computation does not pickle (nor does the Python step's closure)")
+
+
+cdef _Later _later(int kind, object f, object a, object b, object c):
+    cdef _Later o = _Later.__new__(_Later)
+    o.kind, o.f, o.a, o.b, o.c = kind, f, a, b, c
+    return o
+
+
 cdef class DaqpStep:
     """The compiled DAQP step (module docstring). Built by
     :func:`ftmpc.control.mpc.step._kernel_for` from the QP and the backend's constant
@@ -145,11 +183,15 @@ cdef class DaqpStep:
     cdef double* cmd
     cdef double* last
     cdef double alpha
+    cdef object SP, Once, StepCls, PlanCls, RefCls, SOLVED, NONE, clock, f64
 
     def __init__(self, tuple args):
         self.args = args
         (dims, dy, pa, scal, trim_d, su, rate_step, rate_limit, G, b_all, idx_l, idx_u, F, S,
-         psi_nz, nz_flat, sx_nz, c_phys, c_d, Nth0, Nd0) = args
+         psi_nz, nz_flat, sx_nz, c_phys, c_d, Nth0, Nd0, classes) = args
+        (self.SP, self.Once, self.StepCls, self.PlanCls, self.RefCls, self.SOLVED, self.NONE,
+         self.clock) = classes
+        self.f64 = np.dtype(np.float64)
         self.N, self.nx, self.nu, self.nd, self.nv, self.m, self.c1, self.nth, self.o_th, self.o_sn = dims
         (self.trim_nz, self.zq, self.zf, self.lo0, self.hi0, self.margin, self.band,
          self.s_nz, self.s_rate, self.s_nzs) = scal
@@ -309,15 +351,19 @@ cdef class DaqpStep:
                 var_s += a * (e_s * e_s - var_s)
                 sp.var_s = var_s
 
-    def step(self, object x_o, double nu_g, double eps, double fc, object state, object bounds,
-             object backend):
-        """One solve. Returns ``None`` (non-finite input: run the Python step, nothing was
-        changed), ``False`` (the bounds changed: sync them and call again), ``(1, first,
-        p, pq, f, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, u_prev)`` (DAQP's first
-        solve did not succeed or was not finite: the Python code takes over after the solve),
-        or ``(0, u0, nz_plan, nz_s, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, slacks3,
-        iterations, v, p, pq, f)``."""
+    def step(self, object x_o, double nu_g, double eps, object fc, object state, object bounds,
+             object backend, double t0):
+        """One solve, started at ``t0`` (``time.perf_counter``). Returns the
+        :class:`MPCStep` (solved), or: ``2`` (``x_o`` is not a contiguous float64 vector of
+        the state's length: convert it and call again), ``None`` (non-finite input: run the
+        Python step; nothing was changed), ``False`` (the bounds changed: sync them and call
+        again), ``(1, first, p, pq, f, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev,
+        u_prev)`` (DAQP's first solve did not succeed or was not finite: the Python code
+        takes over after the solve)."""
         cdef Py_ssize_t N = self.N, nu = self.nu, nd = self.nd, ndy = self.ndy, i, j, nx
+        if not (type(x_o) is np.ndarray and x_o.dtype is self.f64 and x_o.ndim == 1
+                and len(x_o) == ndy + nd and x_o.flags.c_contiguous):
+            return 2
         cdef const double* x = <const double*>_buf(x_o, (ndy + nd) * 8, False)
         cdef double nz_now, cdd, b_s, lo, hi, m_, nu_dev, t, vmax
         cdef bint clamped, changed
@@ -340,8 +386,8 @@ cdef class DaqpStep:
         a2 = self.dot_cd(self.xpa_o)
         cdd = a2
         nz_now = (<double>a1 + cdd) + self.trim_nz
-        if fc != 0.0:
-            nz_now -= fc
+        if fc:
+            nz_now -= float(fc)
         cdef Py_ssize_t count = sp.count
         if count > 0:
             self._observe(nz_now, nu_g, sp, count, sp.run, sp.run_nu)
@@ -493,5 +539,45 @@ cdef class DaqpStep:
         cdef double s3 = v[self.o_sn + N + 1]
         if 0.0 > s3:
             s3 = 0.0
-        return (0, u0_o, nz_o, nz_s, b_o, b_s, clamped, bounds_abs_lo, bounds_abs_hi, nu_dev,
-                s1 * self.s_nz, s3 * self.s_nzs, s2 * self.s_rate, iters, v_o, p_o, pq_o, f_o)
+        # --- the step's objects (the Python step's, built the same way) ---------------------
+        params = _object_new(self.SP)
+        dct = params.__dict__
+        dct["p"] = p_o
+        dct["pq"] = pq_o
+        dct["l_base"] = state.l_base
+        dct["u_base"] = state.u_base
+        dct["bounds_version"] = state.bounds_version
+        backend._params = params
+        d_o = pq_o[:nd]
+        full = self.Once(_later(0, backend._full, v_o, p_o, None))
+        maps = backend.qp.solution_maps
+        plan = _object_new(self.PlanCls)
+        dct = plan.__dict__
+        dct["nz_g"] = nz_o
+        dct["_compute"] = _later(1, maps.plan_arrays, full, d_o, None)
+        ref = _object_new(self.RefCls)
+        dct = ref.__dict__
+        dct["nz_s_g"] = nz_s
+        dct["_compute"] = _later(2, maps.reference_arrays, full, d_o, None)
+        state.good_plan = plan
+        state.last_solution = full
+        out = _object_new(self.StepCls)
+        dct = out.__dict__
+        dct["u0_deg"] = u0_o
+        dct["status"] = self.SOLVED
+        dct["iterations"] = iters
+        dct["solve_time_s"] = <double>self.clock() - t0
+        dct["plan"] = plan
+        dct["reference"] = ref
+        dct["nz_slack_max_g"] = s1 * self.s_nz
+        dct["steady_nz_slack_g"] = s3 * self.s_nzs
+        dct["rate_slack_dps"] = s2 * self.s_rate
+        dct["fallback_used"] = False
+        dct["fallback_source"] = self.NONE
+        dct["tightening_clamped"] = clamped
+        dct["steady_nz_bounds_g"] = (bounds_abs_lo, bounds_abs_hi)
+        dct["nu_used_g"] = nu_dev + self.trim_nz
+        dct["nz_backoff_g"] = b_o
+        dct["steady_nz_backoff_g"] = b_s
+        dct["_compute"] = _later(3, backend._objective, v_o, f_o, p_o)
+        return out

@@ -103,6 +103,16 @@ def kernel_for(qp: TrackingQP, backend: Any) -> Any:
         maps.c_d,
         pr.N_theta[0],
         pr.N_d[0],
+        (
+            StepParameters,
+            _step._Once,
+            _SolvedStep,
+            _SolvedPlanStates,
+            _SolvedReference,
+            MPCStatus.SOLVED,
+            FallbackSource.NONE,
+            time.perf_counter,
+        ),
     )
     k = KERNEL.DaqpStep(args)
     if k.npar != pl.n:
@@ -125,59 +135,30 @@ def compiled_step(
     ``None`` when the kernel declines before changing anything (non-finite input): the
     Python step then runs."""
     t0 = time.perf_counter()
-    pr = qp.problem
-    x = np.asarray(x_init, dtype=float)
-    n = pr.model.layout.n
-    if x.shape != (n,):
-        raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
-    x = np.ascontiguousarray(x)
-    k = kernel_for(qp, backend)
-    fc = float(forecast_nz_g) if forecast_nz_g else 0.0
-    out = k.step(x, nu_nz_abs_g, eps_nl, fc, state, bounds, backend)
+    k = backend.__dict__.get("_mpc_kernel") or kernel_for(qp, backend)
+    out = k.step(x_init, nu_nz_abs_g, eps_nl, forecast_nz_g, state, bounds, backend, t0)
+    if out is None or isinstance(out, MPCStep):
+        return out
+    if out == 2:  # not a contiguous float64 vector
+        x = np.asarray(x_init, dtype=float)
+        n = qp.problem.model.layout.n
+        if x.shape != (n,):
+            raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
+        x_init = np.ascontiguousarray(x)
+        out = k.step(x_init, nu_nz_abs_g, eps_nl, forecast_nz_g, state, bounds, backend, t0)
     if out is False:  # the bounds changed: the Python refresh, then the step
         _step.sync_bounds(qp, state, bounds)
-        out = k.step(x, nu_nz_abs_g, eps_nl, fc, state, bounds, backend)
-    if out is None:
-        return None
-    if out[0] == 1:  # DAQP's first solve failed or was not finite: the Python code from there
-        _, first, p, pq, f, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, u_prev = out
-        params = StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)
-        backend._params = params
-        res = backend._result(first)
-        bounds_abs = (lo_abs, hi_abs)
-        if not res.status.ok or res.tail is None or res.full is None:
-            return _step.fallback(qp, state, res.status, res.iterations, t0, clamped, bounds_abs, backoff)
-        return _step._solved_step(
-            qp, state, bounds, params, res, t0, nu_nz_abs_g, nu_dev, u_prev, clamped, bounds_abs, backoff, b_s
-        )
-    (_, u0, nz_plan, nz_s, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, nz_sl, steady_sl, rate_sl,
-     iters, v, p, pq, f) = out  # fmt: skip
-    backend._params = StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)
-    d = pq[: pr.nd]
-    full = _step._Once(lambda: backend._full(v, p))
-    maps = qp.solution_maps
-    plan = _SolvedPlanStates._deferred_from(
-        lambda: _step._without_nz(maps.plan_arrays(full(), d)), nz_g=nz_plan
-    )
-    ref = _SolvedReference._deferred_from(lambda: maps.reference_arrays(full(), d), nz_s_g=nz_s)
-    state.good_plan = plan
-    state.last_solution = full
-    return _SolvedStep._deferred_from(
-        lambda: (backend._objective(v, f, p),),
-        u0_deg=u0,
-        status=MPCStatus.SOLVED,
-        iterations=iters,
-        solve_time_s=time.perf_counter() - t0,
-        plan=plan,
-        reference=ref,
-        nz_slack_max_g=nz_sl,
-        steady_nz_slack_g=steady_sl,
-        rate_slack_dps=rate_sl,
-        fallback_used=False,
-        fallback_source=FallbackSource.NONE,
-        tightening_clamped=clamped,
-        steady_nz_bounds_g=(lo_abs, hi_abs),
-        nu_used_g=nu_dev + pr.trim.nz_g,
-        nz_backoff_g=backoff,
-        steady_nz_backoff_g=b_s,
+        out = k.step(x_init, nu_nz_abs_g, eps_nl, forecast_nz_g, state, bounds, backend, t0)
+    if out is None or isinstance(out, MPCStep):
+        return out
+    # DAQP's first solve failed or was not finite: the Python code from there
+    _, first, p, pq, _f, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, u_prev = out
+    params = StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)
+    backend._params = params
+    res = backend._result(first)
+    bounds_abs = (lo_abs, hi_abs)
+    if not res.status.ok or res.tail is None or res.full is None:
+        return _step.fallback(qp, state, res.status, res.iterations, t0, clamped, bounds_abs, backoff)
+    return _step._solved_step(
+        qp, state, bounds, params, res, t0, nu_nz_abs_g, nu_dev, u_prev, clamped, bounds_abs, backoff, b_s
     )
