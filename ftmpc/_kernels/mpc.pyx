@@ -76,11 +76,12 @@ cdef inline double _npmin(double a, double b) noexcept:
     return a if a < b else b
 
 
-cdef inline void _csr(Py_ssize_t m, const Py_ssize_t* ip, const Py_ssize_t* ix, const double* ax,
+cdef inline void _csr(Py_ssize_t m, const int* ip, const int* ix, const double* ax,
                       const double* x, double* y) noexcept:
     """``y = A x``, scipy's ``csr_matvec`` on a zeroed ``y``: per row ``sum = 0.0``, then
     ``sum += A_jj x_j`` in index order."""
-    cdef Py_ssize_t i, jj
+    cdef Py_ssize_t i
+    cdef int jj
     cdef double s
     for i in range(m):
         s = 0.0
@@ -144,17 +145,17 @@ cdef class DaqpStep:
     cdef const double* su
     cdef const double* rate_step
     cdef bint rate_limit
-    cdef const Py_ssize_t* G_ip
-    cdef const Py_ssize_t* G_ix
+    cdef const int* G_ip
+    cdef const int* G_ix
     cdef const double* G_x
     cdef const double* b_all
     cdef const Py_ssize_t* idx_l
     cdef const Py_ssize_t* idx_u
-    cdef const Py_ssize_t* F_ip
-    cdef const Py_ssize_t* F_ix
+    cdef const int* F_ip
+    cdef const int* F_ix
     cdef const double* F_x
-    cdef const Py_ssize_t* S_ip
-    cdef const Py_ssize_t* S_ix
+    cdef const int* S_ip
+    cdef const int* S_ix
     cdef const double* S_x
     cdef const double* psi_nz
     cdef const Py_ssize_t* nz_flat
@@ -212,17 +213,17 @@ cdef class DaqpStep:
         self.trim_d = <const double*>_buf(trim_d, self.nu * 8, False)
         self.su = <const double*>_buf(su, self.nu * 8, False)
         self.rate_step = <const double*>_buf(rate_step, self.nu * 8, False)
-        self.G_ip = <const Py_ssize_t*>_buf(G[0], (self.nG + 1) * ps, False)
-        self.G_ix = <const Py_ssize_t*>_buf(G[1], len(G[1]) * ps, False)
+        self.G_ip = <const int*>_buf(G[0], (self.nG + 1) * 4, False)
+        self.G_ix = <const int*>_buf(G[1], len(G[1]) * 4, False)
         self.G_x = <const double*>_buf(G[2], len(G[2]) * 8, False)
         self.b_all = <const double*>_buf(b_all, self.nG * 8, False)
         self.idx_l = <const Py_ssize_t*>_buf(idx_l, self.n_l * ps, False)
         self.idx_u = <const Py_ssize_t*>_buf(idx_u, self.n_u * ps, False)
-        self.F_ip = <const Py_ssize_t*>_buf(F[0], (self.n_nz + 1) * ps, False)
-        self.F_ix = <const Py_ssize_t*>_buf(F[1], len(F[1]) * ps, False)
+        self.F_ip = <const int*>_buf(F[0], (self.n_nz + 1) * 4, False)
+        self.F_ix = <const int*>_buf(F[1], len(F[1]) * 4, False)
         self.F_x = <const double*>_buf(F[2], len(F[2]) * 8, False)
-        self.S_ip = <const Py_ssize_t*>_buf(S[0], (self.n_nz + 1) * ps, False)
-        self.S_ix = <const Py_ssize_t*>_buf(S[1], len(S[1]) * ps, False)
+        self.S_ip = <const int*>_buf(S[0], (self.n_nz + 1) * 4, False)
+        self.S_ix = <const int*>_buf(S[1], len(S[1]) * 4, False)
         self.S_x = <const double*>_buf(S[2], len(S[2]) * 8, False)
         self.psi_nz = <const double*>_buf(psi_nz, self.n_nz * 8, False)
         self.nz_flat = <const Py_ssize_t*>_buf(nz_flat, self.n_nz * ps, False)
@@ -462,9 +463,9 @@ cdef class DaqpStep:
             eqa = self.o_bl == self.o_bu
             backend._eq, backend._eq_key = eqa, eqa.tobytes()
             backend._sense = np.where(eqa, 5, 0).astype(np.int32)
-            model.update(f=f_o, bupper=self.o_bu, blower=self.o_bl, sense=backend._sense)
-        else:
-            model.update(f=f_o, bupper=self.o_bu, blower=self.o_bl)
+            model.update(None, f_o, None, self.o_bu, self.o_bl, backend._sense)
+        else:  # update(H, f, A, bupper, blower): positional, no keyword dict per call
+            model.update(None, f_o, None, self.o_bu, self.o_bl)
         bounds_abs_lo = lo + self.trim_nz
         bounds_abs_hi = hi + self.trim_nz
         first = model.solve()

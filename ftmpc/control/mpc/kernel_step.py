@@ -52,9 +52,11 @@ def kernel_for(qp: TrackingQP, backend: Any) -> Any:
 
     def csr(mv: Any) -> tuple[Array, ...]:
         c = mv.csr
+        if c.nnz >= 2**31:
+            raise ValueError("the compiled MPC step takes 32-bit CSR indices")
         return (
-            np.ascontiguousarray(c.indptr, dtype=ip),
-            np.ascontiguousarray(c.indices, dtype=ip),
+            np.ascontiguousarray(c.indptr, dtype=np.int32),
+            np.ascontiguousarray(c.indices, dtype=np.int32),
             np.ascontiguousarray(c.data, dtype=float),
         )
 
