@@ -4,8 +4,9 @@ buffer, DAQP's vectors, the last command), through reference changes, bound chan
 pin a surface (the equality set changes), non-finite inputs, the gust forecast, copies and
 pickles of the step state and of the kernel mid-run (a DAQP ``Model`` itself cannot be
 copied), a reset, and DAQP failures (the hand-over to the Python code after the
-solve). The Python step is the same module with the kernel switched off
-(``step._K = None``), run side by side on the same inputs.
+solve); with OSQP, the part of the step before the solver. The Python step is the same
+module with the kernel switched off (``step._K = None``), run side by side on the same
+inputs.
 """
 
 from __future__ import annotations
@@ -81,22 +82,27 @@ def state_key(m: TrackingMPC) -> dict[str, Any]:
     keys.update(
         last_u0=bits(st.last_u0),
         steps=st.steps_since_good,
-        bl=bits(b._bl),
-        bu=bits(b._bu),
-        f=bits(b._f),
-        p=bits(b._p),
-        eq=bits(b._eq),
-        sense=bits(b._sense),
-        bounds_version=b._bounds_version,
         qp=bits(m.qp_vectors()),
         last=None if m.last_solution() is None else bits(m.last_solution()),
     )
+    if b.name == "daqp":
+        keys.update(
+            bl=bits(b._bl),
+            bu=bits(b._bu),
+            f=bits(b._f),
+            p=bits(b._p),
+            eq=bits(b._eq),
+            sense=bits(b._sense),
+            bounds_version=b._bounds_version,
+        )
+    else:
+        keys.update(z=bits(b._last_z), y=bits(b._last_y))
     return keys
 
 
-def pair(**cfg: Any) -> tuple[TrackingMPC, TrackingMPC]:
+def pair(solver: str = "daqp", **cfg: Any) -> tuple[TrackingMPC, TrackingMPC]:
     model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
-    c = MPCConfig(solver="daqp", nz_violation_probability=0.03, command_rate_limit=True, **cfg)
+    c = MPCConfig(solver=solver, nz_violation_probability=0.03, command_rate_limit=True, **cfg)
     return TrackingMPC(model, FIXTURE_TRIM, c), TrackingMPC(model, FIXTURE_TRIM, c)
 
 
@@ -109,10 +115,11 @@ def both(ref: TrackingMPC, cmp_: TrackingMPC, *args: Any, **kw: Any) -> MPCStep:
     return b
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_compiled_step_equals_the_python_step_bit_for_bit(seed: int) -> None:
+@pytest.mark.parametrize(("solver", "seed"), [("daqp", 0), ("daqp", 1), ("daqp", 2), ("osqp", 0)])
+def test_compiled_step_equals_the_python_step_bit_for_bit(solver: str, seed: int) -> None:
+    """DAQP: the whole solved step compiled; OSQP: the part up to ``p`` (the same code)."""
     rng = np.random.default_rng(seed)
-    ref, cmp_ = pair()
+    ref, cmp_ = pair(solver)
     model = ref.qp.problem.model
     A, B = np.asarray(model.A), np.asarray(model.B)
     x = random_x_init(model, rng, 0.3)

@@ -184,6 +184,7 @@ cdef class DaqpStep:
     cdef double* cmd
     cdef double* last
     cdef double alpha
+    cdef readonly bint daqp
     cdef object SP, Once, StepCls, PlanCls, RefCls, SOLVED, NONE, clock, f64
 
     def __init__(self, tuple args):
@@ -193,7 +194,8 @@ cdef class DaqpStep:
         (self.SP, self.Once, self.StepCls, self.PlanCls, self.RefCls, self.SOLVED, self.NONE,
          self.clock) = classes
         self.f64 = np.dtype(np.float64)
-        self.N, self.nx, self.nu, self.nd, self.nv, self.m, self.c1, self.nth, self.o_th, self.o_sn = dims
+        (self.N, self.nx, self.nu, self.nd, self.nv, self.m, self.c1, self.nth, self.o_th, self.o_sn,
+         self.daqp) = dims
         (self.trim_nz, self.zq, self.zf, self.lo0, self.hi0, self.margin, self.band,
          self.s_nz, self.s_rate, self.s_nzs) = scal
         self.rate_limit = rate_limit
@@ -285,6 +287,23 @@ cdef class DaqpStep:
             self.o_pnu, self.o_pnzs = sp.plans_nu, sp.plans_nz_s
             self.o_sp = sp
         self.alpha = sp.alpha
+        if self.daqp:
+            self._bind_daqp(backend)
+        o = state.g_dev
+        if o is not self.o_gdev:
+            self.gdev = <double*>_buf(o, 2 * self.nu * 8, False)
+            self.o_gdev = o
+        o = bounds.command_view()
+        if o is not self.o_cmd:
+            self.cmd = <double*>_buf(o, 2 * self.nu * 8, False)
+            self.o_cmd = o
+        o = state.last_u0
+        if o is not self.o_last:
+            self.last = <double*>_buf(o, self.nu * 8, False)
+            self.o_last = o
+        return 1
+
+    cdef int _bind_daqp(self, object backend) except -1:
         o = backend._bl
         if o is not self.o_bl:
             self.bl = <double*>_buf(o, self.m * 8, True)
@@ -299,19 +318,7 @@ cdef class DaqpStep:
                 raise ValueError("kernel mpc: the equality set must be a bool array")
             self.eq = _buf(o, self.m, False)
             self.o_eq = o
-        o = state.g_dev
-        if o is not self.o_gdev:
-            self.gdev = <double*>_buf(o, 2 * self.nu * 8, False)
-            self.o_gdev = o
-        o = bounds.command_view()
-        if o is not self.o_cmd:
-            self.cmd = <double*>_buf(o, 2 * self.nu * 8, False)
-            self.o_cmd = o
-        o = state.last_u0
-        if o is not self.o_last:
-            self.last = <double*>_buf(o, self.nu * 8, False)
-            self.o_last = o
-        return 1
+        return 0
 
     cdef void _observe(self, double nz_now, double nu_g, object sp, Py_ssize_t count,
                        Py_ssize_t run, double run_nu):
@@ -360,7 +367,8 @@ cdef class DaqpStep:
         Python step; nothing was changed), ``False`` (the bounds changed: sync them and call
         again), ``(1, first, p, pq, f, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev,
         u_prev)`` (DAQP's first solve did not succeed or was not finite: the Python code
-        takes over after the solve)."""
+        takes over after the solve); with another backend (OSQP), after ``p``: ``(3, p, pq,
+        backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, u_prev)``, the rest in Python."""
         cdef Py_ssize_t N = self.N, nu = self.nu, nd = self.nd, ndy = self.ndy, i, j, nx
         if not (type(x_o) is np.ndarray and x_o.dtype is self.f64 and x_o.ndim == 1
                 and len(x_o) == ndy + nd and x_o.flags.c_contiguous):
@@ -433,6 +441,9 @@ cdef class DaqpStep:
             p[j] = t; pq[nd + 1 + i] = t; j += 1
         for i in range(N):
             p[j] = b[i]; j += 1
+        if not self.daqp:  # another backend: its update and solve, and the rest, in Python
+            return (3, p_o, pq_o, b_o, b_s, clamped, lo + self.trim_nz, hi + self.trim_nz, nu_dev,
+                    self._array(up, nu))
         # --- DAQP's vectors (DAQPBackend._fill, update) -----------------------------------
         if state.bounds_version != backend._bounds_version:
             rows = backend._cmd_rows

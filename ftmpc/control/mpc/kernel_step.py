@@ -36,8 +36,9 @@ KERNEL = _kernels.load("mpc")
 
 
 def kernel_for(qp: TrackingQP, backend: Any) -> Any:
-    """The compiled step of the DAQP ``backend`` (built once, kept on the backend: its
-    arrays are the backend's and the QP's constants; copies rebuild it from them)."""
+    """The compiled step for ``backend`` (built once, kept on the backend: its arrays are
+    the backend's and the QP's constants; copies rebuild it from them). With DAQP the whole
+    solved step; with another backend (OSQP) the part up to ``p``, the same for both."""
     k = backend.__dict__.get("_mpc_kernel")
     if k is not None:
         return k
@@ -50,7 +51,12 @@ def kernel_for(qp: TrackingQP, backend: Any) -> Any:
         raise ValueError("the compiled MPC step needs the slack layout s_nz (N), s_rate, s_nz_steady")
     ip = np.intp
 
-    def csr(mv: Any) -> tuple[Array, ...]:
+    daqp = backend.name == "daqp"
+    n_nz = len(qp.solution_maps.nz_rows)
+
+    def csr(mv: Any, rows: int = 0) -> tuple[Array, ...]:
+        if not daqp:  # (not used: an empty matrix of the right row count)
+            return (np.zeros(rows + 1, dtype=np.int32), np.zeros(0, dtype=np.int32), np.zeros(0))
         c = mv.csr
         if c.nnz >= 2**31:
             raise ValueError("the compiled MPC step takes 32-bit CSR indices")
@@ -63,18 +69,22 @@ def kernel_for(qp: TrackingQP, backend: Any) -> Any:
     zq = z_quantile(p)
     maps = qp.solution_maps
     f64 = np.ascontiguousarray
+    b: Any = backend if daqp else None
+    none = np.zeros(0)
+    nones = np.zeros(0, dtype=ip)
     args = (
         (
             pr.N,
             pr.nx,
             pr.nu,
             pr.nd,
-            backend.n_simple,
-            backend._m,
-            backend._cuts[0],
+            vl.n - vl.ou,
+            b._m if daqp else 0,
+            b._cuts[0] if daqp else 0,
             vl.osn - vl.oth,
             vl.oth - vl.ou,
             vl.osn - vl.ou,
+            daqp,
         ),
         f64(pr.dy, dtype=ip),
         f64(pr.pa, dtype=ip),
@@ -92,13 +102,13 @@ def kernel_for(qp: TrackingQP, backend: Any) -> Any:
         f64(pr.su, dtype=float),
         f64(np.broadcast_to(pr.rate_step, (pr.nu,)), dtype=float),
         bool(cfg.command_rate_limit),
-        csr(backend._G_all),
-        f64(backend._b_all, dtype=float),
-        f64(backend._idx_l, dtype=ip),
-        f64(backend._idx_u, dtype=ip),
-        csr(backend._Phi_nz),
-        csr(backend._Psi_nz),
-        f64(backend._psi_nz, dtype=float),
+        csr(b and b._G_all),
+        f64(b._b_all, dtype=float) if daqp else none,
+        f64(b._idx_l, dtype=ip) if daqp else nones,
+        f64(b._idx_u, dtype=ip) if daqp else nones,
+        csr(b and b._Phi_nz, n_nz),
+        csr(b and b._Psi_nz, n_nz),
+        f64(b._psi_nz, dtype=float) if daqp else np.zeros(n_nz),
         f64(maps._nz_flat, dtype=ip),
         f64(maps._sx_nz_all, dtype=float),
         maps.c_phys,
@@ -117,6 +127,7 @@ def kernel_for(qp: TrackingQP, backend: Any) -> Any:
         ),
     )
     k = KERNEL.DaqpStep(args)
+    assert k.daqp == daqp
     if k.npar != pl.n:
         raise ValueError(f"the compiled MPC step's p has {k.npar} entries, its layout {pl.n}")
     backend._mpc_kernel = k
@@ -153,6 +164,17 @@ def compiled_step(
         out = k.step(x_init, nu_nz_abs_g, eps_nl, forecast_nz_g, state, bounds, backend, t0)
     if out is None or isinstance(out, MPCStep):
         return out
+    if out[0] == 3:  # another backend (OSQP): its update and solve and the rest in Python
+        _, p, pq, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, u_prev = out
+        params = StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)
+        backend.update(params)
+        res = backend.solve()
+        bounds_abs = (lo_abs, hi_abs)
+        if not res.status.ok or res.tail is None or res.full is None:
+            return _step.fallback(qp, state, res.status, res.iterations, t0, clamped, bounds_abs, backoff)
+        return _step._solved_step(
+            qp, state, bounds, params, res, t0, nu_nz_abs_g, nu_dev, u_prev, clamped, bounds_abs, backoff, b_s
+        )
     # DAQP's first solve failed or was not finite: the Python code from there
     _, first, p, pq, _f, backoff, b_s, clamped, lo_abs, hi_abs, nu_dev, u_prev = out
     params = StepParameters.of(p, pq, state.l_base, state.u_base, state.bounds_version)

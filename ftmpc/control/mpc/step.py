@@ -182,7 +182,7 @@ def mpc_step(
         MPCInputError: ``x_init`` of the wrong shape. (Solver trouble: fallback.)
         KeyboardInterrupt: the solve was interrupted.
     """
-    if _K is not None and state.spread is not None and qp.problem.memory and backend.name == "daqp":
+    if _K is not None and state.spread is not None and qp.problem.memory:
         compiled = _compiled_step(qp, backend, state, bounds, x_init, nu_nz_abs_g, eps_nl, forecast_nz_g)
         if compiled is not None:
             return compiled
