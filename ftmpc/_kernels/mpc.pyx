@@ -1,7 +1,9 @@
 # cython: language_level=3
 """The solved MPC step around DAQP, compiled (issue 10): :func:`ftmpc.control.mpc.step.mpc_step`
 with the condensed backend, the chance-constraint back-off and command memory (the default
-configuration), op for op.
+configuration), op for op. With another backend (OSQP) :class:`DaqpStep` (the name is the
+DAQP case's) runs the part of the step up to the parameter vector, which both share, and
+hands the rest to the Python code.
 
 What is compiled is the arithmetic between the solver calls, in the order of the Python
 reference (``step.py``, ``backoff.py``, ``backends/daqp.py``, ``results.py``):
@@ -474,9 +476,9 @@ cdef class DaqpStep:
             eqa = self.o_bl == self.o_bu
             backend._eq, backend._eq_key = eqa, eqa.tobytes()
             backend._sense = np.where(eqa, 5, 0).astype(np.int32)
-            model.update(None, f_o, None, self.o_bu, self.o_bl, backend._sense)
-        else:  # update(H, f, A, bupper, blower): positional, no keyword dict per call
-            model.update(None, f_o, None, self.o_bu, self.o_bl)
+            model.update(f=f_o, bupper=self.o_bu, blower=self.o_bl, sense=backend._sense)
+        else:
+            model.update(f=f_o, bupper=self.o_bu, blower=self.o_bl)
         bounds_abs_lo = lo + self.trim_nz
         bounds_abs_hi = hi + self.trim_nz
         first = model.solve()
