@@ -25,14 +25,20 @@ from numpy.typing import NDArray
 from aircraft import fcs
 from aircraft.errors import PlantError, TrimError
 from aircraft.flight_point import FlightPoint, OperatingPoint
-from aircraft.parameters import FRAME_DT_S, SURFACES
+from aircraft.parameters import FRAME_DT_S, FRAMES_PER_STEP, SURFACES
 from aircraft.paths import AIRCRAFT_DIR, MODEL_NAME, jsbsim_root
 from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig, _Extras, jsbsim_seed
+from aircraft.sensors import NOISE_BLOCK_FRAMES
+from aircraft.signals import PlantOutput, measurement, plant_output, true_state
+from ftmpc import _kernels
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")
 import jsbsim
 
 from aircraft.build_model import TRIM_SCALE_DEG
+
+_K = _kernels.load("plant")
+"""The compiled fast step (``ftmpc/_kernels/plant.pyx``), or None: the Python path."""
 
 _TRIM_RESIDUAL_LIMITS = {"udot": 1e-2, "wdot": 1e-2, "qdot": 1e-3}
 """Largest residual accelerations [ft/s^2, ft/s^2, rad/s^2] accepted from a trim."""
@@ -311,6 +317,77 @@ class JSBSimPlant(Plant):
         self._all_nodes = [*self.aircraft._read_nodes, *self._extra_nodes]
         self._fdm_run = self.aircraft.fdm.run
         super().__init__(config, op, log_frames=log_frames)
+        self._kernel = (
+            None
+            if _K is None or log_frames
+            else _K.JSBSimStep(
+                [n.set_double_value for n in self.aircraft._cmd_nodes],
+                self._fdm_run,
+                [n.get_double_value for n in self._all_nodes],
+                self.sensors,
+                self._segments,
+                NOISE_BLOCK_FRAMES,
+                np.empty,
+            )
+        )
+
+    def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
+        """:meth:`Plant.step`; a step in which no fault is due runs in the compiled kernel
+        when it is built (the same bits: ``tests/test_plant_kernel.py``). Anything else --
+        a fault due, a bad command, the end of the run, no kernel -- runs
+        :meth:`Plant.step` (which raises the errors)."""
+        k = self._kernel
+        frame = self.frame
+        if (
+            k is None
+            or type(command_deg) is not np.ndarray
+            or command_deg.shape != (4,)
+            or command_deg.dtype != np.float64
+            or frame + FRAMES_PER_STEP > self._n_frames
+            or self.injector.due(frame + FRAMES_PER_STEP - 1)
+            or self.sensors._frame != frame
+        ):
+            return super().step(command_deg)
+        out = k.step(command_deg.tolist(), frame)
+        if out is None:  # a non-finite command: Plant.step raises
+            return super().step(command_deg)
+        self.command_deg = command_deg.copy()
+        if len(out) == 2:  # the run is over: the errors of Plant.step
+            code, self.frame = out
+            if code == 1:
+                raise PlantError(f"JSBSim stopped at t={self.t:.2f} s")
+            raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
+        (k_end, reading, mq, mV, malpha, mtheta, mh, mnz, mdelta, pos, rate) = out[:11]
+        cas, phi, beta, aileron, rudder, throttle, q, V, alpha, theta, h, nz = out[11:]
+        self.frame = k_end
+        self._last_reading = reading
+        self._last_extras = None  # consumed by the output below, as output() would
+        self._last_reading_frame = k_end
+        t = k_end * FRAME_DT_S
+        inj = self.injector
+        return plant_output(
+            measurement(t, mq, mV, malpha, mtheta, mh, mnz, mdelta),
+            true_state(
+                t,
+                q,
+                V,
+                alpha,
+                theta,
+                h,
+                nz,
+                pos,
+                rate,
+                self.command_deg.copy(),
+                cas,
+                phi,
+                inj.lower.copy(),
+                inj.upper.copy(),
+                beta,
+                aileron,
+                rudder,
+                throttle,
+            ),
+        )
 
     def _reading(self) -> NDArray[np.float64]:
         return np.array([n.get_double_value() for n in self.aircraft._read_nodes])

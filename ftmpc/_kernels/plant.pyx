@@ -1,0 +1,236 @@
+# cython: language_level=3
+"""Compiled fast path of ``JSBSimPlant.step`` (issue 10): one call per controller period.
+
+The Python reference is :meth:`aircraft.plant.Plant.step`'s fast path (no fault due in the
+step, no frame log): hold the four commands, run each segment of frames
+(``Plant._segments``), skip the unread frames' sensor slots, read the plant, record the
+noisy reading, check divergence, then the delayed measurement
+(:meth:`aircraft.sensors.SensorBank.measure`) and the truth
+(:meth:`aircraft.plant.Plant.truth`). This class does the same, in the same order, with the
+same IEEE-754 operations (the noisy reading is ``reading + std * z`` per channel, as the
+numpy expression ``reading + self._std * z`` computes it elementwise), so the outputs are
+the same bits (``tests/test_plant_kernel.py``).
+
+It never imports JSBSim: it is handed the plant's bound node accessors and ``fdm.run``.
+It holds no state of its own between calls: the sensor bank's delay line, noise block,
+block row, frame and last reading stay in the :class:`~aircraft.sensors.SensorBank`
+(written in place / as attributes), so the bank stays inspectable and copyable and the
+Python path can take over at any step (a step with a fault due runs in Python).
+"""
+
+from cpython.buffer cimport PyBUF_WRITABLE, PyBuffer_Release, PyObject_GetBuffer
+from libc.math cimport NAN, isfinite
+from libc.string cimport memcpy
+
+DEF NCOL = 10
+DEF NEXTRA = 10
+DEF MAXSEG = 16
+DEF MAXDEPTH = 4096
+
+
+cdef class JSBSimStep:
+    """One plant's compiled step (see the module docstring).
+
+    Args:
+        setters: the four ``cmd-deg`` nodes' bound ``set_double_value``, in SURFACES order.
+        run: ``fdm.run``.
+        getters: the 20 bound ``get_double_value`` of ``JSBSimPlant._all_nodes`` (the 10
+            reading nodes, then the 10 extras: 4 rates, CAS, phi, aileron, rudder,
+            throttle, beta).
+        bank: the plant's SensorBank (its ``_buffer`` is written in place).
+        segments: ``Plant._segments`` (frames per run; a reading after each).
+        block_frames: rows of a noise block (``NOISE_BLOCK_FRAMES``).
+        empty: ``numpy.empty`` (the kernel makes its float64 arrays with it).
+    """
+
+    cdef tuple _setters, _getters
+    cdef object _run, _bank, _empty, _block_obj, _buffer_obj
+    cdef int _nseg, _depth, _block_frames, _blk_rows, _row
+    cdef int _seg[MAXSEG]
+    cdef long _delay[NCOL]
+    cdef double _std[NCOL]
+    cdef bint _noise, _have_block, _have_buffer
+    cdef Py_buffer _block_view, _buffer_view
+    cdef double* _blk
+    cdef double* _buf
+
+    def __cinit__(self):
+        self._have_block = False
+        self._have_buffer = False
+
+    def __init__(self, setters, run, getters, bank, segments, int block_frames, empty):
+        cdef int i
+        self._setters = tuple(setters)
+        self._getters = tuple(getters)
+        if len(self._setters) != 4 or len(self._getters) != NCOL + NEXTRA:
+            raise ValueError("JSBSimStep needs 4 setters and 20 getters")
+        self._run = run
+        self._bank = bank
+        self._empty = empty
+        segs = tuple(segments)
+        if not 1 <= len(segs) <= MAXSEG:
+            raise ValueError(f"JSBSimStep: 1 to {MAXSEG} segments, got {segs!r}")
+        self._nseg = len(segs)
+        for i in range(self._nseg):
+            self._seg[i] = segs[i]
+            if self._seg[i] < 1:
+                raise ValueError(f"JSBSimStep: segments must be >= 1 frame, got {segs!r}")
+        delay = bank._delay.tolist()
+        std = bank._std.tolist()
+        if len(delay) != NCOL or len(std) != NCOL:
+            raise ValueError("JSBSimStep: the sensor bank must have 10 columns")
+        for i in range(NCOL):
+            self._delay[i] = delay[i]
+            self._std[i] = std[i]
+        self._noise = bool(bank._noise)
+        self._depth = bank._depth
+        if not 1 <= self._depth <= MAXDEPTH:
+            raise ValueError(f"JSBSimStep: delay line depth {self._depth} outside [1, {MAXDEPTH}]")
+        self._block_frames = block_frames
+        self._buffer_obj = bank._buffer
+        PyObject_GetBuffer(self._buffer_obj, &self._buffer_view, PyBUF_WRITABLE)
+        self._have_buffer = True
+        if self._buffer_view.len != self._depth * NCOL * 8:
+            raise ValueError("JSBSimStep: the sensor buffer must be (depth, 10) float64")
+        self._buf = <double*>self._buffer_view.buf
+        self._block_obj = None
+
+    def __dealloc__(self):
+        if self._have_block:
+            PyBuffer_Release(&self._block_view)
+        if self._have_buffer:
+            PyBuffer_Release(&self._buffer_view)
+
+    def __reduce__(self):
+        raise TypeError(
+            "JSBSimStep holds a live JSBSim instance's bound methods and cannot be pickled "
+            "or copied (nor can the JSBSimPlant that owns it)"
+        )
+
+    cdef int _take_block(self, object blk) except -1:
+        if self._have_block:
+            PyBuffer_Release(&self._block_view)
+            self._have_block = False
+        PyObject_GetBuffer(blk, &self._block_view, 0)
+        self._have_block = True
+        self._block_obj = blk
+        self._blk = <double*>self._block_view.buf
+        self._blk_rows = <int>(self._block_view.len // (NCOL * 8))
+        return 0
+
+    cdef int _next_row(self) except -1:
+        # = SensorBank._next_noise: a new block when this one is used up
+        cdef int r = self._row
+        if r == self._blk_rows:
+            blk = self._bank._rng.standard_normal((self._block_frames, NCOL))
+            self._bank._block = blk
+            self._take_block(blk)
+            r = 0
+        self._row = r + 1
+        return r
+
+    cdef object _array(self, double* src, int n):
+        cdef object a = self._empty(n)
+        cdef Py_buffer v
+        PyObject_GetBuffer(a, &v, PyBUF_WRITABLE)
+        memcpy(v.buf, src, n * 8)
+        PyBuffer_Release(&v)
+        return a
+
+    def step(self, list command, long frame):
+        """The fast step from ``frame`` with ``command`` (4 Python floats).
+
+        Returns:
+            ``None`` if a command is not finite (nothing done: the Python path raises);
+            ``(code, frame)`` on an error after which the run is over (code 1: JSBSim
+            stopped at that frame; 2: the reading of that frame diverged);
+            else ``(frame, reading, m_q, m_V, m_alpha, m_theta, m_h, m_nz,
+            m_delta, positions, rates, cas, phi, beta, aileron, rudder, throttle,
+            q, V, alpha, theta, h, nz)`` (``reading``: the true reading of the last frame;
+            its noisy version is set as ``bank.last``).
+        """
+        cdef int i, s, c, n, row, k_i, src
+        cdef long k, d
+        cdef double x
+        cdef double v[NCOL + NEXTRA]
+        cdef double noisy[NCOL]
+        cdef double m[NCOL]
+        cdef double* slot
+        cdef object bank = self._bank
+        cdef tuple setters = self._setters
+        cdef tuple getters = self._getters
+        cdef object run = self._run
+        if len(command) != 4:
+            return None
+        for i in range(4):
+            if not isfinite(<double>command[i]):
+                return None
+        for i in range(4):
+            setters[i](command[i])
+        if self._noise:
+            blk = bank._block
+            if blk is not self._block_obj:
+                self._take_block(blk)
+            self._row = bank._block_row
+        k = frame
+        for s in range(self._nseg):
+            n = self._seg[s]
+            for i in range(n):
+                if not run():
+                    bank._frame = k  # the last frame recorded or skipped
+                    if self._noise:
+                        bank._block_row = self._row
+                    return (1, k + i)
+            # the n - 1 unread frames: their noise drawn, their slots NaN (SensorBank.skip_frames)
+            for i in range(1, n):
+                if self._noise:
+                    self._next_row()
+                slot = self._buf + ((k + i) % self._depth) * NCOL
+                for c in range(NCOL):
+                    slot[c] = NAN
+            k += n
+            # the reading of frame k (Plant._take_reading; the extras only at the step's end)
+            if s == self._nseg - 1:
+                for i in range(NCOL + NEXTRA):
+                    v[i] = getters[i]()
+            else:
+                for i in range(NCOL):
+                    v[i] = getters[i]()
+            if self._noise:
+                row = self._next_row()
+                for c in range(NCOL):
+                    noisy[c] = v[c] + self._std[c] * self._blk[row * NCOL + c]
+            else:
+                for c in range(NCOL):
+                    noisy[c] = v[c]
+            slot = self._buf + (k % self._depth) * NCOL
+            for c in range(NCOL):
+                slot[c] = noisy[c]
+            for c in range(NCOL):
+                if not isfinite(noisy[c]):
+                    bank._frame = k
+                    bank.last = self._array(noisy, NCOL)
+                    if self._noise:
+                        bank._block_row = self._row
+                    return (2, k)
+        bank._frame = k
+        bank.last = self._array(noisy, NCOL)
+        if self._noise:
+            bank._block_row = self._row
+        # the measurement at frame k (SensorBank.measure): channel c reads frame k - delay
+        for c in range(NCOL):
+            d = k - self._delay[c]
+            if d < 0:
+                d = 0
+            src = <int>(d % self._depth)
+            m[c] = self._buf[src * NCOL + c]
+        return (
+            k,
+            self._array(v, NCOL),
+            m[0], m[1], m[2], m[3], m[4], m[5],
+            self._array(m + 6, 4),
+            self._array(v + 6, 4),
+            self._array(v + NCOL, 4),
+            v[14], v[15], v[19], v[16], v[17], v[18],
+            v[0], v[1], v[2], v[3], v[4], v[5],
+        )

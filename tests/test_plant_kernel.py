@@ -1,0 +1,148 @@
+"""The compiled plant step (``ftmpc/_kernels/plant.pyx``) gives the Python path's bits.
+
+Two JSBSim plants of the same configuration step side by side with the same commands, one
+through the kernel and one with it switched off (``plant._kernel = None``: the Python
+reference, :meth:`aircraft.plant.Plant.step`): every output field, the sensor bank's whole
+state and the plant's own state must be bitwise equal after every step. Covered: sensor
+noise across noise-block refills, several delay patterns (one and several frame segments
+a step), faults mid-run (their steps run in Python, the kernel takes over again), random
+commands with saturation, a copy of the bank mid-run, the errors (non-finite command, past
+the end of the run) and an unpicklable kernel.
+"""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+
+from aircraft import jsbsim_plant
+from aircraft.errors import PlantError
+from aircraft.faults import Fault, FaultSchedule
+from aircraft.jsbsim_plant import JSBSimPlant
+from aircraft.plant import PlantConfig
+from aircraft.sensors import NOISE_BLOCK_FRAMES, SensorConfig
+
+pytestmark = pytest.mark.skipif(jsbsim_plant._K is None, reason="the plant kernel is not built")
+
+_MEAS = ("t", "q", "V", "alpha", "theta", "h", "nz", "delta")
+_TRUTH = (
+    "t",
+    "q",
+    "V",
+    "alpha",
+    "theta",
+    "h",
+    "nz",
+    "delta",
+    "delta_rate",
+    "command",
+    "cas_kt",
+    "phi",
+    "lower_deg",
+    "upper_deg",
+    "beta",
+    "aileron_deg",
+    "rudder_deg",
+    "throttle",
+)
+
+
+def _bits(x: object) -> bytes:
+    a = np.asarray(x, dtype=np.float64)
+    return a.tobytes() + repr(a.shape).encode()
+
+
+def _same_bank(a: object, b: object) -> None:
+    for name in ("_frame", "_block_row"):
+        assert getattr(a, name) == getattr(b, name), name
+    for name in ("_buffer", "_block", "last"):
+        assert _bits(getattr(a, name)) == _bits(getattr(b, name)), name  # NaN slots included
+
+
+def _same_output(a: object, b: object) -> None:
+    for name in _MEAS:
+        assert _bits(getattr(a.measurement, name)) == _bits(getattr(b.measurement, name)), name  # type: ignore[attr-defined]
+    for name in _TRUTH:
+        assert _bits(getattr(a.truth, name)) == _bits(getattr(b.truth, name)), name  # type: ignore[attr-defined]
+
+
+def _pair(cfg: PlantConfig) -> tuple[JSBSimPlant, JSBSimPlant]:
+    fast, ref = JSBSimPlant(cfg), JSBSimPlant(cfg)
+    assert fast._kernel is not None
+    ref._kernel = None  # the Python reference
+    return fast, ref
+
+
+def _commands(trim: np.ndarray, n: int, seed: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        c = trim + (3.0 if 5 <= k < 25 else 0.0) * np.array([1.0, 1.0, -1.0, -1.0])
+        if k % 7 == 3:  # random moves, some far past the travel (the actuators saturate)
+            c = trim + rng.normal(0.0, 15.0, 4)
+        out.append(c)
+    return out
+
+
+@pytest.mark.parametrize(
+    "delays",
+    [{}, {"q": 0, "V": 1, "alpha": 3, "theta": 4, "h": 5, "nz": 7, "delta": 9}, {"q": 2, "V": 6, "nz": 1, "delta": 0}],
+)
+def test_kernel_step_equals_the_python_step_bit_for_bit(delays: dict[str, int]) -> None:
+    sensors = SensorConfig(delays_frames=delays, noise_std={"q": 1e-3, "nz": 0.01, "delta": 0.05}, seed=3)
+    faults = FaultSchedule((Fault("ri", "stuck", 0.53), Fault("li", "stall_load", 0.21, t_end_s=1.31)))
+    cfg = PlantConfig(duration_s=3.0, sensors=sensors, faults=faults, turbulence="light", turbulence_seed=5)
+    fast, ref = _pair(cfg)
+    # 74 steps x 4 frames: more than one noise block of NOISE_BLOCK_FRAMES frames
+    assert 74 * 4 > NOISE_BLOCK_FRAMES
+    for k, c in enumerate(_commands(fast.command_deg, 74, seed=1)):
+        a, b = fast.step(c), ref.step(c)
+        _same_output(a, b)
+        _same_bank(fast.sensors, ref.sensors)
+        assert fast.frame == ref.frame and _bits(fast.command_deg) == _bits(ref.command_deg)
+        assert _bits(fast._last_reading) == _bits(ref._last_reading)
+        if k == 30:  # a copy of the bank mid-run is the Python bank's state
+            _same_bank(copy.deepcopy(fast.sensors), ref.sensors)
+            _same_bank(pickle.loads(pickle.dumps(fast.sensors)), ref.sensors)
+    assert [e.kind for e in fast.fault_events] == [e.kind for e in ref.fault_events]
+    # truth() asked again at the same frame reads the nodes anew on both
+    _same_output(fast.output(), ref.output())
+
+
+def test_kernel_without_noise_or_faults_and_the_end_of_the_run() -> None:
+    fast, ref = _pair(PlantConfig(duration_s=0.4))
+    for c in _commands(fast.command_deg, 10, seed=2):
+        _same_output(fast.step(c), ref.step(c))
+        _same_bank(fast.sensors, ref.sensors)
+    for p in (fast, ref):
+        with pytest.raises(PlantError, match="step past the end"):
+            p.step(p.command_deg)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_command_is_refused_as_in_python(bad: float) -> None:
+    fast, ref = _pair(PlantConfig(duration_s=1.0, sensors=SensorConfig(noise_std={"q": 1e-3}, seed=1)))
+    fast.step(fast.command_deg)
+    ref.step(ref.command_deg)
+    c = fast.command_deg.copy()
+    c[2] = bad
+    for p in (fast, ref):
+        with pytest.raises(PlantError, match="4 finite deflections"):
+            p.step(c)
+    _same_bank(fast.sensors, ref.sensors)  # nothing happened
+    assert fast.frame == ref.frame == 4
+    # other inputs (a list, ints, a wrong shape) take the Python path and its checks
+    assert fast.step(list(fast.command_deg)).truth.t == ref.step(list(ref.command_deg)).truth.t
+    with pytest.raises(PlantError, match="4 finite deflections"):
+        fast.step(np.zeros(3))
+
+
+def test_the_kernel_is_not_picklable() -> None:
+    fast, _ = _pair(PlantConfig(duration_s=0.2))
+    with pytest.raises(TypeError, match="cannot be pickled"):
+        pickle.dumps(fast._kernel)
+    with pytest.raises(TypeError, match="cannot be pickled"):
+        copy.deepcopy(fast._kernel)
