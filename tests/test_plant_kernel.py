@@ -87,17 +87,21 @@ def _commands(trim: np.ndarray, n: int, seed: int) -> list[np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize(
-    "delays",
-    [{}, {"q": 0, "V": 1, "alpha": 3, "theta": 4, "h": 5, "nz": 7, "delta": 9}, {"q": 2, "V": 6, "nz": 1, "delta": 0}],
-)
+_DELAYS = [
+    {},
+    {"q": 0, "V": 1, "alpha": 3, "theta": 4, "h": 5, "nz": 7, "delta": 9},
+    {"q": 2, "V": 6, "nz": 1, "delta": 0},
+]
+
+
+@pytest.mark.parametrize("delays", _DELAYS)
 def test_kernel_step_equals_the_python_step_bit_for_bit(delays: dict[str, int]) -> None:
     sensors = SensorConfig(delays_frames=delays, noise_std={"q": 1e-3, "nz": 0.01, "delta": 0.05}, seed=3)
     faults = FaultSchedule((Fault("ri", "stuck", 0.53), Fault("li", "stall_load", 0.21, t_end_s=1.31)))
     cfg = PlantConfig(duration_s=3.0, sensors=sensors, faults=faults, turbulence="light", turbulence_seed=5)
     fast, ref = _pair(cfg)
     # 74 steps x 4 frames: more than one noise block of NOISE_BLOCK_FRAMES frames
-    assert 74 * 4 > NOISE_BLOCK_FRAMES
+    assert NOISE_BLOCK_FRAMES < 74 * 4
     for k, c in enumerate(_commands(fast.command_deg, 74, seed=1)):
         a, b = fast.step(c), ref.step(c)
         _same_output(a, b)
