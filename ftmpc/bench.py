@@ -382,10 +382,12 @@ def run_benchmark(
     exact: bool = True,
     cvxpy: bool = True,
     max_cvxpy_steps: int = 300,
-    solver: str = "osqp",
+    solver: str = MPCConfig.solver,
     horizons: tuple[int, ...] = (),
 ) -> dict[str, Any]:
-    """Run the benchmark and return its figures (module docstring). ``machine_load``: the
+    """Run the benchmark and return its figures (module docstring). ``solver``: the backend
+    whose closed-loop run is recorded and replayed (default: the project's,
+    :attr:`MPCConfig.solver`, as ``ftmpc bench``'s ``--solver``). ``machine_load``: the
     1-min load average at the start and the end and the CPU count (absolute times on a
     loaded machine are inflated; the ratios between interleaved backends much less)."""
     load0 = _load_average()

@@ -949,3 +949,16 @@ def test_the_pre_session_7_identity_is_pinned() -> None:
     old = parse_campaign(tomllib.loads(text.replace("[controller]", keys7)))
     assert campaign_identity(old)["spec_hash"] == "54d5ce8f22a05a54"
     assert campaign_identity(parse_campaign(tomllib.loads(text)))["spec_hash"] != "54d5ce8f22a05a54"
+
+
+def test_worker_context_follows_the_start_method(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The pool's context is :func:`pool.start_method`'s (no parameter to disagree with it);
+    an unsupported method is refused with its name."""
+    from ftmpc.campaign import pool
+
+    assert pool.worker_context().get_start_method() == pool.start_method()
+    monkeypatch.setattr(pool, "start_method", lambda: "spawn")
+    assert pool.worker_context().get_start_method() == "spawn"
+    monkeypatch.setattr(pool, "start_method", lambda: "fork")
+    with pytest.raises(ValueError, match="'fork'"):
+        pool.worker_context()

@@ -49,10 +49,10 @@ def start_method() -> str:
     return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
-def worker_context(method: str | None = None) -> multiprocessing.context.BaseContext:
-    """The multiprocessing context of a campaign's own pool (``method``: None for
-    :func:`start_method`; ``spawn`` and ``forkserver`` are what the code supports)."""
-    method = method or start_method()
+def worker_context() -> multiprocessing.context.BaseContext:
+    """The multiprocessing context of a campaign's own pool, for :func:`start_method`
+    (``spawn`` and ``forkserver`` are what the code supports)."""
+    method = start_method()
     if method not in ("spawn", "forkserver"):
         raise ValueError(f"worker start method must be 'spawn' or 'forkserver', got {method!r}")
     ctx = multiprocessing.get_context(method)
@@ -86,7 +86,7 @@ def start_worker_server() -> None:
     where workers are spawned. Idempotent: a running forkserver is reused."""
     if start_method() != "forkserver":
         return
-    worker_context("forkserver")
+    worker_context()  # sets the forkserver's preload
     from multiprocessing import forkserver
 
     with worker_environment():
