@@ -29,7 +29,7 @@ from aircraft.parameters import FRAME_DT_S, FRAMES_PER_STEP, SURFACES
 from aircraft.paths import AIRCRAFT_DIR, MODEL_NAME, jsbsim_root
 from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig, _Extras, jsbsim_seed
 from aircraft.sensors import NOISE_BLOCK_FRAMES
-from aircraft.signals import PlantOutput, measurement, plant_output, true_state
+from aircraft.signals import Measurement, PlantOutput, TrueState
 from ftmpc import _kernels
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")
@@ -330,6 +330,10 @@ class JSBSimPlant(Plant):
                 np.empty,
             )
         )
+        if self._kernel is not None:
+            self._kernel.bind(
+                self, self._n_frames, FRAMES_PER_STEP, FRAME_DT_S, Measurement, TrueState, PlantOutput
+            )
 
     def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
         """:meth:`Plant.step`; a step in which no fault is due runs in the compiled kernel
@@ -337,57 +341,14 @@ class JSBSimPlant(Plant):
         a fault due, a bad command, the end of the run, no kernel -- runs
         :meth:`Plant.step` (which raises the errors)."""
         k = self._kernel
-        frame = self.frame
-        if (
-            k is None
-            or type(command_deg) is not np.ndarray
-            or command_deg.shape != (4,)
-            or command_deg.dtype != np.float64
-            or frame + FRAMES_PER_STEP > self._n_frames
-            or self.injector.due(frame + FRAMES_PER_STEP - 1)
-            or self.sensors._frame != frame
-        ):
+        out = None if k is None else k.output_step(command_deg)
+        if out is None:
             return super().step(command_deg)
-        out = k.step(command_deg.tolist(), frame)
-        if out is None:  # a non-finite command: Plant.step raises
-            return super().step(command_deg)
-        self.command_deg = command_deg.copy()
-        if len(out) == 2:  # the run is over: the errors of Plant.step
-            code, self.frame = out
-            if code == 1:
+        if type(out) is tuple:  # the run is over: the errors of Plant.step
+            if out[0] == 1:
                 raise PlantError(f"JSBSim stopped at t={self.t:.2f} s")
             raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
-        (k_end, reading, mq, mV, malpha, mtheta, mh, mnz, mdelta, pos, rate) = out[:11]
-        cas, phi, beta, aileron, rudder, throttle, q, V, alpha, theta, h, nz = out[11:]
-        self.frame = k_end
-        self._last_reading = reading
-        self._last_extras = None  # consumed by the output below, as output() would
-        self._last_reading_frame = k_end
-        t = k_end * FRAME_DT_S
-        inj = self.injector
-        return plant_output(
-            measurement(t, mq, mV, malpha, mtheta, mh, mnz, mdelta),
-            true_state(
-                t,
-                q,
-                V,
-                alpha,
-                theta,
-                h,
-                nz,
-                pos,
-                rate,
-                self.command_deg.copy(),
-                cas,
-                phi,
-                inj.lower.copy(),
-                inj.upper.copy(),
-                beta,
-                aileron,
-                rudder,
-                throttle,
-            ),
-        )
+        return out
 
     def _reading(self) -> NDArray[np.float64]:
         return np.array([n.get_double_value() for n in self.aircraft._read_nodes])

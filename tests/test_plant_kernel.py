@@ -138,8 +138,14 @@ def test_non_finite_command_is_refused_as_in_python(bad: float) -> None:
             p.step(c)
     _same_bank(fast.sensors, ref.sensors)  # nothing happened
     assert fast.frame == ref.frame == 4
-    # other inputs (a list, ints, a wrong shape) take the Python path and its checks
-    assert fast.step(list(fast.command_deg)).truth.t == ref.step(list(ref.command_deg)).truth.t
+    # a strided float64 view runs in the kernel; a list, float32 or a read-only array are
+    # accepted as Plant.step accepts them: the same outputs either way
+    base = np.repeat(fast.command_deg, 2)[::2]
+    ro = fast.command_deg.copy()
+    ro.flags.writeable = False
+    for c in (base, list(base), base.astype(np.float32), ro):
+        _same_output(fast.step(c), ref.step(c))  # type: ignore[arg-type]
+        _same_bank(fast.sensors, ref.sensors)
     with pytest.raises(PlantError, match="4 finite deflections"):
         fast.step(np.zeros(3))
 

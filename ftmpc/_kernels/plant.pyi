@@ -13,3 +13,14 @@ class JSBSimStep:
         empty: Callable[[int], Any],
     ) -> None: ...
     def step(self, command: list[float], frame: int) -> tuple[Any, ...] | None: ...
+    def bind(
+        self,
+        plant: Any,
+        n_frames: int,
+        frames_per_step: int,
+        frame_dt: float,
+        measurement_cls: type,
+        true_state_cls: type,
+        plant_output_cls: type,
+    ) -> None: ...
+    def output_step(self, command: Any) -> Any: ...

@@ -18,7 +18,13 @@ block row, frame and last reading stay in the :class:`~aircraft.sensors.SensorBa
 Python path can take over at any step (a step with a fault due runs in Python).
 """
 
-from cpython.buffer cimport PyBUF_WRITABLE, PyBuffer_Release, PyObject_GetBuffer
+from cpython.buffer cimport (
+    PyBUF_FORMAT,
+    PyBUF_STRIDES,
+    PyBUF_WRITABLE,
+    PyBuffer_Release,
+    PyObject_GetBuffer,
+)
 from libc.math cimport NAN, isfinite
 from libc.string cimport memcpy
 
@@ -45,6 +51,9 @@ cdef class JSBSimStep:
 
     cdef tuple _setters, _getters
     cdef object _run, _bank, _empty, _block_obj, _buffer_obj
+    cdef object _plant, _new, _Measurement, _TrueState, _PlantOutput
+    cdef long _n_frames, _frames_per_step
+    cdef double _frame_dt
     cdef int _nseg, _depth, _block_frames, _blk_rows, _row
     cdef int _seg[MAXSEG]
     cdef long _delay[NCOL]
@@ -94,6 +103,22 @@ cdef class JSBSimStep:
             raise ValueError("JSBSimStep: the sensor buffer must be (depth, 10) float64")
         self._buf = <double*>self._buffer_view.buf
         self._block_obj = None
+        self._plant = None
+
+    def bind(self, plant, long n_frames, long frames_per_step, double frame_dt, measurement_cls,
+             true_state_cls, plant_output_cls):
+        """Let :meth:`output_step` run ``plant``'s whole step: its end of run (frames),
+        frames per step, frame length [s] and the output classes of
+        :mod:`aircraft.signals` (built as its ``measurement``/``true_state``/
+        ``plant_output`` build them: fields set in the instance dict, in field order)."""
+        self._plant = plant
+        self._n_frames = n_frames
+        self._frames_per_step = frames_per_step
+        self._frame_dt = frame_dt
+        self._new = object.__new__
+        self._Measurement = measurement_cls
+        self._TrueState = true_state_cls
+        self._PlantOutput = plant_output_cls
 
     def __dealloc__(self):
         if self._have_block:
@@ -234,3 +259,97 @@ cdef class JSBSimStep:
             v[14], v[15], v[19], v[16], v[17], v[18],
             v[0], v[1], v[2], v[3], v[4], v[5],
         )
+
+    def output_step(self, command):
+        """``Plant.step(command)`` for the bound plant when its fast path applies: no fault
+        due in the step, a 1-D buffer of 4 float64 (a numpy array), the sensor bank at the
+        plant's frame, the run not over, every command finite. Returns the step's
+        ``PlantOutput``; None having done nothing (the caller runs ``Plant.step``, which
+        raises the errors); or, if JSBSim stopped or the state diverged mid-step,
+        :meth:`step`'s ``(code, frame)`` with the plant's frame set (the caller raises).
+        """
+        cdef Py_buffer view
+        cdef double c[4]
+        cdef int i
+        cdef long frame
+        cdef char* fmt
+        cdef dict d
+        plant = self._plant
+        if plant is None:
+            raise RuntimeError("JSBSimStep.output_step before bind()")
+        try:
+            PyObject_GetBuffer(command, &view, PyBUF_FORMAT | PyBUF_STRIDES)
+        except (TypeError, BufferError, ValueError):
+            return None  # no float64 buffer (a list, say): Plant.step converts it
+        try:
+            fmt = view.format
+            if (
+                view.ndim != 1
+                or view.shape[0] != 4
+                or view.itemsize != 8
+                or fmt == NULL
+                or not (fmt[0] == 100 and fmt[1] == 0)  # "d": native float64
+            ):
+                return None
+            for i in range(4):
+                c[i] = (<double*>((<char*>view.buf) + i * view.strides[0]))[0]
+        finally:
+            PyBuffer_Release(&view)
+        frame = plant.frame
+        if frame + self._frames_per_step > self._n_frames:
+            return None
+        pending = plant.injector._pending
+        if pending and pending[0][0] <= frame + self._frames_per_step - 1:
+            return None
+        if self._bank._frame != frame:
+            return None
+        for i in range(4):
+            if not isfinite(c[i]):
+                return None
+        out = self.step([c[0], c[1], c[2], c[3]], frame)
+        plant.command_deg = self._array(c, 4)
+        if len(out) == 2:
+            plant.frame = out[1]
+            return out
+        k = out[0]
+        plant.frame = k
+        plant._last_reading = out[1]
+        plant._last_extras = None  # consumed by the output below, as Plant.output() would
+        plant._last_reading_frame = k
+        t = k * self._frame_dt
+        m = self._new(self._Measurement)
+        d = m.__dict__
+        d["t"] = t
+        d["q"] = out[2]
+        d["V"] = out[3]
+        d["alpha"] = out[4]
+        d["theta"] = out[5]
+        d["h"] = out[6]
+        d["nz"] = out[7]
+        d["delta"] = out[8]
+        inj = plant.injector
+        tr = self._new(self._TrueState)
+        d = tr.__dict__
+        d["t"] = t
+        d["q"] = out[17]
+        d["V"] = out[18]
+        d["alpha"] = out[19]
+        d["theta"] = out[20]
+        d["h"] = out[21]
+        d["nz"] = out[22]
+        d["delta"] = out[9]
+        d["delta_rate"] = out[10]
+        d["command"] = self._array(c, 4)
+        d["cas_kt"] = out[11]
+        d["phi"] = out[12]
+        d["lower_deg"] = inj.lower.copy()
+        d["upper_deg"] = inj.upper.copy()
+        d["beta"] = out[13]
+        d["aileron_deg"] = out[14]
+        d["rudder_deg"] = out[15]
+        d["throttle"] = out[16]
+        o = self._new(self._PlantOutput)
+        d = o.__dict__
+        d["measurement"] = m
+        d["truth"] = tr
+        return o
