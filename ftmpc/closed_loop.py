@@ -193,11 +193,11 @@ class _SeriesLog:
 
     def __init__(self) -> None:
         self.scalars: list[tuple[float, ...]] = []
-        self.arrays: list[tuple[np.ndarray, ...]] = []
+        self.arrays: list[np.ndarray] = []
 
     def record(self, t: float, nu: float, out: Any, command: np.ndarray, step_ms: float) -> None:
         tr, m = out.truth, out.measurement
-        # angles in rad here, converted to deg (math.degrees, bit for bit) in frame()
+        # angles in rad here, converted to deg (np.degrees = math.degrees, bit for bit) in frame()
         self.scalars.append(
             (
                 round(t, 6),
@@ -219,17 +219,23 @@ class _SeriesLog:
             )
         )
         # The plant's arrays are its own per step (Plant.truth, SensorBank.measure); the
-        # command is copied (a controller may reuse its array).
-        self.arrays.append((np.array(command, dtype=float), tr.delta, m.delta, tr.lower_deg, tr.upper_deg))
+        # command is copied (a controller may reuse its array). Kept flat, in _PER_SURFACE
+        # order: frame() concatenates them once.
+        self.arrays.extend((np.array(command, dtype=float), tr.delta, m.delta, tr.lower_deg, tr.upper_deg))
 
     def frame(self, telemetry: list[dict[str, Any]]) -> pd.DataFrame:
         n = len(self.scalars)
         scalars = np.array(self.scalars, dtype=float).reshape(n, len(_SCALARS))
-        surfaces = np.array(self.arrays, dtype=float).reshape(n, len(_PER_SURFACE), len(SURFACES))
+        # (np.concatenate copies the values as they are: the same bits as np.array of the
+        # nested rows, in half the time)
+        surfaces = (np.concatenate(self.arrays, dtype=float) if self.arrays else np.empty(0)).reshape(
+            n, len(_PER_SURFACE), len(SURFACES)
+        )
         data: dict[str, Any] = {}
         for j, name in enumerate(_SCALARS):
             col = scalars[:, j]
-            data[name] = [math.degrees(v) for v in col.tolist()] if name in _DEGREES else col
+            # np.degrees multiplies by the same constant as math.degrees (180 / pi): same bits
+            data[name] = np.degrees(col) if name in _DEGREES else col
         for i, s in enumerate(SURFACES):
             for j, prefix in enumerate(_PER_SURFACE):
                 data[f"{prefix}_{s}"] = surfaces[:, j, i]

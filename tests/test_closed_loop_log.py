@@ -90,3 +90,18 @@ def test_columnar_frame_is_the_per_row_table() -> None:
     assert list(got.dtypes) == list(want.dtypes)
     pd.testing.assert_frame_equal(got, want, check_exact=True)
     assert got["mixed_int"].dtype == np.float64 and got["maybe"].isna().sum() == 28
+
+
+def test_np_degrees_is_math_degrees_bit_for_bit() -> None:
+    """The frame converts its angle columns with np.degrees where the per-row log used
+    math.degrees: the same product by 180/pi, on random, tiny, huge and special values."""
+    import math
+
+    rng = np.random.default_rng(9)
+    x = np.concatenate(
+        [rng.normal(size=20_000), rng.normal(size=2_000) * 1e-310, rng.normal(size=2_000) * 1e300]
+    )
+    x = np.concatenate([x, [0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324]])
+    a = np.degrees(x)
+    b = np.array([math.degrees(v) for v in x.tolist()])
+    assert np.array_equal(a.view(np.int64), b.view(np.int64))
