@@ -11,6 +11,10 @@ Thrust is held at its trim value for the whole run unless the autothrust acts (a
 12,500 ft / 335 kt CAS the A320 trims at ~0.95 throttle, so there is little margin to hold
 speed in a pull-up anyway). The lateral hold, yaw damper and autothrust are JSBSim FCS
 components (:mod:`aircraft.fcs`), switched once at start-up from ``PlantConfig.fcs``.
+
+A step with no fault due runs in the compiled kernel ``ftmpc._kernels.plant`` when it is
+built (:meth:`JSBSimPlant.step`): it is handed this module's bound node accessors and
+``fdm.run`` (it imports no JSBSim) and gives the Python path's bits.
 """
 
 from __future__ import annotations
@@ -332,7 +336,7 @@ class JSBSimPlant(Plant):
         )
         if self._kernel is not None:
             self._kernel.bind(
-                self, self._n_frames, FRAMES_PER_STEP, FRAME_DT_S, Measurement, TrueState, PlantOutput
+                self._n_frames, FRAMES_PER_STEP, FRAME_DT_S, Measurement, TrueState, PlantOutput
             )
 
     def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
@@ -341,7 +345,7 @@ class JSBSimPlant(Plant):
         a fault due, a bad command, the end of the run, no kernel -- runs
         :meth:`Plant.step` (which raises the errors)."""
         k = self._kernel
-        out = None if k is None else k.output_step(command_deg)
+        out = None if k is None else k.output_step(self, command_deg)
         if out is None:
             return super().step(command_deg)
         if type(out) is tuple:  # the run is over: the errors of Plant.step

@@ -156,3 +156,20 @@ def test_the_kernel_is_not_picklable() -> None:
         pickle.dumps(fast._kernel)
     with pytest.raises(TypeError, match="cannot be pickled"):
         copy.deepcopy(fast._kernel)
+
+
+def test_a_kernel_plant_is_freed_without_the_cycle_collector() -> None:
+    """The kernel holds no reference to its plant (no cycle): a campaign worker's plant,
+    with its JSBSim instance, goes when its run ends, not at the next full collection."""
+    import gc
+    import weakref
+
+    plant = JSBSimPlant(PlantConfig(duration_s=0.2))
+    plant.step(plant.command_deg)
+    ref = weakref.ref(plant)
+    gc.disable()
+    try:
+        del plant
+        assert ref() is None
+    finally:
+        gc.enable()

@@ -15,7 +15,6 @@ class JSBSimStep:
     def step(self, command: list[float], frame: int) -> tuple[Any, ...] | None: ...
     def bind(
         self,
-        plant: Any,
         n_frames: int,
         frames_per_step: int,
         frame_dt: float,
@@ -23,4 +22,4 @@ class JSBSimStep:
         true_state_cls: type,
         plant_output_cls: type,
     ) -> None: ...
-    def output_step(self, command: Any) -> Any: ...
+    def output_step(self, plant: Any, command: Any) -> Any: ...

@@ -51,7 +51,7 @@ cdef class JSBSimStep:
 
     cdef tuple _setters, _getters
     cdef object _run, _bank, _empty, _block_obj, _buffer_obj
-    cdef object _plant, _new, _Measurement, _TrueState, _PlantOutput
+    cdef object _new, _Measurement, _TrueState, _PlantOutput
     cdef long _n_frames, _frames_per_step
     cdef double _frame_dt
     cdef int _nseg, _depth, _block_frames, _blk_rows, _row
@@ -103,15 +103,17 @@ cdef class JSBSimStep:
             raise ValueError("JSBSimStep: the sensor buffer must be (depth, 10) float64")
         self._buf = <double*>self._buffer_view.buf
         self._block_obj = None
-        self._plant = None
+        self._new = None
 
-    def bind(self, plant, long n_frames, long frames_per_step, double frame_dt, measurement_cls,
+    def bind(self, long n_frames, long frames_per_step, double frame_dt, measurement_cls,
              true_state_cls, plant_output_cls):
-        """Let :meth:`output_step` run ``plant``'s whole step: its end of run (frames),
+        """Let :meth:`output_step` run the plant's whole step: its end of run (frames),
         frames per step, frame length [s] and the output classes of
         :mod:`aircraft.signals` (built as its ``measurement``/``true_state``/
-        ``plant_output`` build them: fields set in the instance dict, in field order)."""
-        self._plant = plant
+        ``plant_output`` build them: fields set in the instance dict, in field order).
+        The plant itself is an argument of :meth:`output_step` (no reference cycle
+        plant -> kernel -> plant: a campaign worker's plants, each holding a JSBSim
+        instance, are freed when their run ends, not at the next full GC)."""
         self._n_frames = n_frames
         self._frames_per_step = frames_per_step
         self._frame_dt = frame_dt
@@ -260,8 +262,8 @@ cdef class JSBSimStep:
             v[0], v[1], v[2], v[3], v[4], v[5],
         )
 
-    def output_step(self, command):
-        """``Plant.step(command)`` for the bound plant when its fast path applies: no fault
+    def output_step(self, plant, command):
+        """``plant.step(command)`` (``plant``: the JSBSimPlant owning this kernel) when its fast path applies: no fault
         due in the step, a 1-D buffer of 4 float64 (a numpy array), the sensor bank at the
         plant's frame, the run not over, every command finite. Returns the step's
         ``PlantOutput``; None having done nothing (the caller runs ``Plant.step``, which
@@ -274,8 +276,7 @@ cdef class JSBSimStep:
         cdef long frame
         cdef char* fmt
         cdef dict d
-        plant = self._plant
-        if plant is None:
+        if self._new is None:
             raise RuntimeError("JSBSimStep.output_step before bind()")
         try:
             PyObject_GetBuffer(command, &view, PyBUF_FORMAT | PyBUF_STRIDES)
