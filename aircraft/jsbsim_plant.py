@@ -11,6 +11,10 @@ Thrust is held at its trim value for the whole run unless the autothrust acts (a
 12,500 ft / 335 kt CAS the A320 trims at ~0.95 throttle, so there is little margin to hold
 speed in a pull-up anyway). The lateral hold, yaw damper and autothrust are JSBSim FCS
 components (:mod:`aircraft.fcs`), switched once at start-up from ``PlantConfig.fcs``.
+
+A step with no fault due runs in the compiled kernel ``ftmpc._kernels.plant`` when it is
+built (:meth:`JSBSimPlant.step`): it is handed this module's bound node accessors and
+``fdm.run`` (it imports no JSBSim) and gives the Python path's bits.
 """
 
 from __future__ import annotations
@@ -25,14 +29,20 @@ from numpy.typing import NDArray
 from aircraft import fcs
 from aircraft.errors import PlantError, TrimError
 from aircraft.flight_point import FlightPoint, OperatingPoint
-from aircraft.parameters import FRAME_DT_S, SURFACES
+from aircraft.parameters import FRAME_DT_S, FRAMES_PER_STEP, SURFACES
 from aircraft.paths import AIRCRAFT_DIR, MODEL_NAME, jsbsim_root
 from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig, _Extras, jsbsim_seed
+from aircraft.sensors import NOISE_BLOCK_FRAMES
+from aircraft.signals import Measurement, PlantOutput, TrueState
+from ftmpc import _kernels
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")
 import jsbsim
 
 from aircraft.build_model import TRIM_SCALE_DEG
+
+_K = _kernels.load("plant")
+"""The compiled fast step (``ftmpc/_kernels/plant.pyx``), or None: the Python path."""
 
 _TRIM_RESIDUAL_LIMITS = {"udot": 1e-2, "wdot": 1e-2, "qdot": 1e-3}
 """Largest residual accelerations [ft/s^2, ft/s^2, rad/s^2] accepted from a trim."""
@@ -311,6 +321,38 @@ class JSBSimPlant(Plant):
         self._all_nodes = [*self.aircraft._read_nodes, *self._extra_nodes]
         self._fdm_run = self.aircraft.fdm.run
         super().__init__(config, op, log_frames=log_frames)
+        self._kernel = (
+            None
+            if _K is None or log_frames
+            else _K.JSBSimStep(
+                [n.set_double_value for n in self.aircraft._cmd_nodes],
+                self._fdm_run,
+                [n.get_double_value for n in self._all_nodes],
+                self.sensors,
+                self._segments,
+                NOISE_BLOCK_FRAMES,
+                np.empty,
+            )
+        )
+        if self._kernel is not None:
+            self._kernel.bind(
+                self._n_frames, FRAMES_PER_STEP, FRAME_DT_S, Measurement, TrueState, PlantOutput
+            )
+
+    def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
+        """:meth:`Plant.step`; a step in which no fault is due runs in the compiled kernel
+        when it is built (the same bits: ``tests/test_plant_kernel.py``). Anything else --
+        a fault due, a bad command, the end of the run, no kernel -- runs
+        :meth:`Plant.step` (which raises the errors)."""
+        k = self._kernel
+        out = None if k is None else k.output_step(self, command_deg)
+        if out is None:
+            return super().step(command_deg)
+        if type(out) is tuple:  # the run is over: the errors of Plant.step
+            if out[0] == 1:
+                raise PlantError(f"JSBSim stopped at t={self.t:.2f} s")
+            raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
+        return out
 
     def _reading(self) -> NDArray[np.float64]:
         return np.array([n.get_double_value() for n in self.aircraft._read_nodes])
