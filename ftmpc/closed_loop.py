@@ -26,7 +26,7 @@ from aircraft.plant import Plant
 from aircraft.signals import Measurement
 from ftmpc.autopilot import AltitudeHold, AltitudeHoldConfig
 from ftmpc.control.mpc import QPCache
-from ftmpc.controller import ControllerConfig, FaultTolerantController
+from ftmpc.controller import ControllerConfig, DesignCache, FaultTolerantController
 from ftmpc.errors import ConfigError
 from ftmpc.results import Event, RunResult
 from ftmpc.scenarios import Scenario, get_scenario
@@ -285,12 +285,16 @@ def run_scenario(
     model: LinearModel | None = None,
     progress: Callable[[int, int], None] | None = None,
     qp_cache: QPCache | None = None,
+    design_cache: DesignCache | None = None,
 ) -> RunResult:
     """Run one scenario closed loop on the JSBSim or the linear plant.
 
     The controller's prediction model is the linearization at the scenario's flight point
     (``model``, computed if not given), on either plant. ``qp_cache``: where the MPC takes
     its QP from (:class:`~ftmpc.control.mpc.QPCache`; campaigns reuse one per process).
+    ``design_cache``: where the controller takes its diagnosis design, prediction model and
+    estimator from (:class:`~ftmpc.controller.DesignCache`; campaigns reuse one per process;
+    the same designs, bit for bit).
     """
     if isinstance(scenario, str):
         scenario = get_scenario(scenario)
@@ -304,7 +308,9 @@ def run_scenario(
         from ftmpc.control.model_schedule import build_model_schedule
 
         grid = build_model_schedule(model, cfg.model_schedule)
-    controller = FaultTolerantController(model, cfg, qp_cache=qp_cache, model_schedule=grid)
+    controller = FaultTolerantController(
+        model, cfg, qp_cache=qp_cache, design_cache=design_cache, model_schedule=grid
+    )
     used = controller.config  # after scheduling and the diagnosis design (ftmpc.scheduling)
     meta = {
         "baseline": cfg.baseline,

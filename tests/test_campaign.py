@@ -962,3 +962,29 @@ def test_worker_context_follows_the_start_method(monkeypatch: pytest.MonkeyPatch
     monkeypatch.setattr(pool, "start_method", lambda: "fork")
     with pytest.raises(ValueError, match="'fork'"):
         pool.worker_context()
+
+
+@pytest.mark.jsbsim
+def test_a_runner_builds_each_controller_design_once() -> None:
+    """A worker's runner builds the controller's designs (diagnosis design, prediction
+    model, estimator) once per flight point and config, and a cached case is the same
+    run as one built from scratch (issue 10; the bitwise check of a cached controller is
+    ``tests/test_controller_design_cache.py``)."""
+    from ftmpc.campaign.cases import case_at
+    from ftmpc.campaign.run import make_runner
+    from ftmpc.campaign.spec import load_campaign
+
+    spec = load_campaign(Path(__file__).resolve().parent.parent / "examples" / "campaign_small.toml")
+    runner = make_runner()
+    runner.run(case_at(spec, 0), "jsbsim")
+    built = runner.design_cache.misses
+    assert built > 0 and runner.design_cache.hits == 0
+    second = runner.run(case_at(spec, 1), "jsbsim")
+    assert runner.design_cache.misses == built
+    assert runner.design_cache.hits == built
+    fresh = make_runner().run(case_at(spec, 1), "jsbsim")
+    pd.testing.assert_frame_equal(
+        second.series.drop(columns=["step_ms", "solve_ms"], errors="ignore"),
+        fresh.series.drop(columns=["step_ms", "solve_ms"], errors="ignore"),
+        check_exact=True,
+    )

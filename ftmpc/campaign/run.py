@@ -81,6 +81,13 @@ def _new_qp_cache() -> Any:
     return QPCache()
 
 
+def _new_design_cache() -> Any:
+    """A :class:`~ftmpc.controller.DesignCache` (imported here, as :func:`_new_qp_cache`)."""
+    from ftmpc.controller import DesignCache
+
+    return DesignCache()
+
+
 @dataclass
 class CaseRunner:
     """Runs cases; holds the caches one process reuses between them.
@@ -89,6 +96,8 @@ class CaseRunner:
         cache_dir: directory of the fault-free twin cache on disk (None: memory only).
         models: linearized models by ``(altitude_ft, cas_kt)``.
         qp_cache: the MPC problems and QPs its runs share (built once per process).
+        design_cache: the controllers' diagnosis designs, prediction models and estimators
+            its runs share (built once per process).
         baselines: fault-free twins (their ``nz_true`` only) by
             :meth:`~ftmpc.campaign.cases.CaseSpec.baseline_key`, most recent last.
         memo: how many twins ``baselines`` keeps.
@@ -103,6 +112,9 @@ class CaseRunner:
     qp_cache: Any = field(default_factory=_new_qp_cache)
     """The MPC's QP, built once per process for each (flight point, config) its cases use
     (:mod:`ftmpc.control.mpc.cache`: the same QP, so the same results)."""
+    design_cache: Any = field(default_factory=_new_design_cache)
+    """The controller's designs, built once per process for each (flight point, config)
+    (:class:`ftmpc.controller.DesignCache`: the same designs, so the same results)."""
 
     def model(self, case: CaseSpec) -> Any:
         """The linearized model at the case's flight point (built once per runner)."""
@@ -124,6 +136,7 @@ class CaseRunner:
             config=case.controller.config(),
             model=self.model(case),
             qp_cache=self.qp_cache,
+            design_cache=self.design_cache,
         )
 
     def remember(self, key: str, result: RunResult) -> RunResult:
