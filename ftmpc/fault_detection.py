@@ -42,8 +42,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, INNER, OUTER, SURFACES, surface_index
+from ftmpc import _kernels
 from ftmpc.errors import ConfigError, FtmpcError
 from ftmpc.mismatch_id import MismatchBank, MismatchIdConfig, PairMismatchIdentifier
+
+_K = _kernels.load("fd")
+"""The compiled ``update`` (``ftmpc/_kernels/fd.pyx``, issue 10), or None: the Python path."""
 
 N_SURFACES: Final[int] = len(SURFACES)
 
@@ -775,6 +779,14 @@ def _whiten_pair(
 
 
 _SHAPE4: Final[tuple[int]] = (N_SURFACES,)
+_KERNEL_REASONS: Final[tuple[FlagReason, ...]] = (
+    FlagReason.THRESHOLD,
+    FlagReason.REDUNDANCY,
+    FlagReason.PARTNER,
+    FlagReason.CUSUM,
+    FlagReason.MEAN,
+)
+"""The reasons in the order of the compiled kernel's codes 1-5 (``ftmpc/_kernels/fd.pyx``)."""
 
 
 def _check_shape(name: str, arr: NDArray[np.generic]) -> None:
@@ -806,6 +818,7 @@ class FaultDetector:
         self._thresholds_of: FaultDetectionConfig | None = None
         self._thresholds = self.config.thresholds
         self._wbuf: NDArray[np.float64] | None = None  # update's [window, window²] scratch
+        self._kern: Any = None  # the compiled kernel's buffers (_update_compiled)
 
     def _shared_thresholds(self) -> NDArray[np.float64]:
         """``config.thresholds``, one read-only array shared by the outputs (per config)."""
@@ -885,6 +898,89 @@ class FaultDetector:
             if raw.dtype != np.bool_:
                 raise FDInputError(f"supervised must be a bool mask, got dtype {raw.dtype}")
             sup = raw.tolist()
+        if _K is not None:
+            out = self._update_compiled(e, e_l, sup, measured_deg, command_deg, saturated)
+            if out is not None:
+                return out
+        return self._update_python(e, e_l, sup, measured_deg, command_deg, saturated)
+
+    def _update_compiled(
+        self,
+        e: NDArray[np.float64],
+        e_l: list[float],
+        sup: list[bool],
+        measured_deg: ArrayLike | None,
+        command_deg: ArrayLike | None,
+        saturated: ArrayLike | None,
+    ) -> FDOutput | None:
+        """:meth:`update` after the residual and mask checks, in the compiled kernel
+        (``ftmpc/_kernels/fd.pyx``: the operations of :meth:`_update_python` in the same
+        order, the same bits; ``tests/test_fd_kernel.py``). The other inputs are checked
+        first, with the same errors, so that a bad input leaves the state untouched (the
+        Python path raises them after the window was pushed). None: a state the kernel
+        does not handle (e.g. a window replaced by an array of another layout), nothing
+        done; the caller then runs the Python path."""
+        cfg = self.config
+        y_l = None
+        if cfg.cusum_check:
+            if measured_deg is None:
+                raise FDInputError("FaultDetectionConfig.cusum_check needs measured_deg (the positions)")
+            y = np.asarray(measured_deg, dtype=float)
+            if y.shape != _SHAPE4:
+                _check_shape("measured_deg", y)
+            y_l = y.tolist()
+        sat_l: list[bool] | None = None
+        if saturated is not None:
+            sat = np.asarray(saturated)
+            if sat.shape != _SHAPE4:
+                _check_shape("saturated", sat)
+            if sat.dtype != np.bool_:
+                raise FDInputError(f"saturated must be a bool mask, got dtype {sat.dtype}")
+            sat_l = sat.tolist()
+        u_l = None
+        if cfg.mean_check:
+            if command_deg is None:
+                raise FDInputError("FaultDetectionConfig.mean_check needs command_deg (the commands)")
+            uc = np.asarray(command_deg, dtype=float)
+            if uc.shape != _SHAPE4:
+                _check_shape("command_deg", uc)
+            u_l = uc.tolist()
+            if not all(map(math.isfinite, u_l)):
+                raise FDInputError(f"command_deg must be finite, got {uc}")
+            self._mean_setup()
+        kern = getattr(self, "_kern", None)
+        if kern is None:
+            assert _K is not None  # (update calls this only with the kernel loaded)
+            kern = self._kern = _K.FDKernel(
+                _KERNEL_REASONS,
+                (_INNER_IDX, _OUTER_IDX),
+                MEAN_ATTRIBUTION_SIGMA,
+                MEAN_ATTRIBUTION_PARTNER_SIGMA,
+            )
+        res = kern.step(self, e_l, sup, y_l, u_l, sat_l)
+        if res is None:
+            return None
+        J_l, flagged, reasons, sl, bars, stats, cus = res
+        out = FDOutput._from_owned(
+            np.array(J_l), self._shared_thresholds(), np.array(flagged, dtype=bool), reasons,
+            np.array(sl, dtype=int), e,
+        )  # fmt: skip
+        if True in flagged:
+            object.__setattr__(out, "redundancy_bar_deg", tuple(bars))
+            object.__setattr__(out, "partner_statistic_deg", tuple(stats))
+            object.__setattr__(out, "cusum_statistic", tuple(cus))
+        return out
+
+    def _update_python(
+        self,
+        e: NDArray[np.float64],
+        e_l: list[float],
+        sup: list[bool],
+        measured_deg: ArrayLike | None,
+        command_deg: ArrayLike | None,
+        saturated: ArrayLike | None,
+    ) -> FDOutput:
+        """:meth:`update` after the residual and mask checks: the Python reference."""
         st = self.state
         st.window[st.next_row, :] = e
         st.next_row = (st.next_row + 1) % self.config.n_eval
@@ -1160,18 +1256,7 @@ class FaultDetector:
         assert obs_all is not None  # checked when the detector is built (__post_init__)
         st = self.state
         m = cfg.mismatch_id.n_taps
-        bank = st._mean_bank
-        if bank is None or st.mean_id is not bank.pairs:
-            bank = st._mean_bank = MismatchBank(cfg.mismatch_id)
-            if st.mean_id is not None:  # identifiers set from outside: carried over
-                bank.pairs = list(st.mean_id)
-            st.mean_id = bank.pairs
-        ring, phis, diffs = st._mean_u, st._mean_phi, st._mean_diff
-        if ring is None or phis is None or diffs is None:
-            ring = st._mean_u = [[math.nan] * N_SURFACES for _ in range(m + 1)]
-            st._mean_next = 0
-            phis = st._mean_phi = [[math.nan] * m, [math.nan] * m]
-            diffs = st._mean_diff = [[math.nan] * m, [math.nan] * m]
+        bank, ring, phis, diffs = self._mean_setup()
         # the last m+1 commands, a ring of rows (st.mean_u orders it); per pair the
         # regressor φ = (φ_a + φ_b)/2 and φ_a - φ_b, newest increment first, shifted by one
         # entry a step (every entry the same IEEE operations on the same two commands as
@@ -1283,6 +1368,27 @@ class FaultDetector:
                     signs[i] = 1 if positive else -1
                     stats[i] = S[0] if positive else S[1]
         bank.learn(Pphi, (learn[0], learn[1]), (lv[0], lv[1]), (lvar[0], lvar[1]))
+
+    def _mean_setup(
+        self,
+    ) -> tuple[MismatchBank, list[list[float]], list[list[float]], list[list[float]]]:
+        """The pair-mean test's identifiers (one :class:`MismatchBank`, whose pairs are
+        ``state.mean_id``), its command ring and its regressors, created on first use."""
+        st = self.state
+        m = self.config.mismatch_id.n_taps
+        bank = st._mean_bank
+        if bank is None or st.mean_id is not bank.pairs:
+            bank = st._mean_bank = MismatchBank(self.config.mismatch_id)
+            if st.mean_id is not None:  # identifiers set from outside: carried over
+                bank.pairs = list(st.mean_id)
+            st.mean_id = bank.pairs
+        ring, phis, diffs = st._mean_u, st._mean_phi, st._mean_diff
+        if ring is None or phis is None or diffs is None:
+            ring = st._mean_u = [[math.nan] * N_SURFACES for _ in range(m + 1)]
+            st._mean_next = 0
+            phis = st._mean_phi = [[math.nan] * m, [math.nan] * m]
+            diffs = st._mean_diff = [[math.nan] * m, [math.nan] * m]
+        return bank, ring, phis, diffs
 
     def _partner(
         self,

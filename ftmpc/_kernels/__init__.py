@@ -25,7 +25,7 @@ import importlib
 import os
 from types import ModuleType
 
-KERNELS = ("probe",)
+KERNELS = ("probe", "fd")
 """The kernels the package defines (one ``<name>.pyx`` each)."""
 MODES = ("auto", "python", "compiled")
 """The values of ``FTMPC_KERNELS``."""
