@@ -960,15 +960,12 @@ class FaultDetector:
         res = kern.step(self, e_l, sup, y_l, u_l, sat_l)
         if res is None:
             return None
-        J_l, flagged, reasons, sl, bars, stats, cus = res
-        out = FDOutput._from_owned(
-            np.array(J_l), self._shared_thresholds(), np.array(flagged, dtype=bool), reasons,
-            np.array(sl, dtype=int), e,
-        )  # fmt: skip
-        if True in flagged:
-            object.__setattr__(out, "redundancy_bar_deg", tuple(bars))
-            object.__setattr__(out, "partner_statistic_deg", tuple(stats))
-            object.__setattr__(out, "cusum_statistic", tuple(cus))
+        J, flagged, reasons, signs, any_flag, bars, stats, cus = res
+        out = FDOutput._from_owned(J, self._shared_thresholds(), flagged, reasons, signs, e)
+        if any_flag:
+            object.__setattr__(out, "redundancy_bar_deg", bars)
+            object.__setattr__(out, "partner_statistic_deg", stats)
+            object.__setattr__(out, "cusum_statistic", cus)
         return out
 
     def _update_python(

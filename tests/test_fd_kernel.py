@@ -63,8 +63,20 @@ def _signature(out: FDOutput, det: FaultDetector) -> list[tuple[str, bytes]]:
         ("bars", _f(out.redundancy_bar_deg)),
         ("partner", _f(out.partner_statistic_deg)),
         ("cusum_stat", _f(out.cusum_statistic)),
+        ("types", _types(out)),
+        ("flags", _flags(out)),
         *_state_signature(det),
     ]
+
+
+def _types(out: FDOutput) -> bytes:
+    fields = [getattr(out, f.name) for f in dataclasses.fields(out)]
+    return repr([(type(x), getattr(x, "dtype", None)) for x in fields]).encode()
+
+
+def _flags(out: FDOutput) -> bytes:
+    arrays = (out.residual_rms, out.flagged, out.residual_sign)
+    return repr([(a.flags.writeable, a.flags.c_contiguous, a.flags.owndata) for a in arrays]).encode()
 
 
 def _state_signature(det: FaultDetector) -> list[tuple[str, bytes]]:

@@ -1,5 +1,8 @@
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 class FDKernel:
     def __init__(
         self,
@@ -18,13 +21,14 @@ class FDKernel:
         sat_l: list[bool] | None,
     ) -> (
         tuple[
-            list[float],
-            list[bool],
+            NDArray[np.float64],
+            NDArray[np.bool_],
             tuple[Any, Any, Any, Any],
-            list[int],
-            list[float],
-            list[float],
-            list[float],
+            NDArray[np.int_],
+            bool,
+            tuple[float, ...] | None,
+            tuple[float, ...] | None,
+            tuple[float, ...] | None,
         ]
         | None
     ): ...

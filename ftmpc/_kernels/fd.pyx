@@ -17,12 +17,33 @@ identity the bank's views rely on), so inspection, copies and pickles are those 
 Python path. Units as there: residuals, positions and commands in deg, statistics in σ.
 """
 
+from cpython.buffer cimport PyBUF_WRITABLE, PyBuffer_Release, PyObject_GetBuffer
 from libc.math cimport NAN, fabs, isfinite, pow, sqrt
 from libc.stdlib cimport free, malloc
 
 import numpy as np
 
 cdef double SQRT2 = sqrt(2.0)
+_EMPTY = np.empty
+_BOOL = np.dtype(bool)
+_INT = np.dtype(int)
+
+
+cdef object _array4(const void *src, Py_ssize_t size, dtype):
+    """A new NumPy array of 4 items of ``dtype`` (``size`` bytes each) holding ``src``'s
+    bytes: what ``np.array(<4 Python values>, dtype=dtype)`` gives, without the list."""
+    cdef Py_buffer view
+    cdef Py_ssize_t i
+    out = _EMPTY(4, dtype)
+    PyObject_GetBuffer(out, &view, PyBUF_WRITABLE)
+    try:
+        if view.len != 4 * size:
+            raise AssertionError(f"unexpected buffer of {view.len} bytes for {dtype}")
+        for i in range(4 * size):
+            (<char *> view.buf)[i] = (<const char *> src)[i]
+    finally:
+        PyBuffer_Release(&view)
+    return out
 
 
 cdef inline double whiten(list eps, const double *o, double x):
@@ -142,9 +163,12 @@ cdef class FDKernel:
 
     def step(self, det, list e_l, list sup_l, y_l, u_l, sat_l):
         """Everything ``FaultDetector._update_python`` does after its input checks, on the
-        detector's state in place. Returns ``(J, flagged, reasons, signs, bars, stats,
-        cus)`` (lists, ``reasons`` a tuple), or None, before touching the state, when the
-        state is not one this kernel handles (the caller then runs the Python path)."""
+        detector's state in place. Returns ``(J, flagged, reasons, signs, any_flag, bars,
+        stats, cus)``: new arrays of shape (4,) (float64, bool, int: the dtypes of
+        ``np.array`` on the Python path's lists), the reasons tuple, whether a surface is
+        flagged, and the three telemetry tuples (None without a flag); or None, before
+        touching the state, when the state is not one this kernel handles (the caller
+        then runs the Python path)."""
         cdef object cfg = det.config
         if cfg is not self.cfg:
             self._configure(cfg)
@@ -639,12 +663,19 @@ cdef class FDKernel:
                         ident.n_learned = ident.n_learned + 1
 
         R = self.reasons
+        cdef unsigned char fl8[4]
+        cdef long sl64[4]
+        for i in range(4):
+            fl8[i] = 1 if flagged[i] else 0
+            sl64[i] = sl[i]
+        any_flag = flagged[0] or flagged[1] or flagged[2] or flagged[3]
         return (
-            [J[0], J[1], J[2], J[3]],
-            [flagged[0], flagged[1], flagged[2], flagged[3]],
+            _array4(J, sizeof(double), np.float64),
+            _array4(fl8, 1, _BOOL),
             tuple([R[reason[i] - 1] if reason[i] else None for i in range(4)]),
-            [sl[0], sl[1], sl[2], sl[3]],
-            [bars[0], bars[1], bars[2], bars[3]],
-            [stats[0], stats[1], stats[2], stats[3]],
-            [cus[0], cus[1], cus[2], cus[3]],
+            _array4(sl64, sizeof(long), _INT),
+            any_flag,
+            (bars[0], bars[1], bars[2], bars[3]) if any_flag else None,
+            (stats[0], stats[1], stats[2], stats[3]) if any_flag else None,
+            (cus[0], cus[1], cus[2], cus[3]) if any_flag else None,
         )
