@@ -32,7 +32,9 @@ from ftmpc.fault_detection import FaultDetectionConfig, FaultDetector, FDInputEr
 from ftmpc.mismatch_id import MismatchIdConfig
 from tests.test_mismatch_id import Harness, _observer_row
 
-pytestmark = pytest.mark.skipif(_kernels.load("fd") is None, reason="the fd kernel is not built")
+pytestmark = pytest.mark.skipif(
+    _kernels.load("fd") is None, reason="the fd kernel is not built, or FTMPC_KERNELS=python"
+)
 
 _OBS = (_observer_row("li"), _observer_row("lo"))
 
