@@ -883,6 +883,12 @@ class FaultDetector:
         Raises:
             FDInputError: wrong shape, or a residual that is not finite.
         """
+        if _K is not None:  # the controller's inputs, all in the compiled kernel (same bits)
+            out = self._kernel().update(
+                self, residual_deg, supervised, measured_deg, command_deg, saturated, FDOutput
+            )
+            if out is not None:
+                return out
         e = np.array(residual_deg, dtype=float)
         if e.shape != _SHAPE4:  # (the check inline: a call a step saved)
             _check_shape("residual_deg", e)
@@ -948,16 +954,7 @@ class FaultDetector:
             if not all(map(math.isfinite, u_l)):
                 raise FDInputError(f"command_deg must be finite, got {uc}")
             self._mean_setup()
-        kern = getattr(self, "_kern", None)
-        if kern is None:
-            assert _K is not None  # (update calls this only with the kernel loaded)
-            kern = self._kern = _K.FDKernel(
-                _KERNEL_REASONS,
-                (_INNER_IDX, _OUTER_IDX),
-                MEAN_ATTRIBUTION_SIGMA,
-                MEAN_ATTRIBUTION_PARTNER_SIGMA,
-            )
-        res = kern.step(self, e_l, sup, y_l, u_l, sat_l)
+        res = self._kernel().step(self, e_l, sup, y_l, u_l, sat_l)
         if res is None:
             return None
         J, flagged, reasons, signs, any_flag, bars, stats, cus = res
@@ -967,6 +964,19 @@ class FaultDetector:
             object.__setattr__(out, "partner_statistic_deg", stats)
             object.__setattr__(out, "cusum_statistic", cus)
         return out
+
+    def _kernel(self) -> Any:
+        """This detector's :class:`ftmpc._kernels.fd.FDKernel` (its buffers), made on first use."""
+        kern = getattr(self, "_kern", None)  # (a detector pickled before the kernel had none)
+        if kern is None:
+            assert _K is not None  # (update calls this only with the kernel loaded)
+            kern = self._kern = _K.FDKernel(
+                _KERNEL_REASONS,
+                (_INNER_IDX, _OUTER_IDX),
+                MEAN_ATTRIBUTION_SIGMA,
+                MEAN_ATTRIBUTION_PARTNER_SIGMA,
+            )
+        return kern
 
     def _update_python(
         self,

@@ -227,7 +227,8 @@ def test_kernel_is_the_python_path_on_random_inputs(variant: str) -> None:
     (alarms of every test), exact and signed zeros (the sign fallback), NaN positions
     (propagated by the sequential test, not rejected), random supervision and saturation
     masks, commands with steps, exact repeats and held phases (the identifier's trace cap),
-    clears at random."""
+    clears at random; every 7th step the inputs are lists (update's conversions, not the
+    kernel's fast path for arrays)."""
     changes: dict[str, Any] = dict(cusum_observer=_OBS, thresholds_deg=(0.3, 0.3, 0.25, 0.25))
     changes.update(_VARIANTS[variant][0])
     pair = _Pair(_default_config(**changes))
@@ -247,9 +248,14 @@ def test_kernel_is_the_python_path_on_random_inputs(variant: str) -> None:
             u = u + rng.normal(0.0, 0.5, 4) * (rng.random(4) < 0.7)
         sup = rng.random(4) < (0.3 if (k // 200) % 3 == 1 else 0.0)
         sat = rng.random(4) < 0.01
+        if k % 7 == 3:  # lists (not the kernel's array fast path: update's own conversions)
+            args: tuple[Any, ...] = (r.tolist(), sup.tolist(), y.tolist(), u.tolist(), sat.tolist())
+        else:
+            args = (r, sup, y, u, sat)
         out = pair.update(
-            f"{variant} step {k}", r, supervised=sup, measured_deg=y, command_deg=u, saturated=sat
-        )
+            f"{variant} step {k}", args[0], supervised=args[1], measured_deg=args[2], command_deg=args[3],
+            saturated=args[4],
+        )  # fmt: skip
         flagged += bool(out.flagged.any())
         reasons.update(str(x) for x in out.reasons if x is not None)
         for i in np.flatnonzero(out.flagged):

@@ -11,6 +11,16 @@ class FDKernel:
         attr_sigma: float,
         attr_partner_sigma: float,
     ) -> None: ...
+    def update(
+        self,
+        det: Any,
+        residual_deg: Any,
+        supervised: Any,
+        measured_deg: Any,
+        command_deg: Any,
+        saturated: Any,
+        FDOutput: Any,
+    ) -> Any: ...
     def step(
         self,
         det: Any,

@@ -25,6 +25,8 @@ import numpy as np
 
 cdef double SQRT2 = sqrt(2.0)
 _EMPTY = np.empty
+_F64 = np.dtype(np.float64)
+_SHAPE4 = (4,)
 _BOOL = np.dtype(bool)
 _INT = np.dtype(int)
 
@@ -160,6 +162,67 @@ cdef class FDKernel:
         for r in range(nw):
             self.dmv[r] = self.win[r, i] - self.win[r, p]
         return float(self.dbuf_dot(self.dbuf))
+
+    def update(self, det, residual_deg, supervised, measured_deg, command_deg, saturated, FDOutput):
+        """``FaultDetector.update`` whole, for the inputs the controller passes: NumPy arrays
+        of shape (4,) (float64 residuals, positions and commands, bool masks), finite where
+        ``update`` requires it. Returns the :class:`FDOutput`, or None, before touching
+        anything, for any other input (the caller then runs ``update``'s own checks, which
+        raise or convert, and :meth:`step`). ``FDOutput`` is the output class."""
+        cdef object cfg = det.config
+        cdef int i
+        cdef double x
+        if not (type(residual_deg) is np.ndarray and residual_deg.dtype == _F64
+                and residual_deg.shape == _SHAPE4):
+            return None
+        if supervised is not None and not (type(supervised) is np.ndarray
+                                           and supervised.dtype == _BOOL
+                                           and supervised.shape == _SHAPE4):
+            return None
+        if saturated is not None and not (type(saturated) is np.ndarray
+                                          and saturated.dtype == _BOOL
+                                          and saturated.shape == _SHAPE4):
+            return None
+        y_l = None
+        if cfg.cusum_check:
+            if not (type(measured_deg) is np.ndarray and measured_deg.dtype == _F64
+                    and measured_deg.shape == _SHAPE4):
+                return None
+            y_l = measured_deg.tolist()
+        u_l = None
+        if cfg.mean_check:
+            if not (type(command_deg) is np.ndarray and command_deg.dtype == _F64
+                    and command_deg.shape == _SHAPE4):
+                return None
+            u_l = command_deg.tolist()
+            for i in range(4):
+                x = u_l[i]
+                if not isfinite(x):
+                    return None
+        e = residual_deg.copy()
+        e_l = e.tolist()
+        for i in range(4):
+            x = e_l[i]
+            if not isfinite(x):
+                return None
+        sup_l = [False, False, False, False] if supervised is None else supervised.tolist()
+        sat_l = None if saturated is None else saturated.tolist()
+        if cfg.mean_check:
+            st = det.state
+            bank = st._mean_bank
+            if (bank is None or st.mean_id is not bank.pairs or st._mean_u is None
+                    or st._mean_phi is None or st._mean_diff is None):
+                det._mean_setup()
+        res = self.step(det, e_l, sup_l, y_l, u_l, sat_l)
+        if res is None:
+            return None
+        J, flagged, reasons, signs, any_flag, bars, stats, cus = res
+        out = FDOutput._from_owned(J, det._shared_thresholds(), flagged, reasons, signs, e)
+        if any_flag:
+            object.__setattr__(out, "redundancy_bar_deg", bars)
+            object.__setattr__(out, "partner_statistic_deg", stats)
+            object.__setattr__(out, "cusum_statistic", cus)
+        return out
 
     def step(self, det, list e_l, list sup_l, y_l, u_l, sat_l):
         """Everything ``FaultDetector._update_python`` does after its input checks, on the
