@@ -12,7 +12,7 @@ Thrust is held at its trim value for the whole run unless the autothrust acts (a
 speed in a pull-up anyway). The lateral hold, yaw damper and autothrust are JSBSim FCS
 components (:mod:`aircraft.fcs`), switched once at start-up from ``PlantConfig.fcs``.
 
-A step with no fault due runs in the compiled kernel ``ftmpc._kernels.plant`` when it is
+A step with no fault due runs in the compiled kernel ``aircraft._kernels.plant`` when it is
 built (:meth:`JSBSimPlant.step`): it is handed this module's bound node accessors and
 ``fdm.run`` (it imports no JSBSim) and gives the Python path's bits.
 """
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from aircraft import fcs
+from aircraft import _kernels, fcs
 from aircraft.errors import PlantError, TrimError
 from aircraft.flight_point import FlightPoint, OperatingPoint
 from aircraft.parameters import FRAME_DT_S, FRAMES_PER_STEP, SURFACES
@@ -34,7 +34,6 @@ from aircraft.paths import AIRCRAFT_DIR, MODEL_NAME, jsbsim_root
 from aircraft.plant import TURBULENCE_LEVELS, Plant, PlantConfig, _Extras, jsbsim_seed
 from aircraft.sensors import NOISE_BLOCK_FRAMES
 from aircraft.signals import Measurement, PlantOutput, TrueState
-from ftmpc import _kernels
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")
 import jsbsim
@@ -42,7 +41,7 @@ import jsbsim
 from aircraft.build_model import TRIM_SCALE_DEG
 
 _K = _kernels.load("plant")
-"""The compiled fast step (``ftmpc/_kernels/plant.pyx``), or None: the Python path."""
+"""The compiled fast step (``aircraft/_kernels/plant.pyx``), or None: the Python path."""
 
 _TRIM_RESIDUAL_LIMITS = {"udot": 1e-2, "wdot": 1e-2, "qdot": 1e-3}
 """Largest residual accelerations [ft/s^2, ft/s^2, rad/s^2] accepted from a trim."""
@@ -321,19 +320,20 @@ class JSBSimPlant(Plant):
         self._all_nodes = [*self.aircraft._read_nodes, *self._extra_nodes]
         self._fdm_run = self.aircraft.fdm.run
         super().__init__(config, op, log_frames=log_frames)
-        self._kernel = (
-            None
-            if _K is None or log_frames
-            else _K.JSBSimStep(
-                [n.set_double_value for n in self.aircraft._cmd_nodes],
-                self._fdm_run,
-                [n.get_double_value for n in self._all_nodes],
-                self.sensors,
-                self._segments,
-                NOISE_BLOCK_FRAMES,
-                np.empty,
-            )
-        )
+        self._kernel = None
+        if _K is not None and not log_frames:
+            try:
+                self._kernel = _K.JSBSimStep(
+                    [n.set_double_value for n in self.aircraft._cmd_nodes],
+                    self._fdm_run,
+                    [n.get_double_value for n in self._all_nodes],
+                    self.sensors,
+                    self._segments,
+                    NOISE_BLOCK_FRAMES,
+                    np.empty,
+                )
+            except ValueError:  # beyond the kernel's limits (e.g. a delay line over 4096
+                self._kernel = None  # frames): the Python step, which has none (review B6)
         if self._kernel is not None:
             self._kernel.bind(
                 self._n_frames, FRAMES_PER_STEP, FRAME_DT_S, Measurement, TrueState, PlantOutput

@@ -17,7 +17,7 @@ A step in which no fault starts or ends runs the frames between two readings in 
 frames' sensor slots after them; a step with a fault due runs frame by frame, the fault
 applied before its exact frame. Both give the same bits (``tests/test_sensors.py``).
 :class:`aircraft.jsbsim_plant.JSBSimPlant` runs that fast path in a compiled kernel when
-it is built (``ftmpc/_kernels/plant.pyx``; the same bits, ``tests/test_plant_kernel.py``);
+it is built (``aircraft/_kernels/plant.pyx``; the same bits, ``tests/test_plant_kernel.py``);
 this module's code is its reference and its fallback (``FTMPC_KERNELS=python``).
 """
 

@@ -863,7 +863,7 @@ class StateEstimator:
     # --- the step ----------------------------------------------------------------------
     def update(self, measurement: Measurement, last_command_deg: ArrayLike) -> EstimatorOutput:
         """:meth:`step` on the held state, keeping the new state."""
-        k = self._kstep
+        k = getattr(self, "_kstep", None)  # (an estimator pickled before the kernel had none)
         if k is not None:  # (the compiled step directly: one Python call less per step)
             res = k.step(self._state, measurement, last_command_deg)
             if res is not None:
@@ -891,8 +891,9 @@ class StateEstimator:
         (``ftmpc/_kernels/estimation.pyx``) the same operations run in C, giving the same
         bits (``tests/test_est_kernel.py``); inputs it does not handle fall through to the
         Python code below."""
-        if self._kstep is not None:
-            res = self._kstep.step(state, measurement, last_command_deg)
+        kstep = getattr(self, "_kstep", None)  # (an estimator pickled before the kernel had none)
+        if kstep is not None:
+            res = kstep.step(state, measurement, last_command_deg)
             if res is not None:
                 return res
         F = self.frames_per_step

@@ -922,21 +922,42 @@ class FaultDetector:
         """:meth:`update` after the residual and mask checks, in the compiled kernel
         (``ftmpc/_kernels/fd.pyx``: the operations of :meth:`_update_python` in the same
         order, the same bits; ``tests/test_fd_kernel.py``). The other inputs are checked
-        first, with the same errors, so that a bad input leaves the state untouched (the
-        Python path raises them after the window was pushed). None: a state the kernel
+        first (:meth:`_checked_inputs`, as on the Python path), so that a bad input leaves
+        the state untouched. None: a state the kernel
         does not handle (e.g. a window replaced by an array of another layout), nothing
         done; the caller then runs the Python path."""
+        y_l, sat_l, u_l = self._checked_inputs(measured_deg, command_deg, saturated)
+        if u_l is not None:
+            self._mean_setup()
+        res = self._kernel().step(self, e_l, sup, y_l, u_l, sat_l)
+        if res is None:
+            return None
+        J, flagged, reasons, signs, any_flag, bars, stats, cus = res
+        out = FDOutput._from_owned(J, self._shared_thresholds(), flagged, reasons, signs, e)
+        if any_flag:
+            object.__setattr__(out, "redundancy_bar_deg", bars)
+            object.__setattr__(out, "partner_statistic_deg", stats)
+            object.__setattr__(out, "cusum_statistic", cus)
+        return out
+
+    def _checked_inputs(
+        self, measured_deg: ArrayLike | None, command_deg: ArrayLike | None, saturated: ArrayLike | None
+    ) -> tuple[list[float] | None, list[bool] | None, list[float] | None]:
+        """The positions (when the sequential test runs), the saturation mask (when given)
+        and the commands (when the pair-mean test runs) as lists, checked before either
+        path touches the state, so that a bad input raises the same error and leaves the
+        same state on both paths."""
         cfg = self.config
         y_l = None
         if cfg.cusum_check:
             if measured_deg is None:
                 raise FDInputError("FaultDetectionConfig.cusum_check needs measured_deg (the positions)")
             y = np.asarray(measured_deg, dtype=float)
-            if y.shape != _SHAPE4:
+            if y.shape != _SHAPE4:  # (the check inline: a call a step saved)
                 _check_shape("measured_deg", y)
             y_l = y.tolist()
         sat_l: list[bool] | None = None
-        if saturated is not None:
+        if saturated is not None:  # checked whether or not the pair-mean test runs
             sat = np.asarray(saturated)
             if sat.shape != _SHAPE4:
                 _check_shape("saturated", sat)
@@ -951,19 +972,9 @@ class FaultDetector:
             if uc.shape != _SHAPE4:
                 _check_shape("command_deg", uc)
             u_l = uc.tolist()
-            if not all(map(math.isfinite, u_l)):
+            if not all(map(math.isfinite, u_l)):  # (= np.isfinite(uc).all(), faster on 4)
                 raise FDInputError(f"command_deg must be finite, got {uc}")
-            self._mean_setup()
-        res = self._kernel().step(self, e_l, sup, y_l, u_l, sat_l)
-        if res is None:
-            return None
-        J, flagged, reasons, signs, any_flag, bars, stats, cus = res
-        out = FDOutput._from_owned(J, self._shared_thresholds(), flagged, reasons, signs, e)
-        if any_flag:
-            object.__setattr__(out, "redundancy_bar_deg", bars)
-            object.__setattr__(out, "partner_statistic_deg", stats)
-            object.__setattr__(out, "cusum_statistic", cus)
-        return out
+        return y_l, sat_l, u_l
 
     def _kernel(self) -> Any:
         """This detector's :class:`ftmpc._kernels.fd.FDKernel` (its buffers), made on first use."""
@@ -988,6 +999,7 @@ class FaultDetector:
         saturated: ArrayLike | None,
     ) -> FDOutput:
         """:meth:`update` after the residual and mask checks: the Python reference."""
+        y_l, sat_l, u_l = self._checked_inputs(measured_deg, command_deg, saturated)
         st = self.state
         st.window[st.next_row, :] = e
         st.next_row = (st.next_row + 1) % self.config.n_eval
@@ -1025,30 +1037,11 @@ class FaultDetector:
         cus = [math.nan] * N_SURFACES
         if self.config.cusum_check:
             reasons_c = list(reasons)
-            if measured_deg is None:
-                raise FDInputError("FaultDetectionConfig.cusum_check needs measured_deg (the positions)")
-            y = np.asarray(measured_deg, dtype=float)
-            if y.shape != _SHAPE4:  # (the check inline: a call a step saved)
-                _check_shape("measured_deg", y)
-            self._cusum(e_l, y.tolist(), J_l, sup, ready, flagged, reasons_c, signs, cus)
+            assert y_l is not None  # (_checked_inputs: given whenever the test runs)
+            self._cusum(e_l, y_l, J_l, sup, ready, flagged, reasons_c, signs, cus)
             reasons = (reasons_c[0], reasons_c[1], reasons_c[2], reasons_c[3])
-        sat_l: list[bool] | None = None
-        if saturated is not None:  # checked whether or not the pair-mean test runs
-            sat = np.asarray(saturated)
-            if sat.shape != _SHAPE4:  # (the check inline: a call a step saved)
-                _check_shape("saturated", sat)
-            if sat.dtype != np.bool_:
-                raise FDInputError(f"saturated must be a bool mask, got dtype {sat.dtype}")
-            sat_l = sat.tolist()
         if self.config.mean_check:
-            if command_deg is None:
-                raise FDInputError("FaultDetectionConfig.mean_check needs command_deg (the commands)")
-            uc = np.asarray(command_deg, dtype=float)
-            if uc.shape != _SHAPE4:  # (the check inline: a call a step saved)
-                _check_shape("command_deg", uc)
-            u_l = uc.tolist()
-            if not all(map(math.isfinite, u_l)):  # (= np.isfinite(uc).all(), faster on 4)
-                raise FDInputError(f"command_deg must be finite, got {uc}")
+            assert u_l is not None  # (_checked_inputs: given whenever the test runs)
             hold = st.mean_hold  # steps each surface stays held; counts down every step
             m1 = self.config.mismatch_id.n_taps + 1
             if (sat_l is not None and True in sat_l) or any(hold):  # (else nothing to count)

@@ -1346,7 +1346,18 @@ class Supervisor:
             check_timing(fd_config, self.config)
         self._state = initial_state(self.config)
         self._last: SupervisorDecision | None = None  # the decision returned with _state
-        self._kquiet = _quiet_kernel(self.config)
+
+    @property
+    def config(self) -> SupervisorConfig:
+        """The configuration in force."""
+        return self._config
+
+    @config.setter
+    def config(self, config: SupervisorConfig) -> None:
+        # the compiled quiet step holds the configuration's mode and window settings:
+        # rebuilt with every new configuration, so both paths always use the same one
+        self._config = config
+        self._kquiet = _quiet_kernel(config)
 
     def __getstate__(self) -> dict[str, object]:
         # a copy or pickle of the last decision comes back with writable arrays (numpy drops
@@ -1358,6 +1369,8 @@ class Supervisor:
         return state
 
     def __setstate__(self, state: dict[str, object]) -> None:
+        if "config" in state:  # (a supervisor pickled before config was a property)
+            state["_config"] = state.pop("config")
         self.__dict__.update(state)
         self._kquiet = _quiet_kernel(self.config)
 

@@ -304,12 +304,15 @@ def test_copies_mid_run_continue_bit_for_bit(how: str) -> None:
 
 
 def test_bad_inputs_raise_the_same_errors_and_leave_the_state() -> None:
-    """The kernel path raises the Python path's errors (non-finite residual or command,
-    missing positions or commands, masks of the wrong dtype), before touching the state."""
+    """Both paths raise the same errors (non-finite residual or command, missing positions
+    or commands, masks of the wrong dtype) before touching the state, so a caught error
+    leaves the same state on both (review A2: the Python path used to push the window
+    first)."""
     pair = _Pair(_default_config())
     h = Harness(seed=43)
     u = _warm(pair, h, 30, np.zeros(4))
     good = _state_signature(pair.c)
+    good_python = _state_signature(pair.p)
     r, y = h.step(h.command())
     cases: list[tuple[dict[str, Any], str]] = [
         (dict(residual_deg=np.array([0.0, math.nan, 0.0, 0.0]), measured_deg=y, command_deg=u), "finite"),
@@ -324,8 +327,9 @@ def test_bad_inputs_raise_the_same_errors_and_leave_the_state() -> None:
         with pytest.raises(FDInputError, match=msg):
             pair.c.update(**kw)
         with _python_path(), pytest.raises(FDInputError, match=msg):
-            FaultDetector(pair.c.config).update(**kw)
+            pair.p.update(**kw)
         _assert_same(_state_signature(pair.c), good, str(kw.keys()))
+        _assert_same(_state_signature(pair.p), good_python, f"Python path, {kw.keys()}")
 
 
 def test_a_state_the_kernel_does_not_handle_runs_the_python_path() -> None:
@@ -338,3 +342,12 @@ def test_a_state_the_kernel_does_not_handle_runs_the_python_path() -> None:
         det.state.window = np.asfortranarray(det.state.window)
     _warm(pair, h, 20, u)
     assert not pair.c.state.window.flags.c_contiguous  # the Python path wrote it in place
+
+
+def test_the_kernels_pow_is_pythons() -> None:
+    """The partner-sign test's ``float(J) ** 2`` is libm's ``pow``, which is not ``J * J``
+    in the last bit for some J; the kernel must compute the same (review A1: GCC folded
+    ``pow(x, 2.0)`` into ``x * x`` until ``setup.py`` passed ``-fno-builtin-pow``)."""
+    x = np.random.default_rng(5).uniform(0.0, 2.0, 200_000).tolist()
+    assert any(v**2 != v * v for v in x)  # the check can fail
+    assert all(fdm._K._pow2(v) == v**2 for v in x)

@@ -9,14 +9,18 @@ times) and the same events, with both MPC backends.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import subprocess
 import sys
 import textwrap
+import types
+from pathlib import Path
 
 import pytest
 
+from aircraft import _kernels as _loader
 from ftmpc import _kernels
 from ftmpc.environment import environment, format_environment
 
@@ -70,7 +74,44 @@ def test_every_kernel_is_built() -> None:
     build skipped it (``optional=True`` in ``setup.py``): read pip's log."""
     if _kernels.MODE == "python":
         pytest.skip("FTMPC_KERNELS=python")
-    assert _kernels.status() == dict.fromkeys(_kernels.KERNELS, "compiled")
+    assert _kernels.status() == dict.fromkeys(_kernels.ALL_KERNELS, "compiled")
+
+
+def test_every_kernel_is_built_from_the_source_beside_it() -> None:
+    """The embedded SHA-256 of every compiled kernel is its ``.pyx``'s: a source edited
+    and not rebuilt would be stale (the loader then runs the Python version, warning)."""
+    for name in _kernels.ALL_KERNELS:
+        module = _kernels.load(name)
+        if module is None:
+            continue
+        assert module.__file__ is not None
+        source = Path(module.__file__).with_name(f"{name}.pyx")
+        if source.is_file():
+            assert _loader.stale_reason(module, source) is None, name
+
+
+def test_a_stale_kernel_is_not_used(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A compiled kernel whose embedded hash is not its source's: ``auto`` warns and runs
+    the Python version, ``compiled`` refuses (review B3)."""
+    source = tmp_path / "k.pyx"
+    source.write_text("x = 1\n")
+    fake = types.ModuleType("k")
+    fake.SOURCE_SHA256 = hashlib.sha256(b"x = 0\n").hexdigest()  # type: ignore[attr-defined]
+    fake.__file__ = str(tmp_path / "k.so")
+    assert "built from another k.pyx" in (_loader.stale_reason(fake, source) or "")
+    fake.SOURCE_SHA256 = hashlib.sha256(b"x = 1\n").hexdigest()  # type: ignore[attr-defined]
+    assert _loader.stale_reason(fake, source) is None
+    assert _loader.stale_reason(fake, tmp_path / "absent.pyx") is None  # a wheel: no source
+    fake.SOURCE_SHA256 = "0" * 64  # type: ignore[attr-defined]
+    monkeypatch.setattr(_loader.importlib, "import_module", lambda name: fake)
+    for mode, expect in (("auto", None), ("compiled", ImportError)):
+        monkeypatch.setattr(_loader, "MODE", mode)
+        if expect is None:
+            with pytest.warns(RuntimeWarning, match="stale"):
+                assert _loader.load_from("pkg", "k") is None
+        else:
+            with pytest.raises(ImportError, match="stale"):
+                _loader.load_from("pkg", "k")
 
 
 def test_status_is_in_the_provenance() -> None:
@@ -94,7 +135,7 @@ def test_python_mode_runs_no_kernel() -> None:
     env = {**os.environ, _kernels.ENV_VAR: "python"}
     code = "import json; from ftmpc import _kernels; print(json.dumps(_kernels.status()))"
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    assert json.loads(done.stdout) == dict.fromkeys(_kernels.KERNELS, "python")
+    assert json.loads(done.stdout) == dict.fromkeys(_kernels.ALL_KERNELS, "python")
 
 
 @pytest.mark.jsbsim
@@ -104,6 +145,6 @@ def test_closed_loop_is_bitwise_equal_with_and_without_the_kernels() -> None:
     if _kernels.MODE == "python":
         pytest.skip("FTMPC_KERNELS=python")
     python, compiled = _run("python"), _run("compiled")
-    assert python.pop("status") == dict.fromkeys(_kernels.KERNELS, "python")
-    assert compiled.pop("status") == dict.fromkeys(_kernels.KERNELS, "compiled")
+    assert python.pop("status") == dict.fromkeys(_kernels.ALL_KERNELS, "python")
+    assert compiled.pop("status") == dict.fromkeys(_kernels.ALL_KERNELS, "compiled")
     assert compiled == python

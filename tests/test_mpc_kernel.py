@@ -115,8 +115,26 @@ def both(ref: TrackingMPC, cmp_: TrackingMPC, *args: Any, **kw: Any) -> MPCStep:
     return b
 
 
+@pytest.fixture
+def kernel_steps(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
+    """One entry per step the compiled path was asked for: True when the kernel finished
+    it (not handed to the Python step), so a kernel that always declined fails (review B4)."""
+    done: list[bool] = []
+    inner = step_module._compiled_step
+
+    def counting(*args: Any, **kw: Any) -> MPCStep | None:
+        out = inner(*args, **kw)
+        done.append(out is not None)
+        return out
+
+    monkeypatch.setattr(step_module, "_compiled_step", counting)
+    return done
+
+
 @pytest.mark.parametrize(("solver", "seed"), [("daqp", 0), ("daqp", 1), ("daqp", 2), ("osqp", 0)])
-def test_compiled_step_equals_the_python_step_bit_for_bit(solver: str, seed: int) -> None:
+def test_compiled_step_equals_the_python_step_bit_for_bit(
+    solver: str, seed: int, kernel_steps: list[bool]
+) -> None:
     """DAQP: the whole solved step compiled; OSQP: the part up to ``p`` (the same code)."""
     rng = np.random.default_rng(seed)
     ref, cmp_ = pair(solver)
@@ -165,7 +183,27 @@ def test_compiled_step_equals_the_python_step_bit_for_bit(solver: str, seed: int
             + 0.01 * rng.standard_normal(len(x)) * (np.abs(x) + 1e-3)
         )
     assert "_mpc_kernel" in cmp_.backend.__dict__  # the compiled path ran
+    assert len(kernel_steps) == 260  # (the reference's steps ran with the kernel off)
+    assert sum(kernel_steps) >= 255  # the kernel finished all but the non-finite inputs' steps
     assert cmp_.state.spread is not None and cmp_.state.spread.count == 50  # since the reset
+
+
+def test_arrays_of_another_dtype_or_layout_run_the_python_step(kernel_steps: list[bool]) -> None:
+    """The kernel reads its arrays through their data pointers: an int64 ``last_u0`` or a
+    Fortran-ordered bound array is declined, and the Python step gives its own result
+    (review B2: the kernel read the integers' bits as doubles)."""
+    rng = np.random.default_rng(9)
+    ref, cmp_ = pair()
+    x = random_x_init(ref.qp.problem.model, rng, 0.3)
+    for _ in range(5):
+        both(ref, cmp_, x, NZ0 + 0.2, 0.01)
+    assert kernel_steps == [True] * 5
+    for m in (ref, cmp_):
+        m.state.last_u0 = np.array([1, 2, -3, 4])
+    both(ref, cmp_, x, NZ0 + 0.2, 0.01)
+    assert kernel_steps[-1] is False
+    both(ref, cmp_, x, NZ0 + 0.2, 0.01)  # last_u0 is the solver's float64 again
+    assert kernel_steps[-1] is True
 
 
 def test_daqp_failures_hand_over_to_the_python_code_bit_for_bit() -> None:

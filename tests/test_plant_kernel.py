@@ -1,4 +1,4 @@
-"""The compiled plant step (``ftmpc/_kernels/plant.pyx``) gives the Python path's bits.
+"""The compiled plant step (``aircraft/_kernels/plant.pyx``) gives the Python path's bits.
 
 Two JSBSim plants of the same configuration step side by side with the same commands, one
 through the kernel and one with it switched off (``plant._kernel = None``: the Python

@@ -128,3 +128,15 @@ def test_quiet_kernel_declines_and_python_raises() -> None:
     k2 = pickle.loads(pickle.dumps(k))
     res = k2.step(st, 0.04, quiet, m, sup._last)
     assert res is not None and not res[1].clear_fd_window.flags.writeable
+
+
+def test_a_new_config_rebuilds_the_quiet_kernel() -> None:
+    """The compiled quiet step holds its configuration's mode and window settings: a
+    supervisor given another configuration must rebuild it (review A4), so that both
+    paths use the configuration in force."""
+    sup = Supervisor(SupervisorConfig())
+    assert sup._kquiet is not None and sup._kquiet.args[0] is True
+    sup.config = SupervisorConfig(mode=SupervisionMode.NO_RECONFIGURATION)
+    assert sup._kquiet is not None and sup._kquiet.args[0] is False
+    again = pickle.loads(pickle.dumps(sup))
+    assert again.config == sup.config and again._kquiet.args[0] is False

@@ -17,6 +17,9 @@ expected shape, a command or ``delta`` that is not four numbers, ...): the Pytho
 runs, and raises the errors it always raised.
 """
 
+SOURCE_SHA256 = KERNEL_SOURCE_SHA256
+"""The SHA-256 of this file when it was built (setup.py; the loader's stale-build check)."""
+
 from cpython.buffer cimport (
     PyBUF_C_CONTIGUOUS,
     PyBUF_RECORDS_RO,

@@ -42,3 +42,7 @@ class FDKernel:
         ]
         | None
     ): ...
+
+def _pow2(x: float) -> float: ...
+
+SOURCE_SHA256: str

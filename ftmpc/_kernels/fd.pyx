@@ -17,6 +17,9 @@ identity the bank's views rely on), so inspection, copies and pickles are those 
 Python path. Units as there: residuals, positions and commands in deg, statistics in σ.
 """
 
+SOURCE_SHA256 = KERNEL_SOURCE_SHA256
+"""The SHA-256 of this file when it was built (setup.py; the loader's stale-build check)."""
+
 from cpython.buffer cimport PyBUF_WRITABLE, PyBuffer_Release, PyObject_GetBuffer
 from libc.math cimport NAN, fabs, isfinite, pow, sqrt
 from libc.stdlib cimport free, malloc
@@ -742,3 +745,10 @@ cdef class FDKernel:
             (stats[0], stats[1], stats[2], stats[3]) if any_flag else None,
             (cus[0], cus[1], cus[2], cus[3]) if any_flag else None,
         )
+
+
+def _pow2(double x):
+    """``pow(x, 2.0)`` compiled as the partner-sign test above writes it: it must equal
+    Python's ``x ** 2`` (libm's ``pow``), which ``setup.py``'s ``-fno-builtin-pow`` ensures
+    (``tests/test_fd_kernel.py``)."""
+    return pow(x, 2.0)

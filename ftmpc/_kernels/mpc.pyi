@@ -16,3 +16,5 @@ class DaqpStep:
         backend: Any,
         t0: float,
     ) -> Any: ...
+
+SOURCE_SHA256: str

@@ -35,6 +35,9 @@ the model schedule's hand-over of the spread). Copies and pickles of the kernel 
 from its constant arrays (``__reduce__``).
 """
 
+SOURCE_SHA256 = KERNEL_SOURCE_SHA256
+"""The SHA-256 of this file when it was built (setup.py; the loader's stale-build check)."""
+
 from cpython.buffer cimport PyObject_GetBuffer, PyBuffer_Release, PyBUF_ANY_CONTIGUOUS, PyBUF_WRITABLE
 from libc.math cimport sqrt, isfinite, fabs
 
@@ -42,6 +45,16 @@ import numpy as np
 
 cdef object _empty = np.empty
 cdef object _zeros = np.zeros
+cdef object _ndarray = np.ndarray
+cdef object _F64 = np.dtype(np.float64)
+cdef object _BOOL = np.dtype(np.bool_)
+
+
+cdef inline bint _ok(object a, object dtype):
+    """``a`` is a C-contiguous ndarray of ``dtype``: what the kernel reads through its data
+    pointer. Anything else (an int64 ``last_u0``, a Fortran-ordered view: review B2) makes
+    :meth:`DaqpStep._bind` decline, and the Python step runs on it."""
+    return isinstance(a, _ndarray) and a.dtype == dtype and a.flags.c_contiguous
 
 
 cdef char* _buf(object a, Py_ssize_t nbytes, bint writable) except NULL:
@@ -280,6 +293,9 @@ cdef class DaqpStep:
             self.o_sp = None
             if len(sp.var) != self.N:
                 return 0
+            for o in (sp.var, sp.samples, sp.plans_nz, sp.plans_nu, sp.plans_nz_s):
+                if not _ok(o, _F64):
+                    return 0
             self.var = <double*>_buf(sp.var, self.N * 8, True)
             self.samples = <double*>_buf(sp.samples, self.N * 8, True)
             self.pnz = <double*>_buf(sp.plans_nz, self.N * (self.N + 1) * 8, True)
@@ -289,38 +305,49 @@ cdef class DaqpStep:
             self.o_pnu, self.o_pnzs = sp.plans_nu, sp.plans_nz_s
             self.o_sp = sp
         self.alpha = sp.alpha
-        if self.daqp:
-            self._bind_daqp(backend)
+        if self.daqp and not self._bind_daqp(backend):
+            return 0
         o = state.g_dev
         if o is not self.o_gdev:
+            if not _ok(o, _F64):
+                return 0
             self.gdev = <double*>_buf(o, 2 * self.nu * 8, False)
             self.o_gdev = o
         o = bounds.command_view()
         if o is not self.o_cmd:
+            if not _ok(o, _F64):
+                return 0
             self.cmd = <double*>_buf(o, 2 * self.nu * 8, False)
             self.o_cmd = o
         o = state.last_u0
         if o is not self.o_last:
+            if not _ok(o, _F64):
+                return 0
             self.last = <double*>_buf(o, self.nu * 8, False)
             self.o_last = o
         return 1
 
     cdef int _bind_daqp(self, object backend) except -1:
+        """DAQP's bound and equality-set arrays; 0 when one is not what the kernel reads."""
         o = backend._bl
         if o is not self.o_bl:
+            if not _ok(o, _F64):
+                return 0
             self.bl = <double*>_buf(o, self.m * 8, True)
             self.o_bl = o
         o = backend._bu
         if o is not self.o_bu:
+            if not _ok(o, _F64):
+                return 0
             self.bu = <double*>_buf(o, self.m * 8, True)
             self.o_bu = o
         o = backend._eq
         if o is not self.o_eq:
-            if o.dtype.itemsize != 1:
-                raise ValueError("kernel mpc: the equality set must be a bool array")
+            if not _ok(o, _BOOL):
+                return 0
             self.eq = _buf(o, self.m, False)
             self.o_eq = o
-        return 0
+        return 1
 
     cdef void _observe(self, double nz_now, double nu_g, object sp, Py_ssize_t count,
                        Py_ssize_t run, double run_nu):

@@ -19,3 +19,5 @@ class QuietStep:
     def step(
         self, state: Any, t: float, fd_output: Any, measured_delta_deg: Any, previous: Any
     ) -> tuple[Any, Any] | None: ...
+
+SOURCE_SHA256: str

@@ -13,6 +13,9 @@ not increasing) returns ``None`` before touching anything: the Python function t
 and raises its own errors.
 """
 
+SOURCE_SHA256 = KERNEL_SOURCE_SHA256
+"""The SHA-256 of this file when it was built (setup.py; the loader's stale-build check)."""
+
 from cpython.buffer cimport PyBUF_RECORDS_RO, PyBuffer_IsContiguous, PyBuffer_Release, PyObject_GetBuffer
 from cpython.dict cimport PyDict_Update
 from cpython.ref cimport Py_INCREF

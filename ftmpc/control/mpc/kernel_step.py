@@ -145,10 +145,18 @@ def compiled_step(
     forecast_nz_g: float,
 ) -> MPCStep | None:
     """:func:`mpc_step` by the compiled kernel (:mod:`ftmpc._kernels.mpc`), the same bits;
-    ``None`` when the kernel declines before changing anything (non-finite input): the
-    Python step then runs."""
+    ``None`` when the kernel declines before changing anything (non-finite input, arrays of
+    another dtype or layout, a problem beyond the kernel's limits): the Python step then
+    runs."""
     t0 = time.perf_counter()
-    k = backend.__dict__.get("_mpc_kernel") or kernel_for(qp, backend)
+    k = backend.__dict__.get("_mpc_kernel")
+    if k is None:
+        try:
+            k = kernel_for(qp, backend)
+        except ValueError:  # a problem the kernel does not take (its limits): the Python
+            backend._mpc_kernel = k = False  # step, which has none, from now on (review B6)
+    if k is False:
+        return None
     out = k.step(x_init, nu_nz_abs_g, eps_nl, forecast_nz_g, state, bounds, backend, t0)
     if out is None or isinstance(out, MPCStep):
         return out
@@ -159,6 +167,8 @@ def compiled_step(
             raise MPCInputError(f"x_init must have shape ({n},), got {x.shape}")
         x_init = np.ascontiguousarray(x)
         out = k.step(x_init, nu_nz_abs_g, eps_nl, forecast_nz_g, state, bounds, backend, t0)
+        if out == 2:  # still not what the kernel reads (review B7): the Python step
+            return None
     if out is False:  # the bounds changed: the Python refresh, then the step
         _step.sync_bounds(qp, state, bounds)
         out = k.step(x_init, nu_nz_abs_g, eps_nl, forecast_nz_g, state, bounds, backend, t0)

@@ -18,6 +18,9 @@ block row, frame and last reading stay in the :class:`~aircraft.sensors.SensorBa
 Python path can take over at any step (a step with a fault due runs in Python).
 """
 
+SOURCE_SHA256 = KERNEL_SOURCE_SHA256
+"""The SHA-256 of this file when it was built (setup.py; the loader's stale-build check)."""
+
 from cpython.buffer cimport (
     PyBUF_FORMAT,
     PyBUF_STRIDES,
