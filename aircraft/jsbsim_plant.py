@@ -332,8 +332,8 @@ class JSBSimPlant(Plant):
                     NOISE_BLOCK_FRAMES,
                     np.empty,
                 )
-            except ValueError:  # beyond the kernel's limits (e.g. a delay line over 4096
-                self._kernel = None  # frames): the Python step, which has none (review B6)
+            except _kernels.KernelLimitError:  # beyond the kernel's limits (a delay line over
+                self._kernel = None  # 4096 frames): the Python step, which has none (B6, C1)
         if self._kernel is not None:
             self._kernel.bind(
                 self._n_frames, FRAMES_PER_STEP, FRAME_DT_S, Measurement, TrueState, PlantOutput

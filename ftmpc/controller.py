@@ -371,6 +371,11 @@ class DesignCache:
     same constant arrays and a fresh state. The results are bit for bit those of a
     controller built without the cache (``tests/test_controller_design_cache.py``).
 
+    The cache keeps every entry it built (one per flight point and configuration a worker
+    meets: a few MB each); a campaign over very many flight points per worker should use one
+    cache per flight point. The cached configuration and the estimator's constant mappings
+    are shared by every controller built from them and must never be modified in place.
+
     Attributes:
         hits, misses: look-ups served from the cache / built.
     """

@@ -349,5 +349,6 @@ def test_the_kernels_pow_is_pythons() -> None:
     in the last bit for some J; the kernel must compute the same (review A1: GCC folded
     ``pow(x, 2.0)`` into ``x * x`` until ``setup.py`` passed ``-fno-builtin-pow``)."""
     x = np.random.default_rng(5).uniform(0.0, 2.0, 200_000).tolist()
-    assert any(v**2 != v * v for v in x)  # the check can fail
+    if all(v**2 == v * v for v in x):  # (glibc's pow differs for ~0.1 % of x; others may not)
+        pytest.skip("this libm's pow(x, 2) is x * x on these x: nothing to tell apart")
     assert all(fdm._K._pow2(v) == v**2 for v in x)

@@ -10,6 +10,7 @@ times) and the same events, with both MPC backends.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import os
 import subprocess
@@ -80,10 +81,11 @@ def test_every_kernel_is_built() -> None:
 def test_every_kernel_is_built_from_the_source_beside_it() -> None:
     """The embedded SHA-256 of every compiled kernel is its ``.pyx``'s: a source edited
     and not rebuilt would be stale (the loader then runs the Python version, warning)."""
+    if _kernels.MODE == "python":
+        pytest.skip("FTMPC_KERNELS=python")
     for name in _kernels.ALL_KERNELS:
-        module = _kernels.load(name)
-        if module is None:
-            continue
+        package = "aircraft._kernels" if name in _loader.KERNELS else "ftmpc._kernels"
+        module = importlib.import_module(f"{package}.{name}")  # (load() would hide a stale one)
         assert module.__file__ is not None
         source = Path(module.__file__).with_name(f"{name}.pyx")
         if source.is_file():
@@ -103,7 +105,7 @@ def test_a_stale_kernel_is_not_used(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     assert _loader.stale_reason(fake, source) is None
     assert _loader.stale_reason(fake, tmp_path / "absent.pyx") is None  # a wheel: no source
     fake.SOURCE_SHA256 = "0" * 64  # type: ignore[attr-defined]
-    monkeypatch.setattr(_loader.importlib, "import_module", lambda name: fake)
+    monkeypatch.setattr(_loader, "_import", lambda name: fake)
     for mode, expect in (("auto", None), ("compiled", ImportError)):
         monkeypatch.setattr(_loader, "MODE", mode)
         if expect is None:

@@ -45,6 +45,16 @@ if MODE not in MODES:
     raise ValueError(f"{ENV_VAR}={os.environ.get(ENV_VAR)!r}: expected one of {', '.join(MODES)}")
 
 
+class KernelLimitError(ValueError):
+    """A problem beyond a compiled kernel's fixed limits (e.g. more inputs or a longer
+    delay line than its C arrays hold): its user runs the Python version instead, which
+    has none. Any other error of a kernel's set-up is a defect and propagates."""
+
+
+_import = importlib.import_module
+"""How the loader imports a kernel (a seam for the tests)."""
+
+
 def stale_reason(module: ModuleType, source: Path) -> str | None:
     """Why the compiled ``module`` does not match ``source`` (its ``.pyx``), or None when
     it does or when the source is not there to compare (an installed wheel)."""
@@ -67,7 +77,7 @@ def load_from(package: str, name: str) -> ModuleType | None:
     if MODE == "python":
         return None
     try:
-        module = importlib.import_module(f"{package}.{name}")
+        module = _import(f"{package}.{name}")
     except ImportError as exc:
         if MODE == "compiled":
             raise ImportError(
@@ -96,4 +106,4 @@ def load(name: str) -> ModuleType | None:
     return load_from(__name__, name)
 
 
-__all__ = ["ENV_VAR", "KERNELS", "MODE", "MODES", "load", "load_from", "stale_reason"]
+__all__ = ["ENV_VAR", "KERNELS", "MODE", "MODES", "KernelLimitError", "load", "load_from", "stale_reason"]

@@ -31,6 +31,8 @@ from cpython.buffer cimport (
 from libc.math cimport NAN, isfinite
 from libc.string cimport memcpy
 
+from aircraft._kernels import KernelLimitError
+
 DEF NCOL = 10
 DEF NEXTRA = 10
 DEF MAXSEG = 16
@@ -81,7 +83,7 @@ cdef class JSBSimStep:
         self._empty = empty
         segs = tuple(segments)
         if not 1 <= len(segs) <= MAXSEG:
-            raise ValueError(f"JSBSimStep: 1 to {MAXSEG} segments, got {segs!r}")
+            raise KernelLimitError(f"JSBSimStep: 1 to {MAXSEG} segments, got {segs!r}")
         self._nseg = len(segs)
         for i in range(self._nseg):
             self._seg[i] = segs[i]
@@ -97,7 +99,7 @@ cdef class JSBSimStep:
         self._noise = bool(bank._noise)
         self._depth = bank._depth
         if not 1 <= self._depth <= MAXDEPTH:
-            raise ValueError(f"JSBSimStep: delay line depth {self._depth} outside [1, {MAXDEPTH}]")
+            raise KernelLimitError(f"JSBSimStep: delay line depth {self._depth} outside [1, {MAXDEPTH}]")
         self._block_frames = block_frames
         self._buffer_obj = bank._buffer
         PyObject_GetBuffer(self._buffer_obj, &self._buffer_view, PyBUF_WRITABLE)

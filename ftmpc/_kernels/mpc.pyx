@@ -43,6 +43,8 @@ from libc.math cimport sqrt, isfinite, fabs
 
 import numpy as np
 
+from aircraft._kernels import KernelLimitError
+
 cdef object _empty = np.empty
 cdef object _zeros = np.zeros
 cdef object _ndarray = np.ndarray
@@ -50,11 +52,12 @@ cdef object _F64 = np.dtype(np.float64)
 cdef object _BOOL = np.dtype(np.bool_)
 
 
-cdef inline bint _ok(object a, object dtype):
-    """``a`` is a C-contiguous ndarray of ``dtype``: what the kernel reads through its data
-    pointer. Anything else (an int64 ``last_u0``, a Fortran-ordered view: review B2) makes
-    :meth:`DaqpStep._bind` decline, and the Python step runs on it."""
-    return isinstance(a, _ndarray) and a.dtype == dtype and a.flags.c_contiguous
+cdef inline bint _ok(object a, object dtype, Py_ssize_t nbytes):
+    """``a`` is a C-contiguous ndarray of ``dtype`` and ``nbytes`` bytes: what the kernel
+    reads through its data pointer. Anything else (an int64 ``last_u0``, a Fortran-ordered
+    view, another length: reviews B2, C2) makes :meth:`DaqpStep._bind` decline, and the
+    Python step runs on it (and raises its own error, if any)."""
+    return isinstance(a, _ndarray) and a.dtype == dtype and a.flags.c_contiguous and a.nbytes == nbytes
 
 
 cdef char* _buf(object a, Py_ssize_t nbytes, bint writable) except NULL:
@@ -219,7 +222,7 @@ cdef class DaqpStep:
         self.n_l, self.n_u = len(idx_l), len(idx_u)
         self.nG = len(G[0]) - 1
         if self.nu > 64:
-            raise ValueError("kernel mpc: at most 64 inputs")
+            raise KernelLimitError("kernel mpc: at most 64 inputs")
         if self.nG != self.c1 + self.n_l + self.n_u:
             raise ValueError("kernel mpc: G_all rows != f, finite lower and upper bounds")
         self.n_nz = len(nz_flat)
@@ -293,9 +296,11 @@ cdef class DaqpStep:
             self.o_sp = None
             if len(sp.var) != self.N:
                 return 0
-            for o in (sp.var, sp.samples, sp.plans_nz, sp.plans_nu, sp.plans_nz_s):
-                if not _ok(o, _F64):
+            for o in (sp.var, sp.samples, sp.plans_nu, sp.plans_nz_s):
+                if not _ok(o, _F64, self.N * 8):
                     return 0
+            if not _ok(sp.plans_nz, _F64, self.N * (self.N + 1) * 8):
+                return 0
             self.var = <double*>_buf(sp.var, self.N * 8, True)
             self.samples = <double*>_buf(sp.samples, self.N * 8, True)
             self.pnz = <double*>_buf(sp.plans_nz, self.N * (self.N + 1) * 8, True)
@@ -309,19 +314,19 @@ cdef class DaqpStep:
             return 0
         o = state.g_dev
         if o is not self.o_gdev:
-            if not _ok(o, _F64):
+            if not _ok(o, _F64, 2 * self.nu * 8):
                 return 0
             self.gdev = <double*>_buf(o, 2 * self.nu * 8, False)
             self.o_gdev = o
         o = bounds.command_view()
         if o is not self.o_cmd:
-            if not _ok(o, _F64):
+            if not _ok(o, _F64, 2 * self.nu * 8):
                 return 0
             self.cmd = <double*>_buf(o, 2 * self.nu * 8, False)
             self.o_cmd = o
         o = state.last_u0
         if o is not self.o_last:
-            if not _ok(o, _F64):
+            if not _ok(o, _F64, self.nu * 8):
                 return 0
             self.last = <double*>_buf(o, self.nu * 8, False)
             self.o_last = o
@@ -331,19 +336,19 @@ cdef class DaqpStep:
         """DAQP's bound and equality-set arrays; 0 when one is not what the kernel reads."""
         o = backend._bl
         if o is not self.o_bl:
-            if not _ok(o, _F64):
+            if not _ok(o, _F64, self.m * 8):
                 return 0
             self.bl = <double*>_buf(o, self.m * 8, True)
             self.o_bl = o
         o = backend._bu
         if o is not self.o_bu:
-            if not _ok(o, _F64):
+            if not _ok(o, _F64, self.m * 8):
                 return 0
             self.bu = <double*>_buf(o, self.m * 8, True)
             self.o_bu = o
         o = backend._eq
         if o is not self.o_eq:
-            if not _ok(o, _BOOL):
+            if not _ok(o, _BOOL, self.m):
                 return 0
             self.eq = _buf(o, self.m, False)
             self.o_eq = o

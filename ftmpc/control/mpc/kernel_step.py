@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from aircraft._kernels import KernelLimitError
 from ftmpc import _kernels
 from ftmpc.control.mpc import step as _step
 from ftmpc.control.mpc.backends.base import StepParameters
@@ -48,7 +49,7 @@ def kernel_for(qp: TrackingQP, backend: Any) -> Any:
     p = cfg.nz_violation_probability
     assert p is not None and pr.memory
     if not (vl.osr == vl.osn + pr.N and vl.oss == vl.osr + 1 and pl.n_backoff == pr.N):
-        raise ValueError("the compiled MPC step needs the slack layout s_nz (N), s_rate, s_nz_steady")
+        raise KernelLimitError("the compiled MPC step needs the slack layout s_nz (N), s_rate, s_nz_steady")
     ip = np.intp
 
     daqp = backend.name == "daqp"
@@ -59,7 +60,7 @@ def kernel_for(qp: TrackingQP, backend: Any) -> Any:
             return (np.zeros(rows + 1, dtype=np.int32), np.zeros(0, dtype=np.int32), np.zeros(0))
         c = mv.csr
         if c.nnz >= 2**31:
-            raise ValueError("the compiled MPC step takes 32-bit CSR indices")
+            raise KernelLimitError("the compiled MPC step takes 32-bit CSR indices")
         return (
             np.ascontiguousarray(c.indptr, dtype=np.int32),
             np.ascontiguousarray(c.indices, dtype=np.int32),
@@ -153,8 +154,8 @@ def compiled_step(
     if k is None:
         try:
             k = kernel_for(qp, backend)
-        except ValueError:  # a problem the kernel does not take (its limits): the Python
-            backend._mpc_kernel = k = False  # step, which has none, from now on (review B6)
+        except KernelLimitError:  # a problem beyond the kernel's limits: the Python step,
+            backend._mpc_kernel = k = False  # which has none, from now on (reviews B6, C1)
     if k is False:
         return None
     out = k.step(x_init, nu_nz_abs_g, eps_nl, forecast_nz_g, state, bounds, backend, t0)
