@@ -988,3 +988,31 @@ def test_a_runner_builds_each_controller_design_once() -> None:
         fresh.series.drop(columns=["step_ms", "solve_ms"], errors="ignore"),
         check_exact=True,
     )
+
+
+def test_workers_import_the_parents_code_whatever_the_current_directory(tmp_path: Path) -> None:
+    """A campaign started from inside another checkout: its workers must still import the
+    parent's ``ftmpc`` (the one the manifest records), not the current directory's (found
+    in session 9: the forkserver starts as ``python -c``, which put the cwd first on
+    sys.path). A fresh process, so that it starts its own forkserver in that directory."""
+    from ftmpc.campaign.run import _package_dir
+
+    (tmp_path / "ftmpc").mkdir()
+    (tmp_path / "ftmpc" / "__init__.py").write_text("DECOY = True\n")
+    script = tmp_path / "probe" / "check.py"
+    script.parent.mkdir()
+    script.write_text(
+        "from ftmpc.campaign import pool\n"
+        "if __name__ == '__main__':\n"
+        "    ctx = pool.worker_context()\n"
+        "    with pool.worker_environment():\n"
+        "        pool.start_worker_server()\n"
+        "        with ctx.Pool(1) as workers:\n"
+        "            print(workers.apply(eval, (\"__import__('ftmpc').__file__\",)))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONSAFEPATH"}
+    done = subprocess.run(
+        [sys.executable, str(script)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert Path(done.stdout.strip().splitlines()[-1]).resolve().parent == Path(_package_dir())

@@ -43,6 +43,14 @@ the worker's entry points)."""
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Environment variables set to 1 for worker processes (unless set already)."""
 
+SAFE_PATH_VARIABLE = "PYTHONSAFEPATH"
+"""Set to 1 for worker processes: the forkserver and spawned workers start as
+``python -c ...``, which would put the current directory first on ``sys.path``, so that
+a campaign run from inside another checkout had its workers import *that* checkout's
+``ftmpc`` while the parent (and the manifest's provenance) ran the installed one (found in
+session 9: an "old vs new" A/B ran the new code in both). With it, a worker imports what
+its parent imports; :func:`ftmpc.campaign.run._init_worker` checks it."""
+
 
 def start_method() -> str:
     """``forkserver`` where the platform has it, else ``spawn`` (see the module doc)."""
@@ -63,13 +71,14 @@ def worker_context() -> multiprocessing.context.BaseContext:
 
 @contextmanager
 def worker_environment() -> Iterator[None]:
-    """While active, processes started from here get one BLAS/OpenMP thread each.
+    """While active, processes started from here get one BLAS/OpenMP thread each and no
+    current directory on ``sys.path`` (:data:`SAFE_PATH_VARIABLE`).
 
     The variables are read when a process loads numpy, so they must be in the environment
     when the pool (or the forkserver) starts its processes; they are restored afterwards.
     """
-    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
-    for k in THREAD_VARIABLES:
+    saved = {k: os.environ.get(k) for k in (*THREAD_VARIABLES, SAFE_PATH_VARIABLE)}
+    for k in (*THREAD_VARIABLES, SAFE_PATH_VARIABLE):
         os.environ.setdefault(k, "1")
     try:
         yield

@@ -372,10 +372,22 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watchdog, name="ftmpc-parent-watchdog", daemon=True).start()
 
 
+def _package_dir() -> str:
+    """Where this process imported ``ftmpc`` from (resolved)."""
+    import ftmpc
+
+    return str(Path(ftmpc.__file__).resolve().parent)
+
+
 def _init_worker(
-    cache_dir: str | None, flight_points: Sequence[Any] = (), parent_pid: int | None = None
+    cache_dir: str | None,
+    flight_points: Sequence[Any] = (),
+    parent_pid: int | None = None,
+    parent_package: str | None = None,
 ) -> None:
-    """Pool initializer: tie the worker to its parent, then import and build once.
+    """Pool initializer: check that the worker runs its parent's code (``parent_package``:
+    the parent's ``ftmpc`` directory; :data:`ftmpc.campaign.pool.SAFE_PATH_VARIABLE`), tie
+    the worker to its parent, then import and build once.
 
     With ``parent_pid`` (our own pool), the worker dies with its parent
     (:func:`_die_with_parent`), leaves the terminal's process group and ignores SIGINT: a
@@ -386,6 +398,12 @@ def _init_worker(
     with the linearized models of the campaign's flight points.
     """
     global _PROCESS_RUNNER
+    if parent_package is not None and _package_dir() != parent_package:
+        raise ImportError(
+            f"this campaign worker imported ftmpc from {_package_dir()}, its parent from "
+            f"{parent_package}: the workers would run other code than the manifest records "
+            "(run the campaign from outside the other checkout)"
+        )
     if parent_pid is not None:
         _die_with_parent(parent_pid)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -671,7 +689,7 @@ def _run_locked(
             max_workers=workers,
             mp_context=worker_context(),
             initializer=_init_worker,
-            initargs=(cache_dir, points, os.getpid()),
+            initargs=(cache_dir, points, os.getpid(), _package_dir()),
         )
     failed_now = sum(1 for i in done_before if records[i]["status"] != "ok")
     pool = executor or own_pool
