@@ -33,10 +33,11 @@ from libc.string cimport memcpy
 
 from aircraft._kernels import KernelLimitError
 
-DEF NCOL = 10
-DEF NEXTRA = 10
-DEF MAXSEG = 16
-DEF MAXDEPTH = 4096
+cdef enum:
+    NCOL = 10  # sensor columns
+    NEXTRA = 10  # truth extras read at a step's last frame
+    MAXSEG = 16  # frame segments per step
+    MAXDEPTH = 4096  # delay-line depth [frames]
 
 
 cdef class JSBSimStep:
