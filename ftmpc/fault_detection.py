@@ -794,6 +794,19 @@ def _check_shape(name: str, arr: NDArray[np.generic]) -> None:
         raise FDInputError(f"{name} must have shape (4,) in order {SURFACES}, got {arr.shape}")
 
 
+def _kernel_output(det: FaultDetector, res: tuple[Any, ...], e: NDArray[np.float64]) -> FDOutput:
+    """The :class:`FDOutput` of a compiled step (``FDKernel.step``'s tuple ``(J, flagged,
+    reasons, signs, any_flag, bars, stats, cus)``), as :meth:`FaultDetector._update_python`
+    builds it; ``e`` is the step's own residual array. Both compiled paths use it."""
+    J, flagged, reasons, signs, any_flag, bars, stats, cus = res
+    out = FDOutput._from_owned(J, det._shared_thresholds(), flagged, reasons, signs, e)
+    if any_flag:
+        object.__setattr__(out, "redundancy_bar_deg", bars)
+        object.__setattr__(out, "partner_statistic_deg", stats)
+        object.__setattr__(out, "cusum_statistic", cus)
+    return out
+
+
 @dataclass
 class FaultDetector:
     """FD module of Section 3.3 over an explicit :class:`FDState`.
@@ -885,7 +898,7 @@ class FaultDetector:
         """
         if _K is not None:  # the controller's inputs, all in the compiled kernel (same bits)
             out = self._kernel().update(
-                self, residual_deg, supervised, measured_deg, command_deg, saturated, FDOutput
+                self, residual_deg, supervised, measured_deg, command_deg, saturated, _kernel_output
             )
             if out is not None:
                 return out
@@ -932,13 +945,7 @@ class FaultDetector:
         res = self._kernel().step(self, e_l, sup, y_l, u_l, sat_l)
         if res is None:
             return None
-        J, flagged, reasons, signs, any_flag, bars, stats, cus = res
-        out = FDOutput._from_owned(J, self._shared_thresholds(), flagged, reasons, signs, e)
-        if any_flag:
-            object.__setattr__(out, "redundancy_bar_deg", bars)
-            object.__setattr__(out, "partner_statistic_deg", stats)
-            object.__setattr__(out, "cusum_statistic", cus)
-        return out
+        return _kernel_output(self, res, e)
 
     def _checked_inputs(
         self, measured_deg: ArrayLike | None, command_deg: ArrayLike | None, saturated: ArrayLike | None

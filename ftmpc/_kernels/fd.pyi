@@ -19,7 +19,7 @@ class FDKernel:
         measured_deg: Any,
         command_deg: Any,
         saturated: Any,
-        FDOutput: Any,
+        output: Any,
     ) -> Any: ...
     def step(
         self,

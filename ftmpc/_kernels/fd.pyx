@@ -166,12 +166,14 @@ cdef class FDKernel:
             self.dmv[r] = self.win[r, i] - self.win[r, p]
         return float(self.dbuf_dot(self.dbuf))
 
-    def update(self, det, residual_deg, supervised, measured_deg, command_deg, saturated, FDOutput):
+    def update(self, det, residual_deg, supervised, measured_deg, command_deg, saturated, output):
         """``FaultDetector.update`` whole, for the inputs the controller passes: NumPy arrays
         of shape (4,) (float64 residuals, positions and commands, bool masks), finite where
         ``update`` requires it. Returns the :class:`FDOutput`, or None, before touching
         anything, for any other input (the caller then runs ``update``'s own checks, which
-        raise or convert, and :meth:`step`). ``FDOutput`` is the output class."""
+        raise or convert, and :meth:`step`). ``output(det, res, e)`` builds the :class:`FDOutput`
+        from :meth:`step`'s tuple (``fault_detection._kernel_output``, shared with the other
+        compiled path)."""
         cdef object cfg = det.config
         cdef int i
         cdef double x
@@ -219,13 +221,7 @@ cdef class FDKernel:
         res = self.step(det, e_l, sup_l, y_l, u_l, sat_l)
         if res is None:
             return None
-        J, flagged, reasons, signs, any_flag, bars, stats, cus = res
-        out = FDOutput._from_owned(J, det._shared_thresholds(), flagged, reasons, signs, e)
-        if any_flag:
-            object.__setattr__(out, "redundancy_bar_deg", bars)
-            object.__setattr__(out, "partner_statistic_deg", stats)
-            object.__setattr__(out, "cusum_statistic", cus)
-        return out
+        return output(det, res, e)
 
     def step(self, det, list e_l, list sup_l, y_l, u_l, sat_l):
         """Everything ``FaultDetector._update_python`` does after its input checks, on the
