@@ -7,37 +7,42 @@ reference and the fallback (``aircraft/_kernels/__init__.py``): if a kernel fail
 (no C compiler, say), the build goes on without it (``optional=True``) and ftmpc runs the
 Python version, which gives the same bits.
 
-Compiler flags: no ``-ffast-math`` and ``-ffp-contract=off``, so that every floating-point
-operation is one IEEE-754 double operation in the order the source gives (no fused
-multiply-add, no reassociation); ``-fno-builtin-pow``, so that ``pow(x, 2.0)`` calls libm's
-``pow`` as Python's ``x ** 2`` does (GCC otherwise folds it into ``x * x``, which differs in
-the last bit for ~0.1 % of x: review A1). That is what makes the kernels bit-for-bit equal
-to the Python reference (``tests/test_kernels.py``).
+The compiler flags and Cython directives are defined once, in
+``aircraft/_kernels/_build.py`` (run here without importing the package), which says why
+they make the kernels bit-for-bit equal to the Python reference (``tests/test_kernels.py``).
+Each extension embeds its build fingerprint (the ``.pyx``'s SHA-256, the flags, the
+directives, the Cython version), linked in as one more C file generated under
+``build/kernel_fingerprints/``; the loader checks it (review C6). The generated file is
+rewritten only when the fingerprint changes, and then, being one of the extension's sources,
+it makes ``build_ext`` rebuild the extension: a change of flags or Cython rebuilds it.
 """
 
 import hashlib
 import os
+import runpy
 from pathlib import Path
 
 from setuptools import Extension, setup
 
-_FLAGS = ["-O2", "-fno-fast-math", "-ffp-contract=off", "-fno-builtin-pow"]
-_DIRECTIVES = {
-    "language_level": 3,
-    "boundscheck": False,
-    "wraparound": False,
-    "initializedcheck": False,
-    "cdivision": True,
-    "infer_types": False,
-}
-
-
 _HERE = Path(__file__).resolve().parent
 _KERNEL_DIRS = ("ftmpc/_kernels", "aircraft/_kernels")
+_BUILD = runpy.run_path(str(_HERE / "aircraft" / "_kernels" / "_build.py"))
+_FINGERPRINTS = Path("build") / "kernel_fingerprints"
+
+
+def _fingerprint_source(name: str, fp: dict) -> str:
+    """The C file embedding ``fp`` in the extension ``name`` (relative to the root)."""
+    path = _HERE / _FINGERPRINTS / f"{name}.c"
+    text = _BUILD["c_source"](fp)
+    if not path.is_file() or path.read_text() != text:  # (an unchanged one keeps its mtime)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return str(path.relative_to(_HERE))
 
 
 def _extensions() -> list[Extension]:
-    from Cython.Build import cythonize  # build-system.requires
+    import Cython  # build-system.requires
+    from Cython.Build import cythonize
 
     sources = [p for d in _KERNEL_DIRS for p in sorted((_HERE / d).glob("*.pyx"))]
     if not sources:  # e.g. an sdist without them (MANIFEST.in ships them)
@@ -45,17 +50,20 @@ def _extensions() -> list[Extension]:
     compiled: list[Extension] = []
     for source in sources:
         rel = source.relative_to(_HERE)
+        name = ".".join(rel.with_suffix("").parts)
+        code = source.read_bytes()
+        fp = _BUILD["fingerprint"](code, Cython.__version__)
         extension = Extension(
-            ".".join(rel.with_suffix("").parts),
-            [str(rel)],
-            extra_compile_args=_FLAGS,
+            name,
+            [str(rel), _fingerprint_source(name, fp)],
+            extra_compile_args=list(_BUILD["FLAGS"]),
             optional=True,
         )
-        # the source's hash, for the loader's stale-build check (aircraft/_kernels)
-        digest = hashlib.sha256(source.read_bytes()).hexdigest()
+        # the source's hash, also in the module (SOURCE_SHA256; the loader compares the two)
+        digest = hashlib.sha256(code).hexdigest()
         for built in cythonize(
             [extension],
-            compiler_directives=_DIRECTIVES,
+            compiler_directives=dict(_BUILD["DIRECTIVES"]),
             compile_time_env={"KERNEL_SOURCE_SHA256": digest},
             quiet=True,
         ):

@@ -28,7 +28,9 @@ def environment() -> dict[str, Any]:
         if the file is missing), ``python`` (version), ``platform``
         (:func:`platform.platform`), ``machine``, ``kernels`` (per compiled kernel,
         ``"compiled"`` or ``"python"``: :func:`ftmpc._kernels.status`; the two give the
-        same bits, so this is informational).
+        same bits, so this is informational), ``kernel_builds`` (per kernel, the compiled
+        one's build fingerprint: its source's SHA-256, C flags, Cython directives and
+        Cython version, :func:`ftmpc._kernels.builds`; None where Python runs).
     """
     from ftmpc import _kernels
 
@@ -49,6 +51,7 @@ def environment() -> dict[str, Any]:
         "platform": platform.platform(),
         "machine": platform.machine(),
         "kernels": _kernels.status(),
+        "kernel_builds": _kernels.builds(),
     }
 
 

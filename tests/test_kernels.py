@@ -9,7 +9,6 @@ times) and the same events, with both MPC backends.
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import json
 import os
@@ -22,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from aircraft import _kernels as _loader
+from aircraft._kernels import _build
 from ftmpc import _kernels
 from ftmpc.environment import environment, format_environment
 
@@ -93,18 +93,25 @@ def test_every_kernel_is_built_from_the_source_beside_it() -> None:
 
 
 def test_a_stale_kernel_is_not_used(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A compiled kernel whose embedded hash is not its source's: ``auto`` warns and runs
-    the Python version, ``compiled`` refuses (review B3)."""
+    """A compiled kernel whose embedded source hash is not its source's: ``auto`` warns and
+    runs the Python version, ``compiled`` refuses (review B3). (The other parts of the build
+    fingerprint: ``tests/test_kernel_build.py``.)"""
     source = tmp_path / "k.pyx"
     source.write_text("x = 1\n")
     fake = types.ModuleType("k")
-    fake.SOURCE_SHA256 = hashlib.sha256(b"x = 0\n").hexdigest()  # type: ignore[attr-defined]
     fake.__file__ = str(tmp_path / "k.so")
+
+    def built_from(text: bytes) -> None:
+        fp = _build.fingerprint(text, _loader._cython_version() or "3.0.0")
+        fake.SOURCE_SHA256 = fp["source_sha256"]  # type: ignore[attr-defined]
+        monkeypatch.setattr(_loader, "_read_fingerprint", lambda path: _build.encode(fp))
+
+    built_from(b"x = 0\n")
     assert "built from another k.pyx" in (_loader.stale_reason(fake, source) or "")
-    fake.SOURCE_SHA256 = hashlib.sha256(b"x = 1\n").hexdigest()  # type: ignore[attr-defined]
+    built_from(b"x = 1\n")
     assert _loader.stale_reason(fake, source) is None
     assert _loader.stale_reason(fake, tmp_path / "absent.pyx") is None  # a wheel: no source
-    fake.SOURCE_SHA256 = "0" * 64  # type: ignore[attr-defined]
+    built_from(b"x = 2\n")
     monkeypatch.setattr(_loader, "_import", lambda name: fake)
     for mode, expect in (("auto", None), ("compiled", ImportError)):
         monkeypatch.setattr(_loader, "MODE", mode)

@@ -3,7 +3,8 @@
 Each kernel ``<package>/_kernels/<name>.pyx`` is a Cython translation of per-step
 arithmetic whose pure-Python version stays in the consuming module as the reference and the
 fallback. The two give the same bits: the kernels are compiled without ``-ffast-math``,
-with ``-ffp-contract=off`` and ``-fno-builtin-pow`` (``setup.py``), so each operation is one
+with ``-ffp-contract=off`` and ``-fno-builtin-pow`` (:mod:`aircraft._kernels._build`, which
+``setup.py`` builds with), so each operation is one
 IEEE-754 double operation in the order of the Python source, and ``tests/test_kernels.py``
 checks the closed loop bit for bit with and without them. This package holds the plant's
 kernel (``plant``, used by :mod:`aircraft.jsbsim_plant`) and the loader; the controller's
@@ -18,20 +19,38 @@ the environment variable ``FTMPC_KERNELS``:
 - ``python``: the Python version everywhere (an A/B reference, or a debugger's choice);
 - ``compiled``: the compiled kernels, and an ImportError naming the missing or stale one.
 
-A kernel is *stale* when its ``.pyx`` beside it no longer has the SHA-256 the build
-embedded (``SOURCE_SHA256``): an edited source not rebuilt (``pip install -e .``). A stale
-kernel is not used (``auto``: a warning, then the Python version), so that what ran is
-what the source, and the provenance's source hash, say.
+A kernel is *stale* when its build fingerprint (:mod:`aircraft._kernels._build`: the
+``.pyx``'s SHA-256, the C flags, the Cython directives and the Cython version, embedded in
+the extension at build time) differs from what is here now: the ``.pyx`` beside it (an
+edited source not rebuilt), the flags and directives of ``_build.py`` (which ``setup.py``
+builds with), and the installed Cython's version (not compared when no Cython is installed,
+as in a wheel's environment: the loader never imports Cython). A kernel built before the
+fingerprint existed is stale too. A stale kernel is not used (``auto``: a warning, then the
+Python version), so that what ran is what the source, the build definition and the
+provenance (:func:`build_fingerprint`) say. Rebuild with ``pip install -e .`` (its isolated
+build takes the newest Cython below 4: if the environment has another, rebuild with
+``pip install --no-build-isolation -e .``).
+
+A kernel module may also define ``self_check()``, returning None or why it cannot serve
+this process (e.g. the output dataclasses it fills by hand gained a field: review B9). The
+loader calls it once, at load, and treats a reason like staleness.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import hashlib
 import importlib
+import json
 import os
 import warnings
+from importlib import metadata
 from pathlib import Path
 from types import ModuleType
+from typing import Any
+
+from aircraft._kernels import _build
 
 KERNELS = ("plant",)
 """The kernels this package defines (one ``<name>.pyx`` each)."""
@@ -55,16 +74,80 @@ _import = importlib.import_module
 """How the loader imports a kernel (a seam for the tests)."""
 
 
-def stale_reason(module: ModuleType, source: Path) -> str | None:
-    """Why the compiled ``module`` does not match ``source`` (its ``.pyx``), or None when
-    it does or when the source is not there to compare (an installed wheel)."""
-    if not source.is_file():
+def _read_fingerprint(path: str) -> str | None:
+    """The fingerprint JSON embedded in the extension library ``path`` (``_build.SYMBOL``),
+    or None when it has none (built before review C6) or cannot be opened."""
+    try:
+        function = getattr(ctypes.CDLL(path), _build.SYMBOL)
+    except (OSError, AttributeError):
         return None
-    built = getattr(module, "SOURCE_SHA256", None)
-    now = hashlib.sha256(source.read_bytes()).hexdigest()
-    if built != now:
-        return f"built from another {source.name} (SHA-256 {str(built)[:12]}, the file has {now[:12]})"
-    return None
+    function.argtypes = []
+    function.restype = ctypes.c_char_p
+    raw = function()
+    return None if raw is None else raw.decode("ascii")
+
+
+def build_fingerprint(module: ModuleType) -> dict[str, Any] | None:
+    """The build fingerprint the compiled ``module`` embeds (:func:`_build.fingerprint`:
+    ``source_sha256``, ``flags``, ``directives``, ``cython``, ``schema``), or None when it
+    embeds none."""
+    text = _read_fingerprint(module.__file__ or "")
+    if text is None:
+        return None
+    fp: dict[str, Any] = json.loads(text)
+    return fp
+
+
+@functools.cache
+def _cython_version() -> str | None:
+    """The installed Cython's version (from its distribution metadata: Cython itself is not
+    imported), or None when none is installed (a wheel's environment)."""
+    try:
+        return metadata.version("Cython")
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def stale_reason(module: ModuleType, source: Path) -> str | None:
+    """Why the compiled ``module`` is not what its build definition makes now, or None.
+
+    Compared with the fingerprint it embeds (:func:`build_fingerprint`): the SHA-256 of
+    ``source`` (its ``.pyx``; not compared when the file is not there, an installed wheel)
+    and of the module's own ``SOURCE_SHA256``, the flags and directives of
+    :mod:`aircraft._kernels._build`, and the installed Cython's version (not compared
+    without one)."""
+    built = build_fingerprint(module)
+    if built is None:
+        return "built without a build fingerprint (before review C6)"
+    now: dict[str, Any] = {
+        "schema": _build.SCHEMA,
+        "flags": list(_build.FLAGS),
+        "directives": dict(_build.DIRECTIVES),
+        "cython": _cython_version(),
+    }
+    problems = []
+    if source.is_file():
+        sha = hashlib.sha256(source.read_bytes()).hexdigest()
+        if built.get("source_sha256") != sha:
+            problems.append(
+                f"built from another {source.name} (SHA-256 {str(built.get('source_sha256'))[:12]}, "
+                f"the file has {sha[:12]})"
+            )
+    if getattr(module, "SOURCE_SHA256", None) != built.get("source_sha256"):
+        problems.append("its SOURCE_SHA256 is not its fingerprint's source_sha256 (a mixed build)")
+    problems += [f"built with {d}" for d in _build.differences(built, now)]
+    return "; ".join(problems) or None
+
+
+def unusable_reason(module: ModuleType, source: Path) -> str | None:
+    """:func:`stale_reason`, else the module's own ``self_check()`` (if it defines one):
+    why this process must not use the compiled ``module``, or None."""
+    reason = stale_reason(module, source)
+    if reason is not None:
+        return f"stale: {reason}"
+    check = getattr(module, "self_check", None)
+    reason = check() if callable(check) else None
+    return None if reason is None else f"unusable: {reason}"
 
 
 def load_from(package: str, name: str) -> ModuleType | None:
@@ -72,7 +155,8 @@ def load_from(package: str, name: str) -> ModuleType | None:
     version (see the module docstring).
 
     Raises:
-        ImportError: ``FTMPC_KERNELS=compiled`` and the kernel was not built, or is stale.
+        ImportError: ``FTMPC_KERNELS=compiled`` and the kernel was not built, or is stale,
+            or its ``self_check`` declines.
     """
     if MODE == "python":
         return None
@@ -85,9 +169,11 @@ def load_from(package: str, name: str) -> ModuleType | None:
                 "reinstall with a C compiler (`pip install -e .`) or unset the variable"
             ) from exc
         return None
-    reason = stale_reason(module, Path(module.__file__ or "").with_name(f"{name}.pyx"))
+    reason = unusable_reason(module, Path(module.__file__ or "").with_name(f"{name}.pyx"))
     if reason is not None:
-        message = f"the compiled kernel {name!r} is stale: {reason}; rebuild with `pip install -e .`"
+        message = f"the compiled kernel {name!r} is {reason}"
+        if reason.startswith("stale"):
+            message += "; rebuild with `pip install -e .`"
         if MODE == "compiled":
             raise ImportError(f"{ENV_VAR}=compiled but {message}")
         warnings.warn(f"{message}; running its Python version", RuntimeWarning, stacklevel=2)
@@ -106,4 +192,15 @@ def load(name: str) -> ModuleType | None:
     return load_from(__name__, name)
 
 
-__all__ = ["ENV_VAR", "KERNELS", "MODE", "MODES", "KernelLimitError", "load", "load_from", "stale_reason"]
+__all__ = [
+    "ENV_VAR",
+    "KERNELS",
+    "MODE",
+    "MODES",
+    "KernelLimitError",
+    "build_fingerprint",
+    "load",
+    "load_from",
+    "stale_reason",
+    "unusable_reason",
+]

@@ -6,13 +6,15 @@ detector, the supervisor's quiet step, the MPC step) and the plant's
 (``aircraft/_kernels/plant.pyx``) are loaded by :mod:`aircraft._kernels`, whose docstring
 says how they keep the Python reference's bits, how ``FTMPC_KERNELS=auto|python|compiled``
 chooses once per process, and what a stale kernel is. :func:`status` says what this
-process uses; :func:`ftmpc.environment.environment` records it in every saved run's and
-campaign's provenance.
+process uses and :func:`builds` what each compiled one was built from (source, flags,
+directives, Cython); :func:`ftmpc.environment.environment` records both in every saved
+run's and campaign's provenance.
 """
 
 from __future__ import annotations
 
 from types import ModuleType
+from typing import Any
 
 from aircraft import _kernels as _loader
 from aircraft._kernels import ENV_VAR, MODE, MODES
@@ -43,4 +45,15 @@ def status() -> dict[str, str]:
     return {name: "compiled" if load(name) is not None else "python" for name in ALL_KERNELS}
 
 
-__all__ = ["ALL_KERNELS", "ENV_VAR", "KERNELS", "MODE", "MODES", "load", "status"]
+def builds() -> dict[str, dict[str, Any] | None]:
+    """Per kernel of :data:`ALL_KERNELS`, the build fingerprint of the compiled kernel this
+    process runs (:func:`aircraft._kernels.build_fingerprint`), or None where it runs the
+    Python version."""
+    out: dict[str, dict[str, Any] | None] = {}
+    for name in ALL_KERNELS:
+        module = load(name)
+        out[name] = None if module is None else _loader.build_fingerprint(module)
+    return out
+
+
+__all__ = ["ALL_KERNELS", "ENV_VAR", "KERNELS", "MODE", "MODES", "builds", "load", "status"]
