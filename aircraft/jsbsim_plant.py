@@ -323,7 +323,7 @@ class JSBSimPlant(Plant):
         self._kernel = None
         if _K is not None and not log_frames:
             try:
-                self._kernel = _K.JSBSimStep(
+                kernel = _K.JSBSimStep(
                     [n.set_double_value for n in self.aircraft._cmd_nodes],
                     self._fdm_run,
                     [n.get_double_value for n in self._all_nodes],
@@ -332,12 +332,11 @@ class JSBSimPlant(Plant):
                     NOISE_BLOCK_FRAMES,
                     np.empty,
                 )
+                kernel.bind(self._n_frames, FRAMES_PER_STEP, FRAME_DT_S, Measurement, TrueState, PlantOutput)
+                self._kernel = kernel
             except _kernels.KernelLimitError:  # beyond the kernel's limits (a delay line over
-                self._kernel = None  # 4096 frames): the Python step, which has none (B6, C1)
-        if self._kernel is not None:
-            self._kernel.bind(
-                self._n_frames, FRAMES_PER_STEP, FRAME_DT_S, Measurement, TrueState, PlantOutput
-            )
+                self._kernel = None  # 4096 frames; output classes of other fields than it
+                # fills, review B9): the Python step, which has none (B6, C1)
 
     def step(self, command_deg: NDArray[np.float64]) -> PlantOutput:
         """:meth:`Plant.step`; a step in which no fault is due runs in the compiled kernel
@@ -348,8 +347,13 @@ class JSBSimPlant(Plant):
         out = None if k is None else k.output_step(self, command_deg)
         if out is None:
             return super().step(command_deg)
-        if type(out) is tuple:  # the run is over: the errors of Plant.step
-            if out[0] == 1:
+        if type(out) is tuple:  # the run is over: the state and the errors of Plant.step
+            code, frame, reading, extras = out
+            if reading is not None:  # the step's last reading, as _take_reading keeps it
+                self._last_reading = reading
+                self._last_reading_frame = frame if code == 2 else self.sensors._frame
+            self._last_extras = None if extras is None else _extras_of(extras)
+            if code == 1:
                 raise PlantError(f"JSBSim stopped at t={self.t:.2f} s")
             raise PlantError(f"the plant diverged (non-finite state) at t={self.t:.2f} s")
         return out
@@ -385,6 +389,9 @@ class JSBSimPlant(Plant):
         for i in range(n):
             if not run():
                 self.frame = frame + i
+                # the extras read with the last reading are not the nodes' values now (JSBSim
+                # ran since): truth() reads them anew, on this path as on the kernel's (B5)
+                self._last_extras = None
                 raise PlantError(f"JSBSim stopped at t={self.t:.2f} s")
         self.frame = frame + n
 

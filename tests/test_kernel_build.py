@@ -12,6 +12,7 @@ embedded fingerprint replaced (the ``_read_fingerprint`` seam), not on a rebuild
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import os
@@ -198,3 +199,42 @@ def test_provenance_records_each_kernels_build() -> None:
         assert env["kernels"][name] == "compiled"
         assert fp is not None and fp["flags"] == list(_build.FLAGS), name
     json.dumps(env)  # (stored in manifest.json / meta.json)
+
+
+# --- review B9: the output objects the plant kernel builds by hand -------------------------
+
+
+@compiled_only
+def test_the_plant_kernel_fills_exactly_the_signal_dataclasses_fields() -> None:
+    from aircraft import signals
+
+    plant = _module("plant")
+    assert plant.self_check() is None
+    for name, filled in plant.FILLED:
+        assert tuple(f.name for f in dataclasses.fields(getattr(signals, name))) == filled, name
+
+
+@compiled_only
+def test_a_new_field_makes_the_plant_kernel_decline(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A field added to ``TrueState`` and not to the kernel: its ``self_check`` says so, the
+    loader declines it (recorded as Python), and ``bind`` refuses the class (the plant then
+    runs its Python step)."""
+    from aircraft import signals
+
+    @dataclasses.dataclass(frozen=True)
+    class Wider(signals.TrueState):
+        gamma: float = 0.0
+
+    plant = _module("plant")
+    monkeypatch.setattr(signals, "TrueState", Wider)
+    assert "TrueState" in (plant.self_check() or "")
+    monkeypatch.setattr(_loader, "_import", lambda name: plant)
+    monkeypatch.setattr(_loader, "MODE", "auto")
+    with pytest.warns(RuntimeWarning, match="unusable: TrueState"):
+        assert _loader.load_from("aircraft._kernels", "plant") is None
+    monkeypatch.setattr(_loader, "MODE", "compiled")
+    with pytest.raises(ImportError, match="unusable"):
+        _loader.load_from("aircraft._kernels", "plant")
+    bare = plant.JSBSimStep.__new__(plant.JSBSimStep)
+    with pytest.raises(_loader.KernelLimitError, match="TrueState"):
+        bare.bind(10, 4, 0.01, signals.Measurement, Wider, signals.PlantOutput)

@@ -173,3 +173,107 @@ def test_a_kernel_plant_is_freed_without_the_cycle_collector() -> None:
         assert ref() is None
     finally:
         gc.enable()
+
+
+# --- review B5: JSBSim stopping or the state diverging mid-step ---------------------------
+
+
+class _Trip:
+    """``fdm.run`` that returns False (JSBSim stopped) from its ``stop``-th call on, and
+    the count of calls made (for :class:`_Node`)."""
+
+    def __init__(self, run: object, stop: int | None) -> None:
+        self.run, self.stop, self.calls = run, stop, 0
+
+    def __call__(self) -> bool:
+        if self.stop is not None and self.calls >= self.stop:
+            return False
+        self.calls += 1
+        return bool(self.run())  # type: ignore[operator]
+
+
+class _Node:
+    """A node whose reading is NaN once ``trip`` has made ``poison`` runs (divergence)."""
+
+    def __init__(self, node: object, trip: _Trip, poison: int | None) -> None:
+        self.node, self.trip, self.poison = node, trip, poison
+
+    def get_double_value(self) -> float:
+        if self.poison is not None and self.trip.calls >= self.poison:
+            return float("nan")
+        return float(self.node.get_double_value())  # type: ignore[attr-defined]
+
+
+def _rig(plant: JSBSimPlant, stop: int | None, poison: int | None) -> None:
+    """Route ``plant``'s runs and its q node (both paths') through a trip."""
+    trip = _Trip(plant._fdm_run, stop)
+    plant._fdm_run = trip
+    nodes = list(plant._all_nodes)
+    nodes[0] = _Node(nodes[0], trip, poison)
+    plant._all_nodes = nodes
+    if plant._kernel is not None:
+        from aircraft.signals import Measurement, PlantOutput, TrueState
+
+        k = jsbsim_plant._K.JSBSimStep(  # type: ignore[union-attr]
+            [n.set_double_value for n in plant.aircraft._cmd_nodes],
+            trip,
+            [n.get_double_value for n in nodes],
+            plant.sensors,
+            plant._segments,
+            NOISE_BLOCK_FRAMES,
+            np.empty,
+        )
+        k.bind(plant._n_frames, 4, 0.01, Measurement, TrueState, PlantOutput)
+        plant._kernel = k
+
+
+def _extras_bits(e: object) -> object:
+    return None if e is None else tuple(None if x is None else _bits(x) for x in e)  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("delays", [_DELAYS[0], _DELAYS[1]])
+@pytest.mark.parametrize("kind", ["stop", "diverge"])
+@pytest.mark.parametrize("at", [0, 1, 2, 3])
+def test_a_run_that_ends_mid_step_leaves_the_same_state_on_both_paths(
+    delays: dict[str, int], kind: str, at: int
+) -> None:
+    """JSBSim stops (``fdm.run`` False) before the ``at``-th frame of the 6th step, or the
+    reading after its ``at + 1``-th frame is NaN: both paths raise the same error and leave
+    the same plant: frame, command, last reading (with its frame and extras), the sensor
+    bank's whole state, and what ``output()`` then says."""
+    sensors = SensorConfig(delays_frames=delays, noise_std={"q": 1e-3, "nz": 0.01, "delta": 0.05}, seed=3)
+    fast, ref = _pair(PlantConfig(duration_s=1.0, sensors=sensors))
+    n = 5 * 4 + at
+    for p in (fast, ref):
+        _rig(p, n if kind == "stop" else None, None if kind == "stop" else n + 1)
+    cmds = _commands(fast.command_deg, 6, seed=4)
+    for c in cmds[:5]:
+        _same_output(fast.step(c), ref.step(c))
+    match = "JSBSim stopped" if kind == "stop" else "diverged"
+    for p in (fast, ref):
+        with pytest.raises(PlantError, match=match):
+            p.step(cmds[5])
+    assert fast.frame == ref.frame
+    if kind == "stop":
+        assert fast.frame == n  # the frames JSBSim ran
+    assert _bits(fast.command_deg) == _bits(ref.command_deg)
+    assert _bits(fast._last_reading) == _bits(ref._last_reading)
+    assert fast._last_reading_frame == ref._last_reading_frame
+    assert _extras_bits(fast._last_extras) == _extras_bits(ref._last_extras)
+    _same_bank(fast.sensors, ref.sensors)
+    _same_output(fast.output(), ref.output())
+
+
+def test_a_new_output_field_runs_the_python_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Review B9: output classes with a field the kernel does not fill are refused at the
+    plant's construction (``bind``), and the plant runs its Python step."""
+    import dataclasses
+
+    from aircraft import signals
+
+    @dataclasses.dataclass(frozen=True)
+    class Wider(signals.TrueState):
+        gamma: float = 0.0
+
+    monkeypatch.setattr(jsbsim_plant, "TrueState", Wider)
+    assert JSBSimPlant(PlantConfig(duration_s=0.2))._kernel is None

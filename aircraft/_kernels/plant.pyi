@@ -25,3 +25,6 @@ class JSBSimStep:
     def output_step(self, plant: Any, command: Any) -> Any: ...
 
 SOURCE_SHA256: str
+FILLED: tuple[tuple[str, tuple[str, ...]], ...]
+
+def self_check() -> str | None: ...

@@ -33,6 +33,43 @@ from libc.string cimport memcpy
 
 from aircraft._kernels import KernelLimitError
 
+FILLED = (
+    ("Measurement", ("t", "q", "V", "alpha", "theta", "h", "nz", "delta")),
+    (
+        "TrueState",
+        (
+            "t", "q", "V", "alpha", "theta", "h", "nz", "delta", "delta_rate", "command",
+            "cas_kt", "phi", "lower_deg", "upper_deg", "beta", "aileron_deg", "rudder_deg",
+            "throttle",
+        ),
+    ),
+    ("PlantOutput", ("measurement", "truth")),
+)
+"""The fields :meth:`JSBSimStep.output_step` sets in each output object's instance dict, in
+order, per class of :mod:`aircraft.signals` (review B9: they must be the dataclass's)."""
+
+
+def _fields_differ(classes):
+    """Why the dataclasses ``classes`` (name -> class) do not have exactly the fields of
+    :data:`FILLED`, in order, or None."""
+    import dataclasses
+
+    for name, filled in FILLED:
+        have = tuple(f.name for f in dataclasses.fields(classes[name]))
+        if have != filled:
+            return f"{name} has the fields {have}, the kernel fills {filled}"
+    return None
+
+
+def self_check():
+    """Why this kernel cannot build the outputs of this process's :mod:`aircraft.signals`
+    (a dataclass gained, lost or reordered a field the kernel sets by hand), or None. The
+    loader calls it once, at load (a reason: the Python step runs, recorded as such)."""
+    from aircraft import signals
+
+    return _fields_differ({name: getattr(signals, name) for name, _ in FILLED})
+
+
 cdef enum:
     NCOL = 10  # sensor columns
     NEXTRA = 10  # truth extras read at a step's last frame
@@ -120,6 +157,11 @@ cdef class JSBSimStep:
         The plant itself is an argument of :meth:`output_step` (no reference cycle
         plant -> kernel -> plant: a campaign worker's plants, each holding a JSBSim
         instance, are freed when their run ends, not at the next full GC)."""
+        reason = _fields_differ(
+            {"Measurement": measurement_cls, "TrueState": true_state_cls, "PlantOutput": plant_output_cls}
+        )
+        if reason is not None:  # (once per plant: the caller runs the Python step)
+            raise KernelLimitError(f"JSBSimStep: {reason}")
         self._n_frames = n_frames
         self._frames_per_step = frames_per_step
         self._frame_dt = frame_dt
@@ -175,8 +217,12 @@ cdef class JSBSimStep:
 
         Returns:
             ``None`` if a command is not finite (nothing done: the Python path raises);
-            ``(code, frame)`` on an error after which the run is over (code 1: JSBSim
-            stopped at that frame; 2: the reading of that frame diverged);
+            ``(code, frame, reading, extras)`` on an error after which the run is over,
+            the sensor bank left as the Python step leaves it (review B5): code 1, JSBSim
+            stopped after ``frame`` frames (``reading``: the true reading this step took
+            before, None if none; ``extras`` None); code 2, the reading of ``frame``
+            diverged (``reading``: it; ``extras``: the 10 extra nodes' values then, as
+            ``JSBSimPlant._reading_and_extras`` reads them with it);
             else ``(frame, reading, m_q, m_V, m_alpha, m_theta, m_h, m_nz,
             m_delta, positions, rates, cas, phi, beta, aileron, rudder, throttle,
             q, V, alpha, theta, h, nz)`` (``reading``: the true reading of the last frame;
@@ -213,7 +259,10 @@ cdef class JSBSimStep:
                     bank._frame = k  # the last frame recorded or skipped
                     if self._noise:
                         bank._block_row = self._row
-                    return (1, k + i)
+                    if s == 0:  # no reading in this step
+                        return (1, k + i, None, None)
+                    bank.last = self._array(noisy, NCOL)  # (SensorBank.record's, each reading)
+                    return (1, k + i, self._array(v, NCOL), None)
             # the n - 1 unread frames: their noise drawn, their slots NaN (SensorBank.skip_frames)
             for i in range(1, n):
                 if self._noise:
@@ -245,7 +294,10 @@ cdef class JSBSimStep:
                     bank.last = self._array(noisy, NCOL)
                     if self._noise:
                         bank._block_row = self._row
-                    return (2, k)
+                    if s != self._nseg - 1:  # (not read with this reading: nothing ran since)
+                        for i in range(NCOL, NCOL + NEXTRA):
+                            v[i] = getters[i]()
+                    return (2, k, self._array(v, NCOL), [v[i] for i in range(NCOL, NCOL + NEXTRA)])
         bank._frame = k
         bank.last = self._array(noisy, NCOL)
         if self._noise:
@@ -274,7 +326,8 @@ cdef class JSBSimStep:
         plant's frame, the run not over, every command finite. Returns the step's
         ``PlantOutput``; None having done nothing (the caller runs ``Plant.step``, which
         raises the errors); or, if JSBSim stopped or the state diverged mid-step,
-        :meth:`step`'s ``(code, frame)`` with the plant's frame set (the caller raises).
+        :meth:`step`'s ``(code, frame, reading, extras)`` with the plant's frame set (the
+        caller sets the rest of the plant's state as the Python step leaves it, and raises).
         """
         cdef Py_buffer view
         cdef double c[4]
@@ -315,7 +368,7 @@ cdef class JSBSimStep:
                 return None
         out = self.step([c[0], c[1], c[2], c[3]], frame)
         plant.command_deg = self._array(c, 4)
-        if len(out) == 2:
+        if len(out) == 4:
             plant.frame = out[1]
             return out
         k = out[0]
