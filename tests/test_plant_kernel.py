@@ -277,3 +277,22 @@ def test_a_new_output_field_runs_the_python_step(monkeypatch: pytest.MonkeyPatch
 
     monkeypatch.setattr(jsbsim_plant, "TrueState", Wider)
     assert JSBSimPlant(PlantConfig(duration_s=0.2))._kernel is None
+
+
+def test_kernel_built_outputs_carry_exactly_the_dataclass_fields() -> None:
+    """Review B9: the kernel's ``Measurement`` / ``TrueState`` / ``PlantOutput`` (built in
+    their instance dicts by hand) have exactly the dataclass's fields, in order, and values
+    of the Python-built objects' types (arrays: dtype and shape)."""
+    import dataclasses
+
+    fast, ref = _pair(PlantConfig(duration_s=0.2, sensors=SensorConfig(noise_std={"q": 1e-3}, seed=1)))
+    a, b = fast.step(fast.command_deg), ref.step(ref.command_deg)
+    for x, y in ((a, b), (a.measurement, b.measurement), (a.truth, b.truth)):
+        names = [f.name for f in dataclasses.fields(type(y))]
+        assert type(x) is type(y)
+        assert list(vars(x)) == names == list(vars(y)), type(y).__name__
+        for name in names:
+            u, v = getattr(x, name), getattr(y, name)
+            assert type(u) is type(v), name
+            if isinstance(v, np.ndarray):
+                assert (u.dtype, u.shape) == (v.dtype, v.shape), name
