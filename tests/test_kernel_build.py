@@ -57,14 +57,14 @@ def _source(module: types.ModuleType, name: str) -> Path:
 @compiled_only
 def test_every_kernel_embeds_the_fingerprint_of_this_build() -> None:
     """Read back from each built library with ctypes: this tree's source hash, flags and
-    directives, and the Cython the build used (the installed one, when there is one)."""
+    directives, and the Cython version the build used."""
     built = _built()
     assert set(built) == set(_kernels.ALL_KERNELS)
     for name, module in built.items():
         fp = _loader.build_fingerprint(module)
         assert fp is not None, name
-        cython = _loader._cython_version() or fp["cython"]
-        assert fp == _build.fingerprint(_source(module, name).read_bytes(), cython), name
+        assert isinstance(fp["cython"], str) and fp["cython"][0].isdigit(), name
+        assert fp == _build.fingerprint(_source(module, name).read_bytes(), fp["cython"]), name
         assert fp["source_sha256"] == module.SOURCE_SHA256
         assert _loader.stale_reason(module, _source(module, name)) is None, name
 
@@ -81,7 +81,6 @@ def _with(monkeypatch: pytest.MonkeyPatch, fp: dict[str, Any] | None) -> None:
         ("flags", ["-O2", "-fno-fast-math", "-ffp-contract=off"], "flags"),  # no -fno-builtin-pow
         ("flags", [*_build.FLAGS, "-ffast-math"], "flags"),
         ("directives", {**_build.DIRECTIVES, "cdivision": False}, "directives"),
-        ("cython", "0.29.37", "cython"),
         ("source_sha256", "0" * 64, "built from another plant.pyx"),
         ("schema", 0, "schema"),
     ],
@@ -90,12 +89,11 @@ def test_a_kernel_built_otherwise_is_stale(
     monkeypatch: pytest.MonkeyPatch, part: str, value: Any, expect: str
 ) -> None:
     """Each part of the fingerprint is compared: a kernel built with other flags (review
-    C6's case: without ``-fno-builtin-pow``), directives, Cython or source is stale; ``auto``
+    C6's case: without ``-fno-builtin-pow``), directives, schema or source is stale; ``auto``
     warns and runs Python, ``compiled`` refuses."""
     module = _module("plant")
     good = _loader.build_fingerprint(module)
     assert good is not None
-    monkeypatch.setattr(_loader, "_cython_version", lambda: good["cython"])
     _with(monkeypatch, {**good, part: value})
     reason = _loader.stale_reason(module, _source(module, "plant")) or ""
     assert expect in reason
@@ -117,14 +115,26 @@ def test_a_kernel_without_a_fingerprint_is_stale(monkeypatch: pytest.MonkeyPatch
 
 
 @compiled_only
-def test_without_cython_or_source_only_what_is_here_is_compared(monkeypatch: pytest.MonkeyPatch) -> None:
-    """A wheel's environment: no Cython installed (its version is not compared) and no
-    ``.pyx`` (its hash is not compared); the flags and directives always are."""
+def test_another_cython_is_recorded_not_stale(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The Cython version is provenance, not a staleness criterion: pip builds in an
+    isolated environment whose Cython need not be the installed one, and the arithmetic is
+    fixed by the source, flags and directives (compared). It is recorded as built."""
     module = _module("plant")
     good = _loader.build_fingerprint(module)
     assert good is not None
-    monkeypatch.setattr(_loader, "_cython_version", lambda: None)
     _with(monkeypatch, {**good, "cython": "0.29.37"})
+    assert _loader.stale_reason(module, _source(module, "plant")) is None
+    assert _loader.build_fingerprint(module)["cython"] == "0.29.37"  # type: ignore[index]
+
+
+@compiled_only
+def test_without_source_only_what_is_here_is_compared(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A wheel's environment: no ``.pyx`` (its hash is not compared); the flags and
+    directives always are."""
+    module = _module("plant")
+    good = _loader.build_fingerprint(module)
+    assert good is not None
+    _with(monkeypatch, good)
     assert _loader.stale_reason(module, Path("/nonexistent/plant.pyx")) is None
     _with(monkeypatch, {**good, "flags": ["-O3"]})
     assert "flags" in (_loader.stale_reason(module, Path("/nonexistent/plant.pyx")) or "")

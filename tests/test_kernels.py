@@ -102,7 +102,7 @@ def test_a_stale_kernel_is_not_used(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     fake.__file__ = str(tmp_path / "k.so")
 
     def built_from(text: bytes) -> None:
-        fp = _build.fingerprint(text, _loader._cython_version() or "3.0.0")
+        fp = _build.fingerprint(text, "3.0.0")
         fake.SOURCE_SHA256 = fp["source_sha256"]  # type: ignore[attr-defined]
         monkeypatch.setattr(_loader, "_read_fingerprint", lambda path: _build.encode(fp))
 

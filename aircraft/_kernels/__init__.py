@@ -39,13 +39,11 @@ loader calls it once, at load, and treats a reason like staleness.
 from __future__ import annotations
 
 import ctypes
-import functools
 import hashlib
 import importlib
 import json
 import os
 import warnings
-from importlib import metadata
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -98,24 +96,17 @@ def build_fingerprint(module: ModuleType) -> dict[str, Any] | None:
     return fp
 
 
-@functools.cache
-def _cython_version() -> str | None:
-    """The installed Cython's version (from its distribution metadata: Cython itself is not
-    imported), or None when none is installed (a wheel's environment)."""
-    try:
-        return metadata.version("Cython")
-    except metadata.PackageNotFoundError:
-        return None
-
-
 def stale_reason(module: ModuleType, source: Path) -> str | None:
     """Why the compiled ``module`` is not what its build definition makes now, or None.
 
     Compared with the fingerprint it embeds (:func:`build_fingerprint`): the SHA-256 of
     ``source`` (its ``.pyx``; not compared when the file is not there, an installed wheel)
-    and of the module's own ``SOURCE_SHA256``, the flags and directives of
-    :mod:`aircraft._kernels._build`, and the installed Cython's version (not compared
-    without one)."""
+    and of the module's own ``SOURCE_SHA256``, and the flags and directives of
+    :mod:`aircraft._kernels._build`. The Cython version the kernel was built with is
+    recorded (provenance, ``environment()["kernel_builds"]``) but not compared: pip builds
+    in an isolated environment whose Cython need not be the one installed here, so a
+    comparison with the installed one would call a fresh build stale and run Python; the
+    arithmetic is fixed by the source, flags and directives, which are compared."""
     built = build_fingerprint(module)
     if built is None:
         return "built without a build fingerprint (before review C6)"
@@ -123,7 +114,6 @@ def stale_reason(module: ModuleType, source: Path) -> str | None:
         "schema": _build.SCHEMA,
         "flags": list(_build.FLAGS),
         "directives": dict(_build.DIRECTIVES),
-        "cython": _cython_version(),
     }
     problems = []
     if source.is_file():
