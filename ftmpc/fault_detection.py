@@ -917,29 +917,29 @@ class FaultDetector:
             if raw.dtype != np.bool_:
                 raise FDInputError(f"supervised must be a bool mask, got dtype {raw.dtype}")
             sup = raw.tolist()
+        # the other inputs, checked once for both paths before either touches the state
+        # (a bad input raises the same error and leaves the same state; review C7)
+        y_l, sat_l, u_l = self._checked_inputs(measured_deg, command_deg, saturated)
         if _K is not None:
-            out = self._update_compiled(e, e_l, sup, measured_deg, command_deg, saturated)
+            out = self._update_compiled(e, e_l, sup, y_l, sat_l, u_l)
             if out is not None:
                 return out
-        return self._update_python(e, e_l, sup, measured_deg, command_deg, saturated)
+        return self._update_python(e, e_l, sup, y_l, sat_l, u_l)
 
     def _update_compiled(
         self,
         e: NDArray[np.float64],
         e_l: list[float],
         sup: list[bool],
-        measured_deg: ArrayLike | None,
-        command_deg: ArrayLike | None,
-        saturated: ArrayLike | None,
+        y_l: list[float] | None,
+        sat_l: list[bool] | None,
+        u_l: list[float] | None,
     ) -> FDOutput | None:
-        """:meth:`update` after the residual and mask checks, in the compiled kernel
-        (``ftmpc/_kernels/fd.pyx``: the operations of :meth:`_update_python` in the same
-        order, the same bits; ``tests/test_fd_kernel.py``). The other inputs are checked
-        first (:meth:`_checked_inputs`, as on the Python path), so that a bad input leaves
-        the state untouched. None: a state the kernel
+        """:meth:`update` after its input checks (:meth:`_checked_inputs`), in the compiled
+        kernel (``ftmpc/_kernels/fd.pyx``: the operations of :meth:`_update_python` in the
+        same order, the same bits; ``tests/test_fd_kernel.py``). None: a state the kernel
         does not handle (e.g. a window replaced by an array of another layout), nothing
-        done; the caller then runs the Python path."""
-        y_l, sat_l, u_l = self._checked_inputs(measured_deg, command_deg, saturated)
+        done; the caller then runs the Python path on the same checked inputs."""
         if u_l is not None:
             self._mean_setup()
         res = self._kernel().step(self, e_l, sup, y_l, u_l, sat_l)
@@ -1001,12 +1001,12 @@ class FaultDetector:
         e: NDArray[np.float64],
         e_l: list[float],
         sup: list[bool],
-        measured_deg: ArrayLike | None,
-        command_deg: ArrayLike | None,
-        saturated: ArrayLike | None,
+        y_l: list[float] | None,
+        sat_l: list[bool] | None,
+        u_l: list[float] | None,
     ) -> FDOutput:
-        """:meth:`update` after the residual and mask checks: the Python reference."""
-        y_l, sat_l, u_l = self._checked_inputs(measured_deg, command_deg, saturated)
+        """:meth:`update` after its input checks (the residual, the mask and
+        :meth:`_checked_inputs`' lists): the Python reference."""
         st = self.state
         st.window[st.next_row, :] = e
         st.next_row = (st.next_row + 1) % self.config.n_eval

@@ -344,6 +344,32 @@ def test_a_state_the_kernel_does_not_handle_runs_the_python_path() -> None:
     assert not pair.c.state.window.flags.c_contiguous  # the Python path wrote it in place
 
 
+def test_a_declined_step_checks_its_inputs_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """When the kernel declines a step (here a Fortran-ordered window), the inputs are
+    checked once and the Python path runs on the checked lists (review C7: they were
+    checked by the compiled path and again by the Python path); the bits stay the Python
+    path's."""
+    pair = _Pair(_default_config())
+    h = Harness(seed=45)
+    u = _warm(pair, h, 30, np.zeros(4))
+    for det in (pair.c, pair.p):
+        det.state.window = np.asfortranarray(det.state.window)
+    calls: list[int] = []
+    orig = FaultDetector._checked_inputs
+
+    def counted(self: FaultDetector, *a: Any) -> Any:
+        calls.append(1)
+        return orig(self, *a)
+
+    monkeypatch.setattr(FaultDetector, "_checked_inputs", counted)
+    r, y = h.step(h.command())
+    a = pair.c.update(r, measured_deg=y, command_deg=u)
+    assert len(calls) == 1
+    with _python_path():
+        b = pair.p.update(r, measured_deg=y, command_deg=u)
+    _assert_same(_signature(a, pair.c), _signature(b, pair.p), "declined step")
+
+
 def test_the_kernels_pow_is_pythons() -> None:
     """The partner-sign test's ``float(J) ** 2`` is libm's ``pow``, which is not ``J * J``
     in the last bit for some J; the kernel must compute the same (review A1: GCC folded
