@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from aircraft.parameters import CONTROL_PERIOD_S, FRAME_DT_S, MODEL_ACTUATORS, SURFACES, ActuatorParams
 from aircraft.signals import LONGITUDINAL_STATES, Measurement
+from ftmpc import _kernels
 from ftmpc._blas import one_blas_thread
 from ftmpc.baselines import BASELINES
 from ftmpc.control.model_schedule import (
@@ -60,6 +61,10 @@ from ftmpc.results import Event
 from ftmpc.scheduling import Schedule, schedule_for
 from ftmpc.supervisor import NO_SURFACE, SupervisionMode, Supervisor, SupervisorConfig
 from trim import LinearModel
+
+_KG = _kernels.load("glue")
+"""The compiled glue of :meth:`FaultTolerantController.step` (the telemetry row and the
+sequential statistics, ``ftmpc/_kernels/glue.pyx``), or None: the Python code runs."""
 
 REDUNDANCY_FLOOR_DEG = 0.006
 """The pre-issue-8 floor of the redundancy check [deg RMS] (20x the noiseless fault-free J
@@ -570,15 +575,19 @@ class FaultTolerantController:
         # the sequential test's statistic max(S+, S-) per pair after this update, before any
         # clear (NaN when the test is off): ftmpc.scoring.cusum_peaks reads it, no replay
         fst = self.detector.state
-        cs = fst.cusum if self.detector.config.cusum_check else ((math.nan,), (math.nan,))
-        cusum_stat = (max(cs[0]), max(cs[1]))
-        # the pair-mean test's S+, S- and z per pair, same instant (NaN when the test is off;
-        # z NaN while it holds the pair): ftmpc.scoring.mean_peaks reads them
-        if self.detector.config.mean_check:
-            (mi, mo), mz = fst.mean, fst.mean_z
-            mean_stat = (mi[0], mi[1], mz[0], mo[0], mo[1], mz[1])
+        fcfg = self.detector.config
+        if _KG is not None:  # the same reads in C (ftmpc/_kernels/glue.pyx)
+            seq = _KG.sequential(fst, fcfg.cusum_check, fcfg.mean_check)
         else:
-            mean_stat = (math.nan,) * 6
+            cs = fst.cusum if fcfg.cusum_check else ((math.nan,), (math.nan,))
+            cusum_stat = (max(cs[0]), max(cs[1]))
+            # the pair-mean test's S+, S- and z per pair, same instant (NaN when the test is
+            # off; z NaN while it holds the pair): ftmpc.scoring.mean_peaks reads them
+            if fcfg.mean_check:
+                (mi, mo), mz = fst.mean, fst.mean_z
+                mean_stat = (mi[0], mi[1], mz[0], mo[0], mo[1], mz[1])
+            else:
+                mean_stat = (math.nan,) * 6
         decision = self.supervisor.step(t, fd, measurement.delta)
         if decision.clear_fd_window is not NO_SURFACE:  # (the quiet step's shared mask)
             clear = decision.clear_fd_window.tolist()
@@ -641,6 +650,14 @@ class FaultTolerantController:
                     f"status={step.status.value} source={step.fallback_source.value}",
                 )
             )
+        if _KG is not None:  # the row below, built in C (ftmpc/_kernels/glue.pyx)
+            tel = _KG.telemetry(
+                _TELEMETRY_ROW, _TELEMETRY_COLUMNS, step, est, fd, decision.modes, bounds_l, seq
+            )
+            if sched is not None:
+                tel["model_cas_kt"] = self.model_schedule.points[sched.active].cas_kt  # type: ignore[union-attr]
+                tel["cas_sched_kt"] = sched.cas_filtered_kt
+            return ControllerOutput(self.command_deg.copy(), tel, events)
         dist = est.disturbance.tolist()
         res = est.residual_deg.tolist()
         rms = fd.residual_rms.tolist()
@@ -648,7 +665,7 @@ class FaultTolerantController:
         b0, b1, b2, b3 = bounds_l
         # the values in column order (_TELEMETRY_COLUMNS): the scalars, per surface
         # residual, J, mode, ref_lower, ref_upper, d_delta, then the sequential tests'
-        tel: dict[str, Any] = _TELEMETRY_ROW.copy()  # (presized, in column order)
+        tel = _TELEMETRY_ROW.copy()  # (presized, in column order)
         tel.update(
             zip(
                 _TELEMETRY_COLUMNS,

@@ -17,7 +17,7 @@ from types import ModuleType
 from aircraft import _kernels as _loader
 from aircraft._kernels import ENV_VAR, MODE, MODES
 
-KERNELS = ("estimation", "fd", "mpc", "supervisor")
+KERNELS = ("estimation", "fd", "glue", "mpc", "supervisor")
 """The kernels this package defines (one ``<name>.pyx`` each)."""
 ALL_KERNELS = tuple(sorted(KERNELS + _loader.KERNELS))
 """Every kernel of the project (this package's and :mod:`aircraft._kernels`')."""
