@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import pickle
 from dataclasses import fields
+from typing import Any
 
 import numpy as np
 import pytest
@@ -205,6 +206,42 @@ def test_unhandled_inputs_fall_through_to_python() -> None:
         est.step(s, _with(m, delta=TRIM_U[:3]), TRIM_U)
     s_f32 = EstimatorState(**{**s.__dict__, "d": s.d.astype(np.float32)})
     assert est._kstep.step(s_f32, m, TRIM_U) is None
+
+
+def _outcome(f: Any) -> Any:
+    try:
+        return f()
+    except Exception as exc:  # (the error itself is what is compared)
+        return (type(exc), str(exc))
+
+
+def test_state_arrays_of_another_shape_with_the_same_bytes_fall_through() -> None:
+    """Review A5: a C-contiguous state array of the right byte count but another shape
+    (the (H, 4) command history as (4, H), the (H + 1, 12) elevator history as
+    (12, H + 1), the 5-vector d as (5, 1)) is not what the kernel reads: it declines
+    and the Python step gives its own result or error. (It checked the byte count only.)"""
+    est = StateEstimator(fixture_model(), FIXTURE_TRIM, EstimatorConfig(**CASES["controller_default"]))  # type: ignore[arg-type]
+    ref = _python_twin(est)
+    assert est._kstep is not None
+    m = Measurement(0.0, *FIXTURE_TRIM.longitudinal().tolist(), FIXTURE_TRIM.nz_g, TRIM_U.copy())
+    s = est.state
+    variants = {
+        "u_hist": s.u_hist.reshape(s.u_hist.shape[::-1]),
+        "el_hist": s.el_hist.reshape(s.el_hist.shape[::-1]),
+        "d": s.d.reshape(-1, 1),
+        "x_el_post": s.x_el_post.reshape(3, 4),
+        "d_frozen": s.d_frozen.reshape(2, 2),
+    }
+    for name, arr in variants.items():
+        assert arr.flags.c_contiguous and arr.nbytes == getattr(s, name).nbytes
+        bad = EstimatorState(**{**s.__dict__, name: arr})
+        assert est._kstep.step(bad, m, TRIM_U) is None, name
+        a = _outcome(lambda: est.step(bad, m, TRIM_U))  # noqa: B023 (called at once)
+        b = _outcome(lambda: ref.step(bad, m, TRIM_U))  # noqa: B023
+        if isinstance(a, tuple) and isinstance(a[0], type):
+            assert a == b, name
+        else:
+            _assert_same(a, b, name)
 
 
 def test_kernel_pickles_and_prediction_eps_stays_python() -> None:

@@ -45,11 +45,13 @@ cdef enum:
     NE = 12  # elevator states (position, rate, acceleration per surface)
 
 
-cdef void* _ptr(object a, Py_ssize_t nbytes, int ndim, char fmt):
-    """The data of ``a`` if it is a C-contiguous native array of ``nbytes`` bytes with
-    ``ndim`` dimensions (0: any) and item format ``fmt`` (``b'd'`` float64, ``b'?'``
-    bool), else NULL. The pointer is the array's own data buffer: valid while the array
-    lives (NumPy never moves it)."""
+cdef void* _ptr(object a, Py_ssize_t n0, Py_ssize_t n1, char fmt):
+    """The data of ``a`` if it is a C-contiguous native ndarray of shape ``(n0,)`` (``n1``
+    < 0) or ``(n0, n1)`` with item format ``fmt`` (``b'd'`` float64, ``b'?'`` bool), else
+    NULL. The shape is checked, not only the byte count (review A5: a C-contiguous
+    ``(H, 4)`` history passed as ``(4, H)`` has the same bytes and was read as if it were
+    the other). The pointer is the array's own data buffer: valid while the array lives
+    (NumPy never moves it)."""
     cdef Py_buffer b
     cdef void* p
     if type(a) is not _ndarray:
@@ -58,11 +60,14 @@ cdef void* _ptr(object a, Py_ssize_t nbytes, int ndim, char fmt):
     p = NULL
     if (
         PyBuffer_IsContiguous(&b, b'C')
-        and b.len == nbytes
-        and (ndim == 0 or b.ndim == ndim)
+        and b.ndim == (1 if n1 < 0 else 2)
+        and b.shape[0] == n0
+        and (n1 < 0 or b.shape[1] == n1)
         and b.format != NULL
         and b.format[0] == fmt
         and b.format[1] == 0
+        and b.itemsize == (8 if fmt == b'd' else 1)
+        and b.len == n0 * (1 if n1 < 0 else n1) * b.itemsize
     ):
         p = b.buf
     PyBuffer_Release(&b)
@@ -70,11 +75,11 @@ cdef void* _ptr(object a, Py_ssize_t nbytes, int ndim, char fmt):
 
 
 cdef inline double* _vec(object a, Py_ssize_t n):
-    return <double*>_ptr(a, n * 8, 1, b'd')
+    return <double*>_ptr(a, n, -1, b'd')
 
 
 cdef inline double* _mat(object a, Py_ssize_t rows, Py_ssize_t cols):
-    return <double*>_ptr(a, rows * cols * 8, 2, b'd')
+    return <double*>_ptr(a, rows, cols, b'd')
 
 
 cdef double* _data(object a) except NULL:
@@ -252,7 +257,7 @@ cdef class EstimatorStep:
         pxe = _vec(x_el_prev, NE)
         pd = _vec(d_old, 5)
         pac = NULL if x_ac_prev_s is None else _vec(x_ac_prev_s, nf)
-        fb = <char*>_ptr(d_frozen, NS, 1, b'?')
+        fb = <char*>_ptr(d_frozen, NS, -1, b'?')
         if (
             pou == NULL or pel == NULL or pxe == NULL or pd == NULL or fb == NULL
             or (x_ac_prev_s is not None and pac == NULL)
