@@ -378,8 +378,11 @@ class DesignCache:
 
     The cache keeps every entry it built (one per flight point and configuration a worker
     meets: a few MB each); a campaign over very many flight points per worker should use one
-    cache per flight point. The cached configuration and the estimator's constant mappings
-    are shared by every controller built from them and must never be modified in place.
+    cache per flight point. What could be modified in place is not shared (review C9): each
+    controller gets its own deep copy of the designed configuration (its dicts: actuators,
+    weights, scales, delays, ... ~0.5 ms) and its estimator its own copies of the
+    estimator's mappings (``delays_frames``, ``observers``) and configuration; what stays
+    shared is the estimator's constant arrays and the prediction model.
 
     Attributes:
         hits, misses: look-ups served from the cache / built.
@@ -422,10 +425,14 @@ def _state_space_key(ss: Any) -> tuple[object, ...]:
 
 
 def _fresh_estimator(est: StateEstimator) -> StateEstimator:
-    """A cached estimator for one controller: the same constants (the same arrays, never
-    modified in place), its own state (:meth:`StateEstimator.reset` builds a new one; every
-    later change replaces ``_state``, ``_ac_offset`` or ``_kstep``, on the copy only)."""
+    """A cached estimator for one controller: the same constant arrays (never modified in
+    place), its own mappings and configuration (copies: review C9) and its own state
+    (:meth:`StateEstimator.reset` builds a new one; every later change replaces ``_state``,
+    ``_ac_offset`` or ``_kstep``, on the copy only)."""
     new = copy.copy(est)
+    new.config = copy.deepcopy(est.config)
+    new.delays_frames = dict(est.delays_frames)
+    new.observers = dict(est.observers)
     new.reset()
     return new
 
@@ -475,8 +482,8 @@ class FaultTolerantController:
             self.prediction = build_prediction_model(model.continuous, cfg.actuators, CONTROL_PERIOD_S)
             self.estimator = StateEstimator(self.prediction, op, cfg.estimator)
         else:  # the same designs, built once per process (DesignCache)
-            if cfg.designed:
-                cfg = design_cache.get("design", cfg, functools.partial(_apply_design, cfg))
+            if cfg.designed:  # (a copy: the cached entry's dicts are not this controller's)
+                cfg = copy.deepcopy(design_cache.get("design", cfg, functools.partial(_apply_design, cfg)))
             ss_key = _state_space_key(model.continuous)
             pred_key = (ss_key, cfg.actuators, CONTROL_PERIOD_S)
             self.prediction = design_cache.get(

@@ -72,3 +72,26 @@ def test_cached_estimators_do_not_share_state(linear_model) -> None:  # type: ig
         linear_model, dataclasses.replace(a.config, estimator=other), design_cache=cache
     )
     assert d.estimator._kd[0] == 0.5 and np.array_equal(a.estimator._kd[1:], d.estimator._kd[1:])
+
+
+def test_cached_configuration_mappings_are_not_shared(linear_model) -> None:  # type: ignore[no-untyped-def]
+    """Review C9: a controller served from the cache owns its configuration's dicts and
+    its estimator's mappings; modifying one in place changes neither another controller's
+    nor what the cache hands out next (they were the cached objects themselves)."""
+    cache = DesignCache()
+    a = FaultTolerantController(linear_model, design_cache=cache)
+    b = FaultTolerantController(linear_model, design_cache=cache)
+    assert a.config == b.config
+    a.config.actuators.pop("li")  # type: ignore[attr-defined]
+    a.config.mpc.aircraft_weights["q"] = -1.0  # type: ignore[index]
+    a.config.estimator.eps_scale["q"] = -1.0  # type: ignore[index]
+    a.estimator.config.gust_residual_std["q"] = -1.0  # type: ignore[index]
+    a.estimator.delays_frames["q"] = 99
+    a.estimator.observers.pop("li")
+    c = FaultTolerantController(linear_model, design_cache=cache)
+    for ctl in (b, c):
+        assert "li" in ctl.config.actuators and ctl.config.mpc.aircraft_weights["q"] != -1.0
+        assert ctl.config.estimator.eps_scale["q"] != -1.0
+        assert ctl.estimator.config.gust_residual_std["q"] != -1.0
+        assert ctl.estimator.delays_frames["q"] != 99 and "li" in ctl.estimator.observers
+    assert b.config == c.config and c.estimator._el_map is b.estimator._el_map  # arrays shared
