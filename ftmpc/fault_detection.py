@@ -57,6 +57,7 @@ _INNER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in INNER)
 _OUTER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in OUTER)
 _SQRT2: Final[float] = math.sqrt(2.0)
 _NAN4: Final[tuple[float, ...]] = (math.nan,) * N_SURFACES
+_object_new = object.__new__
 OTHER_PAIR: Final[tuple[tuple[int, ...], ...]] = tuple(
     _OUTER_IDX if i in _INNER_IDX else _INNER_IDX for i in range(N_SURFACES)
 )
@@ -799,11 +800,25 @@ def _kernel_output(det: FaultDetector, res: tuple[Any, ...], e: NDArray[np.float
     reasons, signs, any_flag, bars, stats, cus)``), as :meth:`FaultDetector._update_python`
     builds it; ``e`` is the step's own residual array. Both compiled paths use it."""
     J, flagged, reasons, signs, any_flag, bars, stats, cus = res
-    out = FDOutput._from_owned(J, det._shared_thresholds(), flagged, reasons, signs, e)
+    # FDOutput._from_owned inlined (two call frames a step fewer, issue 10): the same
+    # fields in the same order, the same five arrays frozen
+    thr = det._thresholds if det._thresholds_of is det.config else det._shared_thresholds()
+    J.setflags(write=False)
+    thr.setflags(write=False)
+    flagged.setflags(write=False)
+    signs.setflags(write=False)
+    e.setflags(write=False)
+    out = _object_new(FDOutput)
     if any_flag:
-        object.__setattr__(out, "redundancy_bar_deg", bars)
-        object.__setattr__(out, "partner_statistic_deg", stats)
-        object.__setattr__(out, "cusum_statistic", cus)
+        out.__dict__.update(
+            residual_rms=J, thresholds_deg=thr, flagged=flagged, reasons=reasons, residual_sign=signs,
+            residual_deg=e, redundancy_bar_deg=bars, partner_statistic_deg=stats, cusum_statistic=cus,
+        )  # fmt: skip
+    else:
+        out.__dict__.update(
+            residual_rms=J, thresholds_deg=thr, flagged=flagged, reasons=reasons, residual_sign=signs,
+            residual_deg=e, redundancy_bar_deg=_NAN4, partner_statistic_deg=_NAN4, cusum_statistic=_NAN4,
+        )  # fmt: skip
     return out
 
 
@@ -897,7 +912,8 @@ class FaultDetector:
             FDInputError: wrong shape, or a residual that is not finite.
         """
         if _K is not None:  # the controller's inputs, all in the compiled kernel (same bits)
-            out = self._kernel().update(
+            kern = self.__dict__.get("_kern")  # (= self._kernel(), without its call once made)
+            out = (kern if kern is not None else self._kernel()).update(
                 self, residual_deg, supervised, measured_deg, command_deg, saturated, _kernel_output
             )
             if out is not None:
