@@ -378,3 +378,34 @@ def test_the_kernels_pow_is_pythons() -> None:
     if all(v**2 == v * v for v in x):  # (glibc's pow differs for ~0.1 % of x; others may not)
         pytest.skip("this libm's pow(x, 2) is x * x on these x: nothing to tell apart")
     assert all(fdm._K._pow2(v) == v**2 for v in x)
+
+
+def test_the_compiled_output_is_the_one_from_owned_builds() -> None:
+    """``_kernel_output`` builds the FDOutput inline (session 10): the same fields in the
+    same order, the same objects, the same read-only arrays as ``FDOutput._from_owned``
+    plus the flagged step's three tuples, with and without a flag."""
+    det = FaultDetector(_default_config())
+    n = 0
+    for any_flag in (False, True):
+        J, fl, sg, e = np.array([0.1, 0.2, 0.3, 0.4]), np.zeros(4, bool), np.zeros(4, int), np.ones(4)
+        bars, stats, cus = (1.0,) * 4, (2.0,) * 4, (3.0,) * 4
+        res = (J, fl, (None,) * 4, sg, any_flag, bars, stats, cus)
+        out = fdm._kernel_output(det, res, e)
+        ref = FDOutput._from_owned(
+            J.copy(), det._shared_thresholds(), fl.copy(), (None,) * 4, sg.copy(), e.copy()
+        )
+        if any_flag:
+            names = ("redundancy_bar_deg", "partner_statistic_deg", "cusum_statistic")
+            for name, v in zip(names, res[5:], strict=True):
+                object.__setattr__(ref, name, v)
+        assert list(out.__dict__) == list(ref.__dict__)
+        for name, v in out.__dict__.items():
+            w = ref.__dict__[name]
+            if isinstance(v, np.ndarray):
+                assert v.dtype == w.dtype and v.tobytes() == w.tobytes() and not v.flags.writeable, name
+                n += 1
+            else:
+                assert v == w or (v is w), name
+        assert out.residual_rms is J and out.residual_deg is e
+        assert out.thresholds_deg is det._shared_thresholds()
+    assert n == 10
