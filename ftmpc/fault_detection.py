@@ -57,6 +57,7 @@ _INNER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in INNER)
 _OUTER_IDX: Final[tuple[int, ...]] = tuple(surface_index(s) for s in OUTER)
 _SQRT2: Final[float] = math.sqrt(2.0)
 _NAN4: Final[tuple[float, ...]] = (math.nan,) * N_SURFACES
+_object_new = object.__new__
 OTHER_PAIR: Final[tuple[tuple[int, ...], ...]] = tuple(
     _OUTER_IDX if i in _INNER_IDX else _INNER_IDX for i in range(N_SURFACES)
 )
@@ -799,11 +800,25 @@ def _kernel_output(det: FaultDetector, res: tuple[Any, ...], e: NDArray[np.float
     reasons, signs, any_flag, bars, stats, cus)``), as :meth:`FaultDetector._update_python`
     builds it; ``e`` is the step's own residual array. Both compiled paths use it."""
     J, flagged, reasons, signs, any_flag, bars, stats, cus = res
-    out = FDOutput._from_owned(J, det._shared_thresholds(), flagged, reasons, signs, e)
+    # FDOutput._from_owned inlined (two call frames a step fewer, issue 10): the same
+    # fields in the same order, the same five arrays frozen
+    thr = det._thresholds if det._thresholds_of is det.config else det._shared_thresholds()
+    J.setflags(write=False)
+    thr.setflags(write=False)
+    flagged.setflags(write=False)
+    signs.setflags(write=False)
+    e.setflags(write=False)
+    out = _object_new(FDOutput)
     if any_flag:
-        object.__setattr__(out, "redundancy_bar_deg", bars)
-        object.__setattr__(out, "partner_statistic_deg", stats)
-        object.__setattr__(out, "cusum_statistic", cus)
+        out.__dict__.update(
+            residual_rms=J, thresholds_deg=thr, flagged=flagged, reasons=reasons, residual_sign=signs,
+            residual_deg=e, redundancy_bar_deg=bars, partner_statistic_deg=stats, cusum_statistic=cus,
+        )  # fmt: skip
+    else:
+        out.__dict__.update(
+            residual_rms=J, thresholds_deg=thr, flagged=flagged, reasons=reasons, residual_sign=signs,
+            residual_deg=e, redundancy_bar_deg=_NAN4, partner_statistic_deg=_NAN4, cusum_statistic=_NAN4,
+        )  # fmt: skip
     return out
 
 
@@ -897,7 +912,8 @@ class FaultDetector:
             FDInputError: wrong shape, or a residual that is not finite.
         """
         if _K is not None:  # the controller's inputs, all in the compiled kernel (same bits)
-            out = self._kernel().update(
+            kern = self.__dict__.get("_kern")  # (= self._kernel(), without its call once made)
+            out = (kern if kern is not None else self._kernel()).update(
                 self, residual_deg, supervised, measured_deg, command_deg, saturated, _kernel_output
             )
             if out is not None:
@@ -917,29 +933,29 @@ class FaultDetector:
             if raw.dtype != np.bool_:
                 raise FDInputError(f"supervised must be a bool mask, got dtype {raw.dtype}")
             sup = raw.tolist()
+        # the other inputs, checked once for both paths before either touches the state
+        # (a bad input raises the same error and leaves the same state; review C7)
+        y_l, sat_l, u_l = self._checked_inputs(measured_deg, command_deg, saturated)
         if _K is not None:
-            out = self._update_compiled(e, e_l, sup, measured_deg, command_deg, saturated)
+            out = self._update_compiled(e, e_l, sup, y_l, sat_l, u_l)
             if out is not None:
                 return out
-        return self._update_python(e, e_l, sup, measured_deg, command_deg, saturated)
+        return self._update_python(e, e_l, sup, y_l, sat_l, u_l)
 
     def _update_compiled(
         self,
         e: NDArray[np.float64],
         e_l: list[float],
         sup: list[bool],
-        measured_deg: ArrayLike | None,
-        command_deg: ArrayLike | None,
-        saturated: ArrayLike | None,
+        y_l: list[float] | None,
+        sat_l: list[bool] | None,
+        u_l: list[float] | None,
     ) -> FDOutput | None:
-        """:meth:`update` after the residual and mask checks, in the compiled kernel
-        (``ftmpc/_kernels/fd.pyx``: the operations of :meth:`_update_python` in the same
-        order, the same bits; ``tests/test_fd_kernel.py``). The other inputs are checked
-        first (:meth:`_checked_inputs`, as on the Python path), so that a bad input leaves
-        the state untouched. None: a state the kernel
+        """:meth:`update` after its input checks (:meth:`_checked_inputs`), in the compiled
+        kernel (``ftmpc/_kernels/fd.pyx``: the operations of :meth:`_update_python` in the
+        same order, the same bits; ``tests/test_fd_kernel.py``). None: a state the kernel
         does not handle (e.g. a window replaced by an array of another layout), nothing
-        done; the caller then runs the Python path."""
-        y_l, sat_l, u_l = self._checked_inputs(measured_deg, command_deg, saturated)
+        done; the caller then runs the Python path on the same checked inputs."""
         if u_l is not None:
             self._mean_setup()
         res = self._kernel().step(self, e_l, sup, y_l, u_l, sat_l)
@@ -1001,12 +1017,12 @@ class FaultDetector:
         e: NDArray[np.float64],
         e_l: list[float],
         sup: list[bool],
-        measured_deg: ArrayLike | None,
-        command_deg: ArrayLike | None,
-        saturated: ArrayLike | None,
+        y_l: list[float] | None,
+        sat_l: list[bool] | None,
+        u_l: list[float] | None,
     ) -> FDOutput:
-        """:meth:`update` after the residual and mask checks: the Python reference."""
-        y_l, sat_l, u_l = self._checked_inputs(measured_deg, command_deg, saturated)
+        """:meth:`update` after its input checks (the residual, the mask and
+        :meth:`_checked_inputs`' lists): the Python reference."""
         st = self.state
         st.window[st.next_row, :] = e
         st.next_row = (st.next_row + 1) % self.config.n_eval

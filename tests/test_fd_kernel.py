@@ -344,6 +344,32 @@ def test_a_state_the_kernel_does_not_handle_runs_the_python_path() -> None:
     assert not pair.c.state.window.flags.c_contiguous  # the Python path wrote it in place
 
 
+def test_a_declined_step_checks_its_inputs_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """When the kernel declines a step (here a Fortran-ordered window), the inputs are
+    checked once and the Python path runs on the checked lists (review C7: they were
+    checked by the compiled path and again by the Python path); the bits stay the Python
+    path's."""
+    pair = _Pair(_default_config())
+    h = Harness(seed=45)
+    u = _warm(pair, h, 30, np.zeros(4))
+    for det in (pair.c, pair.p):
+        det.state.window = np.asfortranarray(det.state.window)
+    calls: list[int] = []
+    orig = FaultDetector._checked_inputs
+
+    def counted(self: FaultDetector, *a: Any) -> Any:
+        calls.append(1)
+        return orig(self, *a)
+
+    monkeypatch.setattr(FaultDetector, "_checked_inputs", counted)
+    r, y = h.step(h.command())
+    a = pair.c.update(r, measured_deg=y, command_deg=u)
+    assert len(calls) == 1
+    with _python_path():
+        b = pair.p.update(r, measured_deg=y, command_deg=u)
+    _assert_same(_signature(a, pair.c), _signature(b, pair.p), "declined step")
+
+
 def test_the_kernels_pow_is_pythons() -> None:
     """The partner-sign test's ``float(J) ** 2`` is libm's ``pow``, which is not ``J * J``
     in the last bit for some J; the kernel must compute the same (review A1: GCC folded
@@ -352,3 +378,34 @@ def test_the_kernels_pow_is_pythons() -> None:
     if all(v**2 == v * v for v in x):  # (glibc's pow differs for ~0.1 % of x; others may not)
         pytest.skip("this libm's pow(x, 2) is x * x on these x: nothing to tell apart")
     assert all(fdm._K._pow2(v) == v**2 for v in x)
+
+
+def test_the_compiled_output_is_the_one_from_owned_builds() -> None:
+    """``_kernel_output`` builds the FDOutput inline (session 10): the same fields in the
+    same order, the same objects, the same read-only arrays as ``FDOutput._from_owned``
+    plus the flagged step's three tuples, with and without a flag."""
+    det = FaultDetector(_default_config())
+    n = 0
+    for any_flag in (False, True):
+        J, fl, sg, e = np.array([0.1, 0.2, 0.3, 0.4]), np.zeros(4, bool), np.zeros(4, int), np.ones(4)
+        bars, stats, cus = (1.0,) * 4, (2.0,) * 4, (3.0,) * 4
+        res = (J, fl, (None,) * 4, sg, any_flag, bars, stats, cus)
+        out = fdm._kernel_output(det, res, e)
+        ref = FDOutput._from_owned(
+            J.copy(), det._shared_thresholds(), fl.copy(), (None,) * 4, sg.copy(), e.copy()
+        )
+        if any_flag:
+            names = ("redundancy_bar_deg", "partner_statistic_deg", "cusum_statistic")
+            for name, v in zip(names, res[5:], strict=True):
+                object.__setattr__(ref, name, v)
+        assert list(out.__dict__) == list(ref.__dict__)
+        for name, v in out.__dict__.items():
+            w = ref.__dict__[name]
+            if isinstance(v, np.ndarray):
+                assert v.dtype == w.dtype and v.tobytes() == w.tobytes() and not v.flags.writeable, name
+                n += 1
+            else:
+                assert v == w or (v is w), name
+        assert out.residual_rms is J and out.residual_deg is e
+        assert out.thresholds_deg is det._shared_thresholds()
+    assert n == 10
