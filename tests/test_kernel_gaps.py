@@ -109,17 +109,13 @@ def test_non_finite_forecast(solver: str, bad: float, finished: list[bool]) -> N
 
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-@pytest.mark.xfail(
-    strict=True,
-    reason="defect (B8, reported): a NaN forecast makes nz_now NaN, NzSpread.observe folds it "
-    "into its EWMA variances, and every later step of the run has NaN back-offs and NaN steady "
-    "nz bounds while reporting 'solved' (the chance constraint silently gone), on both paths; "
-    "fix: skip the observation when nz_now is not finite, in step._backoff and in mpc.pyx",
-)
 def test_a_nan_forecast_does_not_poison_the_back_off() -> None:
     """What a NaN forecast does to the chance constraint's spread (the same on both paths,
     above): after it the back-off must be finite again (a NaN σ makes every later step's
-    nz bounds NaN)."""
+    nz bounds NaN). Defect found by review B8's gap tests (session 10): the NaN was folded
+    into the spread's EWMA variances for the rest of the run, while every step reported
+    ``solved``; mended by not observing a non-finite nz estimate (``step._backoff`` and the
+    MPC kernel)."""
     ref, cmp_ = pair(solver="daqp", command_rate_limit=True)
     rng = np.random.default_rng(13)
     x = random_x_init(ref.qp.problem.model, rng, 0.3)

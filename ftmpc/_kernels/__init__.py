@@ -2,7 +2,7 @@
 project's kernels this process uses.
 
 The controller's kernels (``ftmpc/_kernels/<name>.pyx``: the estimator, the fault
-detector, the supervisor's quiet step, the MPC step) and the plant's
+detector, the supervisor's quiet step, the MPC step, the controller's telemetry glue) and the plant's
 (``aircraft/_kernels/plant.pyx``) are loaded by :mod:`aircraft._kernels`, whose docstring
 says how they keep the Python reference's bits, how ``FTMPC_KERNELS=auto|python|compiled``
 chooses once per process, and what a stale kernel is. :func:`status` says what this
