@@ -4,14 +4,14 @@ bought with wrong answers (SPEC Section 7; NOTES-qp.md).
 One run on this machine, all figures from it (absolute times are noisy on shared machines;
 the ratios between backends hold because they are measured interleaved):
 
-1. **Closed loop**, the paper's 60-s fault-free scenario on the JSBSim plant, once per
-   backend: real-time factor (simulated / wall time), the controller step (estimator + FD +
-   supervisor + MPC) p50/p99 and the controller time *excluding* the QP solve;
+1. **Closed loop**, the paper's 60-s fault-free scenario on the JSBSim plant,
+   :data:`CLOSED_LOOP_ROUNDS` interleaved rounds per backend (medians reported, the rounds
+   beside them): real-time factor (simulated / wall time), the controller step (estimator
+   + FD + supervisor + MPC) p50/p99 and the controller time *excluding* the QP solve;
    ``jsbsim_raw_real_time_factor`` (bare ``fdm.run``, 6,000 frames) beside the plant
    wrapper's (``Plant.step`` with trim commands), in turn, medians of
-   :data:`JSBSIM_ROUNDS` rounds. The backend whose MPC inputs are recorded for the replay
-   (``--solver``) runs a second time without the recording, and its figures come from that
-   run.
+   :data:`JSBSIM_ROUNDS` rounds. The MPC inputs for the replay come from one more run with
+   ``--solver``, recorded (its speed figures are not used: the recording costs time).
 2. **Interleaved replay**: the MPC inputs of every step of the closed loop run with
    ``--solver`` (estimate, reference, ``eps_nl``, bounds) are fed, step by step, to one
    fresh :class:`~ftmpc.control.mpc.TrackingMPC` per backend, in turn on the same step
@@ -126,6 +126,14 @@ def _to_conic(A: sp.csc_matrix, l_: np.ndarray, u_: np.ndarray) -> tuple[Any, np
     return sp.vstack(blocks).tocsc(), b, cones
 
 
+def _violation(A: sp.csc_matrix, z: np.ndarray, vecs: tuple[np.ndarray, ...]) -> float:
+    """The largest violation of ``l <= A z <= u`` by a solution ``z``, in the QP's scaled
+    units (0 when feasible; OSQP meets the rows only to its tolerance)."""
+    _, l_, u_ = vecs
+    Az = A @ z
+    return float(max(0.0, np.max(l_ - Az), np.max(Az - u_)))
+
+
 def _clarabel_setup(P_upper: sp.csc_matrix, A: sp.csc_matrix) -> Any:
     try:
         import clarabel
@@ -179,9 +187,22 @@ class _CvxpyOSQP:
 
 
 VARIANTS: dict[str, dict[str, Any]] = {
-    "osqp_warm_previous": {"solver": "osqp", "osqp_warm_start": "previous"}
+    "osqp_warm_previous": {"solver": "osqp", "osqp_warm_start": "previous"},
+    "osqp_eps_1e-4": {"solver": "osqp", "osqp": {"eps_abs": 1e-4, "eps_rel": 1e-4}},
 }
-"""Extra configurations replayed beside the backends (reported under ``variants``)."""
+"""Extra configurations replayed beside the backends (reported under ``variants``):
+OSQP warm-started from the unshifted previous solution, and OSQP at session 9's
+tolerances (1e-4; the default is 5e-5, docs/osqp_tuning.md). An ``osqp`` entry is a
+mapping of :class:`~ftmpc.control.mpc.config.OSQPSettings` changes."""
+
+
+def _variant_config(cfg: MPCConfig, changes: dict[str, Any]) -> MPCConfig:
+    """``cfg`` with a :data:`VARIANTS` entry's changes (``osqp``: changes of its settings)."""
+    ch = dict(changes)
+    osqp_changes = ch.pop("osqp", None)
+    if osqp_changes is not None:
+        ch["osqp"] = dataclasses.replace(cfg.osqp, **osqp_changes)
+    return dataclasses.replace(cfg, **ch)
 
 
 def replay(
@@ -205,7 +226,7 @@ def replay(
     pm = build_prediction_model(model.continuous, dict(MODEL_ACTUATORS), CONTROL_PERIOD_S)
     mpcs = {s: TrackingMPC(pm, op, dataclasses.replace(cfg, solver=s)) for s in SOLVERS}
     for name, changes in (variants or {}).items():
-        mpcs[name] = TrackingMPC(pm, op, dataclasses.replace(cfg, **changes))
+        mpcs[name] = TrackingMPC(pm, op, _variant_config(cfg, changes))
     names = list(mpcs)
     any_mpc = mpcs[cfg.solver]  # the recorded run's backend
     times: dict[str, list[float]] = {s: [] for s in names}
@@ -220,6 +241,7 @@ def replay(
             cvx = _CvxpyOSQP(any_mpc)
         except ImportError:
             cvx = None
+    checks: dict[str, list[tuple[np.ndarray, tuple[np.ndarray, ...]]]] = {s: [] for s in names}
     not_solved = 0
     mismatch = 0.0
     perf, cpu = time.perf_counter, time.thread_time
@@ -243,6 +265,10 @@ def replay(
             if st.fallback_used:
                 fallbacks[s] += 1
             first[s] = None if st.fallback_used else st.plan.inputs_deg[0]
+            if not st.fallback_used:  # (copies: checked in pass 3)
+                z = mpc.last_solution()
+                if z is not None:
+                    checks[s].append((z, mpc.qp_vectors()))
         firsts.append(first)
         step_vecs.append(any_mpc.qp_vectors())
     # pass 2: cvxpy and our OSQP step (a fresh MPC) in turn on the first cvxpy_steps steps
@@ -277,6 +303,8 @@ def replay(
             f = firsts[k][s]
             if f is not None:
                 errors[s].append(float(np.max(np.abs(f - u_ref))))
+    A_qp = any_mpc.qp.A
+    violation = {s: [_violation(A_qp, z, v) for z, v in checks[s]] for s in names}
     out: dict[str, Any] = {
         "steps": len(inputs),
         "horizon": cfg.horizon,
@@ -297,7 +325,9 @@ def replay(
             "p99_cpu_ms": _pct(tc, 99),
             "max_ms": max(t) if t else math.nan,
             "iterations_p50": _pct(iters[s], 50),
+            "iterations_p99": _pct(iters[s], 99),
             "iterations_max": int(max(iters[s])) if iters[s] else 0,
+            "constraint_violation_max": max(violation[s]) if violation[s] else math.nan,
             "fallbacks": fallbacks[s],
             "first_move_error_deg_max": max(e) if e else math.nan,
             "first_move_error_deg_p99": _pct(e, 99),
@@ -338,6 +368,28 @@ def _closed_loop_figures(result: Any) -> dict[str, Any]:
         "controller_step_ms": {"p50": float(np.median(step)), "p99": float(np.percentile(step, 99))},
         "controller_minus_mpc_us_p50": 1e3 * float(np.median(step - solve)),
         "fallbacks": int(result.series["fallback"].sum()),
+    }
+
+
+CLOSED_LOOP_ROUNDS = 3
+"""Closed-loop rounds per backend in :func:`run_benchmark` (every backend once per round, in
+turn); the figures reported are the medians over the rounds (:func:`_median_figures`): one
+run per backend was at the mercy of the machine's load (session 9: DAQP 69x at load ~1,
+103x on a quiet machine)."""
+
+
+def _median_figures(rounds: list[dict[str, Any]]) -> dict[str, Any]:
+    """The median of each :func:`_closed_loop_figures` figure over the rounds (each figure's
+    own median: they need not come from the same round), fallbacks summed, and the rounds'
+    real-time factors (``real_time_factor_rounds``, in run order) and count (``rounds``)."""
+    med = statistics.median
+    return {
+        "real_time_factor": med(r["real_time_factor"] for r in rounds),
+        "controller_step_ms": {k: med(r["controller_step_ms"][k] for r in rounds) for k in ("p50", "p99")},
+        "controller_minus_mpc_us_p50": med(r["controller_minus_mpc_us_p50"] for r in rounds),
+        "fallbacks": sum(r["fallbacks"] for r in rounds),
+        "real_time_factor_rounds": [r["real_time_factor"] for r in rounds],
+        "rounds": len(rounds),
     }
 
 
@@ -384,12 +436,18 @@ def run_benchmark(
     max_cvxpy_steps: int = 300,
     solver: str = MPCConfig.solver,
     horizons: tuple[int, ...] = (),
+    closed_loop_rounds: int = CLOSED_LOOP_ROUNDS,
 ) -> dict[str, Any]:
     """Run the benchmark and return its figures (module docstring). ``solver``: the backend
     whose closed-loop run is recorded and replayed (default: the project's,
-    :attr:`MPCConfig.solver`, as ``ftmpc bench``'s ``--solver``). ``machine_load``: the
+    :attr:`MPCConfig.solver`, as ``ftmpc bench``'s ``--solver``). ``closed_loop_rounds``:
+    interleaved closed-loop rounds per backend (:func:`_median_figures`; >= 1).
+    ``machine_load``: the
     1-min load average at the start and the end and the CPU count (absolute times on a
     loaded machine are inflated; the ratios between interleaved backends much less)."""
+    n_rounds = closed_loop_rounds
+    if isinstance(n_rounds, bool) or not isinstance(n_rounds, int) or n_rounds < 1:
+        raise ValueError(f"closed_loop_rounds must be an integer >= 1, got {closed_loop_rounds!r}")
     load0 = _load_average()
     scenario = get_scenario("fault-free")
     model = linearize(scenario.flight_point)
@@ -400,17 +458,16 @@ def run_benchmark(
         "recorded_with": solver,
         "targets": TARGETS,
     }
-    closed: dict[str, Any] = {}
-    inputs: list[Any] = []
-    for s in SOLVERS:
-        cfg = dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=s))
-        result, rec, _ = _closed_loop(model, cfg, scenario, record=(s == solver))
-        if s == solver:  # the recorded run paid for the recording: its figures come from a
-            # second run without it (the recording's copies sat between the controller's
-            # step timer and the solve's, inflating the time outside the solver)
-            inputs = rec
-            result, _, _ = _closed_loop(model, cfg, scenario, record=False)
-        closed[s] = _closed_loop_figures(result)
+    cfgs = {s: dataclasses.replace(base, mpc=dataclasses.replace(base.mpc, solver=s)) for s in SOLVERS}
+    # the recording run gives the replay its inputs only: the recording's copies sit between
+    # the controller's step timer and the solve's, so its speed figures are not used
+    _, inputs, _ = _closed_loop(model, cfgs[solver], scenario, record=True)
+    rounds: dict[str, list[dict[str, Any]]] = {s: [] for s in SOLVERS}
+    for _ in range(closed_loop_rounds):  # interleaved: every backend once per round
+        for s in SOLVERS:
+            result, _, _ = _closed_loop(model, cfgs[s], scenario, record=False)
+            rounds[s].append(_closed_loop_figures(result))
+    closed = {s: _median_figures(rounds[s]) for s in SOLVERS}
     rep = replay(
         model, base.mpc, inputs, exact=exact, cvxpy_steps=max_cvxpy_steps if cvxpy else 0, variants=VARIANTS
     )
@@ -488,7 +545,8 @@ def format_report(b: dict[str, Any]) -> str:
     for s, r in b["backends"].items():
         lines.append(
             f"  {s:5s} MPC step p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  iterations "
-            f"p50 {r['iterations_p50']:.0f} max {r['iterations_max']}  fallbacks "
+            f"p50 {r['iterations_p50']:.0f} p99 {r.get('iterations_p99', math.nan):.0f} "
+            f"max {r['iterations_max']}  fallbacks "
             f"{r['fallbacks']}  first move vs Clarabel max {r['first_move_error_deg_max']:.2e} "
             f"p99 {r['first_move_error_deg_p99']:.2e} deg"
         )
@@ -498,7 +556,15 @@ def format_report(b: dict[str, Any]) -> str:
         if "closed_loop" in r:
             c = r["closed_loop"]
             lines.append(
-                f"        closed loop {r['real_time_factor']:.1f}x real time; controller step "
+                f"        closed loop {r['real_time_factor']:.1f}x real time"
+                + (
+                    f" (median of {c['rounds']} rounds: "
+                    + " / ".join(f"{v:.1f}" for v in c["real_time_factor_rounds"])
+                    + ")"
+                    if "real_time_factor_rounds" in c
+                    else ""
+                )
+                + "; controller step "
                 f"p50 {c['controller_step_ms']['p50']:.3f} ms p99 "
                 f"{c['controller_step_ms']['p99']:.3f} ms; controller minus MPC "
                 f"{c['controller_minus_mpc_us_p50']:.0f} us (p50)"
@@ -506,7 +572,8 @@ def format_report(b: dict[str, Any]) -> str:
     for s, r in b.get("variants", {}).items():
         lines.append(
             f"  {s}: p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  iterations p50 "
-            f"{r['iterations_p50']:.0f}  first move vs Clarabel max "
+            f"{r['iterations_p50']:.0f} p99 {r.get('iterations_p99', math.nan):.0f}  "
+            "first move vs Clarabel max "
             f"{r['first_move_error_deg_max']:.2e} p99 {r['first_move_error_deg_p99']:.2e} deg"
         )
     if "daqp_speedup_p50" in b:

@@ -399,7 +399,8 @@ def test_osqp_settings_are_passed_explicitly_and_read_back(mpc) -> None:  # type
     assert set(got) == set(expected)
     for name, value in expected.items():
         assert float(got[name]) == pytest.approx(float(value)), name
-    assert got["eps_abs"] == 1e-4 and got["check_termination"] == 5
+    # eps 5e-5 (session 10: derived from the first-move accuracy, docs/osqp_tuning.md)
+    assert got["eps_abs"] == got["eps_rel"] == 5e-5 and got["check_termination"] == 5
     assert got["polishing"] == 0 and got["adaptive_rho"] == 1 and got["check_dualgap"] == 0
     custom = TrackingMPC(
         mpc.model,

@@ -85,10 +85,10 @@ Design decisions
   once, per step vectors only (reconfiguration never rebuilds a solver).
   ``osqp``: the sparse QP with OSQP (ADMM) through its public API, warm-started
   from the previous solution shifted by one stage (primal and dual); settings
-  :class:`OSQPSettings`, all passed explicitly. ``eps_rel`` defaults to 1e-4, not
-  NOTES-qp.md's 1e-3: checked against Clarabel on the fixture (60-s doublet scenario,
-  first doublet beyond the nz limits), 1e-3 gave first moves off by up to 0.8 deg in the
-  constrained transients (1e-4: 0.05 deg). OSQP's "solved" is not an accuracy
+  :class:`OSQPSettings`, all passed explicitly. ``eps_abs = eps_rel = 5e-5``, not
+  NOTES-qp.md's 1e-4 / 1e-3: derived from the first-move accuracy (0.015 deg at the p99
+  over the fault space; :class:`OSQPSettings`, docs/osqp_tuning.md); 1e-3 gave first
+  moves off by up to 0.8 deg in the fixture's constrained transients. OSQP's "solved" is not an accuracy
   certificate: its first move differs from the exact optimum by up to ~0.1 deg.
   ``daqp`` (default): the *condensed* QP (states eliminated with the model's affine prediction
   maps, computed at set-up) solved exactly by the dual active-set solver DAQP,

@@ -25,21 +25,38 @@ SOLVERS: Final[tuple[str, ...]] = ("osqp", "daqp")
 class OSQPSettings:
     """OSQP settings, all passed explicitly to ``setup`` (names as OSQP 1.x).
 
-    Defaults are NOTES-qp.md's "tuned" set (``eps_abs 1e-4``, polishing off, adaptive
-    rho, ``check_termination 5``, dual-gap check off) except ``eps_rel = 1e-4`` instead of
-    1e-3 (module docstring: measured against Clarabel), plus an explicit iteration limit
-    (a solve cut short is a fallback, not a silent answer). The wall-clock ``time_limit``
-    is off by default: with it, whether a hard solve is cut depended on the machine's load
-    and runs were not repeatable; 1,500 iterations take ~25 ms here, inside Ts = 40 ms. A
-    real-time deployment would set ``time_limit`` below Ts.
+    Defaults are NOTES-qp.md's "tuned" set (polishing off, adaptive rho,
+    ``check_termination 5``, dual-gap check off) with the tolerances derived from the
+    first-move accuracy the MPC needs (docs/osqp_tuning.md), plus an explicit iteration
+    limit (a solve cut short is a fallback, not a silent answer).
+
+    **Tolerances** ``eps_abs = eps_rel = 5e-5`` (session 9: 1e-4). OSQP stops when the
+    primal and dual residuals are below ``eps_abs + eps_rel * max(norms)``; in this QP the
+    dual residual's norms (``Pz``, ``A'y``, ``q``) are ~30-45 in scaled units, the primal's
+    (``Az``, ``z``) ~1-2, so ``eps_rel`` sets the dual tolerance, which the first-move
+    error follows (measured: ``eps_abs`` 3e-5 alone changed nothing). Requirement (issue
+    10): the first move within 0.015 deg of the exact optimum at the p99. Over the fault
+    space (calibration set: 7,500 JSBSim steps, faults, light turbulence, sensor noise) the
+    first-move error's p99 grew in proportion to the tolerance, 2.0-2.2e2 deg per unit of
+    eps (2e-4: 0.039 deg, 1e-4: 0.022, 7e-5: 0.015, 5e-5: 0.011), so 1e-4 missed by 1.44x;
+    halving it (2x, a 1.39x margin for unseen runs) gives 5e-5. It costs ~20 % more ADMM
+    iterations (mean 37 -> 45) and CPU time. Not tuned further: the same sweep showed
+    ``rho`` irrelevant (adaptive rho sets it within the first solves and OSQP keeps it
+    across solves), ``check_termination`` 10 and the warm-start variants within noise,
+    ``check_termination`` 1 slower (a residual check costs more than an ADMM iteration).
+
+    The wall-clock ``time_limit`` is off by default: with it, whether a hard solve is cut
+    depended on the machine's load and runs were not repeatable; 1,500 iterations take
+    ~25 ms here, inside Ts = 40 ms. A real-time deployment would set ``time_limit`` below
+    Ts.
 
     Attributes:
         max_iter: OSQP iteration limit.
         time_limit: [s]; 0 disables it.
     """
 
-    eps_abs: float = 1e-4
-    eps_rel: float = 1e-4
+    eps_abs: float = 5e-5
+    eps_rel: float = 5e-5
     eps_prim_inf: float = 1e-5
     eps_dual_inf: float = 1e-5
     max_iter: int = 1500
