@@ -126,6 +126,18 @@ def _to_conic(A: sp.csc_matrix, l_: np.ndarray, u_: np.ndarray) -> tuple[Any, np
     return sp.vstack(blocks).tocsc(), b, cones
 
 
+def _max_diff(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> float:
+    """The largest difference between two ``(q, l, u)`` (inf where their infinities differ)."""
+    out = 0.0
+    for x, y in zip(a, b, strict=True):
+        fin = np.isfinite(x)
+        if not np.array_equal(fin, np.isfinite(y)) or not np.array_equal(x[~fin], y[~fin]):
+            return math.inf
+        if fin.any():
+            out = max(out, float(np.max(np.abs(x[fin] - y[fin]))))
+    return out
+
+
 def _violation(A: sp.csc_matrix, z: np.ndarray, vecs: tuple[np.ndarray, ...]) -> float:
     """The largest violation of ``l <= A z <= u`` by a solution ``z``, in the QP's scaled
     units (0 when feasible; OSQP meets the rows only to its tolerance)."""
@@ -196,6 +208,33 @@ tolerances (1e-4; the default is 5e-5, docs/osqp_tuning.md). An ``osqp`` entry i
 mapping of :class:`~ftmpc.control.mpc.config.OSQPSettings` changes."""
 
 
+def _spread_snapshot(spread: Any) -> dict[str, Any] | None:
+    """The fields of a step state's nz spread (:class:`~ftmpc.control.mpc.backoff.NzSpread`,
+    the back-off's online estimate, which each MPC updates from its own plans), copied."""
+    if spread is None:
+        return None
+    return {
+        f.name: (v.copy() if isinstance(v, np.ndarray) else v)
+        for f in dataclasses.fields(spread)
+        for v in (getattr(spread, f.name),)
+    }
+
+
+def _copy_spread(spread: Any, snapshot: dict[str, Any] | None) -> None:
+    """Set ``spread`` to ``snapshot`` in place (arrays copied into: the compiled step binds
+    the spread's arrays by identity), so that every backend builds the back-off, hence the
+    QP, of the recorded run's backend: otherwise an inexact backend's plans move its own
+    spread and its "first-move error" mixes a different QP into the solver's error."""
+    if spread is None or snapshot is None:
+        return
+    for name, v in snapshot.items():
+        cur = getattr(spread, name)
+        if isinstance(v, np.ndarray) and isinstance(cur, np.ndarray) and cur.shape == v.shape:
+            np.copyto(cur, v)
+        else:
+            setattr(spread, name, v.copy() if isinstance(v, np.ndarray) else v)
+
+
 def _variant_config(cfg: MPCConfig, changes: dict[str, Any]) -> MPCConfig:
     """``cfg`` with a :data:`VARIANTS` entry's changes (``osqp``: changes of its settings)."""
     ch = dict(changes)
@@ -244,19 +283,24 @@ def replay(
     checks: dict[str, list[tuple[np.ndarray, tuple[np.ndarray, ...]]]] = {s: [] for s in names}
     not_solved = 0
     mismatch = 0.0
+    qp_mismatch = 0.0
     perf, cpu = time.perf_counter, time.thread_time
     # pass 1: the backends (and variants) in turn on each step, nothing else in between
     firsts: list[dict[str, np.ndarray | None]] = []
     step_vecs: list[tuple[np.ndarray, ...]] = []
     for x, nu, eps, ref, cmd, *fc in inputs:  # fc: [forecast_nz_g] (older records: none)
         first: dict[str, np.ndarray | None] = {}
-        # command memory (issue 9): u_-1 is a QP parameter; every backend gets the chain of
-        # the recorded run's backend, so that all solve the same QP as Clarabel
+        vecs_s: dict[str, tuple[np.ndarray, ...]] = {}
+        # command memory (issue 9): u_-1 is a QP parameter, and the back-off's nz spread is
+        # state built from the plans; every backend gets the chain of the recorded run's
+        # backend, so that all solve the same QP as Clarabel (``max_qp_mismatch``: 0)
         u_prev = any_mpc.state.last_u0.copy()
+        spread = _spread_snapshot(any_mpc.state.spread)
         for mpc in mpcs.values():
             mpc.state.last_u0 = u_prev.copy()
         for s, mpc in mpcs.items():
             _set_bounds(mpc, ref, cmd)
+            _copy_spread(mpc.state.spread, spread)
             tic, tic_cpu = perf(), cpu()
             st = mpc.solve(x, nu, eps, *fc)
             times[s].append(perf() - tic)
@@ -265,12 +309,14 @@ def replay(
             if st.fallback_used:
                 fallbacks[s] += 1
             first[s] = None if st.fallback_used else st.plan.inputs_deg[0]
-            if not st.fallback_used:  # (copies: checked in pass 3)
-                z = mpc.last_solution()
-                if z is not None:
-                    checks[s].append((z, mpc.qp_vectors()))
+            vecs_s[s] = mpc.qp_vectors()  # (copies: checked in pass 3)
+            z = None if st.fallback_used else mpc.last_solution()
+            if z is not None:
+                checks[s].append((z, vecs_s[s]))
         firsts.append(first)
-        step_vecs.append(any_mpc.qp_vectors())
+        step_vecs.append(vecs_s[cfg.solver])
+        for s in names:  # the same QP for all (the check of the chain above)
+            qp_mismatch = max(qp_mismatch, _max_diff(vecs_s[s], step_vecs[-1]))
     # pass 2: cvxpy and our OSQP step (a fresh MPC) in turn on the first cvxpy_steps steps
     cvx_times: list[float] = []
     ours_on_cvx_steps: list[float] = []
@@ -309,6 +355,7 @@ def replay(
         "steps": len(inputs),
         "horizon": cfg.horizon,
         "max_vector_mismatch": mismatch if vectors is not None else None,
+        "max_qp_mismatch": qp_mismatch,
         "n_variables": any_mpc.n_variables,
         "n_constraints": any_mpc.n_constraints,
         "backends": {},
