@@ -520,6 +520,7 @@ def run_benchmark(
     )
     out["variants"] = rep["variants"]
     out["steps"] = rep["steps"]
+    out["max_qp_mismatch"] = rep["max_qp_mismatch"]
     out["backends"] = rep["backends"]
     for s in SOLVERS:
         out["backends"][s]["real_time_factor"] = closed[s]["real_time_factor"]

@@ -10,7 +10,7 @@ import pytest
 from scipy.stats import norm
 
 from aircraft.parameters import MODEL_ACTUATORS
-from ftmpc.control.mpc import MPCConfig, MPCStatus, TrackingMPC
+from ftmpc.control.mpc import MPCConfig, MPCStatus, OSQPSettings, TrackingMPC
 from ftmpc.control.mpc.backoff import NzSpread, stationary_factor
 from ftmpc.errors import ConfigError
 from ftmpc.prediction import build_prediction_model
@@ -138,7 +138,12 @@ def test_plan_nz_from_the_nz_states_only_is_the_full_plans_bit_for_bit(solver: s
     from tests.test_mpc import random_x_init
 
     model = build_prediction_model(fixture_aircraft(), MODEL_ACTUATORS)
-    m = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver=solver))
+    # random x_init are states far outside the closed loop's: OSQP at its eps 5e-5 took up
+    # to 1,675 ADMM iterations on these 25 (measured; 1,075 at session 9's 1e-4), beyond
+    # its limit of 1,500 (closed loop over the fault space: at most 460 in 16,500 steps,
+    # docs/osqp_tuning.md). This test checks the plan's reconstruction, not the limit.
+    osqp = OSQPSettings(max_iter=5000)
+    m = TrackingMPC(model, FIXTURE_TRIM, MPCConfig(solver=solver, osqp=osqp))
     assert m.state.spread is not None
     maps = m.qp.solution_maps
     assert 0 < len(maps.nz_cols) < maps.nx  # some states do not enter nz: fewer rows to rebuild

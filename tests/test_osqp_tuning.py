@@ -86,6 +86,7 @@ def test_bench_closed_loop_is_the_median_of_interleaved_rounds(fake_bench: list[
         assert set(out["backends"][s]) >= OLD_BACKEND_KEYS
         assert set(out["backends"][s]["closed_loop"]) >= OLD_CLOSED_LOOP_KEYS
         assert {"iterations_p99", "constraint_violation_max"} <= set(out["backends"][s])
+    assert out["max_qp_mismatch"] == 0.0  # (no steps here; the real check is the replay's)
     json.dumps(out)
     assert "median of 3 rounds: 30.0 / 20.0 / 40.0" in bench.format_report(out)
 
