@@ -115,3 +115,36 @@ def test_median_figures_sums_fallbacks_and_takes_each_median() -> None:
     assert m["real_time_factor"] == 2.0 and m["controller_step_ms"] == {"p50": 2.0, "p99": 4.0}
     assert m["controller_minus_mpc_us_p50"] == 8.0 and m["fallbacks"] == 3 and m["rounds"] == 3
     assert not math.isnan(m["real_time_factor"])
+
+
+@pytest.mark.slow
+def test_osqp_first_move_accuracy_on_a_faulty_turbulent_jsbsim_slice() -> None:
+    """Issue 10: OSQP's first move within 0.015 deg of the exact optimum at the p99, over the
+    fault space, not only on the calm fault-free bench run. A slice not in the tuning's
+    calibration or held-out sets (docs/osqp_tuning.md): 8 s of the stuck inner pair (2.65 s)
+    in light turbulence with sensor noise, seed 21, recorded with DAQP and replayed on both
+    backends against Clarabel. Measured: p99 0.0104 deg (max 0.0117) at eps 5e-5; session
+    9's eps 1e-4 gave 0.0252 here (so this test fails with it)."""
+    pytest.importorskip("clarabel")
+    from ftmpc.closed_loop import controller_config_for, make_plant, simulate
+    from ftmpc.controller import FaultTolerantController
+    from ftmpc.environments import in_environment
+    from ftmpc.qp_export import RecordingMPC
+    from ftmpc.scenarios import get_scenario
+    from trim import linearize
+
+    sc = get_scenario("stuck").with_(duration_s=8.0)
+    sc = in_environment(sc, turbulence="light", sensor_noise=True, seed=21)
+    model = linearize(sc.flight_point)
+    cfg = controller_config_for(sc)
+    ctrl = FaultTolerantController(model, cfg)
+    rec = RecordingMPC(ctrl.mpc)
+    ctrl.mpc = rec  # type: ignore[assignment]
+    simulate(scenario=sc, plant=make_plant("jsbsim", sc, model), controller=ctrl)
+    rep = bench.replay(model, cfg.mpc, rec.inputs, exact=True)
+    assert rep["max_qp_mismatch"] == 0.0  # every backend solved the QP Clarabel solved
+    o, d = rep["backends"]["osqp"], rep["backends"]["daqp"]
+    assert o["fallbacks"] == 0 and o["compared_steps"] == len(rec.inputs) == 200
+    assert o["first_move_error_deg_p99"] <= bench.TARGETS["first_move_error_deg_p99_osqp"]
+    assert d["first_move_error_deg_max"] <= bench.TARGETS["first_move_error_deg_max_daqp"]
+    assert 0.0 <= o["constraint_violation_max"] < 1e-3 and d["constraint_violation_max"] < 1e-9
