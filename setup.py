@@ -14,7 +14,8 @@ Each extension embeds its build fingerprint (the ``.pyx``'s SHA-256, the flags, 
 directives, the Cython version), linked in as one more C file generated under
 ``build/kernel_fingerprints/``; the loader checks it (review C6). The generated file is
 rewritten only when the fingerprint changes, and then, being one of the extension's sources,
-it makes ``build_ext`` rebuild the extension: a change of flags or Cython rebuilds it.
+it makes ``build_ext`` rebuild the extension, and the kernel's C is regenerated from its
+``.pyx`` (``cythonize(force=...)``): a change of flags, directives or Cython rebuilds it.
 """
 
 import hashlib
@@ -30,14 +31,16 @@ _BUILD = runpy.run_path(str(_HERE / "aircraft" / "_kernels" / "_build.py"))
 _FINGERPRINTS = Path("build") / "kernel_fingerprints"
 
 
-def _fingerprint_source(name: str, fp: dict) -> str:
-    """The C file embedding ``fp`` in the extension ``name`` (relative to the root)."""
+def _fingerprint_source(name: str, fp: dict) -> tuple[str, bool]:
+    """The C file embedding ``fp`` in the extension ``name`` (relative to the root), and
+    whether it was (re)written: the fingerprint is new or changed."""
     path = _HERE / _FINGERPRINTS / f"{name}.c"
     text = _BUILD["c_source"](fp)
-    if not path.is_file() or path.read_text() != text:  # (an unchanged one keeps its mtime)
+    changed = not path.is_file() or path.read_text() != text
+    if changed:  # (an unchanged one keeps its mtime)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text)
-    return str(path.relative_to(_HERE))
+    return str(path.relative_to(_HERE)), changed
 
 
 def _extensions() -> list[Extension]:
@@ -53,9 +56,10 @@ def _extensions() -> list[Extension]:
         name = ".".join(rel.with_suffix("").parts)
         code = source.read_bytes()
         fp = _BUILD["fingerprint"](code, Cython.__version__)
+        fp_source, fp_changed = _fingerprint_source(name, fp)
         extension = Extension(
             name,
-            [str(rel), _fingerprint_source(name, fp)],
+            [str(rel), fp_source],
             extra_compile_args=list(_BUILD["FLAGS"]),
             optional=True,
         )
@@ -65,6 +69,10 @@ def _extensions() -> list[Extension]:
             [extension],
             compiler_directives=dict(_BUILD["DIRECTIVES"]),
             compile_time_env={"KERNEL_SOURCE_SHA256": digest},
+            # cythonize regenerates a kernel's .c only when its .pyx is newer, not when the
+            # directives changed: a changed fingerprint (directives, flags, Cython) forces it,
+            # or the old .c would be compiled under a fingerprint claiming the new directives
+            force=fp_changed,
             quiet=True,
         ):
             built.optional = True

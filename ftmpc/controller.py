@@ -370,11 +370,9 @@ class DesignCache:
     Each entry is keyed by a SHA-256 of the pickle of everything that design reads (the
     configuration, the aircraft model's matrices and labels, the operating point, the
     period), so a different case can never hit another's entry (an equal case pickled
-    differently only misses). The designs are deterministic and the cached objects are
-    never modified: a controller gets the same design object (the configuration and the
-    prediction model are immutable) or, for the estimator, a shallow copy holding the
-    same constant arrays and a fresh state. The results are bit for bit those of a
-    controller built without the cache (``tests/test_controller_design_cache.py``).
+    differently only misses). The designs are deterministic, and the results are bit for
+    bit those of a controller built without the cache
+    (``tests/test_controller_design_cache.py``).
 
     The cache keeps every entry it built (one per flight point and configuration a worker
     meets: a few MB each); a campaign over very many flight points per worker should use one
@@ -494,7 +492,9 @@ class FaultTolerantController:
             est = design_cache.get(
                 "estimator",
                 (pred_key, op, cfg.estimator),
-                functools.partial(StateEstimator, self.prediction, op, cfg.estimator),
+                # the cached estimator gets its own copy of the configuration: ``cfg`` is
+                # this controller's, which its owner may edit in place (review R10 #2)
+                functools.partial(StateEstimator, self.prediction, op, copy.deepcopy(cfg.estimator)),
             )
             self.estimator = _fresh_estimator(est)
         self.config = cfg

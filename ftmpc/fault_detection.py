@@ -808,17 +808,13 @@ def _kernel_output(det: FaultDetector, res: tuple[Any, ...], e: NDArray[np.float
     flagged.setflags(write=False)
     signs.setflags(write=False)
     e.setflags(write=False)
+    if not any_flag:
+        bars = stats = cus = _NAN4
     out = _object_new(FDOutput)
-    if any_flag:
-        out.__dict__.update(
-            residual_rms=J, thresholds_deg=thr, flagged=flagged, reasons=reasons, residual_sign=signs,
-            residual_deg=e, redundancy_bar_deg=bars, partner_statistic_deg=stats, cusum_statistic=cus,
-        )  # fmt: skip
-    else:
-        out.__dict__.update(
-            residual_rms=J, thresholds_deg=thr, flagged=flagged, reasons=reasons, residual_sign=signs,
-            residual_deg=e, redundancy_bar_deg=_NAN4, partner_statistic_deg=_NAN4, cusum_statistic=_NAN4,
-        )  # fmt: skip
+    out.__dict__.update(
+        residual_rms=J, thresholds_deg=thr, flagged=flagged, reasons=reasons, residual_sign=signs,
+        residual_deg=e, redundancy_bar_deg=bars, partner_statistic_deg=stats, cusum_statistic=cus,
+    )  # fmt: skip
     return out
 
 

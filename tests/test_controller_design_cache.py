@@ -93,5 +93,6 @@ def test_cached_configuration_mappings_are_not_shared(linear_model) -> None:  # 
         assert "li" in ctl.config.actuators and ctl.config.mpc.aircraft_weights["q"] != -1.0
         assert ctl.config.estimator.eps_scale["q"] != -1.0
         assert ctl.estimator.config.gust_residual_std["q"] != -1.0
+        assert ctl.estimator.config.eps_scale["q"] != -1.0  # the cached estimator's own config
         assert ctl.estimator.delays_frames["q"] != 99 and "li" in ctl.estimator.observers
     assert b.config == c.config and c.estimator._el_map is b.estimator._el_map  # arrays shared

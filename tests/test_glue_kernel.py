@@ -55,6 +55,10 @@ def _outputs(config: Any) -> list[Any]:
 
     def spy(self: ctl.FaultTolerantController, *a: Any) -> ctl.ControllerOutput:
         out = orig(self, *a)
+        # solve_ms is a wall time (differs between runs): its type and its arithmetic,
+        # the only arithmetic in the row, checked per row instead of compared
+        solve_ms = out.telemetry["solve_ms"]
+        assert type(solve_ms) is float and solve_ms == 1e3 * self.last_step.solve_time_s
         tel = [(k, _bits(v)) for k, v in out.telemetry.items() if k != "solve_ms"]
         events = [(e.t, e.surface, e.kind, e.detail) for e in out.events]
         rows.append((out.command_deg.tobytes(), tel, events))

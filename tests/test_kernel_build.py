@@ -248,3 +248,22 @@ def test_a_new_field_makes_the_plant_kernel_decline(monkeypatch: pytest.MonkeyPa
     bare = plant.JSBSimStep.__new__(plant.JSBSimStep)
     with pytest.raises(_loader.KernelLimitError, match="TrueState"):
         bare.bind(10, 4, 0.01, signals.Measurement, Wider, signals.PlantOutput)
+
+
+def test_each_kernel_is_decided_once_per_process(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The consumers' choice at import and what the provenance reports later are one
+    decision (review R10 #6): an edited ``.pyx`` mid-run does not turn the recorded status
+    to "python" while the compiled kernel runs, and ``self_check`` runs once."""
+    calls: list[tuple[str, str]] = []
+
+    def counting(package: str, name: str) -> None:
+        calls.append((package, name))
+
+    monkeypatch.setattr(_loader, "_LOADED", {})
+    monkeypatch.setattr(_loader, "load_from", counting)
+    for _ in range(3):
+        _kernels.load("fd")
+        _kernels.load("plant")
+        _kernels.status()
+    assert ("ftmpc._kernels", "fd") in calls and ("aircraft._kernels", "plant") in calls
+    assert len(calls) == len(set(calls)) == len(_kernels.ALL_KERNELS)  # each once

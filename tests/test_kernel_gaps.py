@@ -93,7 +93,6 @@ def test_command_memory_without_rate_limit(solver: str, finished: list[bool]) ->
     assert moved > float(np.max(ref.qp.problem.rate_step)), moved
 
 
-@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # (the poisoned spread)
 @pytest.mark.parametrize("solver", ["daqp", "osqp"])
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_non_finite_forecast(solver: str, bad: float, finished: list[bool]) -> None:
@@ -105,7 +104,7 @@ def test_non_finite_forecast(solver: str, bad: float, finished: list[bool]) -> N
     for k in range(40):
         s = both(ref, cmp_, x, NZ0 + 0.3, 0.01, forecast_nz_g=bad if k == 20 else 0.01)
         x = _advance(ref, x, s, rng)
-    assert len(finished) == 40
+    assert all(finished) and len(finished) == 40  # the kernel took every step, the bad one too
 
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
@@ -127,6 +126,7 @@ def test_a_nan_forecast_does_not_poison_the_back_off() -> None:
     sp = cmp_.state.spread
     assert sp is not None
     assert np.isfinite(sp.sigma).all(), sp.sigma
+    assert sp.skipped == 1 and ref.state.spread.skipped == 1  # type: ignore[union-attr]  # recorded, both paths
     assert all(s.status.ok for s in steps[21:]), [s.status.value for s in steps[21:]]
     assert all(np.isfinite(s.nz_backoff_g).all() for s in steps[21:])
 

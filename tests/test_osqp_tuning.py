@@ -119,12 +119,16 @@ def test_median_figures_sums_fallbacks_and_takes_each_median() -> None:
 
 @pytest.mark.slow
 def test_osqp_first_move_accuracy_on_a_faulty_turbulent_jsbsim_slice() -> None:
-    """Issue 10: OSQP's first move within 0.015 deg of the exact optimum at the p99, over the
-    fault space, not only on the calm fault-free bench run. A slice not in the tuning's
-    calibration or held-out sets (docs/osqp_tuning.md): 8 s of the stuck inner pair (2.65 s)
-    in light turbulence with sensor noise, seed 21, recorded with DAQP and replayed on both
-    backends against Clarabel. Measured: p99 0.0104 deg (max 0.0117) at eps 5e-5; session
-    9's eps 1e-4 gave 0.0252 here (so this test fails with it)."""
+    """Issue 10: OSQP's first move within 0.015 deg of the exact optimum at the p99 in a
+    faulty, turbulent case, not only on the calm fault-free bench run. One short slice (the
+    fault-space evidence is docs/osqp_tuning.md's held-out set): 8 s of the stuck inner pair
+    at 2.65 s, the calibration set's fault and onset with a seed in neither set (21), light
+    turbulence and sensor noise, recorded with DAQP and replayed on both backends against
+    Clarabel; with 200 steps its p99 is about the second-largest error. Measured: p99 0.0104
+    deg (max 0.0117) at eps 5e-5; session 9's eps 1e-4 gave 0.0252 here (so this test fails
+    with it). Constraint violation (scaled): OSQP's primal tolerance at eps 5e-5 is
+    eps_abs + eps_rel * ||Az||, ~1.5e-4 with norms ~2, so < 1e-3 leaves room for the
+    largest rows; DAQP is exact up to its own 1e-12-level feasibility tolerance (< 1e-9)."""
     pytest.importorskip("clarabel")
     from ftmpc.closed_loop import controller_config_for, make_plant, simulate
     from ftmpc.controller import FaultTolerantController

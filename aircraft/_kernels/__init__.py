@@ -22,14 +22,14 @@ the environment variable ``FTMPC_KERNELS``:
 A kernel is *stale* when its build fingerprint (:mod:`aircraft._kernels._build`: the
 ``.pyx``'s SHA-256, the C flags, the Cython directives and the Cython version, embedded in
 the extension at build time) differs from what is here now: the ``.pyx`` beside it (an
-edited source not rebuilt), the flags and directives of ``_build.py`` (which ``setup.py``
-builds with), and the installed Cython's version (not compared when no Cython is installed,
-as in a wheel's environment: the loader never imports Cython). A kernel built before the
-fingerprint existed is stale too. A stale kernel is not used (``auto``: a warning, then the
-Python version), so that what ran is what the source, the build definition and the
-provenance (:func:`build_fingerprint`) say. Rebuild with ``pip install -e .`` (its isolated
-build takes the newest Cython below 4: if the environment has another, rebuild with
-``pip install --no-build-isolation -e .``).
+edited source not rebuilt; not compared where there is none, a wheel) and the flags and
+directives of ``_build.py`` (which ``setup.py`` builds with). The Cython version is
+recorded, not compared (pip builds in an isolated environment whose Cython need not be
+the one installed here; the bits are fixed by the source, flags and directives); the
+loader never imports Cython. A kernel built before the fingerprint existed is stale too.
+A stale kernel is not used (``auto``: a warning, then the Python version), so that what ran
+is what the source, the build definition and the provenance (:func:`build_fingerprint`)
+say. Rebuild with ``pip install -e .``.
 
 A kernel module may also define ``self_check()``, returning None or why it cannot serve
 this process (e.g. the output dataclasses it fills by hand gained a field: review B9). The
@@ -171,15 +171,29 @@ def load_from(package: str, name: str) -> ModuleType | None:
     return module
 
 
+_LOADED: dict[tuple[str, str], ModuleType | None] = {}
+"""What :func:`load_once` decided per ``(package, name)`` in this process."""
+
+
+def load_once(package: str, name: str) -> ModuleType | None:
+    """:func:`load_from`, decided once per process: the consumers' choice at import and what
+    the provenance later reports (``status``, ``builds``) are the same decision, even if a
+    ``.pyx`` is edited while the process runs (and a kernel's ``self_check`` runs once)."""
+    key = (package, name)
+    if key not in _LOADED:
+        _LOADED[key] = load_from(package, name)
+    return _LOADED[key]
+
+
 def load(name: str) -> ModuleType | None:
-    """The compiled kernel ``name`` of this package (:func:`load_from`).
+    """The compiled kernel ``name`` of this package (:func:`load_once`).
 
     Raises:
         ValueError: ``name`` is not one of :data:`KERNELS`.
     """
     if name not in KERNELS:
         raise ValueError(f"unknown kernel {name!r}; known: {', '.join(KERNELS)}")
-    return load_from(__name__, name)
+    return load_once(__name__, name)
 
 
 __all__ = [
@@ -191,6 +205,7 @@ __all__ = [
     "build_fingerprint",
     "load",
     "load_from",
+    "load_once",
     "stale_reason",
     "unusable_reason",
 ]

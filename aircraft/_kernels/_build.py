@@ -9,10 +9,10 @@ compiler flags, the Cython directives and the Cython version it was built with
 (:func:`fingerprint`). The build links it into the extension as a C function
 (:func:`c_source`; a separate translation unit, so the Cython-generated C of the kernel is
 what it was), and the loader reads it back from the built library with :mod:`ctypes`
-(no Cython needed at run time: a wheel has none) and compares each part with what the
-source, this file and the installed Cython say now (review C6: a kernel built with other
-flags, e.g. without ``-fno-builtin-pow``, which changes bits, or by another Cython, passed
-the source-only check as fresh).
+(no Cython needed at run time: a wheel has none) and compares the source hash, flags,
+directives and schema with what the source and this file say now; the Cython version is
+recorded (provenance), not compared (review C6: a kernel built with other flags, e.g.
+without ``-fno-builtin-pow``, which changes bits, passed the source-only check as fresh).
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def c_source(fp: dict[str, Any]) -> str:
 
 def differences(built: dict[str, Any], now: dict[str, Any]) -> list[str]:
     """The parts of the fingerprint ``built`` that differ from ``now`` (keys of ``now``
-    whose value is None are not compared: not known here, e.g. no Cython installed)."""
+    whose value is None are not compared: not known here)."""
     out = []
     for key, value in now.items():
         if value is None:

@@ -27,14 +27,15 @@ ALL_KERNELS = tuple(sorted(KERNELS + _loader.KERNELS))
 
 def load(name: str) -> ModuleType | None:
     """The compiled kernel ``name`` (any of :data:`ALL_KERNELS`), or None when this process
-    runs its Python version (:func:`aircraft._kernels.load_from`).
+    runs its Python version (:func:`aircraft._kernels.load_from`, decided once per process
+    by :func:`aircraft._kernels.load_once`).
 
     Raises:
         ValueError: ``name`` is not one of :data:`ALL_KERNELS`.
         ImportError: ``FTMPC_KERNELS=compiled`` and the kernel was not built, or is stale.
     """
     if name in KERNELS:
-        return _loader.load_from(__name__, name)
+        return _loader.load_once(__name__, name)
     if name in _loader.KERNELS:
         return _loader.load(name)
     raise ValueError(f"unknown kernel {name!r}; known: {', '.join(ALL_KERNELS)}")

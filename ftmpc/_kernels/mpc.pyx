@@ -432,7 +432,9 @@ cdef class DaqpStep:
         if fc:
             nz_now -= float(fc)
         cdef Py_ssize_t count = sp.count
-        if count > 0 and isfinite(nz_now):  # step._backoff: a NaN forecast is not observed
+        if not isfinite(nz_now):  # step._backoff: a NaN forecast is not observed, counted
+            sp.skipped += 1
+        elif count > 0:
             self._observe(nz_now, nu_g, sp, count, sp.run, sp.run_nu)
         b_o = _empty(N)
         cdef double* b = <double*>_buf(b_o, N * 8, True)

@@ -89,7 +89,8 @@ Design decisions
   NOTES-qp.md's 1e-4 / 1e-3: derived from the first-move accuracy (0.015 deg at the p99
   over the fault space; :class:`OSQPSettings`, docs/osqp_tuning.md); 1e-3 gave first
   moves off by up to 0.8 deg in the fixture's constrained transients. OSQP's "solved" is not an accuracy
-  certificate: its first move differs from the exact optimum by up to ~0.1 deg.
+  certificate: its first move differs from the exact optimum by up to ~0.02 deg (eps 5e-5,
+  held-out fault space: docs/osqp_tuning.md).
   ``daqp`` (default): the *condensed* QP (states eliminated with the model's affine prediction
   maps, computed at set-up) solved exactly by the dual active-set solver DAQP,
   hot-started from the previous working set (:mod:`.backends.daqp`). Dense condensing

@@ -113,6 +113,9 @@ class NzSpread:
         count: plans pushed so far.
         run, run_nu: the newest plans' common finite ν and how many in a row had it (the
             settled test without an array pass).
+        skipped: observations not made because the current nz estimate was not finite
+            (e.g. a NaN gust forecast: one NaN would have made every later back-off NaN;
+            the MPC step skips it and counts it here, its documented fallback).
     """
 
     var: Array
@@ -125,6 +128,7 @@ class NzSpread:
     count: int = 0
     run: int = 0
     run_nu: float = math.nan
+    skipped: int = 0
 
     def __post_init__(self) -> None:
         N = len(self.var)

@@ -34,12 +34,13 @@ class OSQPSettings:
     primal and dual residuals are below ``eps_abs + eps_rel * max(norms)``; in this QP the
     dual residual's norms (``Pz``, ``A'y``, ``q``) are ~30-45 in scaled units, the primal's
     (``Az``, ``z``) ~1-2, so ``eps_rel`` sets the dual tolerance, which the first-move
-    error follows (measured: ``eps_abs`` 3e-5 alone changed nothing). Requirement (issue
+    error follows (measured: ``eps_abs`` 3e-5 alone changed it by -9 %). Requirement (issue
     10): the first move within 0.015 deg of the exact optimum at the p99. Over the fault
     space (calibration set: 7,500 JSBSim steps, faults, light turbulence, sensor noise) the
     first-move error's p99 grew in proportion to the tolerance, 2.0-2.2e2 deg per unit of
-    eps (2e-4: 0.039 deg, 1e-4: 0.022, 7e-5: 0.015, 5e-5: 0.011), so 1e-4 missed by 1.44x;
-    halving it (2x, a 1.39x margin for unseen runs) gives 5e-5. It costs ~20 % more ADMM
+    eps (2e-4: 0.039 deg, 1e-4: 0.022, 7e-5: 0.015, 5e-5: 0.011), so 1e-4 missed by 1.44x
+    (the requirement alone asks eps <= ~6.9e-5); halving it gives 5e-5, a 1.38x margin for
+    unseen runs (a chosen round step, not derived; held-out p99 0.0118 deg). It costs ~20 % more ADMM
     iterations (mean 37 -> 45) and CPU time. Not tuned further: the same sweep showed
     ``rho`` irrelevant (adaptive rho sets it within the first solves and OSQP keeps it
     across solves), ``check_termination`` 10 and the warm-start variants within noise,

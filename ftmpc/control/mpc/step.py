@@ -312,7 +312,7 @@ def _backoff(
 ) -> Array:
     """The chance-constraint back-off ``b_k = z_{1-p} σ_k`` [g] after updating the spread
     with the current nz estimate (:mod:`.backoff`; not when that estimate is not finite, e.g.
-    a NaN forecast); empty when off or ``x`` is not finite.
+    a NaN forecast: counted in ``NzSpread.skipped``); empty when off or ``x`` is not finite.
 
     The current nz estimate is the model's nz of ``x`` less ``forecast_g``, the forecast
     share of ``d_nz`` (the gust feed-forward): the plans predict the physical nz (the
@@ -331,9 +331,11 @@ def _backoff(
         nz_now = float(pr.c_phys @ x[pr.dy] + pr.c_d @ x[pr.pa]) + pr.trim.nz_g
         if forecast_g:
             nz_now -= float(forecast_g)
-        if math.isfinite(nz_now):  # a non-finite forecast must not poison the spread for
-            # the rest of the run (its EWMA variances never recover from one NaN)
+        if math.isfinite(nz_now):
             sp_.observe(nz_now, float(nu_abs_g))
+        else:  # a non-finite forecast must not poison the spread for the rest of the run
+            # (its EWMA variances never recover from one NaN): skipped, and counted
+            sp_.skipped += 1
     return z_quantile(p) * sp_.sigma
 
 
