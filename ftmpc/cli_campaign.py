@@ -18,7 +18,10 @@ does not import :mod:`ftmpc.cli` (which imports it); what both share is in
 from __future__ import annotations
 
 import argparse
+import atexit
 import concurrent.futures as cf
+import functools
+import gc
 import json
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -130,8 +133,27 @@ def print_summary(summary: dict[str, Any]) -> None:
         print(f"  case {f['case']} failed: {' '.join(msg.split())[:200]}")
 
 
+@functools.cache
+def skip_final_collection() -> None:
+    """Let this process exit without the interpreter's final garbage collection.
+
+    A campaign process holds numpy, pandas, scipy, python-control and matplotlib's
+    objects (~150,000 tracked by the collector); the collections of the interpreter's
+    shutdown took 0.2-0.5 s after the campaign had finished (session 10, measured on the
+    2-core VM), the largest serial piece of the end. ``gc.freeze()`` registered with
+    ``atexit`` moves everything still alive at exit into the collector's permanent
+    generation, so the shutdown frees by reference count only (about 0.07 s). It runs at
+    exit only, after the command's files are written and closed (nothing in a campaign
+    relies on a finalizer at exit), so a long-lived process (a test session calling
+    :func:`ftmpc.cli.main`) keeps its collector unchanged until it ends. Registered once
+    (cached).
+    """
+    atexit.register(gc.freeze)
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     """Run (or resume) a campaign; print its summary."""
+    skip_final_collection()
     if args.workers > 0 and args.scheduler is None and args.case is None:
         from ftmpc.campaign.pool import start_worker_server
 
@@ -366,6 +388,7 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
 # --- calibrate-campaign -----------------------------------------------------------------
 def cmd_calibrate_campaign(args: argparse.Namespace) -> int:
     """FD thresholds from a fault-free campaign, with a held-out false-alarm rate."""
+    skip_final_collection()
     if args.workers > 0 and args.scheduler is None:
         from ftmpc.campaign.pool import start_worker_server
 

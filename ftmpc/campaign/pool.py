@@ -36,9 +36,20 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-WORKER_PRELOAD = ("ftmpc.closed_loop", "ftmpc.campaign.run")
-"""Modules the forkserver imports once, before it forks any worker (the closed loop and
-the worker's entry points)."""
+WORKER_PRELOAD = (
+    "ftmpc.closed_loop",
+    "ftmpc.campaign.run",
+    "ftmpc.compare",
+    "ftmpc.control.mpc.backends.daqp",
+    "trim.gust",
+    "pyarrow.parquet",
+)
+"""Modules the forkserver imports once, before it forks any worker: the closed loop, the
+worker's entry points, and what a worker's first task imported on its own until session
+10 (the comparison of a record, the default QP backend, the estimator's gust filter, and
+pandas' Parquet engine for the twin cache; each worker paid ~25 ms for them before its
+first case). ``tests/test_campaign.py`` checks that a worker's tasks import nothing else
+on the default path."""
 
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Environment variables set to 1 for worker processes (unless set already)."""

@@ -497,10 +497,15 @@ def _iterate_executor(
 
     A faulted case is submitted only once each of its twins is on disk: computed by a
     fault-free case of the campaign (same seeds) or by a separate twin task, run once per
-    twin. Ready cases go before new twin tasks; at most ``max_in_flight`` tasks are out at
-    a time (None: no limit), so a pool's queue stays short. A twin task that fails is
-    not fatal: its case then runs the twin itself (and records its error if it fails).
-    ``twin_runs[0]`` counts the twins the twin tasks ran.
+    twin. Dependencies go first: fault-free cases, then the twin tasks, then the faulted
+    cases (session 9 sent ready faulted cases before new twin tasks, so the last twin
+    could be submitted near the end and its cases had to wait for it, one after the other,
+    while the other workers idled: a tail of a twin plus a case). At most
+    ``max_in_flight`` tasks are out at a time (None: no limit), so a pool's queue stays
+    short. A twin task that fails is not fatal: its case then runs the twin itself (and
+    records its error if it fails). ``twin_runs[0]`` counts the twins the twin tasks ran.
+    The order changes when a case runs, never what it computes (each record depends only
+    on its case and the twins, which are the same runs whoever computes them).
     """
     cache = Path(cache_dir)
     have = {p.stem for p in cache.glob("*.parquet")} if cache.is_dir() else set()
@@ -532,7 +537,7 @@ def _iterate_executor(
             try:
                 while (ready or twins) and (max_in_flight is None or len(out) < max_in_flight):
                     with worker_environment():  # a pool spawns its processes on submit
-                        if ready:
+                        if ready and (ready[0].fault_kind == "none" or not twins):
                             c = ready[0]
                             out[executor.submit(_execute_in_worker, c, cache_dir)] = ("case", c)
                             ready.popleft()
