@@ -43,13 +43,17 @@ WORKER_PRELOAD = (
     "ftmpc.control.mpc.backends.daqp",
     "trim.gust",
     "pyarrow.parquet",
+    "pyarrow.pandas_compat",
+    "pyarrow.vendored.version",
+    "pandas.core.arrays.arrow.extension_types",
 )
 """Modules the forkserver imports once, before it forks any worker: the closed loop, the
 worker's entry points, and what a worker's first task imported on its own until session
 10 (the comparison of a record, the default QP backend, the estimator's gust filter, and
-pandas' Parquet engine for the twin cache; each worker paid ~25 ms for them before its
-first case). ``tests/test_campaign.py`` checks that a worker's tasks import nothing else
-on the default path."""
+pandas' Parquet path for the twin cache, whose last three names are pandas/pyarrow
+internals: the forkserver skips a name that fails to import, e.g. in another version;
+each worker paid ~25 ms for them before its first case). ``tests/test_campaign_startup.py``
+checks that a worker's tasks import nothing else on the default path."""
 
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 """Environment variables set to 1 for worker processes (unless set already)."""
