@@ -152,3 +152,22 @@ def test_a_campaign_process_skips_the_final_collection_once(monkeypatch: pytest.
     cli_campaign.skip_final_collection()
     assert registered == [gc.freeze]
     assert gc.get_freeze_count() == frozen and gc.isenabled()
+
+
+def test_the_summary_from_the_records_in_memory_equals_the_one_read_back(tmp_path: Any) -> None:
+    """``run_campaign`` summarizes the records and table it has just written instead of
+    reading them back; the summary is the one :func:`summarize` computes from the
+    directory (counts, rates, per-plant statistics, failures in case order), with a
+    resume in the middle so that records read at the start and new ones are mixed."""
+    import json
+
+    from ftmpc.campaign import CampaignStore, run_campaign, summarize
+
+    spec = parse_campaign(tomllib.loads(SPEC.replace("cases = 12", "cases = 6")))
+    out = tmp_path / "c"
+    run_campaign(spec, out, workers=0, limit=3, progress=False)
+    run = run_campaign(spec, out, workers=2, resume=True, progress=False)
+    written = json.loads((out / "summary.json").read_text())
+    again = json.loads(json.dumps(summarize(CampaignStore(out), run), allow_nan=False))
+    assert written == again
+    assert written["finished"] == 6 and written["by_plant"]["linear"]["completed"] == 6

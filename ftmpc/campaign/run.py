@@ -741,7 +741,7 @@ def _run_locked(
                 own_pool.shutdown(wait=True, cancel_futures=True)
         if hasattr(outcomes, "close"):
             outcomes.close()
-        store.write_tables(records)  # what finished is kept, whatever stopped the run
+        table = store.write_tables(records)  # what finished is kept, whatever stopped the run
         store.remove_temp_files()  # every writer is gone now
     wall = time.perf_counter() - wall0
     in_scope = [records[i] for i in sorted(scope) if i in records]
@@ -757,7 +757,7 @@ def _run_locked(
         workers=None if executor is not None else workers,
         twin_runs=twin_runs[0],
     )
-    summary = summarize(store, run)
+    summary = summarize(store, run, records=records, table=table)
     atomic_write_text(store.summary_path, json.dumps(summary, indent=1, allow_nan=False) + "\n")
     if lost:
         raise FtmpcError(

@@ -3,30 +3,45 @@ rates and statistics per plant, read from a campaign directory."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from ftmpc.campaign._json import jsonable
 from ftmpc.campaign.stats import campaign_statistics, distribution, headline
-from ftmpc.campaign.store import CampaignStore, comparison_table
+from ftmpc.campaign.store import CampaignStore, comparison_table, results_table
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from ftmpc.campaign.run import CampaignRun
 
 
-def summarize(store: CampaignStore, run: CampaignRun | None = None) -> dict[str, Any]:
+def summarize(
+    store: CampaignStore,
+    run: CampaignRun | None = None,
+    *,
+    records: Mapping[int, Mapping[str, Any]] | None = None,
+    table: pd.DataFrame | None = None,
+) -> dict[str, Any]:
     """The campaign summary: counts, the headline rates, statistics per plant.
 
     The top-level rates are those of the JSBSim plant if the campaign ran on it, else of
     the linear plant; ``by_plant`` has the full statistics of each.
+
+    ``records`` (every record of the directory, by index) and ``table`` (their
+    :func:`~ftmpc.campaign.store.results_table`) are read from the directory when not
+    given; :func:`ftmpc.campaign.run.run_campaign` passes the ones it has just written
+    instead of reading them back (the records twice and the table rebuilt: ~0.13 s of a
+    24-case campaign's serial end, session 10; the same summary, tested).
     """
-    table = store.table()
+    records = dict(sorted((store.records() if records is None else records).items()))
+    table = results_table(records) if table is None else table
     spec = store.spec()
     by_plant = {}
     for plant in ("jsbsim", "linear"):
         sub = table[table["plant"] == plant]
         if len(sub):
             by_plant[plant] = campaign_statistics(sub, confidence=float(spec.get("confidence", 0.95)))
-    records = store.records()
     n_total = int(spec["cases"])
     out: dict[str, Any] = {
         "campaign": spec["name"],
