@@ -31,16 +31,20 @@ _BUILD = runpy.run_path(str(_HERE / "aircraft" / "_kernels" / "_build.py"))
 _FINGERPRINTS = Path("build") / "kernel_fingerprints"
 
 
-def _fingerprint_source(name: str, fp: dict) -> tuple[str, bool]:
-    """The C file embedding ``fp`` in the extension ``name`` (relative to the root), and
-    whether it was (re)written: the fingerprint is new or changed."""
+def _fingerprint_source(name: str, fp: dict) -> tuple[Path, str, bool]:
+    """The C file embedding ``fp`` in the extension ``name``, its text, and whether it must
+    be (re)written (the fingerprint is new or changed). It is written only after the kernel
+    was cythonized (:func:`_write_fingerprint`): written first, an interrupted cythonize
+    would leave an old ``.c`` behind an up-to-date fingerprint (review R11)."""
     path = _HERE / _FINGERPRINTS / f"{name}.c"
     text = _BUILD["c_source"](fp)
-    changed = not path.is_file() or path.read_text() != text
-    if changed:  # (an unchanged one keeps its mtime)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text)
-    return str(path.relative_to(_HERE)), changed
+    return path, text, not path.is_file() or path.read_text() != text
+
+
+def _write_fingerprint(path: Path, text: str) -> None:
+    """Write the fingerprint's C file (an unchanged one is not rewritten: it keeps its mtime)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
 
 
 def _extensions() -> list[Extension]:
@@ -56,10 +60,10 @@ def _extensions() -> list[Extension]:
         name = ".".join(rel.with_suffix("").parts)
         code = source.read_bytes()
         fp = _BUILD["fingerprint"](code, Cython.__version__)
-        fp_source, fp_changed = _fingerprint_source(name, fp)
+        fp_path, fp_text, fp_changed = _fingerprint_source(name, fp)
         extension = Extension(
             name,
-            [str(rel), fp_source],
+            [str(rel), str(fp_path.relative_to(_HERE))],
             extra_compile_args=list(_BUILD["FLAGS"]),
             optional=True,
         )
@@ -77,6 +81,8 @@ def _extensions() -> list[Extension]:
         ):
             built.optional = True
             compiled.append(built)
+        if fp_changed:
+            _write_fingerprint(fp_path, fp_text)
     return compiled
 
 

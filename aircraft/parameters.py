@@ -117,13 +117,13 @@ def _zoh_discrete(params: ActuatorParams, dt: float) -> NDArray[np.float64]:
     controller set-up, ``ftmpc/_blas.py``), so the cached bits do not depend on which
     caller, in which thread setting, asked first; callers get copies."""
     from scipy.linalg import expm
-    from threadpoolctl import threadpool_limits
+    from threadpoolctl import get_cached_controller
 
     A, B = params.continuous()
     M = np.zeros((4, 4))
     M[:3, :3] = A * dt
     M[:3, 3:] = B * dt
-    with threadpool_limits(limits=1):
+    with get_cached_controller().limit(limits=1):
         E = expm(M)
     E.setflags(write=False)
     return E

@@ -19,38 +19,13 @@ isolated.
 from __future__ import annotations
 
 import functools
-import sys
 from collections.abc import Callable
 from typing import ParamSpec, TypeVar
 
-from threadpoolctl import ThreadpoolController
+from threadpoolctl import get_cached_controller
 
 P = ParamSpec("P")
 R = TypeVar("R")
-
-
-class _Pools:
-    """The process's BLAS/OpenMP pools (a ``threadpoolctl.ThreadpoolController``), found
-    again whenever a module was imported since the last look (a newly imported extension
-    may have loaded another BLAS, e.g. scipy's own OpenBLAS besides numpy's).
-
-    ``threadpool_limits`` scans every loaded shared library on each call (~3 ms here,
-    3-33 ms under load, several calls per controller build: 1-10 % of a 20-s campaign
-    case); a kept controller's ``limit`` costs ~0.03 ms. The limit set is the same."""
-
-    def __init__(self) -> None:
-        self.controller: ThreadpoolController | None = None
-        self.modules = -1
-
-    def get(self) -> ThreadpoolController:
-        n = len(sys.modules)
-        if self.controller is None or n != self.modules:
-            self.controller = ThreadpoolController()
-            self.modules = n
-        return self.controller
-
-
-_POOLS = _Pools()
 
 
 def one_blas_thread(fn: Callable[P, R]) -> Callable[P, R]:
@@ -58,7 +33,12 @@ def one_blas_thread(fn: Callable[P, R]) -> Callable[P, R]:
 
     @functools.wraps(fn)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
-        with _POOLS.get().limit(limits=1):
+        # threadpoolctl's cached controller (>= 3.8): the loaded libraries are scanned again
+        # only when a module was imported since the last look; threadpool_limits rescanned
+        # them on every call (~3 ms here, 3-33 ms under load, several calls per controller
+        # build: 1-10 % of a 20-s campaign case), a kept controller's limit is ~0.03 ms.
+        # Blind spot (threadpoolctl's too): a BLAS loaded by ctypes/dlopen without an import.
+        with get_cached_controller().limit(limits=1):
             return fn(*args, **kwargs)
 
     return wrapper

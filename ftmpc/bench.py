@@ -280,7 +280,8 @@ def replay(
             cvx = _CvxpyOSQP(any_mpc)
         except ImportError:
             cvx = None
-    checks: dict[str, list[tuple[np.ndarray, tuple[np.ndarray, ...]]]] = {s: [] for s in names}
+    violation: dict[str, list[float]] = {s: [] for s in names}
+    A_qp = any_mpc.qp.A
     not_solved = 0
     mismatch = 0.0
     qp_mismatch = 0.0
@@ -309,10 +310,14 @@ def replay(
             if st.fallback_used:
                 fallbacks[s] += 1
             first[s] = None if st.fallback_used else st.plan.inputs_deg[0]
-            vecs_s[s] = mpc.qp_vectors()  # (copies: checked in pass 3)
-            z = None if st.fallback_used else mpc.last_solution()
+        # the checks after every backend's timed solve of the step, and only their scalars
+        # kept: copies held per step and backend (~20 KB each) grew the process by ~100 MB
+        # over a replay and slowed the timed solves that ran between them
+        for s, mpc in mpcs.items():
+            vecs_s[s] = mpc.qp_vectors()  # (copies; this step's, until the next solve)
+            z = None if first[s] is None else mpc.last_solution()
             if z is not None:
-                checks[s].append((z, vecs_s[s]))
+                violation[s].append(_violation(A_qp, z, vecs_s[s]))
         firsts.append(first)
         step_vecs.append(vecs_s[cfg.solver])
         for s in names:  # the same QP for all (the check of the chain above)
@@ -349,8 +354,6 @@ def replay(
             f = firsts[k][s]
             if f is not None:
                 errors[s].append(float(np.max(np.abs(f - u_ref))))
-    A_qp = any_mpc.qp.A
-    violation = {s: [_violation(A_qp, z, v) for z, v in checks[s]] for s in names}
     out: dict[str, Any] = {
         "steps": len(inputs),
         "horizon": cfg.horizon,

@@ -493,8 +493,9 @@ class FaultTolerantController:
                 "estimator",
                 (pred_key, op, cfg.estimator),
                 # the cached estimator gets its own copy of the configuration: ``cfg`` is
-                # this controller's, which its owner may edit in place (review R10 #2)
-                functools.partial(StateEstimator, self.prediction, op, copy.deepcopy(cfg.estimator)),
+                # this controller's, which its owner may edit in place (review R10 #2);
+                # copied on a miss only (a lambda: a partial's argument is built every time)
+                lambda: StateEstimator(self.prediction, op, copy.deepcopy(cfg.estimator)),
             )
             self.estimator = _fresh_estimator(est)
         self.config = cfg
@@ -512,6 +513,7 @@ class FaultTolerantController:
         # step passes the previous ones on unchanged, issue 10)
         self._ref_seen: object = None
         self._cmd_seen: object = None
+        self._nz_skipped = 0  # NzSpread.skipped already reported as an event
         self.last_step: MPCStep | None = None
         self.model_schedule = model_schedule
         self.cas_scheduler: CasScheduler | None = None
@@ -655,6 +657,18 @@ class FaultTolerantController:
                     "",
                     "solver_fallback",
                     f"status={step.status.value} source={step.fallback_source.value}",
+                )
+            )
+        spread = self.mpc.state.spread
+        if spread is not None and spread.skipped != self._nz_skipped:  # (a NaN forecast)
+            self._nz_skipped = spread.skipped
+            events.append(
+                Event(
+                    t,
+                    "",
+                    "nz_observation_skipped",
+                    f"nz estimate not finite (forecast_nz_g={est.gust_nz_offset_g!r}); "
+                    f"spread kept, skipped={spread.skipped}",
                 )
             )
         if _KG is not None:  # the row below, built in C (ftmpc/_kernels/glue.pyx)

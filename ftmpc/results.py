@@ -33,7 +33,9 @@ EVENT_KINDS_SUPERVISOR = (
     "bounds_restored",
 )
 EVENT_KINDS_PLANT = ("fault_stuck_start", "fault_stall_load_start", "fault_stall_load_end")
-EVENT_KINDS_SOLVER = ("solver_fallback",)
+EVENT_KINDS_SOLVER = ("solver_fallback", "nz_observation_skipped")
+"""A failed solve's fallback; the chance constraint's spread not updated because the nz
+estimate was not finite (e.g. a NaN gust forecast: ``NzSpread.skipped``)."""
 EVENT_KINDS_MODEL = ("model_switch",)
 """The prediction model scheduled on CAS switched (``detail``: ``from_kt=... to_kt=...
 cas_kt=...``; :mod:`ftmpc.control.model_schedule`, only with ``ControllerConfig.model_schedule``)."""

@@ -81,3 +81,28 @@ def test_telemetry_columns_values_and_forwarded_bounds(linear_model) -> None:  #
     ctl.step = checked  # type: ignore[method-assign]
     simulate(scenario=sc, plant=make_plant("linear", sc, linear_model), controller=ctl)
     assert n_changed >= 2  # the bounds were reconfigured (diagnosis and stall load)
+
+
+def test_a_skipped_nz_observation_is_an_event(linear_model) -> None:  # type: ignore[no-untyped-def]
+    """Review R11 #8: when the MPC skips the chance constraint's spread update (a non-finite
+    nz estimate, e.g. a NaN gust forecast: ``NzSpread.skipped``), the controller records one
+    ``nz_observation_skipped`` event per skip, not a silent counter."""
+    sc = dataclasses.replace(get_scenario("fault-free"), duration_s=1.0)
+    ctl = FaultTolerantController(linear_model)
+    spread = ctl.mpc.state.spread
+    assert spread is not None  # the default has the chance constraint
+    orig = ctl.step
+    kinds: list[list[str]] = []
+
+    def stepped(measurement, nu_g):  # type: ignore[no-untyped-def]
+        if len(kinds) == 10:
+            spread.skipped += 1  # as the MPC does for a non-finite nz estimate
+        out = orig(measurement, nu_g)
+        kinds.append([e.kind for e in out.events])
+        return out
+
+    ctl.step = stepped  # type: ignore[method-assign]
+    result = simulate(scenario=sc, plant=make_plant("linear", sc, linear_model), controller=ctl)
+    flat = [k for row in kinds for k in row]
+    assert flat.count("nz_observation_skipped") == 1 and "nz_observation_skipped" in kinds[10]
+    assert len(result.events_of("nz_observation_skipped")) == 1

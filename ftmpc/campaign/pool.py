@@ -6,10 +6,11 @@ multiprocessing *forkserver* that imported the closed loop once (:data:`WORKER_P
 JSBSim's module, the controller, the QP solvers, python-control): a worker then starts in
 milliseconds instead of the ~2 s a ``spawn``-ed interpreter took to import them, and with
 two workers that import was paid twice. The forkserver only imports modules: no JSBSim
-FDM, no thread, no solver exists in it when it forks (each worker builds its own plant,
-controller and QPs in its initializer and per case, exactly as a spawned one did), so
-forking is safe for JSBSim and the results are those of a spawned worker (tested: the
-same records with both start methods). Elsewhere (Windows) ``spawn``.
+FDM, no solver exists in it when it forks, and no thread of ours (pyarrow's jemalloc,
+imported with pandas, runs a background thread and registers fork handlers for it). Each
+worker builds its own plant, controller and QPs in its initializer and per case, exactly
+as a spawned one did, so forking is safe for JSBSim and the results are those of a
+spawned worker (tested: the same records with both start methods). Elsewhere (Windows) ``spawn``.
 
 The forkserver lives as long as the process that started it: in a long-lived process (a
 notebook, a test session) later campaigns fork from the modules it imported first, so

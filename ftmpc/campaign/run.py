@@ -494,6 +494,8 @@ def _iterate_executor(
     twin_runs: list[int],
 ) -> Iterator[Outcome]:
     """On an executor, with every fault-free twin computed once whatever the worker count.
+    ``todo`` comes sorted (:func:`run_campaign` sorts it): the free cases go first in its
+    order.
 
     A faulted case is submitted only once each of its twins is on disk: computed by a
     fault-free case of the campaign (same seeds) or by a separate twin task, run once per
