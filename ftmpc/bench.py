@@ -16,8 +16,11 @@ the ratios between backends hold because they are measured interleaved):
    ``--solver`` (estimate, reference, ``eps_nl``, bounds) are fed, step by step, to one
    fresh :class:`~ftmpc.control.mpc.TrackingMPC` per backend, in turn on the same step
    (nothing else runs in between: the exact and cvxpy solves come in later passes, so their
-   allocations do not evict the backends' data from the caches). Per backend: MPC step
-   p50/p99 [ms] (vector build + solve + bookkeeping), iterations, fallbacks; the same in
+   allocations do not evict the backends' data from the caches). The :data:`VARIANTS`
+   (other OSQP settings) run in a pass of their own, interleaved with each other and with a
+   fresh MPC of the recorded backend that carries the chain of u_-1 and nz spread. Per
+   backend: MPC step p50/p99 [ms] (vector build + solve + bookkeeping), iterations,
+   fallbacks; the same in
    the thread's CPU time (``p50_cpu_ms``, ``p99_cpu_ms``; ``daqp_speedup_*_cpu``): on a
    shared machine the wall-clock p99 is the scheduler's ~4-ms time slices (a step
    preempted once), which the CPU time leaves out.
@@ -284,44 +287,59 @@ def replay(
     A_qp = any_mpc.qp.A
     not_solved = 0
     mismatch = 0.0
-    qp_mismatch = 0.0
     perf, cpu = time.perf_counter, time.thread_time
-    # pass 1: the backends (and variants) in turn on each step, nothing else in between
-    firsts: list[dict[str, np.ndarray | None]] = []
+    # pass 1: the backends in turn on each step, nothing else in between; pass 1b: the
+    # variants in turn on each step, beside a fresh MPC of the recorded backend that
+    # carries the chain (a variant interleaved in pass 1 slowed the backends' timed solves:
+    # DAQP p50 0.14 -> 0.22 ms with two OSQP variants between its solves)
+    firsts: list[dict[str, np.ndarray | None]] = [{} for _ in inputs]
     step_vecs: list[tuple[np.ndarray, ...]] = []
-    for x, nu, eps, ref, cmd, *fc in inputs:  # fc: [forecast_nz_g] (older records: none)
-        first: dict[str, np.ndarray | None] = {}
-        vecs_s: dict[str, tuple[np.ndarray, ...]] = {}
-        # command memory (issue 9): u_-1 is a QP parameter, and the back-off's nz spread is
-        # state built from the plans; every backend gets the chain of the recorded run's
-        # backend, so that all solve the same QP as Clarabel (``max_qp_mismatch``: 0)
-        u_prev = any_mpc.state.last_u0.copy()
-        spread = _spread_snapshot(any_mpc.state.spread)
-        for mpc in mpcs.values():
-            mpc.state.last_u0 = u_prev.copy()
-        for s, mpc in mpcs.items():
-            _set_bounds(mpc, ref, cmd)
-            _copy_spread(mpc.state.spread, spread)
-            tic, tic_cpu = perf(), cpu()
-            st = mpc.solve(x, nu, eps, *fc)
-            times[s].append(perf() - tic)
-            cpu_times[s].append(cpu() - tic_cpu)
-            iters[s].append(st.iterations)
-            if st.fallback_used:
-                fallbacks[s] += 1
-            first[s] = None if st.fallback_used else st.plan.inputs_deg[0]
-        # the checks after every backend's timed solve of the step, and only their scalars
-        # kept: copies held per step and backend (~20 KB each) grew the process by ~100 MB
-        # over a replay and slowed the timed solves that ran between them
-        for s, mpc in mpcs.items():
-            vecs_s[s] = mpc.qp_vectors()  # (copies; this step's, until the next solve)
-            z = None if first[s] is None else mpc.last_solution()
-            if z is not None:
-                violation[s].append(_violation(A_qp, z, vecs_s[s]))
-        firsts.append(first)
-        step_vecs.append(vecs_s[cfg.solver])
-        for s in names:  # the same QP for all (the check of the chain above)
-            qp_mismatch = max(qp_mismatch, _max_diff(vecs_s[s], step_vecs[-1]))
+
+    def timed_pass(group: dict[str, TrackingMPC], chain: TrackingMPC, keep: tuple[str, ...]) -> float:
+        """Every step through ``group`` in turn (``chain``, one of them, supplies every
+        MPC's u_-1 and nz spread); figures of the names in ``keep``. Returns the largest
+        QP-vector difference from pass 1's recorded backend (0: the same QP)."""
+        worst = 0.0
+        for k, (x, nu, eps, ref, cmd, *fc) in enumerate(inputs):  # fc: [forecast_nz_g]
+            # command memory (issue 9): u_-1 is a QP parameter, and the back-off's nz spread
+            # is state built from the plans; every backend gets the chain of the recorded
+            # run's backend, so that all solve the same QP as Clarabel (max_qp_mismatch 0)
+            u_prev = chain.state.last_u0.copy()
+            spread = _spread_snapshot(chain.state.spread)
+            for mpc in group.values():
+                mpc.state.last_u0 = u_prev.copy()
+            first = firsts[k]
+            for s, mpc in group.items():
+                _set_bounds(mpc, ref, cmd)
+                _copy_spread(mpc.state.spread, spread)
+                tic, tic_cpu = perf(), cpu()
+                st = mpc.solve(x, nu, eps, *fc)
+                t, tc = perf() - tic, cpu() - tic_cpu
+                if s in keep:
+                    times[s].append(t)
+                    cpu_times[s].append(tc)
+                    iters[s].append(st.iterations)
+                    fallbacks[s] += bool(st.fallback_used)
+                    first[s] = None if st.fallback_used else st.plan.inputs_deg[0]
+            # the checks after the step's timed solves, and only their scalars kept
+            # (copies held per step and backend grew the process by ~100 MB a replay)
+            vecs_s = {s: group[s].qp_vectors() for s in keep}  # (copies)
+            for s in keep:
+                z = None if first[s] is None else group[s].last_solution()
+                if z is not None:
+                    violation[s].append(_violation(A_qp, z, vecs_s[s]))
+            if chain is any_mpc:
+                step_vecs.append(vecs_s[cfg.solver])
+            for s in keep:  # the same QP for all (the check of the chain above)
+                worst = max(worst, _max_diff(vecs_s[s], step_vecs[k]))
+        return worst
+
+    qp_mismatch = timed_pass({s: mpcs[s] for s in SOLVERS}, any_mpc, SOLVERS)
+    variant_names = tuple(n for n in names if n not in SOLVERS)
+    if variant_names:
+        chain_mpc = TrackingMPC(pm, op, cfg)
+        group = {"chain": chain_mpc, **{n: mpcs[n] for n in variant_names}}
+        qp_mismatch = max(qp_mismatch, timed_pass(group, chain_mpc, variant_names))
     # pass 2: cvxpy and our OSQP step (a fresh MPC) in turn on the first cvxpy_steps steps
     cvx_times: list[float] = []
     ours_on_cvx_steps: list[float] = []
