@@ -27,7 +27,6 @@ import pytest
 from aircraft.parameters import MODEL_ACTUATORS, SURFACES
 from ftmpc import _kernels
 from ftmpc.control.mpc import MPCConfig, TrackingMPC
-from ftmpc.control.mpc import step as step_module
 from ftmpc.control.mpc.backends.base import StepParameters
 from ftmpc.control.mpc.results import MPCStep
 from ftmpc.prediction import build_prediction_model
@@ -38,21 +37,6 @@ from tests.test_mpc_kernel import both, python_step
 pytestmark = pytest.mark.skipif(_kernels.load("mpc") is None, reason="the mpc kernel was not built")
 
 NZ0 = FIXTURE_TRIM.nz_g
-
-
-@pytest.fixture
-def finished(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
-    """Per step asked of the compiled path: True when the kernel finished it."""
-    done: list[bool] = []
-    inner = step_module._compiled_step
-
-    def counting(*args: Any, **kw: Any) -> MPCStep | None:
-        out = inner(*args, **kw)
-        done.append(out is not None)
-        return out
-
-    monkeypatch.setattr(step_module, "_compiled_step", counting)
-    return done
 
 
 def pair(**cfg: Any) -> tuple[TrackingMPC, TrackingMPC]:
@@ -72,7 +56,7 @@ def _advance(m: TrackingMPC, x: np.ndarray, s: MPCStep, rng: np.random.Generator
 
 
 @pytest.mark.parametrize("solver", ["osqp", "daqp"])
-def test_command_memory_without_rate_limit(solver: str, finished: list[bool]) -> None:
+def test_command_memory_without_rate_limit(solver: str, kernel_steps: list[bool]) -> None:
     """``command_rate_limit=False`` with the Δu weight: memory on, no rate rows, no rate
     clamp of ``u0`` (the kernel's OSQP hand-over passes ``u_prev``, which must then not
     clamp)."""
@@ -88,14 +72,14 @@ def test_command_memory_without_rate_limit(solver: str, finished: list[bool]) ->
         moved = max(moved, float(np.max(np.abs(s.u0_deg - last))))
         last = s.u0_deg.copy()
         x = _advance(ref, x, s, rng)
-    assert all(finished) and len(finished) == 60
+    assert all(kernel_steps) and len(kernel_steps) == 60
     # without the rate rows a step can move a command by more than the rate step
     assert moved > float(np.max(ref.qp.problem.rate_step)), moved
 
 
 @pytest.mark.parametrize("solver", ["daqp", "osqp"])
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
-def test_non_finite_forecast(solver: str, bad: float, finished: list[bool]) -> None:
+def test_non_finite_forecast(solver: str, bad: float, kernel_steps: list[bool]) -> None:
     """A non-finite gust forecast at one step: both paths take it the same way, that step
     and every later one (the spread it enters is state)."""
     ref, cmp_ = pair(solver=solver, command_rate_limit=True)
@@ -104,7 +88,7 @@ def test_non_finite_forecast(solver: str, bad: float, finished: list[bool]) -> N
     for k in range(40):
         s = both(ref, cmp_, x, NZ0 + 0.3, 0.01, forecast_nz_g=bad if k == 20 else 0.01)
         x = _advance(ref, x, s, rng)
-    assert all(finished) and len(finished) == 40  # the kernel took every step, the bad one too
+    assert all(kernel_steps) and len(kernel_steps) == 40  # the kernel took every step, the bad one too
 
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
@@ -132,7 +116,7 @@ def test_a_nan_forecast_does_not_poison_the_back_off() -> None:
 
 
 @pytest.mark.parametrize("solver", ["daqp", "osqp"])
-def test_clamp_ties_on_the_strided_bound_columns(solver: str, finished: list[bool]) -> None:
+def test_clamp_ties_on_the_strided_bound_columns(solver: str, kernel_steps: list[bool]) -> None:
     """``last_u0`` exactly at a bound, ±0 bounds and surfaces pinned at ±0 (lo == hi up to
     sign): numpy's clamps return the second operand on ties; the kernel's must too. Also a
     strided ``last_u0`` (a view with stride 2), which the kernel declines to read."""
@@ -162,7 +146,7 @@ def test_clamp_ties_on_the_strided_bound_columns(solver: str, finished: list[boo
         if k % 12 < 3 and (k // 12) % 2 == 0:
             # pinned at ±0: u0 is the clamp's second operand, an upper bound of +0 or -0
             assert np.signbit(s.u0_deg).tolist() == [False, True, True, False], s.u0_deg
-    assert sum(finished) >= 40  # (the strided last_u0 steps may run in Python)
+    assert sum(kernel_steps) >= 40  # (the strided last_u0 steps may run in Python)
 
 
 def _keys_and_types(a: Any, b: Any, where: str) -> None:

@@ -115,22 +115,6 @@ def both(ref: TrackingMPC, cmp_: TrackingMPC, *args: Any, **kw: Any) -> MPCStep:
     return b
 
 
-@pytest.fixture
-def kernel_steps(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
-    """One entry per step the compiled path was asked for: True when the kernel finished
-    it (not handed to the Python step), so a kernel that always declined fails (review B4)."""
-    done: list[bool] = []
-    inner = step_module._compiled_step
-
-    def counting(*args: Any, **kw: Any) -> MPCStep | None:
-        out = inner(*args, **kw)
-        done.append(out is not None)
-        return out
-
-    monkeypatch.setattr(step_module, "_compiled_step", counting)
-    return done
-
-
 @pytest.mark.parametrize(("solver", "seed"), [("daqp", 0), ("daqp", 1), ("daqp", 2), ("osqp", 0)])
 def test_compiled_step_equals_the_python_step_bit_for_bit(
     solver: str, seed: int, kernel_steps: list[bool]
